@@ -1,0 +1,433 @@
+"""Pipeline files: one TOML file describes one task.
+
+A pipeline file has a ``[pipeline]`` section naming the folders, and one section
+per stage (``[ingest]``, later ``[align]``, ``[segment]`` ...). Every section is
+parsed into a frozen dataclass; an unknown key, a wrong type or an invalid value
+is a :class:`~lfdpipe.errors.ConfigError` naming the file, the key and what was
+expected.
+
+Relative folder paths resolve against the working directory lfdpipe runs in
+(the project root when run from the Makefile); absolute paths stay as they are.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from lfdpipe.errors import ConfigError
+
+AXES = ("x", "y", "z")
+QUAT_COMPONENTS = ("w", "x", "y", "z")
+
+_NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+# Names an object may not take: they would collide with end-effector columns or frame names.
+_RESERVED_OBJECT_NAMES = {"ee", "base", "t"}
+
+KNOWN_SECTIONS = ("pipeline", "ingest")
+
+
+@dataclass(frozen=True)
+class PipelinePaths:
+    """The folders of one task (all resolved to absolute paths).
+
+    Attributes
+    ----------
+    name : str
+        Task name, used in reports and artifact metadata.
+    raw : Path
+        Recordings; never modified by lfdpipe.
+    work : Path
+        Stage artifacts (ingested dataset under ``work/demos``, alignment, criteria ...).
+    processed : Path
+        The learned spec (``fsm.json``).
+    reports : Path
+        Reports and figures.
+    """
+
+    name: str
+    raw: Path
+    work: Path
+    processed: Path
+    reports: Path
+
+    @property
+    def demos(self) -> Path:
+        """The ingested dataset folder, ``<work>/demos``."""
+        return self.work / "demos"
+
+
+@dataclass(frozen=True)
+class EeConfig:
+    """Where the end-effector pose and wrench come from.
+
+    ``pose_topic`` and ``wrench_topic`` are required to ingest MCAP recordings
+    and unused for CSV. ``wrench_frame`` says how the recorded wrench is
+    expressed: ``"base"`` keeps it, ``"ee"`` (sensor/tool frame) rotates force
+    and torque into the base frame with the EE orientation at each sample.
+    """
+
+    pose_topic: str | None = None
+    wrench_topic: str | None = None
+    wrench_frame: str = "base"
+
+
+@dataclass(frozen=True)
+class ObjectConfig:
+    """One tracked object.
+
+    ``topic`` carries ``PoseStamped``, ``TransformStamped`` or ``TFMessage``;
+    for a ``TFMessage`` topic (or a ``TransformStamped`` topic shared by
+    several objects) ``child_frame`` picks the transforms by ``child_frame_id``.
+    """
+
+    name: str
+    topic: str | None = None
+    child_frame: str | None = None
+
+
+@dataclass(frozen=True)
+class CsvConfig:
+    """How a CSV export maps onto the demonstration data contract.
+
+    Attributes
+    ----------
+    time_column : str
+        Column holding the sample time.
+    time_scale : float
+        Multiplier to seconds (0.001 for milliseconds, 1e-9 for nanoseconds).
+    columns : Mapping[str, str]
+        Contract field (``ee_pos_x`` ... ``<object>_quat_z``) to CSV column name.
+        A field not listed is looked up under its own name.
+    position_scale, force_scale, torque_scale : float
+        Multipliers to metres, newtons and newton-metres.
+    delimiter : str
+        Field separator.
+    """
+
+    time_column: str = "t"
+    time_scale: float = 1.0
+    columns: Mapping[str, str] = field(default_factory=dict)
+    position_scale: float = 1.0
+    force_scale: float = 1.0
+    torque_scale: float = 1.0
+    delimiter: str = ","
+
+
+@dataclass(frozen=True)
+class IngestConfig:
+    """The ``[ingest]`` section.
+
+    Attributes
+    ----------
+    rate_hz : float
+        Rate of the uniform clock every stream is resampled to, Hz.
+    time_source : str
+        ``"header"`` (message header stamp) or ``"log"`` (MCAP log time).
+    max_gap_s : float
+        Longest tracking dropout that is interpolated, s; a longer one rejects the demo.
+    include, exclude : tuple of str
+        Glob patterns on file names (and relative paths) narrowing a directory search.
+    lowpass_cutoff_ratio : float
+        Anti-aliasing cut-off as a fraction of ``rate_hz`` for streams recorded
+        faster than ``rate_hz`` (0.4 puts it at 80 % of the output Nyquist frequency).
+    lowpass_order : int
+        Butterworth order of that filter (applied forwards and backwards: zero phase).
+    ee : EeConfig
+    objects : tuple of ObjectConfig
+        In file order.
+    csv : CsvConfig
+    """
+
+    rate_hz: float = 100.0
+    time_source: str = "header"
+    max_gap_s: float = 0.5
+    include: tuple[str, ...] = ()
+    exclude: tuple[str, ...] = ()
+    lowpass_cutoff_ratio: float = 0.4
+    lowpass_order: int = 4
+    ee: EeConfig = field(default_factory=EeConfig)
+    objects: tuple[ObjectConfig, ...] = ()
+    csv: CsvConfig = field(default_factory=CsvConfig)
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.objects)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (echoed into artifact metadata)."""
+        return {
+            "rate_hz": self.rate_hz,
+            "time_source": self.time_source,
+            "max_gap_s": self.max_gap_s,
+            "include": list(self.include),
+            "exclude": list(self.exclude),
+            "lowpass_cutoff_ratio": self.lowpass_cutoff_ratio,
+            "lowpass_order": self.lowpass_order,
+            "ee": {
+                "pose_topic": self.ee.pose_topic,
+                "wrench_topic": self.ee.wrench_topic,
+                "wrench_frame": self.ee.wrench_frame,
+            },
+            "objects": {
+                o.name: {"topic": o.topic, "child_frame": o.child_frame} for o in self.objects
+            },
+            "csv": {
+                "time_column": self.csv.time_column,
+                "time_scale": self.csv.time_scale,
+                "columns": dict(self.csv.columns),
+                "position_scale": self.csv.position_scale,
+                "force_scale": self.csv.force_scale,
+                "torque_scale": self.csv.torque_scale,
+                "delimiter": self.csv.delimiter,
+            },
+        }
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """A parsed pipeline file.
+
+    ``sections`` keeps the raw tables of sections that later stages parse themselves.
+    """
+
+    path: Path
+    pipeline: PipelinePaths
+    ingest: IngestConfig
+    sections: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+
+def contract_fields(object_names: tuple[str, ...] | list[str]) -> list[str]:
+    """Column names of the demonstration data contract, in canonical order (``t`` first)."""
+    cols = ["t"]
+    cols += [f"ee_pos_{a}" for a in AXES]
+    cols += [f"ee_quat_{c}" for c in QUAT_COMPONENTS]
+    cols += [f"ee_force_{a}" for a in AXES]
+    cols += [f"ee_torque_{a}" for a in AXES]
+    for name in object_names:
+        cols += [f"{name}_pos_{a}" for a in AXES]
+        cols += [f"{name}_quat_{c}" for c in QUAT_COMPONENTS]
+    return cols
+
+
+# ---------------------------------------------------------------------------
+# Parsing
+
+
+class _Section:
+    """Reads one TOML table, remembering the file and dotted section name for errors."""
+
+    def __init__(self, source: Path, name: str, table: Any):
+        self.source = source
+        self.name = name
+        if not isinstance(table, dict):
+            self.fail(f"[{name}] must be a table, got {type(table).__name__}")
+        self.table: dict[str, Any] = table
+
+    def fail(self, message: str) -> None:
+        raise ConfigError(self.source, message)
+
+    def key(self, key: str) -> str:
+        return f"{self.name}.{key}"
+
+    def check_keys(self, allowed: tuple[str, ...] | list[str]) -> None:
+        for k in self.table:
+            if k not in allowed:
+                close = difflib.get_close_matches(k, allowed, n=1)
+                hint = f"; did you mean '{close[0]}'?" if close else ""
+                self.fail(
+                    f"[{self.name}] unknown key '{k}' (expected one of: {', '.join(allowed)}){hint}"
+                )
+
+    def get(self, key: str, kind: type | tuple[type, ...], default: Any = None) -> Any:
+        if key not in self.table:
+            return default
+        value = self.table[key]
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        # TOML integers are valid floats; booleans are not numbers here.
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, bool) and bool not in kinds:
+            ok = False
+        else:
+            ok = isinstance(value, kinds)
+        if not ok:
+            expected = " or ".join(_TYPE_WORDS.get(k, k.__name__) for k in kinds)
+            self.fail(f"{self.key(key)}: expected {expected}, got {value!r}")
+        return value
+
+    def positive(self, key: str, default: float) -> float:
+        value = self.get(key, float, default)
+        if not value > 0:
+            self.fail(f"{self.key(key)}: expected a positive number, got {value!r}")
+        return value
+
+    def choice(self, key: str, choices: tuple[str, ...], default: str) -> str:
+        value = self.get(key, str, default)
+        if value not in choices:
+            self.fail(
+                f"{self.key(key)}: expected one of {', '.join(repr(c) for c in choices)}, got {value!r}"
+            )
+        return value
+
+    def str_list(self, key: str) -> tuple[str, ...]:
+        value = self.get(key, list, [])
+        if not all(isinstance(v, str) for v in value):
+            self.fail(f"{self.key(key)}: expected a list of strings, got {value!r}")
+        return tuple(value)
+
+    def sub(self, key: str) -> "_Section":
+        return _Section(self.source, self.key(key), self.table.get(key, {}))
+
+
+_TYPE_WORDS = {str: "a string", float: "a number", int: "an integer", bool: "true or false",
+               list: "a list", dict: "a table"}
+
+
+def _parse_pipeline(source: Path, table: Any, base_dir: Path) -> PipelinePaths:
+    sec = _Section(source, "pipeline", table)
+    keys = ("name", "raw", "work", "processed", "reports")
+    sec.check_keys(keys)
+    for k in keys:
+        if k not in sec.table:
+            sec.fail(f"[pipeline] missing key '{k}' (expected a {'name' if k == 'name' else 'folder path'})")
+    name = sec.get("name", str)
+    if not _NAME_RE.match(name):
+        sec.fail(f"pipeline.name: expected lower-case letters, digits and '_', got {name!r}")
+
+    def folder(k: str) -> Path:
+        p = Path(sec.get(k, str)).expanduser()
+        return p if p.is_absolute() else (base_dir / p)
+
+    return PipelinePaths(name=name, raw=folder("raw"), work=folder("work"),
+                         processed=folder("processed"), reports=folder("reports"))
+
+
+def _parse_ingest(source: Path, table: Any) -> IngestConfig:
+    sec = _Section(source, "ingest", table)
+    sec.check_keys(["rate_hz", "time_source", "max_gap_s", "include", "exclude",
+                    "lowpass_cutoff_ratio", "lowpass_order", "ee", "objects", "csv"])
+
+    ee_sec = sec.sub("ee")
+    ee_sec.check_keys(["pose_topic", "wrench_topic", "wrench_frame"])
+    ee = EeConfig(
+        pose_topic=ee_sec.get("pose_topic", str),
+        wrench_topic=ee_sec.get("wrench_topic", str),
+        wrench_frame=ee_sec.choice("wrench_frame", ("base", "ee"), "base"),
+    )
+
+    objects_sec = sec.sub("objects")
+    objects = []
+    for name, obj_table in objects_sec.table.items():
+        if not _NAME_RE.match(name) or name in _RESERVED_OBJECT_NAMES:
+            objects_sec.fail(
+                f"[ingest.objects.{name}]: object names must be lower-case letters, digits and '_'"
+                f" and not one of {sorted(_RESERVED_OBJECT_NAMES)}, got {name!r}"
+            )
+        o = objects_sec.sub(name)
+        o.check_keys(["topic", "child_frame"])
+        objects.append(ObjectConfig(name=name, topic=o.get("topic", str),
+                                    child_frame=o.get("child_frame", str)))
+    object_names = tuple(o.name for o in objects)
+
+    csv_sec = sec.sub("csv")
+    csv_sec.check_keys(["time_column", "time_scale", "columns", "position_scale",
+                        "force_scale", "torque_scale", "delimiter"])
+    columns_sec = csv_sec.sub("columns")
+    valid_fields = contract_fields(object_names)[1:]
+    columns = {}
+    for k in columns_sec.table:
+        if k not in valid_fields:
+            close = difflib.get_close_matches(k, valid_fields, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            csv_sec.fail(
+                f"[ingest.csv.columns] unknown contract field '{k}' (expected ee_pos_x..z, ee_quat_w..z,"
+                f" ee_force_x..z, ee_torque_x..z or <object>_pos/quat_* for objects"
+                f" {list(object_names)}){hint}"
+            )
+        columns[k] = columns_sec.get(k, str)
+    csv = CsvConfig(
+        time_column=csv_sec.get("time_column", str, "t"),
+        time_scale=csv_sec.positive("time_scale", 1.0),
+        columns=columns,
+        position_scale=csv_sec.positive("position_scale", 1.0),
+        force_scale=csv_sec.positive("force_scale", 1.0),
+        torque_scale=csv_sec.positive("torque_scale", 1.0),
+        delimiter=csv_sec.get("delimiter", str, ","),
+    )
+    if len(csv.delimiter) != 1:
+        csv_sec.fail(f"ingest.csv.delimiter: expected one character, got {csv.delimiter!r}")
+
+    ratio = sec.get("lowpass_cutoff_ratio", float, 0.4)
+    if not 0 < ratio < 0.5:
+        sec.fail(f"ingest.lowpass_cutoff_ratio: expected a number in (0, 0.5) (a fraction of"
+                 f" rate_hz below the output Nyquist frequency), got {ratio!r}")
+    order = sec.get("lowpass_order", int, 4)
+    if not 1 <= order <= 10:
+        sec.fail(f"ingest.lowpass_order: expected an integer from 1 to 10, got {order!r}")
+    max_gap = sec.get("max_gap_s", float, 0.5)
+    if max_gap < 0:
+        sec.fail(f"ingest.max_gap_s: expected a number >= 0, got {max_gap!r}")
+
+    return IngestConfig(
+        rate_hz=sec.positive("rate_hz", 100.0),
+        time_source=sec.choice("time_source", ("header", "log"), "header"),
+        max_gap_s=max_gap,
+        include=sec.str_list("include"),
+        exclude=sec.str_list("exclude"),
+        lowpass_cutoff_ratio=ratio,
+        lowpass_order=order,
+        ee=ee,
+        objects=tuple(objects),
+        csv=csv,
+    )
+
+
+def parse_config(text: str, source: Path, base_dir: Path | None = None) -> PipelineConfig:
+    """Parse the text of a pipeline file.
+
+    Parameters
+    ----------
+    text : str
+        TOML text.
+    source : Path
+        The file it came from (named in errors).
+    base_dir : Path, optional
+        Folder relative paths resolve against; the current working directory by default.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, f"not valid TOML: {exc}") from None
+    for k in data:
+        if k not in KNOWN_SECTIONS:
+            close = difflib.get_close_matches(k, KNOWN_SECTIONS, n=1)
+            hint = f"; did you mean '[{close[0]}]'?" if close else ""
+            raise ConfigError(source, f"unknown section [{k}] (expected one of: "
+                                      f"{', '.join(KNOWN_SECTIONS)}){hint}")
+    if "pipeline" not in data:
+        raise ConfigError(source, "missing section [pipeline] (expected name, raw, work, processed, reports)")
+    base = Path.cwd() if base_dir is None else base_dir
+    return PipelineConfig(
+        path=source,
+        pipeline=_parse_pipeline(source, data["pipeline"], base),
+        ingest=_parse_ingest(source, data.get("ingest", {})),
+        sections={k: v for k, v in data.items() if k not in ("pipeline", "ingest")},
+    )
+
+
+def load_config(path: str | Path, base_dir: Path | None = None) -> PipelineConfig:
+    """Read and parse a pipeline file (see :func:`parse_config`)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(path, "pipeline file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(path, f"cannot read pipeline file: {exc}") from None
+    return parse_config(text, path, base_dir)
+

@@ -1,0 +1,250 @@
+"""Typed records passed between stages.
+
+Notation used throughout lfdpipe
+--------------------------------
+- ``n`` samples of one demonstration on a uniform clock; ``t`` in seconds from
+  the demonstration's first sample.
+- Positions in metres, forces in newtons, torques in newton-metres, all in the
+  robot base frame ``RF_0`` unless a name says otherwise.
+- Quaternions are unit and ordered ``(w, x, y, z)`` everywhere after ingest
+  (MuJoCo's order), sign-continuous along a demonstration (consecutive samples
+  have a non-negative dot product) with ``w >= 0`` at the first sample.
+
+The on-disk form of a :class:`Demo` is one Parquet file whose columns are
+:func:`lfdpipe.config.contract_fields` (see ``docs/data-contract.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+from lfdpipe.config import AXES, QUAT_COMPONENTS, contract_fields
+from lfdpipe.errors import InputError
+
+DEMO_SCHEMA = "lfdpipe.demo/1"
+_QUAT_NORM_TOL = 1e-6
+
+
+def _as_array(name: str, demo_id: str, value: Any, width: int | None, n: int | None) -> np.ndarray:
+    arr = np.ascontiguousarray(value, dtype=np.float64)
+    expected = (n,) if width is None else (n, width)
+    if arr.ndim != len(expected) or (n is not None and arr.shape[0] != n) or (
+        width is not None and arr.shape[1] != width
+    ):
+        shape = "(n,)" if width is None else f"(n, {width})"
+        raise InputError(demo_id, f"field {name}: expected shape {shape} with n={n}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=1))[0])
+        raise InputError(demo_id, f"field {name}: non-finite value at sample {bad}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_quat(name: str, demo_id: str, quat: np.ndarray) -> None:
+    norm_err = np.abs(np.linalg.norm(quat, axis=1) - 1.0)
+    if norm_err.size and norm_err.max() > _QUAT_NORM_TOL:
+        i = int(norm_err.argmax())
+        raise InputError(demo_id, f"field {name}: quaternion at sample {i} has norm "
+                                  f"{np.linalg.norm(quat[i]):.9f}, expected 1")
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectTrack:
+    """Pose of one tracked object over a demonstration.
+
+    Attributes
+    ----------
+    pos : ndarray, shape (n, 3)
+        Object frame origin, metres, base frame.
+    quat : ndarray, shape (n, 4)
+        Object frame orientation ``(w, x, y, z)``, base frame.
+    """
+
+    pos: np.ndarray
+    quat: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Demo:
+    """One demonstration on a uniform clock (the demonstration data contract).
+
+    Attributes
+    ----------
+    demo_id : str
+        The recording's file stem; unique within a dataset.
+    t : ndarray, shape (n,)
+        Seconds from the first sample, uniform spacing ``1 / rate_hz``.
+    ee_pos : ndarray, shape (n, 3)
+        End-effector position, metres, base frame.
+    ee_quat : ndarray, shape (n, 4)
+        End-effector orientation ``(w, x, y, z)``, base frame.
+    ee_force : ndarray, shape (n, 3)
+        Force at the end effector, newtons, base frame.
+    ee_torque : ndarray, shape (n, 3)
+        Torque at the end effector (about the sensor origin), newton-metres, base frame.
+    objects : Mapping[str, ObjectTrack]
+        Tracked objects by name, in configuration order.
+    meta : Mapping[str, Any]
+        Provenance (source file and hash, topics, rates, gaps filled, ingest config ...);
+        plain JSON values only.
+
+    Arrays are validated (shape, finiteness, unit quaternions) and made read-only.
+    """
+
+    demo_id: str
+    t: np.ndarray
+    ee_pos: np.ndarray
+    ee_quat: np.ndarray
+    ee_force: np.ndarray
+    ee_torque: np.ndarray
+    objects: Mapping[str, ObjectTrack] = field(default_factory=dict)
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        did = self.demo_id
+        if not isinstance(did, str) or not did:
+            raise InputError(None, f"demo_id: expected a non-empty string, got {did!r}")
+        t = _as_array("t", did, self.t, None, None)
+        n = t.shape[0]
+        if n < 2:
+            raise InputError(did, f"field t: expected at least 2 samples, got {n}")
+        dt = np.diff(t)
+        if not np.all(dt > 0):
+            raise InputError(did, "field t: expected strictly increasing times")
+        if abs(t[0]) > 1e-9:
+            raise InputError(did, f"field t: expected the first sample at 0 s, got {t[0]!r}")
+        set_ = object.__setattr__
+        set_(self, "t", t)
+        for name, width in (("ee_pos", 3), ("ee_quat", 4), ("ee_force", 3), ("ee_torque", 3)):
+            set_(self, name, _as_array(name, did, getattr(self, name), width, n))
+        _check_quat("ee_quat", did, self.ee_quat)
+        objects = {}
+        for obj_name, track in self.objects.items():
+            pos = _as_array(f"{obj_name}_pos", did, track.pos, 3, n)
+            quat = _as_array(f"{obj_name}_quat", did, track.quat, 4, n)
+            _check_quat(f"{obj_name}_quat", did, quat)
+            objects[obj_name] = ObjectTrack(pos=pos, quat=quat)
+        set_(self, "objects", MappingProxyType(objects))
+        set_(self, "meta", MappingProxyType(dict(self.meta)))
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate, Hz (from the median sample spacing)."""
+        return float(1.0 / np.median(np.diff(self.t)))
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(self.objects)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The contract columns, in canonical order, as 1-D arrays."""
+        out: dict[str, np.ndarray] = {"t": self.t}
+        for prefix, arr, comps in (
+            ("ee_pos", self.ee_pos, AXES),
+            ("ee_quat", self.ee_quat, QUAT_COMPONENTS),
+            ("ee_force", self.ee_force, AXES),
+            ("ee_torque", self.ee_torque, AXES),
+        ):
+            for j, c in enumerate(comps):
+                out[f"{prefix}_{c}"] = arr[:, j]
+        for name, track in self.objects.items():
+            for j, c in enumerate(AXES):
+                out[f"{name}_pos_{c}"] = track.pos[:, j]
+            for j, c in enumerate(QUAT_COMPONENTS):
+                out[f"{name}_quat_{c}"] = track.quat[:, j]
+        return out
+
+    @classmethod
+    def from_columns(cls, demo_id: str, columns: Mapping[str, np.ndarray],
+                     object_names: tuple[str, ...] | list[str],
+                     meta: Mapping[str, Any] | None = None) -> "Demo":
+        """Build a demo from contract columns (the inverse of :meth:`columns`).
+
+        Raises :class:`InputError` naming the first missing column.
+        """
+        for col in contract_fields(tuple(object_names)):
+            if col not in columns:
+                raise InputError(demo_id, f"missing column '{col}' of the demonstration data contract")
+
+        def stack(prefix: str, comps: tuple[str, ...]) -> np.ndarray:
+            return np.column_stack([np.asarray(columns[f"{prefix}_{c}"], dtype=np.float64) for c in comps])
+
+        return cls(
+            demo_id=demo_id,
+            t=np.asarray(columns["t"], dtype=np.float64),
+            ee_pos=stack("ee_pos", AXES),
+            ee_quat=stack("ee_quat", QUAT_COMPONENTS),
+            ee_force=stack("ee_force", AXES),
+            ee_torque=stack("ee_torque", AXES),
+            objects={name: ObjectTrack(pos=stack(f"{name}_pos", AXES),
+                                       quat=stack(f"{name}_quat", QUAT_COMPONENTS))
+                     for name in object_names},
+            meta=dict(meta or {}),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class DemoSet:
+    """The demonstrations of one task: same objects, same rate, unique ids.
+
+    Demos are kept sorted by ``demo_id`` so that every stage sees them in the same order.
+    """
+
+    demos: tuple[Demo, ...]
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        where = self.source
+        demos = tuple(sorted(self.demos, key=lambda d: d.demo_id))
+        if not demos:
+            raise InputError(where, "dataset is empty (expected at least one demonstration)")
+        ids = [d.demo_id for d in demos]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise InputError(where, f"demo_id {dup[0]!r} appears more than once")
+        names = demos[0].object_names
+        rate = demos[0].rate_hz
+        for d in demos[1:]:
+            if set(d.object_names) != set(names):
+                raise InputError(where, f"demo {d.demo_id!r} tracks objects {list(d.object_names)}, "
+                                        f"but {demos[0].demo_id!r} tracks {list(names)}")
+            if abs(d.rate_hz - rate) > 1e-6 * rate:
+                raise InputError(where, f"demo {d.demo_id!r} is sampled at {d.rate_hz:.6g} Hz, "
+                                        f"but {demos[0].demo_id!r} at {rate:.6g} Hz")
+        object.__setattr__(self, "demos", demos)
+
+    def __len__(self) -> int:
+        return len(self.demos)
+
+    def __iter__(self) -> Iterator[Demo]:
+        return iter(self.demos)
+
+    def __getitem__(self, demo_id: str) -> Demo:
+        for d in self.demos:
+            if d.demo_id == demo_id:
+                return d
+        raise KeyError(demo_id)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(d.demo_id for d in self.demos)
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return self.demos[0].object_names
+
+    @property
+    def rate_hz(self) -> float:
+        return self.demos[0].rate_hz
