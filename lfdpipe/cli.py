@@ -142,6 +142,34 @@ def ingest(
         raise typer.Exit(1)
 
 
+synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
+                            no_args_is_help=True)
+app.add_typer(synthetic_app, name="synthetic")
+
+
+@synthetic_app.command("demos")
+@user_errors
+def synthetic_demos(
+    config: Path = typer.Option(..., "--config", "-c", help="Pipeline file; its [ingest] names the topics."),
+    n: int = typer.Option(18, "--n", min=1, help="Number of demonstrations."),
+    seed: int = typer.Option(0, "--seed", help="Seed; the same seed writes the same bytes."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
+    task: str = typer.Option("grating", "--task", help="Built-in task (grating)."),
+) -> None:
+    """Write N demonstrations of a built-in task with the pipeline's topics (ground truth on /lfd/*)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.synthetic import GRATING_TASK, generate
+
+    tasks = {"grating": GRATING_TASK}
+    if task not in tasks:
+        raise ConfigError(None, f"--task: unknown task {task!r} (expected one of: {', '.join(tasks)})")
+    cfg = load_config(config)
+    out_dir = out or cfg.pipeline.raw
+    paths = generate(tasks[task], cfg.ingest, n=n, seed=seed, out_dir=out_dir)
+    _info(f"wrote {len(paths)} demonstrations to {out_dir}")
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

@@ -40,7 +40,6 @@ def _as_array(name: str, demo_id: str, value: Any, width: int | None, n: int | N
     if not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr).reshape(arr.shape[0], -1).all(axis=1))[0])
         raise InputError(demo_id, f"field {name}: non-finite value at sample {bad}")
-    arr.setflags(write=False)
     return arr
 
 
@@ -92,7 +91,9 @@ class Demo:
         Provenance (source file and hash, topics, rates, gaps filled, ingest config ...);
         plain JSON values only.
 
-    Arrays are validated (shape, finiteness, unit quaternions) and made read-only.
+    Arrays are validated (shape, finiteness, unit quaternions) and stored as C-contiguous
+    float64. They stay writeable (scipy's rotation kernels reject read-only buffers); stages
+    never modify a record they were given.
     """
 
     demo_id: str

@@ -56,7 +56,8 @@ def sign_continuous(quat_wxyz: np.ndarray) -> np.ndarray:
 
 def rotation_from_wxyz(quat_wxyz: np.ndarray) -> Rotation:
     """:class:`scipy.spatial.transform.Rotation` from ``(w, x, y, z)`` quaternions."""
-    return Rotation.from_quat(np.asarray(quat_wxyz, dtype=np.float64), scalar_first=True)
+    # A copy: scipy's Cython kernels reject read-only buffers, and Demo arrays are read-only.
+    return Rotation.from_quat(np.array(quat_wxyz, dtype=np.float64), scalar_first=True)
 
 
 def rotation_to_wxyz(rot: Rotation) -> np.ndarray:
@@ -79,4 +80,4 @@ def rotate_into_base(quat_wxyz: np.ndarray, vec_local: np.ndarray) -> np.ndarray
     ndarray, shape (n, 3)
         ``R(q_i) @ v_i`` for every sample.
     """
-    return rotation_from_wxyz(quat_wxyz).apply(np.asarray(vec_local, dtype=np.float64))
+    return rotation_from_wxyz(quat_wxyz).apply(np.array(vec_local, dtype=np.float64))

@@ -50,12 +50,6 @@ def test_demoset_round_trip_sorted_by_id(tmp_path):
     np.testing.assert_array_equal(back["b"].ee_force, ds["b"].ee_force)
 
 
-def test_arrays_are_read_only():
-    demo = make_demo()
-    with pytest.raises(ValueError):
-        demo.ee_pos[0, 0] = 1.0
-
-
 @pytest.mark.parametrize("change, message", [
     (dict(ee_pos=np.zeros((49, 3))), r"field ee_pos: expected shape \(n, 3\) with n=50"),
     (dict(ee_quat=np.tile([1.0, 0.1, 0, 0], (50, 1))), r"field ee_quat: quaternion at sample 0 has norm"),

@@ -53,13 +53,15 @@ class McapScan:
     """What a sequential pass over an MCAP file found.
 
     ``complete`` is False when the file ended (or broke) before its footer;
-    ``stop_reason`` then says why.
+    ``stop_reason`` then says why and ``stop_kind`` is ``"truncated"`` (the file
+    ends early) or ``"corrupt"`` (a chunk fails its CRC or does not decompress).
     """
 
     topics: dict[str, TopicData]
     types: dict[str, str]
     complete: bool
     stop_reason: str | None
+    stop_kind: str | None
     profile: str | None
     library: str | None
 
@@ -90,7 +92,7 @@ def scan_mcap(path: Path, topics: set[str]) -> McapScan:
     from mcap.data_stream import ReadDataStream
     from mcap.exceptions import InvalidMagic
     from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
-    from mcap.stream_reader import StreamReader, get_chunk_data_stream
+    from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
 
     size = path.stat().st_size
     if size == 0:
@@ -138,14 +140,24 @@ def scan_mcap(path: Path, topics: set[str]) -> McapScan:
                 schemas[s.id] = s
             pos = end
 
-    complete, stop_reason = False, None
+    complete, stop_reason, stop_kind = False, None, None
     with open(path, "rb") as fh:
         reader = StreamReader(fh, emit_chunks=True, record_size_limit=size)
         try:
             for record in reader.records:
                 if isinstance(record, Chunk):
-                    stream, _n = get_chunk_data_stream(record)
-                    walk_chunk(stream.read(_n))
+                    # CRCs are checked: a damaged zstd block can decompress into wrong values silently.
+                    chunk_start = fh.tell()
+                    try:
+                        stream, n_bytes = get_chunk_data_stream(record, validate_crc=True)
+                    except CRCValidationError:
+                        stop_kind, stop_reason = "corrupt", f"chunk CRC mismatch before byte {chunk_start} of {size}"
+                        break
+                    except Exception as exc:  # the compression libraries raise their own types
+                        stop_kind = "corrupt"
+                        stop_reason = f"chunk does not decompress before byte {chunk_start} of {size} ({exc})"
+                        break
+                    walk_chunk(stream.read(n_bytes))
                 elif isinstance(record, Message):
                     data = wanted.get(record.channel_id)
                     if data is not None:
@@ -163,12 +175,12 @@ def scan_mcap(path: Path, topics: set[str]) -> McapScan:
         except InvalidMagic:
             if profile is None:
                 raise InputError(path, "not an MCAP file (bad magic bytes)") from None
-            stop_reason = "bad magic bytes at the end of the file"
+            stop_kind, stop_reason = "corrupt", "bad magic bytes at the end of the file"
         except _read_errors() as exc:
             if profile is None and not channel_topic:
                 raise InputError(path, f"not a readable MCAP file ({type(exc).__name__}: {exc})") from None
-            stop_reason = f"{type(exc).__name__} after byte {fh.tell()} of {size}"
-    return McapScan(found, types, complete, stop_reason, profile, library)
+            stop_kind, stop_reason = "truncated", f"{type(exc).__name__} after byte {fh.tell()} of {size}"
+    return McapScan(found, types, complete, stop_reason, stop_kind, profile, library)
 
 
 def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: str,
@@ -263,7 +275,7 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
     if not scan.complete:
         span = (int(pose_stamps.max()) - epoch_ns) / 1e9
         if not recover:
-            raise InputError(path, f"truncated MCAP ({scan.stop_reason}): {span:.1f} s of complete chunks"
+            raise InputError(path, f"{scan.stop_kind} MCAP ({scan.stop_reason}): {span:.1f} s of complete chunks"
                                    f" are recoverable; rerun with --recover to ingest them")
         notes.append(f"partial: recovered {span:.1f} s of complete chunks ({scan.stop_reason})")
 

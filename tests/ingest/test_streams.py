@@ -135,3 +135,7 @@ def test_rotate_into_base_matches_scipy():
     rot = Rotation.random(10, random_state=rng)
     v = rng.normal(size=(10, 3))
     np.testing.assert_allclose(rotate_into_base(rot.as_quat(scalar_first=True), v), rot.apply(v))
+    q, v_ro = rot.as_quat(scalar_first=True), v.copy()
+    q.setflags(write=False)
+    v_ro.setflags(write=False)  # Demo arrays are read-only; scipy's kernels reject such buffers
+    np.testing.assert_allclose(rotate_into_base(q, v_ro), rot.apply(v))

@@ -1,0 +1,42 @@
+"""Shared helpers for the benchmarks: timing, machine description, Markdown output."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from datetime import datetime, timezone
+from importlib.metadata import version
+from pathlib import Path
+from typing import Callable
+
+
+def best_of(fn: Callable[[], object], repeat: int = 3) -> tuple[float, float]:
+    """(min, median) wall-clock seconds of ``repeat`` calls of ``fn``."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times), statistics.median(times)
+
+
+def machine(packages: list[str]) -> str:
+    """A Markdown line describing where the numbers were measured."""
+    libs = ", ".join(f"{p} {version(p)}" for p in packages)
+    return (f"Measured {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC on {platform.machine()}, "
+            f"{os.cpu_count()} cores, Python {platform.python_version()}; {libs}.")
+
+
+def table(header: list[str], rows: list[list[object]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def write_report(path: str | Path, text: str) -> None:
+    from lfdpipe.io import atomic_write_bytes
+
+    atomic_write_bytes(path, text.encode("utf-8"))
+    print(f"wrote {path}")
