@@ -1,0 +1,1 @@
+"""Runtime assets of lfdpipe (MJCF scenes, schemas), read with ``importlib.resources``."""

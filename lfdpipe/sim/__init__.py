@@ -1,0 +1,42 @@
+"""MuJoCo simulation of the vegetable-grating experiment.
+
+The only subpackage (with ``replay``) that imports ``mujoco``; import it
+lazily from CLI commands so that ``lfdpipe --help`` stays fast.
+
+Modules
+-------
+scene
+    :class:`~lfdpipe.sim.scene.Scenario`, :func:`~lfdpipe.sim.scene.build_model`,
+    :func:`~lfdpipe.sim.scene.make_data` and the scene constants.
+kinematics
+    :func:`~lfdpipe.sim.kinematics.site_pose`,
+    :func:`~lfdpipe.sim.kinematics.site_jacobian`,
+    :func:`~lfdpipe.sim.kinematics.solve_ik`.
+"""
+
+from lfdpipe.sim.kinematics import IKResult, site_jacobian, site_pose, solve_ik
+from lfdpipe.sim.scene import (
+    Scenario,
+    ScenarioError,
+    build_model,
+    contact_normal_force,
+    make_data,
+    place_objects,
+    set_mocap_pose,
+    warning_counts,
+)
+
+__all__ = [
+    "IKResult",
+    "Scenario",
+    "ScenarioError",
+    "build_model",
+    "contact_normal_force",
+    "make_data",
+    "place_objects",
+    "set_mocap_pose",
+    "site_jacobian",
+    "site_pose",
+    "solve_ik",
+    "warning_counts",
+]
