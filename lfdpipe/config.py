@@ -218,6 +218,12 @@ def contract_fields(object_names: tuple[str, ...] | list[str]) -> list[str]:
 # Parsing
 
 
+def _did_you_mean(word: str, choices: tuple[str, ...] | list[str], fmt: str = "'{}'") -> str:
+    """``"; did you mean 'x'?"`` for the closest choice, or ``""``."""
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f"; did you mean {fmt.format(close[0])}?" if close else ""
+
+
 class _Section:
     """Reads one TOML table, remembering the file and dotted section name for errors."""
 
@@ -237,11 +243,8 @@ class _Section:
     def check_keys(self, allowed: tuple[str, ...] | list[str]) -> None:
         for k in self.table:
             if k not in allowed:
-                close = difflib.get_close_matches(k, allowed, n=1)
-                hint = f"; did you mean '{close[0]}'?" if close else ""
-                self.fail(
-                    f"[{self.name}] unknown key '{k}' (expected one of: {', '.join(allowed)}){hint}"
-                )
+                self.fail(f"[{self.name}] unknown key '{k}' (expected one of: {', '.join(allowed)})"
+                          + _did_you_mean(k, allowed))
 
     def get(self, key: str, kind: type | tuple[type, ...], default: Any = None) -> Any:
         if key not in self.table:
@@ -342,12 +345,10 @@ def _parse_ingest(source: Path, table: Any) -> IngestConfig:
     columns = {}
     for k in columns_sec.table:
         if k not in valid_fields:
-            close = difflib.get_close_matches(k, valid_fields, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
             csv_sec.fail(
                 f"[ingest.csv.columns] unknown contract field '{k}' (expected ee_pos_x..z, ee_quat_w..z,"
                 f" ee_force_x..z, ee_torque_x..z or <object>_pos/quat_* for objects"
-                f" {list(object_names)}){hint}"
+                f" {list(object_names)})" + _did_you_mean(k, valid_fields)
             )
         columns[k] = columns_sec.get(k, str)
     csv = CsvConfig(
@@ -405,10 +406,8 @@ def parse_config(text: str, source: Path, base_dir: Path | None = None) -> Pipel
         raise ConfigError(source, f"not valid TOML: {exc}") from None
     for k in data:
         if k not in KNOWN_SECTIONS:
-            close = difflib.get_close_matches(k, KNOWN_SECTIONS, n=1)
-            hint = f"; did you mean '[{close[0]}]'?" if close else ""
             raise ConfigError(source, f"unknown section [{k}] (expected one of: "
-                                      f"{', '.join(KNOWN_SECTIONS)}){hint}")
+                                      f"{', '.join(KNOWN_SECTIONS)})" + _did_you_mean(k, KNOWN_SECTIONS, "'[{}]'"))
     if "pipeline" not in data:
         raise ConfigError(source, "missing section [pipeline] (expected name, raw, work, processed, reports)")
     base = Path.cwd() if base_dir is None else base_dir

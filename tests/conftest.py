@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -10,7 +11,8 @@ import pytest
 
 from lfdpipe.config import load_config
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+# The workplace's shared/ folder sits beside the repository; LFDPIPE_SHARED points elsewhere.
+SHARED = Path(os.environ.get("LFDPIPE_SHARED", Path(__file__).resolve().parents[2] / "shared"))
 WIPING_DIR = SHARED / "datasets" / "wiping"
 
 
