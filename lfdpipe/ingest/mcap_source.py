@@ -28,7 +28,8 @@ POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 TRANSFORM_STAMPED = "geometry_msgs/msg/TransformStamped"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
-POSE_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED, TF_MESSAGE)
+OBJECT_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED, TF_MESSAGE)
+EE_POSE_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
 WRENCH_TYPES = (WRENCH_STAMPED,)
 
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
@@ -210,8 +211,13 @@ def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: s
         raise InputError(path, f"topic {data.topic!r}: {exc.message}") from None
 
     keep = None
-    if data.schema_name == TRANSFORM_STAMPED and child_frame is not None:
-        keep = np.asarray(batch.child_frame_id) == child_frame
+    if data.schema_name == TRANSFORM_STAMPED:
+        if child_frame is not None:
+            keep = np.asarray(batch.child_frame_id) == child_frame
+        elif len(batch.child_frame_ids) > 1:
+            raise InputError(path, f"topic {data.topic!r} ({role_key}) carries transforms of several child"
+                                   f" frames {list(batch.child_frame_ids)}: set"
+                                   f" {role_key.rsplit('.', 1)[0]}.child_frame to pick one")
     if time_source == "log":
         log_ns = np.asarray(data.log_ns, dtype=np.int64)
         stamps = log_ns[np.asarray(batch.msg_index)] if data.schema_name == TF_MESSAGE else log_ns
@@ -249,13 +255,13 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
     for key, value in (("pose_topic", cfg.ee.pose_topic), ("wrench_topic", cfg.ee.wrench_topic)):
         if value is None:
             raise InputError(path, f"ingest.ee.{key} is not set (needed for MCAP recordings)")
-    roles.append(("ee_pose", cfg.ee.pose_topic, None, "ingest.ee.pose_topic", POSE_TYPES))
+    roles.append(("ee_pose", cfg.ee.pose_topic, None, "ingest.ee.pose_topic", EE_POSE_TYPES))
     roles.append(("ee_wrench", cfg.ee.wrench_topic, None, "ingest.ee.wrench_topic", WRENCH_TYPES))
     for obj in cfg.objects:
         if obj.topic is None:
             raise InputError(path,
                              f"ingest.objects.{obj.name}.topic is not set (needed for MCAP recordings)")
-        roles.append((obj.name, obj.topic, obj.child_frame, f"ingest.objects.{obj.name}.topic", POSE_TYPES))
+        roles.append((obj.name, obj.topic, obj.child_frame, f"ingest.objects.{obj.name}.topic", OBJECT_TYPES))
 
     scan = scan_mcap(path, {r[1] for r in roles})
     decoded: dict[str, tuple[np.ndarray, np.ndarray, TopicData]] = {}

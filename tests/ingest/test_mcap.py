@@ -42,6 +42,35 @@ def test_transform_stamped_object_topic(tmp_path, mcap_config):
     np.testing.assert_allclose(demo.objects["bowl"].pos, [[0.2, -0.3, 0.0]] * demo.n_steps)
 
 
+def test_transform_topic_with_several_children_needs_child_frame(tmp_path, mcap_config):
+    from dataclasses import replace
+    from lfdpipe.ros2msg import Ros2McapWriter
+    # Two child frames on one TransformStamped topic.
+    mixed = tmp_path / "mixed.mcap"
+    with Ros2McapWriter(mixed) as w:
+        for i in range(301):
+            stamp = EPOCH_NS + i * 10_000_000
+            w.write_pose("/lwr/ee_pose", stamp, [0.5, 0, 0.3], [0, 0, 0, 1])
+            w.write_wrench("/lwr/ee_wrench", stamp, [0, 0, 1], [0, 0, 0])
+            w.write_pose("/optitrack/grater", stamp, [1, 2, 0.1], [0, 0, 0, 1])
+            w.write_transform("/tf", stamp, [0.2, -0.3, 0], [0, 0, 0, 1], "world", "bowl")
+            w.write_transform("/tf", stamp, [5.0, 5.0, 5], [0, 0, 0, 1], "world", "cup")
+    objects = tuple(replace(o, child_frame=None) if o.name == "bowl" else o for o in mcap_config.ingest.objects)
+    with pytest.raises(InputError, match=r"topic '/tf' \(ingest.objects.bowl.topic\) carries transforms of several"
+                                         r" child frames \['bowl', 'cup'\]: set ingest.objects.bowl.child_frame"):
+        ingest_file(mixed, replace(mcap_config.ingest, objects=objects))
+    demo = ingest_file(mixed, mcap_config.ingest)  # child_frame = "bowl" picks it
+    np.testing.assert_allclose(demo.objects["bowl"].pos, [[0.2, -0.3, 0.0]] * demo.n_steps)
+
+
+def test_ee_pose_topic_must_be_pose_or_transform(tmp_path, mcap_config):
+    from dataclasses import replace
+    cfg = replace(mcap_config.ingest, ee=replace(mcap_config.ingest.ee, pose_topic="/tf"))
+    with pytest.raises(InputError, match=r"topic '/tf' \(ingest.ee.pose_topic\) has type 'tf2_msgs/msg/TFMessage',"
+                                         r" expected geometry_msgs/msg/PoseStamped or geometry_msgs/msg/TransformStamped"):
+        ingest_file(write_recording(tmp_path / "rec.mcap"), cfg)
+
+
 def test_tool_frame_wrench_rotated_into_base(tmp_path, mcap_config):
     from dataclasses import replace
     cfg = mcap_config.ingest
