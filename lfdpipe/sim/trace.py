@@ -1,0 +1,154 @@
+"""What a simulated run produces: the hand-off between the physics and the recorder.
+
+A :class:`SimTrace` is the ground-truth time series of one run of the grating
+world (a teacher demonstration now, a replayed skill later), sampled at the
+trace rate on the simulation clock, together with the process model's pass
+events and Table II metrics. The recorder (:mod:`lfdpipe.sim.record`) turns it
+into the sensor streams a lab rig would log (with noise, rates, dropouts);
+replay evaluation reads the metrics directly.
+
+Frames and units: base frame (= MuJoCo world frame), metres, N, N·m, rad,
+quaternions ``(w, x, y, z)``; time in seconds from the start of the run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+PHASE_LABELS = ("reach", "grate", "trash")
+PASS_OUTCOMES = ("success", "missed_target", "contact_lost", "force_too_high", "broke")
+
+
+@dataclass(frozen=True)
+class PassEvent:
+    """One downward stroke over the blade (a pass), as the process model judged it.
+
+    Attributes
+    ----------
+    index : int
+        0-based pass number within the run.
+    t_start, t_end : float
+        Start and end of the stroke, s.
+    outcome : str
+        One of :data:`PASS_OUTCOMES`.
+    coverage : float
+        Fraction of the blade length swept while pressing with at least the minimum force.
+    grated_g : float
+        Mass removed by this pass, grams.
+    max_force_n : float
+        Largest normal contact force during the pass, N.
+    """
+
+    index: int
+    t_start: float
+    t_end: float
+    outcome: str
+    coverage: float
+    grated_g: float
+    max_force_n: float
+
+    def __post_init__(self) -> None:
+        if self.outcome not in PASS_OUTCOMES:
+            raise ValueError(f"PassEvent.outcome: expected one of {PASS_OUTCOMES}, got {self.outcome!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "t_start": self.t_start, "t_end": self.t_end, "outcome": self.outcome,
+                "coverage": self.coverage, "grated_g": self.grated_g, "max_force_n": self.max_force_n}
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """The fields of the paper's Table II for one run.
+
+    Weights in grams, heights (vegetable lengths) in metres.
+    ``w_init - grated_g - w_fin`` is the mass lost to breakage.
+    """
+
+    w_init_g: float
+    grated_g: float
+    w_fin_g: float
+    h_init_m: float
+    h_fin_m: float
+    n_passes: int
+    successful_passes: int
+
+    @property
+    def height_ratio(self) -> float:
+        """``h_fin / h_init``."""
+        return self.h_fin_m / self.h_init_m
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"w_init_g": self.w_init_g, "grated_g": self.grated_g, "w_fin_g": self.w_fin_g,
+                "h_init_m": self.h_init_m, "h_fin_m": self.h_fin_m, "n_passes": self.n_passes,
+                "successful_passes": self.successful_passes, "height_ratio": self.height_ratio}
+
+
+@dataclass(frozen=True, eq=False)
+class SimTrace:
+    """Ground truth of one simulated run, sampled uniformly at ``rate_hz``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        s from the start of the run, ``t[k] = k / rate_hz``.
+    ee_pos : ndarray, shape (n, 3)
+        Flange site ``ee``, m, base frame.
+    ee_quat : ndarray, shape (n, 4)
+        Flange orientation ``(w, x, y, z)``, base frame.
+    ee_force, ee_torque : ndarray, shape (n, 3)
+        External wrench on the tool (what the environment exerts on it, without the
+        held weight), N and N·m, base frame, about the ``ee`` site — what a
+        load-compensated wrist sensor would report after rotation into the base frame.
+    joint_pos, joint_vel, joint_torque : ndarray, shape (n, 7)
+        rad, rad/s, N·m (commanded motor torque).
+    objects : Mapping[str, tuple[ndarray, ndarray]]
+        Object frame per name (``grater``: site ``grater_frame``; ``bowl``: site
+        ``bowl_frame``): position (n, 3) and quaternion (n, 4).
+    phase : ndarray of int, shape (n,)
+        Index into :data:`PHASE_LABELS` of the teacher's current phase.
+    passes : tuple of PassEvent
+    metrics : RunMetrics
+    vegetable : Mapping[str, Any]
+        ``type``, ``length_m``, ``radius_m``, ``mass_g`` at the start.
+    scenario : Mapping[str, Any]
+        Scenario and teacher parameters (plain JSON), for provenance.
+    rate_hz : float
+    """
+
+    t: np.ndarray
+    ee_pos: np.ndarray
+    ee_quat: np.ndarray
+    ee_force: np.ndarray
+    ee_torque: np.ndarray
+    joint_pos: np.ndarray
+    joint_vel: np.ndarray
+    joint_torque: np.ndarray
+    objects: Mapping[str, tuple[np.ndarray, np.ndarray]]
+    phase: np.ndarray
+    passes: tuple[PassEvent, ...]
+    metrics: RunMetrics
+    vegetable: Mapping[str, Any] = field(default_factory=dict)
+    scenario: Mapping[str, Any] = field(default_factory=dict)
+    rate_hz: float = 500.0
+
+    def __post_init__(self) -> None:
+        n = self.t.shape[0]
+        shapes = {"ee_pos": 3, "ee_quat": 4, "ee_force": 3, "ee_torque": 3,
+                  "joint_pos": 7, "joint_vel": 7, "joint_torque": 7}
+        for name, width in shapes.items():
+            arr = getattr(self, name)
+            if arr.shape != (n, width):
+                raise ValueError(f"SimTrace.{name}: expected shape ({n}, {width}), got {arr.shape}")
+        if self.phase.shape != (n,):
+            raise ValueError(f"SimTrace.phase: expected shape ({n},), got {self.phase.shape}")
+        for name, (pos, quat) in self.objects.items():
+            if pos.shape != (n, 3) or quat.shape != (n, 4):
+                raise ValueError(f"SimTrace.objects[{name!r}]: expected shapes ({n}, 3) and ({n}, 4),"
+                                 f" got {pos.shape} and {quat.shape}")
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1])
