@@ -1,0 +1,288 @@
+"""Temporal alignment of demonstrations with DTW (tslearn), onto one common clock.
+
+Every demonstration is warped onto the time axis of a reference, so that all
+aligned demos have the reference's length ``T``. One warping per demo carries
+every signal (EE pose, wrench, object poses) along the same path.
+
+How it works, and the choices behind it
+---------------------------------------
+1. **Features.** The DTW cost uses a few signals per sample (configurable):
+   ``force`` (EE force, base frame), ``frame_position`` (EE position in the base
+   frame and in every object frame), ``position`` (base frame only), ``torque``.
+   Each feature column is standardised (zero mean, unit variance) over all
+   demos pooled, so metres and newtons weigh alike.
+2. **Resolution.** DTW runs on a decimated copy of the features at
+   ``dtw_rate_hz`` (default 10 Hz; a moving average over the decimation factor
+   first). The constraints this pipeline looks for change over seconds
+   (ω = 2–3 s), so 0.1 s is ample, and it bounds memory and time: tslearn
+   holds the full cost matrix (a 60 s demo at 100 Hz would need 288 MB per
+   pair; at 10 Hz it needs 2.9 MB).
+3. **Reference.** ``"medoid"`` (default): the demo with the least summed DTW
+   distance to the others (``N (N-1) / 2`` decimated DTWs); ``"dba"``: a DBA
+   barycenter of the decimated features (``tslearn.barycenters``); or a demo id.
+4. **Warping map.** From each DTW path, every reference sample ``j`` gets the
+   mean demo index of the samples paired with it; this map is made
+   non-decreasing, interpolated to full rate, and the demo is resampled at those
+   (fractional) indices — linearly, slerp for quaternions. The map is kept:
+   ``index_maps[demo_id][j]`` is the demo's own sample index (float) at aligned
+   sample ``j``, so any aligned time maps back to each demo's own seconds.
+
+tslearn compiles its DTW with numba on the first call in a process (≈ 6 s here).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from lfdpipe.errors import InputError
+from lfdpipe.frames import demo_in_frames
+from lfdpipe.records import Demo, DemoSet, ObjectTrack
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
+
+log = logging.getLogger(__name__)
+
+FEATURES = ("force", "frame_position", "position", "torque")
+ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
+
+
+@dataclass(frozen=True)
+class AlignOptions:
+    """Parameters of :func:`align_demos` (the ``[align]`` section).
+
+    Attributes
+    ----------
+    features : tuple of str
+        Signals in the DTW cost, from :data:`FEATURES`.
+    reference : str
+        ``"medoid"``, ``"dba"`` or a demo id.
+    band : float
+        Sakoe–Chiba radius as a fraction of the longer decimated series; 0 = unconstrained.
+    dtw_rate_hz : float
+        Rate the features are decimated to before DTW, Hz.
+    dba_iterations : int
+        DBA iterations when ``reference = "dba"``.
+    """
+
+    features: tuple[str, ...] = ("force", "frame_position")
+    reference: str = "medoid"
+    band: float = 0.0
+    dtw_rate_hz: float = 10.0
+    dba_iterations: int = 10
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"features": list(self.features), "reference": self.reference, "band": self.band,
+                "dtw_rate_hz": self.dtw_rate_hz, "dba_iterations": self.dba_iterations}
+
+
+@dataclass(frozen=True, eq=False)
+class Alignment:
+    """Demonstrations on a common clock, and how each maps back to its own clock.
+
+    Attributes
+    ----------
+    aligned : DemoSet
+        Every demo resampled onto the reference clock: all have ``n_steps == T``
+        and ``t = k / rate_hz``.
+    index_maps : Mapping[str, ndarray]
+        Per demo id, shape (T,): the demo's own (fractional) sample index at each aligned sample.
+    reference : str
+        The reference demo id, or ``"dba"``.
+    distances : Mapping[str, float]
+        DTW distance of each demo to the reference (standardised, decimated features).
+    options : AlignOptions
+    """
+
+    aligned: DemoSet
+    index_maps: Mapping[str, np.ndarray]
+    reference: str
+    distances: Mapping[str, float]
+    options: AlignOptions
+    rate_hz: float = field(default=100.0)
+
+    @property
+    def n_steps(self) -> int:
+        return self.aligned.demos[0].n_steps
+
+    def demo_time(self, demo_id: str, aligned_index: np.ndarray | float) -> np.ndarray:
+        """Seconds on demo ``demo_id``'s own clock at (fractional) aligned sample(s)."""
+        m = self.index_maps[demo_id]
+        return np.interp(aligned_index, np.arange(m.size), m) / self.rate_hz
+
+
+def demo_features(demo: Demo, features: tuple[str, ...]) -> np.ndarray:
+    """The DTW feature columns of one demo, shape (n, n_features), not yet standardised."""
+    cols = []
+    views = None
+    for name in features:
+        if name == "force":
+            cols.append(demo.ee_force)
+        elif name == "torque":
+            cols.append(demo.ee_torque)
+        elif name == "position":
+            cols.append(demo.ee_pos)
+        elif name == "frame_position":
+            views = views or demo_in_frames(demo)
+            cols.extend(v.pos for v in views.values())
+        else:
+            raise ValueError(f"unknown DTW feature {name!r} (expected one of {FEATURES})")
+    return np.column_stack(cols)
+
+
+def standardise(series: list[np.ndarray]) -> list[np.ndarray]:
+    """Zero mean, unit variance per column over all series pooled (constant columns left centred)."""
+    pooled = np.concatenate(series, axis=0)
+    mean, std = pooled.mean(axis=0), pooled.std(axis=0)
+    std = np.where(std > 1e-12, std, 1.0)
+    return [(s - mean) / std for s in series]
+
+
+def decimate(x: np.ndarray, factor: int) -> np.ndarray:
+    """Moving average over ``factor`` samples, then every ``factor``-th sample (the last one kept)."""
+    if factor <= 1:
+        return x
+    from scipy.ndimage import uniform_filter1d
+
+    smooth = uniform_filter1d(x, size=factor, axis=0, mode="nearest")
+    idx = np.arange(0, x.shape[0], factor)
+    if idx[-1] != x.shape[0] - 1:
+        idx = np.append(idx, x.shape[0] - 1)
+    return smooth[idx]
+
+
+def _dtw(ref: np.ndarray, other: np.ndarray, band: float) -> tuple[list[tuple[int, int]], float]:
+    from tslearn.metrics import dtw_path
+
+    if band > 0:
+        radius = max(1, int(np.ceil(band * max(len(ref), len(other)))))
+        radius = max(radius, abs(len(ref) - len(other)) + 1)
+        return dtw_path(ref, other, global_constraint="sakoe_chiba", sakoe_chiba_radius=radius)
+    return dtw_path(ref, other)
+
+
+def path_to_index_map(path: list[tuple[int, int]], n_ref: int) -> np.ndarray:
+    """Mean matched index of the other series for each reference index (non-decreasing), shape (n_ref,)."""
+    pairs = np.asarray(path)
+    sums = np.bincount(pairs[:, 0], weights=pairs[:, 1], minlength=n_ref)
+    counts = np.bincount(pairs[:, 0], minlength=n_ref)
+    return np.maximum.accumulate(sums / counts)
+
+
+def upsample_index_map(coarse: np.ndarray, coarse_ref_idx: np.ndarray, coarse_demo_idx: np.ndarray,
+                       n_ref: int, n_demo: int) -> np.ndarray:
+    """Full-rate map from a decimated one.
+
+    ``coarse[j]`` is a fractional index into the decimated demo, whose samples sit at
+    full-rate indices ``coarse_demo_idx``; reference decimated sample ``j`` sits at
+    ``coarse_ref_idx[j]``. Returns, for each full-rate reference index, the full-rate
+    demo index (float, non-decreasing, from 0 to ``n_demo - 1``).
+    """
+    demo_full = np.interp(coarse, np.arange(coarse_demo_idx.size), coarse_demo_idx)
+    full = np.interp(np.arange(n_ref), coarse_ref_idx, demo_full)
+    full = np.clip(np.maximum.accumulate(full), 0, n_demo - 1)
+    full[0], full[-1] = 0.0, n_demo - 1.0
+    return full
+
+
+def warp_demo(demo: Demo, index_map: np.ndarray, rate_hz: float) -> Demo:
+    """Resample ``demo`` at fractional sample indices ``index_map`` onto the clock ``k / rate_hz``."""
+    from scipy.spatial.transform import Slerp
+
+    src = np.arange(demo.n_steps, dtype=np.float64)
+
+    def lin(x: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.interp(index_map, src, x[:, j]) for j in range(x.shape[1])])
+
+    def quat(q: np.ndarray) -> np.ndarray:
+        return sign_continuous(rotation_to_wxyz(Slerp(src, rotation_from_wxyz(q))(index_map)))
+
+    meta = dict(demo.meta)
+    meta["aligned"] = True
+    return Demo(
+        demo_id=demo.demo_id, t=np.arange(index_map.size) / rate_hz,
+        ee_pos=lin(demo.ee_pos), ee_quat=quat(demo.ee_quat), ee_force=lin(demo.ee_force),
+        ee_torque=lin(demo.ee_torque),
+        objects={n: ObjectTrack(pos=lin(o.pos), quat=quat(o.quat)) for n, o in demo.objects.items()},
+        meta=meta,
+    )
+
+
+def _medoid(feats: list[np.ndarray], band: float, ids: tuple[str, ...],
+            progress: Callable[[], None] | None) -> int:
+    n = len(feats)
+    dist = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            dist[i, j] = dist[j, i] = _dtw(feats[i], feats[j], band)[1]
+            if progress:
+                progress()
+    totals = dist.sum(axis=1)
+    best = int(np.argmin(totals))  # ties: the first in demo-id order
+    log.info("medoid %s (summed DTW distance %.3g)", ids[best], totals[best])
+    return best
+
+
+def align_demos(demos: DemoSet, options: AlignOptions = AlignOptions(),
+                progress: Callable[[], None] | None = None) -> Alignment:
+    """Align every demo onto a reference with DTW (see module docstring).
+
+    Parameters
+    ----------
+    demos : DemoSet
+        At least two demonstrations on a common rate.
+    options : AlignOptions
+    progress : callable, optional
+        Called once per DTW computed (for a progress bar).
+
+    Raises
+    ------
+    InputError
+        Fewer than two demos, or an unknown reference id.
+    """
+    if len(demos) < 2:
+        raise InputError(demos.source, f"alignment needs at least 2 demonstrations, got {len(demos)}")
+    rate = demos.rate_hz
+    factor = max(1, int(round(rate / options.dtw_rate_hz)))
+    feats_full = standardise([demo_features(d, options.features) for d in demos])
+    coarse_idx = []
+    for d in demos:
+        idx = np.arange(0, d.n_steps, factor)
+        coarse_idx.append(idx if idx[-1] == d.n_steps - 1 else np.append(idx, d.n_steps - 1))
+    feats = [decimate(f, factor) for f in feats_full]
+
+    if options.reference == "medoid":
+        ref_i = _medoid(feats, options.band, demos.ids, progress)
+        ref_name, ref_feat, ref_len, ref_coarse = demos.ids[ref_i], feats[ref_i], demos.demos[ref_i].n_steps, coarse_idx[ref_i]
+    elif options.reference == "dba":
+        from tslearn.barycenters import dtw_barycenter_averaging
+
+        ref_feat = dtw_barycenter_averaging(feats, max_iter=options.dba_iterations, random_state=0)
+        ref_name = "dba"
+        ref_len = int(round(np.median([d.n_steps for d in demos])))
+        ref_coarse = np.linspace(0, ref_len - 1, ref_feat.shape[0])
+    elif options.reference in demos.ids:
+        ref_i = demos.ids.index(options.reference)
+        ref_name, ref_feat, ref_len, ref_coarse = options.reference, feats[ref_i], demos.demos[ref_i].n_steps, coarse_idx[ref_i]
+    else:
+        raise InputError(demos.source, f"align.reference: {options.reference!r} is not 'medoid', 'dba' or one"
+                                       f" of the demo ids {list(demos.ids)}")
+
+    maps, dists, aligned = {}, {}, []
+    for d, f, cidx in zip(demos, feats, coarse_idx):
+        if d.demo_id == ref_name:
+            m = np.arange(ref_len, dtype=np.float64)
+            dists[d.demo_id] = 0.0
+        else:
+            path, dist = _dtw(ref_feat, f, options.band)
+            coarse_map = path_to_index_map(path, ref_feat.shape[0])
+            m = upsample_index_map(coarse_map, ref_coarse, cidx, ref_len, d.n_steps)
+            dists[d.demo_id] = float(dist)
+        if progress:
+            progress()
+        maps[d.demo_id] = m
+        aligned.append(warp_demo(d, m, rate))
+    return Alignment(aligned=DemoSet(tuple(aligned), source=demos.source), index_maps=maps,
+                     reference=ref_name, distances=dists, options=options, rate_hz=rate)

@@ -1,0 +1,223 @@
+"""The variance criteria of Pais et al. (eqs. 3–5), per frame, variable and axis.
+
+For aligned demonstrations ``X`` of one frame/variable/axis, shape (N, T):
+
+- ``var_trial[t] = Var_i X[i, t]``: variance across the N demonstrations at each
+  aligned sample (eq. 3: consistency across trials);
+- ``var_win[t] = mean_i Var X[i, t-h : t+h]``: variance within a window of
+  ``ω`` seconds around ``t`` in each demo, averaged over demos (eq. 4: change
+  within a demonstration);
+- ``C[t] = var_win_n[t] − var_trial_n[t]`` (eq. 5), from the normalised variances.
+
+Choices the paper leaves open
+-----------------------------
+- **Window edges.** The window is centred (``h = ω/2`` each side), not the
+  paper's forward ``t : t+ω``, so a change is attributed to when it happens, not
+  ω/2 earlier; near the ends it shrinks to the samples that exist.
+- **Normalisation.** Both variances are divided by one scale per *variable*
+  (position, force, …), shared by all frames and axes: the 99th percentile of
+  that variable's ``var_win`` over all frames, axes and samples — "a large
+  within-demonstration change" of the variable — and clipped to [0, 1]. The
+  scale comes from ``var_win`` alone because ``var_trial`` mostly measures how
+  far apart the experimenter placed the objects, which says nothing about the
+  task (with it in the scale, the spread of object layouts compressed every
+  position value to ≈ 0.02). Sharing the scale across frames keeps frames
+  comparable within a variable (``var_win`` summed over the axes does not
+  depend on a static frame's orientation), and a per-variable scale makes m²
+  and N² comparable. The percentile, not the maximum, keeps one force spike at
+  touchdown from compressing every other force value. ``C`` is then already in
+  [−1, 1] and is not rescaled again (rescaling each series by its own extreme
+  would destroy the comparison between series).
+- **Significance** (postulate (a): a variable must change within a
+  demonstration to matter). Each signal's noise variance is estimated from its
+  first differences, ``σ² = (1.4826 · MAD(ΔX))² / 2`` pooled over demos and
+  time (robust to motion, which moves the median little). A sample is
+  *significant* when ``var_win > κ σ²`` (``κ = significance``, default 9: the
+  in-window standard deviation exceeds three noise standard deviations). The
+  segmenter lets only significant variables win a vote.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lfdpipe.config import AXES
+from lfdpipe.frames import demo_in_frames, frame_names
+from lfdpipe.records import DemoSet
+
+VARIABLES = ("position", "force", "torque", "velocity")
+CRITERIA_SCHEMA = "lfdpipe.criteria/1"
+
+
+@dataclass(frozen=True)
+class CriteriaOptions:
+    """Parameters of :func:`compute_criteria` (the ``[criteria]`` section).
+
+    Attributes
+    ----------
+    variables : tuple of str
+        From :data:`VARIABLES`; ``velocity`` is the finite-difference EE velocity (m/s).
+    window_s : float
+        ω of ``var_win``, seconds.
+    scale_percentile : float
+        Percentile of a variable's ``var_win`` values that normalises it.
+    significance : float
+        κ: a sample is significant when ``var_win > κ × noise variance``.
+    """
+
+    variables: tuple[str, ...] = ("position", "force")
+    window_s: float = 1.0
+    scale_percentile: float = 99.0
+    significance: float = 9.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"variables": list(self.variables), "window_s": self.window_s,
+                "scale_percentile": self.scale_percentile, "significance": self.significance}
+
+
+@dataclass(frozen=True, eq=False)
+class Criteria:
+    """Variances and criteria on the aligned clock.
+
+    Arrays are indexed ``[frame, variable, axis, t]`` with ``frames``,
+    ``variables`` and axes ``x, y, z`` (of that frame).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,), s on the aligned clock
+    frames, variables : tuple of str
+    var_trial, var_win : ndarray, shape (F, V, 3, T)
+        Raw variances, unit² (m², N², ...).
+    var_trial_n, var_win_n : ndarray, shape (F, V, 3, T)
+        Normalised to [0, 1].
+    criterion : ndarray, shape (F, V, 3, T)
+        ``var_win_n − var_trial_n`` in [−1, 1].
+    significant : ndarray of bool, shape (F, V, 3, T)
+    scale : ndarray, shape (V,)
+        Normalisation scale per variable, unit².
+    noise_var : ndarray, shape (F, V, 3)
+        Estimated noise variance per signal, unit².
+    window : int
+        ω in samples (odd).
+    options : CriteriaOptions
+    """
+
+    t: np.ndarray
+    frames: tuple[str, ...]
+    variables: tuple[str, ...]
+    var_trial: np.ndarray
+    var_win: np.ndarray
+    var_trial_n: np.ndarray
+    var_win_n: np.ndarray
+    criterion: np.ndarray
+    significant: np.ndarray
+    scale: np.ndarray
+    noise_var: np.ndarray
+    window: int
+    options: CriteriaOptions
+
+    def index(self, frame: str, variable: str, axis: str) -> tuple[int, int, int]:
+        return self.frames.index(frame), self.variables.index(variable), AXES.index(axis)
+
+    def series(self, name: str, frame: str, variable: str, axis: str) -> np.ndarray:
+        """One time series, e.g. ``series("criterion", "grater", "force", "z")``, shape (T,)."""
+        f, v, a = self.index(frame, variable, axis)
+        return getattr(self, name)[f, v, a]
+
+    @property
+    def rate_hz(self) -> float:
+        return float(1.0 / np.median(np.diff(self.t)))
+
+
+def windowed_variance(x: np.ndarray, window: int) -> np.ndarray:
+    """Variance of ``x`` over a centred window of ``window`` samples, per row.
+
+    Near the ends the window shrinks to the samples that exist. Cumulative sums
+    of the row-centred data (centring avoids the cancellation error of the
+    naive ``E[x²] − E[x]²`` formula on offset data).
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., T)
+    window : int
+        Odd window length in samples (an even one is made odd by adding one).
+
+    Returns
+    -------
+    ndarray, shape (..., T)
+        Population variance (``ddof = 0``).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    half = int(window) // 2
+    T = x.shape[-1]
+    xc = x - x.mean(axis=-1, keepdims=True)
+    zeros = np.zeros(x.shape[:-1] + (1,))
+    s1 = np.concatenate([zeros, np.cumsum(xc, axis=-1)], axis=-1)
+    s2 = np.concatenate([zeros, np.cumsum(xc * xc, axis=-1)], axis=-1)
+    idx = np.arange(T)
+    lo = np.clip(idx - half, 0, T)
+    hi = np.clip(idx + half + 1, 0, T)
+    n = (hi - lo).astype(np.float64)
+    mean = (s1[..., hi] - s1[..., lo]) / n
+    var = (s2[..., hi] - s2[..., lo]) / n - mean * mean
+    return np.maximum(var, 0.0)
+
+
+def noise_variance(x: np.ndarray) -> float:
+    """Robust noise variance of signals ``x`` (N, T) from first differences (see module docstring)."""
+    d = np.diff(x, axis=-1).ravel()
+    mad = np.median(np.abs(d - np.median(d)))
+    return float((1.4826 * mad) ** 2 / 2.0)
+
+
+def signal_cube(demos: DemoSet, variables: tuple[str, ...]) -> tuple[tuple[str, ...], np.ndarray]:
+    """Stack the aligned demos' variables per frame: (frames, array of shape (F, V, 3, N, T))."""
+    frames = frame_names(demos.object_names)
+    lengths = {d.n_steps for d in demos}
+    if len(lengths) != 1:
+        raise ValueError(f"criteria need aligned demonstrations of one length, got lengths {sorted(lengths)}")
+    T = lengths.pop()
+    cube = np.empty((len(frames), len(variables), 3, len(demos), T))
+    dt = 1.0 / demos.rate_hz
+    for i, demo in enumerate(demos):
+        views = demo_in_frames(demo)
+        for f, frame in enumerate(frames):
+            view = views[frame]
+            for v, var in enumerate(variables):
+                values = np.gradient(view.pos, dt, axis=0) if var == "velocity" else view.variable(var)
+                cube[f, v, :, i, :] = values.T
+    return frames, cube
+
+
+def compute_criteria(demos: DemoSet, options: CriteriaOptions = CriteriaOptions()) -> Criteria:
+    """Eqs. 3–5 for every frame, variable and axis of aligned demonstrations.
+
+    Parameters
+    ----------
+    demos : DemoSet
+        Aligned: every demo has the same number of samples (``lfdpipe align``).
+    options : CriteriaOptions
+    """
+    for v in options.variables:
+        if v not in VARIABLES:
+            raise ValueError(f"criteria.variables: unknown variable {v!r} (expected one of {VARIABLES})")
+    frames, cube = signal_cube(demos, options.variables)
+    rate = demos.rate_hz
+    window = int(round(options.window_s * rate)) | 1
+    var_trial = cube.var(axis=3)                                   # (F, V, 3, T)
+    var_win = windowed_variance(cube, window).mean(axis=3)         # (F, V, 3, T)
+    noise = np.array([[[noise_variance(cube[f, v, a]) for a in range(3)]
+                       for v in range(cube.shape[1])] for f in range(cube.shape[0])])
+    scale = np.array([np.percentile(var_win[:, v], options.scale_percentile) for v in range(cube.shape[1])])
+    scale = np.where(scale > 0, scale, 1.0)
+    vt_n = np.clip(var_trial / scale[None, :, None, None], 0.0, 1.0)
+    vw_n = np.clip(var_win / scale[None, :, None, None], 0.0, 1.0)
+    return Criteria(
+        t=demos.demos[0].t.copy(), frames=frames, variables=tuple(options.variables),
+        var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
+        criterion=vw_n - vt_n, significant=var_win > options.significance * noise[..., None],
+        scale=scale, noise_var=noise, window=window, options=options,
+    )

@@ -1,0 +1,87 @@
+"""End-effector variables expressed in the base frame and in every object's frame.
+
+For an object ``o`` with pose ``(p_o, R_o)`` in the base frame (per sample),
+the EE variables in the object frame are
+
+- position ``p^o = R_oᵀ (p_ee − p_o)`` (m),
+- force ``F^o = R_oᵀ F`` and torque ``τ^o = R_oᵀ τ`` (N, N·m; directions only:
+  a wrench's reference point does not move with the frame),
+- orientation ``q^o = q_o⁻¹ ⊗ q_ee`` (``w, x, y, z``, sign-continuous).
+
+The base frame ``RF_0`` is named ``"base"``; its variables are the recorded ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfdpipe.records import Demo
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
+
+BASE = "base"
+
+
+@dataclass(frozen=True, eq=False)
+class FrameView:
+    """EE variables of one demo in one frame.
+
+    Attributes
+    ----------
+    pos : ndarray, shape (n, 3), m
+    quat : ndarray, shape (n, 4), (w, x, y, z)
+    force : ndarray, shape (n, 3), N
+    torque : ndarray, shape (n, 3), N·m
+    """
+
+    pos: np.ndarray
+    quat: np.ndarray
+    force: np.ndarray
+    torque: np.ndarray
+
+    def variable(self, name: str) -> np.ndarray:
+        """``"position"``, ``"force"`` or ``"torque"``, shape (n, 3)."""
+        if name == "position":
+            return self.pos
+        if name == "force":
+            return self.force
+        if name == "torque":
+            return self.torque
+        raise KeyError(name)
+
+
+def to_frame(obj_pos: np.ndarray, obj_quat: np.ndarray, ee_pos: np.ndarray, ee_quat: np.ndarray,
+             force: np.ndarray, torque: np.ndarray) -> FrameView:
+    """Express EE pose and wrench (base frame) in an object frame (see module docstring).
+
+    All inputs have shape (n, 3) or (n, 4) and are per-sample.
+    """
+    rot_o = rotation_from_wxyz(obj_quat)
+    inv = rot_o.inv()
+    pos = inv.apply(np.asarray(ee_pos, dtype=np.float64) - obj_pos)
+    quat = sign_continuous(rotation_to_wxyz(inv * rotation_from_wxyz(ee_quat)))
+    return FrameView(pos=pos, quat=quat, force=inv.apply(np.array(force, dtype=np.float64)),
+                     torque=inv.apply(np.array(torque, dtype=np.float64)))
+
+
+def from_frame(obj_pos: np.ndarray, obj_quat: np.ndarray, view: FrameView) -> FrameView:
+    """The inverse of :func:`to_frame`: object-frame variables back to the base frame."""
+    rot_o = rotation_from_wxyz(obj_quat)
+    pos = rot_o.apply(np.array(view.pos, dtype=np.float64)) + obj_pos
+    quat = sign_continuous(rotation_to_wxyz(rot_o * rotation_from_wxyz(view.quat)))
+    return FrameView(pos=pos, quat=quat, force=rot_o.apply(np.array(view.force, dtype=np.float64)),
+                     torque=rot_o.apply(np.array(view.torque, dtype=np.float64)))
+
+
+def frame_names(object_names: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """Candidate frames of a task: ``"base"`` then the objects in configuration order."""
+    return (BASE, *object_names)
+
+
+def demo_in_frames(demo: Demo) -> dict[str, FrameView]:
+    """The demo's EE variables in ``"base"`` and in every object frame."""
+    views = {BASE: FrameView(pos=demo.ee_pos, quat=demo.ee_quat, force=demo.ee_force, torque=demo.ee_torque)}
+    for name, track in demo.objects.items():
+        views[name] = to_frame(track.pos, track.quat, demo.ee_pos, demo.ee_quat, demo.ee_force, demo.ee_torque)
+    return views

@@ -1,0 +1,248 @@
+"""Task constraints and segmentation from the criteria (Pais et al., Algorithm 1).
+
+On the aligned clock the segmenter decides, at every sample, the reference
+frame and, in that frame, the variable of interest per axis; a state boundary
+is placed wherever either decision changes, short states are merged, and every
+state gets its stiffness modulation factor ``λ_d = C(x_d) − C(F_d)`` (eq. 6).
+
+Decisions, and where they differ from the letter of the paper
+-------------------------------------------------------------
+- **Frame score.** The paper takes, at each sample, the single largest
+  criterion over all frames, variables and axes. That maximum depends on how a
+  frame's axes happen to line up with the motion (the same contact force reads
+  larger on an axis it is aligned with). Here a frame scores the *sum* of the
+  criteria of its significant variables over all axes, which for a static frame
+  does not depend on its orientation: the frame is chosen for how consistent
+  across trials the task's variables are in it. Insignificant variables
+  (``criteria.significant``) add nothing.
+- **Votes.** The paper votes in disjoint blocks ``t = 1 : ω : T``, which puts
+  every boundary on a block edge. Here every sample gets the majority of the
+  per-sample winners over a centred sliding window (ω1 = ``frame_window_s`` for
+  the frame, ω2 = ``variable_window_s`` for the variables), so boundaries fall
+  where the evidence changes. Ties go to the earlier label: ``base`` before the
+  objects (in configuration order), ``position`` before ``force``. At the ends
+  the window is clipped.
+- **Variable of interest.** In the voted frame and for each axis, the variable
+  with the largest criterion among those that are significant at that sample;
+  when none is significant (nothing changes on that axis), position — the
+  variable a compliant controller holds by default.
+- **No over-segmentation.** Boundaries are the union of frame and variable
+  changes. Then, while a state is shorter than ``min_state_s``, the shortest one
+  is merged into a neighbour: the one with the same variables on every axis if
+  there is one (the same motion continuing, e.g. a reach whose source frame
+  hands over to its target frame half-way), else the one with more axes in
+  common, else the longer one. States with identical constraints that end up
+  adjacent are joined.
+- **A state's frame** is the frame voted over its last ω1 seconds: the frame in
+  which its end point — the attractor the controller will aim at — is most
+  consistent (the paper encodes a motion in "the attractor's reference frame").
+- **λ** per axis is the mean over the state of ``C(x_d) − C(F_d)`` in the
+  state's frame; the per-sample series stays in the criteria table for the
+  stiffness model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from lfdpipe.config import AXES
+from lfdpipe.criteria import Criteria
+
+SEGMENTS_SCHEMA = "lfdpipe.segments/1"
+
+
+@dataclass(frozen=True)
+class SegmentOptions:
+    """Parameters of :func:`segment` (the ``[segment]`` section); windows in seconds."""
+
+    frame_window_s: float = 2.0
+    variable_window_s: float = 3.0
+    min_state_s: float = 2.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"frame_window_s": self.frame_window_s, "variable_window_s": self.variable_window_s,
+                "min_state_s": self.min_state_s}
+
+
+@dataclass(frozen=True)
+class State:
+    """One state of the task on the aligned clock.
+
+    ``start_index`` inclusive, ``end_index`` exclusive (aligned samples); ``start``
+    and ``end`` in aligned seconds; ``variables`` and ``lam`` per axis ``x, y, z``
+    of ``frame``.
+    """
+
+    index: int
+    start_index: int
+    end_index: int
+    start: float
+    end: float
+    frame: str
+    variables: Mapping[str, str]
+    lam: Mapping[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "start": self.start, "end": self.end, "start_index": self.start_index,
+                "end_index": self.end_index, "frame": self.frame, "variables": dict(self.variables),
+                "lambda": dict(self.lam)}
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """The states, and the per-sample decisions they came from.
+
+    Attributes
+    ----------
+    frames : tuple of str
+    states : tuple of State
+    frame_label : ndarray of int, shape (T,)
+        Voted frame (index into ``frames``) per aligned sample.
+    variable_label : ndarray of int, shape (3, T)
+        Voted variable (index into ``variables``) per axis of the voted frame.
+    variables : tuple of str
+    options : SegmentOptions
+    """
+
+    frames: tuple[str, ...]
+    variables: tuple[str, ...]
+    states: tuple[State, ...]
+    frame_label: np.ndarray
+    variable_label: np.ndarray
+    options: SegmentOptions = field(default_factory=SegmentOptions)
+
+    @property
+    def boundaries(self) -> list[int]:
+        """Interior state changes, aligned sample indices."""
+        return [s.start_index for s in self.states[1:]]
+
+
+def sliding_majority(labels: np.ndarray, n_classes: int, window: int) -> np.ndarray:
+    """Majority label over a centred window of ``window`` samples (ties → lower label)."""
+    onehot = np.eye(n_classes)[labels]
+    counts = uniform_filter1d(onehot, size=max(1, window), axis=0, mode="nearest")
+    # round away float noise of the running mean so that exact ties really tie
+    return np.round(counts, 9).argmax(axis=1)
+
+
+def frame_scores(crit: Criteria) -> np.ndarray:
+    """Per frame and sample: sum of the criteria of its significant variables over all axes, (F, T)."""
+    return np.where(crit.significant, crit.criterion, 0.0).sum(axis=(1, 2))
+
+
+def vote_frames(crit: Criteria, window: int) -> np.ndarray:
+    """Voted frame index per sample, shape (T,)."""
+    return sliding_majority(frame_scores(crit).argmax(axis=0), len(crit.frames), window)
+
+
+def vote_variables(crit: Criteria, frame_label: np.ndarray, window: int) -> np.ndarray:
+    """Voted variable index per axis and sample in the voted frame, shape (3, T)."""
+    T = crit.t.size
+    cols = np.arange(T)
+    c = crit.criterion[frame_label, :, :, cols]          # (T, V, 3)
+    sig = crit.significant[frame_label, :, :, cols]      # (T, V, 3)
+    masked = np.where(sig, c, -np.inf)
+    any_sig = sig.any(axis=1)                            # (T, 3)
+    winner = np.where(any_sig, masked.argmax(axis=1), crit.variables.index("position")
+                      if "position" in crit.variables else 0)
+    return np.stack([sliding_majority(winner[:, a], len(crit.variables), window) for a in range(3)])
+
+
+def _runs(keys: list[tuple]) -> list[tuple[int, int]]:
+    bounds = [0] + [i for i in range(1, len(keys)) if keys[i] != keys[i - 1]] + [len(keys)]
+    return list(zip(bounds[:-1], bounds[1:]))
+
+
+@dataclass
+class _Span:
+    start: int
+    end: int
+    variables: tuple[int, ...]  # variable index per axis
+
+    @property
+    def length(self) -> int:
+        return self.end - self.start
+
+
+def merge_short(spans: list[_Span], min_len: int) -> list[_Span]:
+    """Merge spans shorter than ``min_len`` samples, shortest first (see module docstring).
+
+    A short span joins the neighbour with the same variables on every axis, else
+    the one with more axes in common, else the longer one, else the later one;
+    the merged span keeps that neighbour's variables.
+    """
+    spans = [_Span(s.start, s.end, s.variables) for s in spans]
+    while len(spans) > 1:
+        i = min(range(len(spans)), key=lambda k: (spans[k].length, k))
+        if spans[i].length >= min_len:
+            break
+        short = spans[i]
+
+        def preference(j: int) -> tuple:
+            other = spans[j]
+            common = sum(p == q for p, q in zip(other.variables, short.variables))
+            return (other.variables == short.variables, common, other.length, j)
+
+        j = max((k for k in (i - 1, i + 1) if 0 <= k < len(spans)), key=preference)
+        lo, hi = min(i, j), max(i, j)
+        spans[lo:hi + 1] = [_Span(spans[lo].start, spans[hi].end, spans[j].variables)]
+    return spans
+
+
+def segment(crit: Criteria, options: SegmentOptions = SegmentOptions()) -> Segmentation:
+    """Algorithm 1 on the criteria of aligned demonstrations (see module docstring)."""
+    rate = crit.rate_hz
+    T = crit.t.size
+    w1 = max(1, int(round(options.frame_window_s * rate)))
+    w2 = max(1, int(round(options.variable_window_s * rate)))
+    frame_label = vote_frames(crit, w1)
+    var_label = vote_variables(crit, frame_label, w2)
+    keys = [(int(frame_label[t]), *map(int, var_label[:, t])) for t in range(T)]
+    spans = merge_short([_Span(a, b, keys[a][1:]) for a, b in _runs(keys)],
+                        max(1, int(round(options.min_state_s * rate))))
+
+    def frame_of(span: _Span) -> int:
+        tail = frame_label[max(span.start, span.end - w1):span.end]
+        return int(np.bincount(tail, minlength=len(crit.frames)).argmax())
+
+    # join neighbours that ended up with identical constraints
+    joined: list[_Span] = []
+    for span in spans:
+        if joined and (frame_of(joined[-1]), joined[-1].variables) == (frame_of(span), span.variables):
+            joined[-1].end = span.end
+        else:
+            joined.append(span)
+
+    pos = crit.variables.index("position") if "position" in crit.variables else None
+    force = crit.variables.index("force") if "force" in crit.variables else None
+    states = []
+    for k, span in enumerate(joined):
+        a, b, f = span.start, span.end, frame_of(span)
+        variables = {ax: crit.variables[span.variables[i]] for i, ax in enumerate(AXES)}
+        lam = {}
+        for i, ax in enumerate(AXES):
+            if pos is None or force is None:
+                lam[ax] = float("nan")
+                continue
+            diff = crit.criterion[f, pos, i, a:b] - crit.criterion[f, force, i, a:b]
+            lam[ax] = round(float(diff.mean()), 6)
+        states.append(State(index=k, start_index=a, end_index=b, start=round(a / rate, 6),
+                            end=round(b / rate, 6), frame=crit.frames[f], variables=variables, lam=lam))
+    return Segmentation(frames=crit.frames, variables=crit.variables, states=tuple(states),
+                        frame_label=frame_label, variable_label=var_label, options=options)
+
+
+def segments_document(seg: Segmentation, demo_boundaries_s: Mapping[str, list[float]],
+                      provenance: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``segments.json`` document (schema ``lfdpipe.segments/1``)."""
+    return {
+        "schema": SEGMENTS_SCHEMA,
+        "frames": list(seg.frames),
+        "states": [s.to_dict() for s in seg.states],
+        "demos": {d: {"boundaries_s": [round(float(b), 6) for b in bs]} for d, bs in demo_boundaries_s.items()},
+        "provenance": dict(provenance),
+    }
