@@ -1,0 +1,705 @@
+"""Record a simulated run (:class:`~lfdpipe.sim.trace.SimTrace`) as a lab-rig ROS 2 MCAP file.
+
+:func:`record_mcap` turns the ground-truth time series of one run into the
+streams a KUKA LWR + OptiTrack rig would log — each at its own rate, with
+sample-time jitter, transport latency, F/T sensor noise and bias, motion-capture
+noise and short tracking dropouts — and writes them as one ROS 2 (CDR) MCAP
+file that ``lfdpipe ingest`` reads with the ``[ingest]`` section of
+``pipelines/grating.toml`` unchanged. :func:`read_ground_truth` reads the
+evaluation-only ``/lfd/*`` topics back.
+
+Topics (defaults of :class:`RigConfig`)
+--------------------------------------
+Sensor streams, what learning stages read:
+
+============================  ==================================  ==========
+topic                         type                                rate
+============================  ==================================  ==========
+``/lwr/ee_pose``              ``geometry_msgs/msg/PoseStamped``   100 Hz
+``/lwr/ee_wrench``            ``geometry_msgs/msg/WrenchStamped`` 100 Hz
+``/lwr/joint_states``         ``sensor_msgs/msg/JointState``      100 Hz
+``/optitrack/grater``         ``geometry_msgs/msg/PoseStamped``   120 Hz
+``/optitrack/bowl``           ``geometry_msgs/msg/PoseStamped``   120 Hz
+============================  ==================================  ==========
+
+Ground truth, for evaluation only (``std_msgs/msg/String``; no learning stage
+reads them): ``/lfd/phase`` (100 Hz, the teacher's phase label), ``/lfd/passes``
+(one JSON :class:`~lfdpipe.sim.trace.PassEvent` per pass, at its ``t_end``),
+``/lfd/vegetable`` and ``/lfd/scenario`` (one JSON message each at the start),
+``/lfd/metrics`` (one JSON :class:`~lfdpipe.sim.trace.RunMetrics` as the last
+message of the file) and ``/lfd/recording`` (one JSON message at the start:
+epoch, the rig configuration, the drawn F/T bias and the mocap dropout
+intervals — provenance of the recording itself).
+
+Clocks
+------
+Simulation time ``t`` (s, from ``trace.t``) maps to ``header.stamp = epoch_ns +
+round(t · 1e9)``. Each sensor stream is sampled at ``k / rate`` plus a uniform
+jitter of ±``jitter`` periods (the first sample exactly at ``trace.t[0]``, so
+the ingested demo's ``t = 0`` is simulation time ``trace.t[0]``); the values are
+those of the trace at the jittered time (linear interpolation, slerp for
+orientations). The MCAP log time is ``stamp + latency``, the latency drawn
+per message from ``latency_s``. Ground-truth messages carry no latency: their
+log time *is* their simulation time on the stamp clock (``/lfd/phase`` at exact
+multiples of ``1 / phase_hz``, no jitter), so ``(log_time - epoch_ns) / 1e9`` is
+the simulation time, the clock of the ingested demo.
+
+Noise
+-----
+- F/T: per recording a constant bias ~ N(0, ``force_bias_n``) per force axis and
+  N(0, ``torque_bias_nm``) per torque axis, plus white Gaussian noise
+  ``force_noise_n`` / ``torque_noise_nm`` per sample and axis, in the sensor's
+  reporting frame (``wrench_frame``).
+- Mocap: position noise N(0, ``mocap_pos_noise_m``) per axis; orientation noise
+  a rotation vector, applied in the world frame, N(0, σ) per axis with
+  σ = ``mocap_rot_noise_deg`` / √3, so that its RMS angle is ``mocap_rot_noise_deg``. Per object, 0–2 (``mocap_dropouts``) interior dropouts of
+  0.05–0.3 s (``dropout_s``), at least ``dropout_margin_s`` from either end,
+  never overlapping (each in its own equal slot of the recording), during
+  which no message is written — shorter than the ingest ``max_gap_s`` of 0.5 s,
+  so ingest fills and counts them (``demo.meta["streams"][name]["gaps_filled"]``).
+- Robot pose and joint states: noise-free (encoder-based, as the LWR reports).
+
+Determinism: the same trace, configuration, ``epoch_ns`` and generator state
+give the same bytes (the draws happen in a fixed order; JSON is written with
+sorted keys; see :mod:`lfdpipe.ros2msg` for the writer's guarantees).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from lfdpipe.errors import ConfigError, InputError, LfdpipeError
+from lfdpipe.rotations import (
+    rotation_from_wxyz,
+    rotation_to_wxyz,
+    sign_continuous,
+    wxyz_to_xyzw,
+)
+from lfdpipe.sim.trace import PHASE_LABELS, PassEvent, RunMetrics, SimTrace
+
+__all__ = [
+    "GroundTruth",
+    "RecordError",
+    "RigConfig",
+    "RigConfigError",
+    "read_ground_truth",
+    "record_mcap",
+]
+
+NS_PER_S = 1_000_000_000
+_JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6", "j7")  # = lfdpipe.sim.scene.ARM_JOINTS
+_WRENCH_FRAMES = ("base", "ee")
+_COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+class RigConfigError(ConfigError, ValueError):
+    """A :class:`RigConfig` field is out of range (the message names it and its value)."""
+
+    def __init__(self, message: str):
+        super().__init__(None, message)
+
+
+class RecordError(LfdpipeError, ValueError):
+    """A trace cannot be recorded with the given rig (e.g. an object it lacks)."""
+
+
+def _pair(value: Any, name: str, kind: type = float) -> tuple:
+    try:
+        lo, hi = value
+        lo, hi = kind(lo), kind(hi)
+    except (TypeError, ValueError):
+        raise RigConfigError(f"RigConfig.{name}: expected a pair (low, high), got {value!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+        raise RigConfigError(f"RigConfig.{name}: expected finite low <= high, got {value!r}")
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    """Rates, noise levels, timing and topic names of the simulated lab rig.
+
+    Parameters
+    ----------
+    pose_hz, wrench_hz, joint_hz, mocap_hz : float
+        Rates of the EE pose, F/T, joint-state and motion-capture streams, Hz.
+    phase_hz : float
+        Rate of the ``/lfd/phase`` ground-truth labels, Hz.
+    jitter : float
+        Sample-time jitter, uniform in ±``jitter`` sample periods, in [0, 0.25].
+    latency_s : (float, float)
+        Transport latency range (uniform per message), s: log time - header stamp.
+    force_noise_n, torque_noise_nm : float
+        σ of the white F/T noise per axis, N and N·m.
+    force_bias_n, torque_bias_nm : float
+        σ of the constant per-recording F/T bias per axis, N and N·m.
+    wrench_frame : {"base", "ee"}
+        Frame the wrench is reported in (``header.frame_id``): the base frame, or
+        the flange frame ``ee`` (a wrist sensor; the pipeline's
+        ``ingest.ee.wrench_frame`` must then be ``"ee"``).
+    mocap_pos_noise_m : float
+        σ of the mocap position noise per axis, m.
+    mocap_rot_noise_deg : float
+        RMS angle of the mocap orientation noise, degrees (a Gaussian rotation
+        vector with σ = this / √3 per axis).
+    mocap_dropouts : (int, int)
+        Inclusive range of the number of dropouts per object and recording.
+    dropout_s : (float, float)
+        Range of a dropout's length, s (keep it below the ingest ``max_gap_s``).
+    dropout_margin_s : float
+        No dropout starts within this time of either end of the recording, s.
+    frame_id : str
+        ``header.frame_id`` of poses and base-frame wrenches.
+    joint_names : tuple of str
+        ``JointState.name``, one per column of ``trace.joint_pos``.
+    ee_pose_topic, wrench_topic, joint_topic : str
+    object_topics : tuple of (name, topic)
+        Mocap topic per object of ``trace.objects``; a mapping is accepted.
+        Objects of the trace not listed here are not recorded.
+    phase_topic, passes_topic, vegetable_topic, metrics_topic, scenario_topic, recording_topic : str
+        Ground-truth topics.
+    compression : {"zstd", "lz4", "none"}
+        MCAP chunk compression.
+
+    Raises
+    ------
+    RigConfigError
+        A value out of range, a duplicate or malformed topic name.
+    """
+
+    pose_hz: float = 100.0
+    wrench_hz: float = 100.0
+    joint_hz: float = 100.0
+    mocap_hz: float = 120.0
+    phase_hz: float = 100.0
+    jitter: float = 0.02
+    latency_s: tuple[float, float] = (0.001, 0.004)
+    force_noise_n: float = 0.1
+    torque_noise_nm: float = 0.005
+    force_bias_n: float = 0.1
+    torque_bias_nm: float = 0.005
+    wrench_frame: str = "base"
+    mocap_pos_noise_m: float = 0.0003
+    mocap_rot_noise_deg: float = 0.1
+    mocap_dropouts: tuple[int, int] = (0, 2)
+    dropout_s: tuple[float, float] = (0.05, 0.3)
+    dropout_margin_s: float = 0.5
+    frame_id: str = "base"
+    joint_names: tuple[str, ...] = _JOINT_NAMES
+    ee_pose_topic: str = "/lwr/ee_pose"
+    wrench_topic: str = "/lwr/ee_wrench"
+    joint_topic: str = "/lwr/joint_states"
+    object_topics: tuple[tuple[str, str], ...] = (("grater", "/optitrack/grater"),
+                                                  ("bowl", "/optitrack/bowl"))
+    phase_topic: str = "/lfd/phase"
+    passes_topic: str = "/lfd/passes"
+    vegetable_topic: str = "/lfd/vegetable"
+    metrics_topic: str = "/lfd/metrics"
+    scenario_topic: str = "/lfd/scenario"
+    recording_topic: str = "/lfd/recording"
+    compression: str = "zstd"
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for name in ("pose_hz", "wrench_hz", "joint_hz", "mocap_hz", "phase_hz"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise RigConfigError(f"RigConfig.{name}: expected a positive rate in Hz, got {value!r}")
+            set_(self, name, float(value))
+        for name in ("jitter", "force_noise_n", "torque_noise_nm", "force_bias_n", "torque_bias_nm",
+                     "mocap_pos_noise_m", "mocap_rot_noise_deg", "dropout_margin_s"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise RigConfigError(f"RigConfig.{name}: expected a non-negative number, got {value!r}")
+            set_(self, name, float(value))
+        if self.jitter > 0.25:
+            raise RigConfigError(f"RigConfig.jitter: expected at most 0.25 sample periods, got {self.jitter}")
+        set_(self, "latency_s", _pair(self.latency_s, "latency_s"))
+        if self.latency_s[0] < 0:
+            raise RigConfigError(f"RigConfig.latency_s: expected non-negative seconds, got {self.latency_s}")
+        set_(self, "dropout_s", _pair(self.dropout_s, "dropout_s"))
+        if self.dropout_s[0] <= 0:
+            raise RigConfigError(f"RigConfig.dropout_s: expected positive seconds, got {self.dropout_s}")
+        counts = self.mocap_dropouts
+        if not (isinstance(counts, (tuple, list)) and len(counts) == 2
+                and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in counts)):
+            raise RigConfigError(f"RigConfig.mocap_dropouts: expected two integers (low, high), got {counts!r}")
+        set_(self, "mocap_dropouts", _pair(counts, "mocap_dropouts", int))
+        if self.mocap_dropouts[0] < 0:
+            raise RigConfigError(f"RigConfig.mocap_dropouts: expected counts >= 0, got {self.mocap_dropouts}")
+        if self.wrench_frame not in _WRENCH_FRAMES:
+            raise RigConfigError(f"RigConfig.wrench_frame: expected one of {_WRENCH_FRAMES},"
+                                 f" got {self.wrench_frame!r}")
+        if self.compression not in _COMPRESSIONS:
+            raise RigConfigError(f"RigConfig.compression: expected one of {_COMPRESSIONS},"
+                                 f" got {self.compression!r}")
+        if not isinstance(self.frame_id, str) or "\0" in self.frame_id:
+            raise RigConfigError(f"RigConfig.frame_id: expected a str, got {self.frame_id!r}")
+        names = tuple(self.joint_names) if not isinstance(self.joint_names, str) else ()
+        if not names or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+            raise RigConfigError(f"RigConfig.joint_names: expected distinct non-empty names,"
+                                 f" got {self.joint_names!r}")
+        set_(self, "joint_names", names)
+        objects = self.object_topics
+        items = list(objects.items()) if isinstance(objects, Mapping) else list(objects)
+        try:
+            pairs = tuple((str(n), t) for n, t in items)
+        except (TypeError, ValueError):
+            raise RigConfigError(f"RigConfig.object_topics: expected (name, topic) pairs, got {objects!r}") from None
+        if len({n for n, _t in pairs}) != len(pairs):
+            raise RigConfigError(f"RigConfig.object_topics: duplicate object name in {pairs!r}")
+        set_(self, "object_topics", pairs)
+        topics = [(f.name, getattr(self, f.name)) for f in fields(self) if f.name.endswith("_topic")]
+        topics += [(f"object_topics[{n!r}]", t) for n, t in pairs]
+        for name, topic in topics:
+            if not isinstance(topic, str) or not topic.startswith("/") or len(topic) < 2:
+                raise RigConfigError(f"RigConfig.{name}: expected a topic name starting with '/', got {topic!r}")
+        seen: dict[str, str] = {}
+        for name, topic in topics:
+            if topic in seen:
+                raise RigConfigError(f"RigConfig.{name}: topic {topic!r} is already used by {seen[topic]}")
+            seen[topic] = name
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict (tuples as lists, ``object_topics`` as a dict)."""
+        d = asdict(self)
+        d["object_topics"] = dict(self.object_topics)
+        return _plain(d)
+
+
+# ---------------------------------------------------------------------------
+# helpers
+
+
+def _plain(obj: Any) -> Any:
+    """JSON-able copy: numpy → Python, tuples → lists, non-finite floats → ``None``."""
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    if obj is None or isinstance(obj, str):
+        return obj
+    if hasattr(obj, "to_dict"):
+        return _plain(obj.to_dict())
+    return str(obj)
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), ensure_ascii=False,
+                      allow_nan=False)
+
+
+def _sample_times(t0: float, t1: float, rate: float, jitter: float, rng: np.random.Generator) -> np.ndarray:
+    """Sample times at ``rate`` over [t0, t1] with ±``jitter`` periods of uniform jitter; first at t0, s."""
+    n = math.floor((t1 - t0) * rate + 1e-9) + 1
+    t = t0 + (np.arange(n) + rng.uniform(-jitter, jitter, n)) / rate
+    t[0] = t0
+    return np.clip(t, t0, t1)
+
+
+def _interp(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(t, t_src, x[:, j]) for j in range(x.shape[1])])
+
+
+def _slerp(t_src: np.ndarray, quat_wxyz: np.ndarray, t: np.ndarray) -> Rotation:
+    return Slerp(t_src, rotation_from_wxyz(quat_wxyz))(t)
+
+
+def _stamps(epoch_ns: int, t: np.ndarray) -> np.ndarray:
+    return epoch_ns + np.round(t * NS_PER_S).astype(np.int64)
+
+
+def _latency(rng: np.random.Generator, n: int, rig: RigConfig) -> np.ndarray:
+    return np.round(rng.uniform(rig.latency_s[0], rig.latency_s[1], n) * NS_PER_S).astype(np.int64)
+
+
+def _dropouts(t0: float, t1: float, rig: RigConfig, rng: np.random.Generator) -> list[tuple[float, float]]:
+    """Non-overlapping dropout intervals (start, end), s: one per equal slot of the interior.
+
+    Always draws the same number of values for a given count, so that the
+    generator state after this call does not depend on the trace length.
+    """
+    lo, hi = rig.mocap_dropouts
+    count = int(rng.integers(lo, hi + 1))
+    lengths = rng.uniform(rig.dropout_s[0], rig.dropout_s[1], count)
+    offsets = rng.uniform(0.0, 1.0, count)
+    if count == 0:
+        return []
+    a, b = t0 + rig.dropout_margin_s, t1 - rig.dropout_margin_s
+    slot = (b - a) / count
+    separation = max(0.1, 4.0 / rig.mocap_hz)  # keeps neighbouring dropouts apart
+    out = []
+    for k in range(count):
+        room = slot - lengths[k] - separation
+        if room < 0:  # recording too short for this dropout
+            continue
+        start = a + k * slot + offsets[k] * room
+        out.append((float(start), float(start + lengths[k])))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# recorder
+
+
+def _check_trace(trace: SimTrace, rig: RigConfig, path: Path) -> None:
+    t = np.asarray(trace.t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise RecordError(path, "trace.t: expected at least 2 finite, strictly increasing times")
+    if trace.joint_pos.shape[1] != len(rig.joint_names):
+        raise RecordError(path, f"trace.joint_pos has {trace.joint_pos.shape[1]} columns but"
+                                f" RigConfig.joint_names has {len(rig.joint_names)}")
+    for name, _topic in rig.object_topics:
+        if name not in trace.objects:
+            raise RecordError(path, f"RigConfig.object_topics names object {name!r}, the trace has"
+                                    f" {sorted(trace.objects)}")
+    bad = np.setdiff1d(np.unique(trace.phase), np.arange(len(PHASE_LABELS)))
+    if bad.size:
+        raise RecordError(path, f"trace.phase: indices {bad.tolist()} are not in PHASE_LABELS {PHASE_LABELS}")
+
+
+def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generator, *,
+                rig: RigConfig = RigConfig(), epoch_ns: int) -> Path:
+    """Write one demonstration as a ROS 2 MCAP file, the way the lab rig would log it.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        Output ``.mcap`` file; its folder is created. Written atomically: to a
+        temporary file in the same folder, then ``os.replace``.
+    trace : SimTrace
+        Ground truth of the run (base frame, m, N, N·m, rad; quaternions w, x, y, z).
+    rng : numpy.random.Generator
+        Every random draw (jitter, latency, noise, bias, dropouts) comes from it.
+    rig : RigConfig
+        Rates, noise, timing, topic names.
+    epoch_ns : int
+        Absolute time of simulation time 0, ns (``header.stamp`` clock).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    RecordError
+        The trace lacks an object of ``rig.object_topics``, or has unusable times.
+    InputError
+        The writer rejects a value (e.g. stamps not fitting int32 seconds).
+
+    Notes
+    -----
+    See the module docstring for the topics, clocks and noise model. Messages
+    are written in log-time order (ties: ground truth first, then by stream);
+    the same inputs and generator state give the same bytes.
+    """
+    from lfdpipe.ros2msg import Ros2McapWriter
+
+    path = Path(path)
+    if isinstance(epoch_ns, bool) or not isinstance(epoch_ns, (int, np.integer)):
+        raise RecordError(path, f"epoch_ns: expected an integer number of nanoseconds, got {epoch_ns!r}")
+    epoch_ns = int(epoch_ns)
+    _check_trace(trace, rig, path)
+    t_src = np.asarray(trace.t, dtype=float)
+    t0, t1 = float(t_src[0]), float(t_src[-1])
+
+    # Draw order is part of the determinism contract: bias, pose, wrench, joints, objects.
+    bias_f = rng.normal(0.0, rig.force_bias_n, 3)
+    bias_t = rng.normal(0.0, rig.torque_bias_nm, 3)
+
+    streams: list[tuple[str, np.ndarray, np.ndarray, list]] = []  # (kind, stamps, logs, rows)
+
+    # EE pose
+    t_p = _sample_times(t0, t1, rig.pose_hz, rig.jitter, rng)
+    s_p = _stamps(epoch_ns, t_p)
+    pos = _interp(t_src, trace.ee_pos, t_p)
+    quat = sign_continuous(rotation_to_wxyz(_slerp(t_src, trace.ee_quat, t_p)))
+    streams.append(("ee_pose", s_p, s_p + _latency(rng, t_p.size, rig),
+                    np.column_stack([pos, wxyz_to_xyzw(quat)]).tolist()))
+
+    # F/T
+    t_w = _sample_times(t0, t1, rig.wrench_hz, rig.jitter, rng)
+    s_w = _stamps(epoch_ns, t_w)
+    l_w = s_w + _latency(rng, t_w.size, rig)
+    force = _interp(t_src, trace.ee_force, t_w)
+    torque = _interp(t_src, trace.ee_torque, t_w)
+    if rig.wrench_frame == "ee":
+        rot = _slerp(t_src, trace.ee_quat, t_w)
+        force, torque = rot.inv().apply(force), rot.inv().apply(torque)
+    force = force + bias_f + rng.normal(0.0, rig.force_noise_n, force.shape)
+    torque = torque + bias_t + rng.normal(0.0, rig.torque_noise_nm, torque.shape)
+    streams.append(("ee_wrench", s_w, l_w, np.column_stack([force, torque]).tolist()))
+
+    # joint states
+    t_j = _sample_times(t0, t1, rig.joint_hz, rig.jitter, rng)
+    s_j = _stamps(epoch_ns, t_j)
+    l_j = s_j + _latency(rng, t_j.size, rig)
+    q = _interp(t_src, trace.joint_pos, t_j).tolist()
+    qd = _interp(t_src, trace.joint_vel, t_j).tolist()
+    tau = _interp(t_src, trace.joint_torque, t_j).tolist()
+    streams.append(("joints", s_j, l_j, list(zip(q, qd, tau))))
+
+    # motion capture
+    dropouts: dict[str, list[tuple[float, float]]] = {}
+    for name, _topic in rig.object_topics:
+        obj_pos, obj_quat = trace.objects[name]
+        t_m = _sample_times(t0, t1, rig.mocap_hz, rig.jitter, rng)
+        latency = _latency(rng, t_m.size, rig)
+        gaps = _dropouts(t0, t1, rig, rng)
+        pos_noise = rng.normal(0.0, rig.mocap_pos_noise_m, (t_m.size, 3))
+        rot_noise = rng.normal(0.0, math.radians(rig.mocap_rot_noise_deg) / math.sqrt(3.0), (t_m.size, 3))
+        keep = np.ones(t_m.size, dtype=bool)
+        for a, b in gaps:
+            keep &= ~((t_m > a) & (t_m < b))
+        dropouts[name] = gaps
+        p = _interp(t_src, np.asarray(obj_pos, dtype=float), t_m) + pos_noise
+        r = Rotation.from_rotvec(rot_noise) * _slerp(t_src, np.asarray(obj_quat, dtype=float), t_m)
+        qm = sign_continuous(rotation_to_wxyz(r))
+        s_m = _stamps(epoch_ns, t_m)
+        rows = np.column_stack([p, wxyz_to_xyzw(qm)])[keep].tolist()
+        streams.append((f"object:{name}", s_m[keep], (s_m + latency)[keep], rows))
+
+    # ground truth (no latency: log time = simulation time on the stamp clock)
+    n_phase = math.floor((t1 - t0) * rig.phase_hz + 1e-9) + 1
+    t_ph = t0 + np.arange(n_phase) / rig.phase_hz
+    idx = np.clip(np.searchsorted(t_src, t_ph + 1e-12, side="right") - 1, 0, t_src.size - 1)
+    labels = [PHASE_LABELS[int(k)] for k in np.asarray(trace.phase)[idx]]
+    s_ph = _stamps(epoch_ns, t_ph)
+    streams.append(("phase", s_ph, s_ph, labels))
+    passes = sorted(trace.passes, key=lambda e: (e.t_end, e.index))
+    s_pa = np.array([epoch_ns + round(min(max(e.t_end, t0), t1) * NS_PER_S) for e in passes], dtype=np.int64)
+    streams.append(("passes", s_pa, s_pa, [_dumps(e.to_dict()) for e in passes]))
+
+    # Global log-time order; ties by stream order, then by sample order.
+    logs = np.concatenate([s[2] for s in streams])
+    which = np.concatenate([np.full(s[2].size, k) for k, s in enumerate(streams)])
+    within = np.concatenate([np.arange(s[2].size) for s in streams])
+    order = np.lexsort((within, which, logs))
+    start_ns = epoch_ns + round(t0 * NS_PER_S)
+    end_ns = int(max(logs.max(), start_ns))
+
+    objects = {name: topic for name, topic in rig.object_topics}
+    recording = {
+        "epoch_ns": epoch_ns,
+        "t0_s": t0,
+        "duration_s": t1 - t0,
+        "rig": rig.to_dict(),
+        "wrench_bias": {"force_n": bias_f, "torque_nm": bias_t, "frame": rig.wrench_frame},
+        "mocap_dropouts_s": {k: [list(g) for g in v] for k, v in dropouts.items()},
+        "trace_rate_hz": trace.rate_hz,
+    }
+    wrench_frame = rig.frame_id if rig.wrench_frame == "base" else "ee"
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        with Ros2McapWriter(tmp, compression=rig.compression) as w:
+            w.write_string(rig.recording_topic, start_ns, _dumps(recording))
+            w.write_string(rig.scenario_topic, start_ns, _dumps(trace.scenario))
+            w.write_string(rig.vegetable_topic, start_ns, _dumps(trace.vegetable))
+            for k in order.tolist():
+                kind, stamps, logs_k, rows = streams[which[k]]
+                i = within[k]
+                stamp, log_ns = int(stamps[i]), int(logs_k[i])
+                if kind == "ee_pose":
+                    row = rows[i]
+                    w.write_pose(rig.ee_pose_topic, stamp, row[:3], row[3:], rig.frame_id, log_ns)
+                elif kind == "ee_wrench":
+                    row = rows[i]
+                    w.write_wrench(rig.wrench_topic, stamp, row[:3], row[3:], wrench_frame, log_ns)
+                elif kind == "joints":
+                    qi, qdi, taui = rows[i]
+                    w.write_joint_state(rig.joint_topic, stamp, rig.joint_names, qi, qdi, taui,
+                                        log_time_ns=log_ns)
+                elif kind == "phase":
+                    w.write_string(rig.phase_topic, log_ns, rows[i])
+                elif kind == "passes":
+                    w.write_string(rig.passes_topic, log_ns, rows[i])
+                else:
+                    row = rows[i]
+                    w.write_pose(objects[kind.split(":", 1)[1]], stamp, row[:3], row[3:], rig.frame_id, log_ns)
+            w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
+        os.chmod(tmp, _file_mode())  # mkstemp makes 0600 files; give the usual umask permissions
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _file_mode() -> int:
+    """Permissions of a newly created file under the current umask (``0o666 & ~umask``)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+# ---------------------------------------------------------------------------
+# ground truth
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """The evaluation-only ``/lfd/*`` topics of one recording.
+
+    Attributes
+    ----------
+    epoch_ns : int or None
+        Log time of simulation time 0 (the ``/lfd/scenario`` message, written at
+        the start; else ``/lfd/recording``; else the file's first message), ns.
+        The ingested demo's ``t = 0`` is the first EE pose stamp, which both
+        :func:`record_mcap` and :mod:`lfdpipe.synthetic` put at this time.
+    phase_t : ndarray of float, shape (n,)
+        Times of the ``/lfd/phase`` labels, s since ``epoch_ns`` (log time; for
+        :func:`record_mcap` recordings exactly the simulation time, for
+        :mod:`lfdpipe.synthetic` recordings 1–4 ms late, their latency).
+    phase : ndarray of str, shape (n,)
+        Phase label at each ``phase_t``.
+    passes : tuple of PassEvent
+        In log-time order; empty when the topic is absent.
+    vegetable, metrics, scenario, recording : dict or None
+        Decoded JSON of ``/lfd/vegetable``, ``/lfd/metrics``, ``/lfd/scenario``
+        and ``/lfd/recording``; ``None`` when the topic is absent.
+    """
+
+    epoch_ns: int | None
+    phase_t: np.ndarray
+    phase: np.ndarray
+    passes: tuple[PassEvent, ...] = ()
+    vegetable: dict | None = None
+    metrics: dict | None = None
+    scenario: dict | None = None
+    recording: dict | None = None
+
+    @property
+    def run_metrics(self) -> RunMetrics | None:
+        """:attr:`metrics` as a :class:`RunMetrics` (``None`` if absent)."""
+        if self.metrics is None:
+            return None
+        return RunMetrics(**{f.name: self.metrics[f.name] for f in fields(RunMetrics)})
+
+    def phase_at(self, t: np.ndarray) -> np.ndarray:
+        """Label in effect at times ``t`` (s since ``epoch_ns``): the latest label at or before ``t``.
+
+        Times before the first label get the first label. Shape of ``t``; str.
+        """
+        if self.phase.size == 0:
+            raise ValueError("the recording has no /lfd/phase labels")
+        k = np.searchsorted(self.phase_t, np.asarray(t, dtype=float), side="right") - 1
+        return self.phase[np.clip(k, 0, self.phase.size - 1)]
+
+    def segments(self) -> list[tuple[str, float, float]]:
+        """Runs of equal labels as ``(label, t_start, t_end)``, s; ``t_end`` is the next run's start
+        (the last run ends at the last label time)."""
+        if self.phase.size == 0:
+            return []
+        change = np.flatnonzero(self.phase[1:] != self.phase[:-1]) + 1
+        starts = np.concatenate([[0], change])
+        ends = np.concatenate([change, [self.phase.size - 1]])
+        return [(str(self.phase[a]), float(self.phase_t[a]), float(self.phase_t[b]))
+                for a, b in zip(starts, ends)]
+
+
+def read_ground_truth(path: str | os.PathLike, rig: RigConfig = RigConfig()) -> GroundTruth:
+    """Read the ground-truth topics of a recording back.
+
+    Works on :func:`record_mcap` recordings and on :mod:`lfdpipe.synthetic`
+    ones (which only have ``/lfd/phase`` and ``/lfd/scenario``): missing topics
+    give empty or ``None`` fields.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        An MCAP recording.
+    rig : RigConfig
+        Only its ground-truth topic names are used.
+
+    Returns
+    -------
+    GroundTruth
+
+    Raises
+    ------
+    InputError
+        Not a readable MCAP file, or a ground-truth message that is not valid JSON.
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "no such file")
+    single = {rig.vegetable_topic: "vegetable", rig.metrics_topic: "metrics",
+              rig.scenario_topic: "scenario", rig.recording_topic: "recording"}
+    wanted = [rig.phase_topic, rig.passes_topic, *single]
+    phase_ns: list[int] = []
+    labels: list[str] = []
+    passes: list[PassEvent] = []
+    found: dict[str, tuple[int, Any]] = {}
+    first_ns: int | None = None
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            if summary is not None and summary.statistics is not None and summary.statistics.message_count:
+                first_ns = int(summary.statistics.message_start_time)
+            for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=wanted):
+                topic, text = channel.topic, decoded.data
+                if topic == rig.phase_topic:
+                    phase_ns.append(int(message.log_time))
+                    labels.append(text)
+                    continue
+                try:
+                    value = json.loads(text)
+                except json.JSONDecodeError as exc:
+                    raise InputError(path, f"topic {topic!r}: not JSON ({exc})") from None
+                if topic == rig.passes_topic:
+                    try:
+                        passes.append(PassEvent(**{f.name: value[f.name] for f in fields(PassEvent)}))
+                    except (KeyError, TypeError, ValueError) as exc:
+                        raise InputError(path, f"topic {topic!r}: not a pass event ({type(exc).__name__}:"
+                                               f" {exc})") from None
+                elif topic not in found:  # single messages: keep the first
+                    found[topic] = (int(message.log_time), value)
+    except (McapError, OSError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
+        raise InputError(path, f"not a readable MCAP recording ({type(exc).__name__}: {exc})") from None
+    epoch_ns = None
+    for topic in (rig.scenario_topic, rig.recording_topic):
+        if topic in found:
+            epoch_ns = found[topic][0]
+            break
+    if epoch_ns is None:
+        epoch_ns = first_ns if first_ns is not None else (phase_ns[0] if phase_ns else None)
+    base = 0 if epoch_ns is None else epoch_ns
+    values = {key: found[topic][1] if topic in found else None for topic, key in single.items()}
+    return GroundTruth(
+        epoch_ns=epoch_ns,
+        phase_t=(np.asarray(phase_ns, dtype=np.int64) - base) / NS_PER_S,
+        phase=np.asarray(labels, dtype=str),
+        passes=tuple(passes),
+        **values,
+    )
