@@ -9,8 +9,12 @@ How it works, and the choices behind it
 1. **Features.** The DTW cost uses a few signals per sample (configurable):
    ``force`` (EE force, base frame), ``frame_position`` (EE position in the base
    frame and in every object frame), ``position`` (base frame only), ``torque``.
-   Each feature column is standardised (zero mean, unit variance) over all
-   demos pooled, so metres and newtons weigh alike.
+   Each feature *group* (a 3-vector: the force, or the position in one frame)
+   is centred and divided by its total standard deviation over all demos
+   pooled (the square root of its summed column variances), so metres and
+   newtons weigh alike while the columns of a group keep their relative size.
+   Standardising every column on its own would blow a noise-only column (the
+   force across the pressing axis) up to the weight of the real signal.
 2. **Resolution.** DTW runs on a decimated copy of the features at
    ``dtw_rate_hz`` (default 10 Hz; a moving average over the decimation factor
    first). The constraints this pipeline looks for change over seconds
@@ -33,111 +37,55 @@ tslearn compiles its DTW with numba on the first call in a process (≈ 6 s here
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Callable
 
 import numpy as np
 
+from lfdpipe.config import AlignConfig
 from lfdpipe.errors import InputError
 from lfdpipe.frames import demo_in_frames
-from lfdpipe.records import Demo, DemoSet, ObjectTrack
+from lfdpipe.records import Alignment, Demo, DemoSet, ObjectTrack
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
 log = logging.getLogger(__name__)
 
 FEATURES = ("force", "frame_position", "position", "torque")
-ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
 
 
-@dataclass(frozen=True)
-class AlignOptions:
-    """Parameters of :func:`align_demos` (the ``[align]`` section).
-
-    Attributes
-    ----------
-    features : tuple of str
-        Signals in the DTW cost, from :data:`FEATURES`.
-    reference : str
-        ``"medoid"``, ``"dba"`` or a demo id.
-    band : float
-        Sakoe–Chiba radius as a fraction of the longer decimated series; 0 = unconstrained.
-    dtw_rate_hz : float
-        Rate the features are decimated to before DTW, Hz.
-    dba_iterations : int
-        DBA iterations when ``reference = "dba"``.
-    """
-
-    features: tuple[str, ...] = ("force", "frame_position")
-    reference: str = "medoid"
-    band: float = 0.0
-    dtw_rate_hz: float = 10.0
-    dba_iterations: int = 10
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"features": list(self.features), "reference": self.reference, "band": self.band,
-                "dtw_rate_hz": self.dtw_rate_hz, "dba_iterations": self.dba_iterations}
-
-
-@dataclass(frozen=True, eq=False)
-class Alignment:
-    """Demonstrations on a common clock, and how each maps back to its own clock.
-
-    Attributes
-    ----------
-    aligned : DemoSet
-        Every demo resampled onto the reference clock: all have ``n_steps == T``
-        and ``t = k / rate_hz``.
-    index_maps : Mapping[str, ndarray]
-        Per demo id, shape (T,): the demo's own (fractional) sample index at each aligned sample.
-    reference : str
-        The reference demo id, or ``"dba"``.
-    distances : Mapping[str, float]
-        DTW distance of each demo to the reference (standardised, decimated features).
-    options : AlignOptions
-    """
-
-    aligned: DemoSet
-    index_maps: Mapping[str, np.ndarray]
-    reference: str
-    distances: Mapping[str, float]
-    options: AlignOptions
-    rate_hz: float = field(default=100.0)
-
-    @property
-    def n_steps(self) -> int:
-        return self.aligned.demos[0].n_steps
-
-    def demo_time(self, demo_id: str, aligned_index: np.ndarray | float) -> np.ndarray:
-        """Seconds on demo ``demo_id``'s own clock at (fractional) aligned sample(s)."""
-        m = self.index_maps[demo_id]
-        return np.interp(aligned_index, np.arange(m.size), m) / self.rate_hz
-
-
-def demo_features(demo: Demo, features: tuple[str, ...]) -> np.ndarray:
-    """The DTW feature columns of one demo, shape (n, n_features), not yet standardised."""
-    cols = []
+def demo_features(demo: Demo, features: tuple[str, ...]) -> list[np.ndarray]:
+    """The DTW feature groups of one demo, each shape (n, 3), not yet scaled."""
+    groups: list[np.ndarray] = []
     views = None
     for name in features:
         if name == "force":
-            cols.append(demo.ee_force)
+            groups.append(demo.ee_force)
         elif name == "torque":
-            cols.append(demo.ee_torque)
+            groups.append(demo.ee_torque)
         elif name == "position":
-            cols.append(demo.ee_pos)
+            groups.append(demo.ee_pos)
         elif name == "frame_position":
             views = views or demo_in_frames(demo)
-            cols.extend(v.pos for v in views.values())
+            groups.extend(v.pos for v in views.values())
         else:
             raise ValueError(f"unknown DTW feature {name!r} (expected one of {FEATURES})")
-    return np.column_stack(cols)
+    return groups
 
 
-def standardise(series: list[np.ndarray]) -> list[np.ndarray]:
-    """Zero mean, unit variance per column over all series pooled (constant columns left centred)."""
-    pooled = np.concatenate(series, axis=0)
-    mean, std = pooled.mean(axis=0), pooled.std(axis=0)
-    std = np.where(std > 1e-12, std, 1.0)
-    return [(s - mean) / std for s in series]
+def scale_groups(per_demo: list[list[np.ndarray]]) -> list[np.ndarray]:
+    """Centre each feature group and divide by its pooled total standard deviation; stack per demo.
+
+    ``per_demo[i][g]`` is group ``g`` of demo ``i``, shape (n_i, k_g). Returns per demo an
+    array of shape (n_i, Σ k_g).
+    """
+    scaled: list[list[np.ndarray]] = [[] for _ in per_demo]
+    for g in range(len(per_demo[0])):
+        pooled = np.concatenate([groups[g] for groups in per_demo], axis=0)
+        mean = pooled.mean(axis=0)
+        total_std = float(np.sqrt(pooled.var(axis=0).sum()))
+        total_std = total_std if total_std > 1e-12 else 1.0
+        for i, groups in enumerate(per_demo):
+            scaled[i].append((groups[g] - mean) / total_std)
+    return [np.column_stack(s) for s in scaled]
 
 
 def decimate(x: np.ndarray, factor: int) -> np.ndarray:
@@ -225,7 +173,7 @@ def _medoid(feats: list[np.ndarray], band: float, ids: tuple[str, ...],
     return best
 
 
-def align_demos(demos: DemoSet, options: AlignOptions = AlignOptions(),
+def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
                 progress: Callable[[], None] | None = None) -> Alignment:
     """Align every demo onto a reference with DTW (see module docstring).
 
@@ -233,7 +181,7 @@ def align_demos(demos: DemoSet, options: AlignOptions = AlignOptions(),
     ----------
     demos : DemoSet
         At least two demonstrations on a common rate.
-    options : AlignOptions
+    options : AlignConfig
     progress : callable, optional
         Called once per DTW computed (for a progress bar).
 
@@ -246,7 +194,7 @@ def align_demos(demos: DemoSet, options: AlignOptions = AlignOptions(),
         raise InputError(demos.source, f"alignment needs at least 2 demonstrations, got {len(demos)}")
     rate = demos.rate_hz
     factor = max(1, int(round(rate / options.dtw_rate_hz)))
-    feats_full = standardise([demo_features(d, options.features) for d in demos])
+    feats_full = scale_groups([demo_features(d, options.features) for d in demos])
     coarse_idx = []
     for d in demos:
         idx = np.arange(0, d.n_steps, factor)
@@ -259,7 +207,7 @@ def align_demos(demos: DemoSet, options: AlignOptions = AlignOptions(),
     elif options.reference == "dba":
         from tslearn.barycenters import dtw_barycenter_averaging
 
-        ref_feat = dtw_barycenter_averaging(feats, max_iter=options.dba_iterations, random_state=0)
+        ref_feat = dtw_barycenter_averaging(feats, max_iter=options.dba_iterations)  # deterministic
         ref_name = "dba"
         ref_len = int(round(np.median([d.n_steps for d in demos])))
         ref_coarse = np.linspace(0, ref_len - 1, ref_feat.shape[0])

@@ -142,6 +142,140 @@ def ingest(
         raise typer.Exit(1)
 
 
+def _provenance(config_path: Path, section: dict, inputs: Path) -> dict:
+    """What produced a stage artifact: version, pipeline file, the stage's options, its input."""
+    return {"lfdpipe_version": __version__, "pipeline": str(config_path), "options": section,
+            "input": str(inputs)}
+
+
+CONFIG_OPTION = typer.Option(..., "--config", "-c", help="Pipeline file (TOML).")
+
+
+@app.command()
+@user_errors
+def align(
+    config: Path = CONFIG_OPTION,
+    demos: Optional[Path] = typer.Option(None, "--in", help="Dataset folder. Default: <work>/demos."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Aligned folder. Default: <work>/aligned."),
+) -> None:
+    """DTW-align the demonstrations onto a common clock (writes aligned/ and alignment.parquet)."""
+    from lfdpipe.align import align_demos
+    from lfdpipe.config import load_config
+    from lfdpipe.io import load_demoset, save_alignment
+
+    cfg = load_config(config)
+    src = demos or cfg.pipeline.demos
+    dataset = load_demoset(src)
+    n = len(dataset)
+    total = n * (n - 1) // 2 * (cfg.align.reference == "medoid") + n
+    progress, task = _progress(total, "align (DTW)")
+    with progress:
+        alignment = align_demos(dataset, cfg.align, progress=lambda: progress.advance(task))
+    out_dir = out or cfg.pipeline.aligned
+    table = cfg.pipeline.alignment_table if out is None else out.parent / "alignment.parquet"
+    save_alignment(out_dir, table, alignment, _provenance(config, cfg.align.to_dict(), src))
+    _info(f"aligned {n} demonstrations onto {alignment.reference} ({alignment.n_steps} samples,"
+          f" {alignment.n_steps / alignment.rate_hz:.1f} s) → {out_dir}")
+
+
+@app.command()
+@user_errors
+def frames(config: Path = CONFIG_OPTION) -> None:
+    """Aligned EE position, orientation and force in the base frame and every object frame (frames.parquet)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.io import load_demoset, save_frames_table
+
+    cfg = load_config(config)
+    aligned = load_demoset(cfg.pipeline.aligned)
+    path = save_frames_table(cfg.pipeline.frames_table, aligned,
+                             _provenance(config, {}, cfg.pipeline.aligned))
+    _info(f"wrote {path}")
+
+
+@app.command()
+@user_errors
+def criteria(config: Path = CONFIG_OPTION) -> None:
+    """Variances across trials and within a window, and the criterion (eqs. 3–5) → criteria.parquet."""
+    from lfdpipe.config import load_config
+    from lfdpipe.criteria import compute_criteria
+    from lfdpipe.io import load_demoset, save_criteria
+
+    cfg = load_config(config)
+    aligned = load_demoset(cfg.pipeline.aligned)
+    crit = compute_criteria(aligned, cfg.criteria)
+    path = save_criteria(cfg.pipeline.criteria_table, crit,
+                         _provenance(config, cfg.criteria.to_dict(), cfg.pipeline.aligned))
+    _info(f"criteria for frames {', '.join(crit.frames)} × {', '.join(crit.variables)} → {path}")
+
+
+@app.command()
+@user_errors
+def segment(config: Path = CONFIG_OPTION) -> None:
+    """Reference frame, variable of interest per axis and λ per state (Alg. 1) → segments.json."""
+    from lfdpipe.config import load_config
+    from lfdpipe.io import load_alignment, load_criteria, write_json
+    from lfdpipe.segment import demo_boundaries, segment as run_segment, segments_document
+
+    cfg = load_config(config)
+    crit = load_criteria(cfg.pipeline.criteria_table)
+    alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
+    seg = run_segment(crit, cfg.segment)
+    doc = segments_document(seg, demo_boundaries(seg, alignment),
+                            _provenance(config, cfg.segment.to_dict(), cfg.pipeline.criteria_table))
+    write_json(cfg.pipeline.segments, doc)
+    for s in seg.states:
+        axes = " ".join(f"{a}:{v[0].upper()}" for a, v in s.variables.items())
+        _info(f"state {s.index}: {s.start:7.2f}–{s.end:7.2f} s  frame {s.frame:<10} {axes}")
+    _info(f"→ {cfg.pipeline.segments}")
+
+
+evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
+app.add_typer(evaluate_app, name="evaluate")
+
+
+@evaluate_app.command("segmentation")
+@user_errors
+def evaluate_segmentation(
+    config: Path = CONFIG_OPTION,
+    tolerance: Optional[float] = typer.Option(None, "--tolerance", help="Boundary tolerance, s. Default: [evaluate]."),
+) -> None:
+    """Segmentation points vs ground-truth phases: boundary P/R/F, V-measure, Hamming, ARI, purity, clustering F."""
+    from dataclasses import replace
+
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.labels import true_labels
+    from lfdpipe.evaluate.segmentation import evaluate, to_markdown, to_rows
+    from lfdpipe.io import atomic_write_bytes, load_demoset, read_json
+
+    cfg = load_config(config)
+    ecfg = cfg.evaluate if tolerance is None else replace(cfg.evaluate, tolerance_s=tolerance)
+    doc = read_json(cfg.pipeline.segments)
+    demos = load_demoset(cfg.pipeline.demos)
+    inputs = {}
+    for d in demos:
+        if d.demo_id not in doc["demos"]:
+            continue
+        inputs[d.demo_id] = (d.t, true_labels(d, ecfg), doc["demos"][d.demo_id]["boundaries_s"])
+    ev = evaluate(inputs, ecfg.tolerance_s)
+    md = to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(doc['states'])} states")
+    rows = to_rows(ev)
+    import csv
+    import io as _io
+
+    buf = _io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    out_md = cfg.pipeline.reports / "segmentation.md"
+    atomic_write_bytes(out_md, md.encode())
+    atomic_write_bytes(out_md.with_suffix(".csv"), buf.getvalue().encode())
+    p = ev.pooled
+    _info(f"boundaries: P {p['precision']:.3f} R {p['recall']:.3f} F {p['f_measure']:.3f}"
+          f" (±{ecfg.tolerance_s:g} s, pooled), mean |error| {p['mean_abs_error_s']:.3f} s;"
+          f" V-measure {p['v_measure']:.3f}, Hamming {p['hamming']:.3f}, clustering F {p['clustering_f']:.3f}"
+          f" → {out_md}")
+
+
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
                             no_args_is_help=True)
 app.add_typer(synthetic_app, name="synthetic")

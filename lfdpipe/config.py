@@ -28,7 +28,7 @@ _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 # Names an object may not take: they would collide with end-effector columns or frame names.
 _RESERVED_OBJECT_NAMES = {"ee", "base", "t"}
 
-KNOWN_SECTIONS = ("pipeline", "ingest")
+KNOWN_SECTIONS = ("pipeline", "ingest", "align", "criteria", "segment", "evaluate")
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,36 @@ class PipelinePaths:
     def demos(self) -> Path:
         """The ingested dataset folder, ``<work>/demos``."""
         return self.work / "demos"
+
+    @property
+    def aligned(self) -> Path:
+        """Aligned demonstrations (same contract as ``demos``), ``<work>/aligned``."""
+        return self.work / "aligned"
+
+    @property
+    def alignment_table(self) -> Path:
+        """Warping maps of every demo, ``<work>/alignment.parquet``."""
+        return self.work / "alignment.parquet"
+
+    @property
+    def frames_table(self) -> Path:
+        """Aligned EE variables in every frame, ``<work>/frames.parquet``."""
+        return self.work / "frames.parquet"
+
+    @property
+    def criteria_table(self) -> Path:
+        """Variances and criteria, ``<work>/criteria.parquet``."""
+        return self.work / "criteria.parquet"
+
+    @property
+    def segments(self) -> Path:
+        """States and per-demo segmentation points, ``<work>/segments.json``."""
+        return self.work / "segments.json"
+
+    @property
+    def figures(self) -> Path:
+        """Figures, ``<reports>/figures``."""
+        return self.reports / "figures"
 
 
 @dataclass(frozen=True)
@@ -189,16 +219,112 @@ class IngestConfig:
 
 
 @dataclass(frozen=True)
-class PipelineConfig:
-    """A parsed pipeline file.
+class AlignConfig:
+    """The ``[align]`` section: DTW alignment (see :mod:`lfdpipe.align`).
 
-    ``sections`` keeps the raw tables of sections that later stages parse themselves.
+    Attributes
+    ----------
+    features : tuple of str
+        Signals in the DTW cost: ``force``, ``frame_position``, ``position``, ``torque``.
+    reference : str
+        ``"medoid"``, ``"dba"`` or a demo id.
+    band : float
+        Sakoe–Chiba radius as a fraction of the longer decimated series; 0 = unconstrained.
+    dtw_rate_hz : float
+        Rate the features are decimated to before DTW, Hz.
+    dba_iterations : int
+        DBA iterations when ``reference = "dba"``.
     """
+
+    features: tuple[str, ...] = ("force", "frame_position")
+    reference: str = "medoid"
+    band: float = 0.0
+    dtw_rate_hz: float = 10.0
+    dba_iterations: int = 10
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"features": list(self.features), "reference": self.reference, "band": self.band,
+                "dtw_rate_hz": self.dtw_rate_hz, "dba_iterations": self.dba_iterations}
+
+
+@dataclass(frozen=True)
+class CriteriaConfig:
+    """The ``[criteria]`` section: variance criteria (see :mod:`lfdpipe.criteria`).
+
+    Attributes
+    ----------
+    variables : tuple of str
+        ``position``, ``force``, ``torque``, ``velocity``; ``velocity`` is the finite-difference EE velocity (m/s).
+    window_s : float
+        ω of ``var_win``, seconds.
+    scale_percentile : float
+        Percentile of a variable's ``var_win`` values that normalises it.
+    significance : float
+        κ: a sample is significant when ``var_win > κ × noise variance``.
+    max_sliding_share : float
+        Force is eligible on an axis only while that axis carries at most this share of
+        the in-contact motion (natural constraints); 1 disables the rule.
+    """
+
+    variables: tuple[str, ...] = ("position", "force")
+    window_s: float = 1.0
+    scale_percentile: float = 99.0
+    significance: float = 9.0
+    max_sliding_share: float = 1.0 / 3.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"variables": list(self.variables), "window_s": self.window_s,
+                "scale_percentile": self.scale_percentile, "significance": self.significance,
+                "max_sliding_share": self.max_sliding_share}
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    """The ``[segment]`` section (see :mod:`lfdpipe.segment`); windows in seconds."""
+
+    frame_window_s: float = 2.0
+    variable_window_s: float = 3.0
+    min_state_s: float = 2.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"frame_window_s": self.frame_window_s, "variable_window_s": self.variable_window_s,
+                "min_state_s": self.min_state_s}
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """The ``[evaluate]`` section: ground truth for ``lfdpipe evaluate segmentation``.
+
+    Attributes
+    ----------
+    tolerance_s : float
+        A detected boundary within this many seconds of a true one is a hit.
+    phase_topic : str
+        MCAP topic (``std_msgs/msg/String``) with the true phase label per sample.
+    labels : str or None
+        For CSV recordings: the labels file (columns ``time_s,phase``) beside each
+        recording, as a pattern with ``{stem}`` (e.g. ``"{stem}_labels.csv"``).
+    """
+
+    tolerance_s: float = 1.0
+    phase_topic: str = "/lfd/phase"
+    labels: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"tolerance_s": self.tolerance_s, "phase_topic": self.phase_topic, "labels": self.labels}
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """A parsed pipeline file: the folders and every stage's section (defaults where absent)."""
 
     path: Path
     pipeline: PipelinePaths
     ingest: IngestConfig
-    sections: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    align: AlignConfig = field(default_factory=lambda: AlignConfig())
+    criteria: CriteriaConfig = field(default_factory=lambda: CriteriaConfig())
+    segment: SegmentConfig = field(default_factory=lambda: SegmentConfig())
+    evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
 
 
 def contract_fields(object_names: tuple[str, ...] | list[str]) -> list[str]:
@@ -388,6 +514,66 @@ def _parse_ingest(source: Path, table: Any) -> IngestConfig:
     )
 
 
+def _parse_align(source: Path, table: Any) -> AlignConfig:
+    sec = _Section(source, "align", table)
+    sec.check_keys(["features", "reference", "band", "dtw_rate_hz", "dba_iterations"])
+    features = sec.str_list("features") or AlignConfig.features
+    known = ("force", "frame_position", "position", "torque")
+    for f in features:
+        if f not in known:
+            sec.fail(f"align.features: unknown feature {f!r} (expected some of {', '.join(known)})"
+                     + _did_you_mean(f, known))
+    band = sec.get("band", float, 0.0)
+    if not 0.0 <= band <= 1.0:
+        sec.fail(f"align.band: expected a fraction from 0 (no band) to 1, got {band!r}")
+    iterations = sec.get("dba_iterations", int, 10)
+    if iterations < 1:
+        sec.fail(f"align.dba_iterations: expected an integer >= 1, got {iterations!r}")
+    return AlignConfig(features=features, reference=sec.get("reference", str, "medoid"), band=band,
+                       dtw_rate_hz=sec.positive("dtw_rate_hz", 10.0), dba_iterations=iterations)
+
+
+def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
+    sec = _Section(source, "criteria", table)
+    sec.check_keys(["variables", "window_s", "scale_percentile", "significance", "max_sliding_share"])
+    variables = sec.str_list("variables") or CriteriaConfig.variables
+    known = ("position", "force", "torque", "velocity")
+    for v in variables:
+        if v not in known:
+            sec.fail(f"criteria.variables: unknown variable {v!r} (expected some of {', '.join(known)})"
+                     + _did_you_mean(v, known))
+    if "position" not in variables:
+        sec.fail("criteria.variables: must include 'position' (the default variable of interest)")
+    percentile = sec.get("scale_percentile", float, 99.0)
+    if not 0 < percentile <= 100:
+        sec.fail(f"criteria.scale_percentile: expected a number in (0, 100], got {percentile!r}")
+    share = sec.get("max_sliding_share", float, 1.0 / 3.0)
+    if not 0 < share <= 1:
+        sec.fail(f"criteria.max_sliding_share: expected a number in (0, 1], got {share!r}")
+    return CriteriaConfig(variables=variables, window_s=sec.positive("window_s", 1.0),
+                          scale_percentile=percentile, significance=sec.positive("significance", 9.0),
+                          max_sliding_share=share)
+
+
+def _parse_segment(source: Path, table: Any) -> SegmentConfig:
+    sec = _Section(source, "segment", table)
+    sec.check_keys(["frame_window_s", "variable_window_s", "min_state_s"])
+    return SegmentConfig(frame_window_s=sec.positive("frame_window_s", 2.0),
+                         variable_window_s=sec.positive("variable_window_s", 3.0),
+                         min_state_s=sec.positive("min_state_s", 2.0))
+
+
+def _parse_evaluate(source: Path, table: Any) -> EvaluateConfig:
+    sec = _Section(source, "evaluate", table)
+    sec.check_keys(["tolerance_s", "phase_topic", "labels"])
+    labels = sec.get("labels", str)
+    if labels is not None and "{stem}" not in labels:
+        sec.fail(f"evaluate.labels: expected a pattern containing {{stem}} (e.g. '{{stem}}_labels.csv'),"
+                 f" got {labels!r}")
+    return EvaluateConfig(tolerance_s=sec.positive("tolerance_s", 1.0),
+                          phase_topic=sec.get("phase_topic", str, "/lfd/phase"), labels=labels)
+
+
 def parse_config(text: str, source: Path, base_dir: Path | None = None) -> PipelineConfig:
     """Parse the text of a pipeline file.
 
@@ -415,7 +601,10 @@ def parse_config(text: str, source: Path, base_dir: Path | None = None) -> Pipel
         path=source,
         pipeline=_parse_pipeline(source, data["pipeline"], base),
         ingest=_parse_ingest(source, data.get("ingest", {})),
-        sections={k: v for k, v in data.items() if k not in ("pipeline", "ingest")},
+        align=_parse_align(source, data.get("align", {})),
+        criteria=_parse_criteria(source, data.get("criteria", {})),
+        segment=_parse_segment(source, data.get("segment", {})),
+        evaluate=_parse_evaluate(source, data.get("evaluate", {})),
     )
 
 

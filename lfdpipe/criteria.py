@@ -35,101 +35,33 @@ Choices the paper leaves open
   *significant* when ``var_win > κ σ²`` (``κ = significance``, default 9: the
   in-window standard deviation exceeds three noise standard deviations). The
   segmenter lets only significant variables win a vote.
+- **Natural constraints** (an extension; Mason 1981, the basis of hybrid
+  position/force control): along a direction in which the end effector slides
+  while in contact, the environment constrains motion, not force, so force is
+  not a controllable constraint there — the friction force along a grating
+  stroke is consistent and changing, yet it is a consequence of the sliding,
+  not something the demonstrator imposes. Per frame and axis,
+  ``sliding[t]`` is the share of the in-contact motion that goes along that
+  axis: ``Σ_i Σ_win c_i v_{i,a}² / Σ_i Σ_win c_i |v_i|²`` over the window and
+  the demos, with ``c_i`` = 1 where demo ``i``'s force magnitude is significant
+  (``> κ`` × its noise level) and ``v`` the EE velocity in that frame. Force is
+  *eligible* on an axis where ``sliding ≤ max_sliding_share`` (default 1/3,
+  the isotropic share of three axes: an axis carrying more than its share of
+  the in-contact motion is a sliding direction); with no in-contact motion,
+  every axis is eligible. ``max_sliding_share = 1`` turns the rule off (the
+  paper's criterion alone).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from lfdpipe.config import AXES
+from lfdpipe.config import CriteriaConfig
 from lfdpipe.frames import demo_in_frames, frame_names
-from lfdpipe.records import DemoSet
+from lfdpipe.records import Criteria, DemoSet
 
 VARIABLES = ("position", "force", "torque", "velocity")
-CRITERIA_SCHEMA = "lfdpipe.criteria/1"
-
-
-@dataclass(frozen=True)
-class CriteriaOptions:
-    """Parameters of :func:`compute_criteria` (the ``[criteria]`` section).
-
-    Attributes
-    ----------
-    variables : tuple of str
-        From :data:`VARIABLES`; ``velocity`` is the finite-difference EE velocity (m/s).
-    window_s : float
-        ω of ``var_win``, seconds.
-    scale_percentile : float
-        Percentile of a variable's ``var_win`` values that normalises it.
-    significance : float
-        κ: a sample is significant when ``var_win > κ × noise variance``.
-    """
-
-    variables: tuple[str, ...] = ("position", "force")
-    window_s: float = 1.0
-    scale_percentile: float = 99.0
-    significance: float = 9.0
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"variables": list(self.variables), "window_s": self.window_s,
-                "scale_percentile": self.scale_percentile, "significance": self.significance}
-
-
-@dataclass(frozen=True, eq=False)
-class Criteria:
-    """Variances and criteria on the aligned clock.
-
-    Arrays are indexed ``[frame, variable, axis, t]`` with ``frames``,
-    ``variables`` and axes ``x, y, z`` (of that frame).
-
-    Attributes
-    ----------
-    t : ndarray, shape (T,), s on the aligned clock
-    frames, variables : tuple of str
-    var_trial, var_win : ndarray, shape (F, V, 3, T)
-        Raw variances, unit² (m², N², ...).
-    var_trial_n, var_win_n : ndarray, shape (F, V, 3, T)
-        Normalised to [0, 1].
-    criterion : ndarray, shape (F, V, 3, T)
-        ``var_win_n − var_trial_n`` in [−1, 1].
-    significant : ndarray of bool, shape (F, V, 3, T)
-    scale : ndarray, shape (V,)
-        Normalisation scale per variable, unit².
-    noise_var : ndarray, shape (F, V, 3)
-        Estimated noise variance per signal, unit².
-    window : int
-        ω in samples (odd).
-    options : CriteriaOptions
-    """
-
-    t: np.ndarray
-    frames: tuple[str, ...]
-    variables: tuple[str, ...]
-    var_trial: np.ndarray
-    var_win: np.ndarray
-    var_trial_n: np.ndarray
-    var_win_n: np.ndarray
-    criterion: np.ndarray
-    significant: np.ndarray
-    scale: np.ndarray
-    noise_var: np.ndarray
-    window: int
-    options: CriteriaOptions
-
-    def index(self, frame: str, variable: str, axis: str) -> tuple[int, int, int]:
-        return self.frames.index(frame), self.variables.index(variable), AXES.index(axis)
-
-    def series(self, name: str, frame: str, variable: str, axis: str) -> np.ndarray:
-        """One time series, e.g. ``series("criterion", "grater", "force", "z")``, shape (T,)."""
-        f, v, a = self.index(frame, variable, axis)
-        return getattr(self, name)[f, v, a]
-
-    @property
-    def rate_hz(self) -> float:
-        return float(1.0 / np.median(np.diff(self.t)))
 
 
 def windowed_variance(x: np.ndarray, window: int) -> np.ndarray:
@@ -192,14 +124,14 @@ def signal_cube(demos: DemoSet, variables: tuple[str, ...]) -> tuple[tuple[str, 
     return frames, cube
 
 
-def compute_criteria(demos: DemoSet, options: CriteriaOptions = CriteriaOptions()) -> Criteria:
+def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig()) -> Criteria:
     """Eqs. 3–5 for every frame, variable and axis of aligned demonstrations.
 
     Parameters
     ----------
     demos : DemoSet
         Aligned: every demo has the same number of samples (``lfdpipe align``).
-    options : CriteriaOptions
+    options : CriteriaConfig
     """
     for v in options.variables:
         if v not in VARIABLES:
@@ -215,9 +147,40 @@ def compute_criteria(demos: DemoSet, options: CriteriaOptions = CriteriaOptions(
     scale = np.where(scale > 0, scale, 1.0)
     vt_n = np.clip(var_trial / scale[None, :, None, None], 0.0, 1.0)
     vw_n = np.clip(var_win / scale[None, :, None, None], 0.0, 1.0)
+    sliding = sliding_share(demos, frames, window, options.significance)
     return Criteria(
         t=demos.demos[0].t.copy(), frames=frames, variables=tuple(options.variables),
         var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
         criterion=vw_n - vt_n, significant=var_win > options.significance * noise[..., None],
-        scale=scale, noise_var=noise, window=window, options=options,
+        scale=scale, noise_var=noise, window=window, options=options, sliding=sliding,
+        force_eligible=sliding <= options.max_sliding_share + 1e-12,
     )
+
+
+def _window_sum(x: np.ndarray, window: int) -> np.ndarray:
+    """Sum over a centred window of ``window`` samples along the last axis (clipped at the ends)."""
+    half = window // 2
+    T = x.shape[-1]
+    s = np.concatenate([np.zeros(x.shape[:-1] + (1,)), np.cumsum(x, axis=-1)], axis=-1)
+    idx = np.arange(T)
+    return s[..., np.clip(idx + half + 1, 0, T)] - s[..., np.clip(idx - half, 0, T)]
+
+
+def sliding_share(demos: DemoSet, frames: tuple[str, ...], window: int, kappa: float) -> np.ndarray:
+    """Share of the in-contact EE motion along each axis of each frame, shape (F, 3, T), in [0, 1].
+
+    See the module docstring (natural constraints). Samples with no in-contact
+    motion in the window get 0 (no evidence of sliding).
+    """
+    dt = 1.0 / demos.rate_hz
+    force = np.stack([d.ee_force for d in demos])                     # (N, T, 3), base frame
+    noise = np.mean([noise_variance(force[:, :, a]) for a in range(3)])
+    contact = (np.linalg.norm(force, axis=2) ** 2 > kappa * 3 * noise).astype(np.float64)  # (N, T)
+    share = np.zeros((len(frames), 3, force.shape[1]))
+    views = [demo_in_frames(d) for d in demos]
+    for f, frame in enumerate(frames):
+        vel = np.stack([np.gradient(v[frame].pos, dt, axis=0) for v in views])  # (N, T, 3)
+        per_axis = _window_sum((contact[:, :, None] * vel ** 2).transpose(0, 2, 1), window).sum(axis=0)
+        total = per_axis.sum(axis=0, keepdims=True)
+        share[f] = np.divide(per_axis, total, out=np.zeros_like(per_axis), where=total > 1e-18)
+    return share

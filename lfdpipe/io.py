@@ -17,7 +17,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from lfdpipe.errors import InputError
-from lfdpipe.records import DEMO_SCHEMA, Demo, DemoSet
+from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig
+from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, Alignment, Criteria,
+                             Demo, DemoSet)
 
 METADATA_KEY = b"lfdpipe"
 
@@ -143,3 +145,127 @@ def load_demoset(folder: str | Path) -> DemoSet:
     if not paths:
         raise InputError(folder, "no *.parquet demonstrations in the dataset folder")
     return DemoSet(tuple(load_demo(p) for p in paths), source=str(folder))
+
+
+# ---------------------------------------------------------------------------
+# Stage artifacts
+
+
+def save_alignment(aligned_dir: str | Path, table_path: str | Path, alignment: Alignment,
+                   provenance: Mapping[str, Any]) -> None:
+    """Write the aligned demos (``aligned_dir``, demo contract) and the warping maps (``table_path``).
+
+    The table has one row per demo and aligned sample: ``demo_id``, ``aligned_index``,
+    ``t`` (aligned clock, s), ``demo_index`` (the demo's own fractional sample index)
+    and ``demo_time_s`` (the demo's own seconds).
+    """
+    aligned_dir = Path(aligned_dir)
+    written = {p.name for p in save_demoset(aligned_dir, alignment.aligned)}
+    for stale in aligned_dir.glob("*.parquet"):
+        if stale.name not in written:
+            stale.unlink()
+    ids, idx, t, demo_idx = [], [], [], []
+    for demo_id, m in alignment.index_maps.items():
+        ids += [demo_id] * m.size
+        idx.append(np.arange(m.size, dtype=np.int64))
+        demo_idx.append(m)
+    idx_all = np.concatenate(idx)
+    demo_all = np.concatenate(demo_idx)
+    t = idx_all / alignment.rate_hz
+    meta = {"schema": ALIGNMENT_SCHEMA, "reference": alignment.reference,
+            "distances": dict(alignment.distances), "rate_hz": alignment.rate_hz,
+            "options": alignment.options.to_dict(), "n_steps": alignment.n_steps, **provenance}
+    write_parquet(table_path, {"demo_id": np.array(ids, dtype=object), "aligned_index": idx_all, "t": t,
+                               "demo_index": demo_all, "demo_time_s": demo_all / alignment.rate_hz}, meta)
+
+
+def load_alignment(aligned_dir: str | Path, table_path: str | Path) -> Alignment:
+    """Read what :func:`save_alignment` wrote."""
+    cols, meta = read_parquet(table_path)
+    if meta.get("schema") != ALIGNMENT_SCHEMA:
+        raise InputError(table_path, f"metadata schema is {meta.get('schema')!r}, expected {ALIGNMENT_SCHEMA!r}")
+    aligned = load_demoset(aligned_dir)
+    ids = cols["demo_id"].astype(str)
+    maps = {}
+    for demo_id in aligned.ids:
+        rows = ids == demo_id
+        if not rows.any():
+            raise InputError(table_path, f"no warping map for demo {demo_id!r} of {aligned_dir}")
+        order = np.argsort(cols["aligned_index"][rows])
+        maps[demo_id] = cols["demo_index"][rows][order]
+    opts = meta["options"]
+    options = AlignConfig(features=tuple(opts["features"]), reference=opts["reference"], band=opts["band"],
+                          dtw_rate_hz=opts["dtw_rate_hz"], dba_iterations=opts["dba_iterations"])
+    return Alignment(aligned=aligned, index_maps=maps, reference=meta["reference"],
+                     distances=meta["distances"], options=options, rate_hz=meta["rate_hz"])
+
+
+def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str, Any]) -> Path:
+    """Aligned EE variables in every frame, one row per demo, frame and sample.
+
+    Columns: ``demo_id``, ``frame``, ``t``, ``pos_{x,y,z}`` (m), ``quat_{w,x,y,z}``,
+    ``force_{x,y,z}`` (N), ``torque_{x,y,z}`` (N·m), all in that frame.
+    """
+    from lfdpipe.frames import demo_in_frames
+
+    parts: dict[str, list[np.ndarray]] = {}
+    for demo in demos:
+        for frame, view in demo_in_frames(demo).items():
+            block = {"demo_id": np.full(demo.n_steps, demo.demo_id, dtype=object),
+                     "frame": np.full(demo.n_steps, frame, dtype=object), "t": demo.t}
+            for name, arr, comps in (("pos", view.pos, AXES), ("quat", view.quat, QUAT_COMPONENTS),
+                                     ("force", view.force, AXES), ("torque", view.torque, AXES)):
+                for j, c in enumerate(comps):
+                    block[f"{name}_{c}"] = arr[:, j]
+            for k, v in block.items():
+                parts.setdefault(k, []).append(v)
+    columns = {k: np.concatenate(v) for k, v in parts.items()}
+    return write_parquet(path, columns, {"schema": FRAMES_SCHEMA, **provenance})
+
+
+def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any]) -> Path:
+    """The criteria as a long table: ``t, frame, variable, axis, var_trial, var_win,
+    var_trial_n, var_win_n, criterion, significant, sliding, force_eligible`` (variances in
+    unit² of the variable; ``sliding`` and ``force_eligible`` depend on frame and axis only)."""
+    F, V, A, T = crit.criterion.shape
+    grid = np.indices((F, V, A, T)).reshape(4, -1)
+    columns = {
+        "t": crit.t[grid[3]],
+        "frame": np.array(crit.frames, dtype=object)[grid[0]],
+        "variable": np.array(crit.variables, dtype=object)[grid[1]],
+        "axis": np.array(AXES, dtype=object)[grid[2]],
+    }
+    for name in ("var_trial", "var_win", "var_trial_n", "var_win_n", "criterion", "significant"):
+        columns[name] = getattr(crit, name).reshape(-1)
+    # sliding share and force eligibility depend on frame and axis only; repeated per variable
+    columns["sliding"] = np.broadcast_to(crit.sliding[:, None], (F, V, A, T)).reshape(-1)
+    columns["force_eligible"] = np.broadcast_to(crit.force_eligible[:, None], (F, V, A, T)).reshape(-1)
+    meta = {"schema": CRITERIA_SCHEMA, "frames": list(crit.frames), "variables": list(crit.variables),
+            "scale": dict(zip(crit.variables, crit.scale.tolist())),
+            "noise_var": crit.noise_var.tolist(), "window": crit.window,
+            "options": crit.options.to_dict(), **provenance}
+    return write_parquet(path, columns, meta)
+
+
+def load_criteria(path: str | Path) -> Criteria:
+    """Read what :func:`save_criteria` wrote."""
+    cols, meta = read_parquet(path)
+    if meta.get("schema") != CRITERIA_SCHEMA:
+        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {CRITERIA_SCHEMA!r}")
+    frames, variables = tuple(meta["frames"]), tuple(meta["variables"])
+    F, V = len(frames), len(variables)
+    T = cols["t"].size // (F * V * 3)
+    cube = {name: cols[name].reshape(F, V, 3, T) for name in
+            ("var_trial", "var_win", "var_trial_n", "var_win_n", "criterion", "significant")}
+    opts = meta["options"]
+    sliding = cols["sliding"].reshape(F, V, 3, T)[:, 0]
+    eligible = cols["force_eligible"].reshape(F, V, 3, T)[:, 0]
+    return Criteria(t=cols["t"][:T].copy(), frames=frames, variables=variables,
+                    sliding=sliding, force_eligible=eligible,
+                    scale=np.array([meta["scale"][v] for v in variables]),
+                    noise_var=np.array(meta["noise_var"]), window=meta["window"],
+                    options=CriteriaConfig(variables=tuple(opts["variables"]), window_s=opts["window_s"],
+                                           scale_percentile=opts["scale_percentile"],
+                                           significance=opts["significance"],
+                                           max_sliding_share=opts["max_sliding_share"]),
+                    **cube)

@@ -22,10 +22,15 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
-from lfdpipe.config import AXES, QUAT_COMPONENTS, contract_fields
+from lfdpipe.config import (AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig,
+                            contract_fields)
 from lfdpipe.errors import InputError
 
 DEMO_SCHEMA = "lfdpipe.demo/1"
+ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
+FRAMES_SCHEMA = "lfdpipe.frames/1"
+CRITERIA_SCHEMA = "lfdpipe.criteria/1"
+SEGMENTS_SCHEMA = "lfdpipe.segments/1"
 _QUAT_NORM_TOL = 1e-6
 
 
@@ -249,3 +254,151 @@ class DemoSet:
     @property
     def rate_hz(self) -> float:
         return self.demos[0].rate_hz
+
+
+@dataclass(frozen=True, eq=False)
+class Alignment:
+    """Demonstrations on a common clock, and how each maps back to its own clock.
+
+    Attributes
+    ----------
+    aligned : DemoSet
+        Every demo resampled onto the reference clock: all have ``n_steps == T``
+        and ``t = k / rate_hz``.
+    index_maps : Mapping[str, ndarray]
+        Per demo id, shape (T,): the demo's own (fractional) sample index at each aligned sample.
+    reference : str
+        The reference demo id, or ``"dba"``.
+    distances : Mapping[str, float]
+        DTW distance of each demo to the reference (standardised, decimated features).
+    options : AlignConfig
+    """
+
+    aligned: DemoSet
+    index_maps: Mapping[str, np.ndarray]
+    reference: str
+    distances: Mapping[str, float]
+    options: AlignConfig
+    rate_hz: float = field(default=100.0)
+
+    @property
+    def n_steps(self) -> int:
+        return self.aligned.demos[0].n_steps
+
+    def demo_time(self, demo_id: str, aligned_index: np.ndarray | float) -> np.ndarray:
+        """Seconds on demo ``demo_id``'s own clock at (fractional) aligned sample(s)."""
+        m = self.index_maps[demo_id]
+        return np.interp(aligned_index, np.arange(m.size), m) / self.rate_hz
+
+
+@dataclass(frozen=True, eq=False)
+class Criteria:
+    """Variances and criteria on the aligned clock.
+
+    Arrays are indexed ``[frame, variable, axis, t]`` with ``frames``,
+    ``variables`` and axes ``x, y, z`` (of that frame).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,), s on the aligned clock
+    frames, variables : tuple of str
+    var_trial, var_win : ndarray, shape (F, V, 3, T)
+        Raw variances, unit² (m², N², ...).
+    var_trial_n, var_win_n : ndarray, shape (F, V, 3, T)
+        Normalised to [0, 1].
+    criterion : ndarray, shape (F, V, 3, T)
+        ``var_win_n − var_trial_n`` in [−1, 1].
+    significant : ndarray of bool, shape (F, V, 3, T)
+    scale : ndarray, shape (V,)
+        Normalisation scale per variable, unit².
+    noise_var : ndarray, shape (F, V, 3)
+        Estimated noise variance per signal, unit².
+    window : int
+        ω in samples (odd).
+    options : CriteriaConfig
+    sliding : ndarray, shape (F, 3, T)
+        Share of the in-contact EE motion along each axis of each frame.
+    force_eligible : ndarray of bool, shape (F, 3, T)
+        ``sliding <= options.max_sliding_share``: force may be the variable of interest there.
+    """
+
+    t: np.ndarray
+    frames: tuple[str, ...]
+    variables: tuple[str, ...]
+    var_trial: np.ndarray
+    var_win: np.ndarray
+    var_trial_n: np.ndarray
+    var_win_n: np.ndarray
+    criterion: np.ndarray
+    significant: np.ndarray
+    scale: np.ndarray
+    noise_var: np.ndarray
+    window: int
+    options: CriteriaConfig
+    sliding: np.ndarray
+    force_eligible: np.ndarray
+
+    def index(self, frame: str, variable: str, axis: str) -> tuple[int, int, int]:
+        return self.frames.index(frame), self.variables.index(variable), AXES.index(axis)
+
+    def series(self, name: str, frame: str, variable: str, axis: str) -> np.ndarray:
+        """One time series, e.g. ``series("criterion", "grater", "force", "z")``, shape (T,)."""
+        f, v, a = self.index(frame, variable, axis)
+        return getattr(self, name)[f, v, a]
+
+    @property
+    def rate_hz(self) -> float:
+        return float(1.0 / np.median(np.diff(self.t)))
+
+
+@dataclass(frozen=True)
+class State:
+    """One state of the task on the aligned clock.
+
+    ``start_index`` inclusive, ``end_index`` exclusive (aligned samples); ``start``
+    and ``end`` in aligned seconds; ``variables`` and ``lam`` per axis ``x, y, z``
+    of ``frame``.
+    """
+
+    index: int
+    start_index: int
+    end_index: int
+    start: float
+    end: float
+    frame: str
+    variables: Mapping[str, str]
+    lam: Mapping[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "start": self.start, "end": self.end, "start_index": self.start_index,
+                "end_index": self.end_index, "frame": self.frame, "variables": dict(self.variables),
+                "lambda": dict(self.lam)}
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """The states, and the per-sample decisions they came from.
+
+    Attributes
+    ----------
+    frames : tuple of str
+    states : tuple of State
+    frame_label : ndarray of int, shape (T,)
+        Voted frame (index into ``frames``) per aligned sample.
+    variable_label : ndarray of int, shape (3, T)
+        Voted variable (index into ``variables``) per axis of the voted frame.
+    variables : tuple of str
+    options : SegmentConfig
+    """
+
+    frames: tuple[str, ...]
+    variables: tuple[str, ...]
+    states: tuple[State, ...]
+    frame_label: np.ndarray
+    variable_label: np.ndarray
+    options: SegmentConfig = field(default_factory=SegmentConfig)
+
+    @property
+    def boundaries(self) -> list[int]:
+        """Interior state changes, aligned sample indices."""
+        return [s.start_index for s in self.states[1:]]

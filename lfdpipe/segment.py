@@ -23,7 +23,9 @@ Decisions, and where they differ from the letter of the paper
   objects (in configuration order), ``position`` before ``force``. At the ends
   the window is clipped.
 - **Variable of interest.** In the voted frame and for each axis, the variable
-  with the largest criterion among those that are significant at that sample;
+  with the largest criterion among those that are significant at that sample
+  (force also has to be eligible there: ``criteria.force_eligible``, the
+  natural-constraint rule);
   when none is significant (nothing changes on that axis), position — the
   variable a compliant controller holds by default.
 - **No over-segmentation.** Boundaries are the union of frame and variable
@@ -43,82 +45,15 @@ Decisions, and where they differ from the letter of the paper
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
-from lfdpipe.config import AXES
-from lfdpipe.criteria import Criteria
+from lfdpipe.config import AXES, SegmentConfig
+from lfdpipe.records import SEGMENTS_SCHEMA, Alignment, Criteria, Segmentation, State
 
-SEGMENTS_SCHEMA = "lfdpipe.segments/1"
-
-
-@dataclass(frozen=True)
-class SegmentOptions:
-    """Parameters of :func:`segment` (the ``[segment]`` section); windows in seconds."""
-
-    frame_window_s: float = 2.0
-    variable_window_s: float = 3.0
-    min_state_s: float = 2.0
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"frame_window_s": self.frame_window_s, "variable_window_s": self.variable_window_s,
-                "min_state_s": self.min_state_s}
-
-
-@dataclass(frozen=True)
-class State:
-    """One state of the task on the aligned clock.
-
-    ``start_index`` inclusive, ``end_index`` exclusive (aligned samples); ``start``
-    and ``end`` in aligned seconds; ``variables`` and ``lam`` per axis ``x, y, z``
-    of ``frame``.
-    """
-
-    index: int
-    start_index: int
-    end_index: int
-    start: float
-    end: float
-    frame: str
-    variables: Mapping[str, str]
-    lam: Mapping[str, float]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "start": self.start, "end": self.end, "start_index": self.start_index,
-                "end_index": self.end_index, "frame": self.frame, "variables": dict(self.variables),
-                "lambda": dict(self.lam)}
-
-
-@dataclass(frozen=True, eq=False)
-class Segmentation:
-    """The states, and the per-sample decisions they came from.
-
-    Attributes
-    ----------
-    frames : tuple of str
-    states : tuple of State
-    frame_label : ndarray of int, shape (T,)
-        Voted frame (index into ``frames``) per aligned sample.
-    variable_label : ndarray of int, shape (3, T)
-        Voted variable (index into ``variables``) per axis of the voted frame.
-    variables : tuple of str
-    options : SegmentOptions
-    """
-
-    frames: tuple[str, ...]
-    variables: tuple[str, ...]
-    states: tuple[State, ...]
-    frame_label: np.ndarray
-    variable_label: np.ndarray
-    options: SegmentOptions = field(default_factory=SegmentOptions)
-
-    @property
-    def boundaries(self) -> list[int]:
-        """Interior state changes, aligned sample indices."""
-        return [s.start_index for s in self.states[1:]]
 
 
 def sliding_majority(labels: np.ndarray, n_classes: int, window: int) -> np.ndarray:
@@ -144,7 +79,9 @@ def vote_variables(crit: Criteria, frame_label: np.ndarray, window: int) -> np.n
     T = crit.t.size
     cols = np.arange(T)
     c = crit.criterion[frame_label, :, :, cols]          # (T, V, 3)
-    sig = crit.significant[frame_label, :, :, cols]      # (T, V, 3)
+    sig = crit.significant[frame_label, :, :, cols].copy()  # (T, V, 3)
+    if "force" in crit.variables:                        # natural constraints: no force along a sliding axis
+        sig[:, crit.variables.index("force"), :] &= crit.force_eligible[frame_label, :, cols]
     masked = np.where(sig, c, -np.inf)
     any_sig = sig.any(axis=1)                            # (T, 3)
     winner = np.where(any_sig, masked.argmax(axis=1), crit.variables.index("position")
@@ -193,7 +130,7 @@ def merge_short(spans: list[_Span], min_len: int) -> list[_Span]:
     return spans
 
 
-def segment(crit: Criteria, options: SegmentOptions = SegmentOptions()) -> Segmentation:
+def segment(crit: Criteria, options: SegmentConfig = SegmentConfig()) -> Segmentation:
     """Algorithm 1 on the criteria of aligned demonstrations (see module docstring)."""
     rate = crit.rate_hz
     T = crit.t.size
@@ -246,3 +183,9 @@ def segments_document(seg: Segmentation, demo_boundaries_s: Mapping[str, list[fl
         "demos": {d: {"boundaries_s": [round(float(b), 6) for b in bs]} for d, bs in demo_boundaries_s.items()},
         "provenance": dict(provenance),
     }
+
+
+def demo_boundaries(seg: Segmentation, alignment: Alignment) -> dict[str, list[float]]:
+    """Each demo's segmentation points (interior state changes) in its own seconds."""
+    return {demo_id: [float(alignment.demo_time(demo_id, b)) for b in seg.boundaries]
+            for demo_id in alignment.index_maps}

@@ -197,7 +197,7 @@ def _tool_down_in(frame_quat: np.ndarray) -> np.ndarray:
 
 def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: int) -> SyntheticDemo:
     """Draw one demonstration of ``task`` (tempo, force, tremor, pass count, layout)."""
-    start = np.array([0.45, 0.0, 0.55]) + rng.normal(0, 0.02, 3)
+    start = np.array([0.45, 0.0, 0.55]) + rng.normal(0, 0.05, 3)
     start_quat = rotation_to_wxyz(Rotation.from_euler("x", np.pi) * Rotation.from_rotvec(rng.normal(0, 0.05, 3)))
     objects = _place_objects(task, rng, layout_index, start)
     tempo = rng.uniform(0.8, 1.25)
@@ -210,7 +210,13 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
         rot = rotation_from_wxyz(obj_quat)
         tool = _tool_down_in(obj_quat)
         if isinstance(phase, Reach):
-            path.move(obj_pos + rot.apply(phase.target), tool, phase.duration_s * tempo, k)
+            target = obj_pos + rot.apply(phase.target)
+            nxt = task.phases[k + 1] if k + 1 < len(task.phases) else None
+            if isinstance(nxt, Press) and nxt.frame == phase.frame:
+                # a reach that leads into pressing ends above the first contact point
+                nrot = rotation_from_wxyz(objects[nxt.frame][1])
+                target = objects[nxt.frame][0] + nrot.apply(nxt.start) + nxt.lift_m * nrot.apply([0.0, 0.0, 1.0])
+            path.move(target, tool, phase.duration_s * tempo, k)
             params["phases"].append({"label": phase.label})
             continue
         n_passes = int(rng.integers(phase.passes[0], phase.passes[1] + 1))
@@ -223,13 +229,14 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
             ramp = np.clip(np.minimum(s, 1 - s) / 0.08, 0, 1)  # onset and release over 8 % of the stroke
             return (f * ramp)[:, None] * (normal - mu * cut)
 
-        path.move(hover, tool, 0.5 * tempo, k)
-        for _ in range(n_passes):
+        path.move(hover, tool, 0.3 * tempo, k)
+        for p_i in range(n_passes):
             path.move(top, None, 0.4 * tempo, k)
             path.move(top + phase.stroke_m * cut, None, phase.stroke_s * tempo * rng.uniform(0.9, 1.1), k,
                       force=pressing)
             path.move(top + phase.stroke_m * cut + phase.lift_m * normal, None, 0.3 * tempo, k)
-            path.move(hover, None, 0.6 * tempo, k)
+            if p_i < n_passes - 1:  # back to the top for the next pass; after the last one, move on
+                path.move(hover, None, 0.6 * tempo, k)
         params["phases"].append({"label": phase.label, "passes": n_passes, "force_n": force})
 
     pos, quat, force, phase_idx = path.arrays()

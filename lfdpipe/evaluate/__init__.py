@@ -1,0 +1,1 @@
+"""Evaluation of lfdpipe's results against ground truth (segmentation now; replay later)."""

@@ -1,0 +1,180 @@
+"""Segmentation points and per-sample state labels against ground-truth phases.
+
+Boundary metrics
+----------------
+A true boundary is a change of the true label between consecutive samples; a
+detected one is a state change found by ``lfdpipe segment``, both in the demo's
+own seconds. Detected and true boundaries are matched one-to-one, minimising the
+summed time error (``scipy.optimize.linear_sum_assignment``), and a match counts
+as a hit only within ``tolerance_s``. Precision, recall and F-measure are given
+**pooled** (hits, detections and true boundaries summed over all demos, then the
+ratios) — the headline numbers — and also averaged over demos. The mean absolute
+error is over the hits.
+
+Per-sample metrics (detected state index vs true phase label per sample)
+-----------------------------------------------------------------------
+Homogeneity, completeness and V-measure (scikit-learn); adjusted Rand index;
+Hamming distance ``1 − accuracy`` after the optimal one-to-one mapping of states
+to phases (``linear_sum_assignment`` on the contingency table); purity
+``Σ_k max_c n_kc / n``; and the clustering F-measure of the segmentation
+literature, ``Σ_c (n_c / n) max_k F(c, k)`` with ``F`` the harmonic mean of
+precision ``n_kc / n_k`` and recall ``n_kc / n_c``. Each is computed per demo
+and on all samples pooled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class BoundaryScore:
+    n_true: int
+    n_detected: int
+    hits: int
+    abs_errors_s: tuple[float, ...]
+
+    @property
+    def precision(self) -> float:
+        return self.hits / self.n_detected if self.n_detected else float("nan")
+
+    @property
+    def recall(self) -> float:
+        return self.hits / self.n_true if self.n_true else float("nan")
+
+    @property
+    def f_measure(self) -> float:
+        p, r = self.precision, self.recall
+        return 2 * p * r / (p + r) if p + r > 0 else 0.0
+
+    @property
+    def mean_abs_error_s(self) -> float:
+        return float(np.mean(self.abs_errors_s)) if self.abs_errors_s else float("nan")
+
+
+def true_boundaries(t: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Times (s) of the samples where the label differs from the previous sample's."""
+    change = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+    return t[change]
+
+
+def match_boundaries(detected: Sequence[float], truth: Sequence[float], tolerance_s: float) -> BoundaryScore:
+    """One-to-one matching of detected to true boundaries within a tolerance (see module docstring)."""
+    from scipy.optimize import linear_sum_assignment
+
+    d, g = np.asarray(detected, dtype=float), np.asarray(truth, dtype=float)
+    if d.size == 0 or g.size == 0:
+        return BoundaryScore(int(g.size), int(d.size), 0, ())
+    cost = np.abs(d[:, None] - g[None, :])
+    big = 1e6
+    rows, cols = linear_sum_assignment(np.where(cost <= tolerance_s, cost, big))
+    ok = cost[rows, cols] <= tolerance_s
+    return BoundaryScore(int(g.size), int(d.size), int(ok.sum()), tuple(float(e) for e in cost[rows, cols][ok]))
+
+
+def pool(scores: Sequence[BoundaryScore]) -> BoundaryScore:
+    return BoundaryScore(sum(s.n_true for s in scores), sum(s.n_detected for s in scores),
+                         sum(s.hits for s in scores), tuple(e for s in scores for e in s.abs_errors_s))
+
+
+def label_metrics(true: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    """Per-sample agreement between true labels and detected state indices (see module docstring)."""
+    from scipy.optimize import linear_sum_assignment
+    from sklearn.metrics import adjusted_rand_score, homogeneity_completeness_v_measure
+    from sklearn.metrics.cluster import contingency_matrix
+
+    true, pred = np.asarray(true), np.asarray(pred)
+    h, c, v = homogeneity_completeness_v_measure(true, pred)
+    m = contingency_matrix(true, pred)  # classes × clusters
+    n = m.sum()
+    rows, cols = linear_sum_assignment(-m)
+    hamming = 1.0 - m[rows, cols].sum() / n
+    purity = m.max(axis=0).sum() / n
+    n_c, n_k = m.sum(axis=1, keepdims=True), m.sum(axis=0, keepdims=True)
+    prec, rec = m / n_k, m / n_c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(prec + rec > 0, 2 * prec * rec / (prec + rec), 0.0)
+    cluster_f = float((n_c[:, 0] / n * f.max(axis=1)).sum())
+    return {"homogeneity": float(h), "completeness": float(c), "v_measure": float(v),
+            "ari": float(adjusted_rand_score(true, pred)), "hamming": float(hamming),
+            "purity": float(purity), "clustering_f": cluster_f}
+
+
+def state_labels(t: np.ndarray, boundaries_s: Sequence[float]) -> np.ndarray:
+    """State index per sample from interior boundaries (demo seconds)."""
+    return np.searchsorted(np.asarray(boundaries_s, dtype=float), t, side="right")
+
+
+@dataclass(frozen=True)
+class SegmentationEvaluation:
+    """Per-demo and pooled scores."""
+
+    tolerance_s: float
+    per_demo: Mapping[str, dict[str, Any]]
+    pooled: dict[str, Any]
+    macro: dict[str, Any]
+
+
+def evaluate(demos: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[float]]],
+             tolerance_s: float = 1.0) -> SegmentationEvaluation:
+    """Score segmentations.
+
+    Parameters
+    ----------
+    demos : Mapping[str, (t, true_labels, detected_boundaries_s)]
+        Per demo: its sample times (s, shape (n,)), the true label per sample, and the
+        detected interior boundaries (s, demo clock).
+    tolerance_s : float
+    """
+    per_demo, scores, all_true, all_pred = {}, [], [], []
+    for demo_id, (t, labels, detected) in demos.items():
+        score = match_boundaries(detected, true_boundaries(t, labels), tolerance_s)
+        pred = state_labels(t, detected)
+        scores.append(score)
+        # pooled label metrics need state ids that do not collide across demos' phases: the state
+        # index is the same state of the same task in every demo, so it is kept as it is
+        all_true.append(labels)
+        all_pred.append(pred)
+        per_demo[demo_id] = {"n_true": score.n_true, "n_detected": score.n_detected, "hits": score.hits,
+                             "precision": score.precision, "recall": score.recall, "f_measure": score.f_measure,
+                             "mean_abs_error_s": score.mean_abs_error_s, **label_metrics(labels, pred)}
+    p = pool(scores)
+    pooled = {"n_true": p.n_true, "n_detected": p.n_detected, "hits": p.hits, "precision": p.precision,
+              "recall": p.recall, "f_measure": p.f_measure, "mean_abs_error_s": p.mean_abs_error_s,
+              **label_metrics(np.concatenate(all_true), np.concatenate(all_pred))}
+    keys = [k for k in pooled if k not in ("n_true", "n_detected", "hits")]
+    macro = {k: float(np.nanmean([d[k] for d in per_demo.values()])) for k in keys}
+    return SegmentationEvaluation(tolerance_s=tolerance_s, per_demo=per_demo, pooled=pooled, macro=macro)
+
+
+_COLUMNS = ("precision", "recall", "f_measure", "mean_abs_error_s", "v_measure", "homogeneity",
+            "completeness", "ari", "hamming", "purity", "clustering_f")
+
+
+def to_rows(ev: SegmentationEvaluation) -> list[dict[str, Any]]:
+    """Table rows: every demo, then ``pooled`` and ``mean over demos``."""
+    rows = [{"demo": d, **{k: v[k] for k in ("n_true", "n_detected", "hits", *_COLUMNS)}}
+            for d, v in ev.per_demo.items()]
+    rows.append({"demo": "pooled", **{k: ev.pooled[k] for k in ("n_true", "n_detected", "hits", *_COLUMNS)}})
+    rows.append({"demo": "mean over demos", "n_true": "", "n_detected": "", "hits": "",
+                 **{k: ev.macro[k] for k in _COLUMNS}})
+    return rows
+
+
+def to_markdown(ev: SegmentationEvaluation, title: str) -> str:
+    """A Markdown report: pooled headline, then the per-demo table."""
+    def fmt(x: Any) -> str:
+        return f"{x:.3f}" if isinstance(x, float) else str(x)
+
+    rows = to_rows(ev)
+    header = ["demo", "n_true", "n_detected", "hits", *_COLUMNS]
+    lines = [f"# {title}", "",
+             f"Boundary tolerance ±{ev.tolerance_s:g} s. Boundary P/R/F pooled over demos (hits, detections and "
+             "true boundaries summed); per-sample metrics on all samples pooled; `mean over demos` averages "
+             "the per-demo values. Hamming is 1 − accuracy after the best one-to-one state-to-phase mapping.", "",
+             "| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(fmt(r[h]) for h in header) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
