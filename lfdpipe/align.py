@@ -7,8 +7,11 @@ every signal (EE pose, wrench, object poses) along the same path.
 How it works, and the choices behind it
 ---------------------------------------
 1. **Features.** The DTW cost uses a few signals per sample (configurable):
-   ``force`` (EE force, base frame), ``frame_position`` (EE position in the base
-   frame and in every object frame), ``position`` (base frame only), ``torque``.
+   ``force`` (EE force, base frame), ``object_position`` (EE position in every
+   object frame; the base frame when nothing is tracked), ``frame_position``
+   (the same plus the base frame), ``position`` (base frame only), ``torque``.
+   The default is force and object-frame positions: where the task happens
+   relative to its objects, not where the objects happened to stand.
    Each feature *group* (a 3-vector: the force, or the position in one frame)
    is centred and divided by its total standard deviation over all demos
    pooled (the square root of its summed column variances), so metres and
@@ -49,7 +52,7 @@ from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continu
 
 log = logging.getLogger(__name__)
 
-FEATURES = ("force", "frame_position", "position", "torque")
+FEATURES = ("force", "object_position", "frame_position", "position", "torque")
 
 
 def demo_features(demo: Demo, features: tuple[str, ...]) -> list[np.ndarray]:
@@ -63,9 +66,11 @@ def demo_features(demo: Demo, features: tuple[str, ...]) -> list[np.ndarray]:
             groups.append(demo.ee_torque)
         elif name == "position":
             groups.append(demo.ee_pos)
-        elif name == "frame_position":
+        elif name in ("frame_position", "object_position"):
             views = views or demo_in_frames(demo)
-            groups.extend(v.pos for v in views.values())
+            groups.extend(v.pos for frame, v in views.items() if name == "frame_position" or frame != "base")
+            if name == "object_position" and not demo.objects:  # nothing tracked: fall back to the base frame
+                groups.append(demo.ee_pos)
         else:
             raise ValueError(f"unknown DTW feature {name!r} (expected one of {FEATURES})")
     return groups

@@ -225,7 +225,7 @@ class AlignConfig:
     Attributes
     ----------
     features : tuple of str
-        Signals in the DTW cost: ``force``, ``frame_position``, ``position``, ``torque``.
+        Signals in the DTW cost: ``force``, ``object_position``, ``frame_position``, ``position``, ``torque``.
     reference : str
         ``"medoid"``, ``"dba"`` or a demo id.
     band : float
@@ -236,7 +236,7 @@ class AlignConfig:
         DBA iterations when ``reference = "dba"``.
     """
 
-    features: tuple[str, ...] = ("force", "frame_position")
+    features: tuple[str, ...] = ("force", "object_position")
     reference: str = "medoid"
     band: float = 0.0
     dtw_rate_hz: float = 10.0
@@ -518,7 +518,7 @@ def _parse_align(source: Path, table: Any) -> AlignConfig:
     sec = _Section(source, "align", table)
     sec.check_keys(["features", "reference", "band", "dtw_rate_hz", "dba_iterations"])
     features = sec.str_list("features") or AlignConfig.features
-    known = ("force", "frame_position", "position", "torque")
+    known = ("force", "object_position", "frame_position", "position", "torque")
     for f in features:
         if f not in known:
             sec.fail(f"align.features: unknown feature {f!r} (expected some of {', '.join(known)})"

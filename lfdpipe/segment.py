@@ -57,9 +57,12 @@ from lfdpipe.records import SEGMENTS_SCHEMA, Alignment, Criteria, Segmentation, 
 
 
 def sliding_majority(labels: np.ndarray, n_classes: int, window: int) -> np.ndarray:
-    """Majority label over a centred window of ``window`` samples (ties → lower label)."""
+    """Majority label over a centred window of ``window`` samples (made odd; ties → lower label).
+
+    At the ends the window is padded with the end labels (``mode="nearest"``).
+    """
     onehot = np.eye(n_classes)[labels]
-    counts = uniform_filter1d(onehot, size=max(1, window), axis=0, mode="nearest")
+    counts = uniform_filter1d(onehot, size=max(1, int(window)) | 1, axis=0, mode="nearest")
     # round away float noise of the running mean so that exact ties really tie
     return np.round(counts, 9).argmax(axis=1)
 
