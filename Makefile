@@ -15,12 +15,13 @@ PIPELINE ?= pipelines/grating.toml
 TASK := grating
 RAW := data/raw/$(TASK)
 WORK := data/interim/$(TASK)
+REPORTS := reports/$(TASK)
 N_DEMOS ?= 18
 SEED ?= 0
 
 INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
 
-.PHONY: help venv run test test-slow bench clean
+.PHONY: help venv run wiping test test-slow bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -41,7 +42,31 @@ $(RAW)/.complete: $(INSTALLED) $(PIPELINE) lfdpipe/synthetic.py lfdpipe/ros2msg.
 $(WORK)/demos/ingest_report.json: $(RAW)/.complete $(PIPELINE) $(INGEST_CODE)
 	$(LFDPIPE) ingest --config $(PIPELINE)
 
-run: $(WORK)/demos/ingest_report.json ## Main job on the embedded default (grating demonstrations → dataset)
+$(WORK)/alignment.parquet: $(WORK)/demos/ingest_report.json $(PIPELINE) lfdpipe/align.py lfdpipe/frames.py
+	$(LFDPIPE) align --config $(PIPELINE)
+
+$(WORK)/frames.parquet: $(WORK)/alignment.parquet lfdpipe/frames.py
+	$(LFDPIPE) frames --config $(PIPELINE)
+
+$(WORK)/criteria.parquet: $(WORK)/alignment.parquet $(PIPELINE) lfdpipe/criteria.py
+	$(LFDPIPE) criteria --config $(PIPELINE)
+
+$(WORK)/segments.json: $(WORK)/criteria.parquet $(PIPELINE) lfdpipe/segment.py
+	$(LFDPIPE) segment --config $(PIPELINE)
+
+$(REPORTS)/segmentation.md: $(WORK)/segments.json $(wildcard lfdpipe/evaluate/*.py)
+	$(LFDPIPE) evaluate segmentation --config $(PIPELINE)
+
+$(REPORTS)/figures/decisions.png: $(WORK)/segments.json $(WORK)/frames.parquet lfdpipe/report/figures.py
+	$(LFDPIPE) figures --config $(PIPELINE)
+
+run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png ## Main job on the default task: demonstrations → dataset → constraints → segments → report
+
+wiping: $(INSTALLED) ## The chain on the real wiping recordings (../shared/datasets/wiping)
+	$(LFDPIPE) ingest --config pipelines/wiping.toml
+	for stage in align frames criteria segment; do $(LFDPIPE) $$stage --config pipelines/wiping.toml || exit 1; done
+	$(LFDPIPE) evaluate segmentation --config pipelines/wiping.toml
+	$(LFDPIPE) figures --config pipelines/wiping.toml
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"

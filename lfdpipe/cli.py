@@ -229,6 +229,26 @@ def segment(config: Path = CONFIG_OPTION) -> None:
     _info(f"→ {cfg.pipeline.segments}")
 
 
+@app.command()
+@user_errors
+def figures(config: Path = CONFIG_OPTION) -> None:
+    """Figures of the extraction (aligned data, criteria, decisions) → <reports>/figures/."""
+    from lfdpipe.config import load_config
+    from lfdpipe.io import load_criteria, load_demoset
+    from lfdpipe.report.figures import plot_aligned, plot_criteria, plot_decisions, save_figure
+    from lfdpipe.segment import segment as run_segment
+
+    cfg = load_config(config)
+    crit = load_criteria(cfg.pipeline.criteria_table)
+    seg = run_segment(crit, cfg.segment)
+    aligned = load_demoset(cfg.pipeline.aligned)
+    out = cfg.pipeline.figures
+    written = [save_figure(plot_aligned(aligned, seg), out / "aligned_frames.png"),
+               save_figure(plot_criteria(crit, seg), out / "criteria.png"),
+               save_figure(plot_decisions(crit, seg), out / "decisions.png")]
+    _info("wrote " + ", ".join(str(p) for p in written))
+
+
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
 app.add_typer(evaluate_app, name="evaluate")
 

@@ -89,8 +89,11 @@ def write_parquet(path: str | Path, columns: Mapping[str, np.ndarray],
     return atomic_write_bytes(path, sink.getvalue().to_pybytes())
 
 
-def read_parquet(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Read a Parquet table written by :func:`write_parquet`: (columns, metadata)."""
+def read_parquet(path: str | Path, missing_hint: str = "") -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Read a Parquet table written by :func:`write_parquet`: (columns, metadata).
+
+    ``missing_hint`` is appended to the error when the file does not exist.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -98,7 +101,7 @@ def read_parquet(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any
     try:
         table = pq.read_table(path)
     except FileNotFoundError:
-        raise InputError(path, "file not found") from None
+        raise InputError(path, "file not found" + missing_hint) from None
     except (pa.ArrowInvalid, OSError) as exc:
         raise InputError(path, f"not a readable Parquet file: {exc}") from None
     raw = (table.schema.metadata or {}).get(METADATA_KEY)
@@ -140,7 +143,8 @@ def load_demoset(folder: str | Path) -> DemoSet:
     """Read every ``*.parquet`` demo in ``folder`` (sorted by demo id)."""
     folder = Path(folder)
     if not folder.is_dir():
-        raise InputError(folder, "dataset folder not found (run `lfdpipe ingest` first)")
+        raise InputError(folder, "dataset folder not found (run `lfdpipe ingest`, or `lfdpipe align` for"
+                                 " the aligned one, first)")
     paths = sorted(folder.glob("*.parquet"))
     if not paths:
         raise InputError(folder, "no *.parquet demonstrations in the dataset folder")
@@ -181,7 +185,7 @@ def save_alignment(aligned_dir: str | Path, table_path: str | Path, alignment: A
 
 def load_alignment(aligned_dir: str | Path, table_path: str | Path) -> Alignment:
     """Read what :func:`save_alignment` wrote."""
-    cols, meta = read_parquet(table_path)
+    cols, meta = read_parquet(table_path, " (run `lfdpipe align` first)")
     if meta.get("schema") != ALIGNMENT_SCHEMA:
         raise InputError(table_path, f"metadata schema is {meta.get('schema')!r}, expected {ALIGNMENT_SCHEMA!r}")
     aligned = load_demoset(aligned_dir)
@@ -249,7 +253,7 @@ def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any
 
 def load_criteria(path: str | Path) -> Criteria:
     """Read what :func:`save_criteria` wrote."""
-    cols, meta = read_parquet(path)
+    cols, meta = read_parquet(path, " (run `lfdpipe criteria` first)")
     if meta.get("schema") != CRITERIA_SCHEMA:
         raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {CRITERIA_SCHEMA!r}")
     frames, variables = tuple(meta["frames"]), tuple(meta["variables"])

@@ -6,8 +6,6 @@ object count, another rate and a tool-frame wrench must work with only a new pip
 
 import textwrap
 
-import numpy as np
-import pytest
 
 from lfdpipe.align import align_demos
 from lfdpipe.config import load_config

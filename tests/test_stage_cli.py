@@ -1,0 +1,70 @@
+"""The extraction stages chained through the pipeline folders, and their artifacts' round trips."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from lfdpipe.cli import app
+from lfdpipe.config import load_config
+from lfdpipe.io import load_alignment, load_criteria
+from lfdpipe.synthetic import GRATING_TASK, generate
+
+from conftest import write_pipeline
+
+
+@pytest.fixture(scope="module")
+def chained(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("chain")
+    ingest = load_config("pipelines/grating.toml").path.read_text().split("[ingest]", 1)[1]
+    path = write_pipeline(tmp, "[ingest]" + ingest, name="grating")
+    cfg = load_config(path)
+    generate(GRATING_TASK, cfg.ingest, n=6, seed=2, out_dir=cfg.pipeline.raw)
+    runner = CliRunner()
+    for args in (["ingest"], ["align"], ["frames"], ["criteria"], ["segment"], ["evaluate", "segmentation"],
+                 ["figures"]):
+        result = runner.invoke(app, ["-q", *args, "--config", str(path)])
+        assert result.exit_code == 0, (args, result.stderr)
+    return cfg
+
+
+def test_segments_json_has_the_documented_shape(chained):
+    doc = json.loads(chained.pipeline.segments.read_text())
+    assert doc["schema"] == "lfdpipe.segments/1" and doc["frames"] == ["base", "grater", "bowl"]
+    assert [s["frame"] for s in doc["states"]] == ["grater", "grater", "bowl"]
+    assert doc["states"][1]["variables"] == {"x": "position", "y": "position", "z": "force"}
+    assert set(doc["states"][0]["lambda"]) == {"x", "y", "z"}
+    assert len(doc["demos"]) == 6
+    for demo in doc["demos"].values():
+        assert len(demo["boundaries_s"]) == 2 and demo["boundaries_s"][0] < demo["boundaries_s"][1]
+
+
+def test_alignment_and_criteria_round_trip(chained):
+    al = load_alignment(chained.pipeline.aligned, chained.pipeline.alignment_table)
+    assert len(al.index_maps) == 6 and all(m.size == al.n_steps for m in al.index_maps.values())
+    table = pq.read_table(chained.pipeline.alignment_table)
+    assert table.column_names == ["demo_id", "aligned_index", "t", "demo_index", "demo_time_s"]
+    crit = load_criteria(chained.pipeline.criteria_table)
+    assert crit.criterion.shape == (3, 2, 3, al.n_steps)
+    from lfdpipe.criteria import compute_criteria
+    again = compute_criteria(al.aligned, chained.criteria)
+    np.testing.assert_allclose(crit.criterion, again.criterion, atol=1e-12)
+    np.testing.assert_array_equal(crit.force_eligible, again.force_eligible)
+
+
+def test_reports_and_figures_written(chained):
+    md = (chained.pipeline.reports / "segmentation.md").read_text()
+    assert "| pooled |" in md
+    csv = (chained.pipeline.reports / "segmentation.csv").read_text().splitlines()
+    assert csv[0].startswith("demo,n_true,n_detected,hits,precision")
+    for name in ("aligned_frames.png", "criteria.png", "decisions.png"):
+        assert (chained.pipeline.figures / name).stat().st_size > 10_000
+
+
+def test_missing_upstream_artifact_is_a_clear_error(tmp_path):
+    path = write_pipeline(tmp_path, "")
+    result = CliRunner().invoke(app, ["segment", "--config", str(path)])
+    assert result.exit_code == 1
+    assert result.stderr.strip().endswith("criteria.parquet: file not found (run `lfdpipe criteria` first)")
