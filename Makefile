@@ -62,11 +62,11 @@ $(REPORTS)/figures/decisions.png: $(WORK)/segments.json $(WORK)/frames.parquet l
 
 run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png ## Main job on the default task: demonstrations → dataset → constraints → segments → report
 
-wiping: $(INSTALLED) ## The chain on the real wiping recordings (../shared/datasets/wiping)
-	$(LFDPIPE) ingest --config pipelines/wiping.toml
-	for stage in align frames criteria segment; do $(LFDPIPE) $$stage --config pipelines/wiping.toml || exit 1; done
-	$(LFDPIPE) evaluate segmentation --config pipelines/wiping.toml
-	$(LFDPIPE) figures --config pipelines/wiping.toml
+wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper states it and with the tool frame
+	for p in pipelines/wiping.toml pipelines/wiping_tool.toml; do \
+	  for stage in ingest align frames criteria segment; do $(LFDPIPE) $$stage --config $$p || exit 1; done; \
+	  $(LFDPIPE) evaluate segmentation --config $$p && $(LFDPIPE) figures --config $$p || exit 1; \
+	done
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"

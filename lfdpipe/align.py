@@ -7,7 +7,9 @@ every signal (EE pose, wrench, object poses) along the same path.
 How it works, and the choices behind it
 ---------------------------------------
 1. **Features.** The DTW cost uses a few signals per sample (configurable):
-   ``force`` (EE force, base frame), ``object_position`` (EE position in every
+   ``force`` (EE force, base frame), ``tool_force`` (the same in the EE's own
+   frame: consistent across demos when the contact surface is oriented
+   differently each time), ``object_position`` (EE position in every
    object frame; the base frame when nothing is tracked), ``frame_position``
    (the same plus the base frame), ``position`` (base frame only), ``torque``.
    The default is force and object-frame positions: where the task happens
@@ -46,13 +48,13 @@ import numpy as np
 
 from lfdpipe.config import AlignConfig
 from lfdpipe.errors import InputError
-from lfdpipe.frames import demo_in_frames
+from lfdpipe.frames import demo_in_frames, tool_view
 from lfdpipe.records import Alignment, Demo, DemoSet, ObjectTrack
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
 log = logging.getLogger(__name__)
 
-FEATURES = ("force", "object_position", "frame_position", "position", "torque")
+FEATURES = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
 
 
 def demo_features(demo: Demo, features: tuple[str, ...]) -> list[np.ndarray]:
@@ -62,6 +64,8 @@ def demo_features(demo: Demo, features: tuple[str, ...]) -> list[np.ndarray]:
     for name in features:
         if name == "force":
             groups.append(demo.ee_force)
+        elif name == "tool_force":
+            groups.append(tool_view(demo).force)
         elif name == "torque":
             groups.append(demo.ee_torque)
         elif name == "position":

@@ -188,7 +188,7 @@ def frames(config: Path = CONFIG_OPTION) -> None:
     cfg = load_config(config)
     aligned = load_demoset(cfg.pipeline.aligned)
     path = save_frames_table(cfg.pipeline.frames_table, aligned,
-                             _provenance(config, {}, cfg.pipeline.aligned))
+                             _provenance(config, {}, cfg.pipeline.aligned), tool=cfg.criteria.tool_frame)
     _info(f"wrote {path}")
 
 
@@ -243,7 +243,7 @@ def figures(config: Path = CONFIG_OPTION) -> None:
     seg = run_segment(crit, cfg.segment)
     aligned = load_demoset(cfg.pipeline.aligned)
     out = cfg.pipeline.figures
-    written = [save_figure(plot_aligned(aligned, seg), out / "aligned_frames.png"),
+    written = [save_figure(plot_aligned(aligned, seg, cfg.criteria.tool_frame), out / "aligned_frames.png"),
                save_figure(plot_criteria(crit, seg), out / "criteria.png"),
                save_figure(plot_decisions(crit, seg), out / "decisions.png")]
     _info("wrote " + ", ".join(str(p) for p in written))

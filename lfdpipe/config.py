@@ -264,6 +264,9 @@ class CriteriaConfig:
     max_sliding_share : float
         Force is eligible on an axis only while that axis carries at most this share of
         the in-contact motion (natural constraints); 1 disables the rule.
+    tool_frame : bool
+        Add the end effector's own frame ``"tool"`` as a candidate (for a contact surface
+        that is not tracked; see :mod:`lfdpipe.frames`).
     """
 
     variables: tuple[str, ...] = ("position", "force")
@@ -271,11 +274,12 @@ class CriteriaConfig:
     scale_percentile: float = 99.0
     significance: float = 9.0
     max_sliding_share: float = 1.0 / 3.0
+    tool_frame: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return {"variables": list(self.variables), "window_s": self.window_s,
                 "scale_percentile": self.scale_percentile, "significance": self.significance,
-                "max_sliding_share": self.max_sliding_share}
+                "max_sliding_share": self.max_sliding_share, "tool_frame": self.tool_frame}
 
 
 @dataclass(frozen=True)
@@ -518,7 +522,7 @@ def _parse_align(source: Path, table: Any) -> AlignConfig:
     sec = _Section(source, "align", table)
     sec.check_keys(["features", "reference", "band", "dtw_rate_hz", "dba_iterations"])
     features = sec.str_list("features") or AlignConfig.features
-    known = ("force", "object_position", "frame_position", "position", "torque")
+    known = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
     for f in features:
         if f not in known:
             sec.fail(f"align.features: unknown feature {f!r} (expected some of {', '.join(known)})"
@@ -535,7 +539,8 @@ def _parse_align(source: Path, table: Any) -> AlignConfig:
 
 def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
     sec = _Section(source, "criteria", table)
-    sec.check_keys(["variables", "window_s", "scale_percentile", "significance", "max_sliding_share"])
+    sec.check_keys(["variables", "window_s", "scale_percentile", "significance", "max_sliding_share",
+                    "tool_frame"])
     variables = sec.str_list("variables") or CriteriaConfig.variables
     known = ("position", "force", "torque", "velocity")
     for v in variables:
@@ -552,7 +557,7 @@ def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
         sec.fail(f"criteria.max_sliding_share: expected a number in (0, 1], got {share!r}")
     return CriteriaConfig(variables=variables, window_s=sec.positive("window_s", 1.0),
                           scale_percentile=percentile, significance=sec.positive("significance", 9.0),
-                          max_sliding_share=share)
+                          max_sliding_share=share, tool_frame=sec.get("tool_frame", bool, False))
 
 
 def _parse_segment(source: Path, table: Any) -> SegmentConfig:

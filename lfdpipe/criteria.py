@@ -58,7 +58,8 @@ from __future__ import annotations
 import numpy as np
 
 from lfdpipe.config import CriteriaConfig
-from lfdpipe.frames import demo_in_frames, frame_names
+from lfdpipe.frames import TOOL, demo_in_frames, frame_names
+from lfdpipe.rotations import rotation_from_wxyz
 from lfdpipe.records import Criteria, DemoSet
 
 VARIABLES = ("position", "force", "torque", "velocity")
@@ -105,9 +106,10 @@ def noise_variance(x: np.ndarray) -> float:
     return float((1.4826 * mad) ** 2 / 2.0)
 
 
-def signal_cube(demos: DemoSet, variables: tuple[str, ...]) -> tuple[tuple[str, ...], np.ndarray]:
+def signal_cube(demos: DemoSet, variables: tuple[str, ...],
+                tool: bool = False) -> tuple[tuple[str, ...], np.ndarray]:
     """Stack the aligned demos' variables per frame: (frames, array of shape (F, V, 3, N, T))."""
-    frames = frame_names(demos.object_names)
+    frames = frame_names(demos.object_names, tool)
     lengths = {d.n_steps for d in demos}
     if len(lengths) != 1:
         raise ValueError(f"criteria need aligned demonstrations of one length, got lengths {sorted(lengths)}")
@@ -115,7 +117,7 @@ def signal_cube(demos: DemoSet, variables: tuple[str, ...]) -> tuple[tuple[str, 
     cube = np.empty((len(frames), len(variables), 3, len(demos), T))
     dt = 1.0 / demos.rate_hz
     for i, demo in enumerate(demos):
-        views = demo_in_frames(demo)
+        views = demo_in_frames(demo, tool)
         for f, frame in enumerate(frames):
             view = views[frame]
             for v, var in enumerate(variables):
@@ -136,7 +138,7 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     for v in options.variables:
         if v not in VARIABLES:
             raise ValueError(f"criteria.variables: unknown variable {v!r} (expected one of {VARIABLES})")
-    frames, cube = signal_cube(demos, options.variables)
+    frames, cube = signal_cube(demos, options.variables, options.tool_frame)
     rate = demos.rate_hz
     window = int(round(options.window_s * rate)) | 1
     var_trial = cube.var(axis=3)                                   # (F, V, 3, T)
@@ -147,7 +149,7 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     scale = np.where(scale > 0, scale, 1.0)
     vt_n = np.clip(var_trial / scale[None, :, None, None], 0.0, 1.0)
     vw_n = np.clip(var_win / scale[None, :, None, None], 0.0, 1.0)
-    sliding = sliding_share(demos, frames, window, options.significance)
+    sliding = sliding_share(demos, frames, window, options.significance, options.tool_frame)
     return Criteria(
         t=demos.demos[0].t.copy(), frames=frames, variables=tuple(options.variables),
         var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
@@ -166,7 +168,8 @@ def _window_sum(x: np.ndarray, window: int) -> np.ndarray:
     return s[..., np.clip(idx + half + 1, 0, T)] - s[..., np.clip(idx - half, 0, T)]
 
 
-def sliding_share(demos: DemoSet, frames: tuple[str, ...], window: int, kappa: float) -> np.ndarray:
+def sliding_share(demos: DemoSet, frames: tuple[str, ...], window: int, kappa: float,
+                  tool: bool = False) -> np.ndarray:
     """Share of the in-contact EE motion along each axis of each frame, shape (F, 3, T), in [0, 1].
 
     See the module docstring (natural constraints). Samples with no in-contact
@@ -177,9 +180,13 @@ def sliding_share(demos: DemoSet, frames: tuple[str, ...], window: int, kappa: f
     noise = np.mean([noise_variance(force[:, :, a]) for a in range(3)])
     contact = (np.linalg.norm(force, axis=2) ** 2 > kappa * 3 * noise).astype(np.float64)  # (N, T)
     share = np.zeros((len(frames), 3, force.shape[1]))
-    views = [demo_in_frames(d) for d in demos]
+    views = [demo_in_frames(d, tool) for d in demos]
+    base_vel = [np.gradient(d.ee_pos, dt, axis=0) for d in demos]
     for f, frame in enumerate(frames):
-        vel = np.stack([np.gradient(v[frame].pos, dt, axis=0) for v in views])  # (N, T, 3)
+        if frame == TOOL:  # the EE's linear velocity along the tool's own axes (the frame turns with the tool)
+            vel = np.stack([rotation_from_wxyz(d.ee_quat).inv().apply(v) for d, v in zip(demos, base_vel)])
+        else:
+            vel = np.stack([np.gradient(v[frame].pos, dt, axis=0) for v in views])  # (N, T, 3)
         per_axis = _window_sum((contact[:, :, None] * vel ** 2).transpose(0, 2, 1), window).sum(axis=0)
         total = per_axis.sum(axis=0, keepdims=True)
         share[f] = np.divide(per_axis, total, out=np.zeros_like(per_axis), where=total > 1e-18)

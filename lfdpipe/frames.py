@@ -9,6 +9,12 @@ the EE variables in the object frame are
 - orientation ``q^o = q_o⁻¹ ⊗ q_ee`` (``w, x, y, z``, sign-continuous).
 
 The base frame ``RF_0`` is named ``"base"``; its variables are the recorded ones.
+
+The optional ``"tool"`` frame (an extension, for tasks on an untracked surface)
+has the end effector's own orientation at each sample and the base origin:
+``F^tool = R_eeᵀ F`` is the wrench as the wrist sensor sees it, the same pressing
+axis in every demonstration however the surface was oriented; ``p^tool = R_eeᵀ
+p_ee``; the orientation is the identity.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from lfdpipe.records import Demo
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
 BASE = "base"
+TOOL = "tool"
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,14 +81,23 @@ def from_frame(obj_pos: np.ndarray, obj_quat: np.ndarray, view: FrameView) -> Fr
                      torque=rot_o.apply(np.array(view.torque, dtype=np.float64)))
 
 
-def frame_names(object_names: tuple[str, ...] | list[str]) -> tuple[str, ...]:
-    """Candidate frames of a task: ``"base"`` then the objects in configuration order."""
-    return (BASE, *object_names)
+def frame_names(object_names: tuple[str, ...] | list[str], tool: bool = False) -> tuple[str, ...]:
+    """Candidate frames of a task: ``"base"``, the objects in configuration order, then ``"tool"`` if asked."""
+    return (BASE, *object_names, *((TOOL,) if tool else ()))
 
 
-def demo_in_frames(demo: Demo) -> dict[str, FrameView]:
-    """The demo's EE variables in ``"base"`` and in every object frame."""
+def tool_view(demo: Demo) -> FrameView:
+    """EE variables in the tool frame (see module docstring)."""
+    inv = rotation_from_wxyz(demo.ee_quat).inv()
+    return FrameView(pos=inv.apply(np.array(demo.ee_pos)), quat=np.tile([1.0, 0.0, 0.0, 0.0], (demo.n_steps, 1)),
+                     force=inv.apply(np.array(demo.ee_force)), torque=inv.apply(np.array(demo.ee_torque)))
+
+
+def demo_in_frames(demo: Demo, tool: bool = False) -> dict[str, FrameView]:
+    """The demo's EE variables in ``"base"``, every object frame, and the tool frame if asked."""
     views = {BASE: FrameView(pos=demo.ee_pos, quat=demo.ee_quat, force=demo.ee_force, torque=demo.ee_torque)}
     for name, track in demo.objects.items():
         views[name] = to_frame(track.pos, track.quat, demo.ee_pos, demo.ee_quat, demo.ee_force, demo.ee_torque)
+    if tool:
+        views[TOOL] = tool_view(demo)
     return views

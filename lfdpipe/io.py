@@ -204,17 +204,18 @@ def load_alignment(aligned_dir: str | Path, table_path: str | Path) -> Alignment
                      distances=meta["distances"], options=options, rate_hz=meta["rate_hz"])
 
 
-def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str, Any]) -> Path:
+def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str, Any],
+                      tool: bool = False) -> Path:
     """Aligned EE variables in every frame, one row per demo, frame and sample.
 
     Columns: ``demo_id``, ``frame``, ``t``, ``pos_{x,y,z}`` (m), ``quat_{w,x,y,z}``,
-    ``force_{x,y,z}`` (N), ``torque_{x,y,z}`` (N·m), all in that frame.
+    ``force_{x,y,z}`` (N), ``torque_{x,y,z}`` (N·m), all in that frame; ``tool`` adds the tool frame.
     """
     from lfdpipe.frames import demo_in_frames
 
     parts: dict[str, list[np.ndarray]] = {}
     for demo in demos:
-        for frame, view in demo_in_frames(demo).items():
+        for frame, view in demo_in_frames(demo, tool).items():
             block = {"demo_id": np.full(demo.n_steps, demo.demo_id, dtype=object),
                      "frame": np.full(demo.n_steps, frame, dtype=object), "t": demo.t}
             for name, arr, comps in (("pos", view.pos, AXES), ("quat", view.quat, QUAT_COMPONENTS),
@@ -271,5 +272,6 @@ def load_criteria(path: str | Path) -> Criteria:
                     options=CriteriaConfig(variables=tuple(opts["variables"]), window_s=opts["window_s"],
                                            scale_percentile=opts["scale_percentile"],
                                            significance=opts["significance"],
-                                           max_sliding_share=opts["max_sliding_share"]),
+                                           max_sliding_share=opts["max_sliding_share"],
+                                           tool_frame=opts.get("tool_frame", False)),
                     **cube)

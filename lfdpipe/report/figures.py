@@ -39,9 +39,9 @@ def _mark_states(ax, seg: Segmentation | None, t: np.ndarray) -> None:
         ax.axvline(t[b], color="k", lw=0.8, ls="--")
 
 
-def plot_aligned(aligned: DemoSet, seg: Segmentation | None = None) -> Figure:
+def plot_aligned(aligned: DemoSet, seg: Segmentation | None = None, tool: bool = False) -> Figure:
     """Fig. 8: aligned position and force per frame with the across-trial ±1 σ envelope."""
-    views = [demo_in_frames(d) for d in aligned]
+    views = [demo_in_frames(d, tool) for d in aligned]
     frames = list(views[0])
     t = aligned.demos[0].t
     fig, axes = plt.subplots(len(frames), 2, figsize=(12, 2.6 * len(frames)), sharex=True, squeeze=False)
