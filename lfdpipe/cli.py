@@ -296,6 +296,66 @@ def evaluate_segmentation(
           f" → {out_md}")
 
 
+simulate_app = typer.Typer(help="The MuJoCo grating world: teacher demonstrations and pictures.",
+                           no_args_is_help=True)
+app.add_typer(simulate_app, name="simulate")
+
+
+@simulate_app.command("demos")
+@user_errors
+def simulate_demos(
+    config: Path = CONFIG_OPTION,
+    n: int = typer.Option(18, "--n", min=1, help="Number of demonstrations."),
+    seed: int = typer.Option(0, "--seed", help="Seed; the same seed writes the same bytes."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes. Default: all cores."),
+) -> None:
+    """Teacher demonstrations in the MuJoCo grating world, recorded as ROS 2 MCAP (ground truth on /lfd/*)."""
+    import os
+
+    from lfdpipe.config import load_config
+    from lfdpipe.sim.demos import simulate_demos as run
+
+    cfg = load_config(config)
+    out_dir = out or cfg.pipeline.raw
+    progress, task = _progress(n, "simulate")
+    with progress:
+        results = run(cfg.ingest, n=n, seed=seed, out_dir=out_dir, jobs=jobs or os.cpu_count() or 1,
+                      on_result=lambda r: progress.advance(task), source=config)
+    total = sum(r.n_passes for r in results)
+    ok = sum(r.successful_passes for r in results)
+    _info(f"wrote {len(results)} demonstrations to {out_dir}: {ok} of {total} passes successful"
+          f" ({100 * ok / max(total, 1):.0f} %)")
+
+
+@simulate_app.command("render")
+@user_errors
+def simulate_render(
+    out: Path = typer.Option(..., "--out", "-o", help="PNG for a scenario; video (MP4, else WebP) for a recording."),
+    recording: Optional[Path] = typer.Option(None, "--recording", help="An MCAP written by `simulate demos`."),
+    setup: Optional[int] = typer.Option(None, "--setup", help="Render the scenario of demo INDEX of --seed."),
+    seed: int = typer.Option(0, "--seed", help="Seed of --setup."),
+) -> None:
+    """A picture of the scene (default scenario, or a drawn setup), or a video of a recorded demonstration."""
+    from lfdpipe.sim.render import render_recording, render_scenario
+
+    if recording is not None:
+        path = render_recording(recording, out)
+    else:
+        from lfdpipe.sim.scene import Scenario
+
+        scenario = Scenario()
+        if setup is not None:
+            import numpy as np
+
+            from lfdpipe.sim.variability import draw_setup
+
+            scenario, _params = draw_setup(np.random.default_rng(np.random.SeedSequence(seed).spawn(setup + 1)[setup]),
+                                           setup)
+        path = render_scenario(scenario, out)
+    _info(f"wrote {path}")
+
+
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
                             no_args_is_help=True)
 app.add_typer(synthetic_app, name="synthetic")

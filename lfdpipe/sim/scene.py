@@ -61,8 +61,10 @@ __all__ = [
     "TOOL_LENGTH",
     "TORQUE_LIMITS",
     "VEGETABLE_LENGTH_RANGE",
+    "VEGETABLE_MASS_RANGE",
     "VEGETABLE_PRESETS",
     "VEGETABLE_RADIUS_RANGE",
+    "VEGETABLE_SIZE_RANGES",
     "WRIST_REACH",
     "Scenario",
     "ScenarioError",
@@ -76,6 +78,7 @@ __all__ = [
     "press_wrist_distances",
     "scene_path",
     "set_mocap_pose",
+    "vegetable_mass",
     "warning_counts",
 ]
 
@@ -121,12 +124,27 @@ _BASE_KEEPOUT: float = 0.15
 VEGETABLE_LENGTH_RANGE: tuple[float, float] = (0.10, 0.35)
 VEGETABLE_RADIUS_RANGE: tuple[float, float] = (0.01, 0.02)
 DENSITY_VEGETABLE: float = 1000.0  # kg/m^3
-#: Default (length, radius) per vegetable type, metres.
+#: Default (length, radius) per vegetable type, metres.  Chosen so that every
+#: preset weighs 50-110 g at DENSITY_VEGETABLE, the weights of the paper's
+#: Table II (74-100 g): carrot 84.8 g, zucchini 86.9 g, cucumber 101.5 g.
 VEGETABLE_PRESETS: dict[str, tuple[float, float]] = {
-    "carrot": (0.15, 0.0125),
-    "zucchini": (0.25, 0.018),
-    "cucumber": (0.30, 0.02),
+    "carrot": (0.13, 0.015),
+    "zucchini": (0.20, 0.012),
+    "cucumber": (0.30, 0.0105),
 }
+#: Per-type ((length_min, length_max), (radius_min, radius_max)), metres, from
+#: which :mod:`lfdpipe.sim.variability` draws vegetables (then adjusts the
+#: radius so that the mass stays in VEGETABLE_MASS_RANGE).  Short thick
+#: carrots, middle zucchini, long thin cucumbers: the paper's 10-35 cm, about
+#: 2 cm thick.
+VEGETABLE_SIZE_RANGES: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
+    "carrot": ((0.10, 0.17), (0.013, 0.016)),
+    "zucchini": ((0.16, 0.26), (0.011, 0.0135)),
+    "cucumber": ((0.24, 0.35), (0.010, 0.0115)),
+}
+#: Masses of the vegetables the variability draws, kg (paper: 74-100 g).
+#: ``Scenario`` itself does not enforce it (geometry tests use heavier ones).
+VEGETABLE_MASS_RANGE: tuple[float, float] = (0.050, 0.110)
 INCLINATION_RANGE: tuple[float, float] = (math.radians(20.0), math.radians(70.0))
 
 _SCENE_PACKAGE = "lfdpipe.assets"
@@ -138,6 +156,22 @@ class ScenarioError(ConfigError, ValueError):
 
     def __init__(self, message: str):
         super().__init__(None, message)
+
+
+def vegetable_mass(length: float, radius: float, density: float = DENSITY_VEGETABLE) -> float:
+    """Mass of the capsule vegetable, kg (the compiler's value for the geom).
+
+    Parameters
+    ----------
+    length : float
+        Tip-to-back length, metres (>= 2 * radius).
+    radius : float
+        metres.
+    density : float
+        kg/m^3.
+    """
+    return density * (math.pi * radius**2 * (length - 2.0 * radius)
+                      + 4.0 / 3.0 * math.pi * radius**3)
 
 
 def _vec(value: Sequence[float] | np.ndarray, n: int, name: str) -> tuple[float, ...]:
@@ -286,6 +320,11 @@ class Scenario:
     vegetable_length: float = VEGETABLE_PRESETS["carrot"][0]
     vegetable_radius: float = VEGETABLE_PRESETS["carrot"][1]
     q_init: tuple[float, ...] | None = field(default=None)
+
+    @property
+    def vegetable_mass(self) -> float:
+        """Initial mass of the vegetable, kg (``DENSITY_VEGETABLE``)."""
+        return vegetable_mass(self.vegetable_length, self.vegetable_radius)
 
     @classmethod
     def with_vegetable(cls, vegetable: str, **kwargs) -> Scenario:

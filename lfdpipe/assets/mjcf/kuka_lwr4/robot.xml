@@ -96,13 +96,13 @@
                         <!-- vegetable: its back end at the holder end (tool z =
                              0.05 m), its tip along +z.  Length and radius are set
                              per scenario by lfdpipe.sim.scene.build_model; these
-                             values are the carrot preset (0.15 m, 0.0125 m). -->
+                             values are the carrot preset (0.13 m, 0.015 m). -->
                         <body name="vegetable" pos="0 0 0.05">
-                          <geom name="vegetable" type="capsule" pos="0 0 0.075"
-                                size="0.0125 0.0625" density="1000"
+                          <geom name="vegetable" type="capsule" pos="0 0 0.065"
+                                size="0.015 0.05" density="1000"
                                 contype="4" conaffinity="9" priority="0"
                                 rgba="0.93 0.49 0.13 1"/>
-                          <site name="vegetable_tip" pos="0 0 0.15" size="0.004"/>
+                          <site name="vegetable_tip" pos="0 0 0.13" size="0.004"/>
                         </body>
                       </body>
                     </body>
