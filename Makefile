@@ -12,16 +12,19 @@ LFDPIPE := $(BIN)/lfdpipe
 INSTALLED := $(VENV)/.installed
 
 PIPELINE ?= pipelines/grating.toml
-TASK := grating
+TASK ?= grating
 RAW := data/raw/$(TASK)
 WORK := data/interim/$(TASK)
 REPORTS := reports/$(TASK)
 N_DEMOS ?= 18
 SEED ?= 0
+# simulate: the MuJoCo grating world and its teacher (default); synthetic: the kinematic generator
+SOURCE ?= simulate
+SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py lfdpipe/ros2msg.py
 
 INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
 
-.PHONY: help venv run wiping test test-slow bench clean
+.PHONY: help venv run kinematic wiping test test-slow bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -35,11 +38,12 @@ $(INSTALLED): pyproject.toml constraints.txt
 
 venv: $(INSTALLED) ## Create .venv (if missing) and install lfdpipe with its test tools
 
-$(RAW)/.complete: $(INSTALLED) $(PIPELINE) lfdpipe/synthetic.py lfdpipe/ros2msg.py
-	$(LFDPIPE) synthetic demos --config $(PIPELINE) --n $(N_DEMOS) --seed $(SEED) --out $(RAW)
+$(RAW)/.complete-$(SOURCE): $(INSTALLED) $(PIPELINE) $(SIM_CODE)
+	rm -f $(RAW)/.complete-* $(RAW)/*.mcap
+	$(LFDPIPE) $(SOURCE) demos --config $(PIPELINE) --n $(N_DEMOS) --seed $(SEED) --out $(RAW)
 	@touch $@
 
-$(WORK)/demos/ingest_report.json: $(RAW)/.complete $(PIPELINE) $(INGEST_CODE)
+$(WORK)/demos/ingest_report.json: $(RAW)/.complete-$(SOURCE) $(PIPELINE) $(INGEST_CODE)
 	$(LFDPIPE) ingest --config $(PIPELINE)
 
 $(WORK)/alignment.parquet: $(WORK)/demos/ingest_report.json $(PIPELINE) lfdpipe/align.py lfdpipe/frames.py
@@ -60,7 +64,10 @@ $(REPORTS)/segmentation.md: $(WORK)/segments.json $(wildcard lfdpipe/evaluate/*.
 $(REPORTS)/figures/decisions.png: $(WORK)/segments.json $(WORK)/frames.parquet lfdpipe/report/figures.py
 	$(LFDPIPE) figures --config $(PIPELINE)
 
-run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png ## Main job on the default task: demonstrations → dataset → constraints → segments → report
+run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → report
+
+kinematic: ## The same chain on demonstrations of the fast kinematic generator (pipelines/grating_kinematic.toml)
+	$(MAKE) run PIPELINE=pipelines/grating_kinematic.toml TASK=grating_kinematic SOURCE=synthetic
 
 wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper states it and with the tool frame
 	for p in pipelines/wiping.toml pipelines/wiping_tool.toml; do \
@@ -76,6 +83,7 @@ test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 
 bench: $(INSTALLED) ## Benchmarks; reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
+	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 
 clean: ## Remove generated data (data/raw, data/interim, data/processed)
 	rm -rf data/raw data/interim data/processed
