@@ -113,11 +113,13 @@ def decimate(x: np.ndarray, factor: int) -> np.ndarray:
 def _dtw(ref: np.ndarray, other: np.ndarray, band: float) -> tuple[list[tuple[int, int]], float]:
     from tslearn.metrics import dtw_path
 
+    # be="numpy": tslearn otherwise chooses its backend by formatting the arrays with str(), which
+    # costs more than the DTW itself for short decimated series (reports/bench/extraction.md)
     if band > 0:
         radius = max(1, int(np.ceil(band * max(len(ref), len(other)))))
         radius = max(radius, abs(len(ref) - len(other)) + 1)
-        return dtw_path(ref, other, global_constraint="sakoe_chiba", sakoe_chiba_radius=radius)
-    return dtw_path(ref, other)
+        return dtw_path(ref, other, global_constraint="sakoe_chiba", sakoe_chiba_radius=radius, be="numpy")
+    return dtw_path(ref, other, be="numpy")
 
 
 def path_to_index_map(path: list[tuple[int, int]], n_ref: int) -> np.ndarray:
