@@ -81,9 +81,14 @@ test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
-bench: $(INSTALLED) ## Benchmarks; reports under reports/bench/
+$(VENV)/.installed-bench: $(INSTALLED) pyproject.toml constraints.txt
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
+	@touch $@
+
+bench: $(VENV)/.installed-bench ## Benchmarks (ingest, extraction, simulation, LASA); reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
+	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
 
 clean: ## Remove generated data (data/raw, data/interim, data/processed)
 	rm -rf data/raw data/interim data/processed

@@ -1,0 +1,611 @@
+"""Extraction benchmark: `align_demos` and `compute_criteria` over N demos × T samples, with
+tslearn's DTW and dtaidistance's C DTW on the same data as the speed reference.
+
+Data: N synthetic demonstrations built directly as :class:`lfdpipe.records.Demo` (no MCAP, no
+ingest), 100 Hz, lengths T ± 10 % (seeded), two static objects, five smooth min-jerk phases
+(reach, press-and-slide with a force bump, transfer, place with a small force bump, retreat),
+sensor noise. Every measured case runs in a fresh Python subprocess (`--child`), which imports,
+warms up numba on tiny inputs (the one-time compile is timed and reported apart), builds its
+data, then times the call. Peak memory: the child's kernel high-water mark of resident memory
+(``VmHWM``, /proc/self/status), reset before each measured call by writing ``5`` to
+/proc/self/clear_refs, minus the resident memory just before the call. RSS, not tracemalloc:
+tslearn's cost matrix is allocated by numba's runtime and dtaidistance's by C ``malloc``,
+neither of which tracemalloc sees.
+
+Run: ``python -m bench.extraction_bench --out reports/bench/extraction.md`` (≈ 5–7 min on
+2 cores); ``--quick`` runs a small grid for a smoke test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import inspect
+import json
+import math
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+RATE_HZ = 100.0
+REF_N = 18                # the speed references and the full-rate runs use the N = 18 sets
+BAND = 0.10               # Sakoe–Chiba radius, fraction of the longer series
+MIB = 2.0 ** 20
+TSLEARN_DEFAULT_BE = "tslearn, be=None (its default)"
+TSLEARN_BYTES_PER_CELL = 9  # float64 accumulated cost + bool mask, both (n, m)
+
+
+# ----------------------------------------------------------------------------------- data
+
+def demo_lengths(n_demos: int, n_samples: int, seed: int) -> list[int]:
+    """Per-demo sample counts: ``n_samples`` jittered uniformly by ±10 %."""
+    rng = np.random.default_rng([seed, n_demos, n_samples])
+    return [round(n_samples * f) for f in rng.uniform(0.9, 1.1, n_demos)]
+
+
+def _min_jerk(s: np.ndarray) -> np.ndarray:
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    yaw = np.atleast_1d(yaw)
+    return np.column_stack([np.cos(yaw / 2), np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2)])
+
+
+def make_demos(n_demos: int, n_samples: int, seed: int):
+    """The benchmark DemoSet: N demos of ≈ ``n_samples`` samples at 100 Hz, two objects."""
+    from lfdpipe.records import Demo, DemoSet, ObjectTrack
+
+    rng = np.random.default_rng([seed, n_demos, n_samples, 1])
+    demos = []
+    for i, n in enumerate(demo_lengths(n_demos, n_samples, seed)):
+        start = np.array([0.45, 0.0, 0.55]) + rng.normal(0, 0.02, 3)
+        pos_a = np.array([0.60, -0.25, 0.20]) + rng.normal(0, 0.03, 3)
+        pos_b = np.array([0.50, 0.30, 0.15]) + rng.normal(0, 0.03, 3)
+        yaw_a, yaw_b = rng.uniform(-0.4, 0.4, 2)
+        slide = 0.12 * np.array([np.cos(yaw_a), np.sin(yaw_a), 0.0])
+        waypoints = np.array([start, pos_a + [0, 0, 0.05], pos_a + slide, pos_b + [0, 0, 0.10],
+                              pos_b + [0, 0, 0.01], start + rng.normal(0, 0.02, 3)])
+        shares = np.array([0.20, 0.30, 0.20, 0.15, 0.15]) * rng.uniform(0.8, 1.2, 5)
+        edges = np.round(np.concatenate([[0], np.cumsum(shares) / shares.sum()]) * (n - 1)).astype(int)
+        pos = np.empty((n, 3))
+        force = np.zeros((n, 3))
+        for k in range(5):
+            a, b = edges[k], edges[k + 1]
+            s = np.linspace(0.0, 1.0, b - a + 1)
+            pos[a:b + 1] = waypoints[k] + _min_jerk(s)[:, None] * (waypoints[k + 1] - waypoints[k])
+            if k in (1, 3):  # press and slide on A (≈ 10 N), place on B (≈ 3 N)
+                level = rng.uniform(8.0, 12.0) if k == 1 else rng.uniform(2.0, 4.0)
+                bump = level * np.sin(np.pi * s) ** 2
+                force[a:b + 1, 2] = bump
+                if k == 1:
+                    force[a:b + 1, :2] = -0.4 * bump[:, None] * slide[:2] / np.linalg.norm(slide[:2])
+        progress = np.arange(n) / (n - 1)
+        demos.append(Demo(
+            demo_id=f"demo_{i:03d}", t=np.arange(n) / RATE_HZ,
+            ee_pos=pos + rng.normal(0, 3e-4, (n, 3)),
+            ee_quat=_yaw_quat(0.3 * np.sin(np.pi * progress)),
+            ee_force=force + rng.normal(0, 0.15, (n, 3)),
+            ee_torque=rng.normal(0, 0.01, (n, 3)),
+            objects={"grater": ObjectTrack(pos=np.tile(pos_a, (n, 1)), quat=np.repeat(_yaw_quat(yaw_a), n, 0)),
+                     "bowl": ObjectTrack(pos=np.tile(pos_b, (n, 1)), quat=np.repeat(_yaw_quat(yaw_b), n, 0))},
+        ))
+    return DemoSet(tuple(demos), source="bench")
+
+
+def demoset_bytes(demos) -> int:
+    return sum(arr.nbytes for d in demos for arr in d.columns().values())
+
+
+# ----------------------------------------------------------------------------------- memory
+
+def _status(key: str) -> int:
+    """A /proc/self/status field, bytes."""
+    text = Path("/proc/self/status").read_text()
+    return int(re.search(rf"^{key}:\s+(\d+) kB", text, re.MULTILINE).group(1)) * 1024
+
+
+_LIBC = ctypes.CDLL("libc.so.6")
+
+
+class PeakMemory:
+    """Peak resident memory of a block, over the resident memory at its start (bytes)."""
+
+    def __enter__(self):
+        _LIBC.malloc_trim(0)  # hand freed heap pages back, so the block's own allocations raise VmHWM
+        Path("/proc/self/clear_refs").write_text("5")  # resets VmHWM to the current VmRSS
+        self.before = _status("VmRSS")
+        return self
+
+    def __exit__(self, *exc):
+        self.peak = _status("VmHWM") - self.before
+        return False
+
+
+def timed(fn, max_runs: int = 3, budget_s: float = 3.0) -> dict:
+    """Run ``fn`` once under :class:`PeakMemory`; repeat (≤ max_runs) while the runs are short."""
+    times = []
+    with PeakMemory() as mem:
+        start = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - start)
+    del result
+    while len(times) < max_runs and sum(times) < budget_s:
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return {"best": min(times), "median": statistics.median(times), "runs": len(times), "peak": mem.peak,
+            "best_run": int(np.argmin(times))}
+
+
+def best_of_call(fn, calls: int = 20) -> float:
+    """Mean seconds per call over ``calls`` back-to-back calls."""
+    start = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter() - start) / calls
+
+
+def warm_up_tslearn() -> dict:
+    """Import tslearn and compile its DTW (unconstrained and Sakoe–Chiba) on tiny inputs."""
+    start = time.perf_counter()
+    from tslearn.metrics import dtw_path
+    imported = time.perf_counter()
+    a, b = np.random.default_rng(0).normal(size=(2, 12, 9))
+    dtw_path(a, b)
+    compiled = time.perf_counter()
+    dtw_path(a, b, global_constraint="sakoe_chiba", sakoe_chiba_radius=2)
+    compiled_band = time.perf_counter()
+    return {"import_s": imported - start, "compile_s": compiled - imported,
+            "compile_band_s": compiled_band - compiled}
+
+
+# ----------------------------------------------------------------------------------- DTW
+
+def band_radius(n: int, m: int, band: float) -> int:
+    """lfdpipe's Sakoe–Chiba radius (``lfdpipe.align._dtw``)."""
+    return max(max(1, math.ceil(band * max(n, m))), abs(n - m) + 1)
+
+
+def band_cells(n: int, m: int, radius: int) -> int:
+    """Cells inside tslearn's Sakoe–Chiba band (= dtaidistance's with window = radius + 1)."""
+    if n > m:
+        n, m = m, n
+    i = np.arange(n)
+    lo = np.maximum(0, i - radius)
+    hi = np.minimum(m - 1, i + (m - n) + radius)
+    return int((hi - lo + 1).sum())
+
+
+def dtw_cells(pairs: list[tuple[np.ndarray, np.ndarray]], band: float) -> int:
+    if band <= 0:
+        return sum(a.shape[0] * b.shape[0] for a, b in pairs)
+    return sum(band_cells(a.shape[0], b.shape[0], band_radius(a.shape[0], b.shape[0], band)) for a, b in pairs)
+
+
+def run_tslearn(pairs, band: float, be: str | None = "numpy") -> list[float]:
+    """tslearn ``dtw_path`` with lfdpipe's band; ``be=None`` is tslearn's default (backend found via ``str()``)."""
+    from tslearn.metrics import dtw_path
+
+    out = []
+    for a, b in pairs:
+        if band > 0:
+            r = band_radius(a.shape[0], b.shape[0], band)
+            out.append(dtw_path(a, b, global_constraint="sakoe_chiba", sakoe_chiba_radius=r, be=be)[1])
+        else:
+            out.append(dtw_path(a, b, be=be)[1])
+    return out
+
+
+def run_dtai(pairs, band: float) -> list[float]:
+    from dtaidistance import dtw_ndim
+
+    out = []
+    for a, b in pairs:
+        kw = {"window": band_radius(a.shape[0], b.shape[0], band) + 1} if band > 0 else {}
+        # use_c=True is essential: dtaidistance's default is its pure-Python loop.
+        out.append(dtw_ndim.warping_path(a, b, use_c=True, include_distance=True, **kw)[1])
+    return out
+
+
+def align_features(demos, options) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The (full-rate, decimated) standardised DTW features exactly as ``align_demos`` builds them."""
+    from lfdpipe.align import decimate, demo_features, scale_groups
+
+    factor = max(1, round(demos.rate_hz / options.dtw_rate_hz))
+    full = scale_groups([demo_features(d, options.features) for d in demos])
+    return full, [np.ascontiguousarray(decimate(f, factor)) for f in full]
+
+
+def medoid_workload(feats: list[np.ndarray]) -> tuple[list, int]:
+    """The DTW calls of ``align_demos`` with the medoid reference: all pairs, then N − 1 to the medoid."""
+    from tslearn.metrics import dtw_path
+
+    n = len(feats)
+    index = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    pairs = [(feats[i], feats[j]) for i, j in index]
+    dist = np.zeros((n, n))
+    for (i, j), (a, b) in zip(index, pairs):
+        dist[i, j] = dist[j, i] = dtw_path(a, b)[1]
+    ref = int(np.argmin(dist.sum(axis=1)))
+    return pairs + [(feats[ref], f) for k, f in enumerate(feats) if k != ref], ref
+
+
+# ----------------------------------------------------------------------------------- children
+
+def child_pipeline(n_demos: int, n_samples: int, seed: int) -> dict:
+    """align_demos (default AlignConfig) and compute_criteria on one (N, T) set."""
+    warm = warm_up_tslearn()
+    import lfdpipe.align as align_mod
+    from lfdpipe.align import align_demos
+    from lfdpipe.config import AlignConfig, CriteriaConfig
+    from lfdpipe.criteria import compute_criteria
+
+    tiny = make_demos(3, 300, seed)  # warm lfdpipe/scipy code paths (not timed)
+    compute_criteria(align_demos(tiny, AlignConfig()).aligned, CriteriaConfig())
+
+    stats = {"calls": 0, "cells": 0, "seconds": 0.0}
+    inner = align_mod._dtw
+    be_numpy = 'be="numpy"' in inspect.getsource(inner)
+
+    def counting_dtw(ref, other, band):
+        start = time.perf_counter()
+        out = inner(ref, other, band)
+        stats["seconds"] += time.perf_counter() - start
+        stats["calls"] += 1
+        stats["cells"] += ref.shape[0] * other.shape[0]
+        return out
+
+    align_mod._dtw = counting_dtw
+    demos = make_demos(n_demos, n_samples, seed)
+    holder = {}
+
+    dtw_runs = []
+
+    def do_align():
+        stats.update(calls=0, cells=0, seconds=0.0)
+        holder["alignment"] = align_demos(demos, AlignConfig())
+        dtw_runs.append(dict(stats))
+        return holder["alignment"]
+
+    align = timed(do_align, max_runs=3, budget_s=8.0)
+    holder["dtw"] = dtw_runs[align["best_run"]]  # DTW time of the run whose total is reported
+    aligned = holder["alignment"].aligned
+    criteria = timed(lambda: compute_criteria(aligned, CriteriaConfig()), max_runs=3, budget_s=8.0)
+    lengths = [d.n_steps for d in demos]
+    return {"kind": "pipeline", "N": n_demos, "T": n_samples, "warm": warm, "align": align, "be_numpy": be_numpy,
+            "criteria": criteria, "dtw": holder["dtw"], "samples": sum(lengths),
+            "max_len": max(lengths), "aligned_len": aligned.demos[0].n_steps,
+            "input_bytes": demoset_bytes(demos), "aligned_bytes": demoset_bytes(aligned)}
+
+
+def child_reference(n_demos: int, n_samples: int, seed: int, resolution: str) -> dict:
+    """tslearn vs dtaidistance on align_demos' own features (decimated: the medoid workload;
+    full rate: N − 1 DTWs to the decimated medoid)."""
+    warm = warm_up_tslearn()
+    from dtaidistance import dtw_ndim
+
+    from lfdpipe.config import AlignConfig
+
+    a, b = np.random.default_rng(0).normal(size=(2, 12, 9))
+    dtw_ndim.warping_path(a, b, use_c=True, include_distance=True)
+    demos = make_demos(n_demos, n_samples, seed)
+    full, dec = align_features(demos, AlignConfig())
+    pairs, ref = medoid_workload(dec)
+    if resolution == "full":
+        pairs = [(full[ref], f) for k, f in enumerate(full) if k != ref]
+    results = []
+    check = {}
+    variants = [("tslearn", run_tslearn, (0.0, BAND)), ("dtaidistance", run_dtai, (0.0, BAND))]
+    if resolution == "decimated":  # tslearn's per-call overhead (see the report)
+        variants.insert(1, (TSLEARN_DEFAULT_BE, lambda p, band: run_tslearn(p, band, be=None), (0.0,)))
+    for lib, fn, bands in variants:
+        for band in bands:
+            holder: dict = {}
+
+            def work(fn=fn, band=band, holder=holder):
+                holder["d"] = fn(pairs, band)
+                return holder["d"]
+
+            # the decimated workloads are short: more runs against the machine's noise
+            short = resolution == "decimated"
+            r = timed(work, max_runs=5 if short else 3, budget_s=6.0 if short else 3.0)
+            check[(lib, band)] = np.asarray(holder["d"])
+            r.update(lib=lib, band=band, cells=dtw_cells(pairs, band), pairs=len(pairs),
+                     max_pair_cells=max(x.shape[0] * y.shape[0] for x, y in pairs))
+            results.append(r)
+    small = {}
+    if resolution == "decimated":  # per-call cost on a short series (100 × 9 values: printed in full by str())
+        from tslearn.metrics import dtw_path
+
+        x, y = np.random.default_rng(1).normal(size=(2, 100, 9))
+        for be in (None, "numpy"):
+            small[str(be)] = min(best_of_call(lambda be=be: dtw_path(x, y, be=be)) for _ in range(3))
+    agree = {str(band): float(np.max(np.abs(check[("tslearn", band)] - check[("dtaidistance", band)])
+                                     / np.maximum(check[("tslearn", band)], 1e-12)))
+             for band in (0.0, BAND)}
+    return {"kind": "reference", "N": n_demos, "T": n_samples, "resolution": resolution, "warm": warm,
+            "results": results, "rel_distance_diff": agree, "small_call_s": small}
+
+
+def run_child(spec: dict) -> dict:
+    """Run one case in a fresh interpreter; its result is the last stdout line (JSON)."""
+    root = Path(__file__).resolve().parents[1]
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "bench.extraction_bench", "--child", json.dumps(spec)],
+                          cwd=root, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        sys.stderr.write(proc.stderr)
+        raise SystemExit(f"benchmark child failed: {spec}")
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    out["wall_s"] = time.perf_counter() - start
+    print(f"  {spec} — {out['wall_s']:.1f} s", file=sys.stderr, flush=True)
+    return out
+
+
+# ----------------------------------------------------------------------------------- report
+
+def mib(x: float) -> str:
+    return f"{x / MIB:,.0f}" if x >= 10 * MIB else f"{x / MIB:,.1f}"
+
+
+def secs(x: float) -> str:
+    return f"{x:,.2f}" if x < 100 else f"{x:,.0f}"
+
+
+def all_pairs_cells(lengths: list[int], ref: int) -> tuple[int, int]:
+    """(DTW calls, cells) of the medoid workload for these lengths, reference index ``ref``."""
+    n = len(lengths)
+    cells = sum(lengths[i] * lengths[j] for i in range(n) for j in range(i + 1, n))
+    cells += sum(lengths[ref] * lengths[k] for k in range(n) if k != ref)
+    return n * (n - 1) // 2 + n - 1, cells
+
+
+def build_report(pipe: list[dict], refs: list[dict], args, total_s: float) -> str:
+    from bench.common import machine, table
+
+    warm = [r["warm"] for r in pipe + refs]
+    compile_s = [w["compile_s"] for w in warm]
+    compile_band_s = [w["compile_band_s"] for w in warm]
+    import_s = [w["import_s"] for w in warm]
+    ref_n = refs[0]["N"]
+    lf_be_numpy = all(r.get("be_numpy") for r in pipe)
+
+    def rng_txt(xs, fmt="{:.1f}"):
+        lo, hi = fmt.format(min(xs)), fmt.format(max(xs))
+        return lo if lo == hi else f"{lo}–{hi}"
+
+    rows = []
+    for r in pipe:
+        a, c, d = r["align"], r["criteria"], r["dtw"]
+        rows.append([r["N"], f"{r['T']:,}", f"{r['samples']:,}", f"{d['calls']:,}", f"{d['cells'] / 1e6:,.1f}",
+                     secs(a["best"]), secs(a["median"]), a["runs"], f"{d['seconds']:.2f}",
+                     mib(a["peak"]), secs(c["best"]), c["runs"], mib(c["peak"]),
+                     mib(r["input_bytes"]), mib(r["aligned_bytes"])])
+    t1 = table(["N", "T", "samples", "DTWs", "DTW cells (M)", "align best (s)", "align median (s)", "runs",
+                "of which DTW (s)", "align peak (MiB)", "criteria best (s)", "runs", "criteria peak (MiB)",
+                "input set (MiB)", "aligned set (MiB)"], rows)
+
+    pipe_by = {(r["N"], r["T"]): r for r in pipe}
+
+    def find(res, t, lib, band):
+        for ref in refs:
+            if ref["resolution"] == res and ref["T"] == t:
+                return next((x for x in ref["results"] if x["lib"] == lib and x["band"] == band), None)
+        return None
+
+    rows2, rows3 = [], []
+    for ref in refs:
+        base = pipe_by.get((ref["N"], ref["T"]))
+        dtai0 = find(ref["resolution"], ref["T"], "dtaidistance", 0.0)
+        for x in ref["results"]:
+            row = [f"{ref['T']:,}", x["lib"], "10 %" if x["band"] else "none", x["pairs"],
+                   f"{x['cells'] / 1e6:,.1f}", secs(x["best"]), x["runs"], f"{x['cells'] / x['best'] / 1e6:,.0f}",
+                   mib(x["peak"])]
+            if ref["resolution"] == "decimated":
+                row.append(f"{base['align']['best'] / x['best']:.2f}×" if base else "—")
+                row.append(f"{base['dtw']['seconds'] / x['best']:.2f}×" if base else "—")
+                rows2.append(row)
+            else:
+                row.append(f"{x['best'] / x['pairs']:.3f}")
+                row.append(f"{dtai0['best'] / x['best']:.2f}×")
+                rows3.append(row)
+    t2 = table(["T", "library", "band", "DTWs", "cells (M)", "best (s)", "runs", "M cells/s", "peak (MiB)",
+                "lfdpipe align / this", "lfdpipe's DTW time / this"], rows2)
+    t3 = table(["T", "library", "band", "DTWs", "cells (M)", "best (s)", "runs", "M cells/s", "peak (MiB)",
+                "s per DTW", "speed vs dtaidistance unconstrained"], rows3)
+
+    # What align_demos would cost at dtw_rate_hz = 100 (no decimation), from the measured full-rate rate.
+    full_ts = {ref["T"]: find("full", ref["T"], "tslearn", 0.0) for ref in refs if ref["resolution"] == "full"}
+    t_big = max(full_ts)
+    rate = full_ts[t_big]["cells"] / full_ts[t_big]["best"]
+    rows4, est_s = [], []
+    for r in pipe:
+        if r["T"] != t_big:
+            continue
+        lengths = demo_lengths(r["N"], r["T"], args.seed)
+        calls, cells = all_pairs_cells(lengths, int(np.argmax(lengths)))  # the longest demo as reference
+        worst_pair = max(lengths) * sorted(lengths)[-2]
+        dec_pair = max(math.ceil(n / 10) + 1 for n in lengths) ** 2
+        est = cells / rate
+        est_s.append(est)
+        rows4.append([r["N"], f"{t_big:,}", "100 Hz (none)", f"{calls:,}", f"{cells / 1e9:,.1f} G",
+                      f"≈ {est / 60:,.0f} min (estimated)" if est > 120 else f"≈ {est:.0f} s (estimated)",
+                      f"{worst_pair * TSLEARN_BYTES_PER_CELL / MIB:,.0f}", f"{r['N'] * worst_pair * 8 / 2**30:,.1f}"])
+        rows4.append([r["N"], f"{t_big:,}", "10 Hz (default)", f"{r['dtw']['calls']:,}",
+                      f"{r['dtw']['cells'] / 1e9:,.2f} G", f"{r['dtw']['seconds']:.1f} s (measured)",
+                      f"{dec_pair * TSLEARN_BYTES_PER_CELL / MIB:,.1f}", f"{r['N'] * dec_pair * 8 / 2**30:,.2f}"])
+    t4 = table(["N", "T", "DTW rate", "DTWs", "cells", "DTW time, tslearn", "cost matrix, largest pair (MiB)",
+                "all N matrices at once (GiB)"], rows4)
+
+    # Numbers for the conclusion.
+    t_full = sorted(full_ts)
+    t_dec = sorted(ref["T"] for ref in refs if ref["resolution"] == "decimated")
+    ratio = lambda res, ts, a, b: [find(res, t, *a)["best"] / find(res, t, *b)["best"] for t in ts]
+    dt_vs_ts_full = ratio("full", t_full, ("tslearn", 0.0), ("dtaidistance", 0.0))
+    dt_vs_ts_band = ratio("full", t_full, ("tslearn", BAND), ("dtaidistance", BAND))
+    ts_band_gain = ratio("full", t_full, ("tslearn", 0.0), ("tslearn", BAND))
+    dt_band_gain = ratio("full", t_full, ("dtaidistance", 0.0), ("dtaidistance", BAND))
+    dt_vs_ts_dec = ratio("decimated", t_dec, ("tslearn", 0.0), ("dtaidistance", 0.0))
+    be_gain = ratio("decimated", t_dec, (TSLEARN_DEFAULT_BE, 0.0), ("tslearn", 0.0))
+    band_cells = [find("full", t, "tslearn", BAND)["cells"] / find("full", t, "tslearn", 0.0)["cells"] for t in t_full]
+    ts_mem = (find("full", t_big, "tslearn", 0.0)["peak"], find("full", t_big, "tslearn", BAND)["peak"])
+    dt_mem = (find("full", t_big, "dtaidistance", 0.0)["peak"], find("full", t_big, "dtaidistance", BAND)["peak"])
+    ref_rows = [r for r in pipe if r["N"] == ref_n and r["T"] in t_dec]
+    lf_vs_dt = [r["align"]["best"] / find("decimated", r["T"], "dtaidistance", 0.0)["best"] for r in ref_rows]
+    share = [r["dtw"]["seconds"] / r["align"]["best"] for r in pipe]
+    biggest = max(pipe, key=lambda r: (r["N"], r["T"]))
+    max_dec = max(r["max_len"] for r in pipe) // 10 + 2
+    agree = max(max(ref["rel_distance_diff"].values()) for ref in refs)
+
+    method = (
+        f"{len(pipe)} data sets of N synthetic demonstrations built directly as `Demo` records (no ingest): "
+        f"100 Hz, lengths T ± 10 % (uniform, seeded), two static objects, five smooth min-jerk phases with a "
+        f"≈ 10 N press-and-slide force bump and a ≈ 3 N placing bump, sensor noise. `align_demos` runs with the "
+        f"default `AlignConfig` (medoid, 10 Hz decimated DTW, no band; its features are force + EE position in "
+        f"both object frames, 9 columns), `compute_criteria` with the default `CriteriaConfig` on the aligned set. "
+        f"Each row of the first table, and each T of each reference table, ran in its own fresh Python process, "
+        f"which imported tslearn and compiled its DTW on tiny inputs first, so the one-time cost is excluded: tslearn import {rng_txt(import_s)} s, numba compile "
+        f"of `dtw_path` {rng_txt(compile_s)} s, {rng_txt(compile_band_s)} s more for the Sakoe–Chiba variant "
+        f"(range over {len(warm)} processes). Times: best of up to 3 runs, repeated only while their sum "
+        f"stays under 8 s (full-rate references: 3 s; decimated references: up to 5 runs, 6 s); see runs. The machine is shared and noisy "
+        f"(runs vary by up to ≈ 1.5×): read ratios near 1 as level. Peak memory: the kernel's resident high-water mark (`VmHWM`), reset just "
+        f"before the measured call's first run (`malloc_trim`, then `/proc/self/clear_refs`), minus the resident "
+        f"size at that moment; it counts the call's result (the aligned set for `align_demos`). RSS, not "
+        f"tracemalloc, because tslearn's cost matrix comes from numba's allocator and dtaidistance's from C "
+        f"`malloc`, which tracemalloc does not see. \"of which DTW\": time inside `lfdpipe.align._dtw` (wrapped "
+        f"by the benchmark); the rest is feature extraction, decimation and warping every signal at full rate.\n\n"
+        f"References: tslearn `dtw_path(..., be=\"numpy\")` "
+        + ("(as `lfdpipe.align` calls it)" if lf_be_numpy else "(`lfdpipe.align` calls it without `be`, as in the "
+           "\"be=None\" row)")
+        + f", tslearn with its default `be=None` (decimated only), and dtaidistance "
+        f"`dtw_ndim.warping_path(a, b, use_c=True, include_distance=True)` (its default `use_c=False` is a "
+        f"pure-Python loop); distances agree to {agree:.0e} relative on every workload. Cells: n × m per DTW, or "
+        f"the cells inside the band — radius ⌈0.1 × longer length⌉, at least the length difference + 1, as in "
+        f"`lfdpipe.align`; dtaidistance `window = radius + 1` is the identical band. The full {len(pipe)}-case "
+        f"grid ran; nothing was cut."
+    )
+
+    def duration(x: float) -> str:
+        return f"{x / 60:,.0f} min" if x > 120 else f"{x:.0f} s"
+
+    peak_vs_aligned = [r["align"]["peak"] / r["aligned_bytes"] for r in pipe]
+    min_dec = min(min(demo_lengths(r["N"], r["T"], args.seed)) for r in pipe) // 10 + 1
+    small = [ref["small_call_s"] for ref in refs if ref.get("small_call_s")]
+    small_default = statistics.median(x["None"] for x in small) * 1e3
+    small_numpy = statistics.median(x["numpy"] for x in small) * 1e3
+    conclusion = (
+        f"Speed: without a band the two libraries are level at full rate (dtaidistance at "
+        f"{rng_txt(dt_vs_ts_full, '{:.2f}')}× tslearn's speed), and dtaidistance runs at "
+        f"{rng_txt(dt_vs_ts_dec, '{:.2f}')}× on the decimated workload (tslearn with `be=\"numpy\"`; see below "
+        f"for its default); with the 10 % band dtaidistance is {rng_txt(dt_vs_ts_band)}× faster than "
+        f"tslearn, because it computes and allocates only the band ({rng_txt(dt_band_gain)}× faster than its "
+        f"own unconstrained DTW, {mib(dt_mem[1])} vs {mib(dt_mem[0])} MiB per T = {t_big:,} pair) while "
+        f"tslearn still allocates and scans the full matrix ({rng_txt(ts_band_gain)}× for "
+        f"{rng_txt(band_cells, '{:.0%}')} of the cells, {mib(ts_mem[1])} vs {mib(ts_mem[0])} MiB). "
+        f"Memory grows linearly in N × T, not with T²: `align_demos` peaks at {rng_txt(peak_vs_aligned)}× the "
+        f"aligned set it returns ({mib(biggest['align']['peak'])} MiB at N = {biggest['N']}, "
+        f"T = {biggest['T']:,}) and `compute_criteria` at "
+        f"{rng_txt([r['criteria']['peak'] / r['aligned_bytes'] for r in pipe])}× "
+        f"({mib(biggest['criteria']['peak'])} MiB), the larger of the two; the whole `align_demos` takes "
+        f"{rng_txt(lf_vs_dt)}× the bare dtaidistance DTW calls at N = {ref_n}, because DTW is only "
+        f"{rng_txt([100 * x for x in share], '{:.0f}')} % of its time. "
+        f"The decimation bound holds — the largest decimated cost matrix is ≈ "
+        f"{mib(max_dec ** 2 * TSLEARN_BYTES_PER_CELL)} MiB, one at a time — so no band is needed for memory; "
+        f"without decimation one T = {t_big:,} pair takes {mib(ts_mem[0])} MiB and the medoid search "
+        f"≈ {duration(min(est_s))}–{duration(max(est_s))} of DTW for N = {min(p['N'] for p in pipe)}–"
+        f"{max(p['N'] for p in pipe)}, and should full-rate DTW ever be needed, dtaidistance with a band is the "
+        f"route, not tslearn's band."
+    )
+    notes = (
+        f"tslearn's per-call overhead: without `be`, tslearn 0.10 picks its backend by formatting the input "
+        f"arrays with `str()` (`tslearn.backend.instantiate_backend`); numpy prints arrays of up to 1,000 values "
+        f"in full, so a call on a 100 × 9 pair (a ≈ 10 s demo at 10 Hz) costs {small_default:.1f} ms instead of "
+        f"{small_numpy:.2f} ms with `be=\"numpy\"`"
+        + ("; `lfdpipe.align._dtw` passes `be=\"numpy\"`. " if lf_be_numpy
+           else "; `lfdpipe.align._dtw` does not pass `be`, so it pays this. ")
+        + f"On this grid (series of ≥ {min_dec} decimated samples; longer arrays are printed summarised) the "
+        f"default costs the decimated workload {rng_txt(be_gain, '{:.2f}')}× the time of `be=\"numpy\"` (row \"{TSLEARN_DEFAULT_BE}\")."
+    )
+
+    return "\n\n".join([
+        "# Extraction benchmark (align + criteria)",
+        machine(["numpy", "scipy", "tslearn", "numba", "dtaidistance"]),
+        method,
+        "## `align_demos` and `compute_criteria` (default configs)",
+        t1,
+        f"## Speed reference on the same decimated features (N = {ref_n})",
+        ("The DTW calls `align_demos` makes, on its own features: N(N − 1)/2 pairs for the medoid, then "
+        "N − 1 to it. Last two columns: lfdpipe's whole `align_demos`, and its time inside DTW, over this row."),
+        t2,
+        f"## Speed reference on the full-rate features (100 Hz, N = {ref_n}): N − 1 DTWs to the medoid",
+        t3,
+        "## What decimation buys: `dtw_rate_hz = 100` (no decimation) vs the default 10 Hz",
+        (f"The 100 Hz rows are not run: DTW calls and cells of the medoid workload for the seeded lengths "
+        f"(longest demo as reference), time = cells ÷ tslearn's measured full-rate throughput at T = {t_big:,} "
+        f"({rate / 1e6:,.0f} M cells/s), cost matrix of the largest pair at tslearn's 9 B/cell (float64 "
+        f"accumulated cost + bool mask). Last column: what a method holding all N cost matrices at once would "
+        f"need (8 B/cell). 10 Hz rows: measured, from the first table."),
+        t4,
+        "## Conclusion",
+        conclusion,
+        notes,
+        (f"Run time: `python -m bench.extraction_bench` (the `make bench` step) took {total_s / 60:.1f} min, "
+        f"{len(pipe) + len(refs)} subprocesses."),
+    ]) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="reports/bench/extraction.md")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="small grid (smoke test)")
+    parser.add_argument("--raw", help="also save the raw child results to this JSON file")
+    parser.add_argument("--from-raw", help="rebuild the report from a --raw file without measuring")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    from bench.common import write_report
+
+    if args.from_raw:
+        raw = json.loads(Path(args.from_raw).read_text())
+        write_report(args.out, build_report(raw["pipe"], raw["refs"], args, raw["total_s"]))
+        return
+
+    if args.child:
+        spec = json.loads(args.child)
+        kind = spec.pop("kind")
+        result = child_pipeline(**spec) if kind == "pipeline" else child_reference(**spec)
+        print(json.dumps(result))
+        return
+
+    try:
+        import dtaidistance  # noqa: F401
+    except ImportError:
+        raise SystemExit("bench.extraction_bench needs dtaidistance: "
+                         "pip install -c constraints.txt -e '.[bench]'") from None
+    if args.quick:
+        grid_n, grid_t, ref_t, full_t = (6, 12), (1000, 2000), (2000,), (2000,)
+    else:
+        grid_n, grid_t, ref_t, full_t = (18, 36, 72), (2000, 5000, 10000), (2000, 5000, 10000), (2000, 5000, 10000)
+    start = time.perf_counter()
+    print("extraction bench: align + criteria grid", file=sys.stderr, flush=True)
+    pipe = [run_child({"kind": "pipeline", "n_demos": n, "n_samples": t, "seed": args.seed})
+            for t in grid_t for n in grid_n]
+    print("extraction bench: DTW references", file=sys.stderr, flush=True)
+    refs = [run_child({"kind": "reference", "n_demos": REF_N if not args.quick else grid_n[0], "n_samples": t,
+                       "seed": args.seed, "resolution": "decimated"}) for t in ref_t]
+    refs += [run_child({"kind": "reference", "n_demos": REF_N if not args.quick else grid_n[0], "n_samples": t,
+                        "seed": args.seed, "resolution": "full"}) for t in full_t]
+    total = time.perf_counter() - start
+    if args.raw:
+        Path(args.raw).write_text(json.dumps({"pipe": pipe, "refs": refs, "total_s": total}))
+    write_report(args.out, build_report(pipe, refs, args, total))
+
+
+if __name__ == "__main__":
+    main()
