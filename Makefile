@@ -33,10 +33,10 @@ help: ## List the targets
 $(INSTALLED): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
 	@touch $@
 
-venv: $(INSTALLED) ## Create .venv (if missing) and install lfdpipe with its test tools
+venv: $(INSTALLED) ## Create .venv (if missing) and install lfdpipe with its test and benchmark tools
 
 $(RAW)/.complete-$(SOURCE): $(INSTALLED) $(PIPELINE) $(SIM_CODE)
 	rm -f $(RAW)/.complete-* $(RAW)/*.mcap
@@ -81,14 +81,11 @@ test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
-$(VENV)/.installed-bench: $(INSTALLED) pyproject.toml constraints.txt
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
-	@touch $@
-
-bench: $(VENV)/.installed-bench ## Benchmarks (ingest, extraction, simulation, LASA); reports under reports/bench/
+bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA); reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
+	$(BIN)/python -m bench.lasa_bench --out reports/bench/lasa.md
 
 clean: ## Remove generated data (data/raw, data/interim, data/processed)
 	rm -rf data/raw data/interim data/processed

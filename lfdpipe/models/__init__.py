@@ -1,0 +1,24 @@
+"""Statistical encodings of a segment (Sec. III-B of Pais et al.).
+
+* :mod:`lfdpipe.models.gmr` — Gaussian Mixture Regression over plain arrays, and
+  :func:`~lfdpipe.models.gmr.fit_gmm` (EM, canonical component order); used for the force
+  profile F(x) and the stiffness profile λ(x).
+* :mod:`lfdpipe.models.seds` — :class:`~lfdpipe.models.seds.SEDS`, the stable motion model
+  ẋ = f(x) (Khansari-Zadeh & Billard 2011).
+
+scikit-learn is imported by the submodules only, so importing this package stays cheap.
+"""
+
+from __future__ import annotations
+
+__all__ = ["SEDS", "StabilityError", "StabilityReport", "fit_gmm"]
+
+
+def __getattr__(name: str):
+    if name in ("SEDS", "StabilityError", "StabilityReport"):
+        from lfdpipe.models import seds
+        return getattr(seds, name)
+    if name == "fit_gmm":
+        from lfdpipe.models.gmr import fit_gmm
+        return fit_gmm
+    raise AttributeError(f"module 'lfdpipe.models' has no attribute {name!r}")

@@ -1,0 +1,249 @@
+"""Gaussian Mixture Regression (GMR) over a mixture given as plain arrays.
+
+Notation (used throughout :mod:`lfdpipe.models`)
+------------------------------------------------
+K : number of Gaussian components.
+D : dimension of the joint space; ``in_idx`` (length I) and ``out_idx`` (length O) pick the
+    input and output coordinates of a joint vector ξ = (ξ_in, ξ_out).
+priors : ndarray, shape (K,)
+    Mixing weights π_k, positive, summing to one.
+means : ndarray, shape (K, D)
+    Component means μ_k, in the units of the joint vector (e.g. metres and m/s for SEDS,
+    metres and newtons for a force profile F(x)).
+covariances : ndarray, shape (K, D, D)
+    Component covariances Σ_k, symmetric positive definite, in squared units.
+
+For a query ξ_in = x the regression is the conditional distribution of the mixture,
+
+    h_k(x)   = π_k N(x; μ_in,k, Σ_in,k) / Σ_j π_j N(x; μ_in,j, Σ_in,j)
+    m_k(x)   = μ_out,k + Σ_out,in,k Σ_in,k⁻¹ (x − μ_in,k)
+    E[y | x] = Σ_k h_k(x) m_k(x)
+    Cov[y|x] = Σ_k h_k(x) (S_k + m_k mₖᵀ) − E[y|x] E[y|x]ᵀ,   S_k = Σ_out,k − Σ_out,in,k Σ_in,k⁻¹ Σ_in,out,k
+
+The responsibilities h_k are computed from log densities with log-sum-exp, so they stay finite
+far from the data (where every density underflows): there the component with the largest
+log density takes the whole weight.
+
+Everything is vectorised over query points; the functions are pure and take plain arrays so
+that the same code serves the motion model (SEDS, ẋ = f(x)), the force profile F(x) and the
+stiffness profile λ(x) of Alg. 3.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["conditional_components", "fit_gmm", "gmr", "log_gaussian", "log_responsibilities",
+           "responsibilities", "sort_components"]
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+def _as_index(idx: Sequence[int] | np.ndarray, D: int, name: str) -> np.ndarray:
+    out = np.asarray(idx, dtype=int).reshape(-1)
+    if out.size == 0 or out.min() < -D or out.max() >= D:
+        raise ValueError(f"{name}={list(out)} must be non-empty indices into the {D} joint dimensions")
+    return out % D
+
+
+def log_gaussian(x: np.ndarray, means: np.ndarray, covariances: np.ndarray) -> np.ndarray:
+    """Log density of every point under every component.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, D)
+        Query points.
+    means : ndarray, shape (K, D)
+    covariances : ndarray, shape (K, D, D)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    ndarray, shape (n, K)
+        log N(x_n; μ_k, Σ_k).
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    means = np.asarray(means, dtype=float)
+    chol = np.linalg.cholesky(np.asarray(covariances, dtype=float))          # (K, D, D)
+    diff = x[None, :, :] - means[:, None, :]                                   # (K, n, D)
+    # Solve L z = diff for every component (batched triangular solve via solve()).
+    z = np.linalg.solve(chol, np.swapaxes(diff, 1, 2))                         # (K, D, n)
+    maha = np.einsum("kdn,kdn->kn", z, z)
+    logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)     # (K,)
+    D = means.shape[1]
+    return (-0.5 * (maha + logdet[:, None] + D * _LOG_2PI)).T
+
+
+def _logsumexp_rows(a: np.ndarray) -> np.ndarray:
+    """log Σ_k exp(a_nk), shape (n, 1); plain numpy (scipy's version costs ≈ 0.3 ms a call)."""
+    m = a.max(axis=1, keepdims=True)
+    m = np.where(np.isfinite(m), m, 0.0)
+    return m + np.log(np.exp(a - m).sum(axis=1, keepdims=True))
+
+
+def log_responsibilities(x: np.ndarray, priors: np.ndarray, means: np.ndarray,
+                         covariances: np.ndarray) -> np.ndarray:
+    """log h_k(x): normalised log posterior of each component (log-sum-exp, never NaN).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, I)
+    priors : ndarray, shape (K,)
+    means : ndarray, shape (K, I)
+    covariances : ndarray, shape (K, I, I)
+        The mixture's marginal over the I input dimensions.
+
+    Returns
+    -------
+    ndarray, shape (n, K)
+        Each row's exponentials sum to one.
+    """
+    with np.errstate(divide="ignore"):
+        a = log_gaussian(x, means, covariances) + np.log(np.asarray(priors, dtype=float))[None, :]
+    return a - _logsumexp_rows(a)
+
+
+def responsibilities(x: np.ndarray, priors: np.ndarray, means: np.ndarray,
+                     covariances: np.ndarray) -> np.ndarray:
+    """h_k(x), shape (n, K); see :func:`log_responsibilities`."""
+    return np.exp(log_responsibilities(x, priors, means, covariances))
+
+
+def conditional_components(means: np.ndarray, covariances: np.ndarray, in_idx, out_idx
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-component linear regressions of the outputs on the inputs.
+
+    Returns
+    -------
+    A : ndarray, shape (K, O, I)
+        Σ_out,in,k Σ_in,k⁻¹ (output units per input unit).
+    b : ndarray, shape (K, O)
+        μ_out,k − A_k μ_in,k, so that m_k(x) = A_k x + b_k.
+    S : ndarray, shape (K, O, O)
+        Conditional covariances Σ_out,k − A_k Σ_in,out,k.
+    """
+    means = np.asarray(means, dtype=float)
+    covariances = np.asarray(covariances, dtype=float)
+    D = means.shape[1]
+    i, o = _as_index(in_idx, D, "in_idx"), _as_index(out_idx, D, "out_idx")
+    s_ii = covariances[:, i[:, None], i[None, :]]
+    s_oi = covariances[:, o[:, None], i[None, :]]
+    s_oo = covariances[:, o[:, None], o[None, :]]
+    # A = Σ_oi Σ_ii⁻¹  ⇔  Σ_ii Aᵀ = Σ_io (Σ_ii symmetric)
+    A = np.swapaxes(np.linalg.solve(s_ii, np.swapaxes(s_oi, 1, 2)), 1, 2)
+    b = means[:, o] - np.einsum("koi,ki->ko", A, means[:, i])
+    S = s_oo - A @ np.swapaxes(s_oi, 1, 2)
+    return A, b, 0.5 * (S + np.swapaxes(S, 1, 2))
+
+
+def gmr(x: np.ndarray, priors: np.ndarray, means: np.ndarray, covariances: np.ndarray,
+        in_idx, out_idx, return_covariance: bool = False):
+    """Conditional mean (and optionally covariance) of the outputs given the inputs.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n, I) or (I,)
+        Query inputs, in the units of ``means[:, in_idx]``.
+    priors : ndarray, shape (K,)
+    means : ndarray, shape (K, D)
+    covariances : ndarray, shape (K, D, D)
+    in_idx, out_idx : sequence of int
+        Joint-space indices of the inputs (I) and outputs (O).
+    return_covariance : bool
+        Also return Cov[y | x].
+
+    Returns
+    -------
+    mean : ndarray, shape (n, O)  (shape (O,) for a single query of shape (I,))
+        E[y | x].
+    covariance : ndarray, shape (n, O, O)  (only with ``return_covariance``)
+        Cov[y | x] of the mixture (within- plus between-component spread).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mu = np.array([[0.0, 1.0]]); cov = np.array([[[2.0, 1.0], [1.0, 1.0]]])
+    >>> gmr(np.array([[2.0]]), np.ones(1), mu, cov, [0], [1])
+    array([[2.]])
+    """
+    priors = np.asarray(priors, dtype=float)
+    means = np.asarray(means, dtype=float)
+    covariances = np.asarray(covariances, dtype=float)
+    D = means.shape[1]
+    i, o = _as_index(in_idx, D, "in_idx"), _as_index(out_idx, D, "out_idx")
+    x = np.asarray(x, dtype=float)
+    single = x.ndim == 1
+    x = np.atleast_2d(x)
+    if x.shape[1] != i.size:
+        raise ValueError(f"x has {x.shape[1]} columns, expected {i.size} (len(in_idx))")
+    A, b, S = conditional_components(means, covariances, i, o)
+    h = responsibilities(x, priors, means[:, i], covariances[:, i[:, None], i[None, :]])  # (n, K)
+    m = np.einsum("koi,ni->nko", A, x) + b[None, :, :]                                      # (n, K, O)
+    mean = np.einsum("nk,nko->no", h, m)
+    if not return_covariance:
+        return mean[0] if single else mean
+    second = np.einsum("nk,kpq->npq", h, S) + np.einsum("nk,nkp,nkq->npq", h, m, m)
+    cov = second - mean[:, :, None] * mean[:, None, :]
+    cov = 0.5 * (cov + np.swapaxes(cov, 1, 2))
+    return (mean[0], cov[0]) if single else (mean, cov)
+
+
+def sort_components(priors: np.ndarray, means: np.ndarray, covariances: np.ndarray,
+                    sort_by: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Canonical order: components sorted by ``means[:, sort_by]`` (stable, then by the other
+    coordinates in order), so that mixtures fitted in different runs compare index by index."""
+    means = np.asarray(means, dtype=float)
+    keys = [means[:, j] for j in reversed(range(means.shape[1])) if j != sort_by] + [means[:, sort_by]]
+    order = np.lexsort(keys)
+    return (np.asarray(priors, dtype=float)[order], means[order].copy(),
+            np.asarray(covariances, dtype=float)[order].copy())
+
+
+def fit_gmm(X: np.ndarray, n_components: int, random_state: int | None = None, *,
+            reg_covar: float = 1e-4, n_init: int = 1, max_iter: int = 500, tol: float = 1e-4,
+            sort_by: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fit a full-covariance Gaussian mixture by EM (scikit-learn) and return plain arrays.
+
+    The data are standardised per column before EM, so ``reg_covar`` is relative: it adds
+    ``reg_covar × var(X[:, j])`` to the diagonal of every covariance (scale-free across
+    columns in different units, e.g. metres and newtons). EM runs single-threaded
+    (``threadpool_limits(1)``: 2× faster on 2 cores, see the dependency notes). The result is
+    deterministic given ``random_state`` and sorted by :func:`sort_components`.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, D)
+        Joint samples, e.g. columns (x, ẋ) or (x, F).
+    n_components : int
+        K.
+    random_state : int or None
+        Seed of the k-means initialisation.
+
+    Returns
+    -------
+    priors : ndarray, shape (K,)
+    means : ndarray, shape (K, D)
+    covariances : ndarray, shape (K, D, D)
+        In the units of X.
+    """
+    from sklearn.mixture import GaussianMixture
+    from threadpoolctl import threadpool_limits
+
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[0] < n_components:
+        raise ValueError(f"X must have shape (n, D) with n >= n_components={n_components}, got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X contains NaN or infinite values")
+    centre = X.mean(axis=0)
+    scale = X.std(axis=0)
+    scale[scale <= 0] = 1.0
+    Z = (X - centre) / scale
+    gm = GaussianMixture(n_components=n_components, covariance_type="full", reg_covar=reg_covar,
+                         n_init=n_init, max_iter=max_iter, tol=tol, random_state=random_state)
+    with threadpool_limits(1):
+        gm.fit(Z)
+    means = centre + gm.means_ * scale
+    covariances = gm.covariances_ * np.outer(scale, scale)[None, :, :]
+    return sort_components(gm.weights_, means, covariances, sort_by=sort_by)

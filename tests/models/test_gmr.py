@@ -1,0 +1,151 @@
+"""GMR over plain arrays: analytic oracle, regression recovery, numerical safety, fit_gmm."""
+
+import numpy as np
+import pytest
+
+from lfdpipe.models.gmr import (
+    conditional_components,
+    fit_gmm,
+    gmr,
+    log_responsibilities,
+    responsibilities,
+    sort_components,
+)
+
+
+def random_spd(rng, D, scale=1.0):
+    M = rng.normal(size=(D, D))
+    return scale * (M @ M.T + D * np.eye(D))
+
+
+def gmr_oracle(x, priors, means, covariances, i, o):
+    """Slow, obvious GMR: one query and one component at a time, with scipy densities."""
+    from scipy.stats import multivariate_normal
+
+    out_m, out_c = [], []
+    for xq in x:
+        dens = np.array([p * multivariate_normal(m[i], c[np.ix_(i, i)]).pdf(xq)
+                         for p, m, c in zip(priors, means, covariances)])
+        h = dens / dens.sum()
+        mk, sk = [], []
+        for m, c in zip(means, covariances):
+            gain = c[np.ix_(o, i)] @ np.linalg.inv(c[np.ix_(i, i)])
+            mk.append(m[o] + gain @ (xq - m[i]))
+            sk.append(c[np.ix_(o, o)] - gain @ c[np.ix_(i, o)])
+        mean = sum(hk * m for hk, m in zip(h, mk))
+        cov = sum(hk * (s + np.outer(m, m)) for hk, s, m in zip(h, sk, mk)) - np.outer(mean, mean)
+        out_m.append(mean)
+        out_c.append(cov)
+    return np.array(out_m), np.array(out_c)
+
+
+def test_single_gaussian_equals_the_analytic_conditional():
+    rng = np.random.default_rng(0)
+    D, i, o = 5, [0, 3], [1, 2, 4]
+    mu = rng.normal(size=D)
+    S = random_spd(rng, D)
+    x = rng.normal(size=(7, 2))
+    mean, cov = gmr(x, np.ones(1), mu[None], S[None], i, o, return_covariance=True)
+    Sii, Soi, Soo = S[np.ix_(i, i)], S[np.ix_(o, i)], S[np.ix_(o, o)]
+    expected = mu[o] + (x - mu[i]) @ np.linalg.solve(Sii, Soi.T)
+    np.testing.assert_allclose(mean, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cov, np.broadcast_to(Soo - Soi @ np.linalg.solve(Sii, Soi.T), (7, 3, 3)),
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_mixture_equals_the_slow_oracle():
+    rng = np.random.default_rng(1)
+    K, D, i, o = 3, 4, [2, 0], [3, 1]
+    priors = rng.dirichlet(np.ones(K))
+    means = rng.normal(size=(K, D))
+    covs = np.array([random_spd(rng, D, 0.3) for _ in range(K)])
+    x = rng.normal(size=(11, 2))
+    mean, cov = gmr(x, priors, means, covs, i, o, return_covariance=True)
+    m_ref, c_ref = gmr_oracle(x, priors, means, covs, i, o)
+    np.testing.assert_allclose(mean, m_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cov, c_ref, rtol=1e-9, atol=1e-12)
+    # a single query keeps its 1-D shape
+    m1, c1 = gmr(x[0], priors, means, covs, i, o, return_covariance=True)
+    assert m1.shape == (2,) and c1.shape == (2, 2)
+    np.testing.assert_allclose(m1, mean[0])
+
+
+def test_conditional_components_reproduce_the_component_means():
+    rng = np.random.default_rng(2)
+    means = rng.normal(size=(2, 3))
+    covs = np.array([random_spd(rng, 3) for _ in range(2)])
+    A, b, S = conditional_components(means, covs, [0], [1, 2])
+    np.testing.assert_allclose(np.einsum("koi,ki->ko", A, means[:, [0]]) + b, means[:, [1, 2]])
+    assert np.all(np.linalg.eigvalsh(S) > 0)
+
+
+def test_piecewise_linear_function_is_recovered():
+    rng = np.random.default_rng(3)
+    knots_x, knots_y = np.array([0.0, 1.0, 2.0, 3.0]), np.array([0.0, 2.0, 1.0, 1.5])
+    def f(t):
+        return np.interp(t, knots_x, knots_y)
+
+    x = rng.uniform(0.0, 3.0, 3000)
+    y = f(x) + rng.normal(scale=0.01, size=x.size)
+    priors, means, covs = fit_gmm(np.column_stack([x, y]), 3, random_state=0)
+    # one component per linear piece, sorted by x: slopes 2, −1, 0.5
+    A, _, _ = conditional_components(means, covs, [0], [1])
+    np.testing.assert_allclose(A[:, 0, 0], [2.0, -1.0, 0.5], atol=0.05)
+    # inside each piece the regression is the line; the soft switch between pieces rounds the kinks
+    q = np.concatenate([np.linspace(0.1, 0.6, 6), np.linspace(1.3, 1.7, 5), np.linspace(2.4, 2.9, 6)])
+    np.testing.assert_allclose(gmr(q[:, None], priors, means, covs, [0], [1])[:, 0], f(q), atol=0.03)
+    q = np.linspace(0.05, 2.95, 59)
+    np.testing.assert_allclose(gmr(q[:, None], priors, means, covs, [0], [1])[:, 0], f(q), atol=0.15)
+
+
+def test_responsibilities_are_finite_far_from_the_data():
+    rng = np.random.default_rng(4)
+    priors = np.array([0.2, 0.5, 0.3])
+    means = rng.normal(size=(3, 2))
+    covs = np.array([random_spd(rng, 2, s) for s in (0.01, 1.0, 0.1)])
+    far = np.array([[1e6, -1e6], [-1e9, 3.0], [1e12, 1e12], [0.0, 0.0]])
+    lh = log_responsibilities(far, priors, means, covs)
+    h = responsibilities(far, priors, means, covs)
+    assert np.all(np.isfinite(lh)) and np.all(np.isfinite(h))
+    np.testing.assert_allclose(h.sum(axis=1), 1.0)
+    # the densities themselves underflow to 0 there: plain normalisation would give 0/0
+    from scipy.stats import multivariate_normal
+    assert multivariate_normal(means[1], covs[1]).pdf(far[0]) == 0.0
+    # far away the broadest component takes all the weight
+    assert np.argmax(h[0]) == 1
+    means3 = np.column_stack([means, rng.normal(size=3)])
+    covs3 = np.array([random_spd(rng, 3, s) for s in (0.01, 1.0, 0.1)])
+    y, c = gmr(far, priors, means3, covs3, [0, 1], [2], return_covariance=True)
+    assert np.all(np.isfinite(y)) and np.all(np.isfinite(c))
+
+
+def test_fit_gmm_is_deterministic_sorted_and_in_data_units():
+    rng = np.random.default_rng(5)
+    X = np.vstack([rng.normal([5.0, 100.0], [0.1, 10.0], size=(200, 2)),
+                   rng.normal([1.0, -100.0], [0.1, 10.0], size=(200, 2))])
+    a = fit_gmm(X, 2, random_state=7)
+    b = fit_gmm(X, 2, random_state=7)
+    for u, v in zip(a, b):
+        np.testing.assert_array_equal(u, v)
+    priors, means, covs = a
+    assert np.all(np.diff(means[:, 0]) > 0)
+    np.testing.assert_allclose(means[:, 0], [1.0, 5.0], atol=0.05)
+    np.testing.assert_allclose(means[:, 1], [-100.0, 100.0], atol=2.0)
+    np.testing.assert_allclose(np.sqrt(covs[:, [0, 1], [0, 1]]), [[0.1, 10.0]] * 2, rtol=0.15)
+    np.testing.assert_allclose(priors.sum(), 1.0)
+
+
+def test_sort_components_breaks_ties_on_the_next_coordinate():
+    means = np.array([[1.0, 3.0], [0.0, 9.0], [1.0, -2.0]])
+    p, m, _ = sort_components(np.array([0.1, 0.2, 0.7]), means, np.stack([np.eye(2)] * 3))
+    np.testing.assert_array_equal(m, [[0.0, 9.0], [1.0, -2.0], [1.0, 3.0]])
+    np.testing.assert_array_equal(p, [0.2, 0.7, 0.1])
+
+
+def test_bad_indices_and_shapes_are_reported():
+    with pytest.raises(ValueError, match="in_idx"):
+        gmr(np.zeros((1, 1)), np.ones(1), np.zeros((1, 2)), np.eye(2)[None], [5], [1])
+    with pytest.raises(ValueError, match="expected 1"):
+        gmr(np.zeros((1, 2)), np.ones(1), np.zeros((1, 2)), np.eye(2)[None], [0], [1])
+    with pytest.raises(ValueError, match="n_components=5"):
+        fit_gmm(np.zeros((3, 2)), 5)
