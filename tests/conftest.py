@@ -60,3 +60,73 @@ def rotation_about_z(angle: np.ndarray) -> np.ndarray:
     """Quaternions (w, x, y, z) of rotations by ``angle`` (rad, shape (n,)) about z."""
     return np.column_stack([np.cos(angle / 2), np.zeros_like(angle), np.zeros_like(angle),
                             np.sin(angle / 2)])
+
+
+# ---------------------------------------------------------------------------
+# Golden files (pytest-regressions semantics): a missing golden fails; --force-regen rewrites the
+# golden and fails (review the diff, then rerun); --regen-all rewrites and passes. A mismatch
+# leaves <name>.obtained.json beside the golden for review.
+
+GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--force-regen", action="store_true", help="rewrite golden files, then fail")
+    parser.addoption("--regen-all", action="store_true", help="rewrite golden files and pass")
+
+
+def compare_json(expected, obtained, tolerances, path="$", tol=1e-9):
+    """First difference between two JSON values as a message, or None.
+
+    ``tolerances`` maps a key name to the absolute float tolerance of everything below that key;
+    other floats compare to 1e-9; integers, strings, booleans and structure exactly.
+    """
+    if isinstance(expected, dict) and isinstance(obtained, dict):
+        if sorted(expected) != sorted(obtained):
+            return f"{path}: keys {sorted(obtained)} != {sorted(expected)}"
+        for k in expected:
+            msg = compare_json(expected[k], obtained[k], tolerances, f"{path}.{k}", tolerances.get(k, tol))
+            if msg:
+                return msg
+        return None
+    if isinstance(expected, list) and isinstance(obtained, list):
+        if len(expected) != len(obtained):
+            return f"{path}: length {len(obtained)} != {len(expected)}"
+        for i, (e, o) in enumerate(zip(expected, obtained)):
+            msg = compare_json(e, o, tolerances, f"{path}[{i}]", tol)
+            if msg:
+                return msg
+        return None
+    if isinstance(expected, float) or isinstance(obtained, float):
+        if isinstance(obtained, bool) or not isinstance(obtained, (int, float)) \
+                or abs(float(expected) - float(obtained)) > tol:
+            return f"{path}: {obtained!r} != {expected!r} (tolerance {tol:g})"
+        return None
+    return None if expected == obtained else f"{path}: {obtained!r} != {expected!r}"
+
+
+@pytest.fixture
+def golden(request):
+    """``golden(name, obtained_json_value, tolerances={key: abs_tol})`` against tests/golden/<name>.json."""
+    import json
+
+    def check(name: str, obtained, tolerances: dict | None = None) -> None:
+        path = GOLDEN_DIR / f"{name}.json"
+        text = json.dumps(obtained, indent=2, sort_keys=True) + "\n"
+        regen_all, force = request.config.getoption("--regen-all"), request.config.getoption("--force-regen")
+        if regen_all or force:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+            if force:
+                pytest.fail(f"golden {path} rewritten (--force-regen): review the diff and rerun")
+            return
+        if not path.exists():
+            path.with_suffix(".obtained.json").write_text(text)
+            pytest.fail(f"golden {path} missing; wrote {path.with_suffix('.obtained.json')} "
+                        "(rerun with --regen-all to accept it)")
+        msg = compare_json(json.loads(path.read_text()), json.loads(text), tolerances or {})
+        if msg:
+            path.with_suffix(".obtained.json").write_text(text)
+            pytest.fail(f"{path.name} differs at {msg}; obtained result in {path.with_suffix('.obtained.json').name}")
+
+    return check
