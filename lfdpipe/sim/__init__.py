@@ -12,6 +12,13 @@ kinematics
     :func:`~lfdpipe.sim.kinematics.site_pose`,
     :func:`~lfdpipe.sim.kinematics.site_jacobian`,
     :func:`~lfdpipe.sim.kinematics.solve_ik`.
+process, world, controller
+    The grating process model, the stepping loop with a controller callback, and the hybrid
+    impedance controller (eq. 7 per axis) that the teacher and a replay use.
+teacher, variability, demos
+    The demonstrator, the seeded draw of setups, and ``lfdpipe simulate demos``.
+trace, record, render
+    The ground truth of a run, its recording as ROS 2 MCAP, and pictures and videos.
 """
 
 from lfdpipe.sim.kinematics import IKResult, site_jacobian, site_pose, solve_ik
