@@ -33,7 +33,7 @@ help: ## List the targets
 $(INSTALLED): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,bench]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,bench,video]'
 	@touch $@
 
 venv: $(INSTALLED) ## Create .venv (if missing) and install lfdpipe with its test and benchmark tools

@@ -141,3 +141,16 @@ def test_renders_when_mujoco_was_imported_before_mujoco_gl_was_set(tmp_path):
                             timeout=120, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert Image.open(tmp_path / "s.png").size == (64, 48)
+
+
+def test_mp4_when_pyav_is_installed(tmp_path):
+    av = pytest.importorskip("av", reason="PyAV (the `video` extra) not installed: MP4 falls back to WebP")
+    mcap = record(tmp_path / "demo.mcap", seed=4, trace=make_trace(duration_s=2.0, rate_hz=200.0,
+                                                                   joint_amplitude=0.4))
+    out = render_recording(mcap, tmp_path / "demo.mp4", fps=10, width=160, height=120, contact_sheet=0)
+    assert out.suffix == ".mp4"
+    with av.open(str(out)) as container:
+        stream = container.streams.video[0]
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(stream)]
+    assert len(frames) == 21 and frames[0].shape == (120, 160, 3)
+    assert np.abs(frames[0].astype(int) - frames[10].astype(int)).mean() > 1.0  # the arm moved
