@@ -65,6 +65,15 @@ from lfdpipe.records import Criteria, DemoSet
 VARIABLES = ("position", "force", "torque", "velocity")
 
 
+def window_sum(x: np.ndarray, window: int) -> np.ndarray:
+    """Sum over a centred window of ``window`` samples (odd) along the last axis, clipped at the ends."""
+    half = window // 2
+    T = x.shape[-1]
+    s = np.concatenate([np.zeros(x.shape[:-1] + (1,)), np.cumsum(x, axis=-1)], axis=-1)
+    idx = np.arange(T)
+    return s[..., np.clip(idx + half + 1, 0, T)] - s[..., np.clip(idx - half, 0, T)]
+
+
 def windowed_variance(x: np.ndarray, window: int) -> np.ndarray:
     """Variance of ``x`` over a centred window of ``window`` samples, per row.
 
@@ -84,18 +93,10 @@ def windowed_variance(x: np.ndarray, window: int) -> np.ndarray:
         Population variance (``ddof = 0``).
     """
     x = np.asarray(x, dtype=np.float64)
-    half = int(window) // 2
-    T = x.shape[-1]
     xc = x - x.mean(axis=-1, keepdims=True)
-    zeros = np.zeros(x.shape[:-1] + (1,))
-    s1 = np.concatenate([zeros, np.cumsum(xc, axis=-1)], axis=-1)
-    s2 = np.concatenate([zeros, np.cumsum(xc * xc, axis=-1)], axis=-1)
-    idx = np.arange(T)
-    lo = np.clip(idx - half, 0, T)
-    hi = np.clip(idx + half + 1, 0, T)
-    n = (hi - lo).astype(np.float64)
-    mean = (s1[..., hi] - s1[..., lo]) / n
-    var = (s2[..., hi] - s2[..., lo]) / n - mean * mean
+    n = window_sum(np.ones(x.shape[-1]), window)
+    mean = window_sum(xc, window) / n
+    var = window_sum(xc * xc, window) / n - mean * mean
     return np.maximum(var, 0.0)
 
 
@@ -106,24 +107,25 @@ def noise_variance(x: np.ndarray) -> float:
     return float((1.4826 * mad) ** 2 / 2.0)
 
 
-def signal_cube(demos: DemoSet, variables: tuple[str, ...],
-                tool: bool = False) -> tuple[tuple[str, ...], np.ndarray]:
-    """Stack the aligned demos' variables per frame: (frames, array of shape (F, V, 3, N, T))."""
-    frames = frame_names(demos.object_names, tool)
+def signal_cube(demos: DemoSet, views: list[dict], frames: tuple[str, ...],
+                variables: tuple[str, ...]) -> np.ndarray:
+    """Stack the aligned demos' variables per frame, shape (F, V, 3, N, T).
+
+    ``views[i]`` is :func:`~lfdpipe.frames.demo_in_frames` of demo ``i``.
+    """
     lengths = {d.n_steps for d in demos}
     if len(lengths) != 1:
         raise ValueError(f"criteria need aligned demonstrations of one length, got lengths {sorted(lengths)}")
     T = lengths.pop()
     cube = np.empty((len(frames), len(variables), 3, len(demos), T))
     dt = 1.0 / demos.rate_hz
-    for i, demo in enumerate(demos):
-        views = demo_in_frames(demo, tool)
+    for i, demo_views in enumerate(views):
         for f, frame in enumerate(frames):
-            view = views[frame]
+            view = demo_views[frame]
             for v, var in enumerate(variables):
                 values = np.gradient(view.pos, dt, axis=0) if var == "velocity" else view.variable(var)
                 cube[f, v, :, i, :] = values.T
-    return frames, cube
+    return cube
 
 
 def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig()) -> Criteria:
@@ -138,7 +140,9 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     for v in options.variables:
         if v not in VARIABLES:
             raise ValueError(f"criteria.variables: unknown variable {v!r} (expected one of {VARIABLES})")
-    frames, cube = signal_cube(demos, options.variables, options.tool_frame)
+    frames = frame_names(demos.object_names, options.tool_frame)
+    views = [demo_in_frames(d, options.tool_frame) for d in demos]
+    cube = signal_cube(demos, views, frames, options.variables)
     rate = demos.rate_hz
     window = int(round(options.window_s * rate)) | 1
     var_trial = cube.var(axis=3)                                   # (F, V, 3, T)
@@ -149,7 +153,7 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     scale = np.where(scale > 0, scale, 1.0)
     vt_n = np.clip(var_trial / scale[None, :, None, None], 0.0, 1.0)
     vw_n = np.clip(var_win / scale[None, :, None, None], 0.0, 1.0)
-    sliding = sliding_share(demos, frames, window, options.significance, options.tool_frame)
+    sliding = sliding_share(demos, views, frames, window, options.significance)
     return Criteria(
         t=demos.demos[0].t.copy(), frames=frames, variables=tuple(options.variables),
         var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
@@ -159,17 +163,8 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     )
 
 
-def _window_sum(x: np.ndarray, window: int) -> np.ndarray:
-    """Sum over a centred window of ``window`` samples along the last axis (clipped at the ends)."""
-    half = window // 2
-    T = x.shape[-1]
-    s = np.concatenate([np.zeros(x.shape[:-1] + (1,)), np.cumsum(x, axis=-1)], axis=-1)
-    idx = np.arange(T)
-    return s[..., np.clip(idx + half + 1, 0, T)] - s[..., np.clip(idx - half, 0, T)]
-
-
-def sliding_share(demos: DemoSet, frames: tuple[str, ...], window: int, kappa: float,
-                  tool: bool = False) -> np.ndarray:
+def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], window: int,
+                  kappa: float) -> np.ndarray:
     """Share of the in-contact EE motion along each axis of each frame, shape (F, 3, T), in [0, 1].
 
     See the module docstring (natural constraints). Samples with no in-contact
@@ -180,14 +175,13 @@ def sliding_share(demos: DemoSet, frames: tuple[str, ...], window: int, kappa: f
     noise = np.mean([noise_variance(force[:, :, a]) for a in range(3)])
     contact = (np.linalg.norm(force, axis=2) ** 2 > kappa * 3 * noise).astype(np.float64)  # (N, T)
     share = np.zeros((len(frames), 3, force.shape[1]))
-    views = [demo_in_frames(d, tool) for d in demos]
     base_vel = [np.gradient(d.ee_pos, dt, axis=0) for d in demos]
     for f, frame in enumerate(frames):
         if frame == TOOL:  # the EE's linear velocity along the tool's own axes (the frame turns with the tool)
             vel = np.stack([rotation_from_wxyz(d.ee_quat).inv().apply(v) for d, v in zip(demos, base_vel)])
         else:
             vel = np.stack([np.gradient(v[frame].pos, dt, axis=0) for v in views])  # (N, T, 3)
-        per_axis = _window_sum((contact[:, :, None] * vel ** 2).transpose(0, 2, 1), window).sum(axis=0)
+        per_axis = window_sum((contact[:, :, None] * vel ** 2).transpose(0, 2, 1), window).sum(axis=0)
         total = per_axis.sum(axis=0, keepdims=True)
         share[f] = np.divide(per_axis, total, out=np.zeros_like(per_axis), where=total > 1e-18)
     return share

@@ -31,6 +31,13 @@ def write_pipeline(tmp_path: Path, ingest_toml: str, name: str = "task") -> Path
     return path
 
 
+def grating_pipeline(tmp_path: Path) -> Path:
+    """A pipeline file in tmp_path with the [ingest] section of pipelines/grating.toml."""
+    repo = Path(__file__).resolve().parents[1]
+    ingest = (repo / "pipelines" / "grating.toml").read_text().split("[ingest]", 1)[1]
+    return write_pipeline(tmp_path, "[ingest]" + ingest, name="grating")
+
+
 MCAP_INGEST = """
     [ingest]
     rate_hz = 100

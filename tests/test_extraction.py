@@ -17,7 +17,7 @@ from lfdpipe.io import load_demoset
 from lfdpipe.segment import demo_boundaries, segment
 from lfdpipe.synthetic import GRATING_TASK, ObjectLayout, Press, Reach, SyntheticTask, generate
 
-from conftest import write_pipeline
+from conftest import grating_pipeline, write_pipeline
 
 
 def extract(cfg, task, n, seed):
@@ -37,8 +37,7 @@ def summary(seg):
 
 
 def test_grating_gives_the_three_states_of_the_paper(tmp_path):
-    ingest = (load_config("pipelines/grating.toml").path.read_text().split("[ingest]", 1)[1])
-    cfg = load_config(write_pipeline(tmp_path, "[ingest]" + ingest, name="grating"))
+    cfg = load_config(grating_pipeline(tmp_path))
     seg, ev = extract(cfg, GRATING_TASK, n=9, seed=1)
     assert summary(seg) == [("grater", "ppp"), ("grater", "ppf"), ("bowl", "ppp")]
     assert ev.pooled["recall"] == 1.0 and ev.pooled["precision"] == 1.0  # every boundary within 1 s

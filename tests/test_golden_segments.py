@@ -13,12 +13,11 @@ from lfdpipe.io import load_demoset
 from lfdpipe.segment import demo_boundaries, segment, segments_document
 from lfdpipe.synthetic import GRATING_TASK, generate
 
-from conftest import write_pipeline
+from conftest import grating_pipeline
 
 
 def test_segments_json_matches_golden(tmp_path, golden):
-    ingest = load_config("pipelines/grating.toml").path.read_text().split("[ingest]", 1)[1]
-    cfg = load_config(write_pipeline(tmp_path, "[ingest]" + ingest, name="grating"))
+    cfg = load_config(grating_pipeline(tmp_path))
     generate(GRATING_TASK, cfg.ingest, n=6, seed=11, out_dir=cfg.pipeline.raw)
     assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     alignment = align_demos(load_demoset(cfg.pipeline.demos), cfg.align)

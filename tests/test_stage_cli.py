@@ -12,14 +12,13 @@ from lfdpipe.config import load_config
 from lfdpipe.io import load_alignment, load_criteria
 from lfdpipe.synthetic import GRATING_TASK, generate
 
-from conftest import write_pipeline
+from conftest import grating_pipeline, write_pipeline
 
 
 @pytest.fixture(scope="module")
 def chained(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("chain")
-    ingest = load_config("pipelines/grating.toml").path.read_text().split("[ingest]", 1)[1]
-    path = write_pipeline(tmp, "[ingest]" + ingest, name="grating")
+    path = grating_pipeline(tmp)
     cfg = load_config(path)
     generate(GRATING_TASK, cfg.ingest, n=6, seed=2, out_dir=cfg.pipeline.raw)
     runner = CliRunner()
