@@ -29,7 +29,21 @@ How it works, and the choices behind it
 3. **Reference.** ``"medoid"`` (default): the demo with the least summed DTW
    distance to the others (``N (N-1) / 2`` decimated DTWs); ``"dba"``: a DBA
    barycenter of the decimated features (``tslearn.barycenters``); or a demo id.
-4. **Warping map.** From each DTW path, every reference sample ``j`` gets the
+4. **Contact anchors** (``anchors = "contact"``, the default). A single DTW
+   over a whole demonstration spreads the end of a repetitive phase: with 3 to
+   6 grating passes per demo, the true grate→trash change of 18 MuJoCo demos
+   landed over 1.73 s of the aligned clock, and some demos' last passes fell on
+   the others' trash phase, where they read as a force constraint. Contact
+   onset and release are landmarks every contact demonstration has and that
+   no DTW feature weighting pins down as exactly (:mod:`lfdpipe.contact`). So
+   each demo's first contact onset and last release are matched to the
+   reference's, and DTW aligns the three pieces between them separately (the
+   paths are joined; the distance is the root of the pieces' summed squares).
+   If a demo (or the reference) has no contact, or a piece would be shorter
+   than 2 decimated samples, one DTW over the whole demo is used for all demos
+   and a warning says why. With ``reference = "dba"`` there are no reference
+   anchors, and one DTW is used.
+5. **Warping map.** From each DTW path, every reference sample ``j`` gets the
    mean demo index of the samples paired with it; this map is made
    non-decreasing, interpolated to full rate, and the demo is resampled at those
    (fractional) indices — linearly, slerp for quaternions. The map is kept:
@@ -47,6 +61,7 @@ from typing import Callable
 import numpy as np
 
 from lfdpipe.config import AlignConfig
+from lfdpipe.contact import ContactRule, contact_span
 from lfdpipe.errors import InputError
 from lfdpipe.frames import demo_in_frames, tool_view
 from lfdpipe.records import Alignment, Demo, DemoSet, ObjectTrack
@@ -122,6 +137,63 @@ def _dtw(ref: np.ndarray, other: np.ndarray, band: float) -> tuple[list[tuple[in
     return dtw_path(ref, other, be="numpy")
 
 
+def _pieces(n: int, cuts: tuple[int, ...]) -> list[tuple[int, int]]:
+    edges = (0, *cuts, n)
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def _dtw_pieces(ref: np.ndarray, ref_cuts: tuple[int, ...], other: np.ndarray, cuts: tuple[int, ...],
+                band: float) -> tuple[list[list[tuple[int, int]]], float]:
+    """DTW between matching pieces of two series split at ``ref_cuts`` / ``cuts``.
+
+    Returns each piece's path (indices local to the piece) and the distance over all
+    pieces (root of the summed squared piece distances).
+    """
+    paths, squared = [], 0.0
+    for (r0, r1), (o0, o1) in zip(_pieces(len(ref), ref_cuts), _pieces(len(other), cuts)):
+        path, dist = _dtw(ref[r0:r1], other[o0:o1], band)
+        paths.append(path)
+        squared += dist * dist
+    return paths, float(np.sqrt(squared))
+
+
+def contact_anchors(demos: DemoSet, coarse_idx: list[np.ndarray], fraction: float
+                    ) -> tuple[dict[str, tuple[int, int]], str]:
+    """Each demo's first contact onset and last release, own samples; empty dict and why if unusable."""
+    rule = ContactRule(fraction=fraction)
+    anchors: dict[str, tuple[int, int]] = {}
+    for d, cidx in zip(demos, coarse_idx):
+        span = contact_span(d.ee_force, demos.rate_hz, rule)
+        if span is None:
+            return {}, f"demo {d.demo_id!r} has no contact"
+        # the anchors are snapped to decimated samples, so that pieces split exactly there
+        cuts = np.searchsorted(cidx, span)
+        if cuts[0] < 2 or cuts[1] - cuts[0] < 2 or cidx.size - cuts[1] < 2:
+            return {}, f"demo {d.demo_id!r} starts or ends in contact"
+        anchors[d.demo_id] = (int(cidx[cuts[0]]), int(cidx[cuts[1]]))
+    return anchors, ""
+
+
+def piecewise_index_map(paths: list[list[tuple[int, int]]], ref_cuts: tuple[int, ...], cuts: tuple[int, ...],
+                        ref_coarse: np.ndarray, demo_coarse: np.ndarray, n_ref: int, n_demo: int) -> np.ndarray:
+    """Full-rate map from per-piece DTW paths; every cut maps exactly onto the demo's cut.
+
+    ``ref_cuts``/``cuts`` index the decimated series; ``ref_coarse``/``demo_coarse`` are
+    the full-rate indices of the decimated samples.
+    """
+    ref_edges = [int(ref_coarse[c]) for c in ref_cuts] if ref_cuts else []
+    demo_edges = [int(demo_coarse[c]) for c in cuts] if cuts else []
+    full_ref = _pieces(n_ref, tuple(ref_edges))
+    full_demo = _pieces(n_demo, tuple(demo_edges))
+    out = []
+    for path, (cr0, cr1), (cd0, cd1), (fr0, fr1), (fd0, fd1) in zip(
+            paths, _pieces(ref_coarse.size, ref_cuts), _pieces(demo_coarse.size, cuts), full_ref, full_demo):
+        coarse = path_to_index_map(path, cr1 - cr0)
+        out.append(fd0 + upsample_index_map(coarse, ref_coarse[cr0:cr1] - fr0, demo_coarse[cd0:cd1] - fd0,
+                                            fr1 - fr0, fd1 - fd0))
+    return np.concatenate(out)
+
+
 def path_to_index_map(path: list[tuple[int, int]], n_ref: int) -> np.ndarray:
     """Mean matched index of the other series for each reference index (non-decreasing), shape (n_ref,)."""
     pairs = np.asarray(path)
@@ -169,13 +241,13 @@ def warp_demo(demo: Demo, index_map: np.ndarray, rate_hz: float) -> Demo:
     )
 
 
-def _medoid(feats: list[np.ndarray], band: float, ids: tuple[str, ...],
+def _medoid(feats: list[np.ndarray], cuts: list[tuple[int, ...]], band: float, ids: tuple[str, ...],
             progress: Callable[[], None] | None) -> int:
     n = len(feats)
     dist = np.zeros((n, n))
     for i in range(n):
         for j in range(i + 1, n):
-            dist[i, j] = dist[j, i] = _dtw(feats[i], feats[j], band)[1]
+            dist[i, j] = dist[j, i] = _dtw_pieces(feats[i], cuts[i], feats[j], cuts[j], band)[1]
             if progress:
                 progress()
     totals = dist.sum(axis=1)
@@ -212,8 +284,16 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
         coarse_idx.append(idx if idx[-1] == d.n_steps - 1 else np.append(idx, d.n_steps - 1))
     feats = [decimate(f, factor) for f in feats_full]
 
+    anchors: dict[str, tuple[int, int]] = {}
+    if options.anchors == "contact" and options.reference != "dba":
+        anchors, why = contact_anchors(demos, coarse_idx, options.contact_fraction)
+        if not anchors:
+            log.warning("align: no contact anchors (%s); one DTW over every whole demo", why)
+    cuts = [tuple(int(c) for c in np.searchsorted(cidx, anchors[d.demo_id])) if anchors else ()
+            for d, cidx in zip(demos, coarse_idx)]
+
     if options.reference == "medoid":
-        ref_i = _medoid(feats, options.band, demos.ids, progress)
+        ref_i = _medoid(feats, cuts, options.band, demos.ids, progress)
         ref_name, ref_feat, ref_len, ref_coarse = demos.ids[ref_i], feats[ref_i], demos.demos[ref_i].n_steps, coarse_idx[ref_i]
     elif options.reference == "dba":
         from tslearn.barycenters import dtw_barycenter_averaging
@@ -229,19 +309,19 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
         raise InputError(demos.source, f"align.reference: {options.reference!r} is not 'medoid', 'dba' or one"
                                        f" of the demo ids {list(demos.ids)}")
 
+    ref_cuts = cuts[demos.ids.index(ref_name)] if anchors else ()
     maps, dists, aligned = {}, {}, []
-    for d, f, cidx in zip(demos, feats, coarse_idx):
+    for d, f, cidx, demo_cuts in zip(demos, feats, coarse_idx, cuts):
         if d.demo_id == ref_name:
             m = np.arange(ref_len, dtype=np.float64)
             dists[d.demo_id] = 0.0
         else:
-            path, dist = _dtw(ref_feat, f, options.band)
-            coarse_map = path_to_index_map(path, ref_feat.shape[0])
-            m = upsample_index_map(coarse_map, ref_coarse, cidx, ref_len, d.n_steps)
+            paths, dist = _dtw_pieces(ref_feat, ref_cuts, f, demo_cuts, options.band)
+            m = piecewise_index_map(paths, ref_cuts, demo_cuts, np.asarray(ref_coarse), cidx, ref_len, d.n_steps)
             dists[d.demo_id] = float(dist)
         if progress:
             progress()
         maps[d.demo_id] = m
         aligned.append(warp_demo(d, m, rate))
     return Alignment(aligned=DemoSet(tuple(aligned), source=demos.source), index_maps=maps,
-                     reference=ref_name, distances=dists, options=options, rate_hz=rate)
+                     reference=ref_name, distances=dists, options=options, rate_hz=rate, anchors=anchors)

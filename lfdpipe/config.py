@@ -234,6 +234,11 @@ class AlignConfig:
         Rate the features are decimated to before DTW, Hz.
     dba_iterations : int
         DBA iterations when ``reference = "dba"``.
+    anchors : str
+        ``"contact"``: every demo's first contact onset and last release are aligned onto the
+        reference's, and DTW runs between them (see :mod:`lfdpipe.align`); ``"none"``: one DTW.
+    contact_fraction : float
+        Contact threshold as a share of a demo's 95th-percentile force (:mod:`lfdpipe.contact`).
     """
 
     features: tuple[str, ...] = ("force", "object_position")
@@ -241,10 +246,21 @@ class AlignConfig:
     band: float = 0.0
     dtw_rate_hz: float = 10.0
     dba_iterations: int = 10
+    anchors: str = "contact"
+    contact_fraction: float = 0.25
 
     def to_dict(self) -> dict[str, Any]:
         return {"features": list(self.features), "reference": self.reference, "band": self.band,
-                "dtw_rate_hz": self.dtw_rate_hz, "dba_iterations": self.dba_iterations}
+                "dtw_rate_hz": self.dtw_rate_hz, "dba_iterations": self.dba_iterations,
+                "anchors": self.anchors, "contact_fraction": self.contact_fraction}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "AlignConfig":
+        """Inverse of :meth:`to_dict`; keys missing from older artifacts take the defaults."""
+        known = {k: d[k] for k in cls().to_dict() if k in d}
+        if "features" in known:
+            known["features"] = tuple(known["features"])
+        return cls(**known)
 
 
 @dataclass(frozen=True)
@@ -275,11 +291,21 @@ class CriteriaConfig:
     significance: float = 9.0
     max_sliding_share: float = 1.0 / 3.0
     tool_frame: bool = False
+    min_axis_ratio: float = 1.0 / 9.0
 
     def to_dict(self) -> dict[str, Any]:
         return {"variables": list(self.variables), "window_s": self.window_s,
                 "scale_percentile": self.scale_percentile, "significance": self.significance,
-                "max_sliding_share": self.max_sliding_share, "tool_frame": self.tool_frame}
+                "max_sliding_share": self.max_sliding_share, "tool_frame": self.tool_frame,
+                "min_axis_ratio": self.min_axis_ratio}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "CriteriaConfig":
+        """Inverse of :meth:`to_dict`; keys missing from older artifacts take the defaults."""
+        known = {k: d[k] for k in cls().to_dict() if k in d}
+        if "variables" in known:
+            known["variables"] = tuple(known["variables"])
+        return cls(**known)
 
 
 @dataclass(frozen=True)
@@ -520,7 +546,8 @@ def _parse_ingest(source: Path, table: Any) -> IngestConfig:
 
 def _parse_align(source: Path, table: Any) -> AlignConfig:
     sec = _Section(source, "align", table)
-    sec.check_keys(["features", "reference", "band", "dtw_rate_hz", "dba_iterations"])
+    sec.check_keys(["features", "reference", "band", "dtw_rate_hz", "dba_iterations", "anchors",
+                    "contact_fraction"])
     features = sec.str_list("features") or AlignConfig.features
     known = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
     for f in features:
@@ -533,14 +560,21 @@ def _parse_align(source: Path, table: Any) -> AlignConfig:
     iterations = sec.get("dba_iterations", int, 10)
     if iterations < 1:
         sec.fail(f"align.dba_iterations: expected an integer >= 1, got {iterations!r}")
+    anchors = sec.get("anchors", str, "contact")
+    if anchors not in ("contact", "none"):
+        sec.fail(f"align.anchors: expected 'contact' or 'none', got {anchors!r}" + _did_you_mean(anchors, ("contact", "none")))
+    fraction = sec.get("contact_fraction", float, 0.25)
+    if not 0.0 < fraction < 1.0:
+        sec.fail(f"align.contact_fraction: expected a fraction between 0 and 1, got {fraction!r}")
     return AlignConfig(features=features, reference=sec.get("reference", str, "medoid"), band=band,
-                       dtw_rate_hz=sec.positive("dtw_rate_hz", 10.0), dba_iterations=iterations)
+                       dtw_rate_hz=sec.positive("dtw_rate_hz", 10.0), dba_iterations=iterations,
+                       anchors=anchors, contact_fraction=fraction)
 
 
 def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
     sec = _Section(source, "criteria", table)
     sec.check_keys(["variables", "window_s", "scale_percentile", "significance", "max_sliding_share",
-                    "tool_frame"])
+                    "tool_frame", "min_axis_ratio"])
     variables = sec.str_list("variables") or CriteriaConfig.variables
     known = ("position", "force", "torque", "velocity")
     for v in variables:
@@ -555,9 +589,13 @@ def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
     share = sec.get("max_sliding_share", float, 1.0 / 3.0)
     if not 0 < share <= 1:
         sec.fail(f"criteria.max_sliding_share: expected a number in (0, 1], got {share!r}")
+    ratio = sec.get("min_axis_ratio", float, 1.0 / 9.0)
+    if not 0 <= ratio <= 1:
+        sec.fail(f"criteria.min_axis_ratio: expected a number in [0, 1] (0 disables), got {ratio!r}")
     return CriteriaConfig(variables=variables, window_s=sec.positive("window_s", 1.0),
                           scale_percentile=percentile, significance=sec.positive("significance", 9.0),
-                          max_sliding_share=share, tool_frame=sec.get("tool_frame", bool, False))
+                          max_sliding_share=share, tool_frame=sec.get("tool_frame", bool, False),
+                          min_axis_ratio=ratio)
 
 
 def _parse_segment(source: Path, table: Any) -> SegmentConfig:

@@ -157,10 +157,25 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     return Criteria(
         t=demos.demos[0].t.copy(), frames=frames, variables=tuple(options.variables),
         var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
-        criterion=vw_n - vt_n, significant=var_win > options.significance * noise[..., None],
+        criterion=vw_n - vt_n, significant=significant(var_win, noise, options, tuple(options.variables)),
         scale=scale, noise_var=noise, window=window, options=options, sliding=sliding,
         force_eligible=sliding <= options.max_sliding_share + 1e-12,
     )
+
+
+def significant(var_win: np.ndarray, noise: np.ndarray, options: CriteriaConfig,
+                variables: tuple[str, ...]) -> np.ndarray:
+    """Where a variable changes within the window beyond noise (and, for force, beside its frame's strongest axis).
+
+    ``var_win`` (F, V, 3, T), ``noise`` (F, V, 3); returns bool (F, V, 3, T).
+    """
+    sig = var_win > options.significance * noise[..., None]
+    if options.min_axis_ratio > 0:
+        for v, name in enumerate(variables):
+            if name in ("force", "torque"):
+                strongest = var_win[:, v].max(axis=1, keepdims=True)     # (F, 1, T)
+                sig[:, v] &= var_win[:, v] >= options.min_axis_ratio * strongest
+    return sig
 
 
 def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], window: int,

@@ -178,7 +178,8 @@ def save_alignment(aligned_dir: str | Path, table_path: str | Path, alignment: A
     t = idx_all / alignment.rate_hz
     meta = {"schema": ALIGNMENT_SCHEMA, "reference": alignment.reference,
             "distances": dict(alignment.distances), "rate_hz": alignment.rate_hz,
-            "options": alignment.options.to_dict(), "n_steps": alignment.n_steps, **provenance}
+            "options": alignment.options.to_dict(), "n_steps": alignment.n_steps,
+            "anchors": {k: list(v) for k, v in alignment.anchors.items()}, **provenance}
     write_parquet(table_path, {"demo_id": np.array(ids, dtype=object), "aligned_index": idx_all, "t": t,
                                "demo_index": demo_all, "demo_time_s": demo_all / alignment.rate_hz}, meta)
 
@@ -197,11 +198,10 @@ def load_alignment(aligned_dir: str | Path, table_path: str | Path) -> Alignment
             raise InputError(table_path, f"no warping map for demo {demo_id!r} of {aligned_dir}")
         order = np.argsort(cols["aligned_index"][rows])
         maps[demo_id] = cols["demo_index"][rows][order]
-    opts = meta["options"]
-    options = AlignConfig(features=tuple(opts["features"]), reference=opts["reference"], band=opts["band"],
-                          dtw_rate_hz=opts["dtw_rate_hz"], dba_iterations=opts["dba_iterations"])
+    options = AlignConfig.from_dict(meta["options"])
+    anchors = {k: (int(v[0]), int(v[1])) for k, v in meta.get("anchors", {}).items()}
     return Alignment(aligned=aligned, index_maps=maps, reference=meta["reference"],
-                     distances=meta["distances"], options=options, rate_hz=meta["rate_hz"])
+                     distances=meta["distances"], options=options, rate_hz=meta["rate_hz"], anchors=anchors)
 
 
 def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str, Any],
@@ -269,9 +269,5 @@ def load_criteria(path: str | Path) -> Criteria:
                     sliding=sliding, force_eligible=eligible,
                     scale=np.array([meta["scale"][v] for v in variables]),
                     noise_var=np.array(meta["noise_var"]), window=meta["window"],
-                    options=CriteriaConfig(variables=tuple(opts["variables"]), window_s=opts["window_s"],
-                                           scale_percentile=opts["scale_percentile"],
-                                           significance=opts["significance"],
-                                           max_sliding_share=opts["max_sliding_share"],
-                                           tool_frame=opts.get("tool_frame", False)),
+                    options=CriteriaConfig.from_dict(opts),
                     **cube)

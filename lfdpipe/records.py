@@ -272,6 +272,10 @@ class Alignment:
     distances : Mapping[str, float]
         DTW distance of each demo to the reference (standardised, decimated features).
     options : AlignConfig
+    rate_hz : float
+    anchors : Mapping[str, tuple[int, int]]
+        Per demo id, its first contact onset and last release (own samples) that were matched
+        across demos; empty when the alignment was not anchored.
     """
 
     aligned: DemoSet
@@ -280,6 +284,7 @@ class Alignment:
     distances: Mapping[str, float]
     options: AlignConfig
     rate_hz: float = field(default=100.0)
+    anchors: Mapping[str, tuple[int, int]] = field(default_factory=dict)
 
     @property
     def n_steps(self) -> int:

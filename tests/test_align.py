@@ -71,3 +71,55 @@ def test_band_and_index_map_helpers():
 def test_needs_two_demos():
     with pytest.raises(InputError, match="at least 2 demonstrations"):
         align_demos(DemoSet((warped_demo("a", np.ones(100), 0)[0],)))
+
+
+def pressing_demo(demo_id, n_passes, seed, reach_s=2.0, leave_s=1.5):
+    """A reach, ``n_passes`` presses along z of random force and length with lifts between, a leave along x.
+
+    Returns the demo, its contact onset and its last release (samples).
+    """
+    rng = np.random.default_rng(seed)
+    reach, leave = int(reach_s * RATE), int(leave_s * RATE)
+    parts = [np.zeros(reach)]
+    for _ in range(n_passes):
+        amplitude, duration, lift = rng.uniform(4, 14), int(rng.uniform(80, 160)), int(rng.uniform(30, 60))
+        parts += [amplitude * np.sin(np.linspace(0, np.pi, duration)) ** 0.5, np.zeros(lift)]
+    parts.append(np.zeros(leave))
+    fz = np.concatenate(parts)
+    n = fz.size
+    x = np.concatenate([np.linspace(-0.3, 0.0, reach), np.zeros(n - reach - leave), np.linspace(0, 0.4, leave)])
+    pos = np.column_stack([x, 0 * x, 0.05 * (fz > 0)])
+    force = np.column_stack([0 * fz, 0 * fz, fz]) + rng.normal(0, 0.05, (n, 3))
+    demo = Demo(demo_id=demo_id, t=np.arange(n) / RATE, ee_pos=pos, ee_quat=rotation_about_z(0 * fz),
+                ee_force=force, ee_torque=np.zeros((n, 3)))
+    return demo, reach, n - leave - lift
+
+
+def test_contact_anchors_line_up_onset_and_last_release_whatever_the_pass_count():
+    made = [pressing_demo(f"d{k}", n_passes, 10 + k) for k, n_passes in enumerate([3, 6, 4, 5, 3, 6])]
+    demos = DemoSet(tuple(d for d, _, _ in made))
+    anchored = align_demos(demos, AlignConfig(features=("force",)))
+    plain = align_demos(demos, AlignConfig(features=("force",), anchors="none", reference=anchored.reference))
+    assert plain.anchors == {} and set(anchored.anchors) == set(demos.ids)
+    ref_on, ref_off = anchored.anchors[anchored.reference]
+    plain_errors = []
+    for d, on, off in made:
+        got_on, got_off = anchored.anchors[d.demo_id]
+        assert abs(got_on - on) <= 15 and abs(got_off - off) <= 15, d.demo_id
+        # the reference's anchors map exactly onto this demo's anchors
+        assert anchored.demo_time(d.demo_id, ref_on) == pytest.approx(got_on / RATE, abs=1e-9)
+        assert anchored.demo_time(d.demo_id, ref_off) == pytest.approx(got_off / RATE, abs=1e-9)
+        plain_errors.append(abs(plain.demo_time(d.demo_id, ref_off) - got_off / RATE))
+    assert max(plain_errors) > 0.5   # one DTW over the whole demo misplaces a release by over 0.5 s here
+
+
+def test_without_contact_alignment_falls_back_to_one_dtw(caplog):
+    demos = DemoSet(tuple(warped_demo(f"d{k}", np.ones(600 + 50 * k), k)[0] for k in range(3)))
+    free = DemoSet(tuple(Demo(demo_id=d.demo_id, t=d.t, ee_pos=d.ee_pos, ee_quat=d.ee_quat,
+                              ee_force=0 * d.ee_force, ee_torque=d.ee_torque) for d in demos))
+    with caplog.at_level("WARNING"):
+        al = align_demos(free, AlignConfig(features=("position",)))
+    assert al.anchors == {} and "no contact anchors (demo 'd0' has no contact)" in caplog.text
+    same = align_demos(free, AlignConfig(features=("position",), anchors="none"))
+    for demo_id in free.ids:
+        np.testing.assert_array_equal(al.index_maps[demo_id], same.index_maps[demo_id])

@@ -46,6 +46,9 @@ def test_relative_paths_resolve_against_working_dir_absolute_stay(tmp_path):
     ("[ingest]\nlowpass_cutoff_ratio = 0.7\n", r"expected a number in \(0, 0.5\)"),
     ("[ingets]\nx = 1\n", r"unknown section \[ingets\].*did you mean '\[ingest\]'\?"),
     ("[ingest]\ninclude = 'x'\n", r"ingest.include: expected a list"),
+    ("[align]\nanchors = 'contacts'\n", r"align.anchors: expected 'contact' or 'none', got 'contacts'.*did you mean 'contact'"),
+    ("[align]\ncontact_fraction = 1.5\n", r"align.contact_fraction: expected a fraction between 0 and 1"),
+    ("[criteria]\nmin_axis_ratio = -1\n", r"criteria.min_axis_ratio: expected a number in \[0, 1\]"),
 ])
 def test_bad_keys_name_the_key_and_what_was_expected(tmp_path, extra, message):
     with pytest.raises(ConfigError, match=message):

@@ -82,3 +82,21 @@ def test_board_frame_is_consistent_where_base_is_not_and_force_is_significant_on
 def test_unknown_variable_is_refused():
     with pytest.raises(ValueError, match="unknown variable 'speed'"):
         compute_criteria(synthetic_demos(), CriteriaConfig(variables=("position", "speed")))
+
+
+def test_axis_ratio_rule_drops_a_weak_side_force_but_keeps_the_pressing_axis():
+    demos = synthetic_demos()
+    side = []
+    for i, d in enumerate(demos):
+        f = d.ee_force.copy()
+        f[:, 1] += 0.1 * f[:, 2] * np.sin(np.arange(d.n_steps) / 7.0 + i)  # cross-talk, 10 % in amplitude
+        side.append(Demo(demo_id=d.demo_id, t=d.t, ee_pos=d.ee_pos, ee_quat=d.ee_quat, ee_force=f,
+                         ee_torque=d.ee_torque, objects=d.objects))
+    demos = DemoSet(tuple(side))
+    contact = (demos.demos[0].t > 2.6) & (demos.demos[0].t < 3.5)
+    off = compute_criteria(demos, CriteriaConfig(min_axis_ratio=0.0))
+    on = compute_criteria(demos, CriteriaConfig())                      # ρ = 1/9: std ratio 1/3
+    assert off.series("significant", "board", "force", "y")[contact].all()
+    assert not on.series("significant", "board", "force", "y")[contact].any()
+    assert on.series("significant", "board", "force", "z")[contact].all()
+    np.testing.assert_array_equal(on.criterion, off.criterion)           # the rule only gates the votes
