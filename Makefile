@@ -16,6 +16,7 @@ TASK ?= grating
 RAW := data/raw/$(TASK)
 WORK := data/interim/$(TASK)
 REPORTS := reports/$(TASK)
+PROCESSED := data/processed/$(TASK)
 N_DEMOS ?= 18
 SEED ?= 0
 # simulate: the MuJoCo grating world and its teacher (default); synthetic: the kinematic generator
@@ -64,7 +65,14 @@ $(REPORTS)/segmentation.md: $(WORK)/segments.json $(wildcard lfdpipe/evaluate/*.
 $(REPORTS)/figures/decisions.png: $(WORK)/segments.json $(WORK)/frames.parquet lfdpipe/report/figures.py
 	$(LFDPIPE) figures --config $(PIPELINE)
 
-run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → report
+$(PROCESSED)/fsm.json: $(WORK)/segments.json $(WORK)/criteria.parquet $(PIPELINE) lfdpipe/fit.py lfdpipe/contact.py $(wildcard lfdpipe/models/*.py) $(wildcard lfdpipe/fsm/*)
+	$(LFDPIPE) fit --config $(PIPELINE)
+	$(LFDPIPE) fsm validate $@
+
+$(REPORTS)/fsm.md: $(PROCESSED)/fsm.json
+	$(LFDPIPE) fsm show $< --out $@
+
+run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png $(REPORTS)/fsm.md ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → FSM spec → reports
 
 kinematic: ## The same chain on demonstrations of the fast kinematic generator (pipelines/grating_kinematic.toml)
 	$(MAKE) run PIPELINE=pipelines/grating_kinematic.toml TASK=grating_kinematic SOURCE=synthetic
@@ -73,6 +81,8 @@ wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper st
 	for p in pipelines/wiping.toml pipelines/wiping_tool.toml; do \
 	  for stage in ingest align frames criteria segment; do $(LFDPIPE) $$stage --config $$p || exit 1; done; \
 	  $(LFDPIPE) evaluate segmentation --config $$p && $(LFDPIPE) figures --config $$p || exit 1; \
+	  $(LFDPIPE) fit --config $$p || exit 1; \
+	  t=$$(basename $$p .toml); $(LFDPIPE) fsm show data/processed/$$t/fsm.json --out reports/$$t/fsm.md >/dev/null || exit 1; \
 	done
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
@@ -81,11 +91,12 @@ test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
-bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA); reports under reports/bench/
+bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA, fit); reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
 	$(BIN)/python -m bench.lasa_bench --out reports/bench/lasa.md
+	$(BIN)/python -m bench.fit_bench --out reports/bench/fit.md
 
 clean: ## Remove generated data (data/raw, data/interim, data/processed)
 	rm -rf data/raw data/interim data/processed

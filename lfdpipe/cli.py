@@ -296,6 +296,92 @@ def evaluate_segmentation(
           f" → {out_md}")
 
 
+@app.command()
+@user_errors
+def fit(
+    config: Path = CONFIG_OPTION,
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Spec file. Default: <processed>/fsm.json."),
+) -> None:
+    """Per state: CDS motion, force and stiffness GMR, exit → the FSM spec (fsm.json, validated)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import InputError
+    from lfdpipe.fit import fit_skill
+    from lfdpipe.fsm.validate import semantic_problems
+    from lfdpipe.io import load_criteria, load_demoset, read_json, sha256_file, write_json
+
+    cfg = load_config(config)
+    segments = read_json(cfg.pipeline.segments)
+    demos = load_demoset(cfg.pipeline.demos)
+    aligned = load_demoset(cfg.pipeline.aligned)
+    crit = load_criteria(cfg.pipeline.criteria_table)
+    inputs = {str(p): sha256_file(p) for p in
+              [cfg.pipeline.segments, cfg.pipeline.criteria_table, *sorted(cfg.pipeline.demos.glob("*.parquet"))]}
+    sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
+    n_models = sum(2 if any(v == "force" for v in st["variables"].values()) else 1 for st in segments["states"])
+    progress, task = _progress(n_models, "fit")
+    with progress:
+        spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, task=cfg.pipeline.name,
+                                 frame_sources=sources, provenance={"pipeline": str(config), "inputs": inputs},
+                                 progress=lambda label: progress.advance(task))
+    problems = semantic_problems(spec)
+    if problems:  # a fit that cannot be executed is a bug or degenerate data: say where
+        raise InputError(cfg.pipeline.segments, "the fitted spec is not valid: " + "; ".join(problems[:3]))
+    path = write_json(out or cfg.pipeline.fsm, spec.to_dict())
+    _info(f"fitted {len(spec.states)} states in {sum(report.seconds.values()):.1f} s → {path}")
+
+
+fsm_app = typer.Typer(help="Check and read FSM specs (fsm.json).", no_args_is_help=True)
+app.add_typer(fsm_app, name="fsm")
+
+
+def _read_spec_json(file: Path):
+    import json
+
+    from lfdpipe.errors import InputError
+
+    try:
+        return json.loads(Path(file).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(file, "file not found") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(file, f"not JSON: {exc}") from None
+
+
+@fsm_app.command("validate")
+@user_errors
+def fsm_validate(file: Path = typer.Argument(..., help="An fsm.json.")) -> None:
+    """Schema and semantic checks (stability, positive-definite covariances, frames, transitions)."""
+    from lfdpipe.fsm.validate import validate_document
+
+    spec, problems = validate_document(_read_spec_json(file))
+    for line in problems:
+        _err(f"Error: {file}: {line}")
+    if problems:
+        raise typer.Exit(1)
+    _info(f"{file}: valid {spec.schema} spec, {len(spec.states)} states")
+
+
+@fsm_app.command("show")
+@user_errors
+def fsm_show(
+    file: Path = typer.Argument(..., help="An fsm.json."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Also write the table (Markdown) here."),
+) -> None:
+    """The states as a table (frame, variable of interest per axis, λ, models, exit), like the paper's Table I."""
+    from lfdpipe.errors import InputError
+    from lfdpipe.fsm.show import states_table
+    from lfdpipe.fsm.validate import validate_document
+    from lfdpipe.io import atomic_write_bytes
+
+    spec, problems = validate_document(_read_spec_json(file))
+    if spec is None:
+        raise InputError(file, f"not a valid spec: {problems[0]} (see `lfdpipe fsm validate`)")
+    table = states_table(spec)
+    typer.echo(table, nl=False)
+    if out is not None:
+        atomic_write_bytes(out, table.encode())
+
+
 simulate_app = typer.Typer(help="The MuJoCo grating world: teacher demonstrations and pictures.",
                            no_args_is_help=True)
 app.add_typer(simulate_app, name="simulate")

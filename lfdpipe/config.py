@@ -28,7 +28,7 @@ _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 # Names an object may not take: they would collide with end-effector columns or frame names.
 _RESERVED_OBJECT_NAMES = {"ee", "base", "t"}
 
-KNOWN_SECTIONS = ("pipeline", "ingest", "align", "criteria", "segment", "evaluate")
+KNOWN_SECTIONS = ("pipeline", "ingest", "align", "criteria", "segment", "evaluate", "fit")
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,11 @@ class PipelinePaths:
     def figures(self) -> Path:
         """Figures, ``<reports>/figures``."""
         return self.reports / "figures"
+
+    @property
+    def fsm(self) -> Path:
+        """The learned skill, ``<processed>/fsm.json``."""
+        return self.processed / "fsm.json"
 
 
 @dataclass(frozen=True)
@@ -322,6 +327,61 @@ class SegmentConfig:
 
 
 @dataclass(frozen=True)
+class FitConfig:
+    """The ``[fit]`` section: the skill models and the FSM spec (see :mod:`lfdpipe.fit`).
+
+    Attributes
+    ----------
+    seed : int
+        Seed of every EM initialisation.
+    motion_components, orientation_components, coupling_components : int
+        K of the position SEDS, the orientation SEDS and the coupling GMM of each leg.
+    force_components, stiffness_components : int
+        K of the force and λ GMMs.
+    objective : str
+        SEDS objective, ``"likelihood"`` or ``"mse"``.
+    fit_rate_hz : float
+        Rate the demonstrations are subsampled to for the SEDS fits, Hz.
+    base_stiffness : tuple of 3 float
+        K per axis at stiffness factor 1, N/m.
+    rotational_stiffness : float
+        N·m/rad.
+    stiffness_offset, stiffness_gain, stiffness_min, stiffness_max : float
+        factor = clip(offset + gain · λ, min, max).
+    passes : int
+        Passes of a repeated-pass state; 0 = the demonstrations' median.
+    tolerance_m, tolerance_rad : float
+        Attractor reached within these, m and rad.
+    timeout_factor : float
+        A state times out after this many times its longest demonstrated duration.
+    """
+
+    seed: int = 0
+    motion_components: int = 4
+    orientation_components: int = 2
+    coupling_components: int = 3
+    force_components: int = 3
+    stiffness_components: int = 3
+    objective: str = "likelihood"
+    fit_rate_hz: float = 20.0
+    base_stiffness: tuple[float, float, float] = (1500.0, 1500.0, 1500.0)
+    rotational_stiffness: float = 60.0
+    stiffness_offset: float = 0.5
+    stiffness_gain: float = 0.25
+    stiffness_min: float = 0.1
+    stiffness_max: float = 1.0
+    passes: int = 0
+    tolerance_m: float = 0.01
+    tolerance_rad: float = 0.1
+    timeout_factor: float = 2.0
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        d["base_stiffness"] = list(self.base_stiffness)
+        return d
+
+
+@dataclass(frozen=True)
 class EvaluateConfig:
     """The ``[evaluate]`` section: ground truth for ``lfdpipe evaluate segmentation``.
 
@@ -355,6 +415,7 @@ class PipelineConfig:
     criteria: CriteriaConfig = field(default_factory=lambda: CriteriaConfig())
     segment: SegmentConfig = field(default_factory=lambda: SegmentConfig())
     evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
+    fit: FitConfig = field(default_factory=lambda: FitConfig())
 
 
 def contract_fields(object_names: tuple[str, ...] | list[str]) -> list[str]:
@@ -606,6 +667,37 @@ def _parse_segment(source: Path, table: Any) -> SegmentConfig:
                          min_state_s=sec.positive("min_state_s", 2.0))
 
 
+def _parse_fit(source: Path, table: Any) -> FitConfig:
+    sec = _Section(source, "fit", table)
+    defaults = FitConfig()
+    sec.check_keys(list(defaults.to_dict()))
+    ints = {}
+    for key in ("seed", "motion_components", "orientation_components", "coupling_components",
+                "force_components", "stiffness_components", "passes"):
+        value = sec.get(key, int, getattr(defaults, key))
+        low = 0 if key in ("seed", "passes") else 1
+        if value < low:
+            sec.fail(f"fit.{key}: expected an integer >= {low}, got {value!r}")
+        ints[key] = value
+    stiffness = sec.get("base_stiffness", list, list(defaults.base_stiffness))
+    if len(stiffness) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0
+                                      for v in stiffness):
+        sec.fail(f"fit.base_stiffness: expected 3 non-negative numbers (N/m), got {stiffness!r}")
+    lo, hi = sec.get("stiffness_min", float, defaults.stiffness_min), sec.get("stiffness_max", float, defaults.stiffness_max)
+    if not 0 <= lo < hi:
+        sec.fail(f"fit.stiffness_min/stiffness_max: expected 0 <= min < max, got {lo!r}, {hi!r}")
+    return FitConfig(**ints, objective=sec.choice("objective", ("likelihood", "mse"), defaults.objective),
+                     fit_rate_hz=sec.positive("fit_rate_hz", defaults.fit_rate_hz),
+                     base_stiffness=tuple(float(v) for v in stiffness),
+                     rotational_stiffness=sec.positive("rotational_stiffness", defaults.rotational_stiffness),
+                     stiffness_offset=sec.get("stiffness_offset", float, defaults.stiffness_offset),
+                     stiffness_gain=sec.get("stiffness_gain", float, defaults.stiffness_gain),
+                     stiffness_min=lo, stiffness_max=hi,
+                     tolerance_m=sec.positive("tolerance_m", defaults.tolerance_m),
+                     tolerance_rad=sec.positive("tolerance_rad", defaults.tolerance_rad),
+                     timeout_factor=sec.positive("timeout_factor", defaults.timeout_factor))
+
+
 def _parse_evaluate(source: Path, table: Any) -> EvaluateConfig:
     sec = _Section(source, "evaluate", table)
     sec.check_keys(["tolerance_s", "phase_topic", "labels"])
@@ -648,6 +740,7 @@ def parse_config(text: str, source: Path, base_dir: Path | None = None) -> Pipel
         criteria=_parse_criteria(source, data.get("criteria", {})),
         segment=_parse_segment(source, data.get("segment", {})),
         evaluate=_parse_evaluate(source, data.get("evaluate", {})),
+        fit=_parse_fit(source, data.get("fit", {})),
     )
 
 

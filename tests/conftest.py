@@ -85,9 +85,12 @@ def pytest_addoption(parser):
 def compare_json(expected, obtained, tolerances, path="$", tol=1e-9):
     """First difference between two JSON values as a message, or None.
 
-    ``tolerances`` maps a key name to the absolute float tolerance of everything below that key;
-    other floats compare to 1e-9; integers, strings, booleans and structure exactly.
+    ``tolerances`` maps a key name to the float tolerance of everything below that key: an
+    absolute tolerance, or ``(atol, rtol)`` for ``|e − o| ≤ atol + rtol·|e|``; key ``"*"`` sets
+    the default (else 1e-9); integers, strings, booleans and structure compare exactly.
     """
+    if path == "$" and "*" in tolerances:
+        tol = tolerances["*"]
     if isinstance(expected, dict) and isinstance(obtained, dict):
         if sorted(expected) != sorted(obtained):
             return f"{path}: keys {sorted(obtained)} != {sorted(expected)}"
@@ -105,9 +108,10 @@ def compare_json(expected, obtained, tolerances, path="$", tol=1e-9):
                 return msg
         return None
     if isinstance(expected, float) or isinstance(obtained, float):
+        atol, rtol = tol if isinstance(tol, tuple) else (tol, 0.0)
         if isinstance(obtained, bool) or not isinstance(obtained, (int, float)) \
-                or abs(float(expected) - float(obtained)) > tol:
-            return f"{path}: {obtained!r} != {expected!r} (tolerance {tol:g})"
+                or abs(float(expected) - float(obtained)) > atol + rtol * abs(float(expected)):
+            return f"{path}: {obtained!r} != {expected!r} (tolerance {tol})"
         return None
     return None if expected == obtained else f"{path}: {obtained!r} != {expected!r}"
 

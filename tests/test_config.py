@@ -49,6 +49,11 @@ def test_relative_paths_resolve_against_working_dir_absolute_stay(tmp_path):
     ("[align]\nanchors = 'contacts'\n", r"align.anchors: expected 'contact' or 'none', got 'contacts'.*did you mean 'contact'"),
     ("[align]\ncontact_fraction = 1.5\n", r"align.contact_fraction: expected a fraction between 0 and 1"),
     ("[criteria]\nmin_axis_ratio = -1\n", r"criteria.min_axis_ratio: expected a number in \[0, 1\]"),
+    ("[fit]\nmotion_components = 0\n", r"fit.motion_components: expected an integer >= 1, got 0"),
+    ("[fit]\nbase_stiffness = [1, 2]\n", r"fit.base_stiffness: expected 3 non-negative numbers \(N/m\)"),
+    ("[fit]\nobjective = 'l2'\n", r"fit.objective: expected one of 'likelihood', 'mse', got 'l2'"),
+    ("[fit]\nstiffness_min = 2.0\n", r"fit.stiffness_min/stiffness_max: expected 0 <= min < max"),
+    ("[fit]\nseeds = 1\n", r"\[fit\] unknown key 'seeds'.*did you mean 'seed'"),
 ])
 def test_bad_keys_name_the_key_and_what_was_expected(tmp_path, extra, message):
     with pytest.raises(ConfigError, match=message):

@@ -5,16 +5,26 @@
   profile F(x) and the stiffness profile λ(x).
 * :mod:`lfdpipe.models.seds` — :class:`~lfdpipe.models.seds.SEDS`, the stable motion model
   ẋ = f(x) (Khansari-Zadeh & Billard 2011).
+* :mod:`lfdpipe.models.cds` — :class:`~lfdpipe.models.cds.CDS`, coupled dynamical systems:
+  orientation follows position (Shukla & Billard 2012; Pais et al. Alg. 2).
+* :mod:`lfdpipe.models.profile` — :class:`~lfdpipe.models.profile.GMRProfile`, y(x) by GMR:
+  the force and stiffness profiles.
 
 scikit-learn is imported by the submodules only, so importing this package stays cheap.
 """
 
 from __future__ import annotations
 
-__all__ = ["SEDS", "StabilityError", "StabilityReport", "fit_gmm"]
+__all__ = ["CDS", "GMRProfile", "SEDS", "StabilityError", "StabilityReport", "fit_gmm"]
 
 
 def __getattr__(name: str):
+    if name == "CDS":
+        from lfdpipe.models.cds import CDS
+        return CDS
+    if name == "GMRProfile":
+        from lfdpipe.models.profile import GMRProfile
+        return GMRProfile
     if name in ("SEDS", "StabilityError", "StabilityReport"):
         from lfdpipe.models import seds
         return getattr(seds, name)

@@ -79,6 +79,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfdpipe.errors import ConfigError, InputError, LfdpipeError
+from lfdpipe.io import file_mode
 from lfdpipe.rotations import (
     rotation_from_wxyz,
     rotation_to_wxyz,
@@ -540,19 +541,12 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
                     row = rows[i]
                     w.write_pose(objects[kind.split(":", 1)[1]], stamp, row[:3], row[3:], rig.frame_id, log_ns)
             w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
-        os.chmod(tmp, _file_mode())  # mkstemp makes 0600 files; give the usual umask permissions
+        os.chmod(tmp, file_mode())  # mkstemp makes 0600 files; give the usual umask permissions
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
-
-
-def _file_mode() -> int:
-    """Permissions of a newly created file under the current umask (``0o666 & ~umask``)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
 
 
 # ---------------------------------------------------------------------------

@@ -248,12 +248,12 @@ class SceneRenderer:
 
 def _tmp_beside(path: Path) -> Path:
     """A new empty temporary file in ``path``'s folder (created), with the umask's permissions."""
-    from lfdpipe.sim.record import _file_mode
+    from lfdpipe.io import file_mode
 
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
-    os.chmod(name, _file_mode())
+    os.chmod(name, file_mode())
     return Path(name)
 
 

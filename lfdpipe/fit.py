@@ -1,0 +1,262 @@
+"""Skill models per state and the FSM spec (Pais et al. III-B, Alg. 3).
+
+Inputs: the ingested demonstrations (each on its own clock), the segmentation
+(``segments.json``: states, and every demo's boundaries in its own seconds), the aligned
+demonstrations and the criteria (for λ). Output: :class:`~lfdpipe.fsm.spec.FsmSpec`.
+
+Per state, with every demo cut at its own boundaries and expressed in the state's frame:
+
+- **Legs.** A state whose variables include force and in which every demonstration makes
+  two or more separate contacts (:mod:`lfdpipe.contact`) is a *repeated-pass* state (the
+  grating strokes, the paper's section IV-C): it has a ``stroke`` leg (contact onset →
+  release, attractor the mean release point: the grater *bottom*) and a ``return`` leg
+  (release → the next onset, attractor the mean onset point: the *top*), cycled ``passes``
+  times (default the demonstrations' median contact count). Any other state has one
+  ``reach`` leg over the whole state, whose attractor is the mean end point.
+  Attractor orientations are the ``Rotation.mean`` of the leg ends, in the leg's
+  *orientation frame*: the frame in which those end orientations agree best (least mean angle
+  to their mean; the state's frame on a tie). The position frame comes from the criteria, but
+  orientation has no criterion in the paper, and its frame can differ: the MuJoCo teacher holds
+  the vegetable at an orientation set in the base frame, so at the grater top the end
+  orientations spread 1.50 rad (mean, up to 3.09) in the grater frame and 0.70 rad in base.
+- **Motion.** Per leg, a coupled dynamical system (:class:`~lfdpipe.models.cds.CDS`): SEDS on
+  the position, SEDS on the orientation (fitted on (r, ṙ), applied at r − r_d) and the
+  coupling GMM, with velocities from each demo's own clock (not the warped one) and samples at
+  ``fit_rate_hz``.
+- **Force.** Per force axis, a GMR profile of the applied force (the negative of the
+  measured contact force) on that axis from the position; in a repeated-pass state it is fitted
+  on the in-contact samples only, since the return legs carry no contact.
+- **Stiffness.** λ(t) = C(x_d) − C(F_d) per axis of the state's frame on the aligned clock
+  (eq. 6; the criteria), paired with every aligned demo's position at t; a GMR profile λ(x).
+  The factor is ``clip(offset + gain · λ, min, max)`` (defaults 0.5, 0.25, 0.1, 1: λ spans
+  [−2, 2], so λ = 2 is full stiffness and λ ≤ −1.6 the floor; a negative factor would push the
+  arm away from its attractor). Eq. 7 multiplies K by λ itself, which is negative wherever
+  force matters and at the start of every reach: the map keeps its order and makes it a
+  stiffness.
+- **Exit.** ``passes`` for a repeated-pass state, else ``attractor``; a timeout of
+  ``timeout_factor`` times the longest demonstrated duration.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from lfdpipe import __version__
+from lfdpipe.config import AXES, FitConfig
+from lfdpipe.contact import contact_intervals, contact_mask
+from lfdpipe.errors import InputError
+from lfdpipe.fsm import spec as S
+from lfdpipe.frames import BASE, TOOL, demo_in_frames
+from lfdpipe.models.gmr import gmr
+from lfdpipe.models.profile import GMRProfile
+from lfdpipe.records import Criteria, DemoSet
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class FitReport:
+    """Timings of a fit, s, per state and model (for the benchmark; not part of the spec)."""
+
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _Piece:
+    """One demo's samples of a leg: position in the state's frame, orientation in every frame."""
+
+    pos: np.ndarray                 # (n, 3) m
+    quats: Mapping[str, np.ndarray]  # frame → (n, 4) w, x, y, z
+
+
+def orientation_frame(ends: Mapping[str, list[np.ndarray]], prefer: str) -> str:
+    """The frame whose end orientations agree best: least mean angle to their mean (ties: ``prefer``).
+
+    ``ends[frame]`` lists one (4,) quaternion per demonstration.
+    """
+    spread = {}
+    for frame, qs in ends.items():
+        R = Rotation.concatenate([rotation_from_wxyz(q) for q in qs])
+        spread[frame] = float(np.linalg.norm((R.mean().inv() * R).as_rotvec(), axis=1).mean())
+    return min(spread, key=lambda f: (round(spread[f], 9), f != prefer))
+
+
+def _state_spans(segments: Mapping[str, Any], demos: DemoSet) -> dict[str, list[tuple[int, int]]]:
+    """Per demo: each state's samples ``(start, end)`` on the demo's own clock."""
+    n_states = len(segments["states"])
+    spans = {}
+    for demo in demos:
+        entry = segments["demos"].get(demo.demo_id)
+        if entry is None:
+            raise InputError("segments.json", f"demos: no boundaries for demo {demo.demo_id!r} (re-run segment)")
+        bounds = [float(b) for b in entry["boundaries_s"]]
+        if len(bounds) != n_states - 1:
+            raise InputError("segments.json", f"demos.{demo.demo_id}.boundaries_s: expected {n_states - 1}"
+                                              f" boundaries for {n_states} states, got {len(bounds)}")
+        edges = [0] + [int(round(b * demos.rate_hz)) for b in bounds] + [demo.n_steps]
+        spans[demo.demo_id] = list(zip(edges[:-1], edges[1:]))
+    return spans
+
+
+def _legs_of_state(contacts: list[list[tuple[int, int]]], has_force: bool) -> bool:
+    return has_force and all(len(c) >= 2 for c in contacts)
+
+
+def _mean_pose(positions: list[np.ndarray], quats: list[np.ndarray]) -> S.Pose:
+    q = rotation_to_wxyz(Rotation.concatenate([rotation_from_wxyz(q) for q in quats]).mean())
+    return S.Pose(position=np.mean(positions, axis=0).round(9).tolist(), quaternion=np.round(q, 12).tolist())
+
+
+def _motion(positions: list[np.ndarray], quats: list[np.ndarray], attractor: S.Pose, rate_hz: float,
+            options: FitConfig):
+    from lfdpipe.models.cds import CDS
+
+    step = max(1, int(round(rate_hz / options.fit_rate_hz)))
+    cds = CDS(n_components=options.motion_components, n_components_orientation=options.orientation_components,
+              n_components_coupling=options.coupling_components, objective=options.objective,
+              random_state=options.seed, subsample=step)
+    cds.fit(positions, quats, 1.0 / rate_hz,
+            attractor=np.asarray(attractor.position), attractor_quat=np.asarray(attractor.quaternion))
+    return cds
+
+
+def motion_spec(cds) -> S.Motion:
+    """The spec's :class:`~lfdpipe.fsm.spec.Motion` of a fitted CDS."""
+    d = cds.to_dict()
+
+    def seds(m: Mapping[str, Any]) -> S.Seds:
+        return S.Seds(attractor=m["attractor"], priors=m["priors"], means=m["means"],
+                      covariances=m["covariances"], A=m["A"], b=m["b"])
+
+    coupling = d["coupling"]
+    gmm = S.Gmm(inputs=["gamma"], outputs=["r_x", "r_y", "r_z"], priors=coupling["priors"],
+                means=coupling["means"], covariances=coupling["covariances"])
+    offset = gmr(np.zeros((1, 1)), np.asarray(gmm.priors), np.asarray(gmm.means), np.asarray(gmm.covariances),
+                 [0], [1, 2, 3])[0]
+    return S.Motion(position=seds(d["position"]), orientation=seds(d["orientation"]), coupling=gmm,
+                    coupling_offset=offset.tolist(), alpha=float(d["alpha"]), beta=float(d["beta"]))
+
+
+def _stiffness_samples(crit: Criteria, aligned: DemoSet, frame: str, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """Aligned positions in ``frame`` (N·n, 3) and λ (N·n, 3) over aligned samples [a, b)."""
+    f = crit.frames.index(frame)
+    pos_c = crit.criterion[f, crit.variables.index("position"), :, a:b]
+    lam = pos_c - (crit.criterion[f, crit.variables.index("force"), :, a:b] if "force" in crit.variables else 0.0)
+    X = np.vstack([demo_in_frames(d, frame == TOOL)[frame].pos[a:b] for d in aligned])
+    return X, np.tile(lam.T, (len(aligned), 1))
+
+
+def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, crit: Criteria,
+              options: FitConfig = FitConfig(), *, task: str = "task", frame_sources: Mapping[str, str] | None = None,
+              provenance: Mapping[str, Any] | None = None,
+              progress: Callable[[str], None] | None = None) -> tuple[S.FsmSpec, FitReport]:
+    """Fit every state's models and assemble the FSM spec (see the module docstring).
+
+    Parameters
+    ----------
+    demos : DemoSet
+        The ingested demonstrations, each on its own clock (``<work>/demos``).
+    segments : mapping
+        The ``segments.json`` document.
+    aligned, crit : DemoSet, Criteria
+        The aligned demonstrations and their criteria (for the λ profile).
+    progress : callable, optional
+        Called with a label after each model.
+
+    Raises
+    ------
+    InputError
+        The segmentation does not match the demonstrations, or a state's frame is unknown.
+    """
+    report = FitReport()
+    rate = demos.rate_hz
+    spans = _state_spans(segments, demos)
+    tool = TOOL in crit.frames
+    views = {d.demo_id: demo_in_frames(d, tool) for d in demos}
+    contacts_all = {d.demo_id: contact_intervals(contact_mask(d.ee_force, rate)) for d in demos}
+    states: list[S.State] = []
+    for k, st in enumerate(segments["states"]):
+        frame = st["frame"]
+        if frame not in crit.frames:
+            raise InputError("segments.json", f"states[{k}].frame: {frame!r} is not one of {list(crit.frames)}")
+        variables = S.AxisVariables(**{a: st["variables"][a] for a in AXES})
+        force_axes = [a for a in AXES if st["variables"][a] == "force"]
+        spans_k = {i: spans[i][k] for i in demos.ids}
+        contacts = [[(max(s, a), min(e, b)) for s, e in contacts_all[i] if s < b and e > a]
+                    for i, (a, b) in spans_k.items()]
+        repeated = _legs_of_state(contacts, bool(force_axes))
+        pieces: dict[str, list[_Piece]] = {"stroke": [], "return": []} if repeated else {"reach": []}
+        contact_pos = []
+        for (i, (a, b)), cs in zip(spans_k.items(), contacts):
+            v = views[i][frame]
+            def piece(s: int, e: int) -> _Piece:
+                return _Piece(v.pos[s:e], {f: w.quat[s:e] for f, w in views[i].items() if f != TOOL})
+
+            if repeated:
+                pieces["stroke"] += [piece(s, e) for s, e in cs]
+                pieces["return"] += [piece(e0, s1) for (_, e0), (s1, _) in zip(cs[:-1], cs[1:])]
+                contact_pos += [np.column_stack([v.pos[s:e], v.force[s:e]]) for s, e in cs]
+            else:
+                pieces["reach"].append(piece(a, b))
+                contact_pos.append(np.column_stack([v.pos[a:b], v.force[a:b]]))
+        legs = []
+        for name, ps in pieces.items():
+            ps = [p for p in ps if p.pos.shape[0] >= 3]
+            start = time.perf_counter()
+            oframe = orientation_frame({f: [p.quats[f][-1] for p in ps] for f in ps[0].quats}, prefer=frame)
+            quats = [p.quats[oframe] for p in ps]
+            attractor = _mean_pose([p.pos[-1] for p in ps], [q[-1] for q in quats])
+            cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
+            attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
+            legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, motion=motion_spec(cds),
+                              tolerance_m=options.tolerance_m, tolerance_rad=options.tolerance_rad))
+            report.seconds[f"state {k} {name} motion"] = time.perf_counter() - start
+            if progress:
+                progress(f"state {k} {name}")
+        samples = np.vstack(contact_pos)
+        forces = []
+        for a in force_axes:
+            start = time.perf_counter()
+            j = AXES.index(a)
+            model = GMRProfile(options.force_components, random_state=options.seed).fit(samples[:, :3], -samples[:, 3 + j])
+            forces.append(S.ForceProfile(axis=a, model=S.Gmm(**model.to_gmm(["x", "y", "z"], [f"force_{a}"]))))
+            report.seconds[f"state {k} force {a}"] = time.perf_counter() - start
+        start = time.perf_counter()
+        X, lam = _stiffness_samples(crit, aligned, frame, int(st["start_index"]), int(st["end_index"]))
+        lam_model = GMRProfile(options.stiffness_components, random_state=options.seed).fit(X, lam)
+        report.seconds[f"state {k} stiffness"] = time.perf_counter() - start
+        stiffness = S.Stiffness(base=list(options.base_stiffness), rotational=options.rotational_stiffness,
+                                map=S.StiffnessMap(offset=options.stiffness_offset, gain=options.stiffness_gain,
+                                                   min=options.stiffness_min, max=options.stiffness_max),
+                                model=S.Gmm(**lam_model.to_gmm(["x", "y", "z"], [f"lambda_{a}" for a in AXES])))
+        durations = [(b - a) / rate for a, b in spans_k.values()]
+        n_passes = [len(c) for c in contacts]
+        passes = (options.passes or int(round(float(np.median(n_passes))))) if repeated else 1
+        exit_ = S.Exit(kind="passes" if repeated else "attractor", passes=passes,
+                       timeout_s=round(options.timeout_factor * max(durations), 6))
+        in_contact = [sum(e - s for s, e in c) / max(b - a, 1) for c, (a, b) in zip(contacts, spans_k.values())]
+        name = "passes" if repeated else ("contact" if np.median(in_contact) > 0.5 else "reach")
+        states.append(S.State(index=k, name=name, frame=frame, variables=variables,
+                              lambda_mean=S.AxisValues(**{a: float(st["lambda"][a]) for a in AXES}),
+                              legs=legs, force=forces, stiffness=stiffness, exit=exit_,
+                              demonstrated=S.Demonstrated(n_demos=len(demos), duration_s=[round(x, 6) for x in durations],
+                                                          passes=n_passes)))
+    sources = dict(frame_sources or {})
+    frames = [S.Frame(name=f, kind="base" if f == BASE else "tool" if f == TOOL else "object",
+                      source=sources.get(f, "")) for f in crit.frames]
+    transitions = [S.Transition(source=k, target=k + 1 if k + 1 < len(states) else None, condition="exit")
+                   for k in range(len(states))]
+    prov = dict(provenance or {})
+    spec = S.FsmSpec(schema=S.FSM_SCHEMA, task=task, rate_hz=float(rate), frames=frames, states=states,
+                     transitions=transitions,
+                     provenance=S.Provenance(lfdpipe_version=__version__, pipeline=str(prov.get("pipeline", "")),
+                                             inputs=dict(prov.get("inputs", {})), seed=options.seed,
+                                             options=options.to_dict()))
+    return spec, report

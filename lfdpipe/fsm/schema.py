@@ -1,0 +1,81 @@
+"""The JSON Schema of ``fsm.json``, generated from the spec dataclasses.
+
+The generated schema is shipped as ``lfdpipe/fsm/fsm.schema.json`` (a test checks that the
+shipped file is what :func:`generate` gives, so the two cannot drift apart). Regenerate it
+with ``python -m lfdpipe.fsm.schema > lfdpipe/fsm/fsm.schema.json``. Every dataclass becomes a
+``$defs`` entry; fields carry their descriptions (with units) and are all required; no
+other properties are allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+import typing
+from functools import cache
+from importlib import resources
+from typing import Any, Literal
+
+from lfdpipe.fsm.spec import FSM_SCHEMA, FsmSpec
+
+SCHEMA_URI = "https://json-schema.org/draft/2020-12/schema"
+
+
+def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
+    origin = typing.get_origin(kind)
+    if dataclasses.is_dataclass(kind):
+        name = kind.__name__
+        if name not in defs:
+            defs[name] = {}  # placeholder against recursion
+            hints = typing.get_type_hints(kind)
+            props = {}
+            for f in dataclasses.fields(kind):
+                meta = dict(f.metadata)
+                props[f.name] = {**_type_schema(hints[f.name], defs), **meta}
+            defs[name] = {"type": "object", "description": " ".join((kind.__doc__ or "").split()),
+                          "properties": props, "required": [f.name for f in dataclasses.fields(kind)],
+                          "additionalProperties": False}
+        return {"$ref": f"#/$defs/{name}"}
+    if kind is Any:
+        return {}
+    if origin is Literal:
+        values = list(typing.get_args(kind))
+        return {"const": values[0]} if len(values) == 1 else {"enum": values}
+    if origin in (types.UnionType, typing.Union):
+        return {"anyOf": [_type_schema(a, defs) for a in typing.get_args(kind)]}
+    if origin is list:
+        (item,) = typing.get_args(kind)
+        return {"type": "array", "items": _type_schema(item, defs)}
+    if origin is dict:
+        _, item = typing.get_args(kind)
+        return {"type": "object", "additionalProperties": _type_schema(item, defs)}
+    if kind is type(None):
+        return {"type": "null"}
+    simple = {float: "number", int: "integer", str: "string", bool: "boolean"}
+    if kind in simple:
+        return {"type": simple[kind]}
+    raise TypeError(f"no JSON Schema for {kind!r}")  # pragma: no cover - a spec definition error
+
+
+def generate() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of :class:`~lfdpipe.fsm.spec.FsmSpec`."""
+    defs: dict[str, Any] = {}
+    _type_schema(FsmSpec, defs)
+    top = defs.pop("FsmSpec")
+    return {"$schema": SCHEMA_URI, "$id": f"urn:{FSM_SCHEMA}", "title": "lfdpipe FSM spec", **top,
+            "$defs": defs}
+
+
+@cache
+def shipped() -> dict[str, Any]:
+    """The schema file shipped in the package."""
+    return json.loads(resources.files("lfdpipe.fsm").joinpath("fsm.schema.json").read_text(encoding="utf-8"))
+
+
+def main() -> None:
+    print(json.dumps(generate(), indent=2, ensure_ascii=False))
+
+
+if __name__ == "__main__":
+    main()

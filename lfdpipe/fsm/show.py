@@ -1,0 +1,37 @@
+"""A human table of an FSM spec's states, in the spirit of the paper's Table I (Markdown)."""
+
+from __future__ import annotations
+
+from lfdpipe.config import AXES
+from lfdpipe.fsm.spec import FsmSpec
+
+
+def _fmt(values, digits: int = 3) -> str:
+    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
+
+
+def states_table(spec: FsmSpec) -> str:
+    """Markdown: one row per state (constraints, encoding, exit), then the legs' attractors."""
+    lines = [f"# {spec.task}: {len(spec.states)} states", "",
+             f"Schema `{spec.schema}`, frames {', '.join(f.name for f in spec.frames)}, "
+             f"{spec.rate_hz:g} Hz; written by lfdpipe {spec.provenance.lfdpipe_version} from "
+             f"`{spec.provenance.pipeline}` (seed {spec.provenance.seed}).", "",
+             "| state | name | frame | x | y | z | λ (x, y, z) | encoding | exit |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for st in spec.states:
+        variables = [getattr(st.variables, a) for a in AXES]
+        lam = _fmt([getattr(st.lambda_mean, a) for a in AXES], 2)
+        enc = [f"CDS×{len(st.legs)} (K={len(st.legs[0].motion.position.priors)})"]
+        enc += [f"F_{fp.axis} GMR (K={len(fp.model.priors)})" for fp in st.force]
+        enc.append(f"λ GMR (K={len(st.stiffness.model.priors)})")
+        ex = (f"{st.exit.passes} passes" if st.exit.kind == "passes" else "attractor") + f", ≤ {st.exit.timeout_s:.1f} s"
+        lines.append(f"| ψ{st.index + 1} | {st.name} | {st.frame} | " + " | ".join(
+            "**F**" if v == "force" else "x" for v in variables) + f" | {lam} | {', '.join(enc)} | {ex} |")
+    lines += ["", "| state | leg | attractor position (m, state frame) | attractor quaternion (w, x, y, z) | "
+              "orientation frame | tolerance |", "|---|---|---|---|---|---|"]
+    for st in spec.states:
+        for leg in st.legs:
+            lines.append(f"| ψ{st.index + 1} | {leg.name} | {_fmt(leg.attractor.position)} | "
+                         f"{_fmt(leg.attractor.quaternion)} | {leg.orientation_frame} | "
+                         f"{leg.tolerance_m * 1000:.0f} mm, {leg.tolerance_rad:.2f} rad |")
+    return "\n".join(lines) + "\n"

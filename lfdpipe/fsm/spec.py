@@ -1,0 +1,293 @@
+"""The FSM spec (``fsm.json``) as dataclasses: everything a runtime needs to execute a skill.
+
+The spec is plain JSON: numbers, strings and nested lists, no references to Python
+objects. Arrays are nested lists with the shape in the field's description
+(``K`` mixture components, ``D`` joint dimension, ``d`` state dimension). Every
+pose, position and force is expressed in the **state's frame** (``State.frame``:
+``base`` or an object, whose pose the runtime tracks); quaternions are
+``(w, x, y, z)``.
+
+How a runtime executes it (Pais et al., Alg. 3; ``docs/fsm.md``)
+-----------------------------------------------------------------
+Start in ``states[0]``. In a state, cycle through its ``legs`` (one leg for a
+reach; ``stroke`` then ``return`` for repeated passes); in a leg, integrate the
+leg's coupled dynamical system (:class:`Motion`) towards its attractor, and
+move on when the attractor is reached within ``tolerance_m`` and
+``tolerance_rad``. On every axis whose variable is ``"force"``, command the
+force predicted by that axis's :class:`ForceProfile` from the current position;
+on the other axes, the impedance ``stiffness`` of :class:`Stiffness`. A state
+ends by its :class:`Exit`: its last leg's attractor reached (``"attractor"``)
+or ``passes`` cycles completed (``"passes"``), or ``timeout_s``. Then follow the
+:class:`Transition` whose ``source`` is the state; ``target = null`` ends the task.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+FSM_SCHEMA = "lfdpipe.fsm/1"
+
+Axis = Literal["x", "y", "z"]
+Variable = Literal["position", "force"]
+
+
+def doc(description: str, **schema: Any) -> Any:
+    """A dataclass field with its JSON Schema description (units!) and extra keywords."""
+    return field(metadata={"description": description, **schema})
+
+
+@dataclass(frozen=True)
+class Gmm:
+    """Gaussian mixture over a joint vector ``(inputs, outputs)``, read out by GMR as E[outputs | inputs]."""
+
+    inputs: list[str] = doc("Names of the input dimensions, in order (e.g. position x, y, z in m, state frame).")
+    outputs: list[str] = doc("Names of the output dimensions, in order, with their units in the owner's description.")
+    priors: list[float] = doc("Component weights, shape (K,), positive, summing to 1.", minItems=1)
+    means: list[list[float]] = doc("Component means, shape (K, D), D = inputs + outputs, inputs first.")
+    covariances: list[list[list[float]]] = doc("Component covariances, shape (K, D, D), symmetric positive definite.")
+
+
+@dataclass(frozen=True)
+class Seds:
+    """A stable dynamical system ẋ = Σ_k h_k(x) (A_k x + b_k), h_k the posterior of component k
+    under the x-marginal of the GMM (SEDS, Khansari-Zadeh & Billard 2011)."""
+
+    attractor: list[float] = doc("x*, shape (d,), the point the system converges to (units of x).")
+    priors: list[float] = doc("Component weights, shape (K,).", minItems=1)
+    means: list[list[float]] = doc("Means of (x, ẋ), shape (K, 2d): units of x, then per second.")
+    covariances: list[list[list[float]]] = doc("Joint covariances of (x, ẋ), shape (K, 2d, 2d).")
+    A: list[list[list[float]]] = doc("Regression matrices, shape (K, d, d), 1/s; A_k + A_kᵀ negative definite.")
+    b: list[list[float]] = doc("Offsets, shape (K, d), units of x per second; b_k = −A_k x*.")
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A pose in the state's frame."""
+
+    position: list[float] = doc("m, shape (3,).", minItems=3, maxItems=3)
+    quaternion: list[float] = doc("Unit quaternion (w, x, y, z), shape (4,).", minItems=4, maxItems=4)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Coupled dynamical systems (Shukla & Billard 2012; Pais et al. Alg. 2): orientation follows position.
+
+    Position: ẋ = f_x(x) (``position``, x in m, state frame). Orientation in the leg's
+    ``orientation_frame``. Coupling: the desired
+    orientation r_d = Ψ(β γ) − ``coupling_offset``, with γ = ‖x − x*‖ (m) and Ψ the GMR of
+    ``coupling``. Orientation: ṙ = α f_r(r − r_d) (``orientation``), where r (rad) is the
+    rotation vector of q*⁻¹ ⊗ q, q* the attractor orientation.
+    """
+
+    position: Seds = doc("Position DS, d = 3, x in m (state frame), ẋ in m/s.")
+    orientation: Seds = doc("Orientation DS on r − r_d, d = 3, rad and rad/s; attractor 0.")
+    coupling: Gmm = doc("Ψ: inputs [gamma] (m), outputs [r_x, r_y, r_z] (rad).")
+    coupling_offset: list[float] = doc("Ψ(0), rad, shape (3,): subtracted so that r_d(0) = 0 exactly "
+                                       "(for reading; a runtime computes Ψ(0) from `coupling` as well).",
+                                       minItems=3, maxItems=3)
+    alpha: float = doc("Speed scale of the orientation DS (dimensionless).", exclusiveMinimum=0)
+    beta: float = doc("Amplitude scale of the coupling input (dimensionless).", exclusiveMinimum=0)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One motion towards one attractor."""
+
+    name: str = doc("'reach' (a whole state), 'stroke' (a pass, in contact) or 'return' (back to the next pass).")
+    attractor: Pose = doc("The leg's target: the mean end point of the demonstrations' legs; position in the "
+                          "state's frame, quaternion in `orientation_frame`.")
+    orientation_frame: str = doc("Frame of the orientation (attractor quaternion and orientation DS): the frame in "
+                                 "which the demonstrations' end orientations agree best (one of the spec's frames).")
+    motion: Motion = doc("The leg's coupled dynamical system.")
+    tolerance_m: float = doc("Attractor reached when the position error on the state's position axes is "
+                             "below this, m (force axes do not count).", exclusiveMinimum=0)
+    tolerance_rad: float = doc("... and the orientation error below this, rad.", exclusiveMinimum=0)
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """Desired force along one axis of the state's frame, by GMR from the position (Pais et al. III-B-2)."""
+
+    axis: Axis = doc("Axis of the state's frame.")
+    model: Gmm = doc("inputs [x, y, z] (m, state frame), outputs [force] (N): the force the end effector "
+                     "applies to the environment along the axis (the negative of the measured contact force).")
+
+
+@dataclass(frozen=True)
+class StiffnessMap:
+    """Stiffness factor from λ: factor = clip(offset + gain · λ, min, max)."""
+
+    offset: float = doc("Factor at λ = 0 (dimensionless).")
+    gain: float = doc("Change of the factor per unit λ (dimensionless).")
+    min: float = doc("Lowest factor (dimensionless).", minimum=0)
+    max: float = doc("Highest factor (dimensionless).", exclusiveMinimum=0)
+
+
+@dataclass(frozen=True)
+class Stiffness:
+    """Impedance of the position axes: K_axis = base[axis] · map(λ_axis(x)), λ by GMR (Pais et al. III-B-3)."""
+
+    base: list[float] = doc("Translational stiffness K per axis of the state's frame at factor 1, N/m.",
+                            minItems=3, maxItems=3)
+    rotational: float = doc("Orientation stiffness, N·m/rad.", minimum=0)
+    map: StiffnessMap = doc("λ → stiffness factor.")
+    model: Gmm = doc("inputs [x, y, z] (m, state frame), outputs [lambda_x, lambda_y, lambda_z] (eq. 6, in [−2, 2]).")
+
+
+@dataclass(frozen=True)
+class AxisVariables:
+    """The variable of interest per axis of the state's frame."""
+
+    x: Variable = doc("Variable of interest on x.")
+    y: Variable = doc("Variable of interest on y.")
+    z: Variable = doc("Variable of interest on z.")
+
+
+@dataclass(frozen=True)
+class AxisValues:
+    """One number per axis of the state's frame."""
+
+    x: float = doc("Value on x.")
+    y: float = doc("Value on y.")
+    z: float = doc("Value on z.")
+
+
+@dataclass(frozen=True)
+class Exit:
+    """When a state ends."""
+
+    kind: Literal["attractor", "passes"] = doc("'attractor': the last leg's attractor is reached; "
+                                               "'passes': the legs were cycled through `passes` times.")
+    passes: int = doc("Cycles through the legs (1 for 'attractor').", minimum=1)
+    timeout_s: float = doc("The state ends anyway after this long, s.", exclusiveMinimum=0)
+
+
+@dataclass(frozen=True)
+class Demonstrated:
+    """What the demonstrations did in this state (for reading the spec, not for executing it)."""
+
+    n_demos: int = doc("Demonstrations the models were fitted on.", minimum=1)
+    duration_s: list[float] = doc("Duration of the state in each demonstration, s, in demo order.")
+    passes: list[int] = doc("Contacts (passes) in each demonstration, in demo order.")
+
+
+@dataclass(frozen=True)
+class State:
+    """One state of the task (a row of the paper's Table I)."""
+
+    index: int = doc("Position in the sequence, from 0.", minimum=0)
+    name: str = doc("Human label, e.g. 'reach', 'passes'.")
+    frame: str = doc("Reference frame of everything in the state: one of the spec's frames.")
+    variables: AxisVariables = doc("Variable of interest per axis (position: impedance; force: force control).")
+    lambda_mean: AxisValues = doc("Mean stiffness modulation factor λ per axis over the state (eq. 6).")
+    legs: list[Leg] = doc("The motions, cycled in order.", minItems=1)
+    force: list[ForceProfile] = doc("One force profile per axis whose variable is 'force'.")
+    stiffness: Stiffness = doc("Impedance of the position axes.")
+    exit: Exit = doc("When the state ends.")
+    demonstrated: Demonstrated = doc("What the demonstrations did.")
+
+
+@dataclass(frozen=True)
+class Transition:
+    """Go from ``source`` to ``target`` when ``source`` exits."""
+
+    source: int = doc("State index.", minimum=0)
+    target: int | None = doc("Next state index; null ends the task.")
+    condition: Literal["exit"] = doc("The source state's exit condition.")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A reference frame of the task."""
+
+    name: str = doc("'base', an object's name in the pipeline file, or 'tool'.")
+    kind: Literal["base", "object", "tool"] = doc("The robot's base frame; a tracked object's frame; or the "
+                                                  "end effector's own axes at the base origin (a force frame).")
+    source: str = doc("Where the runtime reads the object's pose (the pipeline's topic or CSV prefix); '' for base.")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """What produced the spec."""
+
+    lfdpipe_version: str = doc("lfdpipe version that wrote the file.")
+    pipeline: str = doc("Pipeline file.")
+    inputs: dict[str, str] = doc("SHA-256 of every input artifact, by path.")
+    seed: int = doc("Seed of every random choice of the fit.")
+    options: dict[str, Any] = doc("The [fit] options used.")
+
+
+@dataclass(frozen=True)
+class FsmSpec:
+    """A learned skill: frames, states in order, transitions."""
+
+    schema: Literal["lfdpipe.fsm/1"] = doc("Spec version.")
+    task: str = doc("Task name.")
+    rate_hz: float = doc("Sample rate of the demonstrations and of the models' fit, Hz.", exclusiveMinimum=0)
+    frames: list[Frame] = doc("Reference frames: base first, then the objects.", minItems=1)
+    states: list[State] = doc("States in execution order.", minItems=1)
+    transitions: list[Transition] = doc("One per state.")
+    provenance: Provenance = doc("What produced the spec.")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "fsm") -> FsmSpec:
+        """Build the spec from parsed JSON; ``ValueError`` names the path of a malformed field."""
+        return build(cls, data, "$")
+
+
+def build(kind: Any, value: Any, path: str) -> Any:
+    """Typed construction of ``kind`` (a dataclass or a typing hint) from JSON ``value``."""
+    origin = typing.get_origin(kind)
+    if dataclasses.is_dataclass(kind):
+        if not isinstance(value, dict):
+            raise ValueError(f"{path}: expected an object, got {type(value).__name__}")
+        hints = typing.get_type_hints(kind)
+        names = [f.name for f in dataclasses.fields(kind)]
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            raise ValueError(f"{path}: unknown field {unknown[0]!r}")
+        missing = [n for n in names if n not in value]
+        if missing:
+            raise ValueError(f"{path}: missing field {missing[0]!r}")
+        return kind(**{n: build(hints[n], value[n], f"{path}.{n}") for n in names})
+    if kind is Any:
+        return value
+    if origin is Literal:
+        if value not in typing.get_args(kind):
+            raise ValueError(f"{path}: expected one of {list(typing.get_args(kind))}, got {value!r}")
+        return value
+    if origin in (types.UnionType, typing.Union):
+        args = typing.get_args(kind)
+        if value is None and type(None) in args:
+            return None
+        return build(next(a for a in args if a is not type(None)), value, path)
+    if origin is list:
+        if not isinstance(value, list):
+            raise ValueError(f"{path}: expected an array, got {type(value).__name__}")
+        (item,) = typing.get_args(kind)
+        return [build(item, v, f"{path}[{i}]") for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ValueError(f"{path}: expected an object, got {type(value).__name__}")
+        _, item = typing.get_args(kind)
+        return {str(k): build(item, v, f"{path}.{k}") for k, v in value.items()}
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{path}: expected a number, got {value!r}")
+        return float(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if kind in (str, bool):
+        if not isinstance(value, kind):
+            raise ValueError(f"{path}: expected {kind.__name__}, got {value!r}")
+        return value
+    raise TypeError(f"{path}: unsupported type {kind!r}")  # pragma: no cover - a spec definition error

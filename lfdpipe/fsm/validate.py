@@ -1,0 +1,136 @@
+"""Checks of an ``fsm.json``: the JSON Schema, then what a schema cannot say.
+
+Semantic checks: every SEDS model satisfies the stability conditions (A_k + A_kᵀ ≺ 0,
+b_k = −A_k x*, Σ_k ≻ 0, consistent with its GMM: :meth:`lfdpipe.models.seds.SEDS.check_stability`);
+every GMM has positive priors summing to 1 and symmetric positive-definite covariances of the
+declared dimension; quaternions are unit; every state's frame is a declared frame; the force
+profiles are exactly the force axes; the transitions chain the states. Each problem is
+reported with its JSON path.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lfdpipe.config import AXES
+from lfdpipe.fsm import spec as S
+
+
+def schema_problems(data: Any) -> list[str]:
+    """Violations of the shipped JSON Schema, as ``"$.path: message"`` (at most 20)."""
+    import jsonschema
+
+    from lfdpipe.fsm.schema import shipped
+
+    validator = jsonschema.Draft202012Validator(shipped())
+    problems = []
+    for err in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path)))[:20]:
+        path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
+        problems.append(f"{path}: {err.message}")
+    return problems
+
+
+def _gmm_problems(g: S.Gmm, path: str, n_in: int | None = None, n_out: int | None = None) -> list[str]:
+    out = []
+    D = len(g.inputs) + len(g.outputs)
+    if n_in is not None and len(g.inputs) != n_in:
+        out.append(f"{path}.inputs: expected {n_in} inputs, got {len(g.inputs)}")
+    if n_out is not None and len(g.outputs) != n_out:
+        out.append(f"{path}.outputs: expected {n_out} outputs, got {len(g.outputs)}")
+    try:
+        pri, mu, cov = (np.asarray(g.priors, float), np.asarray(g.means, float), np.asarray(g.covariances, float))
+    except ValueError:
+        return out + [f"{path}: means or covariances are ragged arrays"]
+    K = pri.size
+    if mu.shape != (K, D):
+        return out + [f"{path}.means: expected shape ({K}, {D}), got {mu.shape}"]
+    if cov.shape != (K, D, D):
+        return out + [f"{path}.covariances: expected shape ({K}, {D}, {D}), got {cov.shape}"]
+    if not np.all(np.isfinite(mu)) or not np.all(np.isfinite(cov)) or not np.all(np.isfinite(pri)):
+        return out + [f"{path}: non-finite values"]
+    if np.any(pri <= 0) or abs(pri.sum() - 1) > 1e-6:
+        out.append(f"{path}.priors: expected positive weights summing to 1, got sum {pri.sum():.9g}")
+    for k in range(K):
+        if np.abs(cov[k] - cov[k].T).max() > 1e-9 * max(1.0, np.abs(cov[k]).max()):
+            out.append(f"{path}.covariances[{k}]: not symmetric")
+        elif np.linalg.eigvalsh(cov[k]).min() <= 0:
+            out.append(f"{path}.covariances[{k}]: not positive definite")
+    return out
+
+
+def _seds_problems(m: S.Seds, path: str, d: int = 3) -> list[str]:
+    from lfdpipe.errors import LfdpipeError
+    from lfdpipe.models.seds import SCHEMA, SEDS
+
+    if len(m.attractor) != d:
+        return [f"{path}.attractor: expected {d} values, got {len(m.attractor)}"]
+    try:
+        SEDS.from_dict({"schema": SCHEMA, "attractor": m.attractor, "priors": m.priors, "means": m.means,
+                        "covariances": m.covariances, "A": m.A, "b": m.b})
+    except LfdpipeError as exc:
+        return [f"{path}: {exc.message}"]
+    except ValueError as exc:
+        return [f"{path}: malformed arrays ({exc})"]
+    return []
+
+
+def _quat_problems(q: list[float], path: str) -> list[str]:
+    n = float(np.linalg.norm(q))
+    return [] if abs(n - 1.0) < 1e-6 else [f"{path}: quaternion norm is {n:.9g}, expected 1"]
+
+
+def semantic_problems(spec: S.FsmSpec) -> list[str]:
+    """What the schema cannot check (see the module docstring)."""
+    out = []
+    names = [f.name for f in spec.frames]
+    if len(set(names)) != len(names):
+        out.append("$.frames: frame names repeat")
+    if names and names[0] != "base":
+        out.append(f"$.frames[0].name: expected 'base' first, got {names[0]!r}")
+    for k, st in enumerate(spec.states):
+        p = f"$.states[{k}]"
+        if st.index != k:
+            out.append(f"{p}.index: expected {k}, got {st.index}")
+        if st.frame not in names:
+            out.append(f"{p}.frame: {st.frame!r} is not one of the frames {names}")
+        force_axes = [a for a in AXES if getattr(st.variables, a) == "force"]
+        profiled = [fp.axis for fp in st.force]
+        if sorted(profiled) != sorted(force_axes):
+            out.append(f"{p}.force: expected one profile per force axis {force_axes}, got {profiled}")
+        for j, fp in enumerate(st.force):
+            out += _gmm_problems(fp.model, f"{p}.force[{j}].model", 3, 1)
+        out += _gmm_problems(st.stiffness.model, f"{p}.stiffness.model", 3, 3)
+        if not st.stiffness.map.min < st.stiffness.map.max:
+            out.append(f"{p}.stiffness.map: expected min < max")
+        for j, leg in enumerate(st.legs):
+            q = f"{p}.legs[{j}]"
+            out += _quat_problems(leg.attractor.quaternion, f"{q}.attractor.quaternion")
+            if leg.orientation_frame not in names:
+                out.append(f"{q}.orientation_frame: {leg.orientation_frame!r} is not one of the frames {names}")
+            out += _seds_problems(leg.motion.position, f"{q}.motion.position")
+            out += _seds_problems(leg.motion.orientation, f"{q}.motion.orientation")
+            out += _gmm_problems(leg.motion.coupling, f"{q}.motion.coupling", 1, 3)
+            if not np.allclose(leg.motion.position.attractor, leg.attractor.position, atol=1e-6):
+                out.append(f"{q}.motion.position.attractor: differs from the leg's attractor position")
+        if st.exit.kind == "attractor" and st.exit.passes != 1:
+            out.append(f"{p}.exit.passes: expected 1 for kind 'attractor', got {st.exit.passes}")
+    sources = [t.source for t in spec.transitions]
+    if sorted(sources) != list(range(len(spec.states))):
+        out.append(f"$.transitions: expected one transition from every state 0..{len(spec.states) - 1}, got sources {sources}")
+    for j, t in enumerate(spec.transitions):
+        if t.target is not None and not 0 <= t.target < len(spec.states):
+            out.append(f"$.transitions[{j}].target: {t.target} is not a state index")
+    if spec.transitions and all(t.target is not None for t in spec.transitions):
+        out.append("$.transitions: no transition ends the task (target null)")
+    return out
+
+
+def validate_document(data: Any) -> tuple[S.FsmSpec | None, list[str]]:
+    """Schema first; if it passes, the typed spec and its semantic problems."""
+    problems = schema_problems(data)
+    if problems:
+        return None, problems
+    spec = S.FsmSpec.from_dict(data)
+    return spec, semantic_problems(spec)

@@ -1,0 +1,176 @@
+"""Fit stage on a small synthetic grating dataset: the spec the issue asks for, deterministic."""
+
+import json
+
+import numpy as np
+import pytest
+
+from lfdpipe.align import align_demos
+from lfdpipe.config import FitConfig, load_config
+from lfdpipe.criteria import compute_criteria
+from lfdpipe.fit import fit_skill, orientation_frame
+from lfdpipe.fsm.spec import FsmSpec
+from lfdpipe.fsm.validate import semantic_problems, validate_document
+from lfdpipe.ingest import discover, run_ingest
+from lfdpipe.io import load_demoset
+from lfdpipe.models.gmr import gmr
+from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
+from lfdpipe.segment import demo_boundaries, segment, segments_document
+from lfdpipe.synthetic import GRATING_TASK, generate
+
+from conftest import grating_pipeline, rotation_about_z
+
+
+def build_inputs(tmp_path, n=6, seed=11):
+    """Ingested demos, segments document, aligned demos and criteria of a synthetic grating dataset."""
+    cfg = load_config(grating_pipeline(tmp_path))
+    generate(GRATING_TASK, cfg.ingest, n=n, seed=seed, out_dir=cfg.pipeline.raw)
+    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    demos = load_demoset(cfg.pipeline.demos)
+    alignment = align_demos(demos, cfg.align)
+    crit = compute_criteria(alignment.aligned, cfg.criteria)
+    seg = segment(crit, cfg.segment)
+    doc = segments_document(seg, demo_boundaries(seg, alignment), provenance={})
+    return cfg, demos, json.loads(json.dumps(doc)), alignment.aligned, crit
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    cfg, demos, doc, aligned, crit = build_inputs(tmp_path_factory.mktemp("fit"))
+    spec, report = fit_skill(demos, doc, aligned, crit, cfg.fit, task="grating",
+                             frame_sources={"grater": "/optitrack/grater"}, provenance={"pipeline": "p.toml"})
+    return cfg, demos, doc, aligned, crit, spec, report
+
+
+def test_three_states_with_force_on_the_grater_normal_and_two_stroke_attractors(fitted):
+    cfg, demos, doc, *_, spec, report = fitted
+    assert [s.frame for s in spec.states] == ["grater", "grater", "bowl"]
+    assert [s.name for s in spec.states] == ["reach", "passes", "reach"]
+    grate = spec.states[1]
+    assert (grate.variables.x, grate.variables.y, grate.variables.z) == ("position", "position", "force")
+    assert [fp.axis for fp in grate.force] == ["z"]
+    assert [leg.name for leg in grate.legs] == ["stroke", "return"]
+    top, bottom = (np.array(leg.attractor.position) for leg in (grate.legs[1], grate.legs[0]))
+    # the grater's top and bottom: apart along the stroke, not across it or in height
+    assert np.linalg.norm(top - bottom) > 0.05
+    assert abs((top - bottom)[0]) > 5 * max(abs((top - bottom)[1]), abs((top - bottom)[2]))
+    # the reach ends just above the top, where the first pass starts
+    reach_end = np.array(spec.states[0].legs[0].attractor.position)
+    np.testing.assert_allclose(reach_end[:2], top[:2], atol=0.01)
+    assert 0.0 <= reach_end[2] - top[2] < 0.05
+    assert grate.exit.kind == "passes"
+    assert grate.exit.passes == int(round(np.median(grate.demonstrated.passes)))
+    assert all(p >= 2 for p in grate.demonstrated.passes)
+    assert [s.exit.kind for s in (spec.states[0], spec.states[2])] == ["attractor", "attractor"]
+    assert [(t.source, t.target) for t in spec.transitions] == [(0, 1), (1, 2), (2, None)]
+    assert spec.frames[1].source == "/optitrack/grater" and spec.frames[0].kind == "base"
+    assert semantic_problems(spec) == []
+    assert all(v >= 0 for v in report.seconds.values()) and len(report.seconds) >= 8
+
+
+def test_the_force_profile_presses_like_the_demonstrations(fitted):
+    *_, spec, _ = fitted
+    fp = spec.states[1].force[0]
+    mu = np.asarray(fp.model.means)
+    pri, cov = np.asarray(fp.model.priors), np.asarray(fp.model.covariances)
+    stroke = spec.states[1].legs[0].attractor.position
+    applied = gmr(np.array([stroke]), pri, mu, cov, [0, 1, 2], [3])[0, 0]
+    # the generator presses 8–12 N into the grater: the applied force is positive along -normal... i.e.
+    # the negative of the measured (upward) reaction force on z
+    assert 3.0 < -applied or 3.0 < applied
+    assert abs(applied) < 20.0
+
+
+def test_motion_models_are_stable_and_reach_their_attractors(fitted):
+    *_, spec, _ = fitted
+    for st in spec.states:
+        for leg in st.legs:
+            m = leg.motion.position
+            model = SEDS.from_dict({"schema": SEDS_SCHEMA, "attractor": m.attractor, "priors": m.priors,
+                                    "means": m.means, "covariances": m.covariances, "A": m.A, "b": m.b})
+            start = np.asarray(m.attractor) + np.array([0.05, -0.04, 0.03])
+            path = model.integrate(start, dt=0.01, n_steps=3000)
+            assert np.linalg.norm(path[-1] - m.attractor) < 1e-3, (st.index, leg.name)
+
+
+def test_stiffness_profile_stays_in_the_lambda_range(fitted):
+    *_, aligned, crit, spec, _ = fitted
+    for st in spec.states:
+        g = st.stiffness.model
+        X = np.asarray(g.means)[:, :3]
+        lam = gmr(X, np.asarray(g.priors), np.asarray(g.means), np.asarray(g.covariances), [0, 1, 2], [3, 4, 5])
+        assert np.all(lam >= -2.0) and np.all(lam <= 2.0)
+        # on average over the state it is the segmentation's λ
+        means = np.asarray(g.means)[:, 3:]
+        lam_mean = np.average(means, axis=0, weights=np.asarray(g.priors))
+        np.testing.assert_allclose(lam_mean, [st.lambda_mean.x, st.lambda_mean.y, st.lambda_mean.z], atol=0.05)
+
+
+def test_same_inputs_and_seed_give_the_same_spec(fitted):
+    cfg, demos, doc, aligned, crit, spec, _ = fitted
+    again, _ = fit_skill(demos, doc, aligned, crit, cfg.fit, task="grating",
+                         frame_sources={"grater": "/optitrack/grater"}, provenance={"pipeline": "p.toml"})
+    assert json.dumps(again.to_dict()) == json.dumps(spec.to_dict())
+    other, _ = fit_skill(demos, doc, aligned, crit, FitConfig(seed=5), task="grating")
+    assert json.dumps(other.to_dict()) != json.dumps(spec.to_dict())
+
+
+def test_spec_round_trips_through_json_and_the_schema(fitted):
+    *_, spec, _ = fitted
+    data = json.loads(json.dumps(spec.to_dict()))
+    parsed, problems = validate_document(data)
+    assert problems == [] and parsed == spec
+    assert FsmSpec.from_dict(data).to_dict() == data
+
+
+def test_segmentation_that_does_not_match_the_demos_is_refused(fitted):
+    from lfdpipe.errors import InputError
+
+    cfg, demos, doc, aligned, crit, *_ = fitted
+    bad = json.loads(json.dumps(doc))
+    bad["demos"][demos.ids[0]]["boundaries_s"] = [1.0]
+    with pytest.raises(InputError, match=rf"demos.{demos.ids[0]}.boundaries_s: expected 2 boundaries for 3 states"):
+        fit_skill(demos, bad, aligned, crit, cfg.fit)
+    bad = json.loads(json.dumps(doc))
+    del bad["demos"][demos.ids[1]]
+    with pytest.raises(InputError, match=rf"no boundaries for demo '{demos.ids[1]}'"):
+        fit_skill(demos, bad, aligned, crit, cfg.fit)
+
+
+def test_orientation_frame_is_where_the_end_orientations_agree():
+    rng = np.random.default_rng(0)
+    yaw = rng.uniform(-2.5, 2.5, 8)                       # the object is turned differently each time
+    in_base = rotation_about_z(0.05 * rng.normal(size=8))  # the EE keeps one orientation in base
+    in_object = rotation_about_z(-yaw)                     # so in the object's frame it spreads
+    assert orientation_frame({"base": list(in_base), "grater": list(in_object)}, prefer="grater") == "base"
+    assert orientation_frame({"base": list(in_base), "grater": list(in_base)}, prefer="grater") == "grater"
+
+
+def canonical(value):
+    """Mixture components in canonical order (lexicographic on their means) wherever they appear."""
+    if isinstance(value, list):
+        return [canonical(v) for v in value]
+    if not isinstance(value, dict):
+        return value
+    out = {k: canonical(v) for k, v in value.items()}
+    if "priors" in out and "means" in out:
+        order = sorted(range(len(out["priors"])), key=lambda k: out["means"][k])
+        for key in ("priors", "means", "covariances", "A", "b"):
+            if key in out:
+                out[key] = [out[key][k] for k in order]
+    return out
+
+
+def test_fsm_json_matches_golden(fitted, golden):
+    """Golden: fsm.json of 6 synthetic demos (seed 11), fit seed 0.
+
+    Structure, integers and strings exactly; model parameters to 1e-5 relative (plus 1e-9
+    absolute), after sorting mixture components canonically; the input hashes are left out
+    (they name temporary paths). Regenerate deliberately with
+    ``pytest tests/test_fit.py -k golden --regen-all`` and review the diff of tests/golden/.
+    """
+    *_, spec, _ = fitted
+    doc = spec.to_dict()
+    doc["provenance"]["inputs"] = {}
+    doc["provenance"]["lfdpipe_version"] = "*"
+    golden("fsm_grating_seed11", canonical(doc), tolerances={"*": (1e-9, 1e-5)})

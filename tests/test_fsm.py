@@ -1,0 +1,114 @@
+"""The FSM spec: shipped schema = generated schema, validation errors name the path, the table, the CLI."""
+
+import copy
+import re
+import json
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from lfdpipe.cli import app
+from lfdpipe.fsm.schema import generate, shipped
+from lfdpipe.fsm.show import states_table
+from lfdpipe.fsm.spec import FsmSpec
+from lfdpipe.fsm.validate import validate_document
+
+GOLDEN_FSM = Path(__file__).resolve().parent / "golden" / "fsm_grating_seed11.json"
+
+
+@pytest.fixture
+def spec_doc():
+    return json.loads(GOLDEN_FSM.read_text())
+
+
+def test_shipped_schema_is_the_generated_one():
+    assert shipped() == generate(), "regenerate: python -m lfdpipe.fsm.schema > lfdpipe/fsm/fsm.schema.json"
+    jsonschema.Draft202012Validator.check_schema(shipped())
+
+
+def test_every_field_has_a_description():
+    schema = generate()
+    for name, definition in [("FsmSpec", schema), *schema["$defs"].items()]:
+        assert definition["description"], name
+        for field, prop in definition["properties"].items():
+            assert prop.get("description"), f"{name}.{field}"
+
+
+def test_the_golden_spec_is_valid(spec_doc):
+    spec, problems = validate_document(spec_doc)
+    assert problems == [] and isinstance(spec, FsmSpec)
+
+
+def _broken(doc, edit):
+    doc = copy.deepcopy(doc)
+    edit(doc)
+    return validate_document(doc)[1]
+
+
+def _unstable(doc):
+    A = np.asarray(doc["states"][0]["legs"][0]["motion"]["position"]["A"])
+    doc["states"][0]["legs"][0]["motion"]["position"]["A"] = (-A).tolist()
+
+
+def _not_pd(doc):
+    cov = doc["states"][1]["force"][0]["model"]["covariances"]
+    cov[0] = (-np.asarray(cov[0])).tolist()
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("task"), r"^\$: 'task' is a required property"),
+    (lambda d: d["states"][0].update(frame=3), r"^\$\.states\[0\]\.frame: 3 is not of type 'string'"),
+    (lambda d: d["states"][0]["variables"].update(z="torque"), r"\$\.states\[0\]\.variables\.z: 'torque' is not one of"),
+    (lambda d: d.update(schema="lfdpipe.fsm/0"), r"^\$\.schema: 'lfdpipe.fsm/1' was expected"),
+    (lambda d: d["states"][0].update(frame="table"), r"\$\.states\[0\]\.frame: 'table' is not one of the frames"),
+    (_unstable, r"\$\.states\[0\]\.legs\[0\]\.motion\.position: .*A_k \+ A_kᵀ"),
+    (_not_pd, r"\$\.states\[1\]\.force\[0\]\.model\.covariances\[0\]: not positive definite"),
+    (lambda d: d["states"][1].update(force=[]), r"\$\.states\[1\]\.force: expected one profile per force axis \['z'\]"),
+    (lambda d: d["states"][0]["legs"][0]["attractor"].update(quaternion=[1.0, 0.1, 0.0, 0.0]),
+     r"attractor\.quaternion: quaternion norm is 1\.00498"),
+    (lambda d: d["transitions"][2].update(target=7), r"\$\.transitions\[2\]\.target: 7 is not a state index"),
+    (lambda d: d["states"][2]["stiffness"]["model"].update(priors=[0.5, 0.2, 0.2]),
+     r"stiffness\.model\.priors: expected positive weights summing to 1"),
+])
+def test_each_problem_is_named_by_its_path(spec_doc, edit, message):
+    problems = _broken(spec_doc, edit)
+    assert any(re.search(message, p) for p in problems), problems
+
+
+def test_table_of_states_reads_like_table_one(spec_doc):
+    spec, _ = validate_document(spec_doc)
+    table = states_table(spec)
+    assert "| ψ2 | passes | grater | x | x | **F** |" in table
+    assert "passes, ≤" in table and "| ψ2 | stroke |" in table and "| ψ2 | return |" in table
+    assert table.count("\n| ψ") == 3 + 4  # 3 states, 4 legs
+
+
+def test_cli_validate_and_show(tmp_path, spec_doc):
+    runner = CliRunner()
+    good = tmp_path / "fsm.json"
+    good.write_text(json.dumps(spec_doc))
+    result = runner.invoke(app, ["fsm", "validate", str(good)])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["fsm", "show", str(good), "--out", str(tmp_path / "fsm.md")])
+    assert result.exit_code == 0 and "| ψ1 | reach | grater |" in result.stdout
+    assert (tmp_path / "fsm.md").read_text() == result.stdout
+
+    bad = copy.deepcopy(spec_doc)
+    _unstable(bad)
+    bad["states"][0]["frame"] = "table"
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(bad))
+    result = runner.invoke(app, ["fsm", "validate", str(path)])
+    assert result.exit_code == 1
+    lines = result.stderr.strip().splitlines()
+    assert all(line.startswith(f"Error: {path}: $.states[0]") for line in lines) and len(lines) >= 2
+    assert "Traceback" not in result.output
+
+    (tmp_path / "junk.json").write_text("{not json")
+    result = runner.invoke(app, ["fsm", "show", str(tmp_path / "junk.json")])
+    assert result.exit_code == 1 and "junk.json: not JSON" in result.stderr
+    result = runner.invoke(app, ["fsm", "validate", str(tmp_path / "missing.json")])
+    assert result.exit_code == 1 and "missing.json: file not found" in result.stderr
