@@ -342,6 +342,8 @@ class FitConfig:
         SEDS objective, ``"likelihood"`` or ``"mse"``.
     fit_rate_hz : float
         Rate the demonstrations are subsampled to for the SEDS fits, Hz.
+    orientation_alpha : float
+        α of every leg's CDS: the speed of the orientation DS (see :mod:`lfdpipe.models.cds`).
     base_stiffness : tuple of 3 float
         K per axis at stiffness factor 1, N/m.
     rotational_stiffness : float
@@ -351,7 +353,9 @@ class FitConfig:
     passes : int
         Passes of a repeated-pass state; 0 = the demonstrations' median.
     tolerance_m, tolerance_rad : float
-        Attractor reached within these, m and rad.
+        Attractor reached within these (at least), m per axis and rad.
+    settle_fraction : float
+        A leg also ends when its DS speed falls below this share of the legs' median peak speed.
     timeout_factor : float
         A state times out after this many times its longest demonstrated duration.
     """
@@ -364,6 +368,7 @@ class FitConfig:
     stiffness_components: int = 3
     objective: str = "likelihood"
     fit_rate_hz: float = 20.0
+    orientation_alpha: float = 3.0
     base_stiffness: tuple[float, float, float] = (1500.0, 1500.0, 1500.0)
     rotational_stiffness: float = 60.0
     stiffness_offset: float = 0.5
@@ -373,6 +378,7 @@ class FitConfig:
     passes: int = 0
     tolerance_m: float = 0.01
     tolerance_rad: float = 0.1
+    settle_fraction: float = 0.02
     timeout_factor: float = 2.0
 
     def to_dict(self) -> dict[str, Any]:
@@ -688,6 +694,7 @@ def _parse_fit(source: Path, table: Any) -> FitConfig:
         sec.fail(f"fit.stiffness_min/stiffness_max: expected 0 <= min < max, got {lo!r}, {hi!r}")
     return FitConfig(**ints, objective=sec.choice("objective", ("likelihood", "mse"), defaults.objective),
                      fit_rate_hz=sec.positive("fit_rate_hz", defaults.fit_rate_hz),
+                     orientation_alpha=sec.positive("orientation_alpha", defaults.orientation_alpha),
                      base_stiffness=tuple(float(v) for v in stiffness),
                      rotational_stiffness=sec.positive("rotational_stiffness", defaults.rotational_stiffness),
                      stiffness_offset=sec.get("stiffness_offset", float, defaults.stiffness_offset),
@@ -695,6 +702,7 @@ def _parse_fit(source: Path, table: Any) -> FitConfig:
                      stiffness_min=lo, stiffness_max=hi,
                      tolerance_m=sec.positive("tolerance_m", defaults.tolerance_m),
                      tolerance_rad=sec.positive("tolerance_rad", defaults.tolerance_rad),
+                     settle_fraction=sec.get("settle_fraction", float, defaults.settle_fraction),
                      timeout_factor=sec.positive("timeout_factor", defaults.timeout_factor))
 
 

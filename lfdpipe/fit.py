@@ -35,6 +35,15 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   stiffness.
 - **Exit.** ``passes`` for a repeated-pass state, else ``attractor``; a timeout of
   ``timeout_factor`` times the longest demonstrated duration.
+- **Leg done.** A leg's attractor counts as reached within ``tolerance_m`` (per axis) and
+  ``tolerance_rad``, or within the demonstrations' own spread of leg ends around it where that
+  is larger (mean absolute error per axis, mean angle). The MuJoCo teacher ends its reaches
+  with orientations 0.7 rad apart and hardly turns the vegetable on the way, so its orientation
+  DS is slow and a 0.1 rad tolerance is never met; the contact height at the grater top varies
+  by centimetres with the vegetable's length. A leg also ends when its DS has *settled*: the
+  demonstrations show no lateral corrections, so SEDS learns near-neutral dynamics across the
+  motion and a lateral offset closes at a fraction of a mm/s. ``settle_speed`` is
+  ``settle_fraction`` (2 %) of the legs' median peak speed.
 """
 
 from __future__ import annotations
@@ -109,6 +118,20 @@ def _legs_of_state(contacts: list[list[tuple[int, int]]], has_force: bool) -> bo
     return has_force and all(len(c) >= 2 for c in contacts)
 
 
+def end_spread(ends: list[np.ndarray], quats: list[np.ndarray], attractor: S.Pose) -> tuple[np.ndarray, float]:
+    """How far the demos' leg ends lie from the attractor: mean absolute error per axis (m, (3,))
+    and mean angle (rad). The demonstrations do not agree more closely than that themselves."""
+    err = np.abs(np.asarray(ends) - np.asarray(attractor.position)).mean(axis=0)
+    R = Rotation.concatenate([rotation_from_wxyz(q) for q in quats])
+    angle = np.linalg.norm((rotation_from_wxyz(np.asarray(attractor.quaternion)).inv() * R).as_rotvec(), axis=1)
+    return err, float(angle.mean())
+
+
+def peak_speed(positions: list[np.ndarray], rate_hz: float) -> float:
+    """Median over the demos' legs of their peak speed, m/s."""
+    return float(np.median([np.linalg.norm(np.gradient(p, 1.0 / rate_hz, axis=0), axis=1).max() for p in positions]))
+
+
 def _mean_pose(positions: list[np.ndarray], quats: list[np.ndarray]) -> S.Pose:
     q = rotation_to_wxyz(Rotation.concatenate([rotation_from_wxyz(q) for q in quats]).mean())
     return S.Pose(position=np.mean(positions, axis=0).round(9).tolist(), quaternion=np.round(q, 12).tolist())
@@ -121,7 +144,7 @@ def _motion(positions: list[np.ndarray], quats: list[np.ndarray], attractor: S.P
     step = max(1, int(round(rate_hz / options.fit_rate_hz)))
     cds = CDS(n_components=options.motion_components, n_components_orientation=options.orientation_components,
               n_components_coupling=options.coupling_components, objective=options.objective,
-              random_state=options.seed, subsample=step)
+              random_state=options.seed, subsample=step, alpha=options.orientation_alpha)
     cds.fit(positions, quats, 1.0 / rate_hz,
             attractor=np.asarray(attractor.position), attractor_quat=np.asarray(attractor.quaternion))
     return cds
@@ -215,8 +238,11 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             attractor = _mean_pose([p.pos[-1] for p in ps], [q[-1] for q in quats])
             cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
             attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
+            tol_m, tol_rad = end_spread([p.pos[-1] for p in ps], [q[-1] for q in quats], attractor)
             legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, motion=motion_spec(cds),
-                              tolerance_m=options.tolerance_m, tolerance_rad=options.tolerance_rad))
+                              tolerance_m=np.round(np.maximum(options.tolerance_m, tol_m), 6).tolist(),
+                              tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),
+                              settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6)))
             report.seconds[f"state {k} {name} motion"] = time.perf_counter() - start
             if progress:
                 progress(f"state {k} {name}")

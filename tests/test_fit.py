@@ -174,3 +174,38 @@ def test_fsm_json_matches_golden(fitted, golden):
     doc["provenance"]["inputs"] = {}
     doc["provenance"]["lfdpipe_version"] = "*"
     golden("fsm_grating_seed11", canonical(doc), tolerances={"*": (1e-9, 1e-5)})
+
+
+def test_the_spec_executes_to_the_end_on_an_ideal_arm(fitted):
+    """Alg. 3 on an arm that tracks every set-point exactly: every state exits as it should, in order."""
+    from lfdpipe.fsm.runtime import Observation, SkillRunner
+
+    cfg, demos, *_, spec, _ = fitted
+    demo = demos.demos[0]
+    objects = {name: (track.pos[0], track.quat[0]) for name, track in demo.objects.items()}
+    runner = SkillRunner(spec, dt=0.01)
+    pos, quat = demo.ee_pos[0].copy(), demo.ee_quat[0].copy()
+    visited, forces = [], []
+    for _ in range(20000):
+        cmd = runner.command(Observation(ee_pos=pos, ee_quat=quat, objects=objects))
+        visited.append((cmd.state, cmd.leg))
+        if cmd.force_axes.any():
+            forces.append(cmd.force[cmd.force_axes])
+        pos, quat = cmd.pos, cmd.quat
+        if runner.done:
+            break
+    assert runner.done
+    assert runner.history == [(0, "attractor"), (1, "passes"), (2, "attractor")]
+    assert sorted(set(visited)) == [(0, 0), (1, 0), (1, 1), (2, 0)]
+    # the passes alternate stroke and return legs exit.passes times
+    legs_in_passes = [leg for state, leg in visited if state == 1]
+    changes = sum(a != b for a, b in zip(legs_in_passes[:-1], legs_in_passes[1:]))
+    assert changes == 2 * spec.states[1].exit.passes - 1
+    # the arm ends at the bowl attractor, in the bowl's frame
+    bowl_pos, bowl_quat = objects["bowl"]
+    from lfdpipe.rotations import rotation_from_wxyz
+    end = rotation_from_wxyz(bowl_quat).inv().apply(pos - bowl_pos)
+    leg = spec.states[2].legs[0]
+    # reached within its tolerance, or settled (speed below settle_speed) within a couple of cm
+    assert np.all(np.abs(end - leg.attractor.position) < np.asarray(leg.tolerance_m) + 0.02)
+    assert len(forces) > 0 and np.median(np.abs(forces)) > 3.0   # the passes press

@@ -33,5 +33,6 @@ def states_table(spec: FsmSpec) -> str:
         for leg in st.legs:
             lines.append(f"| ψ{st.index + 1} | {leg.name} | {_fmt(leg.attractor.position)} | "
                          f"{_fmt(leg.attractor.quaternion)} | {leg.orientation_frame} | "
-                         f"{leg.tolerance_m * 1000:.0f} mm, {leg.tolerance_rad:.2f} rad |")
+                         f"({', '.join(f'{v * 1000:.0f}' for v in leg.tolerance_m)}) mm, {leg.tolerance_rad:.2f} rad; "
+                         f"settled < {leg.settle_speed * 1000:.0f} mm/s |")
     return "\n".join(lines) + "\n"

@@ -103,9 +103,14 @@ class Leg:
     orientation_frame: str = doc("Frame of the orientation (attractor quaternion and orientation DS): the frame in "
                                  "which the demonstrations' end orientations agree best (one of the spec's frames).")
     motion: Motion = doc("The leg's coupled dynamical system.")
-    tolerance_m: float = doc("Attractor reached when the position error on the state's position axes is "
-                             "below this, m (force axes do not count).", exclusiveMinimum=0)
-    tolerance_rad: float = doc("... and the orientation error below this, rad.", exclusiveMinimum=0)
+    tolerance_m: list[float] = doc("Attractor reached when the position error on every position axis of the "
+                                   "state's frame is below its value here, m, shape (3,) (force axes do not count): "
+                                   "the [fit] tolerance, or the demos' own spread of leg ends if larger.",
+                                   minItems=3, maxItems=3)
+    tolerance_rad: float = doc("Attractor reached only when the orientation error is also below this, rad.",
+                               exclusiveMinimum=0)
+    settle_speed: float = doc("The leg also ends when the commanded speed of its position DS falls below this "
+                              "(after 0.2 s in the leg), m/s.", minimum=0)
 
 
 @dataclass(frozen=True)

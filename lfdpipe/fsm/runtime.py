@@ -1,0 +1,194 @@
+"""Executing an FSM spec (Pais et al., Alg. 3), with no simulator: observation in, command out.
+
+:class:`SkillRunner` holds the spec's models as arrays and, at every control step, turns the
+robot's and objects' poses into the hybrid controller's set-point (:class:`Command`, the
+fields of eq. 7), following only the formulas written in the spec (``docs/fsm.md``): a runtime
+in another language does exactly this. Frames: the observation and the command are in the
+base frame; the models work in the state's frame (position, force) and the leg's orientation
+frame (orientation). Units: m, s, N, rad; quaternions ``(w, x, y, z)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from lfdpipe.config import AXES
+from lfdpipe.fsm import spec as S
+from lfdpipe.models.gmr import gmr
+from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+
+SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the runtime reads at one step, base frame.
+
+    Attributes
+    ----------
+    ee_pos : ndarray, shape (3,), m
+    ee_quat : ndarray, shape (4,), (w, x, y, z)
+    objects : mapping name → (position (3,) m, quaternion (4,))
+        The pose of every object frame the spec names.
+    """
+
+    ee_pos: np.ndarray
+    ee_quat: np.ndarray
+    objects: Mapping[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Command:
+    """The controller's set-point for one step (eq. 7), base frame unless named otherwise.
+
+    Attributes
+    ----------
+    frame : ndarray, shape (3, 3)
+        Task frame: columns are the state frame's axes in base.
+    pos, vel : ndarray, shape (3,)
+        Desired position (m) and velocity (m/s).
+    quat : ndarray, shape (4,)
+        Desired orientation.
+    stiffness : ndarray, shape (3,)
+        K per task axis, N/m (``base · factor``).
+    stiffness_factor : ndarray, shape (3,)
+        The factor from λ(x), dimensionless.
+    force : ndarray, shape (3,)
+        Force the EE applies to the environment along the task axes, N (0 off the force axes).
+    force_axes : ndarray of bool, shape (3,)
+    state, leg, cycle : int
+        Where the machine is (``state == -1`` once the task is done).
+    """
+
+    frame: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    quat: np.ndarray
+    stiffness: np.ndarray
+    stiffness_factor: np.ndarray
+    force: np.ndarray
+    force_axes: np.ndarray
+    state: int
+    leg: int
+    cycle: int
+
+
+def _seds(m: S.Seds) -> SEDS:
+    return SEDS.from_dict({"schema": SEDS_SCHEMA, "attractor": m.attractor, "priors": m.priors,
+                           "means": m.means, "covariances": m.covariances, "A": m.A, "b": m.b})
+
+
+def _gmr(g: S.Gmm, x: np.ndarray) -> np.ndarray:
+    n_in = len(g.inputs)
+    D = n_in + len(g.outputs)
+    return gmr(np.atleast_2d(x), np.asarray(g.priors), np.asarray(g.means), np.asarray(g.covariances),
+               list(range(n_in)), list(range(n_in, D)))[0]
+
+
+@dataclass
+class _Leg:
+    spec: S.Leg
+    position: SEDS
+    orientation: SEDS
+    q_star: Rotation
+    psi0: np.ndarray
+
+
+class SkillRunner:
+    """Step through an FSM spec: :meth:`command` per control step; :attr:`done` at the end.
+
+    Parameters
+    ----------
+    spec : FsmSpec
+    dt : float
+        Control period, s (the step of the DS integration and of the timeouts).
+    """
+
+    def __init__(self, spec: S.FsmSpec, dt: float):
+        self.spec = spec
+        self.dt = float(dt)
+        self._legs = [[_Leg(leg, _seds(leg.motion.position), _seds(leg.motion.orientation),
+                            rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
+                            _gmr(leg.motion.coupling, np.zeros(1)))
+                       for leg in st.legs] for st in spec.states]
+        self.state, self.leg, self.cycle = 0, 0, 0
+        self.time_in_state = self.time_in_leg = 0.0
+        self.history: list[tuple[int, str]] = []  # (state, "attractor" | "passes" | "timeout") per exit
+
+    @property
+    def done(self) -> bool:
+        return self.state < 0
+
+    def _frame_pose(self, name: str, obs: Observation) -> tuple[np.ndarray, Rotation]:
+        if name == "base":
+            return np.zeros(3), Rotation.identity()
+        if name == "tool":
+            return np.zeros(3), rotation_from_wxyz(np.asarray(obs.ee_quat))
+        if name not in obs.objects:
+            raise KeyError(f"observation has no pose of frame {name!r} (needed by state {self.state})")
+        pos, quat = obs.objects[name]
+        return np.asarray(pos, dtype=float), rotation_from_wxyz(np.asarray(quat, dtype=float))
+
+    def command(self, obs: Observation) -> Command:
+        """The set-point for this step; advances legs, cycles and states (see ``docs/fsm.md``)."""
+        if self.done:
+            raise RuntimeError("the task is done")
+        st = self.spec.states[self.state]
+        leg = self._legs[self.state][self.leg]
+        p_f, R_f = self._frame_pose(st.frame, obs)
+        _, R_o = self._frame_pose(leg.spec.orientation_frame, obs)
+        R_ee = rotation_from_wxyz(np.asarray(obs.ee_quat, dtype=float))
+        x = R_f.inv().apply(np.asarray(obs.ee_pos, dtype=float) - p_f)
+        m = leg.spec.motion
+        xdot = leg.position.predict(x)
+        x_star = np.asarray(m.position.attractor)
+        gamma = float(np.linalg.norm(x - x_star))
+        r = (leg.q_star.inv() * (R_o.inv() * R_ee)).as_rotvec()
+        r_d = _gmr(m.coupling, np.array([m.beta * gamma])) - leg.psi0
+        rdot = m.alpha * leg.orientation.predict(r - r_d)
+        q_next = R_o * leg.q_star * Rotation.from_rotvec(r + rdot * self.dt)
+
+        force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES])
+        force = np.zeros(3)
+        for fp in st.force:
+            force[AXES.index(fp.axis)] = float(_gmr(fp.model, x)[0])
+        lam = _gmr(st.stiffness.model, x)
+        mp = st.stiffness.map
+        factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
+        cmd = Command(frame=R_f.as_matrix(), pos=p_f + R_f.apply(x + xdot * self.dt), vel=R_f.apply(xdot),
+                      quat=rotation_to_wxyz(q_next), stiffness=np.asarray(st.stiffness.base) * factor,
+                      stiffness_factor=factor, force=force, force_axes=force_axes,
+                      state=self.state, leg=self.leg, cycle=self.cycle)
+
+        # leg done: attractor reached on the position axes and in orientation, or the DS settled
+        err = np.abs(x - np.asarray(leg.spec.attractor.position))
+        within = bool(np.all((err < np.asarray(leg.spec.tolerance_m)) | force_axes))
+        reached = within and float(np.linalg.norm(r)) < leg.spec.tolerance_rad
+        self.time_in_state += self.dt
+        self.time_in_leg += self.dt
+        settled = self.time_in_leg >= SETTLE_AFTER_S and float(np.linalg.norm(xdot)) < leg.spec.settle_speed
+        if reached or settled:
+            self._next_leg(st)
+        elif self.time_in_state >= st.exit.timeout_s:
+            self._exit("timeout")
+        return cmd
+
+    def _next_leg(self, st: S.State) -> None:
+        self.leg += 1
+        self.time_in_leg = 0.0
+        if self.leg < len(st.legs):
+            return
+        self.leg, self.cycle = 0, self.cycle + 1
+        if st.exit.kind == "attractor" or self.cycle >= st.exit.passes:
+            self._exit(st.exit.kind)
+
+    def _exit(self, how: str) -> None:
+        self.history.append((self.state, how))
+        target = next(t.target for t in self.spec.transitions if t.source == self.state)
+        self.state = -1 if target is None else target
+        self.leg, self.cycle, self.time_in_state, self.time_in_leg = 0, 0, 0.0, 0.0
