@@ -14,7 +14,8 @@ The measured configuration has OpenBLAS limited to one thread (``threadpool_limi
 call), the way ``lfdpipe.models.gmr.fit_gmm`` already runs scikit-learn's EM: with its default two
 threads, SEDS's objective (many small numpy matrix products) gains nothing and slows down many-fold
 whenever another process is busy on this 2-core machine, so the per-model numbers would measure the
-neighbours. The default-thread fit (what ``lfdpipe fit`` runs today) is timed as well, whole call
+neighbours. ``SEDS.fit`` now runs its optimisation under ``threadpool_limits(1)`` itself, a change this
+benchmark led to; the call with OpenBLAS left at its default (what ``lfdpipe fit`` runs) is timed as well, whole call
 only, by the same repeat rule; both give the identical spec (checked). Whole-call times: best (min)
 and median wall clock; per-model times: the minimum over the runs of each ``FitReport.seconds``
 entry. Wall and CPU time (``time.process_time``, all threads) are both recorded, and so is the CPU
@@ -381,7 +382,8 @@ def build_report(cases: list[dict], args, extras: dict, total_s: float) -> str:
          f"repeated (≤ {MAX_RUNS} runs) while the runs' sum stays under {BUDGET_S:.0f} s.\n\n"
          f"**Threads.** The per-model numbers, the memory and the references are measured with OpenBLAS limited "
          f"to one thread (`threadpool_limits(1)` around `fit_skill`; scikit-learn's EM inside `fit_gmm` already "
-         f"runs so, and so does the reference). `lfdpipe fit` today leaves OpenBLAS at its default "
+         f"runs so, and so does the reference). Outside `SEDS.fit`, whose optimisation runs on one thread since "
+         f"this benchmark measured the cost of two, `lfdpipe fit` leaves OpenBLAS at its default "
          f"{threads} threads; that configuration is timed too (whole call, second table) and gives "
          f"{'the identical spec' if same else 'a DIFFERENT spec (a bug to look at)'}, in "
          f"{rng_txt(d_ratio, '{:.1f}')}× the one-thread wall time in this run. Why not measure it per model: "
@@ -417,8 +419,8 @@ def build_report(cases: list[dict], args, extras: dict, total_s: float) -> str:
         parts.append(
             f"In this run the default threads cost {rng_txt(d_ratio, '{:.1f}')}× the wall time of one thread for "
             f"the same spec, with other processes using {rng_txt(d_others, '{:.1f}')} cores meanwhile. "
-            f"Wrapping the SEDS fits in `threadpool_limits(1)`, as `fit_gmm` already does for EM, would remove "
-            f"this (a suggestion; this benchmark changes nothing in `lfdpipe`).")
+            f"`SEDS.fit` runs its optimisation under `threadpool_limits(1)` for this reason; what remains is "
+            f"outside it.")
 
     if cases and "refs" in cases[0]:
         leg_rows, prof_rows = [], []
@@ -486,7 +488,7 @@ def build_report(cases: list[dict], args, extras: dict, total_s: float) -> str:
                     + (": a leg's time is set by that cap times the cost of an iteration (which grows with the "
                        "samples), not by convergence. " if capped[0] == len(legs) else ". "))
     d_best = [min(r["wall"] for r in c["fit"]["default_runs"]) for c in cases]
-    summary += (f"With OpenBLAS's default threads (as `lfdpipe fit` runs today) the call took "
+    summary += (f"With OpenBLAS's default threads outside `SEDS.fit` (as `lfdpipe fit` runs) the call took "
                 f"{', '.join(f'{secs(x)} s' for x in d_best)} ({rng_txt(d_ratio, '{:.1f}')}× one thread). ")
     summary += (f"Peak memory: {rng([c['fit']['peak'] / MIB for c in cases])} MiB added per call"
                 + (f" (N = {ns[0]}–{ns[-1]})." if len(ns) > 1 else "."))

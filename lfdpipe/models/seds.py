@@ -387,10 +387,15 @@ class SEDS(RegressorMixin, BaseEstimator):
 
         theta0 = self._initial_theta(lay, Z, Vn, reg, margin)
         init_loss, _ = _objective(theta0, lay, Z, Vn, self.objective, reg, margin)
-        res = minimize(_objective, theta0, args=(lay, Z, Vn, self.objective, reg, margin),
-                       jac=True, method="L-BFGS-B",
-                       options=dict(maxiter=int(self.max_iter), ftol=float(self.tol), gtol=1e-9,
-                                    maxcor=20))
+        from threadpoolctl import threadpool_limits
+
+        # one BLAS thread: the objective's matrices are small; with two threads a busy second core
+        # made whole fits 8-10x slower, and a quiet one gives no speed-up (reports/bench/fit.md)
+        with threadpool_limits(1):
+            res = minimize(_objective, theta0, args=(lay, Z, Vn, self.objective, reg, margin),
+                           jac=True, method="L-BFGS-B",
+                           options=dict(maxiter=int(self.max_iter), ftol=float(self.tol), gtol=1e-9,
+                                        maxcor=20))
         theta = res.x if np.all(np.isfinite(res.x)) and res.fun <= init_loss else theta0
         p = lay.unpack(theta, reg, margin)
 
