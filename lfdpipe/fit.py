@@ -11,8 +11,11 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   grating strokes, the paper's section IV-C): it has a ``stroke`` leg (contact onset →
   release, attractor the mean release point: the grater *bottom*) and a ``return`` leg
   (release → the next onset, attractor the mean onset point: the *top*), cycled ``passes``
-  times (default the demonstrations' median contact count). Any other state has one
-  ``reach`` leg over the whole state, whose attractor is the mean end point.
+  times (default the demonstrations' median contact count). The return legs were made out of
+  contact in every demonstration, so on them the state's force axes are position axes
+  (``Leg.force_control`` false): the return DS lifts the tool, where a force profile fitted in
+  contact would keep pressing it onto the blade. Any other state has one ``reach`` leg over the
+  whole state, whose attractor is the mean end point.
   Attractor orientations are the ``Rotation.mean`` of the leg ends, in the leg's
   *orientation frame*: the frame in which those end orientations agree best (least mean angle
   to their mean; the state's frame on a tie). The position frame comes from the criteria, but
@@ -240,6 +243,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             tol_m, tol_rad = end_spread([p.pos[-1] for p in ps], [q[-1] for q in quats], attractor)
             legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, motion=motion_spec(cds),
+                              force_control=name != "return",
                               tolerance_m=np.round(np.maximum(options.tolerance_m, tol_m), 6).tolist(),
                               tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),
                               settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6)))

@@ -50,6 +50,7 @@ def test_three_states_with_force_on_the_grater_normal_and_two_stroke_attractors(
     assert (grate.variables.x, grate.variables.y, grate.variables.z) == ("position", "position", "force")
     assert [fp.axis for fp in grate.force] == ["z"]
     assert [leg.name for leg in grate.legs] == ["stroke", "return"]
+    assert [leg.force_control for leg in grate.legs] == [True, False]  # the returns were out of contact
     top, bottom = (np.array(leg.attractor.position) for leg in (grate.legs[1], grate.legs[0]))
     # the grater's top and bottom: apart along the stroke, not across it or in height
     assert np.linalg.norm(top - bottom) > 0.05
@@ -189,6 +190,7 @@ def test_the_spec_executes_to_the_end_on_an_ideal_arm(fitted):
     for _ in range(20000):
         cmd = runner.command(Observation(ee_pos=pos, ee_quat=quat, objects=objects))
         visited.append((cmd.state, cmd.leg))
+        assert cmd.force_axes.any() == (cmd.state == 1 and cmd.leg == 0)  # force control on strokes only
         if cmd.force_axes.any():
             forces.append(cmd.force[cmd.force_axes])
         pos, quat = cmd.pos, cmd.quat

@@ -82,7 +82,7 @@ def test_table_of_states_reads_like_table_one(spec_doc):
     spec, _ = validate_document(spec_doc)
     table = states_table(spec)
     assert "| ψ2 | passes | grater | x | x | **F** |" in table
-    assert "passes, ≤" in table and "| ψ2 | stroke |" in table and "| ψ2 | return |" in table
+    assert "passes, ≤" in table and "| ψ2 | stroke | z |" in table and "| ψ2 | return | – |" in table
     assert table.count("\n| ψ") == 3 + 4  # 3 states, 4 legs
 
 

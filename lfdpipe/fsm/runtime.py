@@ -153,9 +153,9 @@ class SkillRunner:
         rdot = m.alpha * leg.orientation.predict(r - r_d)
         q_next = R_o * leg.q_star * Rotation.from_rotvec(r + rdot * self.dt)
 
-        force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES])
+        force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES]) & leg.spec.force_control
         force = np.zeros(3)
-        for fp in st.force:
+        for fp in st.force if leg.spec.force_control else ():
             force[AXES.index(fp.axis)] = float(_gmr(fp.model, x)[0])
         lam = _gmr(st.stiffness.model, x)
         mp = st.stiffness.map

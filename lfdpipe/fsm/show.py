@@ -27,11 +27,12 @@ def states_table(spec: FsmSpec) -> str:
         ex = (f"{st.exit.passes} passes" if st.exit.kind == "passes" else "attractor") + f", ≤ {st.exit.timeout_s:.1f} s"
         lines.append(f"| ψ{st.index + 1} | {st.name} | {st.frame} | " + " | ".join(
             "**F**" if v == "force" else "x" for v in variables) + f" | {lam} | {', '.join(enc)} | {ex} |")
-    lines += ["", "| state | leg | attractor position (m, state frame) | attractor quaternion (w, x, y, z) | "
-              "orientation frame | tolerance |", "|---|---|---|---|---|---|"]
+    lines += ["", "| state | leg | force control | attractor position (m, state frame) | attractor quaternion "
+              "(w, x, y, z) | orientation frame | tolerance |", "|---|---|---|---|---|---|---|"]
     for st in spec.states:
         for leg in st.legs:
-            lines.append(f"| ψ{st.index + 1} | {leg.name} | {_fmt(leg.attractor.position)} | "
+            forced = ", ".join(fp.axis for fp in st.force) if leg.force_control and st.force else "–"
+            lines.append(f"| ψ{st.index + 1} | {leg.name} | {forced} | {_fmt(leg.attractor.position)} | "
                          f"{_fmt(leg.attractor.quaternion)} | {leg.orientation_frame} | "
                          f"({', '.join(f'{v * 1000:.0f}' for v in leg.tolerance_m)}) mm, {leg.tolerance_rad:.2f} rad; "
                          f"settled < {leg.settle_speed * 1000:.0f} mm/s |")

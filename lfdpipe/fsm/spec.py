@@ -13,9 +13,10 @@ Start in ``states[0]``. In a state, cycle through its ``legs`` (one leg for a
 reach; ``stroke`` then ``return`` for repeated passes); in a leg, integrate the
 leg's coupled dynamical system (:class:`Motion`) towards its attractor, and
 move on when the attractor is reached within ``tolerance_m`` and
-``tolerance_rad``. On every axis whose variable is ``"force"``, command the
-force predicted by that axis's :class:`ForceProfile` from the current position;
-on the other axes, the impedance ``stiffness`` of :class:`Stiffness`. A state
+``tolerance_rad`` (or the DS has settled). On every axis whose variable is
+``"force"``, while the leg has ``force_control``, command the force predicted by
+that axis's :class:`ForceProfile` from the current position; on the other axes,
+the impedance ``stiffness`` of :class:`Stiffness`. A state
 ends by its :class:`Exit`: its last leg's attractor reached (``"attractor"``)
 or ``passes`` cycles completed (``"passes"``), or ``timeout_s``. Then follow the
 :class:`Transition` whose ``source`` is the state; ``target = null`` ends the task.
@@ -103,6 +104,9 @@ class Leg:
     orientation_frame: str = doc("Frame of the orientation (attractor quaternion and orientation DS): the frame in "
                                  "which the demonstrations' end orientations agree best (one of the spec's frames).")
     motion: Motion = doc("The leg's coupled dynamical system.")
+    force_control: bool = doc("Whether the state's force axes are force-controlled during this leg. False on a "
+                              "leg the demonstrations made out of contact (the return between passes): there "
+                              "every axis follows the leg's DS.")
     tolerance_m: list[float] = doc("Attractor reached when the position error on every position axis of the "
                                    "state's frame is below its value here, m, shape (3,) (force axes do not count): "
                                    "the [fit] tolerance, or the demos' own spread of leg ends if larger.",
