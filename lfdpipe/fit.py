@@ -239,7 +239,11 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             oframe = orientation_frame({f: [p.quats[f][-1] for p in ps] for f in ps[0].quats}, prefer=frame)
             quats = [p.quats[oframe] for p in ps]
             attractor = _mean_pose([p.pos[-1] for p in ps], [q[-1] for q in quats])
-            cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
+            try:
+                cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
+            except ValueError as exc:  # degenerate demonstrations of this leg: say which, not a traceback
+                raise InputError("segments.json", f"states[{k}] ({frame} frame), {name} leg: cannot fit its "
+                                                  f"motion model: {exc}") from None
             attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             tol_m, tol_rad = end_spread([p.pos[-1] for p in ps], [q[-1] for q in quats], attractor)
             legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, motion=motion_spec(cds),

@@ -124,6 +124,21 @@ def test_spec_round_trips_through_json_and_the_schema(fitted):
     assert FsmSpec.from_dict(data).to_dict() == data
 
 
+def test_a_leg_that_cannot_be_fitted_names_its_state(fitted, monkeypatch):
+    import lfdpipe.fit as fit_module
+    from lfdpipe.errors import InputError
+
+    cfg, demos, doc, aligned, crit, *_ = fitted
+
+    def broken(*args, **kwargs):
+        raise ValueError("demo 5, sample 145: orientation is 3.099 rad from the attractor orientation")
+
+    monkeypatch.setattr(fit_module, "_motion", broken)
+    with pytest.raises(InputError, match=r"states\[0\] \(grater frame\), reach leg: cannot fit its motion "
+                                         r"model: demo 5, sample 145"):
+        fit_skill(demos, doc, aligned, crit, cfg.fit)
+
+
 def test_segmentation_that_does_not_match_the_demos_is_refused(fitted):
     from lfdpipe.errors import InputError
 

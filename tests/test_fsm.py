@@ -112,3 +112,17 @@ def test_cli_validate_and_show(tmp_path, spec_doc):
     assert result.exit_code == 1 and "junk.json: not JSON" in result.stderr
     result = runner.invoke(app, ["fsm", "validate", str(tmp_path / "missing.json")])
     assert result.exit_code == 1 and "missing.json: file not found" in result.stderr
+
+
+def test_runner_desired_position_leads_a_held_arm_by_at_most_the_cap(spec_doc):
+    from lfdpipe.fsm.runtime import Observation, SkillRunner
+
+    spec = FsmSpec.from_dict(spec_doc)
+    identity = (np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+    runner = SkillRunner(spec, dt=0.01, max_lead_m=0.03)
+    held = Observation(ee_pos=np.array([-0.3, 0.2, 0.4]), ee_quat=np.array([0.0, 1.0, 0.0, 0.0]),
+                       objects={"grater": identity, "bowl": identity})
+    leads = [np.linalg.norm(runner.command(held).pos - held.ee_pos) for _ in range(300)]
+    assert leads[0] < 0.01                     # starts at the measured position
+    assert max(leads) <= 0.03 + 1e-9 and leads[-1] > 0.029  # runs ahead, up to the cap
+    assert runner.state == 0                   # a held arm does not reach the attractor

@@ -107,11 +107,22 @@ class SkillRunner:
     spec : FsmSpec
     dt : float
         Control period, s (the step of the DS integration and of the timeouts).
+    max_lead_m : float
+        How far the desired position may run ahead of the measured one, m.
+
+    The desired position is integrated on the leg's position DS from its own previous value
+    (started at the measured position when a leg begins), so the impedance spring builds up
+    against friction and contact; the lead over the measured position is capped at
+    ``max_lead_m``, which keeps the DS's robustness to perturbations (a held arm is not
+    pulled towards a far-away set-point). The orientation DS and the exit checks use the
+    measured pose.
     """
 
-    def __init__(self, spec: S.FsmSpec, dt: float):
+    def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05):
         self.spec = spec
         self.dt = float(dt)
+        self.max_lead_m = float(max_lead_m)
+        self._xd: np.ndarray | None = None
         self._legs = [[_Leg(leg, _seds(leg.motion.position), _seds(leg.motion.orientation),
                             rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
                             _gmr(leg.motion.coupling, np.zeros(1)))
@@ -146,6 +157,18 @@ class SkillRunner:
         x = R_f.inv().apply(np.asarray(obs.ee_pos, dtype=float) - p_f)
         m = leg.spec.motion
         xdot = leg.position.predict(x)
+        # the desired position runs on the DS by itself (so that the impedance spring builds up
+        # against friction and contact), from the measured position at the leg's start, and never
+        # leads the measured position by more than max_lead_m
+        if self._xd is None:
+            self._xd = x.copy()
+        xd_dot = leg.position.predict(self._xd)
+        xd = self._xd + xd_dot * self.dt
+        lead = xd - x
+        n = float(np.linalg.norm(lead))
+        if n > self.max_lead_m:
+            xd = x + lead * (self.max_lead_m / n)
+        self._xd = xd
         x_star = np.asarray(m.position.attractor)
         gamma = float(np.linalg.norm(x - x_star))
         r = (leg.q_star.inv() * (R_o.inv() * R_ee)).as_rotvec()
@@ -160,7 +183,7 @@ class SkillRunner:
         lam = _gmr(st.stiffness.model, x)
         mp = st.stiffness.map
         factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
-        cmd = Command(frame=R_f.as_matrix(), pos=p_f + R_f.apply(x + xdot * self.dt), vel=R_f.apply(xdot),
+        cmd = Command(frame=R_f.as_matrix(), pos=p_f + R_f.apply(xd), vel=R_f.apply(xd_dot),
                       quat=rotation_to_wxyz(q_next), stiffness=np.asarray(st.stiffness.base) * factor,
                       stiffness_factor=factor, force=force, force_axes=force_axes,
                       state=self.state, leg=self.leg, cycle=self.cycle)
@@ -181,6 +204,7 @@ class SkillRunner:
     def _next_leg(self, st: S.State) -> None:
         self.leg += 1
         self.time_in_leg = 0.0
+        self._xd = None
         if self.leg < len(st.legs):
             return
         self.leg, self.cycle = 0, self.cycle + 1
@@ -192,3 +216,4 @@ class SkillRunner:
         target = next(t.target for t in self.spec.transitions if t.source == self.state)
         self.state = -1 if target is None else target
         self.leg, self.cycle, self.time_in_state, self.time_in_leg = 0, 0, 0.0, 0.0
+        self._xd = None
