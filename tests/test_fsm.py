@@ -120,7 +120,7 @@ def test_runner_desired_position_leads_a_held_arm_by_at_most_the_cap(spec_doc):
     spec = FsmSpec.from_dict(spec_doc)
     identity = (np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
     runner = SkillRunner(spec, dt=0.01, max_lead_m=0.03)
-    held = Observation(ee_pos=np.array([-0.3, 0.2, 0.4]), ee_quat=np.array([0.0, 1.0, 0.0, 0.0]),
+    held = Observation(ee_pos=np.array([-0.15, 0.08, 0.12]), ee_quat=np.array([0.0, 1.0, 0.0, 0.0]),
                        objects={"grater": identity, "bowl": identity})
     leads = [np.linalg.norm(runner.command(held).pos - held.ee_pos) for _ in range(300)]
     assert leads[0] < 0.01                     # starts at the measured position
