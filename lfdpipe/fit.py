@@ -17,11 +17,16 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   contact would keep pressing it onto the blade. Any other state has one ``reach`` leg over the
   whole state, whose attractor is the mean end point.
   Attractor orientations are the ``Rotation.mean`` of the leg ends, in the leg's
-  *orientation frame*: the frame in which those end orientations agree best (least mean angle
-  to their mean; the state's frame on a tie). The position frame comes from the criteria, but
-  orientation has no criterion in the paper, and its frame can differ: the MuJoCo teacher holds
-  the vegetable at an orientation set in the base frame, so at the grater top the end
-  orientations spread 1.50 rad (mean, up to 3.09) in the grater frame and 0.70 rad in base.
+  *orientation frame*: the frame in which the tool axes (EE z) at those ends agree best (least
+  mean angle to their mean direction; the state's frame on a tie). The position frame comes
+  from the criteria, but orientation has no criterion in the paper, and the whole rotation is
+  the wrong measure: the MuJoCo graters are inclined differently per setup, so at the grater top
+  the tool axis spreads 0.3° in the grater frame and 37° in base, while the teacher's yaw about
+  that axis spreads the whole rotations more in the grater frame (1.50 rad mean) than in base
+  (0.70 rad). When the demos' end twists about the tool axis still disagree by more than
+  ``tolerance_rad`` on average, the twist is *free* (``Leg.free_twist``): each demo is turned
+  about its own tool axis by minus its end twist before the fit, and a runtime keeps the
+  current twist (a capsule-shaped vegetable is symmetric about it).
 - **Motion.** Per leg, a coupled dynamical system (:class:`~lfdpipe.models.cds.CDS`): SEDS on
   the position, SEDS on the orientation (fitted on (r, ṙ), applied at r − r_d) and the
   coupling GMM, with velocities from each demo's own clock (not the warped one) and samples at
@@ -89,15 +94,42 @@ class _Piece:
 
 
 def orientation_frame(ends: Mapping[str, list[np.ndarray]], prefer: str) -> str:
-    """The frame whose end orientations agree best: least mean angle to their mean (ties: ``prefer``).
+    """The frame in which the demos' end *tool axes* agree best (ties: ``prefer``).
 
-    ``ends[frame]`` lists one (4,) quaternion per demonstration.
+    ``ends[frame]`` lists one (4,) quaternion per demonstration. The spread is the mean angle
+    of the tool's z axis (the EE's approach axis) to its mean direction: a contact task
+    constrains where the tool points, while the twist about that axis is often free and
+    differs from demo to demo, and would otherwise decide.
     """
     spread = {}
     for frame, qs in ends.items():
-        R = Rotation.concatenate([rotation_from_wxyz(q) for q in qs])
-        spread[frame] = float(np.linalg.norm((R.mean().inv() * R).as_rotvec(), axis=1).mean())
-    return min(spread, key=lambda f: (round(spread[f], 9), f != prefer))
+        axes = Rotation.concatenate([rotation_from_wxyz(q) for q in qs]).apply([0.0, 0.0, 1.0])
+        mean = axes.mean(axis=0)
+        mean /= max(float(np.linalg.norm(mean)), 1e-12)
+        spread[frame] = float(np.arccos(np.clip(axes @ mean, -1.0, 1.0)).mean())
+    return min(spread, key=lambda f: (round(spread[f], 6), f != prefer))
+
+
+def twist_about_z(rel: Rotation) -> np.ndarray:
+    """Twist angle(s) about the body z axis of rotation(s) ``rel`` (swing-twist decomposition), rad in (−π, π]."""
+    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
+    tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
+    return (tau + np.pi) % (2 * np.pi) - np.pi
+
+
+def untwist(quats: list[np.ndarray], tolerance_rad: float) -> tuple[list[np.ndarray], bool]:
+    """Remove each demo's end twist about the tool axis if the twists disagree (a free twist).
+
+    Returns the orientations, each demo turned about its own tool axis by minus its end twist
+    relative to the mean end orientation when the mean absolute end twist exceeds
+    ``tolerance_rad`` (then True), else unchanged (False).
+    """
+    ends = Rotation.concatenate([rotation_from_wxyz(q[-1]) for q in quats])
+    tau = twist_about_z(ends.mean().inv() * ends)
+    if float(np.abs(tau).mean()) <= tolerance_rad:
+        return quats, False
+    out = [rotation_to_wxyz(rotation_from_wxyz(q) * Rotation.from_rotvec([0.0, 0.0, -t])) for q, t in zip(quats, tau)]
+    return out, True
 
 
 def _state_spans(segments: Mapping[str, Any], demos: DemoSet) -> dict[str, list[tuple[int, int]]]:
@@ -237,7 +269,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             ps = [p for p in ps if p.pos.shape[0] >= 3]
             start = time.perf_counter()
             oframe = orientation_frame({f: [p.quats[f][-1] for p in ps] for f in ps[0].quats}, prefer=frame)
-            quats = [p.quats[oframe] for p in ps]
+            quats, free_twist = untwist([p.quats[oframe] for p in ps], options.tolerance_rad)
             attractor = _mean_pose([p.pos[-1] for p in ps], [q[-1] for q in quats])
             try:
                 cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
@@ -246,7 +278,8 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                                                   f"motion model: {exc}") from None
             attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             tol_m, tol_rad = end_spread([p.pos[-1] for p in ps], [q[-1] for q in quats], attractor)
-            legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, motion=motion_spec(cds),
+            legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, free_twist=free_twist,
+                              motion=motion_spec(cds),
                               force_control=name != "return",
                               tolerance_m=np.round(np.maximum(options.tolerance_m, tol_m), 6).tolist(),
                               tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),

@@ -153,14 +153,42 @@ def test_segmentation_that_does_not_match_the_demos_is_refused(fitted):
         fit_skill(demos, bad, aligned, crit, cfg.fit)
 
 
-def test_orientation_frame_is_where_the_end_orientations_agree():
-    rng = np.random.default_rng(0)
-    yaw = rng.uniform(-2.5, 2.5, 8)                       # the object is turned differently each time
-    in_base = rotation_about_z(0.05 * rng.normal(size=8))  # the EE keeps one orientation in base
-    in_object = rotation_about_z(-yaw)                     # so in the object's frame it spreads
-    assert orientation_frame({"base": list(in_base), "grater": list(in_object)}, prefer="grater") == "base"
-    assert orientation_frame({"base": list(in_base), "grater": list(in_base)}, prefer="grater") == "grater"
+def test_orientation_frame_is_where_the_tool_axes_agree():
+    from scipy.spatial.transform import Rotation
 
+    rng = np.random.default_rng(0)
+    tilt = Rotation.from_rotvec(np.column_stack([rng.uniform(-0.6, 0.6, 8), np.zeros(8), np.zeros(8)]))
+    twist = Rotation.from_rotvec(np.column_stack([np.zeros(8), np.zeros(8), rng.uniform(-2.5, 2.5, 8)]))
+
+    def wxyz(R):
+        return list(np.roll(R.as_quat(), 1, axis=1))
+
+    # the tool points along each (tilted) object's normal, with a free twist about it
+    assert orientation_frame({"base": wxyz(tilt * twist), "grater": wxyz(twist)}, prefer="base") == "grater"
+    # the tool keeps pointing down in base while the object tilts
+    assert orientation_frame({"base": wxyz(twist), "grater": wxyz(tilt.inv() * twist)}, prefer="grater") == "base"
+    # a twist alone does not decide: the state's frame wins the tie
+    assert orientation_frame({"base": wxyz(twist), "grater": wxyz(twist)}, prefer="grater") == "grater"
+
+
+def test_free_twist_is_taken_out_only_when_the_end_twists_disagree():
+    from scipy.spatial.transform import Rotation
+
+    from lfdpipe.fit import twist_about_z, untwist
+
+    rng = np.random.default_rng(1)
+    tilt = Rotation.from_rotvec([0.3, 0.0, 0.0])
+    demos = []
+    for yaw in rng.uniform(-2.5, 2.5, 6):           # each demo ends with its own yaw about the tool axis
+        path = Rotation.from_rotvec(np.outer(np.linspace(1, 0, 20), [0.0, 0.4, 0.0]))
+        demos.append(np.roll((tilt * path * Rotation.from_rotvec([0.0, 0.0, yaw])).as_quat(), 1, axis=1))
+    out, free = untwist(demos, tolerance_rad=0.1)
+    assert free
+    ends = Rotation.from_quat(np.array([np.roll(q[-1], -1) for q in out]))
+    assert np.abs(twist_about_z(ends.mean().inv() * ends)).max() < 1e-6      # the end twists agree now
+    np.testing.assert_allclose(ends.apply([0, 0, 1.0]), np.tile(tilt.apply([0, 0, 1.0]), (6, 1)), atol=1e-9)
+    same, free = untwist([out[0], out[0]], tolerance_rad=0.1)
+    assert not free and same[0] is out[0]
 
 def canonical(value):
     """Mixture components in canonical order (lexicographic on their means) wherever they appear."""
@@ -206,6 +234,7 @@ def test_the_spec_executes_to_the_end_on_an_ideal_arm(fitted):
         cmd = runner.command(Observation(ee_pos=pos, ee_quat=quat, objects=objects))
         visited.append((cmd.state, cmd.leg))
         assert cmd.force_axes.any() == (cmd.state == 1 and cmd.leg == 0)  # force control on strokes only
+        assert np.allclose((cmd.frame.T @ cmd.vel)[cmd.force_axes], 0.0)  # no velocity reference there
         if cmd.force_axes.any():
             forces.append(cmd.force[cmd.force_axes])
         pos, quat = cmd.pos, cmd.quat

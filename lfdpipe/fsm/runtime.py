@@ -22,6 +22,13 @@ from lfdpipe.models.gmr import gmr
 from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
 
+
+def twist_about_z(rel: Rotation) -> np.ndarray:
+    """Twist angle(s) about the body z axis (swing-twist decomposition), rad in (−π, π]."""
+    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
+    tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
+    return (tau + np.pi) % (2 * np.pi) - np.pi
+
 SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
 
 
@@ -109,20 +116,25 @@ class SkillRunner:
         Control period, s (the step of the DS integration and of the timeouts).
     max_lead_m : float
         How far the desired position may run ahead of the measured one, m.
+    max_lead_rad : float
+        How far the desired orientation may run ahead of the measured one, rad.
 
     The desired position is integrated on the leg's position DS from its own previous value
     (started at the measured position when a leg begins), so the impedance spring builds up
     against friction and contact; the lead over the measured position is capped at
     ``max_lead_m``, which keeps the DS's robustness to perturbations (a held arm is not
-    pulled towards a far-away set-point). The orientation DS and the exit checks use the
+    pulled towards a far-away set-point). The desired orientation runs on its DS in the same
+    way (coupled to the desired position), capped at ``max_lead_rad``. The exit checks use the
     measured pose.
     """
 
-    def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05):
+    def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05, max_lead_rad: float = 0.3):
         self.spec = spec
         self.dt = float(dt)
         self.max_lead_m = float(max_lead_m)
+        self.max_lead_rad = float(max_lead_rad)
         self._xd: np.ndarray | None = None
+        self._rdes: np.ndarray | None = None
         self._legs = [[_Leg(leg, _seds(leg.motion.position), _seds(leg.motion.orientation),
                             rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
                             _gmr(leg.motion.coupling, np.zeros(1)))
@@ -171,10 +183,25 @@ class SkillRunner:
         self._xd = xd
         x_star = np.asarray(m.position.attractor)
         gamma = float(np.linalg.norm(x - x_star))
-        r = (leg.q_star.inv() * (R_o.inv() * R_ee)).as_rotvec()
-        r_d = _gmr(m.coupling, np.array([m.beta * gamma])) - leg.psi0
-        rdot = m.alpha * leg.orientation.predict(r - r_d)
-        q_next = R_o * leg.q_star * Rotation.from_rotvec(r + rdot * self.dt)
+        R_rel = R_o.inv() * R_ee
+        twist = Rotation.identity()
+        if leg.spec.free_twist:  # keep the current twist about the tool axis; the DS sees none
+            twist = Rotation.from_rotvec([0.0, 0.0, float(twist_about_z(leg.q_star.inv() * R_rel)[0])])
+            R_rel = R_rel * twist.inv()
+        r = (leg.q_star.inv() * R_rel).as_rotvec()
+        # the desired orientation also runs on its DS by itself (coupled to the desired position),
+        # leading the measured one by at most max_lead_rad
+        if self._rdes is None:
+            self._rdes = r.copy()
+        gamma_d = float(np.linalg.norm(xd - x_star))
+        r_d = _gmr(m.coupling, np.array([m.beta * gamma_d])) - leg.psi0
+        rdes = self._rdes + m.alpha * leg.orientation.predict(self._rdes - r_d) * self.dt
+        ahead = Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(rdes)
+        if ahead.magnitude() > self.max_lead_rad:
+            rdes = (Rotation.from_rotvec(r) * Rotation.from_rotvec(ahead.as_rotvec() * self.max_lead_rad
+                                                                   / ahead.magnitude())).as_rotvec()
+        self._rdes = rdes
+        q_next = R_o * leg.q_star * Rotation.from_rotvec(rdes) * twist
 
         force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES]) & leg.spec.force_control
         force = np.zeros(3)
@@ -183,7 +210,9 @@ class SkillRunner:
         lam = _gmr(st.stiffness.model, x)
         mp = st.stiffness.map
         factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
-        cmd = Command(frame=R_f.as_matrix(), pos=p_f + R_f.apply(xd), vel=R_f.apply(xd_dot),
+        # along a force axis the DS's velocity is no reference: damping towards it would fight the force
+        vel_task = np.where(force_axes, 0.0, xd_dot)
+        cmd = Command(frame=R_f.as_matrix(), pos=p_f + R_f.apply(xd), vel=R_f.apply(vel_task),
                       quat=rotation_to_wxyz(q_next), stiffness=np.asarray(st.stiffness.base) * factor,
                       stiffness_factor=factor, force=force, force_axes=force_axes,
                       state=self.state, leg=self.leg, cycle=self.cycle)
@@ -194,7 +223,8 @@ class SkillRunner:
         reached = within and float(np.linalg.norm(r)) < leg.spec.tolerance_rad
         self.time_in_state += self.dt
         self.time_in_leg += self.dt
-        settled = self.time_in_leg >= SETTLE_AFTER_S and float(np.linalg.norm(xdot)) < leg.spec.settle_speed
+        settled = (self.time_in_leg >= SETTLE_AFTER_S
+                   and float(np.linalg.norm(xdot[~force_axes])) < leg.spec.settle_speed)
         if reached or settled:
             self._next_leg(st)
         elif self.time_in_state >= st.exit.timeout_s:
@@ -204,7 +234,7 @@ class SkillRunner:
     def _next_leg(self, st: S.State) -> None:
         self.leg += 1
         self.time_in_leg = 0.0
-        self._xd = None
+        self._xd = self._rdes = None
         if self.leg < len(st.legs):
             return
         self.leg, self.cycle = 0, self.cycle + 1
@@ -216,4 +246,4 @@ class SkillRunner:
         target = next(t.target for t in self.spec.transitions if t.source == self.state)
         self.state = -1 if target is None else target
         self.leg, self.cycle, self.time_in_state, self.time_in_leg = 0, 0, 0.0, 0.0
-        self._xd = None
+        self._xd = self._rdes = None

@@ -33,7 +33,8 @@ def states_table(spec: FsmSpec) -> str:
         for leg in st.legs:
             forced = ", ".join(fp.axis for fp in st.force) if leg.force_control and st.force else "–"
             lines.append(f"| ψ{st.index + 1} | {leg.name} | {forced} | {_fmt(leg.attractor.position)} | "
-                         f"{_fmt(leg.attractor.quaternion)} | {leg.orientation_frame} | "
+                         f"{_fmt(leg.attractor.quaternion)} | {leg.orientation_frame}"
+                         f"{' (free twist)' if leg.free_twist else ''} | "
                          f"({', '.join(f'{v * 1000:.0f}' for v in leg.tolerance_m)}) mm, {leg.tolerance_rad:.2f} rad; "
                          f"settled < {leg.settle_speed * 1000:.0f} mm/s |")
     return "\n".join(lines) + "\n"

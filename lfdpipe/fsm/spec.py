@@ -103,6 +103,9 @@ class Leg:
                           "state's frame, quaternion in `orientation_frame`.")
     orientation_frame: str = doc("Frame of the orientation (attractor quaternion and orientation DS): the frame in "
                                  "which the demonstrations' end orientations agree best (one of the spec's frames).")
+    free_twist: bool = doc("The demos' twist about the tool axis (EE z) disagreed at the leg's end, so it is free: "
+                           "a runtime removes the current twist about EE z relative to the attractor before the "
+                           "orientation DS and puts it back after (the attractor quaternion gives the tool axis).")
     motion: Motion = doc("The leg's coupled dynamical system.")
     force_control: bool = doc("Whether the state's force axes are force-controlled during this leg. False on a "
                               "leg the demonstrations made out of contact (the return between passes): there "
@@ -113,8 +116,8 @@ class Leg:
                                    minItems=3, maxItems=3)
     tolerance_rad: float = doc("Attractor reached only when the orientation error is also below this, rad.",
                                exclusiveMinimum=0)
-    settle_speed: float = doc("The leg also ends when the commanded speed of its position DS falls below this "
-                              "(after 0.2 s in the leg), m/s.", minimum=0)
+    settle_speed: float = doc("The leg also ends when the speed of its position DS at the measured position, "
+                              "on the position axes, falls below this (after 0.2 s in the leg), m/s.", minimum=0)
 
 
 @dataclass(frozen=True)
