@@ -73,7 +73,7 @@ from lfdpipe.frames import BASE, TOOL, demo_in_frames
 from lfdpipe.models.gmr import gmr
 from lfdpipe.models.profile import GMRProfile
 from lfdpipe.records import Criteria, DemoSet
-from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
 log = logging.getLogger(__name__)
 
@@ -108,13 +108,6 @@ def orientation_frame(ends: Mapping[str, list[np.ndarray]], prefer: str) -> str:
         mean /= max(float(np.linalg.norm(mean)), 1e-12)
         spread[frame] = float(np.arccos(np.clip(axes @ mean, -1.0, 1.0)).mean())
     return min(spread, key=lambda f: (round(spread[f], 6), f != prefer))
-
-
-def twist_about_z(rel: Rotation) -> np.ndarray:
-    """Twist angle(s) about the body z axis of rotation(s) ``rel`` (swing-twist decomposition), rad in (−π, π]."""
-    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
-    tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
-    return (tau + np.pi) % (2 * np.pi) - np.pi
 
 
 def untwist(quats: list[np.ndarray], tolerance_rad: float) -> tuple[list[np.ndarray], bool]:

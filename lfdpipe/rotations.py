@@ -81,3 +81,14 @@ def rotate_into_base(quat_wxyz: np.ndarray, vec_local: np.ndarray) -> np.ndarray
         ``R(q_i) @ v_i`` for every sample.
     """
     return rotation_from_wxyz(quat_wxyz).apply(np.array(vec_local, dtype=np.float64))
+
+
+def twist_about_z(rel: Rotation) -> np.ndarray:
+    """Twist angle(s) about the body z axis of rotation(s) ``rel`` (swing-twist decomposition).
+
+    ``rel = swing · Rz(τ)`` with ``swing`` leaving z's direction where ``rel`` puts it; returns
+    τ, shape (n,), rad in (−π, π].
+    """
+    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
+    tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
+    return (tau + np.pi) % (2 * np.pi) - np.pi

@@ -174,7 +174,8 @@ def test_orientation_frame_is_where_the_tool_axes_agree():
 def test_free_twist_is_taken_out_only_when_the_end_twists_disagree():
     from scipy.spatial.transform import Rotation
 
-    from lfdpipe.fit import twist_about_z, untwist
+    from lfdpipe.fit import untwist
+    from lfdpipe.rotations import twist_about_z
 
     rng = np.random.default_rng(1)
     tilt = Rotation.from_rotvec([0.3, 0.0, 0.0])

@@ -35,3 +35,18 @@ def test_known_case_object_rotated_90_degrees_about_z():
     np.testing.assert_allclose(view.pos, [[1.0, 0.0, 0.0]], atol=1e-12)
     np.testing.assert_allclose(view.force, [[5.0, 0.0, 0.0]], atol=1e-12)
     assert isinstance(view, FrameView)
+
+
+def test_twist_about_z_recovers_the_twist_of_a_swing_twist_product():
+    from lfdpipe.rotations import twist_about_z
+
+    rng = np.random.default_rng(3)
+    tau = rng.uniform(-3.0, 3.0, 50)
+    swing = Rotation.from_rotvec(np.column_stack([rng.uniform(-1, 1, 50), rng.uniform(-1, 1, 50), np.zeros(50)]))
+    rel = swing * Rotation.from_rotvec(np.column_stack([np.zeros(50), np.zeros(50), tau]))
+    got = twist_about_z(rel)
+    # taking the twist out leaves a pure swing: the same z direction, no twist left
+    untwisted = rel * Rotation.from_rotvec(np.column_stack([np.zeros(50), np.zeros(50), -got]))
+    np.testing.assert_allclose(twist_about_z(untwisted), 0.0, atol=1e-9)
+    np.testing.assert_allclose(untwisted.apply([0, 0, 1.0]), rel.apply([0, 0, 1.0]), atol=1e-12)
+    np.testing.assert_allclose(twist_about_z(Rotation.from_rotvec(np.outer(tau, [0, 0, 1.0]))), tau, atol=1e-12)

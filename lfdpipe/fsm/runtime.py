@@ -20,14 +20,7 @@ from lfdpipe.config import AXES
 from lfdpipe.fsm import spec as S
 from lfdpipe.models.gmr import gmr
 from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
-from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
-
-
-def twist_about_z(rel: Rotation) -> np.ndarray:
-    """Twist angle(s) about the body z axis (swing-twist decomposition), rad in (−π, π]."""
-    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
-    tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
-    return (tau + np.pi) % (2 * np.pi) - np.pi
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
 SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
 
