@@ -25,7 +25,7 @@ SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml)
 
 INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
 
-.PHONY: help venv run kinematic wiping test test-slow bench clean
+.PHONY: help venv run kinematic wiping test test-slow lint bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -87,6 +87,9 @@ wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper st
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"
+
+lint: $(INSTALLED) ## ruff (pyflakes and statement errors; configured in pyproject.toml)
+	$(BIN)/ruff check lfdpipe tests bench
 
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc

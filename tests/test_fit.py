@@ -18,7 +18,7 @@ from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
 from lfdpipe.segment import demo_boundaries, segment, segments_document
 from lfdpipe.synthetic import GRATING_TASK, generate
 
-from conftest import grating_pipeline, rotation_about_z
+from conftest import grating_pipeline
 
 
 def build_inputs(tmp_path, n=6, seed=11):

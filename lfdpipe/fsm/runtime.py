@@ -175,7 +175,6 @@ class SkillRunner:
             xd = x + lead * (self.max_lead_m / n)
         self._xd = xd
         x_star = np.asarray(m.position.attractor)
-        gamma = float(np.linalg.norm(x - x_star))
         R_rel = R_o.inv() * R_ee
         twist = Rotation.identity()
         if leg.spec.free_twist:  # keep the current twist about the tool axis; the DS sees none

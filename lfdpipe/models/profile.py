@@ -61,9 +61,9 @@ class GMRProfile(RegressorMixin, BaseEstimator):
     def predict(self, X: np.ndarray) -> np.ndarray:
         """E[y | x], shape (n, O) (or (n,) for one output)."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        I, O = self.n_inputs_, self.n_outputs_
-        out = gmr(X, self.priors_, self.means_, self.covariances_, list(range(I)), list(range(I, I + O)))
-        return out[:, 0] if O == 1 else out
+        n_in, n_out = self.n_inputs_, self.n_outputs_
+        out = gmr(X, self.priors_, self.means_, self.covariances_, list(range(n_in)), list(range(n_in, n_in + n_out)))
+        return out[:, 0] if n_out == 1 else out
 
     def to_gmm(self, inputs: list[str], outputs: list[str]) -> dict:
         """The mixture as the spec's ``Gmm`` fields (plain lists)."""
