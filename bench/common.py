@@ -40,3 +40,16 @@ def write_report(path: str | Path, text: str) -> None:
 
     atomic_write_bytes(path, text.encode("utf-8"))
     print(f"wrote {path}")
+
+
+def write_pipeline_file(folder: Path, name: str, body: str, raw: Path | None = None) -> Path:
+    """``folder/<name>.toml``: a [pipeline] table with every folder under ``folder``, then ``body``.
+
+    ``raw`` defaults to ``folder / "raw"``.
+    """
+    raw = folder / "raw" if raw is None else raw
+    text = (f'[pipeline]\nname = "{name}"\nraw = "{raw}"\nwork = "{folder / "work"}"\n'
+            f'processed = "{folder / "processed"}"\nreports = "{folder / "reports"}"\n\n') + body
+    path = folder / f"{name}.toml"
+    path.write_text(text)
+    return path

@@ -56,7 +56,6 @@ import os
 import statistics
 import sys
 import tempfile
-import textwrap
 import time
 import tracemalloc
 from pathlib import Path
@@ -78,17 +77,9 @@ MIB = 2.0 ** 20
 def write_pipeline(folder: Path) -> Path:
     """A pipeline file in ``folder`` with the [ingest] section of pipelines/grating.toml."""
     ingest = (REPO / "pipelines" / "grating.toml").read_text().split("[ingest]", 1)[1]
-    text = textwrap.dedent(f"""
-        [pipeline]
-        name = "grating"
-        raw = "{folder / 'raw'}"
-        work = "{folder / 'work'}"
-        processed = "{folder / 'processed'}"
-        reports = "{folder / 'reports'}"
-    """) + "[ingest]" + ingest
-    path = folder / "pipeline.toml"
-    path.write_text(text)
-    return path
+    from bench.common import write_pipeline_file
+
+    return write_pipeline_file(folder, "grating", "[ingest]" + ingest)
 
 
 def build_inputs(folder: Path, n: int, seed: int) -> dict:

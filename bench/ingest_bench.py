@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.common import best_of, machine, table, write_report
+from bench.common import best_of, machine, table, write_pipeline_file, write_report
 
 OBJECTS = ("grater", "bowl", "board")
 DURATION_S = 60.0
@@ -68,21 +68,14 @@ def generic_decoding(path: Path) -> int:
 def bench_config(tmp: Path):
     from lfdpipe.config import load_config
 
-    text = textwrap.dedent(f"""
-        [pipeline]
-        name = "bench"
-        raw = "{tmp}"
-        work = "{tmp / 'work'}"
-        processed = "{tmp / 'processed'}"
-        reports = "{tmp / 'reports'}"
+    body = textwrap.dedent("""
         [ingest]
         rate_hz = 100
         [ingest.ee]
         pose_topic = "/lwr/ee_pose"
         wrench_topic = "/lwr/ee_wrench"
     """) + "".join(f'[ingest.objects.{o}]\ntopic = "/optitrack/{o}"\n' for o in OBJECTS)
-    (tmp / "bench.toml").write_text(text)
-    return load_config(tmp / "bench.toml").ingest
+    return load_config(write_pipeline_file(tmp, "bench", body, raw=tmp)).ingest
 
 
 def main() -> None:

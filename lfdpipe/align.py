@@ -181,10 +181,8 @@ def piecewise_index_map(paths: list[list[tuple[int, int]]], ref_cuts: tuple[int,
     ``ref_cuts``/``cuts`` index the decimated series; ``ref_coarse``/``demo_coarse`` are
     the full-rate indices of the decimated samples.
     """
-    ref_edges = [int(ref_coarse[c]) for c in ref_cuts] if ref_cuts else []
-    demo_edges = [int(demo_coarse[c]) for c in cuts] if cuts else []
-    full_ref = _pieces(n_ref, tuple(ref_edges))
-    full_demo = _pieces(n_demo, tuple(demo_edges))
+    full_ref = _pieces(n_ref, tuple(int(ref_coarse[c]) for c in ref_cuts))
+    full_demo = _pieces(n_demo, tuple(int(demo_coarse[c]) for c in cuts))
     out = []
     for path, (cr0, cr1), (cd0, cd1), (fr0, fr1), (fd0, fd1) in zip(
             paths, _pieces(ref_coarse.size, ref_cuts), _pieces(demo_coarse.size, cuts), full_ref, full_demo):

@@ -317,8 +317,7 @@ def fit(
     inputs = {str(p): sha256_file(p) for p in
               [cfg.pipeline.segments, cfg.pipeline.criteria_table, *sorted(cfg.pipeline.demos.glob("*.parquet"))]}
     sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
-    n_models = sum(2 if any(v == "force" for v in st["variables"].values()) else 1 for st in segments["states"])
-    progress, task = _progress(n_models, "fit")
+    progress, task = _progress(len(segments["states"]), "fit")
     with progress:
         spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, task=cfg.pipeline.name,
                                  frame_sources=sources, provenance={"pipeline": str(config), "inputs": inputs},
@@ -334,26 +333,14 @@ fsm_app = typer.Typer(help="Check and read FSM specs (fsm.json).", no_args_is_he
 app.add_typer(fsm_app, name="fsm")
 
 
-def _read_spec_json(file: Path):
-    import json
-
-    from lfdpipe.errors import InputError
-
-    try:
-        return json.loads(Path(file).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(file, "file not found") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(file, f"not JSON: {exc}") from None
-
-
 @fsm_app.command("validate")
 @user_errors
 def fsm_validate(file: Path = typer.Argument(..., help="An fsm.json.")) -> None:
     """Schema and semantic checks (stability, positive-definite covariances, frames, transitions)."""
     from lfdpipe.fsm.validate import validate_document
+    from lfdpipe.io import read_json
 
-    spec, problems = validate_document(_read_spec_json(file))
+    spec, problems = validate_document(read_json(file))
     for line in problems:
         _err(f"Error: {file}: {line}")
     if problems:
@@ -371,9 +358,9 @@ def fsm_show(
     from lfdpipe.errors import InputError
     from lfdpipe.fsm.show import states_table
     from lfdpipe.fsm.validate import validate_document
-    from lfdpipe.io import atomic_write_bytes
+    from lfdpipe.io import atomic_write_bytes, read_json
 
-    spec, problems = validate_document(_read_spec_json(file))
+    spec, problems = validate_document(read_json(file))
     if spec is None:
         raise InputError(file, f"not a valid spec: {problems[0]} (see `lfdpipe fsm validate`)")
     table = states_table(spec)

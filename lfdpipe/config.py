@@ -223,6 +223,14 @@ class IngestConfig:
         }
 
 
+def _section_from_dict(cls: type, d: Mapping[str, Any]) -> Any:
+    """A section dataclass from its ``to_dict`` form (lists back to tuples; unknown keys dropped,
+    missing ones at their defaults, so artifacts written by older versions still load)."""
+    default = cls()
+    known = {k: d[k] for k in default.to_dict() if k in d}
+    return cls(**{k: tuple(v) if isinstance(getattr(default, k), tuple) else v for k, v in known.items()})
+
+
 @dataclass(frozen=True)
 class AlignConfig:
     """The ``[align]`` section: DTW alignment (see :mod:`lfdpipe.align`).
@@ -262,10 +270,7 @@ class AlignConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "AlignConfig":
         """Inverse of :meth:`to_dict`; keys missing from older artifacts take the defaults."""
-        known = {k: d[k] for k in cls().to_dict() if k in d}
-        if "features" in known:
-            known["features"] = tuple(known["features"])
-        return cls(**known)
+        return _section_from_dict(cls, d)
 
 
 @dataclass(frozen=True)
@@ -307,10 +312,7 @@ class CriteriaConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "CriteriaConfig":
         """Inverse of :meth:`to_dict`; keys missing from older artifacts take the defaults."""
-        known = {k: d[k] for k in cls().to_dict() if k in d}
-        if "variables" in known:
-            known["variables"] = tuple(known["variables"])
-        return cls(**known)
+        return _section_from_dict(cls, d)
 
 
 @dataclass(frozen=True)

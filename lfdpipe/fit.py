@@ -56,7 +56,6 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
 
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
@@ -70,13 +69,9 @@ from lfdpipe.contact import contact_intervals, contact_mask
 from lfdpipe.errors import InputError
 from lfdpipe.fsm import spec as S
 from lfdpipe.frames import BASE, TOOL, demo_in_frames
-from lfdpipe.models.gmr import gmr
 from lfdpipe.models.profile import GMRProfile
 from lfdpipe.records import Criteria, DemoSet
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
-
-log = logging.getLogger(__name__)
-
 
 @dataclass
 class FitReport:
@@ -142,10 +137,6 @@ def _state_spans(segments: Mapping[str, Any], demos: DemoSet) -> dict[str, list[
     return spans
 
 
-def _legs_of_state(contacts: list[list[tuple[int, int]]], has_force: bool) -> bool:
-    return has_force and all(len(c) >= 2 for c in contacts)
-
-
 def end_spread(ends: list[np.ndarray], quats: list[np.ndarray], attractor: S.Pose) -> tuple[np.ndarray, float]:
     """How far the demos' leg ends lie from the attractor: mean absolute error per axis (m, (3,))
     and mean angle (rad). The demonstrations do not agree more closely than that themselves."""
@@ -189,19 +180,21 @@ def motion_spec(cds) -> S.Motion:
     coupling = d["coupling"]
     gmm = S.Gmm(inputs=["gamma"], outputs=["r_x", "r_y", "r_z"], priors=coupling["priors"],
                 means=coupling["means"], covariances=coupling["covariances"])
-    offset = gmr(np.zeros((1, 1)), np.asarray(gmm.priors), np.asarray(gmm.means), np.asarray(gmm.covariances),
-                 [0], [1, 2, 3])[0]
     return S.Motion(position=seds(d["position"]), orientation=seds(d["orientation"]), coupling=gmm,
-                    coupling_offset=offset.tolist(), alpha=float(d["alpha"]), beta=float(d["beta"]))
+                    alpha=float(d["alpha"]), beta=float(d["beta"]))
 
 
-def _stiffness_samples(crit: Criteria, aligned: DemoSet, frame: str, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
-    """Aligned positions in ``frame`` (N·n, 3) and λ (N·n, 3) over aligned samples [a, b)."""
+def _stiffness_samples(crit: Criteria, aligned_views: list[dict], frame: str, a: int, b: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Aligned positions in ``frame`` (N·n, 3) and λ (N·n, 3) over aligned samples [a, b).
+
+    ``aligned_views[i]`` is :func:`~lfdpipe.frames.demo_in_frames` of aligned demo ``i``.
+    """
     f = crit.frames.index(frame)
     pos_c = crit.criterion[f, crit.variables.index("position"), :, a:b]
     lam = pos_c - (crit.criterion[f, crit.variables.index("force"), :, a:b] if "force" in crit.variables else 0.0)
-    X = np.vstack([demo_in_frames(d, frame == TOOL)[frame].pos[a:b] for d in aligned])
-    return X, np.tile(lam.T, (len(aligned), 1))
+    X = np.vstack([v[frame].pos[a:b] for v in aligned_views])
+    return X, np.tile(lam.T, (len(aligned_views), 1))
 
 
 def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, crit: Criteria,
@@ -219,7 +212,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
     aligned, crit : DemoSet, Criteria
         The aligned demonstrations and their criteria (for the λ profile).
     progress : callable, optional
-        Called with a label after each model.
+        Called with a label after each state.
 
     Raises
     ------
@@ -231,6 +224,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
     spans = _state_spans(segments, demos)
     tool = TOOL in crit.frames
     views = {d.demo_id: demo_in_frames(d, tool) for d in demos}
+    aligned_views = [demo_in_frames(d, tool) for d in aligned]
     contacts_all = {d.demo_id: contact_intervals(contact_mask(d.ee_force, rate)) for d in demos}
     states: list[S.State] = []
     for k, st in enumerate(segments["states"]):
@@ -242,7 +236,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
         spans_k = {i: spans[i][k] for i in demos.ids}
         contacts = [[(max(s, a), min(e, b)) for s, e in contacts_all[i] if s < b and e > a]
                     for i, (a, b) in spans_k.items()]
-        repeated = _legs_of_state(contacts, bool(force_axes))
+        repeated = bool(force_axes) and all(len(c) >= 2 for c in contacts)  # passes: see the module docstring
         pieces: dict[str, list[_Piece]] = {"stroke": [], "return": []} if repeated else {"reach": []}
         contact_pos = []
         for (i, (a, b)), cs in zip(spans_k.items(), contacts):
@@ -278,8 +272,6 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                               tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),
                               settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6)))
             report.seconds[f"state {k} {name} motion"] = time.perf_counter() - start
-            if progress:
-                progress(f"state {k} {name}")
         samples = np.vstack(contact_pos)
         forces = []
         for a in force_axes:
@@ -289,7 +281,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             forces.append(S.ForceProfile(axis=a, model=S.Gmm(**model.to_gmm(["x", "y", "z"], [f"force_{a}"]))))
             report.seconds[f"state {k} force {a}"] = time.perf_counter() - start
         start = time.perf_counter()
-        X, lam = _stiffness_samples(crit, aligned, frame, int(st["start_index"]), int(st["end_index"]))
+        X, lam = _stiffness_samples(crit, aligned_views, frame, int(st["start_index"]), int(st["end_index"]))
         lam_model = GMRProfile(options.stiffness_components, random_state=options.seed).fit(X, lam)
         report.seconds[f"state {k} stiffness"] = time.perf_counter() - start
         stiffness = S.Stiffness(base=list(options.base_stiffness), rotational=options.rotational_stiffness,
@@ -308,6 +300,8 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                               legs=legs, force=forces, stiffness=stiffness, exit=exit_,
                               demonstrated=S.Demonstrated(n_demos=len(demos), duration_s=[round(x, 6) for x in durations],
                                                           passes=n_passes)))
+        if progress:
+            progress(f"state {k} {name}")
     sources = dict(frame_sources or {})
     frames = [S.Frame(name=f, kind="base" if f == BASE else "tool" if f == TOOL else "object",
                       source=sources.get(f, "")) for f in crit.frames]

@@ -70,7 +70,7 @@ def read_json(path: str | Path) -> Any:
     except FileNotFoundError:
         raise InputError(path, "file not found") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(path, f"not valid JSON: {exc}") from None
+        raise InputError(path, f"not JSON: {exc}") from None
 
 
 def sha256_file(path: str | Path, chunk_size: int = 1 << 20) -> str:

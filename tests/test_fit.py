@@ -14,7 +14,6 @@ from lfdpipe.fsm.validate import semantic_problems, validate_document
 from lfdpipe.ingest import discover, run_ingest
 from lfdpipe.io import load_demoset
 from lfdpipe.models.gmr import gmr
-from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
 from lfdpipe.segment import demo_boundaries, segment, segments_document
 from lfdpipe.synthetic import GRATING_TASK, generate
 
@@ -87,8 +86,7 @@ def test_motion_models_are_stable_and_reach_their_attractors(fitted):
     for st in spec.states:
         for leg in st.legs:
             m = leg.motion.position
-            model = SEDS.from_dict({"schema": SEDS_SCHEMA, "attractor": m.attractor, "priors": m.priors,
-                                    "means": m.means, "covariances": m.covariances, "A": m.A, "b": m.b})
+            model = m.to_model()
             start = np.asarray(m.attractor) + np.array([0.05, -0.04, 0.03])
             path = model.integrate(start, dt=0.01, n_steps=3000)
             assert np.linalg.norm(path[-1] - m.attractor) < 1e-3, (st.index, leg.name)

@@ -19,7 +19,7 @@ from scipy.spatial.transform import Rotation
 from lfdpipe.config import AXES
 from lfdpipe.fsm import spec as S
 from lfdpipe.models.gmr import gmr
-from lfdpipe.models.seds import SCHEMA as SEDS_SCHEMA, SEDS
+from lfdpipe.models.seds import SEDS
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
 SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
@@ -78,11 +78,6 @@ class Command:
     cycle: int
 
 
-def _seds(m: S.Seds) -> SEDS:
-    return SEDS.from_dict({"schema": SEDS_SCHEMA, "attractor": m.attractor, "priors": m.priors,
-                           "means": m.means, "covariances": m.covariances, "A": m.A, "b": m.b})
-
-
 def _gmr(g: S.Gmm, x: np.ndarray) -> np.ndarray:
     n_in = len(g.inputs)
     D = n_in + len(g.outputs)
@@ -128,7 +123,7 @@ class SkillRunner:
         self.max_lead_rad = float(max_lead_rad)
         self._xd: np.ndarray | None = None
         self._rdes: np.ndarray | None = None
-        self._legs = [[_Leg(leg, _seds(leg.motion.position), _seds(leg.motion.orientation),
+        self._legs = [[_Leg(leg, leg.motion.position.to_model(), leg.motion.orientation.to_model(),
                             rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
                             _gmr(leg.motion.coupling, np.zeros(1)))
                        for leg in st.legs] for st in spec.states]

@@ -64,6 +64,13 @@ class Seds:
     A: list[list[list[float]]] = doc("Regression matrices, shape (K, d, d), 1/s; A_k + A_kᵀ negative definite.")
     b: list[list[float]] = doc("Offsets, shape (K, d), units of x per second; b_k = −A_k x*.")
 
+    def to_model(self):
+        """The fitted :class:`~lfdpipe.models.seds.SEDS` (its stability is checked on the way)."""
+        from lfdpipe.models.seds import SCHEMA, SEDS
+
+        return SEDS.from_dict({"schema": SCHEMA, "attractor": self.attractor, "priors": self.priors,
+                               "means": self.means, "covariances": self.covariances, "A": self.A, "b": self.b})
+
 
 @dataclass(frozen=True)
 class Pose:
@@ -79,17 +86,14 @@ class Motion:
 
     Position: ẋ = f_x(x) (``position``, x in m, state frame). Orientation in the leg's
     ``orientation_frame``. Coupling: the desired
-    orientation r_d = Ψ(β γ) − ``coupling_offset``, with γ = ‖x − x*‖ (m) and Ψ the GMR of
-    ``coupling``. Orientation: ṙ = α f_r(r − r_d) (``orientation``), where r (rad) is the
+    orientation r_d = Ψ(β γ) − Ψ(0), with γ = ‖x − x*‖ (m) and Ψ the GMR of ``coupling``
+    (Ψ(0) is subtracted so that r_d(0) = 0 exactly). Orientation: ṙ = α f_r(r − r_d) (``orientation``), where r (rad) is the
     rotation vector of q*⁻¹ ⊗ q, q* the attractor orientation.
     """
 
     position: Seds = doc("Position DS, d = 3, x in m (state frame), ẋ in m/s.")
     orientation: Seds = doc("Orientation DS on r − r_d, d = 3, rad and rad/s; attractor 0.")
-    coupling: Gmm = doc("Ψ: inputs [gamma] (m), outputs [r_x, r_y, r_z] (rad).")
-    coupling_offset: list[float] = doc("Ψ(0), rad, shape (3,): subtracted so that r_d(0) = 0 exactly "
-                                       "(for reading; a runtime computes Ψ(0) from `coupling` as well).",
-                                       minItems=3, maxItems=3)
+    coupling: Gmm = doc("Ψ: inputs [gamma] (m), outputs [r_x, r_y, r_z] (rad); r_d = Ψ(βγ) − Ψ(0).")
     alpha: float = doc("Speed scale of the orientation DS (dimensionless).", exclusiveMinimum=0)
     beta: float = doc("Amplitude scale of the coupling input (dimensionless).", exclusiveMinimum=0)
 

@@ -62,13 +62,11 @@ def _gmm_problems(g: S.Gmm, path: str, n_in: int | None = None, n_out: int | Non
 
 def _seds_problems(m: S.Seds, path: str, d: int = 3) -> list[str]:
     from lfdpipe.errors import LfdpipeError
-    from lfdpipe.models.seds import SCHEMA, SEDS
 
     if len(m.attractor) != d:
         return [f"{path}.attractor: expected {d} values, got {len(m.attractor)}"]
     try:
-        SEDS.from_dict({"schema": SCHEMA, "attractor": m.attractor, "priors": m.priors, "means": m.means,
-                        "covariances": m.covariances, "A": m.A, "b": m.b})
+        m.to_model()
     except LfdpipeError as exc:
         return [f"{path}: {exc.message}"]
     except ValueError as exc:

@@ -66,8 +66,24 @@ def _freeze(*arrays: np.ndarray) -> None:
         a.flags.writeable = False
 
 
+class _StampedRows:
+    """What every batch has: one row per message, ``stamp_ns`` and the header frame ids."""
+
+    stamp_ns: np.ndarray
+    frame_ids: tuple[str, ...]
+    frame_index: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.stamp_ns)
+
+    @property
+    def frame_id(self) -> np.ndarray:
+        """``header.frame_id`` (the parent frame for transforms) of each row, ndarray of object (str), shape (n,)."""
+        return _per_row(self.frame_ids, self.frame_index)
+
+
 @dataclass(frozen=True, eq=False)
-class PoseBatch:
+class PoseBatch(_StampedRows):
     """Decoded ``geometry_msgs/msg/PoseStamped`` messages.
 
     Attributes
@@ -93,17 +109,9 @@ class PoseBatch:
     def __post_init__(self) -> None:
         _freeze(self.stamp_ns, self.pos, self.quat_xyzw, self.frame_index)
 
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-    @property
-    def frame_id(self) -> np.ndarray:
-        """``header.frame_id`` of each row, ndarray of object (str), shape (n,)."""
-        return _per_row(self.frame_ids, self.frame_index)
-
 
 @dataclass(frozen=True, eq=False)
-class WrenchBatch:
+class WrenchBatch(_StampedRows):
     """Decoded ``geometry_msgs/msg/WrenchStamped`` messages.
 
     Attributes
@@ -129,17 +137,9 @@ class WrenchBatch:
     def __post_init__(self) -> None:
         _freeze(self.stamp_ns, self.force, self.torque, self.frame_index)
 
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-    @property
-    def frame_id(self) -> np.ndarray:
-        """``header.frame_id`` of each row, ndarray of object (str), shape (n,)."""
-        return _per_row(self.frame_ids, self.frame_index)
-
 
 @dataclass(frozen=True, eq=False)
-class TransformBatch:
+class TransformBatch(_StampedRows):
     """Decoded transforms (``TransformStamped``, or selected from ``TFMessage``).
 
     Attributes
@@ -177,14 +177,6 @@ class TransformBatch:
             self.child_index,
             self.msg_index,
         )
-
-    def __len__(self) -> int:
-        return len(self.stamp_ns)
-
-    @property
-    def frame_id(self) -> np.ndarray:
-        """Parent frame id of each row, ndarray of object (str), shape (n,)."""
-        return _per_row(self.frame_ids, self.frame_index)
 
     @property
     def child_frame_id(self) -> np.ndarray:
