@@ -101,7 +101,7 @@ def build_inputs(folder: Path, n: int, seed: int) -> dict:
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)
     crit = compute_criteria(alignment.aligned, cfg.criteria)
-    seg = segment(crit, cfg.segment)
+    seg = segment(crit, cfg.segment, alignment)
     doc = json.loads(json.dumps(segments_document(seg, demo_boundaries(seg, alignment), provenance={})))
     return {"cfg": cfg, "demos": demos, "doc": doc, "aligned": alignment.aligned, "crit": crit,
             "prepare_s": time.perf_counter() - start}

@@ -219,9 +219,9 @@ def segment(config: Path = CONFIG_OPTION) -> None:
     cfg = load_config(config)
     crit = load_criteria(cfg.pipeline.criteria_table)
     alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
-    seg = run_segment(crit, cfg.segment)
+    seg = run_segment(crit, cfg.segment, alignment)
     doc = segments_document(seg, demo_boundaries(seg, alignment),
-                            _provenance(config, cfg.segment.to_dict(), cfg.pipeline.criteria_table))
+                            _provenance(config, seg.options.to_dict(), cfg.pipeline.criteria_table))
     write_json(cfg.pipeline.segments, doc)
     for s in seg.states:
         axes = " ".join(f"{a}:{v[0].upper()}" for a, v in s.variables.items())
@@ -234,13 +234,13 @@ def segment(config: Path = CONFIG_OPTION) -> None:
 def figures(config: Path = CONFIG_OPTION) -> None:
     """Figures of the extraction (aligned data, criteria, decisions) → <reports>/figures/."""
     from lfdpipe.config import load_config
-    from lfdpipe.io import load_criteria, load_demoset
+    from lfdpipe.io import load_alignment, load_criteria, load_demoset
     from lfdpipe.report.figures import plot_aligned, plot_criteria, plot_decisions, save_figure
     from lfdpipe.segment import segment as run_segment
 
     cfg = load_config(config)
     crit = load_criteria(cfg.pipeline.criteria_table)
-    seg = run_segment(crit, cfg.segment)
+    seg = run_segment(crit, cfg.segment, load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table))
     aligned = load_demoset(cfg.pipeline.aligned)
     out = cfg.pipeline.figures
     written = [save_figure(plot_aligned(aligned, seg, cfg.criteria.tool_frame), out / "aligned_frames.png"),

@@ -281,8 +281,9 @@ class CriteriaConfig:
     ----------
     variables : tuple of str
         ``position``, ``force``, ``torque``, ``velocity``; ``velocity`` is the finite-difference EE velocity (m/s).
-    window_s : float
-        ω of ``var_win``, seconds.
+    window_s : float or None
+        ω of ``var_win``, seconds; None (absent or ``"auto"``): derived from the demonstrations'
+        duration (:mod:`lfdpipe.windows`).
     scale_percentile : float
         Percentile of a variable's ``var_win`` values that normalises it.
     significance : float
@@ -296,7 +297,7 @@ class CriteriaConfig:
     """
 
     variables: tuple[str, ...] = ("position", "force")
-    window_s: float = 1.0
+    window_s: float | None = None
     scale_percentile: float = 99.0
     significance: float = 9.0
     max_sliding_share: float = 1.0 / 3.0
@@ -317,15 +318,32 @@ class CriteriaConfig:
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    """The ``[segment]`` section (see :mod:`lfdpipe.segment`); windows in seconds."""
+    """The ``[segment]`` section (see :mod:`lfdpipe.segment`).
 
-    frame_window_s: float = 2.0
-    variable_window_s: float = 3.0
-    min_state_s: float = 2.0
+    Attributes
+    ----------
+    frame_window_s, variable_window_s : float or None
+        ω1 and ω2: the sliding-majority windows of the frame and variable votes, s.
+    min_state_s : float or None
+        Shortest state, s, in every demonstration's own clock.
+        None (absent or ``"auto"``): derived from the aligned timeline (:mod:`lfdpipe.windows`).
+    frame_rule : str
+        ``"endpoint"``: a state's frame is the one in which the demonstrations' end points of the
+        state agree best; ``"vote"``: the frame voted over the state's last ω1 on the aligned clock.
+    join_handovers : bool
+        Join neighbouring states with the same variables unless the end effector rests between them.
+    """
+
+    frame_window_s: float | None = None
+    variable_window_s: float | None = None
+    min_state_s: float | None = None
+    frame_rule: str = "endpoint"
+    join_handovers: bool = True
 
     def to_dict(self) -> dict[str, Any]:
         return {"frame_window_s": self.frame_window_s, "variable_window_s": self.variable_window_s,
-                "min_state_s": self.min_state_s}
+                "min_state_s": self.min_state_s, "frame_rule": self.frame_rule,
+                "join_handovers": self.join_handovers}
 
 
 @dataclass(frozen=True)
@@ -508,6 +526,15 @@ class _Section:
             self.fail(f"{self.key(key)}: expected a list of strings, got {value!r}")
         return tuple(value)
 
+    def positive_or_auto(self, key: str) -> float | None:
+        """A positive number, or None when the key is absent or ``"auto"``."""
+        value = self.get(key, (float, str), None)
+        if value is None or value == "auto":
+            return None
+        if isinstance(value, str) or not value > 0:
+            self.fail(f"{self.key(key)}: expected a positive number of seconds or \"auto\", got {value!r}")
+        return value
+
     def sub(self, key: str) -> "_Section":
         return _Section(self.source, self.key(key), self.table.get(key, {}))
 
@@ -661,7 +688,7 @@ def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
     ratio = sec.get("min_axis_ratio", float, 1.0 / 9.0)
     if not 0 <= ratio <= 1:
         sec.fail(f"criteria.min_axis_ratio: expected a number in [0, 1] (0 disables), got {ratio!r}")
-    return CriteriaConfig(variables=variables, window_s=sec.positive("window_s", 1.0),
+    return CriteriaConfig(variables=variables, window_s=sec.positive_or_auto("window_s"),
                           scale_percentile=percentile, significance=sec.positive("significance", 9.0),
                           max_sliding_share=share, tool_frame=sec.get("tool_frame", bool, False),
                           min_axis_ratio=ratio)
@@ -669,10 +696,12 @@ def _parse_criteria(source: Path, table: Any) -> CriteriaConfig:
 
 def _parse_segment(source: Path, table: Any) -> SegmentConfig:
     sec = _Section(source, "segment", table)
-    sec.check_keys(["frame_window_s", "variable_window_s", "min_state_s"])
-    return SegmentConfig(frame_window_s=sec.positive("frame_window_s", 2.0),
-                         variable_window_s=sec.positive("variable_window_s", 3.0),
-                         min_state_s=sec.positive("min_state_s", 2.0))
+    sec.check_keys(["frame_window_s", "variable_window_s", "min_state_s", "frame_rule", "join_handovers"])
+    return SegmentConfig(frame_window_s=sec.positive_or_auto("frame_window_s"),
+                         variable_window_s=sec.positive_or_auto("variable_window_s"),
+                         min_state_s=sec.positive_or_auto("min_state_s"),
+                         frame_rule=sec.choice("frame_rule", ("endpoint", "vote"), "endpoint"),
+                         join_handovers=sec.get("join_handovers", bool, True))
 
 
 def _parse_fit(source: Path, table: Any) -> FitConfig:

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lfdpipe import windows
 from lfdpipe.config import CriteriaConfig
 from lfdpipe.frames import TOOL, demo_in_frames, frame_names
 from lfdpipe.rotations import rotation_from_wxyz
@@ -107,6 +108,22 @@ def noise_variance(x: np.ndarray) -> float:
     return float((1.4826 * mad) ** 2 / 2.0)
 
 
+CHI2_3_MEDIAN = 2.365973884375338  # median of a chi-square variable with 3 degrees of freedom
+
+
+def noise_trace(x: np.ndarray) -> float:
+    """Robust noise variance of a 3-vector signal, summed over its axes: ``x`` (3, N, T), unit².
+
+    From the squared norms of the first differences: for white noise of variance σ² per axis,
+    ``|ΔX|² = 2σ² χ²₃``, so ``3σ² = 3 · median |ΔX|² / (2 · median χ²₃)``. Norms do not change
+    under a constant rotation, so a frame that is a rigid transform of another gets the same
+    estimate (the per-axis MAD estimate does not), and a frame's significance test on the
+    trace does not depend on its orientation.
+    """
+    d = np.diff(x, axis=-1)
+    return float(3.0 * np.median((d * d).sum(axis=0)) / (2.0 * CHI2_3_MEDIAN))
+
+
 def signal_cube(demos: DemoSet, views: list[dict], frames: tuple[str, ...],
                 variables: tuple[str, ...]) -> np.ndarray:
     """Stack the aligned demos' variables per frame, shape (F, V, 3, N, T).
@@ -144,11 +161,14 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     views = [demo_in_frames(d, options.tool_frame) for d in demos]
     cube = signal_cube(demos, views, frames, options.variables)
     rate = demos.rate_hz
-    window = int(round(options.window_s * rate)) | 1
+    duration = (cube.shape[-1] - 1) / rate
+    window_s = windows.resolve(options.window_s, windows.base_window_s(duration), "criteria.window_s", duration)
+    window = int(round(window_s * rate)) | 1
     var_trial = cube.var(axis=3)                                   # (F, V, 3, T)
     var_win = windowed_variance(cube, window).mean(axis=3)         # (F, V, 3, T)
     noise = np.array([[[noise_variance(cube[f, v, a]) for a in range(3)]
                        for v in range(cube.shape[1])] for f in range(cube.shape[0])])
+    trace = np.array([[noise_trace(cube[f, v]) for v in range(cube.shape[1])] for f in range(cube.shape[0])])
     scale = np.array([np.percentile(var_win[:, v], options.scale_percentile) for v in range(cube.shape[1])])
     scale = np.where(scale > 0, scale, 1.0)
     vt_n = np.clip(var_trial / scale[None, :, None, None], 0.0, 1.0)
@@ -159,8 +179,29 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
         var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
         criterion=vw_n - vt_n, significant=significant(var_win, noise, options, tuple(options.variables)),
         scale=scale, noise_var=noise, window=window, options=options, sliding=sliding,
-        force_eligible=sliding <= options.max_sliding_share + 1e-12,
+        force_eligible=sliding <= options.max_sliding_share + 1e-12, noise_trace=trace,
+        speed=median_speed(demos),
     )
+
+
+SPEED_SPAN_S = 0.2  # s: the displacement over this span gives the speed (a tremor of ≥ 5 Hz cancels)
+
+
+def median_speed(demos: DemoSet, span_s: float = SPEED_SPAN_S) -> np.ndarray:
+    """Median over aligned demonstrations of the EE speed in base, shape (T,), m/s (aligned clock).
+
+    Each demo's speed is ``|p(t + h) − p(t − h)| / 2h`` with ``2h = span_s`` (clipped at the
+    ends): a hand tremor of a few millimetres at 8–12 Hz adds about 3 cm/s to a finite-difference
+    speed and would hide every pause; over one tremor period it cancels.
+    """
+    rate = demos.rate_hz
+    h = max(1, int(round(span_s * rate / 2)))
+    speeds = []
+    for d in demos:
+        n = d.n_steps
+        hi, lo = np.minimum(np.arange(n) + h, n - 1), np.maximum(np.arange(n) - h, 0)
+        speeds.append(np.linalg.norm(d.ee_pos[hi] - d.ee_pos[lo], axis=1) * rate / np.maximum(hi - lo, 1))
+    return np.median(speeds, axis=0)
 
 
 def significant(var_win: np.ndarray, noise: np.ndarray, options: CriteriaConfig,

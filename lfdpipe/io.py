@@ -241,8 +241,9 @@ def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str,
 
 def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any]) -> Path:
     """The criteria as a long table: ``t, frame, variable, axis, var_trial, var_win,
-    var_trial_n, var_win_n, criterion, significant, sliding, force_eligible`` (variances in
-    unit² of the variable; ``sliding`` and ``force_eligible`` depend on frame and axis only)."""
+    var_trial_n, var_win_n, criterion, significant, sliding, force_eligible, ee_speed`` (variances
+    in unit² of the variable; ``sliding`` and ``force_eligible`` depend on frame and axis only,
+    ``ee_speed`` (m/s) on ``t`` only; the per-frame noise traces are in the metadata)."""
     F, V, A, T = crit.criterion.shape
     grid = np.indices((F, V, A, T)).reshape(4, -1)
     columns = {
@@ -256,9 +257,10 @@ def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any
     # sliding share and force eligibility depend on frame and axis only; repeated per variable
     columns["sliding"] = np.broadcast_to(crit.sliding[:, None], (F, V, A, T)).reshape(-1)
     columns["force_eligible"] = np.broadcast_to(crit.force_eligible[:, None], (F, V, A, T)).reshape(-1)
+    columns["ee_speed"] = np.broadcast_to(crit.speed, (F, V, A, T)).reshape(-1)
     meta = {"schema": CRITERIA_SCHEMA, "frames": list(crit.frames), "variables": list(crit.variables),
             "scale": dict(zip(crit.variables, crit.scale.tolist())),
-            "noise_var": crit.noise_var.tolist(), "window": crit.window,
+            "noise_var": crit.noise_var.tolist(), "noise_trace": crit.noise_trace.tolist(), "window": crit.window,
             "options": crit.options.to_dict(), **provenance}
     return write_parquet(path, columns, meta)
 
@@ -280,5 +282,7 @@ def load_criteria(path: str | Path) -> Criteria:
                     sliding=sliding, force_eligible=eligible,
                     scale=np.array([meta["scale"][v] for v in variables]),
                     noise_var=np.array(meta["noise_var"]), window=meta["window"],
+                    noise_trace=np.array(meta["noise_trace"]) if "noise_trace" in meta else None,
+                    speed=cols["ee_speed"][:T].copy() if "ee_speed" in cols else None,
                     options=CriteriaConfig.from_dict(opts),
                     **cube)

@@ -318,6 +318,11 @@ class Criteria:
         Normalisation scale per variable, unit².
     noise_var : ndarray, shape (F, V, 3)
         Estimated noise variance per signal, unit².
+    noise_trace : ndarray, shape (F, V)
+        Estimated noise variance of each variable's 3-vector (the trace), unit²; invariant to a
+        constant rotation of the frame (see :func:`lfdpipe.criteria.noise_trace`).
+    speed : ndarray, shape (T,), m/s
+        Median over the demonstrations of the EE speed (base frame) on the aligned clock.
     window : int
         ω in samples (odd).
     options : CriteriaConfig
@@ -342,6 +347,14 @@ class Criteria:
     options: CriteriaConfig
     sliding: np.ndarray
     force_eligible: np.ndarray
+    noise_trace: np.ndarray | None = None
+    speed: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.noise_trace is None:  # artifacts written before the trace existed: the per-axis sum
+            object.__setattr__(self, "noise_trace", np.asarray(self.noise_var).sum(axis=-1))
+        if self.speed is None:  # no speed recorded: none known (no rest points)
+            object.__setattr__(self, "speed", np.zeros(np.asarray(self.t).size))
 
     def index(self, frame: str, variable: str, axis: str) -> tuple[int, int, int]:
         return self.frames.index(frame), self.variables.index(variable), AXES.index(axis)

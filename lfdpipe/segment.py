@@ -10,34 +10,59 @@ Decisions, and where they differ from the letter of the paper
 - **Frame score.** The paper takes, at each sample, the single largest
   criterion over all frames, variables and axes. That maximum depends on how a
   frame's axes happen to line up with the motion (the same contact force reads
-  larger on an axis it is aligned with). Here a frame scores the *sum* of the
-  criteria of its significant variables over all axes, which for a static frame
-  does not depend on its orientation: the frame is chosen for how consistent
-  across trials the task's variables are in it. Insignificant variables
-  (``criteria.significant``) add nothing.
+  larger on an axis it is aligned with). Here a frame scores, summed over its
+  variables, the criterion of each variable's whole 3-vector
+  (:func:`frame_criterion`: traces of the across-trial and in-window covariance,
+  normalised by the variable's scale and clipped to [0, 3]), counting only
+  variables that change beyond noise in that frame (:func:`frame_significant`,
+  also on traces). Traces do not change under a constant rotation, so a frame
+  that is a constant rigid transform of another (a grater bolted to the table
+  of a fixed robot) scores the same as it to float rounding; scores within
+  ``TIE_TOL`` tie, and ties go to the earlier frame. Per-axis clipping and
+  per-axis significance would break that tie and make the vote flip.
 - **Votes.** The paper votes in disjoint blocks ``t = 1 : ω : T``, which puts
   every boundary on a block edge. Here every sample gets the majority of the
   per-sample winners over a centred sliding window (ω1 = ``frame_window_s`` for
   the frame, ω2 = ``variable_window_s`` for the variables), so boundaries fall
   where the evidence changes. Ties go to the earlier label: ``base`` before the
   objects (in configuration order), ``position`` before ``force``. At the ends
-  the window is clipped.
-- **Variable of interest.** In the voted frame and for each axis, the variable
-  with the largest criterion among those that are significant at that sample
-  (force also has to be eligible there: ``criteria.force_eligible``, the
-  natural-constraint rule);
-  when none is significant (nothing changes on that axis), position — the
+  the window is clipped. Unset windows are derived from the data
+  (:mod:`lfdpipe.windows`).
+- **Variable of interest.** In a frame and for each axis, the variable with the
+  largest criterion among those that are significant at that sample (force also
+  has to be eligible there: ``criteria.force_eligible``, the natural-constraint
+  rule); when none is significant (nothing changes on that axis), position — the
   variable a compliant controller holds by default.
 - **No over-segmentation.** Boundaries are the union of frame and variable
-  changes. Then, while a state is shorter than ``min_state_s``, the shortest one
-  is merged into a neighbour: the one with the same variables on every axis if
-  there is one (the same motion continuing, e.g. a reach whose source frame
-  hands over to its target frame half-way), else the one with more axes in
-  common, else the longer one. States with identical constraints that end up
-  adjacent are joined.
-- **A state's frame** is the frame voted over its last ω1 seconds: the frame in
-  which its end point — the attractor the controller will aim at — is most
-  consistent (the paper encodes a motion in "the attractor's reference frame").
+  changes of the per-sample votes. Then, while a state is shorter than
+  ``min_state_s`` **in any demonstration's own seconds** (through the warping
+  maps; so every demo's boundaries strictly increase, each state at least
+  ``min_state_s`` long), the shortest one is merged into a neighbour: one it is
+  not separated from by a rest point if joining would move that neighbour's end
+  (a short approach after a reach joins what follows, not the reach whose
+  attractor it would move), else the one with the same variables on every axis,
+  else the one with more axes in common, else the longer one.
+- **Handovers** (``join_handovers``). Neighbouring states with the same variables
+  on every axis are one motion unless the end effector comes to rest between
+  them: a reach that starts from the same arm pose in every demonstration is
+  consistent in base at first and in its target's frame at the end, and the
+  vote hands over half-way; the paper encodes a reach in its target's frame. A
+  rest point is where the demonstrations' median speed (``criteria.speed``)
+  falls below ``REST_SHARE`` of the task's typical fast speed (its 95th
+  percentile) within half a criteria window of the boundary: an attractor was
+  reached there (a grasp between two reaches), and the boundary stays.
+- **A state's frame** (``frame_rule = "endpoint"``, the default) is the frame in
+  which the demonstrations' end points of the state agree best: the least trace
+  of the across-trial position covariance at the state's end point, which on the
+  aligned clock is every demo's own end of the state; the end point is the rest
+  near the state's end if there is one (a vote boundary can lag it). Each demo
+  thus counts with its own evidence, however much the alignment compressed the
+  state: a short final move to another object keeps that object's frame. The
+  ``tool`` frame has no fixed origin, so it is chosen only when it wins the votes
+  over most of the state (a force frame for an untracked surface). The state's
+  variables are then the majority over the state of the votes in that frame.
+  ``frame_rule = "vote"`` is the literal per-window decision: the frame voted
+  over the state's last ω1, with the variables as voted.
 - **λ** per axis is the mean over the state of ``C(x_d) − C(F_d)`` in the
   state's frame; the per-sample series stays in the criteria table for the
   stiffness model.
@@ -45,13 +70,15 @@ Decisions, and where they differ from the letter of the paper
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from lfdpipe import windows
 from lfdpipe.config import AXES, SegmentConfig
+from lfdpipe.frames import TOOL
 from lfdpipe.records import SEGMENTS_SCHEMA, Alignment, Criteria, Segmentation, State
 
 
@@ -67,18 +94,51 @@ def sliding_majority(labels: np.ndarray, n_classes: int, window: int) -> np.ndar
     return np.round(counts, 9).argmax(axis=1)
 
 
+CHI2_3_MEDIAN = 2.365973884375338  # median of a chi-square variable with 3 degrees of freedom
+TIE_TOL = 1e-9                      # scores closer than this tie (float noise of equal sums)
+REST_SHARE = 0.1                    # at rest: below this share of the task's typical fast speed
+
+
+def frame_criterion(crit: Criteria) -> np.ndarray:
+    """Per frame, variable and sample: the criterion of the variable's whole 3-vector, (F, V, T).
+
+    ``clip(Σ_a var_win / s, 0, 3) − clip(Σ_a var_trial / s, 0, 3)`` with the variable's scale
+    ``s``: traces of covariance matrices, so a frame that is a constant rigid transform of
+    another gets the same value (to float rounding), which per-axis clipping does not give.
+    """
+    scale = crit.scale[None, :, None]
+    return (np.clip(crit.var_win.sum(axis=2) / scale, 0.0, 3.0)
+            - np.clip(crit.var_trial.sum(axis=2) / scale, 0.0, 3.0))
+
+
+def frame_significant(crit: Criteria) -> np.ndarray:
+    """Where a variable's 3-vector changes beyond noise in a frame, bool (F, V, T).
+
+    ``Σ_a var_win > κ · noise_trace``: the trace analogue of the per-axis test, invariant to a
+    constant rotation of the frame.
+    """
+    return crit.var_win.sum(axis=2) > crit.options.significance * crit.noise_trace[..., None]
+
+
 def frame_scores(crit: Criteria) -> np.ndarray:
-    """Per frame and sample: sum of the criteria of its significant variables over all axes, (F, T)."""
-    return np.where(crit.significant, crit.criterion, 0.0).sum(axis=(1, 2))
+    """Per frame and sample: sum over its significant variables of :func:`frame_criterion`, (F, T)."""
+    return np.where(frame_significant(crit), frame_criterion(crit), 0.0).sum(axis=1)
+
+
+def first_best(scores: np.ndarray, axis: int = 0, lower_is_better: bool = False) -> np.ndarray:
+    """Index of the best score along ``axis``; scores within ``TIE_TOL`` of the best tie → the first."""
+    s = -scores if lower_is_better else scores
+    best = s.max(axis=axis, keepdims=True)
+    return np.argmax(s >= best - TIE_TOL * np.maximum(1.0, np.abs(best)), axis=axis)
 
 
 def vote_frames(crit: Criteria, window: int) -> np.ndarray:
     """Voted frame index per sample, shape (T,)."""
-    return sliding_majority(frame_scores(crit).argmax(axis=0), len(crit.frames), window)
+    return sliding_majority(first_best(frame_scores(crit)), len(crit.frames), window)
 
 
 def vote_variables(crit: Criteria, frame_label: np.ndarray, window: int) -> np.ndarray:
-    """Voted variable index per axis and sample in the voted frame, shape (3, T)."""
+    """Voted variable index per axis and sample in the given frame per sample, shape (3, T)."""
     T = crit.t.size
     cols = np.arange(T)
     c = crit.criterion[frame_label, :, :, cols]          # (T, V, 3)
@@ -108,24 +168,34 @@ class _Span:
         return self.end - self.start
 
 
-def merge_short(spans: list[_Span], min_len: int) -> list[_Span]:
-    """Merge spans shorter than ``min_len`` samples, shortest first (see module docstring).
+def merge_short(spans: list[_Span], min_len: float,
+                duration: Callable[[int, int], float] | None = None,
+                rest: Callable[[int], bool] | None = None) -> list[_Span]:
+    """Merge spans shorter than ``min_len``, shortest first (see module docstring).
 
-    A short span joins the neighbour with the same variables on every axis, else
-    the one with more axes in common, else the longer one, else the later one;
-    the merged span keeps that neighbour's variables.
+    ``duration(start, end)`` measures a span (default: its aligned samples; the segmenter passes
+    the shortest duration in any demonstration's own seconds). ``rest(b)`` says whether the end
+    effector is at rest at aligned sample ``b`` (default: never). A short span joins the
+    neighbour it is not separated from by a rest, else the one with the same variables on every
+    axis, else the one with more axes in common, else the longer one, else the later one; the
+    merged span keeps that neighbour's variables.
     """
+    measure = duration or (lambda a, b: float(b - a))
+    at_rest = rest or (lambda b: False)
     spans = [_Span(s.start, s.end, s.variables) for s in spans]
     while len(spans) > 1:
-        i = min(range(len(spans)), key=lambda k: (spans[k].length, k))
-        if spans[i].length >= min_len:
+        lengths = [measure(s.start, s.end) for s in spans]
+        i = min(range(len(spans)), key=lambda k: (lengths[k], k))
+        if lengths[i] >= min_len:
             break
         short = spans[i]
 
         def preference(j: int) -> tuple:
             other = spans[j]
             common = sum(p == q for p, q in zip(other.variables, short.variables))
-            return (other.variables == short.variables, common, other.length, j)
+            # joining the previous span moves its end (its attractor): not across a rest point
+            keeps_attractor = j > i or not at_rest(short.start)
+            return (keeps_attractor, other.variables == short.variables, common, lengths[j], j)
 
         j = max((k for k in (i - 1, i + 1) if 0 <= k < len(spans)), key=preference)
         lo, hi = min(i, j), max(i, j)
@@ -133,35 +203,148 @@ def merge_short(spans: list[_Span], min_len: int) -> list[_Span]:
     return spans
 
 
-def segment(crit: Criteria, options: SegmentConfig = SegmentConfig()) -> Segmentation:
-    """Algorithm 1 on the criteria of aligned demonstrations (see module docstring)."""
+def rest_points(speed: np.ndarray, half_window: int, share: float = REST_SHARE) -> Callable[[int], bool]:
+    """``rest(b)``: the end effector comes to rest within ``half_window`` samples of aligned sample ``b``.
+
+    ``speed`` (T,) is the demonstrations' median EE speed on the aligned clock. At rest means
+    below ``share`` of the task's typical fast speed, the 95th percentile of ``speed`` (an
+    attractor was reached there: a grasp, a drop, the end of one reach before the next). The
+    percentile, not the maximum, keeps one quick transfer from making every slow motion a rest.
+    """
+    peak = float(np.percentile(speed, 95)) if speed.size else 0.0
+
+    def rest(b: int) -> bool:
+        lo, hi = max(0, b - half_window), min(speed.size, b + half_window + 1)
+        return peak > 0 and float(speed[lo:hi].min()) < share * peak
+
+    return rest
+
+
+def join_handovers(spans: list[_Span], rest: Callable[[int], bool]) -> list[_Span]:
+    """Join neighbours with the same variables unless the end effector is at rest between them.
+
+    A frame change with the same variables on every axis in the middle of a motion is one motion
+    whose evidence hands over from where it starts to where it goes (a reach starting from the
+    same arm pose in every demo is consistent in base, then in its target's frame): one state,
+    encoded in its target's frame. It stays a boundary only at a rest point (``rest(b)``: an
+    attractor was reached there, e.g. a grasp between two reaches).
+    """
+    out: list[_Span] = []
+    for span in spans:
+        prev = out[-1] if out else None
+        if prev is not None and prev.variables == span.variables and not rest(span.start):
+            prev.end = span.end
+            continue
+        out.append(_Span(span.start, span.end, span.variables))
+    return out
+
+
+def end_point(crit: Criteria, span: _Span, rest: Callable[[int], bool]) -> int:
+    """The aligned sample of a state's end point: where it comes to rest near its end, else its last sample.
+
+    A boundary found by the votes can lag the rest that ends a reach by a fraction of the vote
+    window, when the end effector has already left for the next target; the attractor is the
+    rest: the sample of least speed within half a criteria window before or after the end.
+    """
+    last = span.end - 1
+    if not rest(span.end if span.end < crit.t.size else last):
+        return last
+    half = crit.window // 2
+    lo, hi = max(span.start, span.end - half), min(crit.t.size, span.end + half)
+    return lo + int(np.argmin(crit.speed[lo:hi]))
+
+
+def endpoint_spread(crit: Criteria, sample: int) -> np.ndarray:
+    """Per frame: Σ_a var_trial of position at aligned ``sample``, (F,), m².
+
+    An aligned sample is the same moment of the task in every demonstration, so at a state's end
+    point this is the spread across demonstrations of where the state ends (its attractor) in
+    each frame: the trace of a covariance, unchanged by a constant rigid transform of the frame.
+    """
+    return crit.var_trial[:, crit.variables.index("position"), :, sample].sum(axis=1)
+
+
+def state_frame(crit: Criteria, span: _Span, frame_label: np.ndarray, rule: str, vote_window: int,
+                rest: Callable[[int], bool] = lambda b: False) -> int:
+    """The frame of a state (see the module docstring): ``"endpoint"`` or ``"vote"``."""
+    if rule == "vote":
+        tail = frame_label[max(span.start, span.end - vote_window):span.end]
+        return int(np.bincount(tail, minlength=len(crit.frames)).argmax())
+    counts = np.bincount(frame_label[span.start:span.end], minlength=len(crit.frames))
+    if TOOL in crit.frames and counts.argmax() == crit.frames.index(TOOL):
+        return crit.frames.index(TOOL)  # the tool frame has no fixed origin: it is a force frame only
+    spread = endpoint_spread(crit, end_point(crit, span, rest))
+    fixed = [f for f, name in enumerate(crit.frames) if name != TOOL]
+    return fixed[int(first_best(spread[fixed], lower_is_better=True))]
+
+
+def state_variables(votes: np.ndarray, span: _Span, n_variables: int) -> tuple[int, ...]:
+    """Per axis, the variable voted on most of the state's samples (``votes`` (3, T)); ties → the lower index."""
+    return tuple(int(np.bincount(votes[a, span.start:span.end], minlength=n_variables).argmax()) for a in range(3))
+
+
+def resolve_options(options: SegmentConfig, crit: Criteria) -> SegmentConfig:
+    """``options`` with every unset window derived from the data (:mod:`lfdpipe.windows`).
+
+    ω is the criteria's own window (``crit.window`` samples), so the votes scale with the
+    variances they vote on.
+    """
+    duration = float(crit.t[-1] - crit.t[0])
+    omega = crit.window / crit.rate_hz
+    return replace(options, **{
+        key: windows.resolve(getattr(options, key), factor * omega, f"segment.{key}", duration)
+        for key, factor in (("frame_window_s", windows.FRAME_FACTOR), ("variable_window_s", windows.VARIABLE_FACTOR),
+                            ("min_state_s", windows.MIN_STATE_FACTOR))})
+
+
+def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
+            alignment: Alignment | None = None) -> Segmentation:
+    """Algorithm 1 on the criteria of aligned demonstrations (see module docstring).
+
+    ``alignment`` (the warping maps of the same demonstrations) makes ``min_state_s`` hold in
+    every demonstration's own seconds; without it, on the aligned clock.
+    """
     rate = crit.rate_hz
     T = crit.t.size
+    options = resolve_options(options, crit)
     w1 = max(1, int(round(options.frame_window_s * rate)))
     w2 = max(1, int(round(options.variable_window_s * rate)))
     frame_label = vote_frames(crit, w1)
     var_label = vote_variables(crit, frame_label, w2)
     keys = [(int(frame_label[t]), *map(int, var_label[:, t])) for t in range(T)]
-    spans = merge_short([_Span(a, b, keys[a][1:]) for a, b in _runs(keys)],
-                        max(1, int(round(options.min_state_s * rate))))
+    duration = _own_duration(alignment, T) if alignment is not None else (lambda a, b: (b - a) / rate)
+    rest = rest_points(crit.speed, crit.window // 2)
+    spans = merge_short([_Span(a, b, keys[a][1:]) for a, b in _runs(keys)], options.min_state_s, duration,
+                        rest if options.join_handovers else None)
+    if options.join_handovers:
+        spans = join_handovers(spans, rest)
 
-    def frame_of(span: _Span) -> int:
-        tail = frame_label[max(span.start, span.end - w1):span.end]
-        return int(np.bincount(tail, minlength=len(crit.frames)).argmax())
+    votes_in: dict[int, np.ndarray] = {}
 
-    # join neighbours that ended up with identical constraints
-    joined: list[_Span] = []
+    def decide(span: _Span) -> tuple[int, tuple[int, ...]]:
+        f = state_frame(crit, span, frame_label, options.frame_rule, w1, rest)
+        if options.frame_rule == "vote":
+            return f, span.variables
+        if f not in votes_in:  # the state's variables as voted in the state's own frame
+            votes_in[f] = vote_variables(crit, np.full(T, f), w2)
+        return f, state_variables(votes_in[f], span, len(crit.variables))
+
+    # decide every state's frame and variables; join neighbours that end up identical
+    joined: list[tuple[_Span, int]] = []
     for span in spans:
-        if joined and (frame_of(joined[-1]), joined[-1].variables) == (frame_of(span), span.variables):
-            joined[-1].end = span.end
-        else:
-            joined.append(span)
+        f, variables = decide(span)
+        if joined and (joined[-1][1], joined[-1][0].variables) == (f, variables):
+            prev = joined[-1][0]
+            merged = _Span(prev.start, span.end, variables)
+            joined[-1] = (merged, decide(merged)[0])
+            continue
+        joined.append((_Span(span.start, span.end, variables), f))
 
     pos = crit.variables.index("position") if "position" in crit.variables else None
     force = crit.variables.index("force") if "force" in crit.variables else None
     states = []
-    for k, span in enumerate(joined):
-        a, b, f = span.start, span.end, frame_of(span)
+    for k, (span, f) in enumerate(joined):
+        a, b = span.start, span.end
         variables = {ax: crit.variables[span.variables[i]] for i, ax in enumerate(AXES)}
         lam = {}
         for i, ax in enumerate(AXES):
@@ -174,6 +357,19 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig()) -> Segment
                             end=round(b / rate, 6), frame=crit.frames[f], variables=variables, lam=lam))
     return Segmentation(frames=crit.frames, variables=crit.variables, states=tuple(states),
                         frame_label=frame_label, variable_label=var_label, options=options)
+
+
+def _own_duration(alignment: Alignment, T: int) -> Callable[[int, int], float]:
+    """``duration(a, b)``: the shortest duration, s, of aligned samples [a, b) in any demo's own clock."""
+    maps = np.stack([np.asarray(m, dtype=np.float64) for m in alignment.index_maps.values()])  # (N, T)
+    # the own index at aligned boundary k (k = T: one sample past the last mapped one)
+    edges = np.concatenate([maps, maps[:, -1:] + 1.0], axis=1)
+    rate = alignment.rate_hz
+
+    def duration(a: int, b: int) -> float:
+        return float((edges[:, b] - edges[:, a]).min() / rate)
+
+    return duration
 
 
 def segments_document(seg: Segmentation, demo_boundaries_s: Mapping[str, list[float]],

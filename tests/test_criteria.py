@@ -59,7 +59,8 @@ def test_shapes_ranges_and_frames():
     assert crit.frames == ("base", "board") and crit.variables == ("position", "force")
     assert crit.criterion.shape == (2, 2, 3, 400)
     assert np.all(crit.criterion >= -1) and np.all(crit.criterion <= 1)
-    assert crit.window == 101
+    assert crit.window == int(round(3.99 / 14 * 100)) | 1        # derived: ω = min(1 s, D / 14), D = 3.99 s
+    assert compute_criteria(synthetic_demos(), CriteriaConfig(window_s=1.0)).window == 101  # set by hand
 
 
 def test_criteria_invariant_to_a_common_translation_of_all_data():
@@ -94,8 +95,8 @@ def test_axis_ratio_rule_drops_a_weak_side_force_but_keeps_the_pressing_axis():
                          ee_torque=d.ee_torque, objects=d.objects))
     demos = DemoSet(tuple(side))
     contact = (demos.demos[0].t > 2.6) & (demos.demos[0].t < 3.5)
-    off = compute_criteria(demos, CriteriaConfig(min_axis_ratio=0.0))
-    on = compute_criteria(demos, CriteriaConfig())                      # ρ = 1/9: std ratio 1/3
+    off = compute_criteria(demos, CriteriaConfig(min_axis_ratio=0.0, window_s=1.0))
+    on = compute_criteria(demos, CriteriaConfig(window_s=1.0))          # ρ = 1/9: std ratio 1/3
     assert off.series("significant", "board", "force", "y")[contact].all()
     assert not on.series("significant", "board", "force", "y")[contact].any()
     assert on.series("significant", "board", "force", "z")[contact].all()

@@ -26,7 +26,7 @@ def extract(cfg, task, n, seed):
     assert report.n_rejected == 0
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)
-    seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment)
+    seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment, alignment)
     bounds = demo_boundaries(seg, alignment)
     ev = evaluate({d.demo_id: (d.t, true_labels(d, cfg.evaluate), bounds[d.demo_id]) for d in demos}, 1.0)
     return seg, ev

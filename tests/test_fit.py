@@ -28,7 +28,7 @@ def build_inputs(tmp_path, n=6, seed=11):
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)
     crit = compute_criteria(alignment.aligned, cfg.criteria)
-    seg = segment(crit, cfg.segment)
+    seg = segment(crit, cfg.segment, alignment)
     doc = segments_document(seg, demo_boundaries(seg, alignment), provenance={})
     return cfg, demos, json.loads(json.dumps(doc)), alignment.aligned, crit
 

@@ -21,8 +21,8 @@ def test_segments_json_matches_golden(tmp_path, golden):
     generate(GRATING_TASK, cfg.ingest, n=6, seed=11, out_dir=cfg.pipeline.raw)
     assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     alignment = align_demos(load_demoset(cfg.pipeline.demos), cfg.align)
-    seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment)
-    doc = segments_document(seg, demo_boundaries(seg, alignment), provenance={"options": cfg.segment.to_dict()})
+    seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment, alignment)
+    doc = segments_document(seg, demo_boundaries(seg, alignment), provenance={"options": seg.options.to_dict()})
     golden("segments_grating_seed11", doc, tolerances={"boundaries_s": 1e-3, "start": 1e-3, "end": 1e-3,
                                                        "lambda": 1e-6})
 

@@ -22,6 +22,14 @@ def hand_criteria(T=1000, frames=("base", "a", "b")):
                 force_eligible=np.ones((F, 3, T), dtype=bool))
 
 
+def make_criteria(c):
+    """Criteria from a hand-made criterion: variances consistent with it (``var_win_n`` the
+    positive part, ``var_trial_n`` the negative part; unit scale), for the frame-level scores."""
+    crit = np.asarray(c["criterion"])
+    return Criteria(**{**c, "var_win": np.maximum(crit, 0.0), "var_trial": np.maximum(-crit, 0.0),
+                       "var_win_n": np.maximum(crit, 0.0), "var_trial_n": np.maximum(-crit, 0.0)})
+
+
 def test_sliding_majority_and_ties():
     labels = np.array([0] * 10 + [1] * 3 + [0] * 10)
     np.testing.assert_array_equal(sliding_majority(labels, 2, 7), np.zeros(23, dtype=int))
@@ -42,7 +50,7 @@ def test_frames_and_variables_give_three_states_with_lambda():
     c["criterion"][1, 0, :, :600] = 0.4          # frame a: position consistent and changing, first 6 s
     c["criterion"][1, 1, 2, 300:600] = 0.6       # ... and force on z from 3 s to 6 s
     c["criterion"][2, 0, :, 600:] = 0.4          # frame b afterwards
-    seg = segment(Criteria(**c), SegmentConfig())
+    seg = segment(make_criteria(c), SegmentConfig())
     got = [(s.frame, s.variables["x"], s.variables["z"], s.start, s.end) for s in seg.states]
     assert got == [("a", "position", "position", 0.0, 3.0), ("a", "position", "force", 3.0, 6.0),
                    ("b", "position", "position", 6.0, 10.0)]
@@ -58,10 +66,10 @@ def test_insignificant_force_never_wins_and_default_is_position():
     c["criterion"][1] = 0.3
     c["criterion"][1, 1] = 0.9                    # force looks best ...
     c["significant"][1, 1] = False               # ... but does not change beyond sensor noise
-    seg = segment(Criteria(**c), SegmentConfig())
+    seg = segment(make_criteria(c), SegmentConfig())
     assert len(seg.states) == 1 and set(seg.states[0].variables.values()) == {"position"}
     c["significant"][:] = False                  # nothing significant anywhere: position
-    assert set(segment(Criteria(**c), SegmentConfig()).states[0].variables.values()) == {"position"}
+    assert set(segment(make_criteria(c), SegmentConfig()).states[0].variables.values()) == {"position"}
 
 
 def test_force_is_not_chosen_along_a_sliding_axis():
@@ -70,7 +78,7 @@ def test_force_is_not_chosen_along_a_sliding_axis():
     c["criterion"][1, 1, 0] = 0.5                # friction along x: consistent and changing
     c["criterion"][1, 1, 2] = 0.5                # pressing along z
     c["force_eligible"][1, 0] = False            # but the tool slides along x
-    (state,) = segment(Criteria(**c), SegmentConfig()).states
+    (state,) = segment(make_criteria(c), SegmentConfig()).states
     assert state.frame == "a" and state.variables == {"x": "position", "y": "position", "z": "force"}
 
 
@@ -79,5 +87,5 @@ def test_short_excursions_do_not_create_states():
     c["criterion"][1, 0] = 0.4
     c["criterion"][2, 0, :, 400:470] = 0.9       # 0.7 s of frame b: shorter than the frame window
     c["criterion"][1, 1, 1, 700:850] = 0.8       # 1.5 s of force on y: shorter than min_state_s
-    seg = segment(Criteria(**c), SegmentConfig(min_state_s=2.0))
+    seg = segment(make_criteria(c), SegmentConfig(min_state_s=2.0))
     assert len(seg.states) == 1 and seg.states[0].frame == "a"
