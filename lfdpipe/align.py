@@ -42,7 +42,12 @@ How it works, and the choices behind it
    If a demo (or the reference) has no contact, or a piece would be shorter
    than 2 decimated samples, one DTW over the whole demo is used for all demos
    and a warning says why. With ``reference = "dba"`` there are no reference
-   anchors, and one DTW is used.
+   anchors, and one DTW is used. Position-only data (no force group) has no
+   contact information at all: one DTW, with an info message, not a warning.
+6. **Variables that exist.** The force-based features (``force``, ``tool_force``,
+   ``torque``) need the force (torque) group of the data contract; on data
+   without it they are dropped with an info message, so the default features
+   work on position-only recordings. If no feature is left, it is an error.
 5. **Warping map.** From each DTW path, every reference sample ``j`` gets the
    mean demo index of the samples paired with it; this map is made
    non-decreasing, interpolated to full rate, and the demo is resampled at those
@@ -70,10 +75,41 @@ from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continu
 log = logging.getLogger(__name__)
 
 FEATURES = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
+# The variable group each feature needs (features not listed need only the pose).
+FEATURE_GROUPS = {"force": "force", "tool_force": "force", "torque": "torque"}
+
+
+def available_features(demos: DemoSet, features: tuple[str, ...]) -> tuple[str, ...]:
+    """The features of ``features`` the demos' variable groups allow (dropped ones logged at info).
+
+    Raises
+    ------
+    InputError
+        When none is left.
+    """
+    groups = demos.variable_groups
+    keep = tuple(f for f in features if FEATURE_GROUPS.get(f, "pose") in groups)
+    dropped = [f for f in features if f not in keep]
+    if dropped:
+        log.info("align: features %s dropped: the data has no %s (variable groups %s)", dropped,
+                 "/".join(sorted({FEATURE_GROUPS[f] for f in dropped})), list(groups))
+    if not keep:
+        raise InputError(demos.source, f"align.features: none of {list(features)} exists in this data (variable"
+                                       f" groups {list(groups)}); use object_position, frame_position or position")
+    return keep
 
 
 def demo_features(demo: Demo, features: tuple[str, ...]) -> list[np.ndarray]:
-    """The DTW feature groups of one demo, each shape (n, 3), not yet scaled."""
+    """The DTW feature groups of one demo, each shape (n, 3), not yet scaled.
+
+    A force-based feature on a demo without that variable group is an ``InputError``
+    (:func:`available_features` filters them first).
+    """
+    for name in features:
+        group = FEATURE_GROUPS.get(name)
+        if group is not None and group not in demo.variable_groups:
+            raise InputError(demo.demo_id, f"align feature {name!r} needs the {group} group, which this"
+                                           f" demonstration does not have")
     groups: list[np.ndarray] = []
     views = None
     for name in features:
@@ -232,8 +268,9 @@ def warp_demo(demo: Demo, index_map: np.ndarray, rate_hz: float) -> Demo:
     meta["aligned"] = True
     return Demo(
         demo_id=demo.demo_id, t=np.arange(index_map.size) / rate_hz,
-        ee_pos=lin(demo.ee_pos), ee_quat=quat(demo.ee_quat), ee_force=lin(demo.ee_force),
-        ee_torque=lin(demo.ee_torque),
+        ee_pos=lin(demo.ee_pos), ee_quat=quat(demo.ee_quat),
+        ee_force=None if demo.ee_force is None else lin(demo.ee_force),
+        ee_torque=None if demo.ee_torque is None else lin(demo.ee_torque),
         objects={n: ObjectTrack(pos=lin(o.pos), quat=quat(o.quat)) for n, o in demo.objects.items()},
         meta=meta,
     )
@@ -275,7 +312,8 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
         raise InputError(demos.source, f"alignment needs at least 2 demonstrations, got {len(demos)}")
     rate = demos.rate_hz
     factor = max(1, int(round(rate / options.dtw_rate_hz)))
-    feats_full = scale_groups([demo_features(d, options.features) for d in demos])
+    features = available_features(demos, options.features)
+    feats_full = scale_groups([demo_features(d, features) for d in demos])
     coarse_idx = []
     for d in demos:
         idx = np.arange(0, d.n_steps, factor)
@@ -283,7 +321,10 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
     feats = [decimate(f, factor) for f in feats_full]
 
     anchors: dict[str, tuple[int, int]] = {}
-    if options.anchors == "contact" and options.reference != "dba":
+    if options.anchors == "contact" and not demos.has_force:
+        log.info("align: no contact anchors: the data has no force (position-only), so no contact"
+                 " information; one DTW over every whole demo")
+    elif options.anchors == "contact" and options.reference != "dba":
         anchors, why = contact_anchors(demos, coarse_idx, options.contact_fraction)
         if not anchors:
             log.warning("align: no contact anchors (%s); one DTW over every whole demo", why)

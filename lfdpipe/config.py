@@ -24,6 +24,10 @@ from lfdpipe.errors import ConfigError
 AXES = ("x", "y", "z")
 QUAT_COMPONENTS = ("w", "x", "y", "z")
 
+# Variable groups of the data contract: the EE pose is always there, force and torque are optional
+# (torque only with force). See docs/data-contract.md.
+VARIABLE_GROUPS = ("pose", "force", "torque")
+
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 # Names an object may not take: they would collide with end-effector columns or frame names.
 _RESERVED_OBJECT_NAMES = {"ee", "base", "t"}
@@ -98,17 +102,37 @@ class PipelinePaths:
 
 @dataclass(frozen=True)
 class EeConfig:
-    """Where the end-effector pose and wrench come from.
+    """Where the end-effector pose and wrench come from, and which variable groups a recording has.
 
-    ``pose_topic`` and ``wrench_topic`` are required to ingest MCAP recordings
-    and unused for CSV. ``wrench_frame`` says how the recorded wrench is
-    expressed: ``"base"`` keeps it, ``"ee"`` (sensor/tool frame) rotates force
-    and torque into the base frame with the EE orientation at each sample.
+    ``pose_topic`` is required to ingest MCAP recordings, and ``wrench_topic`` too when
+    ``force`` is true; both are unused for CSV. ``wrench_frame`` says how the recorded wrench
+    is expressed: ``"base"`` keeps it, ``"ee"`` (sensor/tool frame) rotates force and torque
+    into the base frame with the EE orientation at each sample.
+
+    ``force`` and ``torque`` declare the optional variable groups of the recordings (the pose
+    is always required): ``force = false`` is a position-only recording (no wrench is read,
+    no force columns are written); ``torque = false`` with ``force = true`` is a force-only
+    one (a 3-axis load cell: the torque of the wrench is not read). Torque without force is
+    refused. ``torque`` defaults to ``force`` (``None`` here resolves to it).
     """
 
     pose_topic: str | None = None
     wrench_topic: str | None = None
     wrench_frame: str = "base"
+    force: bool = True
+    torque: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.torque is None:
+            object.__setattr__(self, "torque", self.force)
+        if self.torque and not self.force:
+            raise ConfigError(None, "ingest.ee: torque = true needs force = true (torque-only recordings are"
+                                    " not supported; set torque = false for a position-only recording)")
+
+    @property
+    def variable_groups(self) -> tuple[str, ...]:
+        """The contract's variable groups these recordings carry, e.g. ``("pose", "force")``."""
+        return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, self.force, self.torque)) if on)
 
 
 @dataclass(frozen=True)
@@ -207,6 +231,8 @@ class IngestConfig:
                 "pose_topic": self.ee.pose_topic,
                 "wrench_topic": self.ee.wrench_topic,
                 "wrench_frame": self.ee.wrench_frame,
+                "force": self.ee.force,
+                "torque": self.ee.torque,
             },
             "objects": {
                 o.name: {"topic": o.topic, "child_frame": o.child_frame} for o in self.objects
@@ -426,13 +452,37 @@ class PipelineConfig:
     fit: FitConfig = field(default_factory=lambda: FitConfig())
 
 
-def contract_fields(object_names: tuple[str, ...] | list[str]) -> list[str]:
-    """Column names of the demonstration data contract, in canonical order (``t`` first)."""
+def check_groups(groups: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """Variable groups in canonical order; ``ValueError`` unless pose is among them and torque has force."""
+    unknown = [g for g in groups if g not in VARIABLE_GROUPS]
+    if unknown:
+        raise ValueError(f"unknown variable group {unknown[0]!r} (expected some of {', '.join(VARIABLE_GROUPS)})")
+    if "pose" not in groups:
+        raise ValueError("variable groups must include 'pose' (the EE pose is always required)")
+    if "torque" in groups and "force" not in groups:
+        raise ValueError("variable group 'torque' needs 'force' (torque-only recordings are not supported)")
+    return tuple(g for g in VARIABLE_GROUPS if g in groups)
+
+
+def group_fields(group: str) -> list[str]:
+    """The EE columns of one variable group (``"pose"``, ``"force"`` or ``"torque"``)."""
+    if group == "pose":
+        return [f"ee_pos_{a}" for a in AXES] + [f"ee_quat_{c}" for c in QUAT_COMPONENTS]
+    if group in ("force", "torque"):
+        return [f"ee_{group}_{a}" for a in AXES]
+    raise ValueError(f"unknown variable group {group!r} (expected one of {', '.join(VARIABLE_GROUPS)})")
+
+
+def contract_fields(object_names: tuple[str, ...] | list[str],
+                    groups: tuple[str, ...] | list[str] = VARIABLE_GROUPS) -> list[str]:
+    """Column names of the demonstration data contract, in canonical order (``t`` first).
+
+    ``groups`` are the variable groups present (:data:`VARIABLE_GROUPS` by default): the columns
+    of an absent group (force, torque) are left out.
+    """
     cols = ["t"]
-    cols += [f"ee_pos_{a}" for a in AXES]
-    cols += [f"ee_quat_{c}" for c in QUAT_COMPONENTS]
-    cols += [f"ee_force_{a}" for a in AXES]
-    cols += [f"ee_torque_{a}" for a in AXES]
+    for group in check_groups(groups):
+        cols += group_fields(group)
     for name in object_names:
         cols += [f"{name}_pos_{a}" for a in AXES]
         cols += [f"{name}_quat_{c}" for c in QUAT_COMPONENTS]
@@ -541,11 +591,18 @@ def _parse_ingest(source: Path, table: Any) -> IngestConfig:
                     "lowpass_cutoff_ratio", "lowpass_order", "ee", "objects", "csv"])
 
     ee_sec = sec.sub("ee")
-    ee_sec.check_keys(["pose_topic", "wrench_topic", "wrench_frame"])
+    ee_sec.check_keys(["pose_topic", "wrench_topic", "wrench_frame", "force", "torque"])
+    has_force = ee_sec.get("force", bool, True)
+    has_torque = ee_sec.get("torque", bool, has_force)
+    if has_torque and not has_force:
+        ee_sec.fail("ingest.ee.torque: torque = true needs force = true (torque-only recordings are not"
+                    " supported; for a position-only recording set force = false and leave torque out)")
     ee = EeConfig(
         pose_topic=ee_sec.get("pose_topic", str),
         wrench_topic=ee_sec.get("wrench_topic", str),
         wrench_frame=ee_sec.choice("wrench_frame", ("base", "ee"), "base"),
+        force=has_force,
+        torque=has_torque,
     )
 
     objects_sec = sec.sub("objects")
@@ -576,6 +633,11 @@ def _parse_ingest(source: Path, table: Any) -> IngestConfig:
                 f" {list(object_names)})" + _did_you_mean(k, valid_fields)
             )
         columns[k] = columns_sec.get(k, str)
+    for group in ("force", "torque"):
+        mapped = [k for k in group_fields(group) if k in columns]
+        if mapped and group not in ee.variable_groups:
+            csv_sec.fail(f"[ingest.csv.columns] {mapped[0]} is mapped, but [ingest.ee] {group} = false"
+                         f" (remove the mapping, or set {group} = true if the recordings have {group})")
     csv = CsvConfig(
         time_column=csv_sec.get("time_column", str, "t"),
         time_scale=csv_sec.positive("time_scale", 1.0),

@@ -49,11 +49,17 @@ Choices the paper leaves open
   the isotropic share of three axes: an axis carrying more than its share of
   the in-contact motion is a sliding direction); with no in-contact motion,
   every axis is eligible. ``max_sliding_share = 1`` turns the rule off (the
-  paper's criterion alone).
+  paper's criterion alone). Without force (position-only data) nothing is known
+  to be in contact: ``sliding`` is 0 and every axis is eligible.
+- **Variables that exist.** The criteria are computed for the configured
+  variables that the data has (force and torque are optional variable groups,
+  :mod:`lfdpipe.records`); the others are dropped with an info message, and
+  ``Criteria.variables`` lists the ones computed.
 """
 
 from __future__ import annotations
 
+import logging
 
 import numpy as np
 
@@ -62,7 +68,21 @@ from lfdpipe.frames import TOOL, demo_in_frames, frame_names
 from lfdpipe.rotations import rotation_from_wxyz
 from lfdpipe.records import Criteria, DemoSet
 
+log = logging.getLogger(__name__)
+
 VARIABLES = ("position", "force", "torque", "velocity")
+# The variable group of the data contract each variable needs (position and velocity: the pose).
+VARIABLE_GROUP = {"position": "pose", "velocity": "pose", "force": "force", "torque": "torque"}
+
+
+def effective_variables(demos: DemoSet, variables: tuple[str, ...]) -> tuple[str, ...]:
+    """The configured ``variables`` that the demos' variable groups hold (the dropped ones logged at info)."""
+    keep = tuple(v for v in variables if VARIABLE_GROUP[v] in demos.variable_groups)
+    dropped = [v for v in variables if v not in keep]
+    if dropped:
+        log.info("criteria: variables %s dropped: the data has no %s (variable groups %s)", dropped,
+                 "/".join(dropped), list(demos.variable_groups))
+    return keep
 
 
 def window_sum(x: np.ndarray, window: int) -> np.ndarray:
@@ -140,9 +160,10 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     for v in options.variables:
         if v not in VARIABLES:
             raise ValueError(f"criteria.variables: unknown variable {v!r} (expected one of {VARIABLES})")
+    variables = effective_variables(demos, tuple(options.variables))
     frames = frame_names(demos.object_names, options.tool_frame)
     views = [demo_in_frames(d, options.tool_frame) for d in demos]
-    cube = signal_cube(demos, views, frames, options.variables)
+    cube = signal_cube(demos, views, frames, variables)
     rate = demos.rate_hz
     window = int(round(options.window_s * rate)) | 1
     var_trial = cube.var(axis=3)                                   # (F, V, 3, T)
@@ -155,9 +176,9 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
     vw_n = np.clip(var_win / scale[None, :, None, None], 0.0, 1.0)
     sliding = sliding_share(demos, views, frames, window, options.significance)
     return Criteria(
-        t=demos.demos[0].t.copy(), frames=frames, variables=tuple(options.variables),
+        t=demos.demos[0].t.copy(), frames=frames, variables=variables,
         var_trial=var_trial, var_win=var_win, var_trial_n=vt_n, var_win_n=vw_n,
-        criterion=vw_n - vt_n, significant=significant(var_win, noise, options, tuple(options.variables)),
+        criterion=vw_n - vt_n, significant=significant(var_win, noise, options, variables),
         scale=scale, noise_var=noise, window=window, options=options, sliding=sliding,
         force_eligible=sliding <= options.max_sliding_share + 1e-12,
     )
@@ -183,8 +204,10 @@ def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], wi
     """Share of the in-contact EE motion along each axis of each frame, shape (F, 3, T), in [0, 1].
 
     See the module docstring (natural constraints). Samples with no in-contact
-    motion in the window get 0 (no evidence of sliding).
+    motion in the window get 0 (no evidence of sliding); so does everything without force.
     """
+    if not demos.has_force:  # position-only: no contact information, so no sliding evidence
+        return np.zeros((len(frames), 3, demos.demos[0].n_steps))
     dt = 1.0 / demos.rate_hz
     force = np.stack([d.ee_force for d in demos])                     # (N, T, 3), base frame
     noise = np.mean([noise_variance(force[:, :, a]) for a in range(3)])

@@ -41,6 +41,10 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   arm away from its attractor). Eq. 7 multiplies K by λ itself, which is negative wherever
   force matters and at the start of every reach: the map keeps its order and makes it a
   stiffness.
+- **Position-only data** (no force group, :mod:`lfdpipe.records`). There is no contact
+  information: contact detection is skipped, every state is one ``reach`` leg, and no state
+  has a force profile (the segmenter cannot choose force without it). λ is ``C(x_d)`` (the
+  force term counts as 0, as in :mod:`lfdpipe.segment`).
 - **Exit.** ``passes`` for a repeated-pass state, else ``attractor``; a timeout of
   ``timeout_factor`` times the longest demonstrated duration.
 - **Leg done.** A leg's attractor counts as reached within ``tolerance_m`` (per axis) and
@@ -189,6 +193,8 @@ def _stiffness_samples(crit: Criteria, aligned_views: list[dict], frame: str, a:
     """Aligned positions in ``frame`` (N·n, 3) and λ (N·n, 3) over aligned samples [a, b).
 
     ``aligned_views[i]`` is :func:`~lfdpipe.frames.demo_in_frames` of aligned demo ``i``.
+    λ = C(x_d) − C(F_d), the force term 0 when force is not among the criteria's variables
+    (the rule of :func:`lfdpipe.segment.segment`).
     """
     f = crit.frames.index(frame)
     pos_c = crit.criterion[f, crit.variables.index("position"), :, a:b]
@@ -225,7 +231,9 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
     tool = TOOL in crit.frames
     views = {d.demo_id: demo_in_frames(d, tool) for d in demos}
     aligned_views = [demo_in_frames(d, tool) for d in aligned]
-    contacts_all = {d.demo_id: contact_intervals(contact_mask(d.ee_force, rate)) for d in demos}
+    # contact needs force: position-only demonstrations have no contacts (every state a reach)
+    contacts_all = {d.demo_id: contact_intervals(contact_mask(d.ee_force, rate)) if d.has_force else []
+                    for d in demos}
     states: list[S.State] = []
     for k, st in enumerate(segments["states"]):
         frame = st["frame"]
@@ -233,6 +241,9 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             raise InputError("segments.json", f"states[{k}].frame: {frame!r} is not one of {list(crit.frames)}")
         variables = S.AxisVariables(**{a: st["variables"][a] for a in AXES})
         force_axes = [a for a in AXES if st["variables"][a] == "force"]
+        if force_axes and not demos.has_force:
+            raise InputError("segments.json", f"states[{k}].variables: force on {', '.join(force_axes)}, but the"
+                                              f" demonstrations have no force (re-run criteria and segment)")
         spans_k = {i: spans[i][k] for i in demos.ids}
         contacts = [[(max(s, a), min(e, b)) for s, e in contacts_all[i] if s < b and e > a]
                     for i, (a, b) in spans_k.items()]
@@ -250,7 +261,8 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                 contact_pos += [np.column_stack([v.pos[s:e], v.force[s:e]]) for s, e in cs]
             else:
                 pieces["reach"].append(piece(a, b))
-                contact_pos.append(np.column_stack([v.pos[a:b], v.force[a:b]]))
+                if force_axes:
+                    contact_pos.append(np.column_stack([v.pos[a:b], v.force[a:b]]))
         legs = []
         for name, ps in pieces.items():
             ps = [p for p in ps if p.pos.shape[0] >= 3]
@@ -272,7 +284,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                               tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),
                               settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6)))
             report.seconds[f"state {k} {name} motion"] = time.perf_counter() - start
-        samples = np.vstack(contact_pos)
+        samples = np.vstack(contact_pos) if force_axes else np.zeros((0, 6))
         forces = []
         for a in force_axes:
             start = time.perf_counter()

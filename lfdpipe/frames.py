@@ -10,6 +10,9 @@ the EE variables in the object frame are
 
 The base frame ``RF_0`` is named ``"base"``; its variables are the recorded ones.
 
+A variable group the demonstration lacks (force in a position-only recording, torque in a
+position-only or force-only one; :mod:`lfdpipe.records`) is ``None`` in every frame.
+
 The optional ``"tool"`` frame (an extension, for tasks on an untracked surface)
 has the end effector's own orientation at each sample and the base origin:
 ``F^tool = R_eeᵀ F`` is the wrench as the wrist sensor sees it, the same pressing
@@ -38,38 +41,43 @@ class FrameView:
     ----------
     pos : ndarray, shape (n, 3), m
     quat : ndarray, shape (n, 4), (w, x, y, z)
-    force : ndarray, shape (n, 3), N
-    torque : ndarray, shape (n, 3), N·m
+    force : ndarray, shape (n, 3), N, or None when the demo has no force
+    torque : ndarray, shape (n, 3), N·m, or None when the demo has no torque
     """
 
     pos: np.ndarray
     quat: np.ndarray
-    force: np.ndarray
-    torque: np.ndarray
+    force: np.ndarray | None
+    torque: np.ndarray | None
 
     def variable(self, name: str) -> np.ndarray:
-        """``"position"``, ``"force"`` or ``"torque"``, shape (n, 3)."""
-        if name == "position":
-            return self.pos
-        if name == "force":
-            return self.force
-        if name == "torque":
-            return self.torque
-        raise KeyError(name)
+        """``"position"``, ``"force"`` or ``"torque"``, shape (n, 3).
+
+        Raises ``KeyError`` for an unknown name or a variable the demo does not have.
+        """
+        value = {"position": self.pos, "force": self.force, "torque": self.torque}.get(name)
+        if value is None:
+            raise KeyError(f"{name!r} is not a variable of this demonstration (an absent variable group?)")
+        return value
+
+
+def _apply(rot, x: np.ndarray | None) -> np.ndarray | None:
+    """``rot.apply(x)`` for a present variable, None for an absent one."""
+    return None if x is None else rot.apply(np.array(x, dtype=np.float64))
 
 
 def to_frame(obj_pos: np.ndarray, obj_quat: np.ndarray, ee_pos: np.ndarray, ee_quat: np.ndarray,
-             force: np.ndarray, torque: np.ndarray) -> FrameView:
+             force: np.ndarray | None, torque: np.ndarray | None) -> FrameView:
     """Express EE pose and wrench (base frame) in an object frame (see module docstring).
 
-    All inputs have shape (n, 3) or (n, 4) and are per-sample.
+    All inputs have shape (n, 3) or (n, 4) and are per-sample; ``force`` and ``torque`` may be
+    None (absent variable groups), and are then None in the view.
     """
     rot_o = rotation_from_wxyz(obj_quat)
     inv = rot_o.inv()
     pos = inv.apply(np.asarray(ee_pos, dtype=np.float64) - obj_pos)
     quat = sign_continuous(rotation_to_wxyz(inv * rotation_from_wxyz(ee_quat)))
-    return FrameView(pos=pos, quat=quat, force=inv.apply(np.array(force, dtype=np.float64)),
-                     torque=inv.apply(np.array(torque, dtype=np.float64)))
+    return FrameView(pos=pos, quat=quat, force=_apply(inv, force), torque=_apply(inv, torque))
 
 
 def from_frame(obj_pos: np.ndarray, obj_quat: np.ndarray, view: FrameView) -> FrameView:
@@ -77,8 +85,7 @@ def from_frame(obj_pos: np.ndarray, obj_quat: np.ndarray, view: FrameView) -> Fr
     rot_o = rotation_from_wxyz(obj_quat)
     pos = rot_o.apply(np.array(view.pos, dtype=np.float64)) + obj_pos
     quat = sign_continuous(rotation_to_wxyz(rot_o * rotation_from_wxyz(view.quat)))
-    return FrameView(pos=pos, quat=quat, force=rot_o.apply(np.array(view.force, dtype=np.float64)),
-                     torque=rot_o.apply(np.array(view.torque, dtype=np.float64)))
+    return FrameView(pos=pos, quat=quat, force=_apply(rot_o, view.force), torque=_apply(rot_o, view.torque))
 
 
 def frame_names(object_names: tuple[str, ...] | list[str], tool: bool = False) -> tuple[str, ...]:
@@ -90,7 +97,7 @@ def tool_view(demo: Demo) -> FrameView:
     """EE variables in the tool frame (see module docstring)."""
     inv = rotation_from_wxyz(demo.ee_quat).inv()
     return FrameView(pos=inv.apply(np.array(demo.ee_pos)), quat=np.tile([1.0, 0.0, 0.0, 0.0], (demo.n_steps, 1)),
-                     force=inv.apply(np.array(demo.ee_force)), torque=inv.apply(np.array(demo.ee_torque)))
+                     force=_apply(inv, demo.ee_force), torque=_apply(inv, demo.ee_torque))
 
 
 def demo_in_frames(demo: Demo, tool: bool = False) -> dict[str, FrameView]:

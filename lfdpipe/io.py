@@ -129,17 +129,23 @@ def save_demo(path: str | Path, demo: Demo) -> Path:
     meta["schema"] = DEMO_SCHEMA
     meta["demo_id"] = demo.demo_id
     meta["objects"] = list(demo.object_names)
+    meta["variable_groups"] = list(demo.variable_groups)
     return write_parquet(path, demo.columns(), meta)
 
 
 def load_demo(path: str | Path) -> Demo:
-    """Read one demo written by :func:`save_demo`; contract violations name the file."""
+    """Read one demo written by :func:`save_demo`; contract violations name the file.
+
+    The variable groups come from the metadata (``variable_groups``); a file without that key
+    (written before the groups were optional) is read with the groups its columns hold.
+    """
     path = Path(path)
     cols, meta = read_parquet(path)
     if meta.get("schema") != DEMO_SCHEMA:
         raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {DEMO_SCHEMA!r}")
     try:
-        return Demo.from_columns(meta["demo_id"], cols, meta.get("objects", []), meta)
+        return Demo.from_columns(meta["demo_id"], cols, meta.get("objects", []), meta,
+                                 groups=meta.get("variable_groups"))
     except InputError as exc:
         raise InputError(path, exc.message) from None
 
@@ -221,6 +227,7 @@ def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str,
 
     Columns: ``demo_id``, ``frame``, ``t``, ``pos_{x,y,z}`` (m), ``quat_{w,x,y,z}``,
     ``force_{x,y,z}`` (N), ``torque_{x,y,z}`` (N·m), all in that frame; ``tool`` adds the tool frame.
+    The force and torque columns are left out when the demos lack those variable groups.
     """
     from lfdpipe.frames import demo_in_frames
 
@@ -231,12 +238,15 @@ def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str,
                      "frame": np.full(demo.n_steps, frame, dtype=object), "t": demo.t}
             for name, arr, comps in (("pos", view.pos, AXES), ("quat", view.quat, QUAT_COMPONENTS),
                                      ("force", view.force, AXES), ("torque", view.torque, AXES)):
+                if arr is None:  # an absent variable group (position-only or force-only data)
+                    continue
                 for j, c in enumerate(comps):
                     block[f"{name}_{c}"] = arr[:, j]
             for k, v in block.items():
                 parts.setdefault(k, []).append(v)
     columns = {k: np.concatenate(v) for k, v in parts.items()}
-    return write_parquet(path, columns, {"schema": FRAMES_SCHEMA, **provenance})
+    return write_parquet(path, columns, {"schema": FRAMES_SCHEMA, "variable_groups": list(demos.variable_groups),
+                                         **provenance})
 
 
 def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any]) -> Path:

@@ -10,8 +10,21 @@ Notation used throughout lfdpipe
   (MuJoCo's order), sign-continuous along a demonstration (consecutive samples
   have a non-negative dot product) with ``w >= 0`` at the first sample.
 
+Variable groups
+---------------
+The contract's end-effector variables come in groups (:data:`lfdpipe.config.VARIABLE_GROUPS`):
+``"pose"`` (position and orientation) is always present; ``"force"`` and ``"torque"`` are
+optional, and torque needs force. A recording without a force sensor is *position-only*
+(groups ``("pose",)``), one with a 3-axis load cell is *force-only* (``("pose", "force")``).
+An absent group is ``None`` on the record (``Demo.ee_force``, ``Demo.ee_torque``), never
+zero-filled: zeros would read as "no contact" where the truth is "not measured".
+``Demo.variable_groups``, ``Demo.has_force`` and ``Demo.has_torque`` say which are there; a
+:class:`DemoSet` requires every demo to have the same groups.
+
 The on-disk form of a :class:`Demo` is one Parquet file whose columns are
-:func:`lfdpipe.config.contract_fields` (see ``docs/data-contract.md``).
+:func:`lfdpipe.config.contract_fields` of its objects and groups (the columns of an absent
+group are simply not there), with the groups in the file metadata (``variable_groups``;
+see ``docs/data-contract.md``).
 """
 
 from __future__ import annotations
@@ -22,8 +35,8 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
-from lfdpipe.config import (AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig,
-                            contract_fields)
+from lfdpipe.config import (AXES, QUAT_COMPONENTS, VARIABLE_GROUPS, AlignConfig, CriteriaConfig, SegmentConfig,
+                            check_groups, contract_fields, group_fields)
 from lfdpipe.errors import InputError
 
 DEMO_SCHEMA = "lfdpipe.demo/1"
@@ -86,10 +99,11 @@ class Demo:
         End-effector position, metres, base frame.
     ee_quat : ndarray, shape (n, 4)
         End-effector orientation ``(w, x, y, z)``, base frame.
-    ee_force : ndarray, shape (n, 3)
-        Force at the end effector, newtons, base frame.
-    ee_torque : ndarray, shape (n, 3)
-        Torque at the end effector (about the sensor origin), newton-metres, base frame.
+    ee_force : ndarray, shape (n, 3), or None
+        Force at the end effector, newtons, base frame; None in a position-only recording.
+    ee_torque : ndarray, shape (n, 3), or None
+        Torque at the end effector (about the sensor origin), newton-metres, base frame; None
+        when the recording has no torque (position-only or force-only). Needs ``ee_force``.
     objects : Mapping[str, ObjectTrack]
         Tracked objects by name, in configuration order.
     meta : Mapping[str, Any]
@@ -105,8 +119,8 @@ class Demo:
     t: np.ndarray
     ee_pos: np.ndarray
     ee_quat: np.ndarray
-    ee_force: np.ndarray
-    ee_torque: np.ndarray
+    ee_force: np.ndarray | None
+    ee_torque: np.ndarray | None
     objects: Mapping[str, ObjectTrack] = field(default_factory=dict)
     meta: Mapping[str, Any] = field(default_factory=dict)
 
@@ -125,8 +139,12 @@ class Demo:
             raise InputError(did, f"field t: expected the first sample at 0 s, got {t[0]!r}")
         set_ = object.__setattr__
         set_(self, "t", t)
+        if self.ee_torque is not None and self.ee_force is None:
+            raise InputError(did, "field ee_torque: given without ee_force (torque needs force;"
+                                  " torque-only recordings are not supported)")
         for name, width in (("ee_pos", 3), ("ee_quat", 4), ("ee_force", 3), ("ee_torque", 3)):
-            set_(self, name, _as_array(name, did, getattr(self, name), width, n))
+            if getattr(self, name) is not None or name in ("ee_pos", "ee_quat"):
+                set_(self, name, _as_array(name, did, getattr(self, name), width, n))
         _check_quat("ee_quat", did, self.ee_quat)
         objects = {}
         for obj_name, track in self.objects.items():
@@ -154,8 +172,24 @@ class Demo:
     def object_names(self) -> tuple[str, ...]:
         return tuple(self.objects)
 
+    @property
+    def has_force(self) -> bool:
+        """Whether the recording has the force group (``ee_force`` is an array, not None)."""
+        return self.ee_force is not None
+
+    @property
+    def has_torque(self) -> bool:
+        """Whether the recording has the torque group (``ee_torque`` is an array, not None)."""
+        return self.ee_torque is not None
+
+    @property
+    def variable_groups(self) -> tuple[str, ...]:
+        """The contract's variable groups present, in canonical order: ``("pose",)``,
+        ``("pose", "force")`` or ``("pose", "force", "torque")``."""
+        return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, self.has_force, self.has_torque)) if on)
+
     def columns(self) -> dict[str, np.ndarray]:
-        """The contract columns, in canonical order, as 1-D arrays."""
+        """The contract columns of the groups present, in canonical order, as 1-D arrays."""
         out: dict[str, np.ndarray] = {"t": self.t}
         for prefix, arr, comps in (
             ("ee_pos", self.ee_pos, AXES),
@@ -163,6 +197,8 @@ class Demo:
             ("ee_force", self.ee_force, AXES),
             ("ee_torque", self.ee_torque, AXES),
         ):
+            if arr is None:
+                continue
             for j, c in enumerate(comps):
                 out[f"{prefix}_{c}"] = arr[:, j]
         for name, track in self.objects.items():
@@ -175,14 +211,35 @@ class Demo:
     @classmethod
     def from_columns(cls, demo_id: str, columns: Mapping[str, np.ndarray],
                      object_names: tuple[str, ...] | list[str],
-                     meta: Mapping[str, Any] | None = None) -> "Demo":
+                     meta: Mapping[str, Any] | None = None,
+                     groups: tuple[str, ...] | list[str] | None = None) -> "Demo":
         """Build a demo from contract columns (the inverse of :meth:`columns`).
 
-        Raises :class:`InputError` naming the first missing column.
+        ``groups`` are the variable groups the columns must hold (e.g. from the file's
+        metadata); ``None`` infers them: an optional group (force, torque) is present when
+        any of its columns is, and must then be complete.
+
+        Raises :class:`InputError` naming the first missing column, a column of a group that
+        ``groups`` says is absent, or a torque group without force.
         """
-        for col in contract_fields(tuple(object_names)):
+        if groups is None:
+            groups = ["pose"] + [g for g in VARIABLE_GROUPS[1:] if any(c in columns for c in group_fields(g))]
+        else:
+            for g in VARIABLE_GROUPS[1:]:
+                extra = [c for c in group_fields(g) if c in columns]
+                if g not in groups and extra:
+                    raise InputError(demo_id, f"column '{extra[0]}' of variable group '{g}' is present, but the"
+                                              f" metadata's variable_groups {list(groups)} leave the group out")
+        try:
+            groups = check_groups(tuple(groups))
+        except ValueError as exc:
+            raise InputError(demo_id, str(exc)) from None
+        for col in contract_fields(tuple(object_names), groups):
             if col not in columns:
-                raise InputError(demo_id, f"missing column '{col}' of the demonstration data contract")
+                group = next((g for g in VARIABLE_GROUPS if col in group_fields(g)), None)
+                what = (f" (variable group '{group}' is all of {', '.join(group_fields(group))} or none of them)"
+                        if group in ("force", "torque") else "")
+                raise InputError(demo_id, f"missing column '{col}' of the demonstration data contract{what}")
 
         def stack(prefix: str, comps: tuple[str, ...]) -> np.ndarray:
             return np.column_stack([np.asarray(columns[f"{prefix}_{c}"], dtype=np.float64) for c in comps])
@@ -192,8 +249,8 @@ class Demo:
             t=np.asarray(columns["t"], dtype=np.float64),
             ee_pos=stack("ee_pos", AXES),
             ee_quat=stack("ee_quat", QUAT_COMPONENTS),
-            ee_force=stack("ee_force", AXES),
-            ee_torque=stack("ee_torque", AXES),
+            ee_force=stack("ee_force", AXES) if "force" in groups else None,
+            ee_torque=stack("ee_torque", AXES) if "torque" in groups else None,
             objects={name: ObjectTrack(pos=stack(f"{name}_pos", AXES),
                                        quat=stack(f"{name}_quat", QUAT_COMPONENTS))
                      for name in object_names},
@@ -203,7 +260,7 @@ class Demo:
 
 @dataclass(frozen=True, eq=False)
 class DemoSet:
-    """The demonstrations of one task: same objects, same rate, unique ids.
+    """The demonstrations of one task: same objects, same rate, same variable groups, unique ids.
 
     Demos are kept sorted by ``demo_id`` so that every stage sees them in the same order.
     """
@@ -226,6 +283,10 @@ class DemoSet:
             if set(d.object_names) != set(names):
                 raise InputError(where, f"demo {d.demo_id!r} tracks objects {list(d.object_names)}, "
                                         f"but {demos[0].demo_id!r} tracks {list(names)}")
+            if d.variable_groups != demos[0].variable_groups:
+                raise InputError(where, f"demo {d.demo_id!r} has variable groups {list(d.variable_groups)}, but"
+                                        f" {demos[0].demo_id!r} has {list(demos[0].variable_groups)} (every demo"
+                                        f" of a dataset must have the same; see [ingest.ee] force/torque)")
             if abs(d.rate_hz - rate) > 1e-6 * rate:
                 raise InputError(where, f"demo {d.demo_id!r} is sampled at {d.rate_hz:.6g} Hz, "
                                         f"but {demos[0].demo_id!r} at {rate:.6g} Hz")
@@ -254,6 +315,19 @@ class DemoSet:
     @property
     def rate_hz(self) -> float:
         return self.demos[0].rate_hz
+
+    @property
+    def variable_groups(self) -> tuple[str, ...]:
+        """The variable groups every demo has (see :attr:`Demo.variable_groups`)."""
+        return self.demos[0].variable_groups
+
+    @property
+    def has_force(self) -> bool:
+        return self.demos[0].has_force
+
+    @property
+    def has_torque(self) -> bool:
+        return self.demos[0].has_torque
 
 
 @dataclass(frozen=True, eq=False)

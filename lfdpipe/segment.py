@@ -40,7 +40,9 @@ Decisions, and where they differ from the letter of the paper
   consistent (the paper encodes a motion in "the attractor's reference frame").
 - **λ** per axis is the mean over the state of ``C(x_d) − C(F_d)`` in the
   state's frame; the per-sample series stays in the criteria table for the
-  stiffness model.
+  stiffness model. When force is not among the criteria's variables
+  (position-only data, or ``[criteria] variables`` without force) the force
+  term counts as 0 (no force evidence), so λ is ``C(x_d)`` and never NaN.
 """
 
 from __future__ import annotations
@@ -164,12 +166,10 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig()) -> Segment
         a, b, f = span.start, span.end, frame_of(span)
         variables = {ax: crit.variables[span.variables[i]] for i, ax in enumerate(AXES)}
         lam = {}
-        for i, ax in enumerate(AXES):
-            if pos is None or force is None:
-                lam[ax] = float("nan")
-                continue
-            diff = crit.criterion[f, pos, i, a:b] - crit.criterion[f, force, i, a:b]
-            lam[ax] = round(float(diff.mean()), 6)
+        for i, ax in enumerate(AXES):  # a variable that is not in the criteria counts as 0 (no evidence)
+            c_x = crit.criterion[f, pos, i, a:b] if pos is not None else np.zeros(b - a)
+            c_f = crit.criterion[f, force, i, a:b] if force is not None else np.zeros(b - a)
+            lam[ax] = round(float((c_x - c_f).mean()), 6)
         states.append(State(index=k, start_index=a, end_index=b, start=round(a / rate, 6),
                             end=round(b / rate, 6), frame=crit.frames[f], variables=variables, lam=lam))
     return Segmentation(frames=crit.frames, variables=crit.variables, states=tuple(states),

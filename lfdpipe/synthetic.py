@@ -267,7 +267,8 @@ def write_demo(path: Path, demo: SyntheticDemo, ingest: IngestConfig, rates: Rat
     """Record ``demo`` as an MCAP file with the topics of ``ingest`` (ROS 2 CDR).
 
     Objects whose config topic is ``/tf``-style (a ``child_frame`` is set) are
-    written as ``tf2_msgs/msg/TFMessage``; the others as ``PoseStamped``.
+    written as ``tf2_msgs/msg/TFMessage``; the others as ``PoseStamped``. With
+    ``ingest.ee.force`` false (a rig without a force sensor) no wrench topic is written.
     Messages are written in log-time order, as a recorder would.
     """
     from lfdpipe.ros2msg import Ros2McapWriter
@@ -291,10 +292,10 @@ def write_demo(path: Path, demo: SyntheticDemo, ingest: IngestConfig, rates: Rat
     for i, ti in enumerate(t_pose):
         records.append((stamp(ti) + latency(), 4, ("string", PHASE_TOPIC, demo.labels[phase_at[i]])))
 
-    t_w = _sample_times(duration, rates.wrench_hz, rng)
+    t_w = _sample_times(duration, rates.wrench_hz, rng) if ingest.ee.force else np.zeros(0)  # no sensor: no topic
     force = _at(demo.t, demo.ee_force, t_w) + rng.normal(0, rates.force_noise_n, (t_w.size, 3))
     torque = _at(demo.t, demo.ee_torque, t_w) + rng.normal(0, rates.torque_noise_nm, (t_w.size, 3))
-    if ingest.ee.wrench_frame == "ee":  # a wrist sensor reports in the tool frame
+    if ingest.ee.wrench_frame == "ee" and t_w.size:  # a wrist sensor reports in the tool frame
         rot = rotation_from_wxyz(_at(demo.t, demo.ee_quat, t_w))
         force, torque = rot.inv().apply(force), rot.inv().apply(torque)
     for i, ti in enumerate(t_w):

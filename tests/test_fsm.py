@@ -61,7 +61,7 @@ def _not_pd(doc):
 @pytest.mark.parametrize("edit, message", [
     (lambda d: d.pop("task"), r"^\$: 'task' is a required property"),
     (lambda d: d["states"][0].update(frame=3), r"^\$\.states\[0\]\.frame: 3 is not of type 'string'"),
-    (lambda d: d["states"][0]["variables"].update(z="torque"), r"\$\.states\[0\]\.variables\.z: 'torque' is not one of"),
+    (lambda d: d["states"][0]["variables"].update(z="effort"), r"\$\.states\[0\]\.variables\.z: 'effort' is not one of"),
     (lambda d: d.update(schema="lfdpipe.fsm/0"), r"^\$\.schema: 'lfdpipe.fsm/1' was expected"),
     (lambda d: d["states"][0].update(frame="table"), r"\$\.states\[0\]\.frame: 'table' is not one of the frames"),
     (_unstable, r"\$\.states\[0\]\.legs\[0\]\.motion\.position: .*A_k \+ A_kᵀ"),

@@ -6,6 +6,10 @@ from lfdpipe.config import AXES
 from lfdpipe.fsm.spec import FsmSpec
 
 
+# Variable of interest per axis: x position, **F** force; τ torque and v velocity (executed as position axes).
+_MARK = {"position": "x", "force": "**F**", "torque": "τ", "velocity": "v"}
+
+
 def _fmt(values, digits: int = 3) -> str:
     return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
 
@@ -26,7 +30,7 @@ def states_table(spec: FsmSpec) -> str:
         enc.append(f"λ GMR (K={len(st.stiffness.model.priors)})")
         ex = (f"{st.exit.passes} passes" if st.exit.kind == "passes" else "attractor") + f", ≤ {st.exit.timeout_s:.1f} s"
         lines.append(f"| ψ{st.index + 1} | {st.name} | {st.frame} | " + " | ".join(
-            "**F**" if v == "force" else "x" for v in variables) + f" | {lam} | {', '.join(enc)} | {ex} |")
+            _MARK.get(v, "x") for v in variables) + f" | {lam} | {', '.join(enc)} | {ex} |")
     lines += ["", "| state | leg | force control | attractor position (m, state frame) | attractor quaternion "
               "(w, x, y, z) | orientation frame | tolerance |", "|---|---|---|---|---|---|---|"]
     for st in spec.states:

@@ -33,7 +33,9 @@ from typing import Any, Literal
 FSM_SCHEMA = "lfdpipe.fsm/1"
 
 Axis = Literal["x", "y", "z"]
-Variable = Literal["position", "force"]
+# The variables of interest the extraction can choose ([criteria] variables). A runtime controls
+# position (impedance) or force; a torque or velocity axis is executed like a position axis.
+Variable = Literal["position", "force", "torque", "velocity"]
 
 
 def doc(description: str, **schema: Any) -> Any:
@@ -156,7 +158,12 @@ class Stiffness:
 
 @dataclass(frozen=True)
 class AxisVariables:
-    """The variable of interest per axis of the state's frame."""
+    """The variable of interest per axis of the state's frame.
+
+    ``force``: the axis is force-controlled. ``position``: impedance along the leg's DS.
+    ``torque`` and ``velocity`` (chosen only when ``[criteria] variables`` lists them) record what
+    the extraction found; the runtime executes such an axis like a position axis.
+    """
 
     x: Variable = doc("Variable of interest on x.")
     y: Variable = doc("Variable of interest on y.")
@@ -198,7 +205,8 @@ class State:
     index: int = doc("Position in the sequence, from 0.", minimum=0)
     name: str = doc("Human label, e.g. 'reach', 'passes'.")
     frame: str = doc("Reference frame of everything in the state: one of the spec's frames.")
-    variables: AxisVariables = doc("Variable of interest per axis (position: impedance; force: force control).")
+    variables: AxisVariables = doc("Variable of interest per axis (force: force control; position, and torque "
+                                   "or velocity when the extraction chose them: impedance along the leg's DS).")
     lambda_mean: AxisValues = doc("Mean stiffness modulation factor λ per axis over the state (eq. 6).")
     legs: list[Leg] = doc("The motions, cycled in order.", minItems=1)
     force: list[ForceProfile] = doc("One force profile per axis whose variable is 'force'.")

@@ -30,6 +30,9 @@ log = logging.getLogger(__name__)
 RECORDING_SUFFIXES = (".mcap", ".csv")
 REPORT_NAME = "ingest_report.json"
 REPORT_SCHEMA = "lfdpipe.ingest_report/1"
+# Appended to the error of an MCAP ingest without a wrench topic: how to declare a position-only recording.
+WRENCH_HINT = ("; if the recordings have no force/torque sensor, declare them position-only with"
+               " [ingest.ee] force = false")
 
 
 def ingest_file(path: str | Path, cfg: IngestConfig, recover: bool = False,
@@ -166,10 +169,12 @@ def check_config_for(paths: list[Path], cfg: IngestConfig, config_path: str | Pa
     """Config keys every input of the batch needs; a ConfigError names the pipeline file."""
     if any(p.suffix.lower() == ".mcap" for p in paths):
         missing = [k for k, v in (("ingest.ee.pose_topic", cfg.ee.pose_topic),
-                                  ("ingest.ee.wrench_topic", cfg.ee.wrench_topic)) if v is None]
+                                  ("ingest.ee.wrench_topic", cfg.ee.wrench_topic if cfg.ee.force else ""))
+                   if v is None]
         missing += [f"ingest.objects.{o.name}.topic" for o in cfg.objects if o.topic is None]
         if missing:
-            raise ConfigError(config_path, f"{', '.join(missing)} not set (needed for MCAP recordings)")
+            hint = WRENCH_HINT if "ingest.ee.wrench_topic" in missing else ""
+            raise ConfigError(config_path, f"{', '.join(missing)} not set (needed for MCAP recordings){hint}")
 
 
 def _process(path: Path, demo_id: str, cfg: IngestConfig, out_dir: Path, recover: bool) -> FileResult:

@@ -1,7 +1,9 @@
 """Read a CSV export (one file per demonstration) into a :class:`RawRecording`.
 
 ``[ingest.csv]`` maps each contract field to a column (a field not mapped is
-looked up under its own name) and gives unit multipliers. All streams share the
+looked up under its own name) and gives unit multipliers. The force columns are
+read only with ``[ingest.ee] force = true``, the torque columns only with
+``torque = true``. All streams share the
 time column; quaternion columns are mapped one by one, so any component order
 in the file works.
 """
@@ -59,6 +61,11 @@ def read_csv(path: Path, cfg: IngestConfig) -> RawRecording:
     def field_column(field: str, scale: float) -> np.ndarray:
         key = (f"mapped by ingest.csv.columns.{field}" if field in csv.columns
                else f"contract field {field}; map it with ingest.csv.columns.{field}")
+        group = field[3:-2] if field.startswith(("ee_force_", "ee_torque_")) else None
+        if group and not any(csv.columns.get(f, f) in df.columns for f in _fields(f"ee_{group}", AXES)):
+            # none of the group's columns: a recording without that sensor (a partial group is just an error)
+            key += (", or declare a position-only recording with [ingest.ee] force = false" if group == "force"
+                    else ", or declare a force-only recording with [ingest.ee] torque = false")
         return column(csv.columns.get(field, field), scale, key)
 
     t = column(csv.time_column, csv.time_scale, "ingest.csv.time_column")
@@ -77,13 +84,12 @@ def read_csv(path: Path, cfg: IngestConfig) -> RawRecording:
 
     epoch = float(np.nanmin(t)) if np.isfinite(t).any() else 0.0
     rel = t - epoch
-    streams = {
-        "ee_pose": RawStream("ee_pose", origin(["ee_pos", "ee_quat"]), "csv", rel, pose("ee")),
-        "ee_wrench": RawStream(
-            "ee_wrench", origin(["ee_force", "ee_torque"]), "csv", rel,
-            np.column_stack([block("ee_force", AXES, csv.force_scale),
-                             block("ee_torque", AXES, csv.torque_scale)])),
-    }
+    streams = {"ee_pose": RawStream("ee_pose", origin(["ee_pos", "ee_quat"]), "csv", rel, pose("ee"))}
+    if cfg.ee.force:  # the optional groups: force, and torque with it ([ingest.ee] force / torque)
+        wrench = ["ee_force", "ee_torque"] if cfg.ee.torque else ["ee_force"]
+        scales = {"ee_force": csv.force_scale, "ee_torque": csv.torque_scale}
+        streams["ee_wrench"] = RawStream("ee_wrench", origin(wrench), "csv", rel,
+                                         np.column_stack([block(p, AXES, scales[p]) for p in wrench]))
     for name in cfg.object_names:
         streams[name] = RawStream(name, origin([f"{name}_pos", f"{name}_quat"]), "csv", rel, pose(name))
     return RawRecording(path=path, format="csv", epoch_s=epoch, streams=streams)

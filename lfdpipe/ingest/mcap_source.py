@@ -251,12 +251,17 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
         Naming the file: not an MCAP file, a missing topic or config key, a wrong
         message type, undecodable messages, or a truncated file without ``recover``.
     """
+    from lfdpipe.ingest import WRENCH_HINT
+
     roles: list[tuple[str, str, str | None, str, tuple[str, ...]]] = []
-    for key, value in (("pose_topic", cfg.ee.pose_topic), ("wrench_topic", cfg.ee.wrench_topic)):
-        if value is None:
-            raise InputError(path, f"ingest.ee.{key} is not set (needed for MCAP recordings)")
+    if cfg.ee.pose_topic is None:
+        raise InputError(path, "ingest.ee.pose_topic is not set (needed for MCAP recordings)")
+    if cfg.ee.force and cfg.ee.wrench_topic is None:
+        raise InputError(path, "ingest.ee.wrench_topic is not set (needed for MCAP recordings with force)"
+                               + WRENCH_HINT)
     roles.append(("ee_pose", cfg.ee.pose_topic, None, "ingest.ee.pose_topic", EE_POSE_TYPES))
-    roles.append(("ee_wrench", cfg.ee.wrench_topic, None, "ingest.ee.wrench_topic", WRENCH_TYPES))
+    if cfg.ee.force:  # position-only recordings (force = false): the wrench topic is not read
+        roles.append(("ee_wrench", cfg.ee.wrench_topic, None, "ingest.ee.wrench_topic", WRENCH_TYPES))
     for obj in cfg.objects:
         if obj.topic is None:
             raise InputError(path,
@@ -271,7 +276,8 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
             present = ", ".join(f"{t} ({ty or '?'})" for t, ty in sorted(scan.types.items())) or "none"
             state = "has no messages" if topic in scan.types else "not found"
             where = "" if scan.complete else f" before the file breaks off ({scan.stop_reason})"
-            raise InputError(path, f"topic {topic!r} ({key}) {state}{where}; topics present: {present}")
+            hint = WRENCH_HINT if role == "ee_wrench" else ""
+            raise InputError(path, f"topic {topic!r} ({key}) {state}{where}; topics present: {present}{hint}")
         stamps, values = _decode(path, data, child, cfg.time_source, key, allowed)
         decoded[role] = (stamps, values, data)
 

@@ -58,9 +58,10 @@ class RawStream:
     t : ndarray, shape (n,)
         Seconds on the recording's clock relative to ``RawRecording.epoch_s``,
         in arrival order.
-    values : ndarray, shape (n, 7) or (n, 6)
+    values : ndarray, shape (n, 7), (n, 6) or (n, 3)
         Poses as ``pos_x, pos_y, pos_z, q_w, q_x, q_y, q_z`` (metres, unit quaternion);
-        wrenches as ``f_x, f_y, f_z, tau_x, tau_y, tau_z`` (N, N·m).
+        wrenches as ``f_x, f_y, f_z, tau_x, tau_y, tau_z`` (N, N·m), or the force alone
+        (a force-only CSV, ``[ingest.ee] torque = false``).
     """
 
     role: str
