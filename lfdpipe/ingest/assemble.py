@@ -45,7 +45,8 @@ def make_grid(pose_t: np.ndarray, rate_hz: float) -> np.ndarray:
 def constant_group_warnings(recording: RawRecording, cfg: IngestConfig) -> list[str]:
     """Warnings for a force or torque that is constant (or all zero) over the whole recording.
 
-    See the module docstring for the rule; one message per group, naming the file and what to set.
+    See the module docstring for the rule. One message, naming the file and what to set: about
+    the force if it is constant (whatever the torque), else about the torque if that is.
     """
     stream: RawStream | None = recording.streams.get("ee_wrench")
     if stream is None or stream.values.size == 0:
@@ -74,6 +75,7 @@ def constant_group_warnings(recording: RawRecording, cfg: IngestConfig) -> list[
                     " to ingest the recording force-only; else check the sensor and its export")
         out.append(f"{recording.path}: {group} ({stream.origin}) {what}: the recording holds no {group}"
                    f" information; {todo}")
+        break  # a constant force says it all: the torque of the same sensor is not reported separately
     return out
 
 

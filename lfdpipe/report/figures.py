@@ -40,13 +40,18 @@ def _mark_states(ax, seg: Segmentation | None, t: np.ndarray) -> None:
 
 
 def plot_aligned(aligned: DemoSet, seg: Segmentation | None = None, tool: bool = False) -> Figure:
-    """Fig. 8: aligned position and force per frame with the across-trial ±1 σ envelope."""
+    """Fig. 8: aligned position and force per frame with the across-trial ±1 σ envelope.
+
+    Position-only data (no force group) gets the position column alone.
+    """
     views = [demo_in_frames(d, tool) for d in aligned]
     frames = list(views[0])
     t = aligned.demos[0].t
-    fig, axes = plt.subplots(len(frames), 2, figsize=(12, 2.6 * len(frames)), sharex=True, squeeze=False)
+    panels = (("position", "m"), ("force", "N")) if aligned.has_force else (("position", "m"),)
+    fig, axes = plt.subplots(len(frames), len(panels), figsize=(6 * len(panels), 2.6 * len(frames)), sharex=True,
+                             squeeze=False)
     for r, frame in enumerate(frames):
-        for c, (var, unit) in enumerate((("position", "m"), ("force", "N"))):
+        for c, (var, unit) in enumerate(panels):
             ax = axes[r, c]
             data = np.stack([v[frame].variable(var) for v in views])  # (N, T, 3)
             for a, axis in enumerate(AXES):
