@@ -119,7 +119,8 @@ def test_mcap_config_keys_checked_before_any_file(tmp_path):
     result = run("ingest", "--config", cfg)
     assert result.exit_code == 1
     assert result.stderr.strip() == (f"Error: {cfg}: ingest.ee.pose_topic, ingest.ee.wrench_topic not set"
-                                     " (needed for MCAP recordings)")
+                                     " (needed for MCAP recordings); if the recordings have no force/torque"
+                                     " sensor, declare them position-only with [ingest.ee] force = false")
 
 
 def test_verbose_shows_traceback_and_quiet_silences_summary(tmp_path):

@@ -297,7 +297,7 @@ def test_align_drops_force_features_and_refuses_when_none_is_left(position_only,
         align_demos(demos, AlignConfig(features=("force", "tool_force", "torque")))
 
 
-def test_position_and_velocity_segment_writes_valid_json_with_finite_lambda(position_only, tmp_path):
+def test_position_and_velocity_segment_writes_valid_json_with_finite_lambda(tmp_path):
     # on data with force, as on data without: the λ force term is absent, not NaN
     path = grating_pipeline(tmp_path)
     path.write_text(path.read_text() + '\n[criteria]\nvariables = ["position", "velocity"]\n')
