@@ -61,11 +61,29 @@ def true_boundaries(t: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return t[change]
 
 
+def distinct_boundaries(detected: Sequence[float], resolution_s: float = 1e-6) -> np.ndarray:
+    """Sorted detected boundaries with repeats removed (s).
+
+    A boundary repeated within ``resolution_s`` is a zero-length state between two detections;
+    it is one state change, not several (a segmentation of another tool can map several aligned
+    boundaries onto the same instant of one demo).
+    """
+    d = np.sort(np.asarray(detected, dtype=float))
+    return d[np.concatenate([[True], np.diff(d) > resolution_s])] if d.size else d
+
+
+def _nanmean(values: Sequence[float]) -> float:
+    """Mean of the finite values; NaN, without numpy's empty-slice warning, when there are none."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
+
+
 def match_boundaries(detected: Sequence[float], truth: Sequence[float], tolerance_s: float) -> BoundaryScore:
     """One-to-one matching of detected to true boundaries within a tolerance (see module docstring)."""
     from scipy.optimize import linear_sum_assignment
 
-    d, g = np.asarray(detected, dtype=float), np.asarray(truth, dtype=float)
+    d, g = distinct_boundaries(detected), np.asarray(truth, dtype=float)
     if d.size == 0 or g.size == 0:
         return BoundaryScore(int(g.size), int(d.size), 0, ())
     cost = np.abs(d[:, None] - g[None, :])
@@ -132,7 +150,7 @@ def evaluate(demos: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[float]]]
     per_demo, scores, all_true, all_pred = {}, [], [], []
     for demo_id, (t, labels, detected) in demos.items():
         score = match_boundaries(detected, true_boundaries(t, labels), tolerance_s)
-        pred = state_labels(t, detected)
+        pred = state_labels(t, distinct_boundaries(detected))
         scores.append(score)
         # pooled label metrics need state ids that do not collide across demos' phases: the state
         # index is the same state of the same task in every demo, so it is kept as it is
@@ -146,7 +164,7 @@ def evaluate(demos: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[float]]]
               "recall": p.recall, "f_measure": p.f_measure, "mean_abs_error_s": p.mean_abs_error_s,
               **label_metrics(np.concatenate(all_true), np.concatenate(all_pred))}
     keys = [k for k in pooled if k not in ("n_true", "n_detected", "hits")]
-    macro = {k: float(np.nanmean([d[k] for d in per_demo.values()])) for k in keys}
+    macro = {k: _nanmean([d[k] for d in per_demo.values()]) for k in keys}
     return SegmentationEvaluation(tolerance_s=tolerance_s, per_demo=per_demo, pooled=pooled, macro=macro)
 
 
