@@ -441,14 +441,14 @@ def synthetic_demos(
     n: int = typer.Option(18, "--n", min=1, help="Number of demonstrations."),
     seed: int = typer.Option(0, "--seed", help="Seed; the same seed writes the same bytes."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
-    task: str = typer.Option("grating", "--task", help="Built-in task (grating)."),
+    task: str = typer.Option("grating", "--task",
+                             help="Built-in task: grating, grating_fixed, polish_rack or scoop."),
 ) -> None:
     """Write N demonstrations of a built-in task with the pipeline's topics (ground truth on /lfd/*)."""
     from lfdpipe.config import load_config
     from lfdpipe.errors import ConfigError
-    from lfdpipe.synthetic import GRATING_TASK, generate
+    from lfdpipe.synthetic import TASKS as tasks, generate
 
-    tasks = {"grating": GRATING_TASK}
     if task not in tasks:
         raise ConfigError(None, f"--task: unknown task {task!r} (expected one of: {', '.join(tasks)})")
     cfg = load_config(config)

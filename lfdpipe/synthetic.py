@@ -5,7 +5,8 @@ the frame of one object — :class:`Reach` moves the end effector to a point in
 that frame (position matters), :class:`Press` makes passes along the frame's
 x axis while pressing along its -z axis with a set force (force matters). The
 generator draws object layouts, tempo, force level, tremor and pass count from
-a seeded generator, samples every stream at its own rate with sensor noise,
+a seeded generator, adds the uncompensated weight of the tool when the task
+has one (:attr:`SyntheticTask.tool_weight_n`), samples every stream at its own rate with sensor noise,
 mocap dropouts and transport latency (header stamp ≠ log time), and writes one
 MCAP per demonstration with the topics named in the pipeline's ``[ingest]``
 section, so ``lfdpipe ingest`` reads the files unchanged.
@@ -13,6 +14,12 @@ section, so ``lfdpipe ingest`` reads the files unchanged.
 Ground truth, for evaluation only, goes on separate topics that no learning
 stage reads: ``/lfd/phase`` (``std_msgs/msg/String`` at the pose rate: the
 phase label) and ``/lfd/scenario`` (one JSON string: layout and parameters).
+
+The built-in tasks are in :data:`TASKS` (``lfdpipe synthetic demos --task``):
+``grating`` (the paper's task), ``grating_fixed`` (the grater fixed to the robot
+base), ``polish_rack`` (polish a plate, then a short carry to a rack placed
+independently of it) and ``scoop`` (3–4 s demonstrations with a resting tool
+whose weight the wrist sensor reads).
 
 The MuJoCo grating world (:mod:`lfdpipe.sim`) is the physically faithful
 source; this module is the fast one for tests and quick runs.
@@ -42,21 +49,30 @@ _SIM_DT = 0.001  # s, internal trajectory resolution
 
 @dataclass(frozen=True)
 class Reach:
-    """Move to ``target`` (metres, in ``frame``), the tool along the frame's -z axis."""
+    """Move to ``target`` (metres, in ``frame``), the tool along the frame's -z axis.
+
+    The move takes ``duration_s`` × the demo's tempo (s). Then the tool rests at the target for
+    a time drawn uniformly from ``hold_s`` (s; no rest by default), still labelled with this
+    phase.
+    """
 
     label: str
     frame: str
     target: tuple[float, float, float]
     duration_s: float = 3.0
+    hold_s: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
 class Press:
     """Passes along +x of ``frame`` from ``start`` (metres, in ``frame``), pressing with ``force_n``.
 
-    Each pass: descend to the surface, slide ``stroke_m`` along +x while pressing,
-    lift ``lift_m`` along +z, return above the start. The pass count is drawn
-    from ``passes`` (inclusive range).
+    First move ``lift_m`` above the start (``approach_s``). Each pass: descend to the
+    surface (``descend_s``), slide ``stroke_m`` along +x while pressing (``stroke_s``,
+    ±10 % per pass), lift ``lift_m`` along +z (``rise_s``), return above the start
+    (``return_s``; not after the last pass). Times are in seconds before the demo's
+    tempo scales them; ``force_n`` (N) is scaled by the demo's force gain. The pass
+    count is drawn from ``passes`` (inclusive range).
     """
 
     label: str
@@ -68,31 +84,67 @@ class Press:
     stroke_s: float = 1.2
     lift_m: float = 0.03
     friction: float = 0.4
+    approach_s: float = 0.3
+    descend_s: float = 0.4
+    rise_s: float = 0.3
+    return_s: float = 0.6
 
 
 @dataclass(frozen=True)
 class ObjectLayout:
-    """Where an object may be placed: distance from the start (m), yaw and tilt ranges (rad)."""
+    """Where an object may be placed, relative to the demo's start point.
+
+    Demo ``i`` puts the object at horizontal distance ``distances_m[i mod len]`` (m, ±5 %)
+    in a direction drawn from ``bearing_rad`` (rad, about base z), at a height drawn from
+    ``height_m`` (m, below the start), turned by a yaw and then tilted about its y axis by
+    angles drawn from ``yaw_rad`` and ``tilt_rad`` (rad).
+
+    A ``fixed`` object (e.g. clamped to the robot's base) has the same pose in the base
+    frame in every demo: the middle of every range, ``distances_m[0]`` and no ±5 %,
+    relative to the nominal start (0.45, 0, 0.55) m rather than the drawn one. Its draws
+    are still made, so every other object and the teacher draw as for the unfixed task.
+    """
 
     distances_m: tuple[float, ...] = (0.30, 0.45, 0.65)
     height_m: tuple[float, float] = (-0.35, -0.30)
     yaw_rad: tuple[float, float] = (-0.5, 0.5)
     tilt_rad: tuple[float, float] = (0.0, 0.0)
     bearing_rad: tuple[float, float] = (-0.6, 0.6)
+    fixed: bool = False
 
 
 @dataclass(frozen=True)
 class SyntheticTask:
-    """A task: objects with their layouts, and the phases in order."""
+    """A task: objects with their layouts, the phases in order, and the demonstrator's ranges.
+
+    Attributes
+    ----------
+    name : str
+        Task name.
+    objects : dict of str to ObjectLayout
+        The tracked objects.
+    phases : tuple of Reach or Press
+        The phases, in order; each names one object as its frame.
+    tempo : (float, float)
+        Range of the per-demo tempo factor, which scales every phase's times.
+    tool_weight_n : float
+        Weight of the tool (N) that the wrist sensor reads uncompensated: a constant force
+        along base -z in every sample, in free air and added to the contact force. 0 for a
+        calibrated sensor.
+    """
 
     name: str
     objects: dict[str, ObjectLayout]
     phases: tuple[Reach | Press, ...]
+    tempo: tuple[float, float] = (0.8, 1.25)
+    tool_weight_n: float = 0.0
 
     def __post_init__(self) -> None:
         for p in self.phases:
             if p.frame not in self.objects:
                 raise ValueError(f"phase {p.label!r} uses frame {p.frame!r}, not one of {list(self.objects)}")
+        if self.tempo[0] <= 0 or self.tempo[1] < self.tempo[0]:
+            raise ValueError(f"task {self.name!r}: tempo must be a range of positive factors, got {self.tempo}")
 
 
 GRATING_TASK = SyntheticTask(
@@ -107,6 +159,61 @@ GRATING_TASK = SyntheticTask(
         Reach("trash", "bowl", (0.0, 0.0, 0.10), duration_s=3.0),
     ),
 )
+
+# The grating task with the grater clamped to the robot's base: the same base pose in every demo
+# (0.45 m ahead of the nominal start, 0.325 m below it, tilted 0.65 rad); the bowl placed as in GRATING_TASK.
+GRATING_FIXED_TASK = SyntheticTask(
+    name="grating_fixed",
+    objects={
+        "grater": ObjectLayout(distances_m=(0.45,), height_m=(-0.325, -0.325), yaw_rad=(0.0, 0.0),
+                               tilt_rad=(0.65, 0.65), bearing_rad=(0.0, 0.0), fixed=True),
+        "bowl": GRATING_TASK.objects["bowl"],
+    },
+    phases=GRATING_TASK.phases,
+)
+
+# Approach a plate (3.5 s), polish it with 2-4 passes pressing 8 N along its normal (each pass ~2.7 s),
+# then carry the tool to a rack (2 s; 1.6-2.5 s with the tempo): a short last phase to a second object.
+# The rack's bearing and distance are drawn apart from the plate's, so their relative position changes
+# by tens of cm between demos and only the rack frame is consistent at the end of the carry.
+POLISH_RACK_TASK = SyntheticTask(
+    name="polish_rack",
+    objects={
+        "plate": ObjectLayout(distances_m=(0.35, 0.50, 0.60), height_m=(-0.40, -0.36), yaw_rad=(-0.6, 0.6),
+                              tilt_rad=(0.15, 0.35), bearing_rad=(-0.5, 0.5)),
+        "rack": ObjectLayout(distances_m=(0.30, 0.50), height_m=(-0.25, -0.15), yaw_rad=(-0.8, 0.8),
+                             bearing_rad=(-2.0, -1.0)),
+    },
+    phases=(
+        Reach("approach", "plate", (-0.08, 0.0, 0.02), duration_s=3.5),
+        Press("polish", "plate", (-0.08, 0.0, 0.0), stroke_m=0.16, force_n=8.0, passes=(2, 4), stroke_s=1.4,
+              friction=0.3),
+        Reach("carry", "rack", (0.0, 0.0, 0.08), duration_s=2.0),
+    ),
+)
+
+# Short demonstrations, 3-4 s: reach a fruit (0.9 s), one scoop pressing 6 N into it (~0.9 s), carry
+# the tool to a bowl (0.9 s), then rest in free air for 0.5-1 s (part of the carry's label), the tempo
+# within ±5 %. The scoop's 4 N weight reads on the uncalibrated wrist sensor throughout.
+SCOOP_TASK = SyntheticTask(
+    name="scoop",
+    objects={
+        "fruit": ObjectLayout(distances_m=(0.25, 0.32, 0.40), height_m=(-0.38, -0.34), tilt_rad=(0.0, 0.3)),
+        "bowl": ObjectLayout(distances_m=(0.25, 0.35), height_m=(-0.36, -0.32), bearing_rad=(1.2, 1.9)),
+    },
+    phases=(
+        Reach("reach", "fruit", (-0.03, 0.0, 0.02), duration_s=0.9),
+        Press("scoop", "fruit", (-0.03, 0.0, 0.0), stroke_m=0.06, force_n=6.0, passes=(1, 1), stroke_s=0.45,
+              lift_m=0.02, friction=0.5, approach_s=0.1, descend_s=0.2, rise_s=0.15),
+        Reach("carry", "bowl", (0.0, 0.0, 0.10), duration_s=0.9, hold_s=(0.5, 1.0)),
+    ),
+    tempo=(0.95, 1.05),
+    tool_weight_n=4.0,
+)
+
+TASKS: dict[str, SyntheticTask] = {t.name: t for t in (GRATING_TASK, GRATING_FIXED_TASK, POLISH_RACK_TASK,
+                                                       SCOOP_TASK)}
+"""The built-in tasks by name (``lfdpipe synthetic demos --task NAME``)."""
 
 
 @dataclass(frozen=True)
@@ -148,14 +255,22 @@ def _min_jerk(s: np.ndarray) -> np.ndarray:
     return 10 * s**3 - 15 * s**4 + 6 * s**5
 
 
+_NOMINAL_START = np.array([0.45, 0.0, 0.55])  # m, base frame; each demo's start is drawn around it
+
+
 def _place_objects(task: SyntheticTask, rng: np.random.Generator, layout_index: int,
                    start: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     placed = {}
     for name, lay in task.objects.items():
         dist = lay.distances_m[layout_index % len(lay.distances_m)] * rng.uniform(0.95, 1.05)
         bearing = rng.uniform(*lay.bearing_rad)
-        pos = start + np.array([dist * np.cos(bearing), dist * np.sin(bearing), rng.uniform(*lay.height_m)])
-        rot = Rotation.from_euler("zy", [rng.uniform(*lay.yaw_rad), rng.uniform(*lay.tilt_rad)])
+        height, yaw, tilt = rng.uniform(*lay.height_m), rng.uniform(*lay.yaw_rad), rng.uniform(*lay.tilt_rad)
+        origin = start
+        if lay.fixed:  # the draws above are made all the same, so the rest of the demo draws as unfixed
+            dist, bearing, origin = lay.distances_m[0], float(np.mean(lay.bearing_rad)), _NOMINAL_START
+            height, yaw, tilt = (float(np.mean(r)) for r in (lay.height_m, lay.yaw_rad, lay.tilt_rad))
+        pos = origin + np.array([dist * np.cos(bearing), dist * np.sin(bearing), height])
+        rot = Rotation.from_euler("zy", [yaw, tilt])
         placed[name] = (pos, rotation_to_wxyz(rot))
     return placed
 
@@ -185,6 +300,15 @@ class _Path:
         self.force.append(np.zeros((n, 3)) if force is None else force(np.arange(1, n + 1) / n))
         self.phase.append(np.full(n, phase))
 
+    def hold(self, duration: float, phase: int) -> None:
+        """Stay still for ``duration`` s."""
+        n = max(1, int(round(duration / _SIM_DT)))
+        p0, q0 = self.here
+        self.pos.append(np.repeat(p0[None], n, axis=0))
+        self.quat.append(np.repeat(q0[None], n, axis=0))
+        self.force.append(np.zeros((n, 3)))
+        self.phase.append(np.full(n, phase))
+
     def arrays(self) -> tuple[np.ndarray, ...]:
         return (np.concatenate(self.pos), sign_continuous(np.concatenate(self.quat)),
                 np.concatenate(self.force), np.concatenate(self.phase))
@@ -197,10 +321,10 @@ def _tool_down_in(frame_quat: np.ndarray) -> np.ndarray:
 
 def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: int) -> SyntheticDemo:
     """Draw one demonstration of ``task`` (tempo, force, tremor, pass count, layout)."""
-    start = np.array([0.45, 0.0, 0.55]) + rng.normal(0, 0.05, 3)
+    start = _NOMINAL_START + rng.normal(0, 0.05, 3)
     start_quat = rotation_to_wxyz(Rotation.from_euler("x", np.pi) * Rotation.from_rotvec(rng.normal(0, 0.05, 3)))
     objects = _place_objects(task, rng, layout_index, start)
-    tempo = rng.uniform(0.8, 1.25)
+    tempo = rng.uniform(*task.tempo)
     force_gain = rng.uniform(0.8, 1.2)
     path = _Path(start, start_quat)
     params: dict = {"layout_index": layout_index, "tempo": tempo, "force_gain": force_gain, "phases": []}
@@ -218,6 +342,10 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
                 target = objects[nxt.frame][0] + nrot.apply(nxt.start) + nxt.lift_m * nrot.apply([0.0, 0.0, 1.0])
             path.move(target, tool, phase.duration_s * tempo, k)
             params["phases"].append({"label": phase.label})
+            if phase.hold_s[1] > 0:  # drawn only for a phase with a rest, so other tasks draw as before
+                rest = float(rng.uniform(*phase.hold_s))
+                path.hold(rest, k)
+                params["phases"][-1]["hold_s"] = rest
             continue
         n_passes = int(rng.integers(phase.passes[0], phase.passes[1] + 1))
         force = phase.force_n * force_gain
@@ -229,17 +357,20 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
             ramp = np.clip(np.minimum(s, 1 - s) / 0.08, 0, 1)  # onset and release over 8 % of the stroke
             return (f * ramp)[:, None] * (normal - mu * cut)
 
-        path.move(hover, tool, 0.3 * tempo, k)
+        path.move(hover, tool, phase.approach_s * tempo, k)
         for p_i in range(n_passes):
-            path.move(top, None, 0.4 * tempo, k)
+            path.move(top, None, phase.descend_s * tempo, k)
             path.move(top + phase.stroke_m * cut, None, phase.stroke_s * tempo * rng.uniform(0.9, 1.1), k,
                       force=pressing)
-            path.move(top + phase.stroke_m * cut + phase.lift_m * normal, None, 0.3 * tempo, k)
+            path.move(top + phase.stroke_m * cut + phase.lift_m * normal, None, phase.rise_s * tempo, k)
             if p_i < n_passes - 1:  # back to the top for the next pass; after the last one, move on
-                path.move(hover, None, 0.6 * tempo, k)
+                path.move(hover, None, phase.return_s * tempo, k)
         params["phases"].append({"label": phase.label, "passes": n_passes, "force_n": force})
 
     pos, quat, force, phase_idx = path.arrays()
+    if task.tool_weight_n:  # gravity on the tool, read by an uncalibrated wrist sensor in every sample
+        force = force + np.array([0.0, 0.0, -task.tool_weight_n])
+        params["tool_weight_n"] = task.tool_weight_n
     t = np.arange(pos.shape[0]) * _SIM_DT
     tremor_f = rng.uniform(8, 12)
     pos = pos + 0.0005 * np.sin(2 * np.pi * tremor_f * t + rng.uniform(0, 2 * np.pi, (3, 1))).T
