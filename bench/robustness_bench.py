@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import fcntl
 import io
 import json
 import os
@@ -182,7 +183,9 @@ def ensure_raw(cache: Path, source: Source, seed: int, n_demos: int) -> tuple[Pa
     """The cached recordings of ``source`` and ``seed``, generated first when not complete.
 
     Generation writes into ``raw.partial`` and renames it to ``raw`` once the marker is written,
-    so an interrupted run leaves nothing that looks complete.
+    so an interrupted run leaves nothing that looks complete. It holds an exclusive lock on
+    ``seed_XX/.lock`` meanwhile, so a second benchmark on the same cache waits for the seed and
+    then re-uses it instead of generating it again.
 
     Returns
     -------
@@ -192,6 +195,16 @@ def ensure_raw(cache: Path, source: Source, seed: int, n_demos: int) -> tuple[Pa
     raw = raw_dir(cache, source, seed, n_demos)
     if (raw / MARKER).is_file():
         return raw, None
+    raw.parent.mkdir(parents=True, exist_ok=True)
+    with open(raw.parent / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (raw / MARKER).is_file():  # made by another run while this one waited
+            return raw, None
+        return raw, _generate(raw, source, seed, n_demos)
+
+
+def _generate(raw: Path, source: Source, seed: int, n_demos: int) -> float:
+    """Write the recordings into ``raw`` (see :func:`ensure_raw`); returns the time taken (s)."""
     from lfdpipe import __version__
 
     partial = raw.with_name("raw.partial")
@@ -207,11 +220,12 @@ def ensure_raw(cache: Path, source: Source, seed: int, n_demos: int) -> tuple[Pa
     _lfdpipe(args)
     seconds = time.perf_counter() - start
     (partial / MARKER).write_text(json.dumps({
-        "source": source.name, "seed": seed, "n_demos": n_demos, "command": "lfdpipe " + " ".join(a for a in args if a not in ("--out", str(partial))),
+        "source": source.name, "seed": seed, "n_demos": n_demos,
+        "command": "lfdpipe " + " ".join(a for a in args if a not in ("--out", str(partial))),
         "lfdpipe_version": __version__, "seconds": round(seconds, 1)}, indent=1) + "\n")
     shutil.rmtree(raw, ignore_errors=True)
     partial.rename(raw)
-    return raw, seconds
+    return seconds
 
 
 # ---------------------------------------------------------------------------------- one seed
@@ -474,8 +488,12 @@ def main(argv: Iterable[str] | None = None) -> int:
         "boundary precision, recall and F-measure pooled over the demos of the seed (a detected boundary within "
         "the pipeline's tolerance, 1 s, of a true phase change is a hit); MAE: mean absolute error of the "
         "matched boundaries (s); V: V-measure of the per-sample state labels against the phases; time: the "
-        f"five stages on one core (s). {len(rows)} seeds in {wall:.0f} s with {a.jobs} worker(s); raw recordings "
-        f"from the cache `{cache}`. Per-seed CSV: `{Path(a.out).with_suffix('.csv').name}` beside this file.",
+        "five stages' wall-clock time in one process (s), after an untimed warm-up that compiles the numba "
+        "kernels. "
+        "States: seeds counts the seeds by the number of states found, e.g. `3: 17, 4: 3`. "
+        "Failed: seeds where a stage stopped with an error (listed in the per-seed table; not exactly right). "
+        f"{len(rows)} seeds in {wall:.0f} s with {a.jobs} worker(s); raw recordings from the cache `{cache}`. "
+        f"Per-seed CSV: `{Path(a.out).with_suffix('.csv').name}` beside this file.",
     ])
     write_report(a.out, to_markdown(rows, header))
     atomic_write_bytes(Path(a.out).with_suffix(".csv"), to_csv(rows).encode())
