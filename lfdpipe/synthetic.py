@@ -6,10 +6,10 @@ that frame (position matters), :class:`Press` makes passes along the frame's
 x axis while pressing along its -z axis with a set force (force matters). The
 generator draws object layouts, tempo, force level, tremor and pass count from
 a seeded generator, adds the uncompensated weight of the tool when the task
-has one (:attr:`SyntheticTask.tool_weight_n`), samples every stream at its own rate with sensor noise,
-mocap dropouts and transport latency (header stamp ≠ log time), and writes one
-MCAP per demonstration with the topics named in the pipeline's ``[ingest]``
-section, so ``lfdpipe ingest`` reads the files unchanged.
+has one (:attr:`SyntheticTask.tool_weight_n`), samples every stream at its own
+rate with sensor noise, mocap dropouts and transport latency (header stamp ≠
+log time), and writes one MCAP per demonstration with the topics named in the
+pipeline's ``[ingest]`` section, so ``lfdpipe ingest`` reads the files unchanged.
 
 Ground truth, for evaluation only, goes on separate topics that no learning
 stage reads: ``/lfd/phase`` (``std_msgs/msg/String`` at the pose rate: the
