@@ -43,8 +43,10 @@ Choices the paper leaves open
   not something the demonstrator imposes. Per frame and axis,
   ``sliding[t]`` is the share of the in-contact motion that goes along that
   axis: ``Σ_i Σ_win c_i v_{i,a}² / Σ_i Σ_win c_i |v_i|²`` over the window and
-  the demos, with ``c_i`` = 1 where demo ``i``'s force magnitude is significant
-  (``> κ`` × its noise level) and ``v`` the EE velocity in that frame. Force is
+  the demos, with ``c_i`` = 1 where demo ``i``'s force above its free-motion
+  level (the median of its first 0.5 s, as in :mod:`lfdpipe.contact`: a sensor
+  bias or a held tool's weight is no contact) is significant (``> κ`` × its noise
+  level) and ``v`` the EE velocity in that frame. Force is
   *eligible* on an axis where ``sliding ≤ max_sliding_share`` (default 1/3,
   the isotropic share of three axes: an axis carrying more than its share of
   the in-contact motion is a sliding direction); with no in-contact motion,
@@ -65,6 +67,7 @@ import numpy as np
 
 from lfdpipe import windows
 from lfdpipe.config import CriteriaConfig
+from lfdpipe.contact import ContactRule
 from lfdpipe.frames import TOOL, demo_in_frames, frame_names
 from lfdpipe.rotations import rotation_from_wxyz
 from lfdpipe.records import Criteria, DemoSet
@@ -252,7 +255,10 @@ def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], wi
     dt = 1.0 / demos.rate_hz
     force = np.stack([d.ee_force for d in demos])                     # (N, T, 3), base frame
     noise = np.mean([noise_variance(force[:, :, a]) for a in range(3)])
-    contact = (np.linalg.norm(force, axis=2) ** 2 > kappa * 3 * noise).astype(np.float64)  # (N, T)
+    # above each demo's free-motion level (a sensor bias or a held tool's weight is no contact)
+    n0 = max(1, int(round(ContactRule().baseline_s * demos.rate_hz)))
+    free = np.median(force[:, :n0], axis=1, keepdims=True)            # (N, 1, 3)
+    contact = (np.linalg.norm(force - free, axis=2) ** 2 > kappa * 3 * noise).astype(np.float64)  # (N, T)
     share = np.zeros((len(frames), 3, force.shape[1]))
     base_vel = [np.gradient(d.ee_pos, dt, axis=0) for d in demos]
     for f, frame in enumerate(frames):

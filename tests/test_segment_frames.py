@@ -8,6 +8,7 @@
 """
 
 import logging
+from pathlib import Path
 import textwrap
 
 import numpy as np
@@ -209,3 +210,21 @@ def test_a_window_set_by_hand_over_a_quarter_of_the_timeline_is_warned_about(cap
 def test_the_evaluator_counts_a_repeated_boundary_once():
     score = match_boundaries([1.0, 60.9, 60.9, 60.9], [1.1, 61.0], tolerance_s=1.0)
     assert (score.n_detected, score.hits) == (2, 2)
+
+
+def test_a_short_task_with_a_weighted_tool_at_rest_gives_its_three_states(tmp_path):
+    """Scooping: 3–4 s demos (windows derived from the timeline), a tool whose 4 N weight the wrist
+    sensor reads in free air throughout, resting still after the carry: the weight is no contact and
+    the still, free tool no force constraint."""
+    from lfdpipe.synthetic import TASKS
+
+    repo_ingest = (Path(__file__).resolve().parents[1] / "pipelines" / "scoop.toml").read_text()
+    cfg = load_config(write_pipeline(tmp_path, "[ingest]" + repo_ingest.split("[ingest]", 1)[1], name="scoop"))
+    generate(TASKS["scoop"], cfg.ingest, n=8, seed=2, out_dir=cfg.pipeline.raw)
+    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    demos = load_demoset(cfg.pipeline.demos)
+    alignment = align_demos(demos, cfg.align)
+    crit = compute_criteria(alignment.aligned, cfg.criteria)
+    seg = segment(crit, cfg.segment, alignment)
+    assert summary(seg) == [("fruit", "ppp"), ("fruit", "ppf"), ("bowl", "ppp")]
+    assert seg.options.min_state_s < 0.5  # derived from the 3–4 s timeline, not the 20–40 s grating defaults
