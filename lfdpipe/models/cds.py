@@ -50,7 +50,7 @@ from scipy.spatial.transform import Rotation
 from sklearn.base import BaseEstimator
 
 from lfdpipe.errors import LfdpipeError
-from lfdpipe.models.gmr import fit_gmm, gmr
+from lfdpipe.models.gmr import fit_gmm, gmr, min_correlation_eigenvalue
 from lfdpipe.models.seds import SEDS, StabilityError
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
@@ -58,7 +58,13 @@ __all__ = ["CDS", "SCHEMA"]
 
 SCHEMA = "lfdpipe.models.cds/1"
 MAX_ANGLE = np.pi - 0.05     # rad, largest |r| accepted in the demos
+ORIENTATION_FLOOR_RAD = 1e-3  # rad, floor of the spread of r in the coupling GMM (see fit_gmm)
 _UNIT_TOL = 1e-6
+
+
+def linear_gain(duration_s: float) -> float:
+    """k (1/s) of a linear fallback DS: exp(−k T) = 5 % after the demos' duration T (k = 3/T, T ≥ 0.1 s)."""
+    return 3.0 / max(float(duration_s), 0.1)
 
 
 def _as_quat(q, name: str) -> np.ndarray:
@@ -117,6 +123,10 @@ class CDS(BaseEstimator):
     coupling_means_ : ndarray, shape (Kc, 4)
         Rows (γ in metres, r in rad).
     coupling_covariances_ : ndarray, shape (Kc, 4, 4)
+    orientation_fallback_ : str or None
+        Why the slave is the linear DS ṙ = −k r (:meth:`SEDS.linear`) rather than fitted: no
+        demonstration turns the tool by ``ORIENTATION_FLOOR_RAD`` (1e-3 rad) or more. None
+        when it was fitted.
     fit_time_ : float
         Seconds spent in ``fit``.
     """
@@ -210,13 +220,68 @@ class CDS(BaseEstimator):
         step = max(int(self.subsample), 1)
         gam = [np.linalg.norm(a - attractor, axis=1) for a in xs]
         J = np.vstack([np.column_stack([g, r])[::step] for g, r in zip(gam, rs)])
+        # floors of the columns' spread (see fit_gmm): 1e-3 of the RMS distance γ (at least
+        # 1 µm) and 1e-3 rad on r; an orientation held constant up to noise would otherwise
+        # give coupling covariances that are numerically singular
+        gamma_floor = max(1e-3 * float(np.sqrt(np.mean(J[:, 0] ** 2))), 1e-6)
         self.coupling_priors_, self.coupling_means_, self.coupling_covariances_ = fit_gmm(
-            J, int(self.n_components_coupling), random_state=self.random_state, reg_covar=self.reg_covar)
-        es = rs if self.slave_input == "orientation" else [r - self._desired(g, 1.0) for g, r in zip(gam, rs)]
-        self.orientation_ = self._seds(self.n_components_orientation).fit(es, rdots, attractor=np.zeros(3))
+            J, int(self.n_components_coupling), random_state=self.random_state, reg_covar=self.reg_covar,
+            min_scale=[gamma_floor, ORIENTATION_FLOOR_RAD, ORIENTATION_FLOOR_RAD, ORIENTATION_FLOOR_RAD])
+        turn = max(float(np.linalg.norm(r - r[0], axis=1).max()) for r in rs)
+        if turn < ORIENTATION_FLOOR_RAD:
+            # no demo turns the tool: the slave would be fitted on rounding noise (1e-16 rad),
+            # with arbitrary gains; the linear slave holds q* instead, at the rate that covers
+            # 95 % of the way in the demos' median duration
+            duration = float(np.median([a.shape[0] * dt for a in xs]))
+            spread = max(float(np.sqrt(np.mean(np.vstack(rs) ** 2))), ORIENTATION_FLOOR_RAD)
+            self.orientation_ = SEDS.linear(np.zeros(3), linear_gain(duration), spread)
+            self.orientation_fallback_ = (f"orientation: linear DS (no demonstration turns the tool by "
+                                          f"{ORIENTATION_FLOOR_RAD:g} rad or more)")
+        else:
+            es = rs if self.slave_input == "orientation" else [r - self._desired(g, 1.0) for g, r in zip(gam, rs)]
+            self.orientation_ = self._seds(self.n_components_orientation).fit(es, rdots, attractor=np.zeros(3))
+            self.orientation_fallback_ = None
         self.check_stability()
         self.fit_time_ = time.perf_counter() - start
         return self
+
+    @classmethod
+    def linear(cls, attractor: np.ndarray, attractor_quat: np.ndarray, gain: float, spread_m: float,
+               spread_rad: float = 0.1, alpha: float = 1.0, beta: float = 1.0) -> CDS:
+        """A fallback CDS: ẋ = −k (x − x*), ṙ = −α k (r − r_d) with r_d ≡ 0 (no coupling).
+
+        Every part is a one-component model, so it is exchanged, executed and checked like a
+        fitted CDS: the master and the slave are :meth:`SEDS.linear`, and the coupling is one
+        Gaussian over (γ, r) with no covariance between them, whose GMR is the constant 0.
+
+        Parameters
+        ----------
+        attractor : ndarray, shape (3,)
+            x*, metres.
+        attractor_quat : ndarray, shape (4,)
+            q*, unit quaternion (w, x, y, z).
+        gain : float
+            k > 0, 1/s, of both the position and the orientation.
+        spread_m, spread_rad : float
+            Σ of the position (m) and orientation (rad) components (see :meth:`SEDS.linear`).
+        alpha, beta : float
+            As in the constructor.
+        """
+        model = cls(n_components=1, n_components_orientation=1, n_components_coupling=1, alpha=alpha, beta=beta)
+        x_star = np.asarray(attractor, dtype=float).reshape(3)
+        q = _as_quat(np.asarray(attractor_quat, dtype=float).reshape(4), "attractor_quat")
+        model.attractor_ = x_star
+        model.attractor_quat_ = q if q[0] >= 0 else -q
+        model._r_star = rotation_from_wxyz(model.attractor_quat_)
+        model.position_ = SEDS.linear(x_star, gain, spread_m)
+        model.orientation_ = SEDS.linear(np.zeros(3), gain, spread_rad)
+        model.coupling_priors_ = np.ones(1)
+        model.coupling_means_ = np.array([[float(spread_m), 0.0, 0.0, 0.0]])
+        model.coupling_covariances_ = np.diag([float(spread_m) ** 2] + [float(spread_rad) ** 2] * 3)[None, :, :]
+        model.check_stability()
+        model.orientation_fallback_ = None
+        model.fit_time_ = 0.0
+        return model
 
     # ------------------------------------------------------------------------- inference
     def _check_fitted(self):
@@ -325,7 +390,8 @@ class CDS(BaseEstimator):
         -------
         dict
             ``position`` and ``orientation``: :class:`~lfdpipe.models.seds.StabilityReport`;
-            ``coupling_min_eig``: smallest eigenvalue of the coupling covariances.
+            ``coupling_min_eig``: smallest eigenvalue of the coupling covariances scaled to a unit
+            diagonal (dimensionless, > 0).
 
         Raises
         ------
@@ -343,7 +409,7 @@ class CDS(BaseEstimator):
         problems = []
         if np.abs(self.orientation_.attractor_).max() > 0:
             problems.append(f"orientation model attractor is {self.orientation_.attractor_.tolist()}, must be 0")
-        eig = np.linalg.eigvalsh(self.coupling_covariances_).min(axis=1)
+        eig = min_correlation_eigenvalue(self.coupling_covariances_)
         problems += [f"coupling component {k}: covariance not positive definite (min eigenvalue {e:.3g})"
                      for k, e in enumerate(eig) if not e > 0]
         pri = self.coupling_priors_

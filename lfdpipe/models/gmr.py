@@ -36,7 +36,7 @@ from collections.abc import Sequence
 import numpy as np
 
 __all__ = ["conditional_components", "fit_gmm", "gmr", "log_gaussian", "log_responsibilities",
-           "responsibilities", "sort_components"]
+           "min_correlation_eigenvalue", "responsibilities", "sort_components"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
 
@@ -74,6 +74,34 @@ def log_gaussian(x: np.ndarray, means: np.ndarray, covariances: np.ndarray) -> n
     logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)     # (K,)
     D = means.shape[1]
     return (-0.5 * (maha + logdet[:, None] + D * _LOG_2PI)).T
+
+
+def min_correlation_eigenvalue(covariances: np.ndarray) -> np.ndarray:
+    """Per component, the least eigenvalue of Σ_k scaled to a unit diagonal (its correlation matrix).
+
+    Σ ≻ 0 exactly when its diagonal is positive and D Σ D ≻ 0 for D = diag(Σ_ii^-1/2), and the
+    scaled matrix is free of units: on a covariance whose coordinates differ in scale by 10¹⁰
+    (a near-constant axis, metres next to m/s), the eigenvalues of Σ itself are lost in
+    rounding (−1e-74 for a matrix positive definite by construction), those of D Σ D are not.
+
+    Parameters
+    ----------
+    covariances : ndarray, shape (K, D, D)
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        Dimensionless; > 0 means positive definite. −inf where a diagonal entry is not positive.
+    """
+    cov = np.asarray(covariances, dtype=float)
+    diag = np.diagonal(cov, axis1=1, axis2=2)
+    out = np.full(cov.shape[0], -np.inf)
+    good = np.all(diag > 0, axis=1) & np.all(np.isfinite(cov), axis=(1, 2))
+    if np.any(good):
+        inv = 1.0 / np.sqrt(diag[good])
+        corr = cov[good] * inv[:, :, None] * inv[:, None, :]
+        out[good] = np.linalg.eigvalsh(0.5 * (corr + np.swapaxes(corr, 1, 2))).min(axis=1)
+    return out
 
 
 def _logsumexp_rows(a: np.ndarray) -> np.ndarray:
@@ -203,12 +231,18 @@ def sort_components(priors: np.ndarray, means: np.ndarray, covariances: np.ndarr
 
 def fit_gmm(X: np.ndarray, n_components: int, random_state: int | None = None, *,
             reg_covar: float = 1e-4, n_init: int = 1, max_iter: int = 500, tol: float = 1e-4,
-            sort_by: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            sort_by: int = 0, min_scale: float | Sequence[float] | np.ndarray = 0.0
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fit a full-covariance Gaussian mixture by EM (scikit-learn) and return plain arrays.
 
     The data are standardised per column before EM, so ``reg_covar`` is relative: it adds
-    ``reg_covar × var(X[:, j])`` to the diagonal of every covariance (scale-free across
-    columns in different units, e.g. metres and newtons). EM runs single-threaded
+    ``reg_covar × s_j²`` to the diagonal of every covariance, with ``s_j`` the column's standard
+    deviation (scale-free across columns in different units, e.g. metres and newtons).
+    ``min_scale`` floors ``s_j`` (in the column's units): a column that is constant up to
+    numerical noise would otherwise be blown up to unit variance, and the covariances mapped
+    back to data units would have eigenvalues 10²⁰ apart (numerically singular: "Matrix is not
+    positive definite" downstream). With the floor, every covariance has every eigenvalue
+    ≥ ``reg_covar × min_j max(s_j, min_scale_j)²``. EM runs single-threaded
     (``threadpool_limits(1)``: 2× faster on 2 cores, see the dependency notes). The result is
     deterministic given ``random_state`` and sorted by :func:`sort_components`.
 
@@ -220,6 +254,8 @@ def fit_gmm(X: np.ndarray, n_components: int, random_state: int | None = None, *
         K.
     random_state : int or None
         Seed of the k-means initialisation.
+    min_scale : float or array of shape (D,), default 0
+        Floor of each column's standardisation scale, in the column's units (0: none).
 
     Returns
     -------
@@ -237,7 +273,8 @@ def fit_gmm(X: np.ndarray, n_components: int, random_state: int | None = None, *
     if not np.all(np.isfinite(X)):
         raise ValueError("X contains NaN or infinite values")
     centre = X.mean(axis=0)
-    scale = X.std(axis=0)
+    floor = np.broadcast_to(np.asarray(min_scale, dtype=float), (X.shape[1],))
+    scale = np.maximum(X.std(axis=0), floor)
     scale[scale <= 0] = 1.0
     Z = (X - centre) / scale
     gm = GaussianMixture(n_components=n_components, covariance_type="full", reg_covar=reg_covar,

@@ -61,13 +61,14 @@ from scipy.optimize import minimize
 from sklearn.base import BaseEstimator, RegressorMixin
 
 from lfdpipe.errors import LfdpipeError
-from lfdpipe.models.gmr import fit_gmm, log_responsibilities
+from lfdpipe.models.gmr import fit_gmm, log_responsibilities, min_correlation_eigenvalue
 
 __all__ = ["SCHEMA", "SEDS", "StabilityError", "StabilityReport"]
 
 log = logging.getLogger(__name__)
 
 SCHEMA = "lfdpipe.models.seds/1"
+MIN_SCALE = 1e-3   # floor of a column's spread in the EM initialisation, normalised units (see fit_gmm)
 _LOG_2PI = np.log(2.0 * np.pi)
 
 
@@ -87,7 +88,9 @@ class StabilityReport:
     max_eig_sym_A : float
         max_k λ_max(A_k + A_kᵀ), 1/s; must be < 0.
     min_eig_cov : float
-        min_k λ_min(Σ_k) of the joint (x, ẋ) covariances (mixed units); must be > 0.
+        min_k λ_min of the joint (x, ẋ) covariances scaled to a unit diagonal (their correlation
+        matrices, dimensionless: see :func:`~lfdpipe.models.gmr.min_correlation_eigenvalue`);
+        must be > 0.
     max_b_residual : float
         max_k ‖b_k + A_k x*‖, m/s, relative to the velocity scale; must be ≈ 0.
     max_gmr_residual : float
@@ -428,8 +431,13 @@ class SEDS(RegressorMixin, BaseEstimator):
     def _initial_theta(self, lay: _Layout, Z, Vn, reg, margin) -> np.ndarray:
         K, d = lay.K, lay.d
         J = np.hstack([Z, Vn])
-        # fit_gmm standardises per column; its reg is relative: 2r keeps Σ_z − rI ≻ 0.
-        pri, mu, cov = fit_gmm(J, K, random_state=self.random_state, reg_covar=2 * reg)
+        # fit_gmm standardises per column; its reg is relative: 2r keeps Σ_z − rI ≻ 0. A column
+        # that spreads less than MIN_SCALE (normalised units) is standardised at MIN_SCALE: numerical
+        # noise on an axis the leg does not move along (a motion along one axis of the frame) was
+        # blown up to unit variance, Σ_z came back with eigenvalues 1e20 apart, A = Σ_vz Σ_z⁻¹ with
+        # entries of 1e10, and the Cholesky factor of the residual covariance failed in pack()
+        # ("Matrix is not positive definite").
+        pri, mu, cov = fit_gmm(J, K, random_state=self.random_state, reg_covar=2 * reg, min_scale=MIN_SCALE)
         Sx = cov[:, :d, :d]
         Svx = cov[:, d:, :d]
         A = np.swapaxes(np.linalg.solve(Sx, np.swapaxes(Svx, 1, 2)), 1, 2)
@@ -447,6 +455,52 @@ class SEDS(RegressorMixin, BaseEstimator):
         lam_s, Vs = np.linalg.eigh(Sx)                 # keep Σ_z − rI ≻ 0 for the Cholesky in pack()
         Sx = (Vs * np.maximum(lam_s, 2 * reg)[:, None, :]) @ np.swapaxes(Vs, 1, 2)
         return lay.pack(np.log(pri), mu[:, :d], Sx, A, Dv, reg, margin)
+
+    @classmethod
+    def linear(cls, attractor: np.ndarray, gain: float, spread: float) -> SEDS:
+        """The linear DS ẋ = −k (x − x*) as a fitted one-component SEDS (a fallback model).
+
+        Parameters
+        ----------
+        attractor : ndarray, shape (d,)
+            x*, units of x.
+        gain : float
+            k > 0, 1/s: every coordinate converges as exp(−k t).
+        spread : float
+            σ > 0, units of x: Σ_x = σ² I. With one component it does not change f; it only
+            makes the stored GMM a proper one (Σ_ẋx = A Σ_x, Σ_ẋ = A Σ_x Aᵀ + (k σ)² r I).
+
+        Returns
+        -------
+        SEDS
+            Fitted (``n_components=1``), with A = −k I, b = k x*, μ = (x*, 0); its stability is
+            checked like any fit (A + Aᵀ = −2k I ≺ 0).
+        """
+        x_star = np.asarray(attractor, dtype=float).reshape(-1)
+        k, sigma = float(gain), float(spread)
+        if not (np.isfinite(k) and k > 0 and np.isfinite(sigma) and sigma > 0):
+            raise ValueError(f"gain={gain!r} and spread={spread!r}; expected positive numbers")
+        d = x_star.shape[0]
+        model = cls(n_components=1)
+        eye = np.eye(d)
+        A = -k * eye
+        Sx = sigma ** 2 * eye
+        Svx = A @ Sx
+        Sv = A @ Sx @ A.T + (k * sigma) ** 2 * float(model.reg_covar) * eye
+        model.attractor_ = x_star
+        model.priors_ = np.ones(1)
+        model.means_ = np.concatenate([x_star, np.zeros(d)])[None, :]
+        model.covariances_ = np.block([[Sx, Svx.T], [Svx, Sv]])[None, :, :]
+        model.A_ = A[None, :, :]
+        model.b_ = (-A @ x_star)[None, :]
+        model.n_features_in_ = d
+        model.scale_ = np.array([sigma, k * sigma])
+        model.loss_ = model.init_loss_ = float("nan")
+        model.n_iter_ = 0
+        model.optimizer_message_ = "linear DS, not fitted"
+        model.stability_ = model.check_stability()
+        model.fit_time_ = 0.0
+        return model
 
     # ------------------------------------------------------------------------- inference
     def _check_fitted(self):
@@ -539,7 +593,7 @@ class SEDS(RegressorMixin, BaseEstimator):
         d = self.n_features_in_
         A, b, xs = self.A_, self.b_, self.attractor_
         eig_sym = np.linalg.eigvalsh(A + np.swapaxes(A, 1, 2)).max(axis=1)
-        eig_cov = np.linalg.eigvalsh(self.covariances_).min(axis=1)
+        eig_cov = min_correlation_eigenvalue(self.covariances_)
         v_scale = max(float(np.abs(self.means_[:, d:]).max()), float(np.abs(b).max()),
                       float(np.abs(A @ xs).max()), 1e-300)
         b_res = np.linalg.norm(b + A @ xs, axis=1) / v_scale

@@ -203,3 +203,35 @@ def test_error_slave_input_fits_a_stable_coupled_system(fitted):
     model = CDS(**dict(FIT, max_iter=100, slave_input="error")).fit(xs, qs, DT)
     assert model.check_stability()["orientation"].ok
     assert model.orientation_.predict(np.zeros(3)) == pytest.approx(np.zeros(3), abs=1e-12)
+
+
+def test_an_orientation_held_constant_gets_the_linear_slave():
+    """The tool held at one orientation (rounding noise only): before, the coupling covariances were
+    rejected as not positive definite (min eigenvalue −3e-39) and the slave was fitted on noise."""
+    rng = np.random.default_rng(0)
+    xs, _ = make_demos()
+    held = Q_STAR.as_quat(scalar_first=True)
+    qs = []
+    for x in xs:
+        q = np.tile(held, (len(x), 1)) + 1e-13 * rng.normal(size=(len(x), 4))
+        qs.append(q / np.linalg.norm(q, axis=1, keepdims=True))
+    model = CDS(**FIT).fit(xs, qs, DT)
+    assert model.orientation_fallback_.startswith("orientation: linear DS")
+    assert len(model.orientation_.priors_) == 1 and model.check_stability()["coupling_min_eig"] > 0
+    q0 = (Q_STAR * Rotation.from_rotvec([0.3, 0.0, 0.0])).as_quat(scalar_first=True)
+    x1, q1 = model.integrate(xs[0][0], q0, dt=0.02, n_steps=1000)
+    assert np.linalg.norm(x1[-1] - X_STAR) < 1e-3
+    assert (Rotation.from_quat(q1[-1], scalar_first=True) * Q_STAR.inv()).magnitude() < np.radians(1)
+    fitted = CDS(**FIT).fit(*make_demos(), DT)
+    assert fitted.orientation_fallback_ is None
+
+
+def test_the_linear_cds_converges_and_round_trips():
+    model = CDS.linear(X_STAR, Q_STAR.as_quat(scalar_first=True), gain=1.5, spread_m=0.05, alpha=3.0)
+    x0, q0 = X_STAR + [0.1, -0.1, 0.05], (Q_STAR * Rotation.from_rotvec([0.0, 0.8, 0.0])).as_quat(scalar_first=True)
+    xs, qs = model.integrate(x0, q0, dt=0.02, n_steps=500)
+    assert np.linalg.norm(xs[-1] - X_STAR) < 1e-4
+    assert (Rotation.from_quat(qs[-1], scalar_first=True) * Q_STAR.inv()).magnitude() < 1e-4
+    np.testing.assert_allclose(model.desired_orientation(xs[:50]), 0.0, atol=1e-12)   # no coupling
+    again = CDS.from_dict(json.loads(json.dumps(model.to_dict())))
+    np.testing.assert_allclose(again.predict(x0, q0)[0], model.predict(x0, q0)[0], atol=1e-15)

@@ -149,3 +149,32 @@ def test_bad_indices_and_shapes_are_reported():
         gmr(np.zeros((1, 2)), np.ones(1), np.zeros((1, 2)), np.eye(2)[None], [0], [1])
     with pytest.raises(ValueError, match="n_components=5"):
         fit_gmm(np.zeros((3, 2)), 5)
+
+
+def test_min_scale_floors_the_covariances_of_a_constant_column():
+    """A column constant up to 1e-13: standardised, its noise became unit variance and the covariances
+    came back with eigenvalues 1e26 apart (numerically singular). The floor bounds them from below."""
+    from lfdpipe.models.gmr import min_correlation_eigenvalue
+
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.normal(size=400), 0.3 + 1e-13 * rng.normal(size=400)])
+    _, _, raw = fit_gmm(X, 2, random_state=0)
+    assert np.linalg.eigvalsh(raw).min() < 1e-25                     # the problem
+    _, means, covs = fit_gmm(X, 2, random_state=0, min_scale=[0.0, 1e-3])
+    assert np.linalg.eigvalsh(covs).min() >= 1e-4 * 1e-6 * (1 - 1e-6)   # reg_covar × floor²
+    np.testing.assert_allclose(means[:, 1], 0.3, atol=1e-9)
+    assert np.all(min_correlation_eigenvalue(covs) > 0)
+    # without a degenerate column the floor changes nothing
+    Y = rng.normal(size=(300, 2))
+    for a, b in zip(fit_gmm(Y, 2, random_state=0), fit_gmm(Y, 2, random_state=0, min_scale=1e-3)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_correlation_eigenvalue_is_scale_free():
+    from lfdpipe.models.gmr import min_correlation_eigenvalue
+
+    C = np.array([[[1.0, 0.5], [0.5, 1.0]]])
+    S = np.diag([1e-30, 1e10])
+    np.testing.assert_allclose(min_correlation_eigenvalue(S @ C @ S), 0.5, rtol=1e-12)
+    assert min_correlation_eigenvalue(np.array([[[1.0, 2.0], [2.0, 1.0]]]))[0] < 0
+    assert min_correlation_eigenvalue(np.array([[[0.0, 0.0], [0.0, 1.0]]]))[0] == -np.inf

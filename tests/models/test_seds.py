@@ -246,3 +246,36 @@ def test_lasa_bench_quick_runs(tmp_path, monkeypatch):
     assert main(["--quick", "--out", str(out), "--jobs", "1"]) == 0
     text = out.read_text()
     assert "3/3" in text and (tmp_path / "figures" / "lasa_Angle.png").exists()
+
+
+def _along_x(noise, seed=0):
+    """4 reaches along x only, y and z constant up to ``noise`` (m): a motion along one axis of its frame."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 1.0, 60)
+    xs = [np.column_stack([0.2 * (1 - t) ** 2 + 0.01 * i, np.full(60, 0.05), np.full(60, 0.3)])
+          + noise * rng.normal(size=(60, 3)) for i in range(4)]
+    return xs, [np.gradient(x, 0.01, axis=0) for x in xs]
+
+
+@pytest.mark.parametrize("noise", [1e-15, 1e-12, 1e-9])
+@pytest.mark.parametrize("K", [1, 4])
+def test_a_motion_along_one_axis_fits_a_stable_model(noise, K):
+    """Before the column floor of the EM initialisation: 'Matrix is not positive definite' (1e-15, 1e-12)
+    or a joint covariance rejected as not positive definite (1e-9)."""
+    xs, vs = _along_x(noise)
+    model = SEDS(n_components=K, random_state=0).fit(xs, vs)
+    assert model.stability_.ok and model.stability_.min_eig_cov > 0
+    path = model.integrate(xs[0][0], dt=0.01, n_steps=2000)
+    assert np.linalg.norm(path[-1] - model.attractor_) < 1e-3
+
+
+def test_the_linear_model_is_a_stable_one_component_seds():
+    x_star = np.array([0.1, -0.2, 0.3])
+    model = SEDS.linear(x_star, gain=2.0, spread=0.05)
+    x = x_star + np.array([[0.1, 0.0, -0.05], [1.0, 2.0, 3.0]])
+    np.testing.assert_allclose(model.predict(x), -2.0 * (x - x_star), atol=1e-12)
+    assert model.check_stability().ok
+    again = SEDS.from_dict(json.loads(json.dumps(model.to_dict())))
+    np.testing.assert_allclose(again.predict(x), model.predict(x), atol=1e-15)
+    with pytest.raises(ValueError, match="positive"):
+        SEDS.linear(x_star, gain=0.0, spread=0.05)
