@@ -56,6 +56,7 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
@@ -66,12 +67,14 @@ from scipy.spatial.transform import Rotation
 from lfdpipe import __version__
 from lfdpipe.config import AXES, FitConfig
 from lfdpipe.contact import contact_intervals, contact_mask
-from lfdpipe.errors import InputError
+from lfdpipe.errors import InputError, LfdpipeError
 from lfdpipe.fsm import spec as S
 from lfdpipe.frames import BASE, TOOL, demo_in_frames
 from lfdpipe.models.profile import GMRProfile
 from lfdpipe.records import Criteria, DemoSet
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
+
+log = logging.getLogger(__name__)
 
 @dataclass
 class FitReport:
@@ -88,13 +91,23 @@ class _Piece:
     quats: Mapping[str, np.ndarray]  # frame → (n, 4) w, x, y, z
 
 
-def orientation_frame(ends: Mapping[str, list[np.ndarray]], prefer: str) -> str:
-    """The frame in which the demos' end *tool axes* agree best (ties: ``prefer``).
+ORIENTATION_FRAME_MARGIN_RAD = 0.05
+"""Another frame replaces the state's own as a leg's orientation frame only when its tool axes
+agree better by more than this (rad, ≈ 2.9°)."""
+
+
+def orientation_frame(ends: Mapping[str, list[np.ndarray]], prefer: str,
+                      margin_rad: float = ORIENTATION_FRAME_MARGIN_RAD) -> str:
+    """The frame in which the demos' end *tool axes* agree best, preferring ``prefer``.
 
     ``ends[frame]`` lists one (4,) quaternion per demonstration. The spread is the mean angle
-    of the tool's z axis (the EE's approach axis) to its mean direction: a contact task
+    (rad) of the tool's z axis (the EE's approach axis) to its mean direction: a contact task
     constrains where the tool points, while the twist about that axis is often free and
-    differs from demo to demo, and would otherwise decide.
+    differs from demo to demo, and would otherwise decide. ``prefer`` (the state's frame) is
+    kept unless another frame's spread is smaller by more than ``margin_rad``: when the objects
+    stand level, the tool axis agrees equally well in every frame up to noise, and the frame of
+    another state must not win by a hundredth of a degree. Among the other frames the least
+    spread wins (exact ties: by name).
     """
     spread = {}
     for frame, qs in ends.items():
@@ -102,7 +115,10 @@ def orientation_frame(ends: Mapping[str, list[np.ndarray]], prefer: str) -> str:
         mean = axes.mean(axis=0)
         mean /= max(float(np.linalg.norm(mean)), 1e-12)
         spread[frame] = float(np.arccos(np.clip(axes @ mean, -1.0, 1.0)).mean())
-    return min(spread, key=lambda f: (round(spread[f], 6), f != prefer))
+    best = min(spread, key=lambda f: (spread[f], f))
+    if prefer in spread and spread[prefer] <= spread[best] + margin_rad:
+        return prefer
+    return best
 
 
 def untwist(quats: list[np.ndarray], tolerance_rad: float) -> tuple[list[np.ndarray], bool]:
@@ -146,9 +162,31 @@ def end_spread(ends: list[np.ndarray], quats: list[np.ndarray], attractor: S.Pos
     return err, float(angle.mean())
 
 
+PEAK_WINDOW_S = 0.1
+PEAK_PERCENTILE = 95.0
+
+
 def peak_speed(positions: list[np.ndarray], rate_hz: float) -> float:
-    """Median over the demos' legs of their peak speed, m/s."""
-    return float(np.median([np.linalg.norm(np.gradient(p, 1.0 / rate_hz, axis=0), axis=1).max() for p in positions]))
+    """Median over the demos' legs of their robust peak speed, m/s.
+
+    ``positions`` lists (n_i, 3) paths in metres sampled at ``rate_hz``. A leg's peak is the
+    ``PEAK_PERCENTILE`` (95th) percentile of its finite-difference speed after a running median
+    over ``PEAK_WINDOW_S`` (0.1 s, at least 3 samples): the plain maximum of the finite
+    difference is set by a single tracking jump (a 15 cm jump at 100 Hz reads as 7.5 m/s),
+    while the median removes bursts up to half its window and the percentile ignores the rest.
+    Legs of fewer than 2 samples are left out (0 when none is left).
+    """
+    from scipy.ndimage import median_filter
+
+    peaks = []
+    for p in positions:
+        if p.shape[0] < 2:
+            continue
+        speed = np.linalg.norm(np.gradient(p, 1.0 / rate_hz, axis=0), axis=1)
+        width = max(3, int(round(PEAK_WINDOW_S * rate_hz)) | 1)
+        width = min(width, speed.size if speed.size % 2 else speed.size - 1)
+        peaks.append(float(np.percentile(median_filter(speed, size=max(width, 1), mode="nearest"), PEAK_PERCENTILE)))
+    return float(np.median(peaks)) if peaks else 0.0
 
 
 def _mean_pose(positions: list[np.ndarray], quats: list[np.ndarray]) -> S.Pose:
@@ -156,17 +194,51 @@ def _mean_pose(positions: list[np.ndarray], quats: list[np.ndarray]) -> S.Pose:
     return S.Pose(position=np.mean(positions, axis=0).round(9).tolist(), quaternion=np.round(q, 12).tolist())
 
 
+def fit_sizes(lengths: list[int], rate_hz: float, options: FitConfig) -> tuple[int, int, int, int]:
+    """Subsampling step and (K position, K orientation, K coupling) a leg's samples support.
+
+    ``lengths`` are the demos' leg lengths in samples. The step brings the samples to
+    ``fit_rate_hz`` but keeps at least 3 samples of the shortest leg; each mixture keeps at
+    least 4 samples per dimension of its joint space per component (SEDS: 2d = 6, so 24;
+    coupling (γ, r): 16), and at least one component. A long leg gets the ``[fit]`` sizes.
+    """
+    step = max(1, min(int(round(rate_hz / options.fit_rate_hz)), min(lengths) // 3))
+    n = sum(len(range(0, m, step)) for m in lengths)
+    return (step, max(1, min(options.motion_components, n // 24)), max(1, min(options.orientation_components, n // 24)),
+            max(1, min(options.coupling_components, n // 16)))
+
+
 def _motion(positions: list[np.ndarray], quats: list[np.ndarray], attractor: S.Pose, rate_hz: float,
             options: FitConfig):
     from lfdpipe.models.cds import CDS
 
-    step = max(1, int(round(rate_hz / options.fit_rate_hz)))
-    cds = CDS(n_components=options.motion_components, n_components_orientation=options.orientation_components,
-              n_components_coupling=options.coupling_components, objective=options.objective,
+    step, k_pos, k_ori, k_coupling = fit_sizes([p.shape[0] for p in positions], rate_hz, options)
+    cds = CDS(n_components=k_pos, n_components_orientation=k_ori,
+              n_components_coupling=k_coupling, objective=options.objective,
               random_state=options.seed, subsample=step, alpha=options.orientation_alpha)
     cds.fit(positions, quats, 1.0 / rate_hz,
             attractor=np.asarray(attractor.position), attractor_quat=np.asarray(attractor.quaternion))
     return cds
+
+
+def _fallback_motion(positions: list[np.ndarray], quats: list[np.ndarray], attractor: S.Pose, rate_hz: float,
+                     options: FitConfig):
+    """The linear CDS of a degenerate leg (:meth:`~lfdpipe.models.cds.CDS.linear`).
+
+    Gain k = 3 / T (1/s) with T the demos' median leg duration (s): 95 % of the way in T.
+    Spreads: the RMS distance (m, at least 1 mm) and angle (rad, at least 0.01) of the leg's
+    samples to the attractor.
+    """
+    from lfdpipe.models.cds import CDS, linear_gain
+
+    x_star = np.asarray(attractor.position)
+    R_star = rotation_from_wxyz(np.asarray(attractor.quaternion))
+    dist = np.concatenate([np.linalg.norm(p - x_star, axis=1) for p in positions])
+    ang = np.concatenate([np.linalg.norm((R_star.inv() * rotation_from_wxyz(q)).as_rotvec(), axis=1) for q in quats])
+    duration = float(np.median([p.shape[0] / rate_hz for p in positions]))
+    return CDS.linear(x_star, np.asarray(attractor.quaternion), linear_gain(duration),
+                      spread_m=max(float(np.sqrt(np.mean(dist ** 2))), 1e-3),
+                      spread_rad=max(float(np.sqrt(np.mean(ang ** 2))), 0.01), alpha=options.orientation_alpha)
 
 
 def motion_spec(cds) -> S.Motion:
@@ -219,6 +291,8 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
     InputError
         The segmentation does not match the demonstrations, or a state's frame is unknown.
     """
+    if len(demos) < 2:
+        raise InputError(demos.source, f"fitting needs at least 2 demonstrations, got {len(demos)}")
     report = FitReport()
     rate = demos.rate_hz
     spans = _state_spans(segments, demos)
@@ -237,7 +311,8 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
         contacts = [[(max(s, a), min(e, b)) for s, e in contacts_all[i] if s < b and e > a]
                     for i, (a, b) in spans_k.items()]
         repeated = bool(force_axes) and all(len(c) >= 2 for c in contacts)  # passes: see the module docstring
-        pieces: dict[str, list[_Piece]] = {"stroke": [], "return": []} if repeated else {"reach": []}
+        single = "press" if force_axes else "reach"      # the leg of a state that is not repeated passes
+        pieces: dict[str, list[_Piece]] = {"stroke": [], "return": []} if repeated else {single: []}
         contact_pos = []
         for (i, (a, b)), cs in zip(spans_k.items(), contacts):
             v = views[i][frame]
@@ -249,28 +324,47 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                 pieces["return"] += [piece(e0, s1) for (_, e0), (s1, _) in zip(cs[:-1], cs[1:])]
                 contact_pos += [np.column_stack([v.pos[s:e], v.force[s:e]]) for s, e in cs]
             else:
-                pieces["reach"].append(piece(a, b))
+                pieces[single].append(piece(a, b))
                 contact_pos.append(np.column_stack([v.pos[a:b], v.force[a:b]]))
         legs = []
         for name, ps in pieces.items():
-            ps = [p for p in ps if p.pos.shape[0] >= 3]
+            long_enough = [p for p in ps if p.pos.shape[0] >= 3]
+            ps = long_enough or [p for p in ps if p.pos.shape[0] >= 1]
+            if not ps:
+                raise InputError("segments.json", f"states[{k}] ({frame} frame), {name} leg: no samples in any "
+                                                  "demonstration (re-run segment)")
             start = time.perf_counter()
             oframe = orientation_frame({f: [p.quats[f][-1] for p in ps] for f in ps[0].quats}, prefer=frame)
             quats, free_twist = untwist([p.quats[oframe] for p in ps], options.tolerance_rad)
             attractor = _mean_pose([p.pos[-1] for p in ps], [q[-1] for q in quats])
-            try:
-                cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
-            except ValueError as exc:  # degenerate demonstrations of this leg: say which, not a traceback
-                raise InputError("segments.json", f"states[{k}] ({frame} frame), {name} leg: cannot fit its "
-                                                  f"motion model: {exc}") from None
-            attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             tol_m, tol_rad = end_spread([p.pos[-1] for p in ps], [q[-1] for q in quats], attractor)
+            tolerance_m = np.maximum(options.tolerance_m, tol_m)
+            extent = np.max([np.abs(p.pos - np.asarray(attractor.position)).max(axis=0) for p in ps], axis=0)
+            fallback = None
+            if not long_enough:
+                fallback = "every demonstration's leg is shorter than 3 samples"
+            elif np.all(extent <= tolerance_m):
+                fallback = (f"the demonstrations stay within the leg's tolerance of the attractor (at most "
+                            f"{1000 * extent.max():.1f} mm away)")
+            else:
+                try:
+                    cds = _motion([p.pos for p in ps], quats, attractor, rate, options)
+                    fallback = cds.orientation_fallback_
+                except (ValueError, LfdpipeError) as exc:  # regularised fits should not fail: never a crash
+                    fallback = f"the CDS fit failed: {exc}"
+            if fallback is not None and not fallback.startswith("orientation:"):
+                fallback = f"position and orientation: linear DS ({fallback})"
+                cds = _fallback_motion([p.pos for p in ps], quats, attractor, rate, options)
+            if fallback is not None:
+                log.warning("fit: states[%d] (%s frame), %s leg: %s", k, frame, name, fallback)
+            attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, free_twist=free_twist,
                               motion=motion_spec(cds),
                               force_control=name != "return",
-                              tolerance_m=np.round(np.maximum(options.tolerance_m, tol_m), 6).tolist(),
+                              tolerance_m=np.round(tolerance_m, 6).tolist(),
                               tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),
-                              settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6)))
+                              settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6),
+                              fallback=fallback))
             report.seconds[f"state {k} {name} motion"] = time.perf_counter() - start
         samples = np.vstack(contact_pos)
         forces = []
@@ -293,8 +387,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
         passes = (options.passes or int(round(float(np.median(n_passes))))) if repeated else 1
         exit_ = S.Exit(kind="passes" if repeated else "attractor", passes=passes,
                        timeout_s=round(options.timeout_factor * max(durations), 6))
-        in_contact = [sum(e - s for s, e in c) / max(b - a, 1) for c, (a, b) in zip(contacts, spans_k.values())]
-        name = "passes" if repeated else ("contact" if np.median(in_contact) > 0.5 else "reach")
+        name = "passes" if repeated else ("contact" if force_axes else "reach")   # see the module docstring
         states.append(S.State(index=k, name=name, frame=frame, variables=variables,
                               lambda_mean=S.AxisValues(**{a: float(st["lambda"][a]) for a in AXES}),
                               legs=legs, force=forces, stiffness=stiffness, exit=exit_,

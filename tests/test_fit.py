@@ -122,9 +122,8 @@ def test_spec_round_trips_through_json_and_the_schema(fitted):
     assert FsmSpec.from_dict(data).to_dict() == data
 
 
-def test_a_leg_that_cannot_be_fitted_names_its_state(fitted, monkeypatch):
+def test_a_leg_whose_fit_fails_gets_the_linear_fallback_with_the_reason(fitted, monkeypatch, caplog):
     import lfdpipe.fit as fit_module
-    from lfdpipe.errors import InputError
 
     cfg, demos, doc, aligned, crit, *_ = fitted
 
@@ -132,9 +131,62 @@ def test_a_leg_that_cannot_be_fitted_names_its_state(fitted, monkeypatch):
         raise ValueError("demo 5, sample 145: orientation is 3.099 rad from the attractor orientation")
 
     monkeypatch.setattr(fit_module, "_motion", broken)
-    with pytest.raises(InputError, match=r"states\[0\] \(grater frame\), reach leg: cannot fit its motion "
-                                         r"model: demo 5, sample 145"):
-        fit_skill(demos, doc, aligned, crit, cfg.fit)
+    with caplog.at_level("WARNING", logger="lfdpipe.fit"):
+        spec, _ = fit_skill(demos, doc, aligned, crit, cfg.fit)
+    assert semantic_problems(spec) == []
+    reasons = [leg.fallback for st in spec.states for leg in st.legs]
+    assert all(r == "position and orientation: linear DS (the CDS fit failed: demo 5, sample 145: orientation "
+                    "is 3.099 rad from the attractor orientation)" for r in reasons)
+    assert "states[0] (grater frame), reach leg: position and orientation: linear DS" in caplog.text
+    leg = spec.states[0].legs[0]
+    assert len(leg.motion.position.priors) == 1
+    A = np.asarray(leg.motion.position.A[0])
+    np.testing.assert_allclose(A, A[0, 0] * np.eye(3))
+    # k = 3 / the median demonstrated duration of the leg
+    assert -A[0, 0] == pytest.approx(3.0 / np.median(spec.states[0].demonstrated.duration_s), rel=0.02)
+
+
+def test_names_follow_the_variables_not_the_force_reading(fitted):
+    """A tool whose weight reads as a steady force in free air is in contact everywhere; the states
+    without a force variable are still reaches, and a state with force axes is never a reach."""
+    import dataclasses
+
+    from lfdpipe.records import DemoSet
+
+    cfg, demos, doc, aligned, crit, *_ = fitted
+    heavy = DemoSet(tuple(dataclasses.replace(d, ee_force=d.ee_force + [0.0, 0.0, -6.0]) for d in demos),
+                    source=demos.source)
+    spec, _ = fit_skill(heavy, doc, aligned, crit, cfg.fit)
+    assert semantic_problems(spec) == []
+    assert [spec.states[0].name, spec.states[2].name] == ["reach", "reach"]
+    assert [[leg.name for leg in spec.states[k].legs] for k in (0, 2)] == [["reach"], ["reach"]]
+    assert spec.states[1].name in ("contact", "passes")
+    # a state with a force variable and a single leg is a contact state with a press leg
+    pressed = json.loads(json.dumps(doc))
+    pressed["states"][0]["variables"]["z"] = "force"
+    spec, _ = fit_skill(demos, pressed, aligned, crit, cfg.fit)
+    assert semantic_problems(spec) == []
+    assert spec.states[0].name == "contact" and [leg.name for leg in spec.states[0].legs] == ["press"]
+    assert spec.states[0].legs[0].force_control and [fp.axis for fp in spec.states[0].force] == ["z"]
+
+
+def test_a_single_jump_does_not_inflate_the_settle_speed():
+    from lfdpipe.fit import peak_speed
+
+    t = np.linspace(0.0, 2.0, 201)                       # 100 Hz
+    s = 0.1 * (t - np.sin(np.pi * t) / np.pi)            # a smooth 20 cm reach, peak 0.2 m/s
+    clean = [np.column_stack([s + 0.01 * i, np.zeros_like(s), np.zeros_like(s)]) for i in range(4)]
+    jumped = [p.copy() for p in clean]
+    for p in jumped:
+        p[120:] += [0.0, 0.0, 0.15]                      # one tracking jump of 15 cm in one sample
+    spiked = [p.copy() for p in clean]
+    for p in spiked:
+        p[80, 2] += 0.15                                 # a one-sample spike
+    ref = peak_speed(clean, 100.0)
+    assert ref == pytest.approx(0.2, rel=0.05)
+    assert peak_speed(jumped, 100.0) == pytest.approx(ref, rel=0.05)      # the maximum read 7.5 m/s
+    assert peak_speed(spiked, 100.0) == pytest.approx(ref, rel=0.05)
+    assert peak_speed([p[:2] for p in clean], 100.0) > 0 and peak_speed([p[:1] for p in clean], 100.0) == 0.0
 
 
 def test_segmentation_that_does_not_match_the_demos_is_refused(fitted):
@@ -167,6 +219,16 @@ def test_orientation_frame_is_where_the_tool_axes_agree():
     assert orientation_frame({"base": wxyz(twist), "grater": wxyz(tilt.inv() * twist)}, prefer="grater") == "base"
     # a twist alone does not decide: the state's frame wins the tie
     assert orientation_frame({"base": wxyz(twist), "grater": wxyz(twist)}, prefer="grater") == "grater"
+    # level objects: the tool axes agree nearly equally in every frame; another state's frame must not
+    # win by a fraction of a degree (the bowl state showed the fruit frame)
+    wobble = Rotation.from_rotvec(np.column_stack([rng.normal(0, 0.01, 8), rng.normal(0, 0.01, 8), np.zeros(8)]))
+    ends = {"base": wxyz(wobble * twist), "fruit": wxyz(twist), "bowl": wxyz(wobble * twist)}
+    assert orientation_frame(ends, prefer="bowl") == "bowl"
+    # ... but a frame better by more than the margin (0.05 rad) wins
+    tilt_bowl = Rotation.from_rotvec(np.column_stack([rng.uniform(-0.3, 0.3, 8), np.zeros(8), np.zeros(8)]))
+    ends = {"base": wxyz(twist), "bowl": wxyz(tilt_bowl * twist)}
+    assert orientation_frame(ends, prefer="bowl") == "base"
+    assert orientation_frame(ends, prefer="bowl", margin_rad=1.0) == "bowl"
 
 
 def test_free_twist_is_taken_out_only_when_the_end_twists_disagree():

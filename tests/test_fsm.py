@@ -72,6 +72,12 @@ def _not_pd(doc):
     (lambda d: d["transitions"][2].update(target=7), r"\$\.transitions\[2\]\.target: 7 is not a state index"),
     (lambda d: d["states"][2]["stiffness"]["model"].update(priors=[0.5, 0.2, 0.2]),
      r"stiffness\.model\.priors: expected positive weights summing to 1"),
+    (lambda d: d["states"][0].update(name="contact"),
+     r"^\$\.states\[0\]\.name: expected 'reach' for a state with force axes \[\] and exit 'attractor', got 'contact'"),
+    (lambda d: d["states"][0]["legs"][0].update(name="press"),
+     r"^\$\.states\[0\]\.legs: expected legs \['reach'\] in a 'reach' state, got \['press'\]"),
+    (lambda d: d["states"][0]["legs"][0].update(name="approach"), r"legs\[0\]\.name: 'approach' is not one of"),
+    (lambda d: d["states"][0]["legs"][0].update(fallback=3), r"legs\[0\]\.fallback: 3 is not valid"),
 ])
 def test_each_problem_is_named_by_its_path(spec_doc, edit, message):
     problems = _broken(spec_doc, edit)
@@ -84,6 +90,33 @@ def test_table_of_states_reads_like_table_one(spec_doc):
     assert "| ψ2 | passes | grater | x | x | **F** |" in table
     assert "passes, ≤" in table and "| ψ2 | stroke | z |" in table and "| ψ2 | return | – |" in table
     assert table.count("\n| ψ") == 3 + 4  # 3 states, 4 legs
+    # every row has the header's number of cells, and each leg's values are its own
+    for block in table.split("\n\n")[2:]:
+        rows = [r for r in block.splitlines() if r.startswith("|")]
+        assert len({r.count(" | ") for r in rows if not r.startswith("|---")}) == 1, block
+    stroke = next(r for r in table.splitlines() if r.startswith("| ψ2 | stroke |"))
+    leg = spec.states[1].legs[0]
+    assert f"| {leg.orientation_frame} | CDS (K=4); fallback: orientation: linear DS" in stroke
+    assert stroke.endswith(f"| {leg.settle_speed * 1000:.1f} mm/s |")
+    assert "| ψ1 | reach | – |" in table and "fallback" not in next(
+        r for r in table.splitlines() if r.startswith("| ψ1 | reach | – |"))
+
+
+def test_a_fallback_leg_is_valid_and_shown(spec_doc):
+    from lfdpipe.fsm.spec import Seds
+    from lfdpipe.models.seds import SEDS
+
+    doc = copy.deepcopy(spec_doc)
+    leg = doc["states"][2]["legs"][0]
+    m = SEDS.linear(np.asarray(leg["attractor"]["position"]), gain=1.2, spread=0.02).to_dict()
+    leg["motion"]["position"] = {k: m[k] for k in ("attractor", "priors", "means", "covariances", "A", "b")}
+    leg["fallback"] = "position and orientation: linear DS (the demonstrations stay within the leg's tolerance)"
+    spec, problems = validate_document(doc)
+    assert problems == [] and isinstance(spec.states[2].legs[0].motion.position, Seds)
+    table = states_table(spec)
+    assert "| ψ3 | reach | bowl | x | x | x |" in table and "CDS×1 (K=1)" in table
+    row = next(r for r in table.splitlines() if r.startswith("| ψ3 | reach | – |"))
+    assert "CDS (K=1); fallback: position and orientation: linear DS (the demonstrations stay within" in row
 
 
 def test_cli_validate_and_show(tmp_path, spec_doc):

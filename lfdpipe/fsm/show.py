@@ -10,8 +10,23 @@ def _fmt(values, digits: int = 3) -> str:
     return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
 
 
+def _motion(leg) -> str:
+    """A leg's motion model: 'CDS (K=…)', or the linear DS with the fallback's reason."""
+    k = len(leg.motion.position.priors)
+    return f"CDS (K={k})" if leg.fallback is None else f"CDS (K={k}); fallback: {leg.fallback}"
+
+
+def _cell(text: str) -> str:
+    """Text that stays inside one Markdown table cell."""
+    return " ".join(str(text).split()).replace("|", "\\|")
+
+
 def states_table(spec: FsmSpec) -> str:
-    """Markdown: one row per state (constraints, encoding, exit), then the legs' attractors."""
+    """Markdown: one row per state (constraints, encoding, exit), then one row per leg.
+
+    Every value of a row is the row's own: the legs table takes each leg's frame, motion model
+    (with its fallback, if any), tolerance and settle speed from that leg.
+    """
     lines = [f"# {spec.task}: {len(spec.states)} states", "",
              f"Schema `{spec.schema}`, frames {', '.join(f.name for f in spec.frames)}, "
              f"{spec.rate_hz:g} Hz; written by lfdpipe {spec.provenance.lfdpipe_version} from "
@@ -21,20 +36,22 @@ def states_table(spec: FsmSpec) -> str:
     for st in spec.states:
         variables = [getattr(st.variables, a) for a in AXES]
         lam = _fmt([getattr(st.lambda_mean, a) for a in AXES], 2)
-        enc = [f"CDS×{len(st.legs)} (K={len(st.legs[0].motion.position.priors)})"]
+        ks = sorted({len(leg.motion.position.priors) for leg in st.legs})
+        enc = [f"CDS×{len(st.legs)} (K={'/'.join(map(str, ks))})"]
         enc += [f"F_{fp.axis} GMR (K={len(fp.model.priors)})" for fp in st.force]
         enc.append(f"λ GMR (K={len(st.stiffness.model.priors)})")
         ex = (f"{st.exit.passes} passes" if st.exit.kind == "passes" else "attractor") + f", ≤ {st.exit.timeout_s:.1f} s"
         lines.append(f"| ψ{st.index + 1} | {st.name} | {st.frame} | " + " | ".join(
             "**F**" if v == "force" else "x" for v in variables) + f" | {lam} | {', '.join(enc)} | {ex} |")
     lines += ["", "| state | leg | force control | attractor position (m, state frame) | attractor quaternion "
-              "(w, x, y, z) | orientation frame | tolerance |", "|---|---|---|---|---|---|---|"]
+              "(w, x, y, z) | orientation frame | motion | tolerance | settles below |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for st in spec.states:
         for leg in st.legs:
             forced = ", ".join(fp.axis for fp in st.force) if leg.force_control and st.force else "–"
             lines.append(f"| ψ{st.index + 1} | {leg.name} | {forced} | {_fmt(leg.attractor.position)} | "
                          f"{_fmt(leg.attractor.quaternion)} | {leg.orientation_frame}"
-                         f"{' (free twist)' if leg.free_twist else ''} | "
-                         f"({', '.join(f'{v * 1000:.0f}' for v in leg.tolerance_m)}) mm, {leg.tolerance_rad:.2f} rad; "
-                         f"settled < {leg.settle_speed * 1000:.0f} mm/s |")
+                         f"{' (free twist)' if leg.free_twist else ''} | {_cell(_motion(leg))} | "
+                         f"({', '.join(f'{v * 1000:.0f}' for v in leg.tolerance_m)}) mm, {leg.tolerance_rad:.2f} rad | "
+                         f"{leg.settle_speed * 1000:.1f} mm/s |")
     return "\n".join(lines) + "\n"

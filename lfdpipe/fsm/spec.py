@@ -9,8 +9,8 @@ pose, position and force is expressed in the **state's frame** (``State.frame``:
 
 How a runtime executes it (Pais et al., Alg. 3; ``docs/fsm.md``)
 -----------------------------------------------------------------
-Start in ``states[0]``. In a state, cycle through its ``legs`` (one leg for a
-reach; ``stroke`` then ``return`` for repeated passes); in a leg, integrate the
+Start in ``states[0]``. In a state, cycle through its ``legs`` (one ``reach`` or
+``press`` leg; ``stroke`` then ``return`` for repeated passes); in a leg, integrate the
 leg's coupled dynamical system (:class:`Motion`) towards its attractor, and
 move on when the attractor is reached within ``tolerance_m`` and
 ``tolerance_rad`` (or the DS has settled). On every axis whose variable is
@@ -34,6 +34,8 @@ FSM_SCHEMA = "lfdpipe.fsm/1"
 
 Axis = Literal["x", "y", "z"]
 Variable = Literal["position", "force"]
+StateName = Literal["reach", "contact", "passes"]
+LegName = Literal["reach", "press", "stroke", "return"]
 
 
 def doc(description: str, **schema: Any) -> Any:
@@ -102,7 +104,8 @@ class Motion:
 class Leg:
     """One motion towards one attractor."""
 
-    name: str = doc("'reach' (a whole state), 'stroke' (a pass, in contact) or 'return' (back to the next pass).")
+    name: LegName = doc("'reach' (the one leg of a state without force axes), 'press' (the one leg of a state "
+                        "with force axes), 'stroke' (a pass, in contact) or 'return' (back to the next pass).")
     attractor: Pose = doc("The leg's target: the mean end point of the demonstrations' legs; position in the "
                           "state's frame, quaternion in `orientation_frame`.")
     orientation_frame: str = doc("Frame of the orientation (attractor quaternion and orientation DS): the frame in "
@@ -122,6 +125,12 @@ class Leg:
                                exclusiveMinimum=0)
     settle_speed: float = doc("The leg also ends when the speed of its position DS at the measured position, "
                               "on the position axes, falls below this (after 0.2 s in the leg), m/s.", minimum=0)
+    fallback: str | None = doc("null when every part of `motion` was fitted to the demonstrations. Otherwise "
+                               "which part is the linear DS ẋ = −k (x − x*) (a one-component SEDS with "
+                               "A = −k I; the coupling then gives r_d = 0) instead, and why: e.g. 'position and "
+                               "orientation: linear DS (the demonstrations stay within the leg's tolerance of the "
+                               "attractor ...)', or 'orientation: linear DS (no demonstration turns the tool ...)'. "
+                               "It is executed and checked like a fitted model.")
 
 
 @dataclass(frozen=True)
@@ -196,7 +205,9 @@ class State:
     """One state of the task (a row of the paper's Table I)."""
 
     index: int = doc("Position in the sequence, from 0.", minimum=0)
-    name: str = doc("Human label, e.g. 'reach', 'passes'.")
+    name: StateName = doc("What the state is, from its variables and exit: 'reach' (no force axis; one 'reach' "
+                          "leg), 'contact' (force axes, one 'press' leg) or 'passes' (force axes, repeated "
+                          "'stroke' and 'return' legs, exit 'passes').")
     frame: str = doc("Reference frame of everything in the state: one of the spec's frames.")
     variables: AxisVariables = doc("Variable of interest per axis (position: impedance; force: force control).")
     lambda_mean: AxisValues = doc("Mean stiffness modulation factor λ per axis over the state (eq. 6).")

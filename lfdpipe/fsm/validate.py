@@ -4,7 +4,9 @@ Semantic checks: every SEDS model satisfies the stability conditions (A_k + A_k�
 b_k = −A_k x*, Σ_k ≻ 0, consistent with its GMM: :meth:`lfdpipe.models.seds.SEDS.check_stability`);
 every GMM has positive priors summing to 1 and symmetric positive-definite covariances of the
 declared dimension; quaternions are unit; every state's frame is a declared frame; the force
-profiles are exactly the force axes; the transitions chain the states. Each problem is
+profiles are exactly the force axes; a state's name and legs agree with its variables and exit
+(``reach``: no force axis, one ``reach`` leg; ``contact``: force axes, one ``press`` leg;
+``passes``: exit ``passes``, ``stroke`` and ``return`` legs); the transitions chain the states. Each problem is
 reported with its JSON path.
 """
 
@@ -52,10 +54,13 @@ def _gmm_problems(g: S.Gmm, path: str, n_in: int | None = None, n_out: int | Non
         return out + [f"{path}: non-finite values"]
     if np.any(pri <= 0) or abs(pri.sum() - 1) > 1e-6:
         out.append(f"{path}.priors: expected positive weights summing to 1, got sum {pri.sum():.9g}")
+    from lfdpipe.models.gmr import min_correlation_eigenvalue
+
+    min_eig = min_correlation_eigenvalue(cov)   # scale-free: the units of a GMM's columns differ
     for k in range(K):
         if np.abs(cov[k] - cov[k].T).max() > 1e-9 * max(1.0, np.abs(cov[k]).max()):
             out.append(f"{path}.covariances[{k}]: not symmetric")
-        elif np.linalg.eigvalsh(cov[k]).min() <= 0:
+        elif not min_eig[k] > 0:
             out.append(f"{path}.covariances[{k}]: not positive definite")
     return out
 
@@ -94,6 +99,13 @@ def semantic_problems(spec: S.FsmSpec) -> list[str]:
         if st.frame not in names:
             out.append(f"{p}.frame: {st.frame!r} is not one of the frames {names}")
         force_axes = [a for a in AXES if getattr(st.variables, a) == "force"]
+        kind = "passes" if st.exit.kind == "passes" else ("contact" if force_axes else "reach")
+        if st.name != kind:
+            out.append(f"{p}.name: expected {kind!r} for a state with force axes {force_axes} and exit "
+                       f"{st.exit.kind!r}, got {st.name!r}")
+        leg_names = {"passes": ["stroke", "return"], "contact": ["press"], "reach": ["reach"]}[kind]
+        if [leg.name for leg in st.legs] != leg_names:
+            out.append(f"{p}.legs: expected legs {leg_names} in a {kind!r} state, got {[leg.name for leg in st.legs]}")
         profiled = [fp.axis for fp in st.force]
         if sorted(profiled) != sorted(force_axes):
             out.append(f"{p}.force: expected one profile per force axis {force_axes}, got {profiled}")
