@@ -159,19 +159,38 @@ def _dtw_pieces(ref: np.ndarray, ref_cuts: tuple[int, ...], other: np.ndarray, c
 
 def contact_anchors(demos: DemoSet, coarse_idx: list[np.ndarray], fraction: float
                     ) -> tuple[dict[str, tuple[int, int]], str]:
-    """Each demo's first contact onset and last release, own samples; empty dict and why if unusable."""
+    """Each demo's first contact onset and last release, own samples; empty dict and why if unusable.
+
+    The reason names every demo without a usable contact (the first 5, then how many more) and
+    what to do about it.
+    """
     rule = ContactRule(fraction=fraction)
     anchors: dict[str, tuple[int, int]] = {}
+    no_contact: list[str] = []
+    at_edge: list[str] = []
     for d, cidx in zip(demos, coarse_idx):
         span = contact_span(d.ee_force, demos.rate_hz, rule)
         if span is None:
-            return {}, f"demo {d.demo_id!r} has no contact"
+            no_contact.append(d.demo_id)
+            continue
         # the anchors are snapped to decimated samples, so that pieces split exactly there
         cuts = np.searchsorted(cidx, span)
         if cuts[0] < 2 or cuts[1] - cuts[0] < 2 or cidx.size - cuts[1] < 2:
-            return {}, f"demo {d.demo_id!r} starts or ends in contact"
+            at_edge.append(d.demo_id)
+            continue
         anchors[d.demo_id] = (int(cidx[cuts[0]]), int(cidx[cuts[1]]))
-    return anchors, ""
+    if not no_contact and not at_edge:
+        return anchors, ""
+
+    def few(ids: list[str]) -> str:
+        named = ", ".join(repr(i) for i in ids[:5])
+        return f"demo {named}" if len(ids) == 1 else f"demos {named}" + (f" and {len(ids) - 5} more" if len(ids) > 5 else "")
+
+    problems = ([f"{few(no_contact)} {'has' if len(no_contact) == 1 else 'have'} no contact"] if no_contact else []) + (
+        [f"{few(at_edge)} {'starts or ends' if len(at_edge) == 1 else 'start or end'} in contact"] if at_edge else [])
+    return {}, (f"{len(no_contact) + len(at_edge)} of {len(demos)} demos without a usable contact: "
+                + "; ".join(problems) + f"; check their wrench and [align] contact_fraction ({fraction:g}), or set "
+                '[align] anchors = "none" to align without contact anchors')
 
 
 def piecewise_index_map(paths: list[list[tuple[int, int]]], ref_cuts: tuple[int, ...], cuts: tuple[int, ...],

@@ -5,6 +5,11 @@ functions and saves the result. User errors (:class:`~lfdpipe.errors.LfdpipeErro
 print one line ``Error: <file>: <what was wrong>`` and exit 1; the traceback is
 shown only with ``-v/--verbose``. Heavy modules are imported inside the commands
 so that ``lfdpipe --help`` stays fast.
+
+Streams: a command's result and summary lines go to **stdout** (``-q`` silences them);
+errors, warnings, log records and progress bars go to **stderr**. Python warnings of
+the libraries (e.g. tslearn's "h5py not installed") are routed through logging
+(``logging.captureWarnings``), so ``-q`` silences them and ``-v`` shows them.
 """
 
 from __future__ import annotations
@@ -46,8 +51,9 @@ def _err(line: str) -> None:
 
 
 def _info(line: str) -> None:
+    """A result or summary line: stdout, unless ``-q``."""
     if not OPTIONS.quiet:
-        typer.echo(line, err=True)
+        typer.echo(line)
 
 
 def user_errors(fn: F) -> F:
@@ -75,7 +81,8 @@ def _version(value: bool) -> None:
 @app.callback()
 def main_options(
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging; tracebacks on errors."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or summaries; errors only."),
+    quiet: bool = typer.Option(False, "--quiet", "-q",
+                               help="No progress bars, summaries or warnings; errors only."),
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Print the version and exit."),
 ) -> None:
@@ -83,6 +90,7 @@ def main_options(
     OPTIONS.verbose, OPTIONS.quiet = verbose, quiet
     level = logging.DEBUG if verbose else (logging.ERROR if quiet else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", force=True)
+    logging.captureWarnings(True)  # warnings.warn → the "py.warnings" logger (WARNING): -q silences them
 
 
 def _progress(total: int, description: str):

@@ -113,13 +113,35 @@ def test_contact_anchors_line_up_onset_and_last_release_whatever_the_pass_count(
     assert max(plain_errors) > 0.5   # one DTW over the whole demo misplaces a release by over 0.5 s here
 
 
+def test_the_missing_anchor_warning_names_every_demo_and_the_remedy(caplog):
+    demos = DemoSet(tuple(warped_demo(f"d{k}", np.ones(600 + 10 * k), k)[0] for k in range(8)))
+    free = DemoSet(tuple(Demo(demo_id=d.demo_id, t=d.t, ee_pos=d.ee_pos, ee_quat=d.ee_quat,
+                              ee_force=d.ee_force if k % 4 else 0 * d.ee_force, ee_torque=d.ee_torque)
+                         for k, d in enumerate(demos)))
+    with caplog.at_level("WARNING", logger="lfdpipe.align"):
+        align_demos(free, AlignConfig(features=("position",), contact_fraction=0.5))
+    [record] = [r for r in caplog.records if "no contact anchors" in r.getMessage()]
+    message = record.getMessage()
+    assert "2 of 8 demos without a usable contact: demos 'd0', 'd4' have no contact;" in message
+    assert "contact_fraction (0.5)" in message and 'anchors = "none"' in message
+    many = DemoSet(tuple(Demo(demo_id=d.demo_id, t=d.t, ee_pos=d.ee_pos, ee_quat=d.ee_quat,
+                              ee_force=0 * d.ee_force, ee_torque=d.ee_torque) for d in demos))
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="lfdpipe.align"):
+        align_demos(many, AlignConfig(features=("position",)))
+    assert "demos 'd0', 'd1', 'd2', 'd3', 'd4' and 3 more have no contact" in caplog.text
+
+
 def test_without_contact_alignment_falls_back_to_one_dtw(caplog):
     demos = DemoSet(tuple(warped_demo(f"d{k}", np.ones(600 + 50 * k), k)[0] for k in range(3)))
     free = DemoSet(tuple(Demo(demo_id=d.demo_id, t=d.t, ee_pos=d.ee_pos, ee_quat=d.ee_quat,
                               ee_force=0 * d.ee_force, ee_torque=d.ee_torque) for d in demos))
     with caplog.at_level("WARNING"):
         al = align_demos(free, AlignConfig(features=("position",)))
-    assert al.anchors == {} and "no contact anchors (demo 'd0' has no contact)" in caplog.text
+    assert al.anchors == {}
+    assert ("no contact anchors (3 of 3 demos without a usable contact: demos 'd0', 'd1', 'd2' have no contact; "
+            "check their wrench and [align] contact_fraction") in caplog.text
+    assert '[align] anchors = "none" to align without contact anchors); one DTW over every whole demo' in caplog.text
     same = align_demos(free, AlignConfig(features=("position",), anchors="none"))
     for demo_id in free.ids:
         np.testing.assert_array_equal(al.index_maps[demo_id], same.index_maps[demo_id])

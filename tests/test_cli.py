@@ -134,6 +134,21 @@ def test_verbose_shows_traceback_and_quiet_silences_summary(tmp_path):
     assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == ""
 
 
+def test_summaries_go_to_stdout_and_errors_to_stderr(tmp_path):
+    cfg = write_pipeline(tmp_path, MCAP_INGEST)
+    (tmp_path / "raw").mkdir()
+    write_recording(tmp_path / "raw" / "a.mcap")
+    (tmp_path / "raw" / "notes.csv").write_text("a,b\n1,2\n")
+    result = run("ingest", "--config", cfg, "--keep-going", "-j", "1")
+    assert result.exit_code == 0
+    assert result.stdout.startswith("ingested 1 of 2 recordings into ") and "1 rejected" in result.stdout
+    assert "Error: " not in result.stdout
+    assert [line for line in result.stderr.splitlines() if line.strip()] == [
+        line for line in result.stderr.splitlines() if line.startswith("Error: ") and "notes.csv" in line]
+    quiet = run("-q", "ingest", "--config", cfg, "--keep-going", "-j", "1")
+    assert quiet.stdout == "" and "notes.csv: missing column" in quiet.stderr
+
+
 def test_help_lists_stages_and_is_fast_to_import():
     result = run("--help")
     assert result.exit_code == 0 and "ingest" in result.output and "synthetic" in result.output

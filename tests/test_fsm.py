@@ -125,6 +125,9 @@ def test_cli_validate_and_show(tmp_path, spec_doc):
     good.write_text(json.dumps(spec_doc))
     result = runner.invoke(app, ["fsm", "validate", str(good)])
     assert result.exit_code == 0, result.output
+    assert result.stdout == f"{good}: valid lfdpipe.fsm/1 spec, 3 states\n" and result.stderr == ""
+    quiet = runner.invoke(app, ["-q", "fsm", "validate", str(good)])
+    assert quiet.exit_code == 0 and quiet.stdout == "" and quiet.stderr == ""
     result = runner.invoke(app, ["fsm", "show", str(good), "--out", str(tmp_path / "fsm.md")])
     assert result.exit_code == 0 and "| ψ1 | reach | grater |" in result.stdout
     assert (tmp_path / "fsm.md").read_text() == result.stdout

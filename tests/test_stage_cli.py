@@ -26,7 +26,41 @@ def chained(tmp_path_factory):
                  ["figures"]):
         result = runner.invoke(app, ["-q", *args, "--config", str(path)])
         assert result.exit_code == 0, (args, result.stderr)
+        assert result.stdout == "", args            # -q: no summaries
     return cfg
+
+
+def test_stage_summaries_go_to_stdout(chained):
+    result = CliRunner().invoke(app, ["segment", "--config", str(chained.path)])
+    assert result.exit_code == 0, result.stderr
+    lines = result.stdout.splitlines()
+    assert [line.split(":")[0] for line in lines[:3]] == ["state 0", "state 1", "state 2"]
+    assert lines[-1] == f"→ {chained.pipeline.segments}" and result.stderr == ""
+
+
+def test_quiet_silences_third_party_warnings_and_verbose_shows_them(chained, tmp_path):
+    """tslearn warns "h5py not installed" (Python warnings) when its barycenters are imported
+    (reference = "dba"); the warnings go through logging, so -q silences them."""
+    import subprocess
+    import sys
+
+    path = tmp_path / "dba.toml"
+    path.write_text(chained.path.read_text() + '\n[align]\nreference = "dba"\ndba_iterations = 1\n')
+    out = tmp_path / "aligned"
+    cmd = [sys.executable, "-m", "lfdpipe.cli"]
+    quiet = subprocess.run([*cmd, "-q", "align", "--config", str(path), "--out", str(out)],
+                           capture_output=True, text=True)
+    assert quiet.returncode == 0, quiet.stderr
+    assert "h5py" not in quiet.stderr and quiet.stdout == ""
+    loud = subprocess.run([*cmd, "-v", "align", "--config", str(path), "--out", str(out)],
+                          capture_output=True, text=True)
+    assert loud.returncode == 0, loud.stderr
+    import importlib.util
+
+    if importlib.util.find_spec("h5py") is None:   # tslearn warns only without h5py
+        h5py = [line for line in loud.stderr.splitlines() if "h5py not installed" in line]
+        assert h5py and h5py[0].startswith("WARNING py.warnings:")
+    assert loud.stdout.startswith("aligned 6 demonstrations onto ")
 
 
 def test_segments_json_has_the_documented_shape(chained):
