@@ -14,11 +14,27 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   times (default the demonstrations' median contact count). The return legs were made out of
   contact in every demonstration, so on them the state's force axes are position axes
   (``Leg.force_control`` false): the return DS lifts the tool, where a force profile fitted in
-  contact would keep pressing it onto the blade. Any other state has one ``reach`` leg over the
-  whole state, whose attractor is the mean end point.
-  Attractor orientations are the ``Rotation.mean`` of the leg ends, in the leg's
-  *orientation frame*: the frame in which the tool axes (EE z) at those ends agree best (least
-  mean angle to their mean direction; the state's frame on a tie). The position frame comes
+  contact would keep pressing it onto the blade. Any other state has one leg over the whole
+  state, whose attractor is the mean end point.
+- **Names** say what a state is from its variables and exit, never from the force reading (a
+  tool whose weight reads as a steady force in free air is "in contact" everywhere):
+
+  ========  ==================================  ======================  ==========
+  state     variables                           legs                    exit
+  ========  ==================================  ======================  ==========
+  reach     no force axis                       ``reach``               attractor
+  contact   a force axis, not repeated passes   ``press``               attractor
+  passes    a force axis, repeated passes       ``stroke``, ``return``  passes
+  ========  ==================================  ======================  ==========
+
+  The schema lists exactly these names, and ``fsm validate`` checks that they agree with the
+  variables and the exit.
+- **Orientation frame.** Attractor orientations are the ``Rotation.mean`` of the leg ends, in
+  the leg's *orientation frame*: the state's own frame, unless another frame's tool axes (EE z)
+  at those ends agree better by more than ``ORIENTATION_FRAME_MARGIN_RAD`` (0.05 rad, ≈ 3°;
+  agreement = the mean angle to their mean direction). With level objects the tool axis agrees
+  equally well in every frame up to noise, and without the margin the frame of another state
+  won by a hundredth of a degree (the bowl state showed the fruit frame). The position frame comes
   from the criteria, but orientation has no criterion in the paper, and the whole rotation is
   the wrong measure: the MuJoCo graters are inclined differently per setup, so at the grater top
   the tool axis spreads 0.3° in the grater frame and 37° in base, while the teacher's yaw about
@@ -30,7 +46,18 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
 - **Motion.** Per leg, a coupled dynamical system (:class:`~lfdpipe.models.cds.CDS`): SEDS on
   the position, SEDS on the orientation (fitted on (r, ṙ), applied at r − r_d) and the
   coupling GMM, with velocities from each demo's own clock (not the warped one) and samples at
-  ``fit_rate_hz``.
+  ``fit_rate_hz``. A short leg keeps at least 3 samples per demo and at most one component per
+  24 samples (16 for the coupling): :func:`fit_sizes`.
+- **Fallback.** Valid demonstrations always give a spec. A leg whose demos all stay within its
+  tolerance of the attractor (the tool held still), whose demos are all shorter than 3 samples,
+  or whose CDS fit fails, gets the linear CDS (:meth:`~lfdpipe.models.cds.CDS.linear`:
+  ẋ = −k (x − x*), ṙ = −α k r, no coupling; k = 3 / the median leg duration, so 95 % of the way
+  in that time), a stable one-component SEDS that ``fsm validate`` checks like any other. When
+  no demo turns the tool, only the orientation is linear (the CDS does that itself). Which part
+  and why is written to ``Leg.fallback`` (null when fitted), logged as a warning and shown by
+  ``fsm show``. The covariance floors that keep collinear or constant legs from singular
+  matrices are in :mod:`lfdpipe.models` (``fit_gmm(min_scale=...)``). At least 2
+  demonstrations are needed.
 - **Force.** Per force axis, a GMR profile of the applied force (the negative of the
   measured contact force) on that axis from the position; in a repeated-pass state it is fitted
   on the in-contact samples only, since the return legs carry no contact.
@@ -51,7 +78,9 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   by centimetres with the vegetable's length. A leg also ends when its DS has *settled*: the
   demonstrations show no lateral corrections, so SEDS learns near-neutral dynamics across the
   motion and a lateral offset closes at a fraction of a mm/s. ``settle_speed`` is
-  ``settle_fraction`` (2 %) of the legs' median peak speed.
+  ``settle_fraction`` (2 %) of the legs' median robust peak speed (:func:`peak_speed`: the 95th
+  percentile of a 0.1 s running median of the speed; the maximum of the finite difference was
+  set by single tracking jumps, and a leg settled at "< 275 mm/s").
 """
 
 from __future__ import annotations
@@ -355,8 +384,9 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             if fallback is not None and not fallback.startswith("orientation:"):
                 fallback = f"position and orientation: linear DS ({fallback})"
                 cds = _fallback_motion([p.pos for p in ps], quats, attractor, rate, options)
-            if fallback is not None:
-                log.warning("fit: states[%d] (%s frame), %s leg: %s", k, frame, name, fallback)
+            if fallback is not None:  # a linear position DS deserves a warning; a held orientation is common
+                log.log(logging.INFO if fallback.startswith("orientation:") else logging.WARNING,
+                        "fit: states[%d] (%s frame), %s leg: %s", k, frame, name, fallback)
             attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, free_twist=free_twist,
                               motion=motion_spec(cds),
