@@ -26,6 +26,11 @@ class GMRProfile(RegressorMixin, BaseEstimator):
         Relative covariance floor (see :func:`~lfdpipe.models.gmr.fit_gmm`).
     max_samples : int, default 4000
         Fit on at most this many samples (evenly strided), which bounds the EM time.
+    min_scale : float, default 1e-4
+        Floor of each column's spread, in the column's units (0.1 mm of position, 0.1 mN of
+        force, 1e-4 of λ; see :func:`~lfdpipe.models.gmr.fit_gmm`): a position axis held
+        constant in a state (pressed flat) would otherwise give covariances that are
+        numerically singular.
 
     Attributes
     ----------
@@ -37,11 +42,12 @@ class GMRProfile(RegressorMixin, BaseEstimator):
     """
 
     def __init__(self, n_components: int = 3, random_state: int | None = None, reg_covar: float = 1e-3,
-                 max_samples: int = 4000):
+                 max_samples: int = 4000, min_scale: float = 1e-4):
         self.n_components = n_components
         self.random_state = random_state
         self.reg_covar = reg_covar
         self.max_samples = max_samples
+        self.min_scale = min_scale
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> GMRProfile:
         """Fit on inputs ``X`` (n, I) and outputs ``y`` (n,) or (n, O)."""
@@ -54,7 +60,7 @@ class GMRProfile(RegressorMixin, BaseEstimator):
         J = np.hstack([X, y])[::step]
         K = min(int(self.n_components), max(1, J.shape[0] // (4 * J.shape[1])))
         self.priors_, self.means_, self.covariances_ = fit_gmm(J, K, random_state=self.random_state,
-                                                               reg_covar=self.reg_covar)
+                                                               reg_covar=self.reg_covar, min_scale=self.min_scale)
         self.n_inputs_, self.n_outputs_ = X.shape[1], y.shape[1]
         return self
 

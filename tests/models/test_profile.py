@@ -41,3 +41,14 @@ def test_deterministic_given_the_seed_and_bounded_by_the_data():
     assert a.priors_.size <= 200 // (4 * 4)          # K shrinks when there are few samples per parameter
     with pytest.raises(ValueError, match="X has 200 samples and y 199"):
         GMRProfile().fit(x, f[:-1])
+
+
+def test_a_position_axis_held_constant_gives_well_conditioned_covariances():
+    """z constant up to 1e-13 m (a tool pressed flat): the covariances stay positive definite with a
+    bounded spread in metres, and the profile still follows x."""
+    rng = np.random.default_rng(0)
+    x = np.column_stack([np.linspace(0, 0.2, 400), np.zeros(400), 0.05 + 1e-13 * rng.normal(size=400)])
+    y = 5.0 + 20.0 * x[:, 0]
+    model = GMRProfile(n_components=3, random_state=0).fit(x, y)
+    assert np.linalg.eigvalsh(model.covariances_).min() >= 1e-3 * 1e-8 * (1 - 1e-6)   # reg × (0.1 mm)²
+    np.testing.assert_allclose(model.predict(x[::50]), y[::50], atol=0.1)
