@@ -26,7 +26,8 @@ cache is not keyed on the simulator's code: delete a source's folder after chang
 outputs are always recomputed, since the point is to measure the current code.
 
 Run: ``python -m bench.robustness_bench --out reports/bench/robustness.md`` (the MuJoCo
-recordings take ≈ 1 min of CPU per seed the first time; the extraction ≈ 10–20 s per seed).
+recordings take ≈ 1 min of CPU per seed the first time, the kinematic ones a few seconds; the
+extraction ≈ 5–10 s per seed of 18 demos).
 ``--prepare`` only fills the cache.
 """
 
