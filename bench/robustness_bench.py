@@ -21,7 +21,9 @@ error (s), V-measure, and the wall-clock time of the five stages (s).
 
 Raw recordings are cached in ``<cache>/<source>/seed_XX/raw`` (``--cache``, else the environment
 variable ``LFDPIPE_BENCH_CACHE``, else ``data/bench/robustness``) and re-used when their marker
-file ``.complete`` is there; a run with a non-default ``--n-demos`` uses ``<source>_n<N>``. The
+file ``.complete`` is there and every recording it lists is present with its size (else the seed is
+generated again, under a lock that a second run on the same cache waits for); a run with a
+non-default ``--n-demos`` uses ``<source>_n<N>``. The
 cache is not keyed on the simulator's code: delete a source's folder after changing it. Stage
 outputs are always recomputed, since the point is to measure the current code.
 
@@ -180,26 +182,50 @@ def _lfdpipe(args: list[str]) -> None:
                            + " failed: " + " / ".join(tail))
 
 
+def is_complete(raw: Path, n_demos: int) -> bool:
+    """True when ``raw`` holds a finished generation of ``n_demos`` recordings.
+
+    The marker must be there and list ``n_demos`` files, each present with the size it was
+    written with; a marker without a file list (older runs) needs ``n_demos`` ``demo_*.mcap``.
+    A folder that fails this (e.g. files deleted after the marker was written) is generated again.
+    """
+    try:
+        marker = json.loads((raw / MARKER).read_text())
+    except (OSError, ValueError):
+        return False
+    files = marker.get("files")
+    if files is None:
+        return len(list(raw.glob("demo_*.mcap"))) == n_demos
+    return len(files) == n_demos and all((raw / f).is_file() and (raw / f).stat().st_size == size
+                                         for f, size in files.items())
+
+
 def ensure_raw(cache: Path, source: Source, seed: int, n_demos: int) -> tuple[Path, float | None]:
     """The cached recordings of ``source`` and ``seed``, generated first when not complete.
 
-    Generation writes into ``raw.partial`` and renames it to ``raw`` once the marker is written,
-    so an interrupted run leaves nothing that looks complete. It holds an exclusive lock on
-    ``seed_XX/.lock`` meanwhile, so a second benchmark on the same cache waits for the seed and
-    then re-uses it instead of generating it again.
+    Generation writes into ``raw.partial`` and renames it to ``raw`` once the marker (with the
+    name and size of every recording) is written, so an interrupted run leaves nothing that looks
+    complete (see :func:`is_complete`). It holds an exclusive lock on ``seed_XX/.lock`` meanwhile,
+    so a second benchmark on the same cache waits for the seed and then re-uses it instead of
+    generating it again.
 
     Returns
     -------
     (Path, float or None)
         The raw folder, and the generation time (s) or None when the cache was used.
+
+    Raises
+    ------
+    RuntimeError
+        The generator failed, or did not leave ``n_demos`` recordings.
     """
     raw = raw_dir(cache, source, seed, n_demos)
-    if (raw / MARKER).is_file():
+    if is_complete(raw, n_demos):
         return raw, None
     raw.parent.mkdir(parents=True, exist_ok=True)
     with open(raw.parent / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if (raw / MARKER).is_file():  # made by another run while this one waited
+        if is_complete(raw, n_demos):  # made by another run while this one waited
             return raw, None
         return raw, _generate(raw, source, seed, n_demos)
 
@@ -220,10 +246,13 @@ def _generate(raw: Path, source: Source, seed: int, n_demos: int) -> float:
     start = time.perf_counter()
     _lfdpipe(args)
     seconds = time.perf_counter() - start
+    files = {p.name: p.stat().st_size for p in sorted(partial.glob("demo_*.mcap"))}
+    if len(files) != n_demos:
+        raise RuntimeError(f"{partial}: {len(files)} recordings after generating {n_demos}")
     (partial / MARKER).write_text(json.dumps({
         "source": source.name, "seed": seed, "n_demos": n_demos,
         "command": "lfdpipe " + " ".join(a for a in args if a not in ("--out", str(partial))),
-        "lfdpipe_version": __version__, "seconds": round(seconds, 1)}, indent=1) + "\n")
+        "lfdpipe_version": __version__, "seconds": round(seconds, 1), "files": files}, indent=1) + "\n")
     shutil.rmtree(raw, ignore_errors=True)
     partial.rename(raw)
     return seconds

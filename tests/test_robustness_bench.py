@@ -46,12 +46,24 @@ def test_raw_recordings_are_cached_and_reused(run):
     assert raw == tmp / "cache" / "grating_n3" / "seed_00" / "raw"  # non-default demo count: its own folder
     marker = json.loads((raw / rb.MARKER).read_text())
     assert marker["seed"] == 0 and marker["n_demos"] == 3 and len(list(raw.glob("*.mcap"))) == 3
+    assert marker["files"] == {p.name: p.stat().st_size for p in raw.glob("*.mcap")}
     assert not raw.with_name("raw.partial").exists()
     before = {p.name: p.stat().st_mtime_ns for p in raw.glob("*.mcap")}
     assert rb.main(argv) == 0
     assert {p.name: p.stat().st_mtime_ns for p in raw.glob("*.mcap")} == before
     rows = list(csv.DictReader(out.with_suffix(".csv").open()))
     assert [r["generated_s"] for r in rows] == ["", ""]  # nothing generated the second time
+
+
+def test_a_cached_seed_with_a_missing_recording_is_generated_again(run):
+    tmp, _out, _argv = run
+    raw = rb.raw_dir(tmp / "cache", rb.SOURCES["grating"], 1, 3)
+    intact = (raw / "demo_01.mcap").read_bytes()
+    (raw / "demo_01.mcap").unlink()  # e.g. deleted by hand after the marker was written
+    assert not rb.is_complete(raw, 3)
+    again, seconds = rb.ensure_raw(tmp / "cache", rb.SOURCES["grating"], 1, 3)
+    assert again == raw and seconds is not None and rb.is_complete(raw, 3)
+    assert (raw / "demo_01.mcap").read_bytes() == intact  # same seed, same bytes
 
 
 def test_exactly_right_needs_same_count_order_frames_and_variables():
@@ -83,10 +95,12 @@ def test_expected_states_follow_the_task_definition():
 
 
 def test_a_failing_seed_is_a_row_with_its_error(tmp_path):
-    raw = rb.raw_dir(tmp_path, rb.SOURCES["grating"], 5, 18)
+    raw = rb.raw_dir(tmp_path, rb.SOURCES["grating"], 5, 1)
     raw.mkdir(parents=True)
-    (raw / rb.MARKER).write_text("{}")  # complete but empty: ingest finds nothing
-    row = rb.run_seed("grating", 5, 18, str(tmp_path))
+    (raw / "demo_00.mcap").write_bytes(b"not an MCAP file")
+    (raw / rb.MARKER).write_text(json.dumps({"files": {"demo_00.mcap": 16}}))  # cached, but unreadable
+    row = rb.run_seed("grating", 5, 1, str(tmp_path))
+    assert row["generated_s"] == ""
     assert row["exact"] is False and row["states"] == "" and "lfdpipe ingest failed" in row["error"]
     assert "| 1/1" not in rb.to_markdown([row], "# t")  # counted as not right
     assert rb.summary_rows([row])[0][7] == "1"  # failed
