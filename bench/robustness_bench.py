@@ -105,7 +105,7 @@ SOURCES: dict[str, Source] = {s.name: s for s in (
     Source("grating_fixed", "pipelines/grating_fixed.toml", "synthetic", "grating_fixed", tuple(range(10))),
 )}
 
-ROW_FIELDS = ("source", "seed", "n_demos", "states", "n_states", "expected", "exact", "precision", "recall",
+ROW_FIELDS = ("source", "seed", "n_demos", "demos_used", "states", "n_states", "expected", "exact", "precision", "recall",
               "f_measure", "mean_abs_error_s", "v_measure", "stages_s", "generated_s", "error")
 
 
@@ -364,14 +364,18 @@ def run_seed(source_name: str, seed: int, n_demos: int, cache: str, keep_work: s
         start = time.perf_counter()
         cfg = run_stages(work, pipeline, raw)
         row["stages_s"] = round(time.perf_counter() - start, 1)
-        found = state_strings(json.loads(cfg.pipeline.segments.read_text()))
-        row.update(states=" | ".join(found), n_states=len(found), exact=is_exact(found, expected))
+        doc = json.loads(cfg.pipeline.segments.read_text())
+        found = state_strings(doc)
+        row.update(states=" | ".join(found), n_states=len(found), demos_used=len(doc["demos"]),
+                   exact=is_exact(found, expected) and len(doc["demos"]) == n_demos)
+        if row["demos_used"] != n_demos:  # a draw measured on fewer demos than it has is not this draw
+            row["error"] = f"{row['demos_used']} of {n_demos} demonstrations segmented"
         with open(cfg.pipeline.reports / "segmentation.csv", newline="") as fh:
             pooled = next(r for r in csv.DictReader(fh) if r["demo"] == "pooled")
         for k in ("precision", "recall", "f_measure", "mean_abs_error_s", "v_measure"):
             row[k] = float(pooled[k])
     except Exception as exc:
-        row["error"] = str(exc)
+        row["error"] = row["error"] or str(exc)
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -446,7 +450,7 @@ def to_markdown(rows: list[dict[str, Any]], header: str) -> str:
                      "MAE s (mean ± SD)", "states: seeds", "failed", "expected states"], summary_rows(rows))
     per_seed = table(["source", "seed", "demos", "states found", "exact", "P", "R", "F", "MAE (s)", "V",
                       "time (s)", "error"],
-                     [[r["source"], r["seed"], r["n_demos"], _cell(f"`{r['states']}`") if r["states"] else "–",
+                     [[r["source"], r["seed"], r["demos_used"] if r["demos_used"] != "" else f"({r['n_demos']})", _cell(f"`{r['states']}`") if r["states"] else "–",
                        "yes" if r["exact"] else "no", _fmt(r["precision"]), _fmt(r["recall"]), _fmt(r["f_measure"]),
                        _fmt(r["mean_abs_error_s"], 2), _fmt(r["v_measure"]), r["stages_s"],
                        _cell(r["error"])] for r in rows])
@@ -514,7 +518,8 @@ def main(argv: Iterable[str] | None = None) -> int:
                     + (f", `synthetic demos --task {SOURCES[s].task}`)" if SOURCES[s].task else ", `simulate demos`)")
                     for s in names) + ".",
         "States are written `<frame> <variable of interest on x y z>` (P position, F force) and are "
-        "*exactly right* when count, order, frames and variables all equal the expected states. P, R, F: "
+        "*exactly right* when count, order, frames and variables all equal the expected states, on all of the "
+        "seed's demonstrations (demos: the number segmented). P, R, F: "
         "boundary precision, recall and F-measure pooled over the demos of the seed (a detected boundary within "
         "the pipeline's tolerance, 1 s, of a true phase change is a hit); MAE: mean absolute error of the "
         "matched boundaries (s); V: V-measure of the per-sample state labels against the phases; time: the "

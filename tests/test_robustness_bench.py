@@ -36,7 +36,7 @@ def test_report_has_a_summary_per_source_and_a_row_per_seed(run):
         assert r["error"] == ""
         found = tuple(r["states"].split(" | "))
         assert r["exact"] == str(rb.is_exact(found, rb.GRATING_STATES))
-        assert int(r["n_states"]) == len(found)
+        assert int(r["n_states"]) == len(found) and r["demos_used"] == "3"
         assert 0.0 <= float(r["f_measure"]) <= 1.0 and float(r["stages_s"]) > 0
 
 
@@ -108,3 +108,16 @@ def test_a_failing_seed_is_a_row_with_its_error(tmp_path):
 
 def test_seed_lists():
     assert rb.parse_seeds("0-3,7, 9,3") == (0, 1, 2, 3, 7, 9)
+
+
+def test_a_seed_measured_on_fewer_demos_than_drawn_is_flagged(run, tmp_path, monkeypatch):
+    tmp, _out, _argv = run
+    full = rb.raw_dir(tmp / "cache", rb.SOURCES["grating"], 0, 3)
+    short = rb.raw_dir(tmp_path, rb.SOURCES["grating"], 0, 3)
+    short.mkdir(parents=True)
+    for name in ("demo_00.mcap", "demo_01.mcap"):  # one recording lost, as a damaged cache would have it
+        (short / name).write_bytes((full / name).read_bytes())
+    monkeypatch.setattr(rb, "is_complete", lambda raw, n: True)
+    row = rb.run_seed("grating", 0, 3, str(tmp_path))
+    assert row["demos_used"] == 2 and row["exact"] is False
+    assert row["error"] == "2 of 3 demonstrations segmented"
