@@ -21,12 +21,15 @@ error (s), V-measure, and the wall-clock time of the five stages (s).
 
 Raw recordings are cached in ``<cache>/<source>/seed_XX/raw`` (``--cache``, else the environment
 variable ``LFDPIPE_BENCH_CACHE``, else ``data/bench/robustness``) and re-used when their marker
-file ``.complete`` is there; a run with a non-default ``--n-demos`` uses ``<source>_n<N>``. The
+file ``.complete`` is there and every recording it lists is present with its size (else the seed is
+generated again, under a lock that a second run on the same cache waits for); a run with a
+non-default ``--n-demos`` uses ``<source>_n<N>``. The
 cache is not keyed on the simulator's code: delete a source's folder after changing it. Stage
 outputs are always recomputed, since the point is to measure the current code.
 
 Run: ``python -m bench.robustness_bench --out reports/bench/robustness.md`` (the MuJoCo
-recordings take ≈ 1 min of CPU per seed the first time; the extraction ≈ 10–20 s per seed).
+recordings take ≈ 1 min of CPU per seed the first time, the kinematic ones a few seconds; the
+extraction ≈ 5–10 s per seed of 18 demos).
 ``--prepare`` only fills the cache.
 """
 
@@ -102,7 +105,7 @@ SOURCES: dict[str, Source] = {s.name: s for s in (
     Source("grating_fixed", "pipelines/grating_fixed.toml", "synthetic", "grating_fixed", tuple(range(10))),
 )}
 
-ROW_FIELDS = ("source", "seed", "n_demos", "states", "n_states", "expected", "exact", "precision", "recall",
+ROW_FIELDS = ("source", "seed", "n_demos", "demos_used", "states", "n_states", "expected", "exact", "precision", "recall",
               "f_measure", "mean_abs_error_s", "v_measure", "stages_s", "generated_s", "error")
 
 
@@ -179,26 +182,50 @@ def _lfdpipe(args: list[str]) -> None:
                            + " failed: " + " / ".join(tail))
 
 
+def is_complete(raw: Path, n_demos: int) -> bool:
+    """True when ``raw`` holds a finished generation of ``n_demos`` recordings.
+
+    The marker must be there and list ``n_demos`` files, each present with the size it was
+    written with; a marker without a file list (older runs) needs ``n_demos`` ``demo_*.mcap``.
+    A folder that fails this (e.g. files deleted after the marker was written) is generated again.
+    """
+    try:
+        marker = json.loads((raw / MARKER).read_text())
+    except (OSError, ValueError):
+        return False
+    files = marker.get("files")
+    if files is None:
+        return len(list(raw.glob("demo_*.mcap"))) == n_demos
+    return len(files) == n_demos and all((raw / f).is_file() and (raw / f).stat().st_size == size
+                                         for f, size in files.items())
+
+
 def ensure_raw(cache: Path, source: Source, seed: int, n_demos: int) -> tuple[Path, float | None]:
     """The cached recordings of ``source`` and ``seed``, generated first when not complete.
 
-    Generation writes into ``raw.partial`` and renames it to ``raw`` once the marker is written,
-    so an interrupted run leaves nothing that looks complete. It holds an exclusive lock on
-    ``seed_XX/.lock`` meanwhile, so a second benchmark on the same cache waits for the seed and
-    then re-uses it instead of generating it again.
+    Generation writes into ``raw.partial`` and renames it to ``raw`` once the marker (with the
+    name and size of every recording) is written, so an interrupted run leaves nothing that looks
+    complete (see :func:`is_complete`). It holds an exclusive lock on ``seed_XX/.lock`` meanwhile,
+    so a second benchmark on the same cache waits for the seed and then re-uses it instead of
+    generating it again.
 
     Returns
     -------
     (Path, float or None)
         The raw folder, and the generation time (s) or None when the cache was used.
+
+    Raises
+    ------
+    RuntimeError
+        The generator failed, or did not leave ``n_demos`` recordings.
     """
     raw = raw_dir(cache, source, seed, n_demos)
-    if (raw / MARKER).is_file():
+    if is_complete(raw, n_demos):
         return raw, None
     raw.parent.mkdir(parents=True, exist_ok=True)
     with open(raw.parent / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if (raw / MARKER).is_file():  # made by another run while this one waited
+        if is_complete(raw, n_demos):  # made by another run while this one waited
             return raw, None
         return raw, _generate(raw, source, seed, n_demos)
 
@@ -219,10 +246,13 @@ def _generate(raw: Path, source: Source, seed: int, n_demos: int) -> float:
     start = time.perf_counter()
     _lfdpipe(args)
     seconds = time.perf_counter() - start
+    files = {p.name: p.stat().st_size for p in sorted(partial.glob("demo_*.mcap"))}
+    if len(files) != n_demos:
+        raise RuntimeError(f"{partial}: {len(files)} recordings after generating {n_demos}")
     (partial / MARKER).write_text(json.dumps({
         "source": source.name, "seed": seed, "n_demos": n_demos,
         "command": "lfdpipe " + " ".join(a for a in args if a not in ("--out", str(partial))),
-        "lfdpipe_version": __version__, "seconds": round(seconds, 1)}, indent=1) + "\n")
+        "lfdpipe_version": __version__, "seconds": round(seconds, 1), "files": files}, indent=1) + "\n")
     shutil.rmtree(raw, ignore_errors=True)
     partial.rename(raw)
     return seconds
@@ -334,14 +364,18 @@ def run_seed(source_name: str, seed: int, n_demos: int, cache: str, keep_work: s
         start = time.perf_counter()
         cfg = run_stages(work, pipeline, raw)
         row["stages_s"] = round(time.perf_counter() - start, 1)
-        found = state_strings(json.loads(cfg.pipeline.segments.read_text()))
-        row.update(states=" | ".join(found), n_states=len(found), exact=is_exact(found, expected))
+        doc = json.loads(cfg.pipeline.segments.read_text())
+        found = state_strings(doc)
+        row.update(states=" | ".join(found), n_states=len(found), demos_used=len(doc["demos"]),
+                   exact=is_exact(found, expected) and len(doc["demos"]) == n_demos)
+        if row["demos_used"] != n_demos:  # a draw measured on fewer demos than it has is not this draw
+            row["error"] = f"{row['demos_used']} of {n_demos} demonstrations segmented"
         with open(cfg.pipeline.reports / "segmentation.csv", newline="") as fh:
             pooled = next(r for r in csv.DictReader(fh) if r["demo"] == "pooled")
         for k in ("precision", "recall", "f_measure", "mean_abs_error_s", "v_measure"):
             row[k] = float(pooled[k])
     except Exception as exc:
-        row["error"] = str(exc)
+        row["error"] = row["error"] or str(exc)
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -416,7 +450,7 @@ def to_markdown(rows: list[dict[str, Any]], header: str) -> str:
                      "MAE s (mean ± SD)", "states: seeds", "failed", "expected states"], summary_rows(rows))
     per_seed = table(["source", "seed", "demos", "states found", "exact", "P", "R", "F", "MAE (s)", "V",
                       "time (s)", "error"],
-                     [[r["source"], r["seed"], r["n_demos"], _cell(f"`{r['states']}`") if r["states"] else "–",
+                     [[r["source"], r["seed"], r["demos_used"] if r["demos_used"] != "" else f"({r['n_demos']})", _cell(f"`{r['states']}`") if r["states"] else "–",
                        "yes" if r["exact"] else "no", _fmt(r["precision"]), _fmt(r["recall"]), _fmt(r["f_measure"]),
                        _fmt(r["mean_abs_error_s"], 2), _fmt(r["v_measure"]), r["stages_s"],
                        _cell(r["error"])] for r in rows])
@@ -484,7 +518,8 @@ def main(argv: Iterable[str] | None = None) -> int:
                     + (f", `synthetic demos --task {SOURCES[s].task}`)" if SOURCES[s].task else ", `simulate demos`)")
                     for s in names) + ".",
         "States are written `<frame> <variable of interest on x y z>` (P position, F force) and are "
-        "*exactly right* when count, order, frames and variables all equal the expected states. P, R, F: "
+        "*exactly right* when count, order, frames and variables all equal the expected states, on all of the "
+        "seed's demonstrations (demos: the number segmented). P, R, F: "
         "boundary precision, recall and F-measure pooled over the demos of the seed (a detected boundary within "
         "the pipeline's tolerance, 1 s, of a true phase change is a hit); MAE: mean absolute error of the "
         "matched boundaries (s); V: V-measure of the per-sample state labels against the phases; time: the "
