@@ -56,6 +56,17 @@ def _runs(mask: np.ndarray) -> np.ndarray:
     return np.column_stack([np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)])
 
 
+def force_excess(force: np.ndarray, rate_hz: float, baseline_s: float = ContactRule.baseline_s) -> np.ndarray:
+    """Magnitude of the force above the demo's free-motion level, shape (n,), N.
+
+    ``force`` (n, 3), N, in any frame fixed to the demo; the free-motion level is the median over
+    the first ``baseline_s`` seconds (see the module docstring).
+    """
+    force = np.asarray(force, dtype=np.float64)
+    head = max(1, min(force.shape[0], int(round(baseline_s * rate_hz))))
+    return np.linalg.norm(force - np.median(force[:head], axis=0), axis=1)
+
+
 def contact_mask(force: np.ndarray, rate_hz: float, rule: ContactRule = ContactRule()) -> np.ndarray:
     """In-contact samples of one demonstration.
 
@@ -69,10 +80,8 @@ def contact_mask(force: np.ndarray, rate_hz: float, rule: ContactRule = ContactR
     -------
     ndarray of bool, shape (n,)
     """
-    force = np.asarray(force, dtype=np.float64)
-    n = force.shape[0]
-    head = max(1, min(n, int(round(rule.baseline_s * rate_hz))))
-    excess = np.linalg.norm(force - np.median(force[:head], axis=0), axis=1)
+    excess = force_excess(force, rate_hz, rule.baseline_s)
+    n = excess.size
     threshold = max(rule.min_force_n, rule.fraction * float(np.percentile(excess, 95)))
     mask = excess > threshold
     for start, end in _runs(~mask):               # fill short releases (not at the ends)

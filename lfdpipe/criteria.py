@@ -67,7 +67,7 @@ import numpy as np
 
 from lfdpipe import windows
 from lfdpipe.config import CriteriaConfig
-from lfdpipe.contact import ContactRule
+from lfdpipe.contact import force_excess
 from lfdpipe.frames import TOOL, demo_in_frames, frame_names
 from lfdpipe.rotations import rotation_from_wxyz
 from lfdpipe.records import Criteria, DemoSet
@@ -256,9 +256,8 @@ def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], wi
     force = np.stack([d.ee_force for d in demos])                     # (N, T, 3), base frame
     noise = np.mean([noise_variance(force[:, :, a]) for a in range(3)])
     # above each demo's free-motion level (a sensor bias or a held tool's weight is no contact)
-    n0 = max(1, int(round(ContactRule().baseline_s * demos.rate_hz)))
-    free = np.median(force[:, :n0], axis=1, keepdims=True)            # (N, 1, 3)
-    contact = (np.linalg.norm(force - free, axis=2) ** 2 > kappa * 3 * noise).astype(np.float64)  # (N, T)
+    excess = np.stack([force_excess(f, demos.rate_hz) for f in force])  # (N, T)
+    contact = (excess ** 2 > kappa * 3 * noise).astype(np.float64)
     share = np.zeros((len(frames), 3, force.shape[1]))
     base_vel = [np.gradient(d.ee_pos, dt, axis=0) for d in demos]
     for f, frame in enumerate(frames):

@@ -96,7 +96,6 @@ def sliding_majority(labels: np.ndarray, n_classes: int, window: int) -> np.ndar
     return np.round(counts, 9).argmax(axis=1)
 
 
-CHI2_3_MEDIAN = 2.365973884375338  # median of a chi-square variable with 3 degrees of freedom
 TIE_TOL = 1e-9                      # scores closer than this tie (float noise of equal sums)
 REST_SHARE = 0.1                    # at rest: below this share of the task's typical fast speed
 
@@ -164,10 +163,6 @@ class _Span:
     start: int
     end: int
     variables: tuple[int, ...]  # variable index per axis
-
-    @property
-    def length(self) -> int:
-        return self.end - self.start
 
 
 def merge_short(spans: list[_Span], min_len: float,
@@ -314,7 +309,7 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
     frame_label = vote_frames(crit, w1)
     var_label = vote_variables(crit, frame_label, w2)
     keys = [(int(frame_label[t]), *map(int, var_label[:, t])) for t in range(T)]
-    duration = _own_duration(alignment, T) if alignment is not None else (lambda a, b: (b - a) / rate)
+    duration = _own_duration(alignment) if alignment is not None else (lambda a, b: (b - a) / rate)
     rest = rest_points(crit.speed, crit.window // 2)
     spans = merge_short([_Span(a, b, keys[a][1:]) for a, b in _runs(keys)], options.min_state_s, duration,
                         rest if options.join_handovers else None)
@@ -359,7 +354,7 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
                         frame_label=frame_label, variable_label=var_label, options=options)
 
 
-def _own_duration(alignment: Alignment, T: int) -> Callable[[int, int], float]:
+def _own_duration(alignment: Alignment) -> Callable[[int, int], float]:
     """``duration(a, b)``: the shortest duration, s, of aligned samples [a, b) in any demo's own clock."""
     maps = np.stack([np.asarray(m, dtype=np.float64) for m in alignment.index_maps.values()])  # (N, T)
     # the own index at aligned boundary k (k = T: one sample past the last mapped one)
