@@ -67,7 +67,7 @@ def test_tool_frame_extension_finds_force_on_the_pressing_axis_during_wiping(tmp
     paths = discover([WIPING_DIR], cfg.ingest.include, cfg.ingest.exclude)
     demos = DemoSet(tuple(ingest_file(p, cfg.ingest) for p in paths))
     alignment = align_demos(demos, cfg.align)
-    seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment)
+    seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment, alignment)
     assert [s.frame for s in seg.states] == ["base", "tool", "base"]
     assert seg.states[1].variables == {"x": "position", "y": "position", "z": "force"}
     bounds = demo_boundaries(seg, alignment)
@@ -77,5 +77,5 @@ def test_tool_frame_extension_finds_force_on_the_pressing_axis_during_wiping(tmp
     # the same recordings with the method as the paper states it stay far from the target
     faithful = load_config(Path(__file__).resolve().parents[2] / "pipelines" / "wiping.toml")
     al_f = align_demos(demos, faithful.align)
-    seg_f = segment(compute_criteria(al_f.aligned, faithful.criteria), faithful.segment)
+    seg_f = segment(compute_criteria(al_f.aligned, faithful.criteria), faithful.segment, al_f)
     assert len(seg_f.states) == 4 and seg_f.states[0].variables["z"] == "force"
