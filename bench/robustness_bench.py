@@ -117,7 +117,10 @@ def expected_states(task) -> tuple[str, ...]:
     A :class:`~lfdpipe.synthetic.Reach` is its frame with position on every axis (``PPP``); a
     :class:`~lfdpipe.synthetic.Press` is its frame with position on x and y and force on z, the
     press normal (``PPF``). Consecutive phases with the same frame and variables are one state,
-    since the segmenter joins them.
+    since the segmenter joins them. A reach to a ``fixed`` object (clamped to the robot's base) is
+    expected in ``base``: the two frames are one constant transform apart, they tie, and a tie of
+    position-only states goes to the earlier frame; a press on it stays in the object's frame,
+    whose normal is an axis.
 
     Parameters
     ----------
@@ -132,7 +135,10 @@ def expected_states(task) -> tuple[str, ...]:
 
     states: list[str] = []
     for phase in task.phases:
-        s = f"{phase.frame} {'PPF' if isinstance(phase, Press) else 'PPP'}"
+        press = isinstance(phase, Press)
+        layout = task.objects.get(phase.frame)
+        frame = "base" if layout is not None and layout.fixed and not press else phase.frame
+        s = f"{frame} {'PPF' if press else 'PPP'}"
         if not states or states[-1] != s:
             states.append(s)
     return tuple(states)

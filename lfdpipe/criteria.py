@@ -68,7 +68,7 @@ import numpy as np
 from lfdpipe import windows
 from lfdpipe.config import CriteriaConfig
 from lfdpipe.contact import force_excess
-from lfdpipe.frames import TOOL, demo_in_frames, frame_names
+from lfdpipe.frames import TOOL, demo_in_frames, frame_names, rigid_classes
 from lfdpipe.rotations import rotation_from_wxyz
 from lfdpipe.records import Criteria, DemoSet
 
@@ -204,7 +204,7 @@ def compute_criteria(demos: DemoSet, options: CriteriaConfig = CriteriaConfig())
         criterion=vw_n - vt_n, significant=significant(var_win, noise, options, variables),
         scale=scale, noise_var=noise, window=window, options=options, sliding=sliding,
         force_eligible=sliding <= options.max_sliding_share + 1e-12, noise_trace=trace,
-        speed=median_speed(demos),
+        speed=median_speed(demos), rigid_to=rigid_classes(demos, frames),
     )
 
 

@@ -108,3 +108,59 @@ def demo_in_frames(demo: Demo, tool: bool = False) -> dict[str, FrameView]:
     if tool:
         views[TOOL] = tool_view(demo)
     return views
+
+
+RIGID_TOL_M = 0.005     # m: a rigidly attached frame's relative position stays this close to its median
+RIGID_TOL_RAD = 0.035   # rad (2°): ... and its relative orientation this close to its mean
+RIGID_QUANTILE = 95.0   # percentile of the deviations over all samples of all demos (a dropout's glitch is not motion)
+
+
+def frame_poses(demo: Demo, frame: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """A fixed-origin frame's pose in base per sample, ``(pos (n, 3) m, quat (n, 4) wxyz)``; None for ``tool``."""
+    if frame == TOOL:
+        return None
+    if frame == BASE:
+        return np.zeros((demo.n_steps, 3)), np.tile([1.0, 0.0, 0.0, 0.0], (demo.n_steps, 1))
+    track = demo.objects[frame]
+    return np.asarray(track.pos, dtype=np.float64), np.asarray(track.quat, dtype=np.float64)
+
+
+def is_rigidly_attached(demos, a: str, b: str, tol_m: float = RIGID_TOL_M, tol_rad: float = RIGID_TOL_RAD) -> bool:
+    """Whether frame ``b`` is one constant rigid transform of frame ``a`` in every demonstration.
+
+    The pose of ``b`` in ``a`` over all samples of all demos (one pooled set: the *same* transform
+    in every demo, not one per demo) stays within ``tol_m`` of its median position and ``tol_rad``
+    of its mean orientation at the ``RIGID_QUANTILE`` percentile: a tracking jitter of a few tenths
+    of a millimetre passes, an object placed anew in each demo does not. ``tool`` is never attached
+    (its frame turns with the end effector).
+    """
+    rel_pos, rel_rot = [], []
+    for demo in demos:
+        pa, pb = frame_poses(demo, a), frame_poses(demo, b)
+        if pa is None or pb is None:
+            return False
+        inv_a = rotation_from_wxyz(pa[1]).inv()
+        rel_pos.append(inv_a.apply(pb[0] - pa[0]))
+        rel_rot.append(rotation_to_wxyz(inv_a * rotation_from_wxyz(pb[1])))
+    pos = np.concatenate(rel_pos)
+    rot = rotation_from_wxyz(np.concatenate(rel_rot))
+    pos_dev = np.linalg.norm(pos - np.median(pos, axis=0), axis=1)
+    rot_dev = (rot.mean().inv() * rot).magnitude()
+    return bool(np.percentile(pos_dev, RIGID_QUANTILE) <= tol_m and np.percentile(rot_dev, RIGID_QUANTILE) <= tol_rad)
+
+
+def rigid_classes(demos, frames: tuple[str, ...]) -> tuple[int, ...]:
+    """Per frame, the index of the earliest frame it is rigidly attached to (itself if none).
+
+    A grater clamped to the table of a fixed robot is base up to one constant transform: the two
+    frames carry the same evidence, and the segmenter scores them as one (:mod:`lfdpipe.segment`).
+    Attachment is tested against the class representatives in order, so every class is named by
+    its earliest member (``base`` first).
+    """
+    rep = list(range(len(frames)))
+    for g, name in enumerate(frames):
+        for f in range(g):
+            if rep[f] == f and is_rigidly_attached(demos, frames[f], name):
+                rep[g] = f
+                break
+    return tuple(rep)

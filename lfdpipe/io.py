@@ -271,6 +271,7 @@ def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any
     meta = {"schema": CRITERIA_SCHEMA, "frames": list(crit.frames), "variables": list(crit.variables),
             "scale": dict(zip(crit.variables, crit.scale.tolist())),
             "noise_var": crit.noise_var.tolist(), "noise_trace": crit.noise_trace.tolist(), "window": crit.window,
+            "rigid_to": {crit.frames[f]: crit.frames[r] for f, r in enumerate(crit.rigid_to)},
             "options": crit.options.to_dict(), **provenance}
     return write_parquet(path, columns, meta)
 
@@ -294,5 +295,6 @@ def load_criteria(path: str | Path) -> Criteria:
                     noise_var=np.array(meta["noise_var"]), window=meta["window"],
                     noise_trace=np.array(meta["noise_trace"]) if "noise_trace" in meta else None,
                     speed=cols["ee_speed"][:T].copy() if "ee_speed" in cols else None,
+                    rigid_to=tuple(frames.index(meta["rigid_to"][f]) for f in frames) if "rigid_to" in meta else None,
                     options=CriteriaConfig.from_dict(opts),
                     **cube)

@@ -404,6 +404,9 @@ class Criteria:
         Share of the in-contact EE motion along each axis of each frame.
     force_eligible : ndarray of bool, shape (F, 3, T)
         ``sliding <= options.max_sliding_share``: force may be the variable of interest there.
+    rigid_to : tuple of int, length F
+        Per frame, the earliest frame it is a constant rigid transform of in every demonstration
+        (itself if none; :func:`lfdpipe.frames.rigid_classes`).
     """
 
     t: np.ndarray
@@ -423,8 +426,11 @@ class Criteria:
     force_eligible: np.ndarray
     noise_trace: np.ndarray | None = None
     speed: np.ndarray | None = None
+    rigid_to: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.rigid_to is None:  # artifacts written before attachments were detected: none known
+            object.__setattr__(self, "rigid_to", tuple(range(len(self.frames))))
         if self.noise_trace is None:  # artifacts written before the trace existed: the per-axis sum
             object.__setattr__(self, "noise_trace", np.asarray(self.noise_var).sum(axis=-1))
         if self.speed is None:  # no speed recorded: none known (no rest points)

@@ -20,6 +20,14 @@ Decisions, and where they differ from the letter of the paper
   of a fixed robot) scores the same as it to float rounding; scores within
   ``TIE_TOL`` tie, and ties go to the earlier frame. Per-axis clipping and
   per-axis significance would break that tie and make the vote flip.
+- **Rigidly attached frames.** A tracked object clamped to base is a constant
+  transform of it only up to tracking noise, which breaks the tie at random
+  samples. The criteria stage detects such classes (``crit.rigid_to``,
+  :func:`lfdpipe.frames.rigid_classes`); every member takes the score and
+  end-point spread of the class's earliest frame (an exact tie). Within a class,
+  the member whose axes line up with the contact normal
+  (:func:`normal_alignment`) takes the samples and states that control force;
+  a position-only state takes the earliest member.
 - **Votes.** The paper votes in disjoint blocks ``t = 1 : ω : T``, which puts
   every boundary on a block edge. Here every sample gets the majority of the
   per-sample winners over a centred sliding window (ω1 = ``frame_window_s`` for
@@ -122,8 +130,13 @@ def frame_significant(crit: Criteria) -> np.ndarray:
 
 
 def frame_scores(crit: Criteria) -> np.ndarray:
-    """Per frame and sample: sum over its significant variables of :func:`frame_criterion`, (F, T)."""
-    return np.where(frame_significant(crit), frame_criterion(crit), 0.0).sum(axis=1)
+    """Per frame and sample: sum over its significant variables of :func:`frame_criterion`, (F, T).
+
+    A frame rigidly attached to an earlier one (``crit.rigid_to``) gets that frame's score: the
+    same evidence, so an exact tie, whatever its tracking noise.
+    """
+    scores = np.where(frame_significant(crit), frame_criterion(crit), 0.0).sum(axis=1)
+    return scores[list(crit.rigid_to)]
 
 
 def first_best(scores: np.ndarray, axis: int = 0, lower_is_better: bool = False) -> np.ndarray:
@@ -133,9 +146,46 @@ def first_best(scores: np.ndarray, axis: int = 0, lower_is_better: bool = False)
     return np.argmax(s >= best - TIE_TOL * np.maximum(1.0, np.abs(best)), axis=axis)
 
 
+def normal_alignment(crit: Criteria) -> np.ndarray:
+    """How well one axis of each frame lines up with the contact normal, per sample, (F, T) in [0, 1].
+
+    ``max_a share_a · (1 − sliding_a)``: ``share_a`` is the axis's share of the force's in-window
+    variance, ``sliding_a`` its share of the in-contact motion (``crit.sliding``). The contact
+    normal is where the force changes and the tool does not slide (natural constraints, as in
+    ``criteria.force_eligible``). Counted where force changes beyond noise in the frame; 0
+    elsewhere and without force. Rigidly attached frames carry the same evidence, but only a
+    frame with an axis along the normal lets a hybrid controller hold force on that axis alone:
+    a grater clamped to base is pressed along the grater's normal, not along a base axis.
+    """
+    if "force" not in crit.variables:
+        return np.zeros((len(crit.frames), crit.t.size))
+    v = crit.variables.index("force")
+    var = crit.var_win[:, v]                                           # (F, 3, T)
+    total = var.sum(axis=1, keepdims=True)
+    share = np.divide(var, total, out=np.zeros_like(var), where=total > 0)
+    aligned = (share * (1.0 - crit.sliding)).max(axis=1)
+    return np.where(frame_significant(crit)[:, v], aligned, 0.0)
+
+
 def vote_frames(crit: Criteria, window: int) -> np.ndarray:
-    """Voted frame index per sample, shape (T,)."""
-    return sliding_majority(first_best(frame_scores(crit)), len(crit.frames), window)
+    """Voted frame index per sample, shape (T,).
+
+    Rigidly attached frames (``crit.rigid_to``) tie; within such a class the member whose axes
+    line up best with the contact normal over the window (:func:`normal_alignment`) takes the
+    class's samples, ties (no force) → the earliest member.
+    """
+    label = sliding_majority(first_best(frame_scores(crit)), len(crit.frames), window)
+    classes: dict[int, list[int]] = {}
+    for f, r in enumerate(crit.rigid_to):
+        classes.setdefault(r, []).append(f)
+    if all(len(m) < 2 for m in classes.values()):
+        return label
+    aligned = uniform_filter1d(normal_alignment(crit), size=max(1, int(window)) | 1, axis=1, mode="nearest")
+    for rep, members in classes.items():
+        if len(members) > 1:
+            best = np.asarray(members)[np.round(aligned[members], 9).argmax(axis=0)]
+            label = np.where(label == rep, best, label)
+    return label
 
 
 def vote_variables(crit: Criteria, frame_label: np.ndarray, window: int) -> np.ndarray:
@@ -258,12 +308,20 @@ def endpoint_spread(crit: Criteria, sample: int) -> np.ndarray:
     point this is the spread across demonstrations of where the state ends (its attractor) in
     each frame: the trace of a covariance, unchanged by a constant rigid transform of the frame.
     """
-    return crit.var_trial[:, crit.variables.index("position"), :, sample].sum(axis=1)
+    spread = crit.var_trial[:, crit.variables.index("position"), :, sample].sum(axis=1)
+    return spread[list(crit.rigid_to)]  # rigidly attached frames: the same attractor, an exact tie
 
 
 def state_frame(crit: Criteria, span: _Span, frame_label: np.ndarray, rule: str, vote_window: int,
-                rest: Callable[[int], bool] = lambda b: False) -> int:
-    """The frame of a state (see the module docstring): ``"endpoint"`` or ``"vote"``."""
+                rest: Callable[[int], bool] = lambda b: False,
+                controls_force: Callable[[int], bool] = lambda f: True) -> int:
+    """The frame of a state (see the module docstring): ``"endpoint"`` or ``"vote"``.
+
+    Among frames whose end-point spreads tie (rigidly attached ones): if the state controls force
+    in some of them (``controls_force(f)``: force voted on an axis of ``f``), the one of those
+    whose axes line up best with the contact normal (mean :func:`normal_alignment` over the
+    state), then the earliest; else the earliest (a position-only state is the same in all).
+    """
     if rule == "vote":
         tail = frame_label[max(span.start, span.end - vote_window):span.end]
         return int(np.bincount(tail, minlength=len(crit.frames)).argmax())
@@ -272,7 +330,14 @@ def state_frame(crit: Criteria, span: _Span, frame_label: np.ndarray, rule: str,
         return crit.frames.index(TOOL)  # the tool frame has no fixed origin: it is a force frame only
     spread = endpoint_spread(crit, end_point(crit, span, rest))
     fixed = [f for f, name in enumerate(crit.frames) if name != TOOL]
-    return fixed[int(first_best(spread[fixed], lower_is_better=True))]
+    best = -spread[fixed].min()
+    tied = [f for f in fixed if -spread[f] >= best - TIE_TOL * max(1.0, abs(best))]
+    if len(tied) > 1:
+        tied = [f for f in tied if controls_force(f)] or tied[:1]
+    if len(tied) == 1:
+        return tied[0]
+    aligned = np.round(normal_alignment(crit)[tied, span.start:span.end].mean(axis=1), 9)
+    return tied[int(np.argmax(aligned))]
 
 
 def state_variables(votes: np.ndarray, span: _Span, n_variables: int) -> tuple[int, ...]:
@@ -318,13 +383,19 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
 
     votes_in: dict[int, np.ndarray] = {}
 
-    def decide(span: _Span) -> tuple[int, tuple[int, ...]]:
-        f = state_frame(crit, span, frame_label, options.frame_rule, w1, rest)
-        if options.frame_rule == "vote":
-            return f, span.variables
+    force = crit.variables.index("force") if "force" in crit.variables else None
+
+    def variables_in(f: int, span: _Span) -> tuple[int, ...]:
         if f not in votes_in:  # the state's variables as voted in the state's own frame
             votes_in[f] = vote_variables(crit, np.full(T, f), w2)
-        return f, state_variables(votes_in[f], span, len(crit.variables))
+        return state_variables(votes_in[f], span, len(crit.variables))
+
+    def decide(span: _Span) -> tuple[int, tuple[int, ...]]:
+        f = state_frame(crit, span, frame_label, options.frame_rule, w1, rest,
+                        lambda g: force is not None and force in variables_in(g, span))
+        if options.frame_rule == "vote":
+            return f, span.variables
+        return f, variables_in(f, span)
 
     # decide every state's frame and variables; join neighbours that end up identical
     joined: list[tuple[_Span, int]] = []

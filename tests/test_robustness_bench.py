@@ -91,6 +91,8 @@ def test_expected_states_follow_the_task_definition():
     assert rb.expected_states(task) == ("a PPP", "a PPF", "b PPP")  # the two reaches in a are one state
     assert rb.SOURCES["polish_rack"].expected() == ("plate PPP", "plate PPF", "rack PPP")
     assert rb.SOURCES["scoop"].expected() == ("fruit PPP", "fruit PPF", "bowl PPP")
+    # a reach to a grater clamped to base ties with base (the earlier frame); the press keeps the grater's normal
+    assert rb.SOURCES["grating_fixed"].expected() == ("base PPP", "grater PPF", "bowl PPP")
     assert rb.SOURCES["mujoco"].expected() == rb.SOURCES["grating"].expected() == rb.GRATING_STATES
 
 

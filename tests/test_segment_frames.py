@@ -143,6 +143,52 @@ def test_an_object_bolted_to_base_ties_with_base_in_every_state():
     assert "grater" not in {s.frame for s in seg.states}  # a tie goes to base, the earlier frame
 
 
+def press_on_a_clamped_board(n=8, seed=3, jitter_m=3e-4):
+    """A tilted board clamped to the robot's base (one pose in every demo, tracked with
+    ``jitter_m`` of mocap noise per sample); each demo reaches it from its own start (3 s) and
+    strokes along the board's x pressing on its normal, with friction along the stroke."""
+    rng = np.random.default_rng(seed)
+    board, tilt = np.array([0.45, 0.25, 0.1]), Rotation.from_euler("xy", [0.5, 0.3])
+    demos = []
+    for i in range(n):
+        start = np.array([0.5, 0.0, 0.5]) + rng.normal(0, 0.05, 3)
+        pos = moves([start, board, board], [3.0, 4.5], rng)
+        tt = np.arange(pos.shape[0]) / RATE - 3.0
+        stroke = 0.05 * np.sin(np.pi * np.clip(tt, 0, None) / 1.5) ** 2
+        pos += stroke[:, None] * tilt.apply([1.0, 0.0, 0.0])
+        level = 10.0 * rng.uniform(0.8, 1.2) * (0.5 + np.sin(np.pi * np.clip(tt, 0, None) / 1.5) ** 2) * (tt > 0)
+        friction = -0.3 * level * np.sign(np.gradient(stroke))
+        force = level[:, None] * tilt.apply([0.0, 0.0, 1.0]) + friction[:, None] * tilt.apply([1.0, 0.0, 0.0])
+        d = demo(i, pos, force + rng.normal(0, 0.1, pos.shape), {"board": (board, rotation_to_wxyz(tilt))})
+        d.objects["board"].pos[:] += rng.normal(0, jitter_m, d.objects["board"].pos.shape)
+        demos.append(d)
+    return DemoSet(tuple(demos))
+
+
+def test_a_clamped_board_is_one_frame_with_base_and_its_press_stays_on_its_normal():
+    """Before rigid attachments were detected, the board's 0.3 mm tracking noise broke the base/board
+    tie at random samples (frame flips), and a press voted in base split the normal over two base
+    axes that both carry stroke motion: no force state at all."""
+    crit = compute_criteria(press_on_a_clamped_board())
+    assert crit.rigid_to == (0, 0)
+    from lfdpipe.segment import frame_scores
+    scores = frame_scores(crit)
+    np.testing.assert_array_equal(scores[1], scores[0])  # one class, one score, whatever the noise
+    assert summary(segment(crit)) == [("base", "ppp"), ("board", "ppf")]
+
+
+def test_rigid_attachment_needs_one_transform_in_every_demo():
+    from lfdpipe.frames import rigid_classes
+
+    jittery = press_on_a_clamped_board(n=4, jitter_m=1e-3)
+    assert rigid_classes(jittery, ("base", "board")) == (0, 0)
+    moved = reach_and_press(n=4)  # the board is placed anew in each demo, constant within it
+    assert rigid_classes(moved, ("base", "board")) == (0, 1)
+    fixture = (np.array([1.0, -0.5, 0.2]), rotation_to_wxyz(Rotation.from_rotvec([0.3, -1.0, 2.0])))
+    both = reach_and_press(n=4, extra_objects={"fixture": fixture, "copy": fixture})
+    assert rigid_classes(both, ("base", "board", "fixture", "copy", "tool")) == (0, 1, 0, 0, 4)
+
+
 SHORT_LAST = SyntheticTask(
     name="polish_rack",
     objects={"plate": ObjectLayout(distances_m=(0.35, 0.5, 0.6), tilt_rad=(0.0, 0.3)),
