@@ -88,7 +88,7 @@ def build_inputs(folder: Path, n: int, seed: int) -> dict:
     from lfdpipe.config import load_config
     from lfdpipe.criteria import compute_criteria
     from lfdpipe.ingest import discover, run_ingest
-    from lfdpipe.io import load_demoset
+    from lfdpipe.io import load_demoset, segmentation_from_document
     from lfdpipe.segment import demo_boundaries, segment, segments_document
     from lfdpipe.synthetic import GRATING_TASK, generate
 
@@ -102,7 +102,8 @@ def build_inputs(folder: Path, n: int, seed: int) -> dict:
     alignment = align_demos(demos, cfg.align)
     crit = compute_criteria(alignment.aligned, cfg.criteria)
     seg = segment(crit, cfg.segment, alignment)
-    doc = json.loads(json.dumps(segments_document(seg, demo_boundaries(seg, alignment), provenance={})))
+    doc = segmentation_from_document(json.loads(json.dumps(segments_document(seg, demo_boundaries(seg, alignment),
+                                                                             provenance={}))))
     return {"cfg": cfg, "demos": demos, "doc": doc, "aligned": alignment.aligned, "crit": crit,
             "prepare_s": time.perf_counter() - start}
 

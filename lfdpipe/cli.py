@@ -220,6 +220,8 @@ def criteria(config: Path = CONFIG_OPTION) -> None:
 @user_errors
 def segment(config: Path = CONFIG_OPTION) -> None:
     """Reference frame, variable of interest per axis and λ per state (Alg. 1) → segments.json."""
+    from dataclasses import replace
+
     from lfdpipe.config import load_config
     from lfdpipe.io import load_alignment, load_criteria, write_json
     from lfdpipe.segment import demo_boundaries, segment as run_segment, segments_document
@@ -228,8 +230,8 @@ def segment(config: Path = CONFIG_OPTION) -> None:
     crit = load_criteria(cfg.pipeline.criteria_table)
     alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
     seg = run_segment(crit, cfg.segment, alignment)
-    doc = segments_document(seg, demo_boundaries(seg, alignment),
-                            _provenance(config, seg.options.to_dict(), cfg.pipeline.criteria_table))
+    seg = replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
+    doc = segments_document(seg, None, _provenance(config, seg.options.to_dict(), cfg.pipeline.criteria_table))
     write_json(cfg.pipeline.segments, doc)
     for s in seg.states:
         axes = " ".join(f"{a}:{v[0].upper()}" for a, v in s.variables.items())
@@ -242,13 +244,12 @@ def segment(config: Path = CONFIG_OPTION) -> None:
 def figures(config: Path = CONFIG_OPTION) -> None:
     """Figures of the extraction (aligned data, criteria, decisions) → <reports>/figures/."""
     from lfdpipe.config import load_config
-    from lfdpipe.io import load_alignment, load_criteria, load_demoset
+    from lfdpipe.io import load_criteria, load_demoset, load_segments
     from lfdpipe.report.figures import plot_aligned, plot_criteria, plot_decisions, save_figure
-    from lfdpipe.segment import segment as run_segment
 
     cfg = load_config(config)
     crit = load_criteria(cfg.pipeline.criteria_table)
-    seg = run_segment(crit, cfg.segment, load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table))
+    seg = load_segments(cfg.pipeline.segments)
     aligned = load_demoset(cfg.pipeline.aligned)
     out = cfg.pipeline.figures
     written = [save_figure(plot_aligned(aligned, seg, cfg.criteria.tool_frame), out / "aligned_frames.png"),
@@ -273,19 +274,19 @@ def evaluate_segmentation(
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.labels import true_labels
     from lfdpipe.evaluate.segmentation import evaluate, to_markdown, to_rows
-    from lfdpipe.io import atomic_write_bytes, load_demoset, read_json
+    from lfdpipe.io import atomic_write_bytes, load_demoset, load_segments
 
     cfg = load_config(config)
     ecfg = cfg.evaluate if tolerance is None else replace(cfg.evaluate, tolerance_s=tolerance)
-    doc = read_json(cfg.pipeline.segments)
+    seg = load_segments(cfg.pipeline.segments)
     demos = load_demoset(cfg.pipeline.demos)
     inputs = {}
     for d in demos:
-        if d.demo_id not in doc["demos"]:
+        if d.demo_id not in seg.demo_boundaries_s:
             continue
-        inputs[d.demo_id] = (d.t, true_labels(d, ecfg), doc["demos"][d.demo_id]["boundaries_s"])
+        inputs[d.demo_id] = (d.t, true_labels(d, ecfg), list(seg.demo_boundaries_s[d.demo_id]))
     ev = evaluate(inputs, ecfg.tolerance_s)
-    md = to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(doc['states'])} states")
+    md = to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(seg.states)} states")
     rows = to_rows(ev)
     import csv
     import io as _io
@@ -315,17 +316,17 @@ def fit(
     from lfdpipe.errors import InputError
     from lfdpipe.fit import fit_skill
     from lfdpipe.fsm.validate import semantic_problems
-    from lfdpipe.io import load_criteria, load_demoset, read_json, sha256_file, write_json
+    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file, write_json
 
     cfg = load_config(config)
-    segments = read_json(cfg.pipeline.segments)
+    segments = load_segments(cfg.pipeline.segments)
     demos = load_demoset(cfg.pipeline.demos)
     aligned = load_demoset(cfg.pipeline.aligned)
     crit = load_criteria(cfg.pipeline.criteria_table)
     inputs = {str(p): sha256_file(p) for p in
               [cfg.pipeline.segments, cfg.pipeline.criteria_table, *sorted(cfg.pipeline.demos.glob("*.parquet"))]}
     sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
-    progress, task = _progress(len(segments["states"]), "fit")
+    progress, task = _progress(len(segments.states), "fit")
     with progress:
         spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, task=cfg.pipeline.name,
                                  frame_sources=sources, provenance={"pipeline": str(config), "inputs": inputs},

@@ -371,6 +371,11 @@ class SegmentConfig:
                 "min_state_s": self.min_state_s, "frame_rule": self.frame_rule,
                 "join_handovers": self.join_handovers}
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "SegmentConfig":
+        """Inverse of :meth:`to_dict`; keys missing from older artifacts take the defaults."""
+        return _section_from_dict(cls, d)
+
 
 @dataclass(frozen=True)
 class FitConfig:

@@ -104,7 +104,7 @@ from lfdpipe.errors import InputError, LfdpipeError
 from lfdpipe.fsm import spec as S
 from lfdpipe.frames import BASE, TOOL, demo_in_frames
 from lfdpipe.models.profile import GMRProfile
-from lfdpipe.records import Criteria, DemoSet
+from lfdpipe.records import Criteria, DemoSet, Segmentation
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
 log = logging.getLogger(__name__)
@@ -169,15 +169,14 @@ def untwist(quats: list[np.ndarray], tolerance_rad: float) -> tuple[list[np.ndar
     return out, True
 
 
-def _state_spans(segments: Mapping[str, Any], demos: DemoSet) -> dict[str, list[tuple[int, int]]]:
+def _state_spans(segments: Segmentation, demos: DemoSet) -> dict[str, list[tuple[int, int]]]:
     """Per demo: each state's samples ``(start, end)`` on the demo's own clock."""
-    n_states = len(segments["states"])
+    n_states = len(segments.states)
     spans = {}
     for demo in demos:
-        entry = segments["demos"].get(demo.demo_id)
-        if entry is None:
+        bounds = segments.demo_boundaries_s.get(demo.demo_id)
+        if bounds is None:
             raise InputError("segments.json", f"demos: no boundaries for demo {demo.demo_id!r} (re-run segment)")
-        bounds = [float(b) for b in entry["boundaries_s"]]
         if len(bounds) != n_states - 1:
             raise InputError("segments.json", f"demos.{demo.demo_id}.boundaries_s: expected {n_states - 1}"
                                               f" boundaries for {n_states} states, got {len(bounds)}")
@@ -304,7 +303,7 @@ def _stiffness_samples(crit: Criteria, aligned_views: list[dict], frame: str, a:
     return X, np.tile(lam.T, (len(aligned_views), 1))
 
 
-def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, crit: Criteria,
+def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Criteria,
               options: FitConfig = FitConfig(), *, task: str = "task", frame_sources: Mapping[str, str] | None = None,
               provenance: Mapping[str, Any] | None = None,
               progress: Callable[[str], None] | None = None) -> tuple[S.FsmSpec, FitReport]:
@@ -314,8 +313,8 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
     ----------
     demos : DemoSet
         The ingested demonstrations, each on its own clock (``<work>/demos``).
-    segments : mapping
-        The ``segments.json`` document.
+    segments : Segmentation
+        The states with every demo's boundaries (``io.load_segments`` of ``segments.json``).
     aligned, crit : DemoSet, Criteria
         The aligned demonstrations and their criteria (for the λ profile).
     progress : callable, optional
@@ -338,12 +337,12 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
     contacts_all = {d.demo_id: contact_intervals(contact_mask(d.ee_force, rate)) if d.has_force else []
                     for d in demos}
     states: list[S.State] = []
-    for k, st in enumerate(segments["states"]):
-        frame = st["frame"]
+    for k, st in enumerate(segments.states):
+        frame = st.frame
         if frame not in crit.frames:
             raise InputError("segments.json", f"states[{k}].frame: {frame!r} is not one of {list(crit.frames)}")
-        variables = S.AxisVariables(**{a: st["variables"][a] for a in AXES})
-        force_axes = [a for a in AXES if st["variables"][a] == "force"]
+        variables = S.AxisVariables(**{a: st.variables[a] for a in AXES})
+        force_axes = [a for a in AXES if st.variables[a] == "force"]
         if force_axes and not demos.has_force:
             raise InputError("segments.json", f"states[{k}].variables: force on {', '.join(force_axes)}, but the"
                                               f" demonstrations have no force (re-run criteria and segment)")
@@ -417,7 +416,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
             forces.append(S.ForceProfile(axis=a, model=S.Gmm(**model.to_gmm(["x", "y", "z"], [f"force_{a}"]))))
             report.seconds[f"state {k} force {a}"] = time.perf_counter() - start
         start = time.perf_counter()
-        X, lam = _stiffness_samples(crit, aligned_views, frame, int(st["start_index"]), int(st["end_index"]))
+        X, lam = _stiffness_samples(crit, aligned_views, frame, st.start_index, st.end_index)
         lam_model = GMRProfile(options.stiffness_components, random_state=options.seed).fit(X, lam)
         report.seconds[f"state {k} stiffness"] = time.perf_counter() - start
         stiffness = S.Stiffness(base=list(options.base_stiffness), rotational=options.rotational_stiffness,
@@ -431,7 +430,7 @@ def fit_skill(demos: DemoSet, segments: Mapping[str, Any], aligned: DemoSet, cri
                        timeout_s=round(options.timeout_factor * max(durations), 6))
         name = "passes" if repeated else ("contact" if force_axes else "reach")   # see the module docstring
         states.append(S.State(index=k, name=name, frame=frame, variables=variables,
-                              lambda_mean=S.AxisValues(**{a: float(st["lambda"][a]) for a in AXES}),
+                              lambda_mean=S.AxisValues(**{a: float(st.lam[a]) for a in AXES}),
                               legs=legs, force=forces, stiffness=stiffness, exit=exit_,
                               demonstrated=S.Demonstrated(n_demos=len(demos), duration_s=[round(x, 6) for x in durations],
                                                           passes=n_passes)))

@@ -17,9 +17,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from lfdpipe.errors import InputError
-from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig
-from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, Alignment, Criteria,
-                             Demo, DemoSet)
+from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig
+from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, SEGMENTS_SCHEMA, Alignment,
+                             Criteria, Demo, DemoSet, Segmentation, State)
 
 METADATA_KEY = b"lfdpipe"
 
@@ -298,3 +298,81 @@ def load_criteria(path: str | Path) -> Criteria:
                     rigid_to=tuple(frames.index(meta["rigid_to"][f]) for f in frames) if "rigid_to" in meta else None,
                     options=CriteriaConfig.from_dict(opts),
                     **cube)
+
+
+def _expand_runs(runs: Any, names: tuple[str, ...], n: int, where: str, source: str | Path) -> np.ndarray:
+    """Per-sample label indices from ``[[first_sample, name], ...]`` (see ``segment.label_runs``)."""
+    out = np.zeros(n, dtype=np.int64)
+    if not isinstance(runs, list) or not runs or any(not isinstance(r, list) or len(r) != 2 for r in runs):
+        raise InputError(source, f"{where}: expected a non-empty list of [first_sample, name] runs")
+    starts = [r[0] for r in runs]
+    if starts[0] != 0 or any(not isinstance(a, int) or not 0 <= a < n for a in starts) or starts != sorted(set(starts)):
+        raise InputError(source, f"{where}: run starts must increase from 0 and stay below n_samples = {n}")
+    for (a, name), b in zip(runs, [*starts[1:], n]):
+        if name not in names:
+            raise InputError(source, f"{where}: {name!r} is not one of {list(names)}")
+        out[a:b] = names.index(name)
+    return out
+
+
+def segmentation_from_document(doc: Any, source: str | Path = "segments.json") -> Segmentation:
+    """A schema-checked :class:`~lfdpipe.records.Segmentation` from a ``segments.json`` document.
+
+    Every problem is an :class:`InputError` naming ``source`` and the field. Documents written
+    before the per-sample labels were saved (no ``labels``) load with empty label arrays.
+    """
+    if not isinstance(doc, Mapping):
+        raise InputError(source, "expected a JSON object")
+    if doc.get("schema") != SEGMENTS_SCHEMA:
+        raise InputError(source, f"schema is {doc.get('schema')!r}, expected {SEGMENTS_SCHEMA!r}")
+    frames = doc.get("frames")
+    if not isinstance(frames, list) or not frames or not all(isinstance(f, str) for f in frames):
+        raise InputError(source, "frames: expected a non-empty list of frame names")
+    frames = tuple(frames)
+    states_doc = doc.get("states")
+    if not isinstance(states_doc, list) or not states_doc:
+        raise InputError(source, "states: expected a non-empty list")
+    states = []
+    for k, st in enumerate(states_doc):
+        try:
+            state = State(index=int(st["index"]), start_index=int(st["start_index"]), end_index=int(st["end_index"]),
+                          start=float(st["start"]), end=float(st["end"]), frame=str(st["frame"]),
+                          variables={a: str(st["variables"][a]) for a in AXES},
+                          lam={a: float(st["lambda"][a]) for a in AXES})
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(source, f"states[{k}]: missing or malformed field {exc}") from None
+        if state.frame not in frames:
+            raise InputError(source, f"states[{k}].frame: {state.frame!r} is not one of {list(frames)}")
+        states.append(state)
+    variables = tuple(doc.get("variables") or sorted({v for s in states for v in s.variables.values()}))
+    demos = doc.get("demos")
+    if not isinstance(demos, Mapping):
+        raise InputError(source, "demos: expected an object of demo id → {boundaries_s: [...]}")
+    bounds = {}
+    for demo_id, entry in demos.items():
+        values = entry.get("boundaries_s") if isinstance(entry, Mapping) else None
+        if not isinstance(values, list) or not all(isinstance(b, (int, float)) for b in values):
+            raise InputError(source, f"demos.{demo_id}.boundaries_s: expected a list of seconds")
+        bounds[str(demo_id)] = tuple(float(b) for b in values)
+    labels = doc.get("labels")
+    if labels is None:
+        frame_label, variable_label = np.zeros(0, dtype=np.int64), np.zeros((3, 0), dtype=np.int64)
+    else:
+        n = labels.get("n_samples") if isinstance(labels, Mapping) else None
+        if not isinstance(n, int) or n <= 0:
+            raise InputError(source, "labels.n_samples: expected a positive integer")
+        frame_label = _expand_runs(labels.get("frame"), frames, n, "labels.frame", source)
+        variable_label = np.stack([_expand_runs(labels.get(a), variables, n, f"labels.{a}", source) for a in AXES])
+    options = (doc.get("provenance") or {}).get("options")
+    return Segmentation(frames=frames, variables=variables, states=tuple(states), frame_label=frame_label,
+                        variable_label=variable_label,
+                        options=SegmentConfig.from_dict(options) if isinstance(options, Mapping) else SegmentConfig(),
+                        demo_boundaries_s=bounds)
+
+
+def load_segments(path: str | Path) -> Segmentation:
+    """Read and check a ``segments.json`` (see :func:`segmentation_from_document`)."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "file not found (run `lfdpipe segment` first)")
+    return segmentation_from_document(read_json(path), path)

@@ -487,6 +487,9 @@ class Segmentation:
         Voted variable (index into ``variables``) per axis of the voted frame.
     variables : tuple of str
     options : SegmentConfig
+    demo_boundaries_s : mapping of str to tuple of float
+        Per demonstration id, its segmentation points (the interior state changes) in its own
+        seconds; empty until mapped through the alignment (``segment.demo_boundaries``).
     """
 
     frames: tuple[str, ...]
@@ -495,6 +498,7 @@ class Segmentation:
     frame_label: np.ndarray
     variable_label: np.ndarray
     options: SegmentConfig = field(default_factory=SegmentConfig)
+    demo_boundaries_s: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
 
     @property
     def boundaries(self) -> list[int]:

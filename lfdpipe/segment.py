@@ -438,14 +438,31 @@ def _own_duration(alignment: Alignment) -> Callable[[int, int], float]:
     return duration
 
 
-def segments_document(seg: Segmentation, demo_boundaries_s: Mapping[str, list[float]],
+def label_runs(labels: np.ndarray, names: tuple[str, ...]) -> list[list]:
+    """Run-length form of per-sample labels: ``[[first_sample, name], ...]`` (one entry per run)."""
+    labels = np.asarray(labels)
+    starts = [0, *(np.flatnonzero(np.diff(labels)) + 1).tolist()] if labels.size else []
+    return [[int(a), names[int(labels[a])]] for a in starts]
+
+
+def segments_document(seg: Segmentation, demo_boundaries_s: Mapping[str, list[float]] | None,
                       provenance: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``segments.json`` document (schema ``lfdpipe.segments/1``)."""
+    """The ``segments.json`` document (schema ``lfdpipe.segments/1``; read by ``io.load_segments``).
+
+    ``demo_boundaries_s`` defaults to ``seg.demo_boundaries_s``. ``labels`` holds the per-sample
+    votes run-length encoded (``n_samples`` aligned samples): the frame, and the variable per axis
+    in the voted frame.
+    """
+    bounds = seg.demo_boundaries_s if demo_boundaries_s is None else demo_boundaries_s
     return {
         "schema": SEGMENTS_SCHEMA,
         "frames": list(seg.frames),
+        "variables": list(seg.variables),
         "states": [s.to_dict() for s in seg.states],
-        "demos": {d: {"boundaries_s": [round(float(b), 6) for b in bs]} for d, bs in demo_boundaries_s.items()},
+        "demos": {d: {"boundaries_s": [round(float(b), 6) for b in bs]} for d, bs in bounds.items()},
+        "labels": {"n_samples": int(np.asarray(seg.frame_label).size),
+                   "frame": label_runs(seg.frame_label, seg.frames),
+                   **{ax: label_runs(seg.variable_label[i], seg.variables) for i, ax in enumerate(AXES)}},
         "provenance": dict(provenance),
     }
 

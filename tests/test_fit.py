@@ -12,7 +12,7 @@ from lfdpipe.fit import fit_skill, orientation_frame
 from lfdpipe.fsm.spec import FsmSpec
 from lfdpipe.fsm.validate import semantic_problems, validate_document
 from lfdpipe.ingest import discover, run_ingest
-from lfdpipe.io import load_demoset
+from lfdpipe.io import load_demoset, segmentation_from_document
 from lfdpipe.models.gmr import gmr
 from lfdpipe.segment import demo_boundaries, segment, segments_document
 from lfdpipe.synthetic import GRATING_TASK, generate
@@ -36,7 +36,7 @@ def build_inputs(tmp_path, n=6, seed=11):
 @pytest.fixture(scope="module")
 def fitted(tmp_path_factory):
     cfg, demos, doc, aligned, crit = build_inputs(tmp_path_factory.mktemp("fit"))
-    spec, report = fit_skill(demos, doc, aligned, crit, cfg.fit, task="grating",
+    spec, report = fit_skill(demos, segmentation_from_document(doc), aligned, crit, cfg.fit, task="grating",
                              frame_sources={"grater": "/optitrack/grater"}, provenance={"pipeline": "p.toml"})
     return cfg, demos, doc, aligned, crit, spec, report
 
@@ -107,10 +107,10 @@ def test_stiffness_profile_stays_in_the_lambda_range(fitted):
 
 def test_same_inputs_and_seed_give_the_same_spec(fitted):
     cfg, demos, doc, aligned, crit, spec, _ = fitted
-    again, _ = fit_skill(demos, doc, aligned, crit, cfg.fit, task="grating",
+    again, _ = fit_skill(demos, segmentation_from_document(doc), aligned, crit, cfg.fit, task="grating",
                          frame_sources={"grater": "/optitrack/grater"}, provenance={"pipeline": "p.toml"})
     assert json.dumps(again.to_dict()) == json.dumps(spec.to_dict())
-    other, _ = fit_skill(demos, doc, aligned, crit, FitConfig(seed=5), task="grating")
+    other, _ = fit_skill(demos, segmentation_from_document(doc), aligned, crit, FitConfig(seed=5), task="grating")
     assert json.dumps(other.to_dict()) != json.dumps(spec.to_dict())
 
 
@@ -132,7 +132,7 @@ def test_a_leg_whose_fit_fails_gets_the_linear_fallback_with_the_reason(fitted, 
 
     monkeypatch.setattr(fit_module, "_motion", broken)
     with caplog.at_level("WARNING", logger="lfdpipe.fit"):
-        spec, _ = fit_skill(demos, doc, aligned, crit, cfg.fit)
+        spec, _ = fit_skill(demos, segmentation_from_document(doc), aligned, crit, cfg.fit)
     assert semantic_problems(spec) == []
     reasons = [leg.fallback for st in spec.states for leg in st.legs]
     assert all(r == "position and orientation: linear DS (the CDS fit failed: demo 5, sample 145: orientation "
@@ -156,7 +156,7 @@ def test_names_follow_the_variables_not_the_force_reading(fitted):
     cfg, demos, doc, aligned, crit, *_ = fitted
     heavy = DemoSet(tuple(dataclasses.replace(d, ee_force=d.ee_force + [0.0, 0.0, -6.0]) for d in demos),
                     source=demos.source)
-    spec, _ = fit_skill(heavy, doc, aligned, crit, cfg.fit)
+    spec, _ = fit_skill(heavy, segmentation_from_document(doc), aligned, crit, cfg.fit)
     assert semantic_problems(spec) == []
     assert [spec.states[0].name, spec.states[2].name] == ["reach", "reach"]
     assert [[leg.name for leg in spec.states[k].legs] for k in (0, 2)] == [["reach"], ["reach"]]
@@ -164,7 +164,7 @@ def test_names_follow_the_variables_not_the_force_reading(fitted):
     # a state with a force variable and a single leg is a contact state with a press leg
     pressed = json.loads(json.dumps(doc))
     pressed["states"][0]["variables"]["z"] = "force"
-    spec, _ = fit_skill(demos, pressed, aligned, crit, cfg.fit)
+    spec, _ = fit_skill(demos, segmentation_from_document(pressed), aligned, crit, cfg.fit)
     assert semantic_problems(spec) == []
     assert spec.states[0].name == "contact" and [leg.name for leg in spec.states[0].legs] == ["press"]
     assert spec.states[0].legs[0].force_control and [fp.axis for fp in spec.states[0].force] == ["z"]
@@ -196,11 +196,11 @@ def test_segmentation_that_does_not_match_the_demos_is_refused(fitted):
     bad = json.loads(json.dumps(doc))
     bad["demos"][demos.ids[0]]["boundaries_s"] = [1.0]
     with pytest.raises(InputError, match=rf"demos.{demos.ids[0]}.boundaries_s: expected 2 boundaries for 3 states"):
-        fit_skill(demos, bad, aligned, crit, cfg.fit)
+        fit_skill(demos, segmentation_from_document(bad), aligned, crit, cfg.fit)
     bad = json.loads(json.dumps(doc))
     del bad["demos"][demos.ids[1]]
     with pytest.raises(InputError, match=rf"no boundaries for demo '{demos.ids[1]}'"):
-        fit_skill(demos, bad, aligned, crit, cfg.fit)
+        fit_skill(demos, segmentation_from_document(bad), aligned, crit, cfg.fit)
 
 
 def test_orientation_frame_is_where_the_tool_axes_agree():

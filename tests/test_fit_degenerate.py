@@ -10,6 +10,8 @@ import dataclasses
 import json
 
 import numpy as np
+
+from lfdpipe.io import segmentation_from_document
 import pytest
 
 from lfdpipe.errors import InputError
@@ -56,7 +58,7 @@ def test_a_tool_held_still_gives_a_spec_with_a_recorded_fallback(inputs):
     def still(d, end):  # the tool held at its end point, with 1e-12 m of numerical noise
         return d.ee_pos[end] + 1e-12 * rng.normal(size=(end, 3))
 
-    spec, _ = fit_skill(_with_first_state(demos, doc, still), doc, aligned, crit, cfg.fit)
+    spec, _ = fit_skill(_with_first_state(demos, doc, still), segmentation_from_document(doc), aligned, crit, cfg.fit)
     _valid(spec)
     leg = spec.states[0].legs[0]
     assert leg.fallback.startswith("position and orientation: linear DS (the demonstrations stay within "
@@ -84,7 +86,7 @@ def test_a_motion_along_one_axis_of_the_state_frame_fits(inputs):
         local = local_end + np.column_stack([-s, np.zeros(end), np.zeros(end)])
         return track.pos[end] + R.apply(local)
 
-    spec, _ = fit_skill(_with_first_state(demos, doc, along_x), doc, aligned, crit, cfg.fit)
+    spec, _ = fit_skill(_with_first_state(demos, doc, along_x), segmentation_from_document(doc), aligned, crit, cfg.fit)
     _valid(spec)
     leg = spec.states[0].legs[0]
     # a real motion: the position is fitted, only the (held) orientation is the linear DS
@@ -106,7 +108,7 @@ def test_a_state_a_few_samples_long_fits(inputs):
     for entry in short["demos"].values():
         b = entry["boundaries_s"]
         entry["boundaries_s"] = [round(b[0] - 0.06, 2)] + b          # 6 samples at 100 Hz
-    spec, _ = fit_skill(demos, short, aligned, crit, cfg.fit)
+    spec, _ = fit_skill(demos, segmentation_from_document(short), aligned, crit, cfg.fit)
     _valid(spec)
     assert len(spec.states) == 4
     assert all(len(st.legs) >= 1 for st in spec.states)
@@ -117,7 +119,7 @@ def test_two_demonstrations_are_enough(inputs):
     cfg, demos, doc, aligned, crit = inputs
     two = DemoSet(demos.demos[:2], source=demos.source)
     doc2 = dict(doc, demos={d.demo_id: doc["demos"][d.demo_id] for d in two})
-    spec, _ = fit_skill(two, doc2, aligned, crit, cfg.fit)
+    spec, _ = fit_skill(two, segmentation_from_document(doc2), aligned, crit, cfg.fit)
     _valid(spec)
     assert all(st.demonstrated.n_demos == 2 for st in spec.states)
 
@@ -126,5 +128,5 @@ def test_one_demonstration_is_a_one_line_error(inputs):
     cfg, demos, doc, aligned, crit = inputs
     one = DemoSet(demos.demos[:1], source="work/demos")
     with pytest.raises(InputError, match=r"^work/demos: fitting needs at least 2 demonstrations, got 1$"):
-        fit_skill(one, doc, aligned, crit, cfg.fit)
+        fit_skill(one, segmentation_from_document(doc), aligned, crit, cfg.fit)
 

@@ -74,6 +74,34 @@ def test_segments_json_has_the_documented_shape(chained):
         assert len(demo["boundaries_s"]) == 2 and demo["boundaries_s"][0] < demo["boundaries_s"][1]
 
 
+def test_segments_json_loads_as_the_segmentation_the_stage_computed(chained):
+    from lfdpipe.io import load_segments
+    from lfdpipe.segment import demo_boundaries, segment
+
+    saved = load_segments(chained.pipeline.segments)
+    alignment = load_alignment(chained.pipeline.aligned, chained.pipeline.alignment_table)
+    again = segment(load_criteria(chained.pipeline.criteria_table), chained.segment, alignment)
+    assert saved.states == again.states and saved.options == again.options
+    np.testing.assert_array_equal(saved.frame_label, again.frame_label)
+    np.testing.assert_array_equal(saved.variable_label, again.variable_label)
+    bounds = demo_boundaries(again, alignment)
+    assert {d: list(b) for d, b in saved.demo_boundaries_s.items()} == \
+        {d: [round(x, 6) for x in b] for d, b in bounds.items()}
+
+
+def test_figures_draw_the_saved_segmentation_not_a_new_one(chained, tmp_path):
+    """figures reads segments.json: without it there is nothing to draw (it used to re-run segment)."""
+    import shutil
+
+    path = grating_pipeline(tmp_path)
+    cfg = load_config(path)
+    shutil.copytree(chained.pipeline.work, cfg.pipeline.work, dirs_exist_ok=True)
+    (cfg.pipeline.work / "segments.json").unlink()
+    result = CliRunner().invoke(app, ["figures", "--config", str(path)])
+    assert result.exit_code == 1 and result.stderr.strip().endswith(
+        "segments.json: file not found (run `lfdpipe segment` first)")
+
+
 def test_alignment_and_criteria_round_trip(chained):
     al = load_alignment(chained.pipeline.aligned, chained.pipeline.alignment_table)
     assert len(al.index_maps) == 6 and all(m.size == al.n_steps for m in al.index_maps.values())

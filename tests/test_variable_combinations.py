@@ -18,7 +18,7 @@ from lfdpipe.criteria import compute_criteria
 from lfdpipe.fit import fit_skill
 from lfdpipe.fsm.validate import validate_document
 from lfdpipe.ingest import discover, run_ingest
-from lfdpipe.io import dumps_json, load_demoset
+from lfdpipe.io import dumps_json, load_demoset, segmentation_from_document
 from lfdpipe.report.figures import plot_aligned, plot_criteria, plot_decisions, save_figure
 from lfdpipe.segment import demo_boundaries, segment, segments_document
 from lfdpipe.synthetic import GRATING_TASK, Press, Reach, SyntheticTask, generate
@@ -65,7 +65,7 @@ def test_every_accepted_combination_runs_to_a_valid_spec(dataset, variables, tmp
     seg = segment(crit, cfg.segment)
     doc = json.loads(dumps_json(segments_document(seg, demo_boundaries(seg, alignment), provenance={})))
     assert all(math.isfinite(v) for s in doc["states"] for v in s["lambda"].values())
-    spec, _ = fit_skill(demos, doc, alignment.aligned, crit, SMALL_FIT, task="short")
+    spec, _ = fit_skill(demos, segmentation_from_document(doc), alignment.aligned, crit, SMALL_FIT, task="short")
     checked, problems = validate_document(json.loads(dumps_json(spec.to_dict())))
     assert checked is not None and problems == []
     assert all(set(vars(s.variables).values()) <= set(crit.variables) for s in spec.states)
