@@ -23,8 +23,6 @@ SEED ?= 0
 SOURCE ?= simulate
 SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py lfdpipe/ros2msg.py
 
-INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
-
 .PHONY: help venv run kinematic wiping test test-slow lint bench clean
 
 help: ## List the targets
@@ -44,35 +42,23 @@ $(RAW)/.complete-$(SOURCE): $(INSTALLED) $(PIPELINE) $(SIM_CODE)
 	$(LFDPIPE) $(SOURCE) demos --config $(PIPELINE) --n $(N_DEMOS) --seed $(SEED) --out $(RAW)
 	@touch $@
 
-$(WORK)/demos/ingest_report.json: $(RAW)/.complete-$(SOURCE) $(PIPELINE) $(INGEST_CODE)
-	$(LFDPIPE) ingest --config $(PIPELINE)
+# The stage rules (one per stage: its inputs, the pipeline file and every package module its code
+# imports) are generated from the stage list in lfdpipe/stages.py; `lfdpipe stages` prints it.
+RAW_MARKER := $(RAW)/.complete-$(SOURCE)
+STAGES_MK := $(WORK)/.stages.mk
 
-$(WORK)/alignment.parquet: $(WORK)/demos/ingest_report.json $(PIPELINE) lfdpipe/align.py lfdpipe/frames.py
-	$(LFDPIPE) align --config $(PIPELINE)
+$(STAGES_MK): $(INSTALLED) $(PIPELINE) $(wildcard lfdpipe/*.py lfdpipe/*/*.py)
+	@mkdir -p $(@D)
+	$(LFDPIPE) stages --make --config $(PIPELINE) > $@.tmp && mv $@.tmp $@
 
-$(WORK)/frames.parquet: $(WORK)/alignment.parquet lfdpipe/frames.py
-	$(LFDPIPE) frames --config $(PIPELINE)
-
-$(WORK)/criteria.parquet: $(WORK)/alignment.parquet $(PIPELINE) lfdpipe/criteria.py
-	$(LFDPIPE) criteria --config $(PIPELINE)
-
-$(WORK)/segments.json: $(WORK)/criteria.parquet $(PIPELINE) lfdpipe/segment.py
-	$(LFDPIPE) segment --config $(PIPELINE)
-
-$(REPORTS)/segmentation.md: $(WORK)/segments.json $(wildcard lfdpipe/evaluate/*.py)
-	$(LFDPIPE) evaluate segmentation --config $(PIPELINE)
-
-$(REPORTS)/figures/decisions.png: $(WORK)/segments.json $(WORK)/frames.parquet lfdpipe/report/figures.py
-	$(LFDPIPE) figures --config $(PIPELINE)
-
-$(PROCESSED)/fsm.json: $(WORK)/segments.json $(WORK)/criteria.parquet $(PIPELINE) lfdpipe/fit.py lfdpipe/contact.py $(wildcard lfdpipe/models/*.py) $(wildcard lfdpipe/fsm/*)
-	$(LFDPIPE) fit --config $(PIPELINE)
-	$(LFDPIPE) fsm validate $@
+ifneq ($(filter run,$(MAKECMDGOALS)),)
+include $(STAGES_MK)
+endif
 
 $(REPORTS)/fsm.md: $(PROCESSED)/fsm.json
 	$(LFDPIPE) fsm show $< --out $@
 
-run: $(REPORTS)/segmentation.md $(REPORTS)/figures/decisions.png $(REPORTS)/fsm.md ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → FSM spec → reports
+run: $(STAGE_TARGETS) $(REPORTS)/fsm.md ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → FSM spec → reports
 
 kinematic: ## The same chain on demonstrations of the fast kinematic generator (pipelines/grating_kinematic.toml)
 	$(MAKE) run PIPELINE=pipelines/grating_kinematic.toml TASK=grating_kinematic SOURCE=synthetic

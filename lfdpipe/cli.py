@@ -258,6 +258,26 @@ def figures(config: Path = CONFIG_OPTION) -> None:
     _info("wrote " + ", ".join(str(p) for p in written))
 
 
+@app.command()
+@user_errors
+def stages(
+    config: Path = CONFIG_OPTION,
+    make: bool = typer.Option(False, "--make", help="Print Make rules (one per stage) instead of the table."),
+) -> None:
+    """The stages in run order with their config section, inputs and outputs (declared in lfdpipe/stages.py)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.stages import STAGES, make_rules
+
+    cfg = load_config(config)
+    if make:
+        typer.echo(make_rules(cfg.pipeline, str(config), Path.cwd().resolve()), nl=False)
+        return
+    for stage in STAGES:
+        ins = ", ".join(str(p) for p in stage.inputs(cfg.pipeline))
+        outs = ", ".join(str(p) for p in stage.outputs(cfg.pipeline))
+        _info(f"{stage.command:<22} [{stage.section or '-'}]  {ins} → {outs}")
+
+
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
 app.add_typer(evaluate_app, name="evaluate")
 
