@@ -21,9 +21,9 @@ N_DEMOS ?= 18
 SEED ?= 0
 # simulate: the MuJoCo grating world and its teacher (default); synthetic: the kinematic generator
 SOURCE ?= simulate
-SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py lfdpipe/ros2msg.py
+SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py $(wildcard lfdpipe/ros2/*.py)
 
-INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
+INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/ros2/names.py lfdpipe/ros2/scan.py lfdpipe/ros2/cdr.py lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
 
 .PHONY: help venv run kinematic wiping test test-slow lint bench clean
 

@@ -25,7 +25,7 @@ DURATION_S = 60.0
 
 def write_bench_recording(path: Path) -> int:
     """The benchmark recording; returns its message count."""
-    from lfdpipe.ros2msg import Ros2McapWriter
+    from lfdpipe.ros2.writer import Ros2McapWriter
 
     rng = np.random.default_rng(0)
     epoch = 1_700_000_000_000_000_000
@@ -85,7 +85,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from lfdpipe.ingest import ingest_file
-    from lfdpipe.ingest.mcap_source import scan_mcap
+    from lfdpipe.ros2.scan import scan_mcap
 
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)

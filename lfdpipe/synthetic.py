@@ -402,7 +402,8 @@ def write_demo(path: Path, demo: SyntheticDemo, ingest: IngestConfig, rates: Rat
     ``ingest.ee.force`` false (a rig without a force sensor) no wrench topic is written.
     Messages are written in log-time order, as a recorder would.
     """
-    from lfdpipe.ros2msg import Ros2McapWriter
+    from lfdpipe.io import atomic_path
+    from lfdpipe.ros2.writer import Ros2McapWriter
 
     duration = float(demo.t[-1])
     records: list[tuple[int, int, tuple]] = []  # (log_ns, order, message)
@@ -454,9 +455,7 @@ def write_demo(path: Path, demo: SyntheticDemo, ingest: IngestConfig, rates: Rat
             records.append((ts + latency(), 2 + k, msg))
 
     records.sort(key=lambda r: (r[0], r[1]))
-    tmp = path.with_name(f".{path.name}.tmp")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with Ros2McapWriter(tmp) as w:
+    with atomic_path(path) as tmp, Ros2McapWriter(tmp) as w:
         w.write_string(SCENARIO_TOPIC, epoch_ns, json.dumps(demo.scenario, sort_keys=True))
         for log_ns, _order, msg in records:
             kind = msg[0]
@@ -468,7 +467,6 @@ def write_demo(path: Path, demo: SyntheticDemo, ingest: IngestConfig, rates: Rat
                 w.write_tf(msg[1], msg[2], msg[3], log_time_ns=log_ns)
             else:
                 w.write_string(msg[1], log_ns, msg[2])
-    tmp.replace(path)
     return path
 
 

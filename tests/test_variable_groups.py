@@ -154,7 +154,7 @@ def position_only(tmp_path_factory):
 
 def test_position_only_mcap_has_no_wrench_topic_and_ingests_without_force_columns(position_only):
     path, cfg = position_only
-    from lfdpipe.ingest.mcap_source import scan_mcap
+    from lfdpipe.ros2.scan import scan_mcap
 
     raw = sorted(cfg.pipeline.raw.glob("*.mcap"))
     assert len(raw) == 3 and "/lwr/ee_wrench" not in scan_mcap(raw[0], set()).types

@@ -24,22 +24,16 @@ from lfdpipe.records import Demo
 
 
 def _mcap_phase(path: Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    from lfdpipe.ros2.decoded import read_decoded
 
-    times, labels = [], []
     try:
-        with open(path, "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-            for _schema, _channel, message, decoded in reader.iter_decoded_messages(topics=[topic]):
-                times.append(message.log_time / 1e9)
-                labels.append(str(decoded.data))
-    except (McapError, OSError, ValueError) as exc:
-        raise InputError(path, f"cannot read phase topic {topic!r}: {exc}") from None
-    if not times:
+        messages = read_decoded(path, [topic]).messages
+    except InputError as exc:
+        raise InputError(path, f"cannot read phase topic {topic!r}: {exc.message}") from None
+    if not messages:
         raise InputError(path, f"no ground-truth labels on topic {topic!r} (evaluate.phase_topic)")
-    return np.asarray(times), np.asarray(labels)
+    return (np.asarray([m.log_time_ns / 1e9 for m in messages]),
+            np.asarray([str(m.msg.data) for m in messages]))
 
 
 def _csv_phase(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -61,7 +61,7 @@ Noise
 
 Determinism: the same trace, configuration, ``epoch_ns`` and generator state
 give the same bytes (the draws happen in a fixed order; JSON is written with
-sorted keys; see :mod:`lfdpipe.ros2msg` for the writer's guarantees).
+sorted keys; see :mod:`lfdpipe.ros2.writer` for the writer's guarantees).
 """
 
 from __future__ import annotations
@@ -69,7 +69,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -79,7 +78,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfdpipe.errors import ConfigError, InputError, LfdpipeError
-from lfdpipe.io import file_mode
+from lfdpipe.io import atomic_path
+from lfdpipe.ros2.names import NS_PER_S
 from lfdpipe.rotations import (
     rotation_from_wxyz,
     rotation_to_wxyz,
@@ -97,7 +97,6 @@ __all__ = [
     "record_mcap",
 ]
 
-NS_PER_S = 1_000_000_000
 _JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6", "j7")  # = lfdpipe.sim.scene.ARM_JOINTS
 _WRENCH_FRAMES = ("base", "ee")
 _COMPRESSIONS = ("zstd", "lz4", "none")
@@ -413,7 +412,7 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     are written in log-time order (ties: ground truth first, then by stream);
     the same inputs and generator state give the same bytes.
     """
-    from lfdpipe.ros2msg import Ros2McapWriter
+    from lfdpipe.ros2.writer import Ros2McapWriter
 
     path = Path(path)
     if isinstance(epoch_ns, bool) or not isinstance(epoch_ns, (int, np.integer)):
@@ -510,11 +509,7 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     }
     wrench_frame = rig.frame_id if rig.wrench_frame == "base" else "ee"
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    with atomic_path(path) as tmp:
         with Ros2McapWriter(tmp, compression=rig.compression) as w:
             w.write_string(rig.recording_topic, start_ns, _dumps(recording))
             w.write_string(rig.scenario_topic, start_ns, _dumps(trace.scenario))
@@ -541,11 +536,6 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
                     row = rows[i]
                     w.write_pose(objects[kind.split(":", 1)[1]], stamp, row[:3], row[3:], rig.frame_id, log_ns)
             w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
-        os.chmod(tmp, file_mode())  # mkstemp makes 0600 files; give the usual umask permissions
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return path
 
 
@@ -638,49 +628,37 @@ def read_ground_truth(path: str | os.PathLike, rig: RigConfig = RigConfig()) -> 
     InputError
         Not a readable MCAP file, or a ground-truth message that is not valid JSON.
     """
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    from lfdpipe.ros2.decoded import read_decoded
 
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such file")
     single = {rig.vegetable_topic: "vegetable", rig.metrics_topic: "metrics",
               rig.scenario_topic: "scenario", rig.recording_topic: "recording"}
-    wanted = [rig.phase_topic, rig.passes_topic, *single]
+    read = read_decoded(path, [rig.phase_topic, rig.passes_topic, *single])
+    first_ns = read.start_ns
     phase_ns: list[int] = []
     labels: list[str] = []
     passes: list[PassEvent] = []
     found: dict[str, tuple[int, Any]] = {}
-    first_ns: int | None = None
-    try:
-        with open(path, "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-            if summary is not None and summary.statistics is not None and summary.statistics.message_count:
-                first_ns = int(summary.statistics.message_start_time)
-            for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=wanted):
-                topic, text = channel.topic, decoded.data
-                if topic == rig.phase_topic:
-                    phase_ns.append(int(message.log_time))
-                    labels.append(text)
-                    continue
-                try:
-                    value = json.loads(text)
-                except json.JSONDecodeError as exc:
-                    raise InputError(path, f"topic {topic!r}: not JSON ({exc})") from None
-                if topic == rig.passes_topic:
-                    try:
-                        passes.append(PassEvent(**{f.name: value[f.name] for f in fields(PassEvent)}))
-                    except (KeyError, TypeError, ValueError) as exc:
-                        raise InputError(path, f"topic {topic!r}: not a pass event ({type(exc).__name__}:"
-                                               f" {exc})") from None
-                elif topic not in found:  # single messages: keep the first
-                    found[topic] = (int(message.log_time), value)
-    except (McapError, OSError, ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
-        raise InputError(path, f"not a readable MCAP recording ({type(exc).__name__}: {exc})") from None
+    for m in read.messages:
+        topic, text = m.topic, m.msg.data
+        if topic == rig.phase_topic:
+            phase_ns.append(m.log_time_ns)
+            labels.append(text)
+            continue
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(path, f"topic {topic!r}: not JSON ({exc})") from None
+        if topic == rig.passes_topic:
+            try:
+                passes.append(PassEvent(**{f.name: value[f.name] for f in fields(PassEvent)}))
+            except (KeyError, TypeError, ValueError) as exc:
+                raise InputError(path, f"topic {topic!r}: not a pass event ({type(exc).__name__}:"
+                                       f" {exc})") from None
+        elif topic not in found:  # single messages: keep the first
+            found[topic] = (m.log_time_ns, value)
     epoch_ns = None
     for topic in (rig.scenario_topic, rig.recording_topic):
         if topic in found:

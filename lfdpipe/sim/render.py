@@ -42,7 +42,6 @@ import importlib
 import importlib.util
 import logging
 import math
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -246,26 +245,12 @@ class SceneRenderer:
         self.close()
 
 
-def _tmp_beside(path: Path) -> Path:
-    """A new empty temporary file in ``path``'s folder (created), with the umask's permissions."""
-    from lfdpipe.io import file_mode
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    os.chmod(name, file_mode())
-    return Path(name)
-
-
 def _save_image(image, path: Path) -> None:
     """Write a PIL image as PNG atomically."""
-    tmp = _tmp_beside(path)
-    try:
+    from lfdpipe.io import atomic_path
+
+    with atomic_path(path) as tmp:
         image.save(tmp, format="PNG", optimize=True)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def render_scenario(scenario: Scenario | None, path_png: str | os.PathLike, *, width: int = 960,
@@ -332,24 +317,19 @@ def video_format(requested: str = "auto") -> str:
 
 def _read_joint_states(path: Path, topic: str, epoch_ns: int | None) -> tuple[np.ndarray, np.ndarray]:
     """Header times (s since ``epoch_ns``, shape (n,)) and arm positions (rad, (n, 7)) of ``topic``."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    from lfdpipe.ros2.decoded import read_decoded
+    from lfdpipe.ros2.names import NS_PER_S
 
     stamps: list[int] = []
     rows: list[list[float]] = []
-    try:
-        with open(path, "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-            for _s, _c, _m, msg in reader.iter_decoded_messages(topics=[topic]):
-                index = {name: k for k, name in enumerate(msg.name)}
-                missing = [j for j in ARM_JOINTS if j not in index]
-                if missing or len(msg.position) != len(msg.name):
-                    raise InputError(path, f"topic {topic!r}: a JointState lacks positions of {missing or 'all'}")
-                stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-                rows.append([msg.position[index[j]] for j in ARM_JOINTS])
-    except (McapError, OSError, ValueError) as exc:
-        raise InputError(path, f"not a readable MCAP recording ({type(exc).__name__}: {exc})") from None
+    for m in read_decoded(path, [topic]).messages:
+        msg = m.msg
+        index = {name: k for k, name in enumerate(msg.name)}
+        missing = [j for j in ARM_JOINTS if j not in index]
+        if missing or len(msg.position) != len(msg.name):
+            raise InputError(path, f"topic {topic!r}: a JointState lacks positions of {missing or 'all'}")
+        stamps.append(msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec)
+        rows.append([msg.position[index[j]] for j in ARM_JOINTS])
     if len(stamps) < 1:
         raise InputError(path, f"topic {topic!r} not found or empty: render_recording needs the joint states")
     t_ns = np.asarray(stamps, dtype=np.int64)
@@ -479,6 +459,7 @@ def render_recording(mcap_path: str | os.PathLike, out_path: str | os.PathLike, 
     """
     from PIL import Image, ImageFont
 
+    from lfdpipe.io import atomic_path
     from lfdpipe.sim.record import RigConfig, read_ground_truth
 
     mcap_path = Path(mcap_path)
@@ -522,25 +503,19 @@ def render_recording(mcap_path: str | os.PathLike, out_path: str | os.PathLike, 
                 _annotate(image, labels[k], font)
             yield image
 
-    with renderer:
-        tmp = _tmp_beside(out)
-        try:
-            if fmt == "mp4":  # pragma: no cover - PyAV is optional and not installed here
-                _write_mp4((np.asarray(im) for im in frames()), tmp, fps, width, height)
+    with renderer, atomic_path(out) as tmp:
+        if fmt == "mp4":  # pragma: no cover - PyAV is optional and not installed here
+            _write_mp4((np.asarray(im) for im in frames()), tmp, fps, width, height)
+        else:
+            images = list(frames())
+            duration_ms = 1000.0 / fps
+            if fmt == "webp":
+                images[0].save(tmp, format="WEBP", save_all=True, append_images=images[1:],
+                               duration=round(duration_ms), loop=0, quality=quality, method=4)
             else:
-                images = list(frames())
-                duration_ms = 1000.0 / fps
-                if fmt == "webp":
-                    images[0].save(tmp, format="WEBP", save_all=True, append_images=images[1:],
-                                   duration=round(duration_ms), loop=0, quality=quality, method=4)
-                else:
-                    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                                   duration=round(duration_ms / 10) * 10, loop=0, optimize=False)
-                del images
-            os.replace(tmp, out)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+                images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                               duration=round(duration_ms / 10) * 10, loop=0, optimize=False)
+            del images
     if sheet_frames:
         sheet = _contact_sheet(sheet_frames, sheet_labels, columns=min(3, len(sheet_frames)),
                                font_size=max(12, min(height, 360) // 22))

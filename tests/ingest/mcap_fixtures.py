@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lfdpipe.ros2msg import JsonMcapWriter, Ros2McapWriter
+from lfdpipe.ros2.writer import JsonMcapWriter, Ros2McapWriter
 from lfdpipe.rotations import wxyz_to_xyzw
 
 from conftest import rotation_about_z

@@ -44,7 +44,7 @@ def test_transform_stamped_object_topic(tmp_path, mcap_config):
 
 def test_transform_topic_with_several_children_needs_child_frame(tmp_path, mcap_config):
     from dataclasses import replace
-    from lfdpipe.ros2msg import Ros2McapWriter
+    from lfdpipe.ros2.writer import Ros2McapWriter
     # Two child frames on one TransformStamped topic.
     mixed = tmp_path / "mixed.mcap"
     with Ros2McapWriter(mixed) as w:

@@ -234,12 +234,12 @@ def test_atomic_write_leaves_no_temp_file(tmp_path, monkeypatch):
     assert sorted(p.name for p in out.parent.iterdir()) == ["demo.mcap"]
     before = out.read_bytes()
 
-    from lfdpipe import ros2msg
+    from lfdpipe.ros2 import writer
 
     def boom(self, *args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(ros2msg.Ros2McapWriter, "write_joint_state", boom)
+    monkeypatch.setattr(writer.Ros2McapWriter, "write_joint_state", boom)
     with pytest.raises(RuntimeError, match="disk full"):
         record(out, seed=9)
     assert sorted(p.name for p in out.parent.iterdir()) == ["demo.mcap"]  # old file intact, no temp

@@ -1,4 +1,4 @@
-"""Tests of lfdpipe.ros2msg: MCAP writers read back by mcap / mcap_ros2."""
+"""Tests of lfdpipe.ros2.writer: MCAP writers read back by mcap / mcap_ros2."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from mcap_ros2.writer import Writer as McapRos2Writer
 
-from lfdpipe import ros2msg
 from lfdpipe.errors import InputError
-from lfdpipe.ros2msg import JsonMcapWriter, Ros2McapWriter
+from lfdpipe.ros2 import names, writer
+from lfdpipe.ros2.writer import JsonMcapWriter, Ros2McapWriter
 
 MAGIC = b"\x89MCAP0\r\n"
 FRAMES = ["", "a", "abc", "abcd", "abcdefg", "abcdefgh", "abcdefghijklm"]
@@ -63,9 +63,9 @@ def test_ros2_writer_reads_back_with_mcap_ros2():
     data = buf.getvalue()
     reader, _ = read_raw(data)
     assert reader.get_header().profile == "ros2"
-    assert reader.get_header().library == ros2msg.LIBRARY
+    assert reader.get_header().library == writer.LIBRARY
     summary = reader.get_summary()
-    assert {s.name for s in summary.schemas.values()} == set(ros2msg.MSGDEFS)
+    assert {s.name for s in summary.schemas.values()} == set(writer.MSGDEFS)
     assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
     assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
 
@@ -110,7 +110,7 @@ def test_ros2_writer_reads_back_with_mcap_ros2():
 def _payloads_via_mcap_ros2(type_name: str, messages: list[dict]) -> list[bytes]:
     buf = io.BytesIO()
     with McapRos2Writer(buf) as w:
-        schema = w.register_msgdef(type_name, ros2msg.MSGDEFS[type_name])
+        schema = w.register_msgdef(type_name, writer.MSGDEFS[type_name])
         for k, msg in enumerate(messages):
             w.write_message("/t", schema, msg, log_time=k)
     return [m.data for _, _, m in make_reader(io.BytesIO(buf.getvalue())).iter_messages()]
@@ -182,11 +182,11 @@ def test_cdr_payloads_are_byte_identical_to_mcap_ros2_encoder():
         },
         {"transforms": []},
     ]
-    assert ours["/pose"] == _payloads_via_mcap_ros2(ros2msg.POSE_STAMPED, poses)
-    assert ours["/tr"] == _payloads_via_mcap_ros2(ros2msg.TRANSFORM_STAMPED, transforms)
-    assert ours["/js"] == _payloads_via_mcap_ros2(ros2msg.JOINT_STATE, joints)
-    assert ours["/tf"] == _payloads_via_mcap_ros2(ros2msg.TF_MESSAGE, tfs)
-    assert ours["/s"] == _payloads_via_mcap_ros2(ros2msg.STRING, [{"data": "hello"}])
+    assert ours["/pose"] == _payloads_via_mcap_ros2(names.POSE_STAMPED, poses)
+    assert ours["/tr"] == _payloads_via_mcap_ros2(names.TRANSFORM_STAMPED, transforms)
+    assert ours["/js"] == _payloads_via_mcap_ros2(names.JOINT_STATE, joints)
+    assert ours["/tf"] == _payloads_via_mcap_ros2(names.TF_MESSAGE, tfs)
+    assert ours["/s"] == _payloads_via_mcap_ros2(names.STRING, [{"data": "hello"}])
 
 
 @pytest.mark.parametrize("writer_cls", [Ros2McapWriter, JsonMcapWriter])
@@ -241,10 +241,10 @@ def test_json_writer_channels_schemas_and_messages():
     with JsonMcapWriter(buf) as w:
         write_everything(w)
     reader, raw = read_raw(buf.getvalue())
-    assert reader.get_header().library == ros2msg.LIBRARY
+    assert reader.get_header().library == writer.LIBRARY
     summary = reader.get_summary()
     schemas = {s.name: s for s in summary.schemas.values()}
-    assert set(schemas) == set(ros2msg.JSON_SCHEMAS)
+    assert set(schemas) == set(writer.JSON_SCHEMAS)
     for schema in schemas.values():
         assert schema.encoding == "jsonschema"
         jsonschema.Draft202012Validator.check_schema(json.loads(schema.data))
@@ -277,7 +277,7 @@ def test_json_writer_channels_schemas_and_messages():
 
 
 def test_json_schema_rejects_a_malformed_message():
-    schema = ros2msg.JSON_SCHEMAS[ros2msg.POSE_STAMPED]
+    schema = writer.JSON_SCHEMAS[names.POSE_STAMPED]
     bad = {"header": {"stamp": {"sec": 1, "nanosec": -1}, "frame_id": "w"}, "pose": {}}
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, schema)

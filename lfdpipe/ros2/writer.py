@@ -51,18 +51,21 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from lfdpipe.errors import InputError
-
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
-TRANSFORM_STAMPED = "geometry_msgs/msg/TransformStamped"
-TF_MESSAGE = "tf2_msgs/msg/TFMessage"
-JOINT_STATE = "sensor_msgs/msg/JointState"
-STRING = "std_msgs/msg/String"
+from lfdpipe.ros2.names import (
+    CDR_LE_HEADER,
+    JOINT_STATE,
+    NS_PER_S,
+    POSE_STAMPED,
+    STRING,
+    TF_MESSAGE,
+    TRANSFORM_STAMPED,
+    WRENCH_STAMPED,
+)
 
 LIBRARY = "lfdpipe.ros2msg"
-"""Library string of the MCAP header: fixed, so that files are reproducible."""
+"""Library string of the MCAP header: fixed, so that files are reproducible (the name of
+this module's former path, kept so that recordings stay byte-identical)."""
 
-NS_PER_S = 1_000_000_000
 _INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
 _UINT64_MAX = 2**64 - 1
 
@@ -192,7 +195,7 @@ JSON_SCHEMAS: dict[str, dict] = {
 # CDR encoding (CDR_LE; alignment is relative to the byte after the 4-byte
 # encapsulation header)
 
-_ENCAPSULATION_LE = b"\x00\x01\x00\x00"
+_ENCAPSULATION_LE = CDR_LE_HEADER
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
 _F6 = struct.Struct("<6d")
@@ -981,15 +984,9 @@ class JsonMcapWriter(_McapRecordingWriter):
 
 
 __all__ = [
-    "JOINT_STATE",
     "JSON_SCHEMAS",
     "JsonMcapWriter",
     "LIBRARY",
     "MSGDEFS",
-    "POSE_STAMPED",
     "Ros2McapWriter",
-    "STRING",
-    "TF_MESSAGE",
-    "TRANSFORM_STAMPED",
-    "WRENCH_STAMPED",
 ]

@@ -1,4 +1,4 @@
-"""Tests of lfdpipe.ingest.cdr against mcap_ros2's generic decoder."""
+"""Tests of lfdpipe.ros2.cdr against mcap_ros2's generic decoder."""
 
 from __future__ import annotations
 
@@ -13,10 +13,9 @@ from mcap.reader import make_reader
 from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 
-from lfdpipe import ros2msg
 from lfdpipe.errors import InputError
-from lfdpipe.ingest import cdr
-from lfdpipe.ros2msg import JsonMcapWriter, Ros2McapWriter
+from lfdpipe.ros2 import cdr, names, writer
+from lfdpipe.ros2.writer import JsonMcapWriter, Ros2McapWriter
 
 FRAMES = ["", "a", "abc", "abcd", "abcdefg", "abcdefgh", "abcdefghijklm"]  # alignment cases
 # values whose bits must survive: signed zero, subnormal, extremes
@@ -25,7 +24,7 @@ SPECIAL = [-0.0, 5e-324, 1.7976931348623157e308, -1e-300, 0.1, np.pi]
 
 def generic_decoder(type_name: str):
     schema = Schema(
-        id=1, name=type_name, encoding="ros2msg", data=ros2msg.MSGDEFS[type_name].encode()
+        id=1, name=type_name, encoding="ros2msg", data=writer.MSGDEFS[type_name].encode()
     )
     return DecoderFactory().decoder_for("cdr", schema)
 
@@ -190,15 +189,15 @@ def test_big_endian_and_mixed_endianness():
     ]
     poses = [hand_pose(*c) for c in cases]
     assert poses[0][:2] == b"\x00\x00"
-    dec = generic_decoder(ros2msg.POSE_STAMPED)
+    dec = generic_decoder(names.POSE_STAMPED)
     check_pose(cdr.decode_pose_stamped(poses), [dec(p) for p in poses])
-    dec = generic_decoder(ros2msg.WRENCH_STAMPED)
+    dec = generic_decoder(names.WRENCH_STAMPED)
     wrenches = [hand_pose(big, s, ns, f, vals[:6]) for big, s, ns, f, vals in cases]
     check_wrench(cdr.decode_wrench_stamped(wrenches), [dec(p) for p in wrenches])
-    dec = generic_decoder(ros2msg.TRANSFORM_STAMPED)
+    dec = generic_decoder(names.TRANSFORM_STAMPED)
     trs = [hand_transform(big, s, ns, f, f[:2], vals) for big, s, ns, f, vals in cases]
     check_transforms(cdr.decode_transform_stamped(trs), [dec(p) for p in trs])
-    dec = generic_decoder(ros2msg.TF_MESSAGE)
+    dec = generic_decoder(names.TF_MESSAGE)
     tfs = [
         hand_tf(big, [(s, ns, "w", "x" * k, vals), (s + 1, ns, f, "tool", vals[::-1])])
         for k, (big, s, ns, f, vals) in enumerate(cases)
@@ -228,7 +227,7 @@ def test_utf8_and_long_frame_ids():
 def test_nul_inside_strings_read_as_mcap_ros2_reads_them():
     frames = ["a\0", "a", "a\0b", "a"]
     payloads = [hand_transform(False, 1, k, f, f, range(7)) for k, f in enumerate(frames)]
-    dec = generic_decoder(ros2msg.TRANSFORM_STAMPED)
+    dec = generic_decoder(names.TRANSFORM_STAMPED)
     check_transforms(cdr.decode_transform_stamped(payloads), [dec(p) for p in payloads])
 
 
@@ -264,7 +263,7 @@ def test_batches_are_frozen_and_read_only():
 )
 def test_transform_stamped_property(cases):
     payloads = [hand_transform(*c) for c in cases]
-    dec = generic_decoder(ros2msg.TRANSFORM_STAMPED)
+    dec = generic_decoder(names.TRANSFORM_STAMPED)
     check_transforms(cdr.decode_transform_stamped(payloads), [dec(p) for p in payloads])
 
 
@@ -281,7 +280,7 @@ _transform = st.tuples(
 @given(st.lists(st.tuples(st.booleans(), st.lists(_transform, max_size=4)), max_size=6))
 def test_tf_message_property(messages):
     payloads = [hand_tf(big, items) for big, items in messages]
-    dec = generic_decoder(ros2msg.TF_MESSAGE)
+    dec = generic_decoder(names.TF_MESSAGE)
     for child in ("cube", ""):
         expected = [t for p in payloads for t in dec(p).transforms if t.child_frame_id == child]
         check_transforms(cdr.decode_tf_message(payloads, child), expected)
@@ -403,7 +402,7 @@ def test_json_decoding_matches_cdr_decoding(tmp_path):
     pairs = [
         (
             cdr.decode_pose_stamped(c["/pose"]),
-            cdr.decode_json(ros2msg.POSE_STAMPED, j["/pose"]),
+            cdr.decode_json(names.POSE_STAMPED, j["/pose"]),
             ("pos", "quat_xyzw"),
         ),
         (
@@ -413,12 +412,12 @@ def test_json_decoding_matches_cdr_decoding(tmp_path):
         ),
         (
             cdr.decode_transform_stamped(c["/obj"]),
-            cdr.decode_json(ros2msg.TRANSFORM_STAMPED, j["/obj"]),
+            cdr.decode_json(names.TRANSFORM_STAMPED, j["/obj"]),
             ("pos", "quat_xyzw"),
         ),
         (
             cdr.decode_tf_message(c["/tf"], "cube"),
-            cdr.decode_json(ros2msg.TF_MESSAGE, j["/tf"], "cube"),
+            cdr.decode_json(names.TF_MESSAGE, j["/tf"], "cube"),
             ("pos", "quat_xyzw"),
         ),
     ]
@@ -431,46 +430,46 @@ def test_json_decoding_matches_cdr_decoding(tmp_path):
         if isinstance(a, cdr.TransformBatch):
             assert a.child_frame_ids == b.child_frame_ids
             assert np.array_equal(a.msg_index, b.msg_index)
-    assert cdr.decode_json(ros2msg.TF_MESSAGE, j["/tf"], "cube").msg_index.tolist() == [1, 3, 5]
-    assert len(cdr.decode_json(ros2msg.TRANSFORM_STAMPED, j["/obj"], child_frame="other")) == 0
+    assert cdr.decode_json(names.TF_MESSAGE, j["/tf"], "cube").msg_index.tolist() == [1, 3, 5]
+    assert len(cdr.decode_json(names.TRANSFORM_STAMPED, j["/obj"], child_frame="other")) == 0
 
 
 @pytest.mark.parametrize(
     "type_name, payload, child, match",
     [
         (
-            ros2msg.POSE_STAMPED,
+            names.POSE_STAMPED,
             b"{not json",
             None,
             r"PoseStamped message 1: payload is not valid JSON",
         ),
         (
-            ros2msg.POSE_STAMPED,
+            names.POSE_STAMPED,
             b'{"header": {"stamp": {"sec": 1, "nanosec": 0}, "frame_id": "w"}}',
             None,
             r"PoseStamped message 1: field pose.position.x is missing",
         ),
         (
-            ros2msg.WRENCH_STAMPED,
+            names.WRENCH_STAMPED,
             b'{"header": {"stamp": {"sec": 1.5, "nanosec": 0}, "frame_id": "w"}}',
             None,
             r"WrenchStamped message 1: field header.stamp.sec: expected an integer, got 1.5",
         ),
         (
-            ros2msg.TF_MESSAGE,
+            names.TF_MESSAGE,
             b'{"transforms": [{"child_frame_id": "c", "header": {"stamp": {"sec": 1, "nanosec": 0}, "frame_id": 3}}]}',
             "c",
             r"TFMessage message 1: field transforms\[0\].header.frame_id: expected a string, got 3",
         ),
-        (ros2msg.TF_MESSAGE, b'{"transforms": {}}', "c", r"field transforms: expected an array"),
+        (names.TF_MESSAGE, b'{"transforms": {}}', "c", r"field transforms: expected an array"),
         (
-            ros2msg.TF_MESSAGE,
+            names.TF_MESSAGE,
             b"{}",
             None,
             r"child_frame: required to select transforms from tf2_msgs/msg/TFMessage",
         ),
         (
-            ros2msg.POSE_STAMPED,
+            names.POSE_STAMPED,
             b"{}",
             "c",
             r"child_frame: does not apply to geometry_msgs/msg/PoseStamped",
@@ -485,9 +484,9 @@ def test_json_decoding_matches_cdr_decoding(tmp_path):
 )
 def test_json_errors(type_name, payload, child, match):
     good = {
-        ros2msg.POSE_STAMPED: b'{"header":{"stamp":{"sec":1,"nanosec":0},"frame_id":"w"},"pose":{"position":{"x":0,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}}',
-        ros2msg.WRENCH_STAMPED: b'{"header":{"stamp":{"sec":1,"nanosec":0},"frame_id":"w"},"wrench":{"force":{"x":0,"y":0,"z":0},"torque":{"x":0,"y":0,"z":0}}}',
-        ros2msg.TF_MESSAGE: b'{"transforms":[]}',
+        names.POSE_STAMPED: b'{"header":{"stamp":{"sec":1,"nanosec":0},"frame_id":"w"},"pose":{"position":{"x":0,"y":0,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}}',
+        names.WRENCH_STAMPED: b'{"header":{"stamp":{"sec":1,"nanosec":0},"frame_id":"w"},"wrench":{"force":{"x":0,"y":0,"z":0},"torque":{"x":0,"y":0,"z":0}}}',
+        names.TF_MESSAGE: b'{"transforms":[]}',
     }.get(type_name, b"{}")
     with pytest.raises(InputError, match=match):
         cdr.decode_json(type_name, [good, payload], child)

@@ -44,13 +44,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from lfdpipe.errors import InputError
+from lfdpipe.ros2.names import NS_PER_S, POSE_STAMPED, TF_MESSAGE, TRANSFORM_STAMPED, WRENCH_STAMPED
 
-POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
-TRANSFORM_STAMPED = "geometry_msgs/msg/TransformStamped"
-TF_MESSAGE = "tf2_msgs/msg/TFMessage"
-
-NS_PER_S = 1_000_000_000
 _PAD = 64  # zero bytes after the joined payloads: fixed-size reads never run off the end
 _MAX_GATHERED_STRING = 256  # longer strings are sliced in Python, not via a (n, width) matrix
 
@@ -641,7 +636,7 @@ def decode_json(
         ``…/TransformStamped`` or ``tf2_msgs/msg/TFMessage`` (the ``/msg/`` may
         be omitted).
     payloads : sequence of bytes, length n
-        UTF-8 JSON objects, one per message, as :class:`lfdpipe.ros2msg.JsonMcapWriter`
+        UTF-8 JSON objects, one per message, as :class:`lfdpipe.ros2.writer.JsonMcapWriter`
         writes them (``header.stamp.sec``, ``pose.position.x``, ...).
     child_frame : str, optional
         Required for TFMessage, optional for TransformStamped: keep only
