@@ -21,7 +21,7 @@ N_DEMOS ?= 18
 SEED ?= 0
 # simulate: the MuJoCo grating world and its teacher (default); synthetic: the kinematic generator
 SOURCE ?= simulate
-SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py lfdpipe/ros2msg.py
+SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py $(wildcard lfdpipe/ros2/*.py)
 
 .PHONY: help venv run kinematic wiping test test-slow lint bench clean
 
