@@ -19,7 +19,7 @@ class GMRProfile(RegressorMixin, BaseEstimator):
     Parameters
     ----------
     n_components : int, default 3
-        K.
+        K requested; the fit may use fewer (see ``n_components_``).
     random_state : int or None
         Seed of the EM initialisation.
     reg_covar : float, default 1e-3
@@ -39,6 +39,10 @@ class GMRProfile(RegressorMixin, BaseEstimator):
         Inputs first, then outputs, in the units of x and y.
     covariances_ : ndarray, shape (K, I + O, I + O)
     n_inputs_, n_outputs_ : int
+    n_components_ : int
+        K actually used: ``n_components`` clipped to at least 1 and at most one component
+        per 4·D fitted samples (D = I + O, after the ``max_samples`` striding), so a state
+        with few samples gets fewer components than requested. Equals ``len(priors_)``.
     """
 
     def __init__(self, n_components: int = 3, random_state: int | None = None, reg_covar: float = 1e-3,
@@ -62,6 +66,7 @@ class GMRProfile(RegressorMixin, BaseEstimator):
         self.priors_, self.means_, self.covariances_ = fit_gmm(J, K, random_state=self.random_state,
                                                                reg_covar=self.reg_covar, min_scale=self.min_scale)
         self.n_inputs_, self.n_outputs_ = X.shape[1], y.shape[1]
+        self.n_components_ = int(self.priors_.shape[0])
         return self
 
     def predict(self, X: np.ndarray) -> np.ndarray:
@@ -87,4 +92,5 @@ class GMRProfile(RegressorMixin, BaseEstimator):
         model.means_ = np.asarray(get("means"), dtype=float)
         model.covariances_ = np.asarray(get("covariances"), dtype=float)
         model.n_inputs_, model.n_outputs_ = len(get("inputs")), len(get("outputs"))
+        model.n_components_ = int(model.priors_.shape[0])
         return model

@@ -52,3 +52,17 @@ def test_a_position_axis_held_constant_gives_well_conditioned_covariances():
     model = GMRProfile(n_components=3, random_state=0).fit(x, y)
     assert np.linalg.eigvalsh(model.covariances_).min() >= 1e-3 * 1e-8 * (1 - 1e-6)   # reg × (0.1 mm)²
     np.testing.assert_allclose(model.predict(x[::50]), y[::50], atol=0.1)
+
+
+def test_records_the_number_of_components_it_used_when_fewer_samples_than_requested():
+    x, f = pressing_field(n=40)                   # 40 samples of (x, y, z, F): room for 40 // 16 = 2
+    model = GMRProfile(n_components=5, random_state=0).fit(x, f)
+    assert model.n_components == 5                # the parameter is left as given
+    assert model.n_components_ == 2 == len(model.priors_) == model.means_.shape[0]
+    same = GMRProfile.from_gmm(model.to_gmm(["x", "y", "z"], ["force"]))
+    assert same.n_components_ == 2
+
+
+def test_records_the_requested_number_of_components_when_the_samples_allow_it():
+    x, f = pressing_field(n=500)
+    assert GMRProfile(n_components=3, random_state=0).fit(x, f).n_components_ == 3
