@@ -31,9 +31,9 @@ How it works, and the choices behind it
    barycenter of the decimated features (``tslearn.barycenters``); or a demo id.
 4. **Contact anchors** (``anchors = "contact"``, the default). A single DTW
    over a whole demonstration spreads the end of a repetitive phase: with 3 to
-   6 grating passes per demo, the true grate→trash change of 18 MuJoCo demos
-   landed over 1.73 s of the aligned clock, and some demos' last passes fell on
-   the others' trash phase, where they read as a force constraint. Contact
+   6 grating passes per demo, some demos' last passes fell on the others' trash
+   phase, where they read as a force constraint (the measured spread is in
+   ``docs/constraint-extraction.md``, "Contact anchors"). Contact
    onset and release are landmarks every contact demonstration has and that
    no DTW feature weighting pins down as exactly (:mod:`lfdpipe.contact`). So
    each demo's first contact onset and last release are matched to the
@@ -55,7 +55,8 @@ How it works, and the choices behind it
    ``index_maps[demo_id][j]`` is the demo's own sample index (float) at aligned
    sample ``j``, so any aligned time maps back to each demo's own seconds.
 
-tslearn compiles its DTW with numba on the first call in a process (≈ 6 s here).
+tslearn compiles its DTW with numba on the first call in a process, which takes seconds
+(measured in ``docs/constraint-extraction.md``, "Resolution").
 """
 
 from __future__ import annotations

@@ -13,8 +13,9 @@ Rule (choices the method leaves open, written down here)
 - **Threshold.** A sample is in contact while the force magnitude above that
   level exceeds ``fraction`` of the demo's robust contact force (its 95th
   percentile), and at least ``min_force_n``. Relative, because pressing forces
-  differ between tasks (10–25 N here) while a free-motion drift (a tool's weight
-  turning with the wrist, 1–2 N) must stay out.
+  differ between tasks while a free-motion drift (a tool's weight turning with
+  the wrist) must stay out (the figures: ``docs/constraint-extraction.md``,
+  "Contact rule").
 - **Debouncing.** Gaps out of contact shorter than ``min_gap_s`` are filled, then
   contacts shorter than ``min_contact_s`` are dropped, so the force dip of one
   stroke does not end the contact and a touchdown spike does not start one.

@@ -21,7 +21,7 @@ Choices the paper leaves open
   scale comes from ``var_win`` alone because ``var_trial`` mostly measures how
   far apart the experimenter placed the objects, which says nothing about the
   task (with it in the scale, the spread of object layouts compressed every
-  position value to ≈ 0.02). Sharing the scale across frames keeps frames
+  position value; ``docs/constraint-extraction.md``, "Normalisation"). Sharing the scale across frames keeps frames
   comparable within a variable (``var_win`` summed over the axes does not
   depend on a static frame's orientation), and a per-variable scale makes m²
   and N² comparable. The percentile, not the maximum, keeps one force spike at

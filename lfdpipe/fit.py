@@ -34,15 +34,14 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   at those ends agree better by more than ``ORIENTATION_FRAME_MARGIN_RAD`` (0.05 rad, ≈ 3°;
   agreement = the mean angle to their mean direction). With level objects the tool axis agrees
   equally well in every frame up to noise, and without the margin the frame of another state
-  won by a hundredth of a degree (the bowl state showed the fruit frame). The position frame comes
-  from the criteria, but orientation has no criterion in the paper, and the whole rotation is
-  the wrong measure: the MuJoCo graters are inclined differently per setup, so at the grater top
-  the tool axis spreads 0.3° in the grater frame and 37° in base, while the teacher's yaw about
-  that axis spreads the whole rotations more in the grater frame (1.50 rad mean) than in base
-  (0.70 rad). When the demos' end twists about the tool axis still disagree by more than
-  ``tolerance_rad`` on average, the twist is *free* (``Leg.free_twist``): each demo is turned
-  about its own tool axis by minus its end twist before the fit, and a runtime keeps the
-  current twist (a capsule-shaped vegetable is symmetric about it).
+  won by a negligible difference. The position frame comes from the criteria, but orientation
+  has no criterion in the paper, and the whole rotation is the wrong measure: on graters
+  inclined differently per setup, the tool axis agrees in the grater frame while the teacher's
+  yaw about it makes the whole rotations agree better in base (the measurements are in
+  ``docs/fsm.md``, "Orientation frame and free twist"). When the demos' end twists about the
+  tool axis still disagree by more than ``tolerance_rad`` on average, the twist is *free*
+  (``Leg.free_twist``): each demo is turned about its own tool axis by minus its end twist
+  before the fit, and a runtime keeps the current twist (a capsule-shaped vegetable is symmetric about it).
 - **Motion.** Per leg, a coupled dynamical system (:class:`~lfdpipe.models.cds.CDS`): SEDS on
   the position, SEDS on the orientation (fitted on (r, ṙ), applied at r − r_d) and the
   coupling GMM, with velocities from each demo's own clock (not the warped one) and samples at
@@ -76,15 +75,13 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   ``timeout_factor`` times the longest demonstrated duration.
 - **Leg done.** A leg's attractor counts as reached within ``tolerance_m`` (per axis) and
   ``tolerance_rad``, or within the demonstrations' own spread of leg ends around it where that
-  is larger (mean absolute error per axis, mean angle). The MuJoCo teacher ends its reaches
-  with orientations 0.7 rad apart and hardly turns the vegetable on the way, so its orientation
-  DS is slow and a 0.1 rad tolerance is never met; the contact height at the grater top varies
-  by centimetres with the vegetable's length. A leg also ends when its DS has *settled*: the
-  demonstrations show no lateral corrections, so SEDS learns near-neutral dynamics across the
-  motion and a lateral offset closes at a fraction of a mm/s. ``settle_speed`` is
-  ``settle_fraction`` (2 %) of the legs' median robust peak speed (:func:`peak_speed`: the 95th
-  percentile of a 0.1 s running median of the speed; the maximum of the finite difference was
-  set by single tracking jumps, and a leg settled at "< 275 mm/s").
+  is larger (mean absolute error per axis, mean angle): the demonstrations themselves agree no
+  more closely than that (``docs/fsm.md``, "Leg tolerances", has the MuJoCo figures). A leg
+  also ends when its DS has *settled*: the demonstrations show no lateral corrections, so SEDS
+  learns near-neutral dynamics across the motion and a lateral offset closes very slowly.
+  ``settle_speed`` is ``settle_fraction`` (2 %) of the legs' median robust peak speed
+  (:func:`peak_speed`: the 95th percentile of a 0.1 s running median of the speed; the maximum
+  of the finite difference is set by single tracking jumps; ``docs/fsm.md``, "Settling").
 """
 
 from __future__ import annotations

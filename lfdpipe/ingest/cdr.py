@@ -1,6 +1,7 @@
 """Bulk decoding of fixed-layout ROS 2 messages (CDR or JSON) into numpy arrays.
 
-Generic decoding (mcap_ros2) builds Python objects at ≈ 15–25 µs per message.
+Generic decoding (mcap_ros2) builds Python objects per message (its cost:
+``docs/data-contract.md``, "Decoding").
 For the stamped geometry types the layout is fixed up to the string lengths,
 so all payloads of one type are joined into one buffer and every field is
 gathered with one fancy-indexing operation (no Python loop per message).

@@ -27,8 +27,9 @@ Conventions and choices
   demos' own (r, ṙ), as in Pais et al. ("P(r, ṙ | θ_r)") and Shukla & Billard, and evaluates
   it at r − r_d. ``"error"`` fits f_r on (r − r_d(γ(x)), ṙ) with Ψ at β = 1. The latter is
   ill-posed when the demos follow the coupling closely: r − r_d is then only the coupling's
-  fitting error while ṙ is not, so the slave's gains came out between 0.06 and 215 1/s
-  depending on ``random_state`` on the test demos (stiff components need a tiny Euler step).
+  fitting error while ṙ is not, so the slave's gains depend strongly on ``random_state``
+  (stiff components need a tiny Euler step; the measured range is in ``docs/models.md``,
+  "Slave data").
 * α (speed of the slave) and β (amplitude: how early the orientation is pulled in) are scalar
   execution-time parameters, default 1.0; they do not change the fitted parameters. Pais et al.
   suggest estimating them from the demos' variance; that is not done here. With the default
