@@ -2,7 +2,10 @@
 
 Implements Pais, Umezawa, Nakamura & Billard, "Task Parametrization Using
 Continuous Constraints Extracted from Human Demonstrations" as a chain of
-command-line stages (ingest, align, criteria, segment, fit, fsm, replay).
+command-line stages: ``ingest``, ``align``, ``criteria``, ``segment`` and ``fit``, which
+writes the FSM spec that ``fsm validate`` and ``fsm show`` check and display. ``frames``,
+``figures`` and ``evaluate`` inspect the intermediate results; ``simulate`` (the MuJoCo
+grating world) and ``synthetic`` (kinematic) make demonstrations. See ``docs/cli.md``.
 """
 
 from importlib.metadata import PackageNotFoundError, version

@@ -1,1 +1,1 @@
-"""Runtime assets of lfdpipe (MJCF scenes, schemas), read with ``importlib.resources``."""
+"""Runtime assets of lfdpipe (the MJCF scene of the grating world), read with ``importlib.resources``."""

@@ -1,1 +1,1 @@
-"""Evaluation of lfdpipe's results against ground truth (segmentation now; replay later)."""
+"""Evaluation of lfdpipe's results against ground truth: the segmentation against the true phases."""

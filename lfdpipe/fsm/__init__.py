@@ -4,5 +4,6 @@
 * :mod:`lfdpipe.fsm.schema` — the JSON Schema, generated from the dataclasses and shipped as
   ``lfdpipe/fsm/fsm.schema.json``;
 * :mod:`lfdpipe.fsm.validate` — schema and semantic checks (``lfdpipe fsm validate``);
-* :mod:`lfdpipe.fsm.show` — the human table of states (``lfdpipe fsm show``).
+* :mod:`lfdpipe.fsm.show` — the human table of states (``lfdpipe fsm show``);
+* :mod:`lfdpipe.fsm.runtime` — executing a spec (Alg. 3) with no simulator.
 """

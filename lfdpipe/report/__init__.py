@@ -1,1 +1,1 @@
-"""Reports and figures of a pipeline run."""
+"""Figures of a pipeline run (:mod:`lfdpipe.report.figures`: constraint extraction, Pais et al. Figs. 8–11)."""

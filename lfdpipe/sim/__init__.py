@@ -1,7 +1,7 @@
 """MuJoCo simulation of the vegetable-grating experiment.
 
-The only subpackage (with ``replay``) that imports ``mujoco``; import it
-lazily from CLI commands so that ``lfdpipe --help`` stays fast.
+The only subpackage that imports ``mujoco``; import it lazily from CLI commands
+so that ``lfdpipe --help`` stays fast.
 
 Modules
 -------
@@ -14,7 +14,7 @@ kinematics
     :func:`~lfdpipe.sim.kinematics.solve_ik`.
 process, world, controller
     The grating process model, the stepping loop with a controller callback, and the hybrid
-    impedance controller (eq. 7 per axis) that the teacher and a replay use.
+    impedance controller (eq. 7 per axis) that the teacher uses.
 teacher, variability, demos
     The demonstrator, the seeded draw of setups, and ``lfdpipe simulate demos``.
 trace, record, render
