@@ -59,7 +59,7 @@ MCAP_INGEST = """
 
 @pytest.fixture
 def mcap_config(tmp_path):
-    """Parsed pipeline config with the issue's [ingest] section (grater PoseStamped, bowl via /tf)."""
+    """Parsed pipeline config with the MCAP [ingest] section ``MCAP_INGEST`` (grater PoseStamped, bowl via /tf)."""
     return load_config(write_pipeline(tmp_path, MCAP_INGEST))
 
 

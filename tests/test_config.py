@@ -17,7 +17,7 @@ reports = "reports/grating"
 """
 
 
-def test_issue_ingest_section_parses_exactly(tmp_path):
+def test_mcap_ingest_section_parses_rate_topics_and_frames_exactly(tmp_path):
     cfg = load_config(write_pipeline(tmp_path, MCAP_INGEST))
     ing = cfg.ingest
     assert ing.rate_hz == 100.0 and ing.time_source == "header" and ing.max_gap_s == 0.5

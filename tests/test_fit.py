@@ -1,4 +1,4 @@
-"""Fit stage on a small synthetic grating dataset: the spec the issue asks for, deterministic."""
+"""Fit stage on a small synthetic grating dataset: a complete, valid spec, deterministic."""
 
 import json
 

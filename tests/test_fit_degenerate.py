@@ -1,4 +1,4 @@
-"""Fit on degenerate but valid demonstrations: a spec, never a crash (issue 9, item 5).
+"""Fit on degenerate but valid demonstrations: a spec, never a crash.
 
 Each case takes the small synthetic grating dataset of ``test_fit.py`` and makes one state's
 motion degenerate the way third-party tasks did: the tool held still, a motion along one axis
