@@ -69,12 +69,12 @@ from lfdpipe.config import AlignConfig
 from lfdpipe.contact import ContactRule, contact_span
 from lfdpipe.errors import InputError
 from lfdpipe.frames import demo_in_frames, tool_view
-from lfdpipe.records import Alignment, Demo, DemoSet, ObjectTrack
+from lfdpipe.records import ALIGN_FEATURES, Alignment, Demo, DemoSet, ObjectTrack
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
 log = logging.getLogger(__name__)
 
-FEATURES = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
+FEATURES = ALIGN_FEATURES  # the DTW features ([align] features); the vocabulary is shared with the config
 # The variable group each feature needs (features not listed need only the pose).
 FEATURE_GROUPS = {"force": "force", "tool_force": "force", "torque": "torque"}
 

@@ -70,11 +70,11 @@ from lfdpipe.config import CriteriaConfig
 from lfdpipe.contact import force_excess
 from lfdpipe.frames import TOOL, demo_in_frames, frame_names, rigid_classes
 from lfdpipe.rotations import rotation_from_wxyz
-from lfdpipe.records import Criteria, DemoSet
+from lfdpipe.records import CRITERIA_VARIABLES, Criteria, DemoSet
 
 log = logging.getLogger(__name__)
 
-VARIABLES = ("position", "force", "torque", "velocity")
+VARIABLES = CRITERIA_VARIABLES  # [criteria] variables; the vocabulary is shared with the config
 # The variable group of the data contract each variable needs (position and velocity: the pose).
 VARIABLE_GROUP = {"position": "pose", "velocity": "pose", "force": "force", "torque": "torque"}
 

@@ -12,7 +12,7 @@ Notation used throughout lfdpipe
 
 Variable groups
 ---------------
-The contract's end-effector variables come in groups (:data:`lfdpipe.config.VARIABLE_GROUPS`):
+The contract's end-effector variables come in groups (:data:`VARIABLE_GROUPS`):
 ``"pose"`` (position and orientation) is always present; ``"force"`` and ``"torque"`` are
 optional, and torque needs force. A recording without a force sensor is *position-only*
 (groups ``("pose",)``), one with a 3-axis load cell is *force-only* (``("pose", "force")``).
@@ -22,22 +22,82 @@ zero-filled: zeros would read as "no contact" where the truth is "not measured".
 :class:`DemoSet` requires every demo to have the same groups.
 
 The on-disk form of a :class:`Demo` is one Parquet file whose columns are
-:func:`lfdpipe.config.contract_fields` of its objects and groups (the columns of an absent
+:func:`contract_fields` of its objects and groups (the columns of an absent
 group are simply not there), with the groups in the file metadata (``variable_groups``;
 see ``docs/data-contract.md``).
+
+Vocabularies
+------------
+The closed sets of names that a pipeline file may use and a stage acts on (DTW features, criteria
+variables, the segment frame rules ...) live here too, so that :mod:`lfdpipe.config` (which checks
+them) and the stage modules (which import the config) share one definition without an import cycle.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any, Iterator, Mapping
+from typing import TYPE_CHECKING, Any, Iterator, Mapping
 
 import numpy as np
 
-from lfdpipe.config import (AXES, QUAT_COMPONENTS, VARIABLE_GROUPS, AlignConfig, CriteriaConfig, SegmentConfig,
-                            check_groups, contract_fields, group_fields)
 from lfdpipe.errors import InputError
+
+if TYPE_CHECKING:  # the config imports this module (vocabularies, contract fields)
+    from lfdpipe.config import AlignConfig, CriteriaConfig, SegmentConfig
+
+AXES = ("x", "y", "z")
+QUAT_COMPONENTS = ("w", "x", "y", "z")
+
+# Variable groups of the data contract: the EE pose is always there, force and torque are optional
+# (torque only with force). See docs/data-contract.md.
+VARIABLE_GROUPS = ("pose", "force", "torque")
+
+# Vocabularies of the pipeline file ([ingest], [align], [criteria], [segment], [fit]).
+TIME_SOURCES = ("header", "log")            # ingest.time_source: message header stamp or MCAP log time
+WRENCH_FRAMES = ("base", "ee")              # ingest.ee.wrench_frame: the frame the wrench is recorded in
+ALIGN_FEATURES = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
+ALIGN_ANCHORS = ("contact", "none")         # align.anchors
+CRITERIA_VARIABLES = ("position", "force", "torque", "velocity")
+FRAME_RULES = ("endpoint", "vote")          # segment.frame_rule (lfdpipe.segment.state_frame)
+SEDS_OBJECTIVES = ("likelihood", "mse")     # fit.objective (lfdpipe.models.seds)
+
+
+def check_groups(groups: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """Variable groups in canonical order; ``ValueError`` unless pose is among them and torque has force."""
+    unknown = [g for g in groups if g not in VARIABLE_GROUPS]
+    if unknown:
+        raise ValueError(f"unknown variable group {unknown[0]!r} (expected some of {', '.join(VARIABLE_GROUPS)})")
+    if "pose" not in groups:
+        raise ValueError("variable groups must include 'pose' (the EE pose is always required)")
+    if "torque" in groups and "force" not in groups:
+        raise ValueError("variable group 'torque' needs 'force' (torque-only recordings are not supported)")
+    return tuple(g for g in VARIABLE_GROUPS if g in groups)
+
+
+def group_fields(group: str) -> list[str]:
+    """The EE columns of one variable group (``"pose"``, ``"force"`` or ``"torque"``)."""
+    if group == "pose":
+        return [f"ee_pos_{a}" for a in AXES] + [f"ee_quat_{c}" for c in QUAT_COMPONENTS]
+    if group in ("force", "torque"):
+        return [f"ee_{group}_{a}" for a in AXES]
+    raise ValueError(f"unknown variable group {group!r} (expected one of {', '.join(VARIABLE_GROUPS)})")
+
+
+def contract_fields(object_names: tuple[str, ...] | list[str],
+                    groups: tuple[str, ...] | list[str] = VARIABLE_GROUPS) -> list[str]:
+    """Column names of the demonstration data contract, in canonical order (``t`` first).
+
+    ``groups`` are the variable groups present (:data:`VARIABLE_GROUPS` by default): the columns
+    of an absent group (force, torque) are left out.
+    """
+    cols = ["t"]
+    for group in check_groups(groups):
+        cols += group_fields(group)
+    for name in object_names:
+        cols += [f"{name}_pos_{a}" for a in AXES]
+        cols += [f"{name}_quat_{c}" for c in QUAT_COMPONENTS]
+    return cols
 
 DEMO_SCHEMA = "lfdpipe.demo/1"
 ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
@@ -473,6 +533,12 @@ class State:
                 "lambda": dict(self.lam)}
 
 
+def _default_segment_options() -> SegmentConfig:
+    from lfdpipe.config import SegmentConfig
+
+    return SegmentConfig()
+
+
 @dataclass(frozen=True, eq=False)
 class Segmentation:
     """The states, and the per-sample decisions they came from.
@@ -494,7 +560,7 @@ class Segmentation:
     states: tuple[State, ...]
     frame_label: np.ndarray
     variable_label: np.ndarray
-    options: SegmentConfig = field(default_factory=SegmentConfig)
+    options: SegmentConfig = field(default_factory=_default_segment_options)
 
     @property
     def boundaries(self) -> list[int]:
