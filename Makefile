@@ -25,7 +25,7 @@ SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml)
 
 INGEST_CODE := $(wildcard lfdpipe/ingest/*.py) lfdpipe/records.py lfdpipe/io.py lfdpipe/config.py
 
-.PHONY: help venv run kinematic wiping test test-slow lint bench clean
+.PHONY: help venv run kinematic wiping test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -90,6 +90,10 @@ test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 
 lint: $(INSTALLED) ## ruff (pyflakes and statement errors; configured in pyproject.toml)
 	$(BIN)/ruff check lfdpipe tests bench
+
+docs: $(INSTALLED) ## Regenerate docs/cli.md (the commands' --help) and docs/pipeline-files.md (the config's field docs); tests check both
+	$(BIN)/python -m lfdpipe.clidoc > docs/cli.md
+	$(BIN)/python -m lfdpipe.configdoc > docs/pipeline-files.md
 
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc

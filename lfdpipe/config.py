@@ -331,9 +331,9 @@ class IngestConfig(Section):
                                             " Nyquist frequency)"),))
     lowpass_order: int = key(4, "Butterworth order of that filter (applied forwards and backwards: zero phase)",
                              checks=(rule(lambda v: 1 <= v <= 10, "an integer from 1 to 10"),))
-    ee: EeConfig = key(doc="the end effector", factory=EeConfig)
-    objects: tuple[ObjectConfig, ...] = key((), "tracked objects, in file order")
-    csv: CsvConfig = key(doc="CSV exports", factory=CsvConfig)
+    ee: EeConfig = key(doc="the end effector: pose and wrench sources, variable groups", factory=EeConfig)
+    objects: tuple[ObjectConfig, ...] = key((), "one table per tracked object, kept in file order")
+    csv: CsvConfig = key(doc="CSV exports, one file per demonstration", factory=CsvConfig)
 
     @property
     def object_names(self) -> tuple[str, ...]:
@@ -443,23 +443,28 @@ class FitConfig(Section):
     fit_rate_hz: float = key(20.0, "rate the demonstrations are subsampled to for the SEDS fits", unit="Hz",
                              checks=(POSITIVE,))
     orientation_alpha: float = key(3.0, "α of every leg's CDS: the speed of the orientation DS "
-                                        "(`lfdpipe.models.cds`)", checks=(POSITIVE,))
+                                        "(`lfdpipe.models.cds`); α = 1 lags the coupling by 11–19° on the CDS "
+                                        "tests, α = 3 by 4–8°", checks=(POSITIVE,))
     base_stiffness: tuple[float, float, float] = key(
-        (1500.0, 1500.0, 1500.0), "K per axis of the state's frame at stiffness factor 1", unit="N/m",
+        (1500.0, 1500.0, 1500.0), "K per axis of the state's frame at stiffness factor 1 (the gains of the "
+                                  "simulated controller)", unit="N/m",
         checks=(rule(lambda v: len(v) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 0
                                                    for x in v), "3 non-negative numbers (N/m)"),))
-    rotational_stiffness: float = key(60.0, "orientation stiffness", unit="N·m/rad", checks=(POSITIVE,))
+    rotational_stiffness: float = key(60.0, "orientation stiffness (the simulated controller's)", unit="N·m/rad",
+                                      checks=(POSITIVE,))
     stiffness_offset: float = key(0.5, "stiffness factor = clip(offset + gain · λ, min, max): the offset")
     stiffness_gain: float = key(0.25, "the gain of that map")
     stiffness_min: float = key(0.1, "the lowest factor (0 <= min < max)")
     stiffness_max: float = key(1.0, "the highest factor")
     passes: int = key(0, "passes of a repeated-pass state; 0 = the demonstrations' median", checks=(at_least(0),))
-    tolerance_m: float = key(0.01, "attractor reached within this (at least), per axis", unit="m",
+    tolerance_m: float = key(0.01, "attractor reached within this (at least: the demos' own spread of leg ends "
+                                   "where that is larger), per position axis", unit="m",
                              checks=(POSITIVE,))
-    tolerance_rad: float = key(0.1, "and within this orientation error (at least)", unit="rad", checks=(POSITIVE,))
+    tolerance_rad: float = key(0.1, "and within this orientation error (at least; likewise)", unit="rad",
+                               checks=(POSITIVE,))
     settle_fraction: float = key(0.02, "a leg also ends when its DS speed falls below this share of the legs' "
                                        "median peak speed")
-    timeout_factor: float = key(2.0, "a state times out after this many times its longest demonstrated duration",
+    timeout_factor: float = key(2.0, "timeout = this × the state's longest demonstrated duration",
                                 checks=(POSITIVE,))
 
     @classmethod

@@ -1,0 +1,27 @@
+"""docs/pipeline-files.md is generated from the config's field metadata
+(regenerate: python -m lfdpipe.configdoc > docs/pipeline-files.md, or make docs)."""
+
+from pathlib import Path
+
+from lfdpipe import config
+from lfdpipe.configdoc import render_pipeline_reference
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "pipeline-files.md"
+
+
+def test_pipeline_reference_is_current():
+    assert DOC.read_text() == render_pipeline_reference(), (
+        "docs/pipeline-files.md is out of date: run `python -m lfdpipe.configdoc > docs/pipeline-files.md`")
+
+
+def test_every_section_and_key_is_documented():
+    text = DOC.read_text()
+    for name in config.KNOWN_SECTIONS:
+        assert f"## `[{name}]`" in text
+    for sub in ("ingest.ee", "ingest.objects.<name>", "ingest.csv"):
+        assert f"### `[{sub}]`" in text
+    for cls in (*config.SECTIONS.values(), config.EeConfig, config.ObjectConfig, config.CsvConfig):
+        for f in config.keys(cls):
+            if f.name not in ("ee", "objects", "csv", "columns"):  # tables of their own
+                assert f"| `{f.name}` |" in text, f"{cls.__name__}.{f.name} has no row"
+    assert "| `[ingest.csv.columns]` |" in text
