@@ -125,7 +125,7 @@ def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _optional(hint: Any) -> Any:
+def optional_type(hint: Any) -> Any:
     """``X`` of ``X | None``, else None."""
     if typing.get_origin(hint) in (UnionType, typing.Union):
         args = [a for a in typing.get_args(hint) if a is not type(None)]
@@ -134,7 +134,7 @@ def _optional(hint: Any) -> Any:
     return None
 
 
-def _named_tables(hint: Any) -> type | None:
+def named_tables_item(hint: Any) -> type | None:
     """The item dataclass of ``tuple[Item, ...]`` whose item has a :func:`key` with ``table_key``."""
     if typing.get_origin(hint) is tuple:
         args = typing.get_args(hint)
@@ -143,14 +143,14 @@ def _named_tables(hint: Any) -> type | None:
     return None
 
 
-def _table_key(cls: type) -> str:
+def table_key_name(cls: type) -> str:
     return next(f.name for f in dataclasses.fields(cls) if f.metadata.get("table_key"))
 
 
 def _plain(value: Any, hint: Any) -> Any:
-    item = _named_tables(hint)
+    item = named_tables_item(hint)
     if item is not None:
-        name = _table_key(item)
+        name = table_key_name(item)
         return {getattr(v, name): {k: x for k, x in v.to_dict().items() if k != name} for v in value}
     if isinstance(value, Section):
         return value.to_dict()
@@ -164,9 +164,9 @@ def _plain(value: Any, hint: Any) -> Any:
 
 
 def _unplain(value: Any, hint: Any) -> Any:
-    item = _named_tables(hint)
+    item = named_tables_item(hint)
     if item is not None:
-        return tuple(item.from_dict({_table_key(item): k, **v}) for k, v in value.items())
+        return tuple(item.from_dict({table_key_name(item): k, **v}) for k, v in value.items())
     if dataclasses.is_dataclass(hint):
         return hint.from_dict(value)
     if typing.get_origin(hint) is tuple:
@@ -584,7 +584,8 @@ class _Section:
         return _Section(self.source, self.key(key), self.table.get(key, {}), self.base_dir)
 
 
-def _default(f: dataclasses.Field) -> Any:
+def default_of(f: dataclasses.Field) -> Any:
+    """The value of a key that is absent (its default, or a fresh one from its factory)."""
     if f.default_factory is not MISSING:
         return f.default_factory()
     return f.default
@@ -595,7 +596,7 @@ def _read(sec: _Section, f: dataclasses.Field, hint: Any) -> Any:
     name, meta = f.name, f.metadata
     if dataclasses.is_dataclass(hint):
         return _parse_table(hint, sec.sub(name))
-    item = _named_tables(hint)
+    item = named_tables_item(hint)
     if item is not None:
         tables = sec.sub(name)
         key_field = next(k for k in dataclasses.fields(item) if k.metadata.get("table_key"))
@@ -613,11 +614,11 @@ def _read(sec: _Section, f: dataclasses.Field, hint: Any) -> Any:
         if f.default is MISSING and f.default_factory is MISSING:
             what = meta["what"] or ("a folder path" if hint is Path else _TYPE_WORDS[hint])
             sec.fail(f"[{sec.name}] missing key '{name}' (expected {what})")
-        return _default(f)
+        return default_of(f)
     if meta["auto"]:
         return sec.positive_or_auto(name)
     if hint == tuple[str, ...]:
-        value = sec.str_list(name) or _default(f)
+        value = sec.str_list(name) or default_of(f)
         choices = meta["choices"]
         for v in value if choices else ():
             if v not in choices:
@@ -629,7 +630,7 @@ def _read(sec: _Section, f: dataclasses.Field, hint: Any) -> Any:
     if hint is Path:
         p = Path(sec.get(name, str)).expanduser()
         return p if p.is_absolute() else (sec.base_dir or Path.cwd()) / p
-    value = sec.get(name, _optional(hint) or hint)
+    value = sec.get(name, optional_type(hint) or hint)
     choices = meta["choices"]
     if choices and value not in choices:
         expected = meta["expected"] or "one of " + ", ".join(repr(c) for c in choices)

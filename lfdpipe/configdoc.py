@@ -102,7 +102,7 @@ def _toml(value: Any) -> str:
 def _kind(f: dataclasses.Field, hint: Any) -> str:
     """The value column: the kind of value, its unit and allowed values."""
     meta = f.metadata
-    base = config._optional(hint) or hint
+    base = config.optional_type(hint) or hint
     choices = meta["choices"]
     if meta["auto"]:
         text = 'number or `"auto"`'
@@ -121,12 +121,12 @@ def _kind(f: dataclasses.Field, hint: Any) -> str:
     return f"{text}, {meta['unit']}" if meta["unit"] else text
 
 
-def _default(f: dataclasses.Field) -> str:
+def _shown_default(f: dataclasses.Field) -> str:
     if f.metadata["shown"] is not None:
         return f.metadata["shown"]
     if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
         return "required"
-    value = config._default(f)
+    value = config.default_of(f)
     if value is None:
         return "derived" if f.metadata["auto"] else "–"
     return f"`{_toml(value)}`"
@@ -144,8 +144,8 @@ def _sections(name: str, cls: type, title: str):
         hint = hints[f.name]
         if dataclasses.is_dataclass(hint):
             yield from _sections(f"{name}.{f.name}", hint, f.metadata["doc"])
-        elif (item := config._named_tables(hint)) is not None:
-            yield from _sections(f"{name}.{f.name}.<{config._table_key(item)}>", item, f.metadata["doc"])
+        elif (item := config.named_tables_item(hint)) is not None:
+            yield from _sections(f"{name}.{f.name}.<{config.table_key_name(item)}>", item, f.metadata["doc"])
 
 
 def _table(name: str, cls: type) -> list[str]:
@@ -153,10 +153,10 @@ def _table(name: str, cls: type) -> list[str]:
     rows = ["| key | value | default | meaning |", "|---|---|---|---|"]
     for f in config.keys(cls):
         hint = hints[f.name]
-        if dataclasses.is_dataclass(hint) or config._named_tables(hint) is not None:
+        if dataclasses.is_dataclass(hint) or config.named_tables_item(hint) is not None:
             continue  # a table of its own, below
         shown = f"[{name}.{f.name}]" if typing.get_origin(hint) is collections.abc.Mapping else f.name
-        rows.append(f"| `{shown}` | {_cell(_kind(f, hint))} | {_cell(_default(f))} | {_cell(f.metadata['doc'])} |")
+        rows.append(f"| `{shown}` | {_cell(_kind(f, hint))} | {_cell(_shown_default(f))} | {_cell(f.metadata['doc'])} |")
     return rows
 
 

@@ -21,7 +21,7 @@ def _tables():
         cls = todo.pop(0)
         seen.append(cls)
         for hint in typing.get_type_hints(cls).values():
-            item = config._named_tables(hint) or hint
+            item = config.named_tables_item(hint) or hint
             if dataclasses.is_dataclass(item) and item not in seen:
                 todo.append(item)
     return seen
@@ -84,7 +84,7 @@ def test_every_shipped_pipeline_parses_and_every_key_is_declared(path):
             hint = hints[k]
             if dataclasses.is_dataclass(hint):
                 check(v, hint, f"{where}.{k}")
-            elif (item := config._named_tables(hint)) is not None:
+            elif (item := config.named_tables_item(hint)) is not None:
                 for name, sub in v.items():
                     check(sub, item, f"{where}.{k}.{name}")
 
