@@ -3,7 +3,7 @@
 Data: N synthetic grating demonstrations (``lfdpipe.synthetic.generate(GRATING_TASK, ...)``,
 seed 0; N = 6, 18, 36), written as MCAP into a temporary directory with the ``[ingest]`` section of
 ``pipelines/grating.toml`` and taken through the pipeline as ``tests/test_fit.py`` does:
-``run_ingest`` (1 job), ``align_demos``, ``compute_criteria``, ``segment``, ``segments_document``
+``ingest_files`` (1 job), ``align_demos``, ``compute_criteria``, ``segment``, ``segments_document``
 (default configs). That preparation is timed apart and is not part of any fit number. The fit runs
 with the default ``FitConfig`` (seed 0; K = 4 position, 2 orientation, 3 coupling, 3 force, 3 λ;
 SEDS on every 5th sample, i.e. 20 Hz).
@@ -87,7 +87,7 @@ def build_inputs(folder: Path, n: int, seed: int) -> dict:
     from lfdpipe.align import align_demos
     from lfdpipe.config import load_config
     from lfdpipe.criteria import compute_criteria
-    from lfdpipe.ingest import discover, run_ingest
+    from lfdpipe.ingest import discover, ingest_files
     from lfdpipe.io import load_demoset, segmentation_from_document
     from lfdpipe.segment import demo_boundaries, segment, segments_document
     from lfdpipe.synthetic import GRATING_TASK, generate
@@ -95,7 +95,7 @@ def build_inputs(folder: Path, n: int, seed: int) -> dict:
     start = time.perf_counter()
     cfg = load_config(write_pipeline(folder))
     generate(GRATING_TASK, cfg.ingest, n=n, seed=seed, out_dir=cfg.pipeline.raw)
-    result = run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1)
+    result = ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1)
     if result.n_rejected:
         raise RuntimeError(f"N = {n}: ingest rejected {result.n_rejected} synthetic demos")
     demos = load_demoset(cfg.pipeline.demos)

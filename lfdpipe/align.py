@@ -61,6 +61,8 @@ tslearn compiles its DTW with numba on the first call in a process, which takes 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import logging
 from typing import Callable
 
@@ -384,3 +386,28 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
         aligned.append(warp_demo(d, m, rate))
     return Alignment(aligned=DemoSet(tuple(aligned), source=demos.source), index_maps=maps,
                      reference=ref_name, distances=dists, options=options, rate_hz=rate, anchors=anchors)
+
+
+def dtw_count(n_demos: int, reference: str) -> int:
+    """DTW computations :func:`align_demos` makes for ``n_demos`` (the progress total)."""
+    return n_demos * (n_demos - 1) // 2 * (reference == "medoid") + n_demos
+
+
+def run_align(cfg, demos_dir: Path | None = None, out: Path | None = None, progress=None) -> tuple[Alignment, Path]:
+    """The ``align`` stage: ``<work>/demos`` → ``<work>/aligned/`` and ``alignment.parquet`` (with provenance).
+
+    ``demos_dir`` and ``out`` override the pipeline's folders (the table then goes beside ``out``).
+    Returns the alignment and the aligned folder.
+    """
+    from lfdpipe.io import load_demoset, provenance, save_alignment
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    src = demos_dir or cfg.pipeline.demos
+    dataset = load_demoset(src)
+    progress.start("align (DTW)", dtw_count(len(dataset), cfg.align.reference))
+    alignment = align_demos(dataset, cfg.align, progress=progress.advance)
+    out_dir = out or cfg.pipeline.aligned
+    table = cfg.pipeline.alignment_table if out is None else Path(out).parent / "alignment.parquet"
+    save_alignment(out_dir, table, alignment, provenance(cfg, cfg.align.to_dict(), src))
+    return alignment, Path(out_dir)

@@ -1,7 +1,10 @@
 """The ``lfdpipe`` command: a thin typer shell over the stage modules.
 
-Each command parses options, loads its inputs, calls the stage's pure
-functions and saves the result. User errors (:class:`~lfdpipe.errors.LfdpipeError`)
+Each stage command parses its options and calls the stage's entry point
+(``run_<stage>(cfg, ...)``, listed in :mod:`lfdpipe.stages`), which reads the
+inputs, writes the artifacts with provenance and reports progress through
+:class:`lfdpipe.progress.Progress` (rich bars here); the command prints the
+summary. User errors (:class:`~lfdpipe.errors.LfdpipeError`)
 print one line ``Error: <file>: <what was wrong>`` and exit 1; the traceback is
 shown only with ``-v/--verbose``. Heavy modules are imported inside the commands
 so that ``lfdpipe --help`` stays fast.
@@ -93,16 +96,38 @@ def main_options(
     logging.captureWarnings(True)  # warnings.warn → the "py.warnings" logger (WARNING): -q silences them
 
 
-def _progress(total: int, description: str):
-    """A rich progress bar on stderr (disabled by --quiet)."""
+def _rich_progress():
+    """Rich progress bars on stderr (disabled by --quiet)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                        TimeElapsedColumn(), console=Console(stderr=True), disable=OPTIONS.quiet,
-                        transient=True)
-    task = progress.add_task(description, total=total)
-    return progress, task
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TimeElapsedColumn(), console=Console(stderr=True), disable=OPTIONS.quiet, transient=True)
+
+
+class _Bars:
+    """:class:`lfdpipe.progress.Progress` on rich bars (stderr; none with --quiet); a context manager."""
+
+    def __init__(self) -> None:
+        self._progress = _rich_progress()
+        self._task = None
+
+    def __enter__(self) -> "_Bars":
+        self._progress.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._progress.__exit__(*exc)
+
+    def start(self, description: str, total: int) -> None:
+        self._task = self._progress.add_task(description, total=total)
+
+    def advance(self, n: int = 1) -> None:
+        if self._task is not None:
+            self._progress.advance(self._task, n)
+
+    def message(self, line: str) -> None:  # through the bar's console so lines do not interleave
+        self._progress.console.print(line, markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command()
@@ -120,26 +145,11 @@ def ingest(
 ) -> None:
     """Recordings (ROS 2 MCAP, JSON MCAP, CSV) → one contract Parquet file per demonstration."""
     from lfdpipe.config import load_config
-    from lfdpipe.ingest import REPORT_NAME, check_config_for, discover, run_ingest
+    from lfdpipe.ingest import REPORT_NAME, run_ingest
 
     cfg = load_config(config)
-    sources = inputs or [cfg.pipeline.raw]
-    paths = discover(sources, cfg.ingest.include, cfg.ingest.exclude)
-    check_config_for(paths, cfg.ingest, config)
-    out_dir = out or cfg.pipeline.demos
-    logging.getLogger(__name__).info("ingest %d recordings into %s with %s", len(paths), out_dir,
-                                     cfg.ingest.to_dict())
-
-    progress, task = _progress(len(paths), "ingest")
-
-    def on_result(result) -> None:
-        progress.advance(task)
-        if not result.ok:  # printed through the bar's console so lines do not interleave
-            progress.console.print(f"Error: {result.path}: {result.reason}", markup=False,
-                                   highlight=False, soft_wrap=True)
-
-    with progress:
-        report = run_ingest(paths, cfg.ingest, out_dir, jobs=jobs, recover=recover, on_result=on_result)
+    with _Bars() as bars:
+        report, out_dir, paths = run_ingest(cfg, inputs, out, jobs=jobs, recover=recover, progress=bars)
     n_bad = report.n_rejected
     n_partial = sum(r.status == "partial" for r in report.results)
     _info(f"ingested {len(paths) - n_bad} of {len(paths)} recordings into {out_dir}"
@@ -148,12 +158,6 @@ def ingest(
           + f"; report: {out_dir / REPORT_NAME}")
     if n_bad and not keep_going:
         raise typer.Exit(1)
-
-
-def _provenance(config_path: Path, section: dict, inputs: Path) -> dict:
-    """What produced a stage artifact: version, pipeline file, the stage's options, its input."""
-    return {"lfdpipe_version": __version__, "pipeline": str(config_path), "options": section,
-            "input": str(inputs)}
 
 
 CONFIG_OPTION = typer.Option(..., "--config", "-c", help="Pipeline file (TOML).")
@@ -167,22 +171,13 @@ def align(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Aligned folder. Default: <work>/aligned."),
 ) -> None:
     """DTW-align the demonstrations onto a common clock (writes aligned/ and alignment.parquet)."""
-    from lfdpipe.align import align_demos
+    from lfdpipe.align import run_align
     from lfdpipe.config import load_config
-    from lfdpipe.io import load_demoset, save_alignment
 
     cfg = load_config(config)
-    src = demos or cfg.pipeline.demos
-    dataset = load_demoset(src)
-    n = len(dataset)
-    total = n * (n - 1) // 2 * (cfg.align.reference == "medoid") + n
-    progress, task = _progress(total, "align (DTW)")
-    with progress:
-        alignment = align_demos(dataset, cfg.align, progress=lambda: progress.advance(task))
-    out_dir = out or cfg.pipeline.aligned
-    table = cfg.pipeline.alignment_table if out is None else out.parent / "alignment.parquet"
-    save_alignment(out_dir, table, alignment, _provenance(config, cfg.align.to_dict(), src))
-    _info(f"aligned {n} demonstrations onto {alignment.reference} ({alignment.n_steps} samples,"
+    with _Bars() as bars:
+        alignment, out_dir = run_align(cfg, demos, out, progress=bars)
+    _info(f"aligned {len(alignment.index_maps)} demonstrations onto {alignment.reference} ({alignment.n_steps} samples,"
           f" {alignment.n_steps / alignment.rate_hz:.1f} s) → {out_dir}")
 
 
@@ -191,13 +186,9 @@ def align(
 def frames(config: Path = CONFIG_OPTION) -> None:
     """Aligned EE position, orientation and force in the base frame and every object frame (frames.parquet)."""
     from lfdpipe.config import load_config
-    from lfdpipe.io import load_demoset, save_frames_table
+    from lfdpipe.frames import run_frames
 
-    cfg = load_config(config)
-    aligned = load_demoset(cfg.pipeline.aligned)
-    path = save_frames_table(cfg.pipeline.frames_table, aligned,
-                             _provenance(config, {}, cfg.pipeline.aligned), tool=cfg.criteria.tool_frame)
-    _info(f"wrote {path}")
+    _info(f"wrote {run_frames(load_config(config))}")
 
 
 @app.command()
@@ -205,34 +196,22 @@ def frames(config: Path = CONFIG_OPTION) -> None:
 def criteria(config: Path = CONFIG_OPTION) -> None:
     """Variances across trials and within a window, and the criterion (eqs. 3–5) → criteria.parquet."""
     from lfdpipe.config import load_config
-    from lfdpipe.criteria import compute_criteria
-    from lfdpipe.io import load_demoset, save_criteria
+    from lfdpipe.criteria import run_criteria
 
     cfg = load_config(config)
-    aligned = load_demoset(cfg.pipeline.aligned)
-    crit = compute_criteria(aligned, cfg.criteria)
-    path = save_criteria(cfg.pipeline.criteria_table, crit,
-                         _provenance(config, cfg.criteria.to_dict(), cfg.pipeline.aligned))
-    _info(f"criteria for frames {', '.join(crit.frames)} × {', '.join(crit.variables)} → {path}")
+    crit = run_criteria(cfg)
+    _info(f"criteria for frames {', '.join(crit.frames)} × {', '.join(crit.variables)} → {cfg.pipeline.criteria_table}")
 
 
 @app.command()
 @user_errors
 def segment(config: Path = CONFIG_OPTION) -> None:
     """Reference frame, variable of interest per axis and λ per state (Alg. 1) → segments.json."""
-    from dataclasses import replace
-
     from lfdpipe.config import load_config
-    from lfdpipe.io import load_alignment, load_criteria, write_json
-    from lfdpipe.segment import demo_boundaries, segment as run_segment, segments_document
+    from lfdpipe.segment import run_segment
 
     cfg = load_config(config)
-    crit = load_criteria(cfg.pipeline.criteria_table)
-    alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
-    seg = run_segment(crit, cfg.segment, alignment)
-    seg = replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
-    doc = segments_document(seg, None, _provenance(config, seg.options.to_dict(), cfg.pipeline.criteria_table))
-    write_json(cfg.pipeline.segments, doc)
+    seg = run_segment(cfg)
     for s in seg.states:
         axes = " ".join(f"{a}:{v[0].upper()}" for a, v in s.variables.items())
         _info(f"state {s.index}: {s.start:7.2f}–{s.end:7.2f} s  frame {s.frame:<10} {axes}")
@@ -244,18 +223,9 @@ def segment(config: Path = CONFIG_OPTION) -> None:
 def figures(config: Path = CONFIG_OPTION) -> None:
     """Figures of the extraction (aligned data, criteria, decisions) → <reports>/figures/."""
     from lfdpipe.config import load_config
-    from lfdpipe.io import load_criteria, load_demoset, load_segments
-    from lfdpipe.report.figures import plot_aligned, plot_criteria, plot_decisions, save_figure
+    from lfdpipe.report.figures import run_figures
 
-    cfg = load_config(config)
-    crit = load_criteria(cfg.pipeline.criteria_table)
-    seg = load_segments(cfg.pipeline.segments)
-    aligned = load_demoset(cfg.pipeline.aligned)
-    out = cfg.pipeline.figures
-    written = [save_figure(plot_aligned(aligned, seg, cfg.criteria.tool_frame), out / "aligned_frames.png"),
-               save_figure(plot_criteria(crit, seg), out / "criteria.png"),
-               save_figure(plot_decisions(crit, seg), out / "decisions.png")]
-    _info("wrote " + ", ".join(str(p) for p in written))
+    _info("wrote " + ", ".join(str(p) for p in run_figures(load_config(config))))
 
 
 @app.command()
@@ -289,38 +259,15 @@ def evaluate_segmentation(
     tolerance: Optional[float] = typer.Option(None, "--tolerance", help="Boundary tolerance, s. Default: [evaluate]."),
 ) -> None:
     """Segmentation points vs ground-truth phases: boundary P/R/F, V-measure, Hamming, ARI, purity, clustering F."""
-    from dataclasses import replace
-
     from lfdpipe.config import load_config
-    from lfdpipe.evaluate.labels import true_labels
-    from lfdpipe.evaluate.segmentation import evaluate, to_markdown, to_rows
-    from lfdpipe.io import atomic_write_bytes, load_demoset, load_segments
+    from lfdpipe.evaluate.segmentation import run_evaluate_segmentation
 
     cfg = load_config(config)
-    ecfg = cfg.evaluate if tolerance is None else replace(cfg.evaluate, tolerance_s=tolerance)
-    seg = load_segments(cfg.pipeline.segments)
-    demos = load_demoset(cfg.pipeline.demos)
-    inputs = {}
-    for d in demos:
-        if d.demo_id not in seg.demo_boundaries_s:
-            continue
-        inputs[d.demo_id] = (d.t, true_labels(d, ecfg), list(seg.demo_boundaries_s[d.demo_id]))
-    ev = evaluate(inputs, ecfg.tolerance_s)
-    md = to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(seg.states)} states")
-    rows = to_rows(ev)
-    import csv
-    import io as _io
-
-    buf = _io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    out_md = cfg.pipeline.reports / "segmentation.md"
-    atomic_write_bytes(out_md, md.encode())
-    atomic_write_bytes(out_md.with_suffix(".csv"), buf.getvalue().encode())
+    ev, out_md = run_evaluate_segmentation(cfg, tolerance)
+    tolerance_s = cfg.evaluate.tolerance_s if tolerance is None else tolerance
     p = ev.pooled
     _info(f"boundaries: P {p['precision']:.3f} R {p['recall']:.3f} F {p['f_measure']:.3f}"
-          f" (±{ecfg.tolerance_s:g} s, pooled), mean |error| {p['mean_abs_error_s']:.3f} s;"
+          f" (±{tolerance_s:g} s, pooled), mean |error| {p['mean_abs_error_s']:.3f} s;"
           f" V-measure {p['v_measure']:.3f}, Hamming {p['hamming']:.3f}, clustering F {p['clustering_f']:.3f}"
           f" → {out_md}")
 
@@ -333,28 +280,11 @@ def fit(
 ) -> None:
     """Per state: CDS motion, force and stiffness GMR, exit → the FSM spec (fsm.json, validated)."""
     from lfdpipe.config import load_config
-    from lfdpipe.errors import InputError
-    from lfdpipe.fit import fit_skill
-    from lfdpipe.fsm.validate import semantic_problems
-    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file, write_json
+    from lfdpipe.fit import run_fit
 
     cfg = load_config(config)
-    segments = load_segments(cfg.pipeline.segments)
-    demos = load_demoset(cfg.pipeline.demos)
-    aligned = load_demoset(cfg.pipeline.aligned)
-    crit = load_criteria(cfg.pipeline.criteria_table)
-    inputs = {str(p): sha256_file(p) for p in
-              [cfg.pipeline.segments, cfg.pipeline.criteria_table, *sorted(cfg.pipeline.demos.glob("*.parquet"))]}
-    sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
-    progress, task = _progress(len(segments.states), "fit")
-    with progress:
-        spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, task=cfg.pipeline.name,
-                                 frame_sources=sources, provenance={"pipeline": str(config), "inputs": inputs},
-                                 progress=lambda label: progress.advance(task))
-    problems = semantic_problems(spec)
-    if problems:  # a fit that cannot be executed is a bug or degenerate data: say where
-        raise InputError(cfg.pipeline.segments, "the fitted spec is not valid: " + "; ".join(problems[:3]))
-    path = write_json(out or cfg.pipeline.fsm, spec.to_dict())
+    with _Bars() as bars:
+        spec, report, path = run_fit(cfg, out, progress=bars)
     _info(f"fitted {len(spec.states)} states in {sum(report.seconds.values()):.1f} s → {path}")
 
 
@@ -420,10 +350,10 @@ def simulate_demos(
 
     cfg = load_config(config)
     out_dir = out or cfg.pipeline.raw
-    progress, task = _progress(n, "simulate")
-    with progress:
+    with _Bars() as bars:
+        bars.start("simulate", n)
         results = run(cfg.ingest, n=n, seed=seed, out_dir=out_dir, jobs=jobs or os.cpu_count() or 1,
-                      on_result=lambda r: progress.advance(task), source=config)
+                      on_result=lambda r: bars.advance(), source=config)
     total = sum(r.n_passes for r in results)
     ok = sum(r.successful_passes for r in results)
     _info(f"wrote {len(results)} demonstrations to {out_dir}: {ok} of {total} passes successful"
@@ -448,12 +378,9 @@ def simulate_render(
 
         scenario = Scenario()
         if setup is not None:
-            import numpy as np
+            from lfdpipe.sim.demos import drawn_setup
 
-            from lfdpipe.sim.variability import draw_setup
-
-            scenario, _params = draw_setup(np.random.default_rng(np.random.SeedSequence(seed).spawn(setup + 1)[setup]),
-                                           setup)
+            scenario, _params = drawn_setup(seed, setup)
         path = render_scenario(scenario, out)
     _info(f"wrote {path}")
 

@@ -269,3 +269,12 @@ def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], wi
         total = per_axis.sum(axis=0, keepdims=True)
         share[f] = np.divide(per_axis, total, out=np.zeros_like(per_axis), where=total > 1e-18)
     return share
+
+
+def run_criteria(cfg) -> Criteria:
+    """The ``criteria`` stage: ``<work>/aligned/`` → ``<work>/criteria.parquet`` (with provenance)."""
+    from lfdpipe.io import load_demoset, provenance, save_criteria
+
+    crit = compute_criteria(load_demoset(cfg.pipeline.aligned), cfg.criteria)
+    save_criteria(cfg.pipeline.criteria_table, crit, provenance(cfg, cfg.criteria.to_dict(), cfg.pipeline.aligned))
+    return crit

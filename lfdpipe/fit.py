@@ -89,6 +89,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -445,3 +446,32 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
                                              inputs=dict(prov.get("inputs", {})), seed=options.seed,
                                              options=options.to_dict()))
     return spec, report
+
+
+def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
+    """The ``fit`` stage: segments.json, criteria, demos and aligned demos → ``<processed>/fsm.json``.
+
+    The spec is checked (``fsm.validate.semantic_problems``) before it is written: a fit that
+    cannot be executed is refused with the first problems. Returns the spec, the timings and the
+    path written (``out`` overrides the pipeline's).
+    """
+    from lfdpipe.fsm.validate import semantic_problems
+    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file, write_json
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    paths = cfg.pipeline
+    segments = load_segments(paths.segments)
+    demos = load_demoset(paths.demos)
+    aligned = load_demoset(paths.aligned)
+    crit = load_criteria(paths.criteria_table)
+    inputs = {str(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
+    sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
+    progress.start("fit", len(segments.states))
+    spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, task=paths.name, frame_sources=sources,
+                             provenance={"pipeline": str(cfg.path), "inputs": inputs},
+                             progress=lambda label: progress.advance())
+    problems = semantic_problems(spec)
+    if problems:  # a fit that cannot be executed is a bug or degenerate data: say where
+        raise InputError(paths.segments, "the fitted spec is not valid: " + "; ".join(problems[:3]))
+    return spec, report, write_json(out or paths.fsm, spec.to_dict())

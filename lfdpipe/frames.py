@@ -23,6 +23,7 @@ p_ee``; the orientation is the identity.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -59,6 +60,29 @@ class FrameView:
         if value is None:
             raise KeyError(f"{name!r} is not a variable of this demonstration (an absent variable group?)")
         return value
+
+
+@dataclass(frozen=True, eq=False)
+class FramesTable:
+    """Every demo's EE variables in every frame (``frames.parquet``, read by ``io.load_frames_table``).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,), s on the aligned clock (the demos are aligned: one clock)
+    frames : tuple of str
+        ``base``, the objects, then ``tool`` if it was written.
+    views : mapping of demo id to (mapping of frame name to FrameView)
+    variable_groups : tuple of str
+    """
+
+    t: np.ndarray
+    frames: tuple[str, ...]
+    views: dict
+    variable_groups: tuple[str, ...]
+
+    @property
+    def has_force(self) -> bool:
+        return "force" in self.variable_groups
 
 
 def _apply(rot, x: np.ndarray | None) -> np.ndarray | None:
@@ -164,3 +188,12 @@ def rigid_classes(demos, frames: tuple[str, ...]) -> tuple[int, ...]:
                 rep[g] = f
                 break
     return tuple(rep)
+
+
+def run_frames(cfg) -> Path:
+    """The ``frames`` stage: ``<work>/aligned/`` → ``<work>/frames.parquet`` (with provenance)."""
+    from lfdpipe.io import load_demoset, provenance, save_frames_table
+
+    aligned = load_demoset(cfg.pipeline.aligned)
+    return save_frames_table(cfg.pipeline.frames_table, aligned, provenance(cfg, {}, cfg.pipeline.aligned),
+                             tool=cfg.criteria.tool_frame)

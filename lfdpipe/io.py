@@ -13,7 +13,7 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import TYPE_CHECKING, Any, Iterator, Mapping
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from lfdpipe.errors import InputError
 from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig
 from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, SEGMENTS_SCHEMA, Alignment,
                              Criteria, Demo, DemoSet, Segmentation, State)
+
+if TYPE_CHECKING:
+    from lfdpipe.frames import FramesTable
 
 METADATA_KEY = b"lfdpipe"
 
@@ -268,6 +271,38 @@ def save_frames_table(path: str | Path, demos: DemoSet, provenance: Mapping[str,
                                          **provenance})
 
 
+def load_frames_table(path: str | Path) -> FramesTable:
+    """Read what :func:`save_frames_table` wrote: every demo's EE variables in every frame."""
+    from lfdpipe.frames import FrameView, FramesTable
+
+    cols, meta = read_parquet(path, " (run `lfdpipe frames` first)")
+    if meta.get("schema") != FRAMES_SCHEMA:
+        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {FRAMES_SCHEMA!r}")
+    for name in ("demo_id", "frame", "t", *(f"pos_{a}" for a in AXES), *(f"quat_{c}" for c in QUAT_COMPONENTS)):
+        if name not in cols:
+            raise InputError(path, f"missing column {name!r}")
+    demo_ids = list(dict.fromkeys(cols["demo_id"].tolist()))
+    frames = tuple(dict.fromkeys(cols["frame"].tolist()))
+    views: dict[str, dict[str, FrameView]] = {}
+    t = None
+    for demo_id in demo_ids:
+        rows = cols["demo_id"] == demo_id
+        views[demo_id] = {}
+        for frame in frames:
+            sel = rows & (cols["frame"] == frame)
+
+            def block(prefix: str, comps) -> np.ndarray | None:
+                names = [f"{prefix}_{c}" for c in comps]
+                return np.column_stack([cols[n][sel] for n in names]) if all(n in cols for n in names) else None
+
+            views[demo_id][frame] = FrameView(pos=block("pos", AXES), quat=block("quat", QUAT_COMPONENTS),
+                                              force=block("force", AXES), torque=block("torque", AXES))
+            if t is None:
+                t = cols["t"][sel].copy()
+    return FramesTable(t=t if t is not None else np.zeros(0), frames=frames, views=views,
+                       variable_groups=tuple(meta.get("variable_groups", ())))
+
+
 def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any]) -> Path:
     """The criteria as a long table: ``t, frame, variable, axis, var_trial, var_win,
     var_trial_n, var_win_n, criterion, significant, sliding, force_eligible, ee_speed`` (variances
@@ -395,3 +430,14 @@ def load_segments(path: str | Path) -> Segmentation:
     if not path.exists():
         raise InputError(path, "file not found (run `lfdpipe segment` first)")
     return segmentation_from_document(read_json(path), path)
+
+
+def provenance(cfg: Any, options: Mapping[str, Any], inputs: str | Path) -> dict[str, Any]:
+    """What produced a stage artifact: lfdpipe version, pipeline file, the stage's options, its input.
+
+    ``cfg`` is the :class:`~lfdpipe.config.PipelineConfig` the stage ran with (its ``path`` as given).
+    """
+    from lfdpipe import __version__
+
+    return {"lfdpipe_version": __version__, "pipeline": str(cfg.path), "options": dict(options),
+            "input": str(inputs)}

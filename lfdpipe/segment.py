@@ -471,3 +471,20 @@ def demo_boundaries(seg: Segmentation, alignment: Alignment) -> dict[str, list[f
     """Each demo's segmentation points (interior state changes) in its own seconds."""
     return {demo_id: [float(alignment.demo_time(demo_id, b)) for b in seg.boundaries]
             for demo_id in alignment.index_maps}
+
+
+def run_segment(cfg) -> Segmentation:
+    """The ``segment`` stage: criteria and alignment → ``<work>/segments.json`` (with provenance).
+
+    The one path that segments with the warping maps (so ``min_state_s`` holds in every demo's own
+    seconds) and stores every demo's boundaries.
+    """
+    from lfdpipe.io import load_alignment, load_criteria, provenance, write_json
+
+    crit = load_criteria(cfg.pipeline.criteria_table)
+    alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
+    seg = segment(crit, cfg.segment, alignment)
+    seg = replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
+    write_json(cfg.pipeline.segments,
+               segments_document(seg, None, provenance(cfg, seg.options.to_dict(), cfg.pipeline.criteria_table)))
+    return seg

@@ -36,6 +36,10 @@ class Stage:
     inputs, outputs : callable
         ``paths -> tuple of Path`` (and :data:`RAW_MARKER` for the recordings); the first output is
         the one a build tool tracks.
+    run : str
+        ``"module:function"`` of the stage's entry point, ``function(cfg, ...)``: it reads the
+        inputs, writes the outputs with provenance and reports progress; the CLI command only
+        parses its options and calls it (:func:`entry_point`).
     then : tuple of str
         Extra commands after the stage (``{output}`` is the first output), e.g. the spec check.
     """
@@ -45,6 +49,7 @@ class Stage:
     modules: tuple[str, ...]
     inputs: Callable[[PipelinePaths], tuple]
     outputs: Callable[[PipelinePaths], tuple]
+    run: str = ""
     then: tuple[str, ...] = ()
 
 
@@ -52,22 +57,32 @@ IO = "lfdpipe.io"
 
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", "ingest", ("lfdpipe.ingest", IO), lambda p: (RAW_MARKER,),
-          lambda p: (p.demos / "ingest_report.json",)),
+          lambda p: (p.demos / "ingest_report.json",), run="lfdpipe.ingest:run_ingest"),
     Stage("align", "align", ("lfdpipe.align", IO), lambda p: (p.demos / "ingest_report.json",),
-          lambda p: (p.alignment_table, p.aligned)),
-    Stage("frames", "criteria", ("lfdpipe.frames", IO), lambda p: (p.alignment_table,), lambda p: (p.frames_table,)),
+          lambda p: (p.alignment_table, p.aligned), run="lfdpipe.align:run_align"),
+    Stage("frames", "criteria", ("lfdpipe.frames", IO), lambda p: (p.alignment_table,), lambda p: (p.frames_table,),
+          run="lfdpipe.frames:run_frames"),
     Stage("criteria", "criteria", ("lfdpipe.criteria", IO), lambda p: (p.alignment_table,),
-          lambda p: (p.criteria_table,)),
+          lambda p: (p.criteria_table,), run="lfdpipe.criteria:run_criteria"),
     Stage("segment", "segment", ("lfdpipe.segment", IO), lambda p: (p.criteria_table, p.alignment_table),
-          lambda p: (p.segments,)),
+          lambda p: (p.segments,), run="lfdpipe.segment:run_segment"),
     Stage("evaluate segmentation", "evaluate", ("lfdpipe.evaluate.segmentation", "lfdpipe.evaluate.labels", IO),
-          lambda p: (p.segments, p.demos / "ingest_report.json"), lambda p: (p.reports / "segmentation.md",)),
+          lambda p: (p.segments, p.demos / "ingest_report.json"), lambda p: (p.reports / "segmentation.md",),
+          run="lfdpipe.evaluate.segmentation:run_evaluate_segmentation"),
     Stage("figures", None, ("lfdpipe.report.figures", IO), lambda p: (p.segments, p.frames_table, p.criteria_table),
-          lambda p: (p.figures / "decisions.png",)),
+          lambda p: (p.figures / "decisions.png",), run="lfdpipe.report.figures:run_figures"),
     Stage("fit", "fit", ("lfdpipe.fit", "lfdpipe.fsm.validate", IO),
           lambda p: (p.segments, p.criteria_table, p.alignment_table), lambda p: (p.fsm,),
-          then=("fsm validate {output}",)),
+          run="lfdpipe.fit:run_fit", then=("fsm validate {output}",)),
 )
+
+
+def entry_point(stage: Stage) -> Callable:
+    """The stage's entry-point function (imported on demand)."""
+    import importlib
+
+    module, _, name = stage.run.partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def module_file(module: str) -> Path | None:

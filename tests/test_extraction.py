@@ -12,7 +12,7 @@ from lfdpipe.config import load_config
 from lfdpipe.criteria import compute_criteria
 from lfdpipe.evaluate.labels import true_labels
 from lfdpipe.evaluate.segmentation import evaluate
-from lfdpipe.ingest import discover, run_ingest
+from lfdpipe.ingest import discover, ingest_files
 from lfdpipe.io import load_demoset
 from lfdpipe.segment import demo_boundaries, segment
 from lfdpipe.synthetic import GRATING_TASK, ObjectLayout, Press, Reach, SyntheticTask, generate
@@ -22,7 +22,7 @@ from conftest import grating_pipeline, write_pipeline
 
 def extract(cfg, task, n, seed):
     generate(task, cfg.ingest, n=n, seed=seed, out_dir=cfg.pipeline.raw)
-    report = run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1)
+    report = ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1)
     assert report.n_rejected == 0
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)

@@ -11,7 +11,7 @@ from lfdpipe.criteria import compute_criteria
 from lfdpipe.fit import fit_skill, orientation_frame
 from lfdpipe.fsm.spec import FsmSpec
 from lfdpipe.fsm.validate import semantic_problems, validate_document
-from lfdpipe.ingest import discover, run_ingest
+from lfdpipe.ingest import discover, ingest_files
 from lfdpipe.io import load_demoset, segmentation_from_document
 from lfdpipe.models.gmr import gmr
 from lfdpipe.segment import demo_boundaries, segment, segments_document
@@ -24,7 +24,7 @@ def build_inputs(tmp_path, n=6, seed=11):
     """Ingested demos, segments document, aligned demos and criteria of a synthetic grating dataset."""
     cfg = load_config(grating_pipeline(tmp_path))
     generate(GRATING_TASK, cfg.ingest, n=n, seed=seed, out_dir=cfg.pipeline.raw)
-    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    assert ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)
     crit = compute_criteria(alignment.aligned, cfg.criteria)

@@ -8,7 +8,7 @@ Integers, frames, variables and state indices compare exactly; boundaries and st
 from lfdpipe.align import align_demos
 from lfdpipe.config import load_config
 from lfdpipe.criteria import compute_criteria
-from lfdpipe.ingest import discover, run_ingest
+from lfdpipe.ingest import discover, ingest_files
 from lfdpipe.io import load_demoset
 from lfdpipe.segment import demo_boundaries, segment, segments_document
 from lfdpipe.synthetic import GRATING_TASK, generate
@@ -19,7 +19,7 @@ from conftest import grating_pipeline
 def test_segments_json_matches_golden(tmp_path, golden):
     cfg = load_config(grating_pipeline(tmp_path))
     generate(GRATING_TASK, cfg.ingest, n=6, seed=11, out_dir=cfg.pipeline.raw)
-    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    assert ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     alignment = align_demos(load_demoset(cfg.pipeline.demos), cfg.align)
     seg = segment(compute_criteria(alignment.aligned, cfg.criteria), cfg.segment, alignment)
     doc = segments_document(seg, demo_boundaries(seg, alignment), provenance={"options": seg.options.to_dict()})

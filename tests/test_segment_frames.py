@@ -21,7 +21,7 @@ from lfdpipe.config import CriteriaConfig, SegmentConfig, load_config
 from lfdpipe.criteria import compute_criteria
 from lfdpipe.evaluate.labels import true_labels
 from lfdpipe.evaluate.segmentation import evaluate, match_boundaries
-from lfdpipe.ingest import discover, run_ingest
+from lfdpipe.ingest import discover, ingest_files
 from lfdpipe.io import load_demoset
 from lfdpipe.records import Demo, DemoSet, ObjectTrack
 from lfdpipe.rotations import rotation_to_wxyz
@@ -215,7 +215,7 @@ def short_last(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("short_last")
     cfg = load_config(write_pipeline(tmp, textwrap.dedent(SHORT_LAST_INGEST), name="polish_rack"))
     generate(SHORT_LAST, cfg.ingest, n=8, seed=5, out_dir=cfg.pipeline.raw)
-    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    assert ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)
     crit = compute_criteria(alignment.aligned, cfg.criteria)
@@ -267,7 +267,7 @@ def test_a_short_task_with_a_weighted_tool_at_rest_gives_its_three_states(tmp_pa
     repo_ingest = (Path(__file__).resolve().parents[1] / "pipelines" / "scoop.toml").read_text()
     cfg = load_config(write_pipeline(tmp_path, "[ingest]" + repo_ingest.split("[ingest]", 1)[1], name="scoop"))
     generate(TASKS["scoop"], cfg.ingest, n=8, seed=2, out_dir=cfg.pipeline.raw)
-    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    assert ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     demos = load_demoset(cfg.pipeline.demos)
     alignment = align_demos(demos, cfg.align)
     crit = compute_criteria(alignment.aligned, cfg.criteria)

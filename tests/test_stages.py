@@ -20,6 +20,17 @@ def test_every_stage_is_a_command_of_the_cli():
             group = group.commands[word]
 
 
+def test_every_stage_has_an_entry_point_taking_the_pipeline_config_first():
+    import inspect
+
+    from lfdpipe.stages import entry_point
+
+    for stage in STAGES:
+        fn = entry_point(stage)
+        assert list(inspect.signature(fn).parameters)[0] == "cfg", stage.command
+        assert stage.run.split(":")[0] in stage.modules  # its module is a root of the stage's code
+
+
 def test_code_files_follow_imports_transitively_and_inside_functions():
     files = {p.relative_to(REPO).as_posix() for p in code_files("lfdpipe.align")}
     # align imports contact (its anchors) and frames; the hand-kept Makefile rule missed contact.py
@@ -41,3 +52,52 @@ def test_make_rules_chain_every_stage_through_the_pipeline_folders():
     fit_block = rules.split("data/processed/grating/fsm.json:")[1]
     assert "\t$(LFDPIPE) fit --config pipelines/grating.toml\n\t$(LFDPIPE) fsm validate $@" in fit_block
     assert "$(RAW_MARKER)" in rules.split("\n\n")[2]  # ingest waits for complete recordings
+
+
+def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_provenance(tmp_path):
+    """The library path (no CLI): each stage reads its inputs and writes its outputs with provenance."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from lfdpipe import __version__
+    from lfdpipe.stages import entry_point
+    from lfdpipe.synthetic import GRATING_TASK, generate
+
+    from conftest import grating_pipeline
+
+    path = grating_pipeline(tmp_path)
+    cfg = load_config(path)
+    generate(GRATING_TASK, cfg.ingest, n=4, seed=3, out_dir=cfg.pipeline.raw)
+    messages, done = [], {}
+
+    class Recorder:
+        phase = None
+
+        def start(self, description, total):
+            messages.append(("start", description, total))
+            Recorder.phase = description
+
+        def advance(self, n=1):
+            done[Recorder.phase] = done.get(Recorder.phase, 0) + n
+
+        def message(self, line):
+            messages.append(("message", line))
+
+    (cfg.pipeline.raw / "broken.mcap").write_bytes(b"not an MCAP file")
+    for stage in STAGES:
+        fn = entry_point(stage)
+        fn(cfg, progress=Recorder()) if stage.command in ("ingest", "align", "fit") else fn(cfg)
+        for out in stage.outputs(cfg.pipeline):
+            assert out.exists(), (stage.command, out)
+    assert ("start", "ingest", 5) in messages
+    totals = {m[1]: m[2] for m in messages if m[0] == "start"}
+    assert done == totals  # every bar ends full: the stages count their own work
+    assert any(m[0] == "message" and "broken.mcap" in m[1] for m in messages)  # the bad file, the others kept
+    for table in (cfg.pipeline.alignment_table, cfg.pipeline.criteria_table, cfg.pipeline.frames_table):
+        meta = json.loads(pq.read_schema(table).metadata[b"lfdpipe"])
+        assert meta["lfdpipe_version"] == __version__ and meta["pipeline"] == str(path), table
+    seg = json.loads(cfg.pipeline.segments.read_text())
+    assert seg["provenance"]["pipeline"] == str(path) and seg["provenance"]["options"]["frame_rule"] == "endpoint"
+    spec = json.loads(cfg.pipeline.fsm.read_text())
+    assert spec["provenance"]["pipeline"] == str(path)

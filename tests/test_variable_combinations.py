@@ -17,7 +17,7 @@ from lfdpipe.config import FitConfig, load_config, parse_config
 from lfdpipe.criteria import compute_criteria
 from lfdpipe.fit import fit_skill
 from lfdpipe.fsm.validate import validate_document
-from lfdpipe.ingest import discover, run_ingest
+from lfdpipe.ingest import discover, ingest_files
 from lfdpipe.io import dumps_json, load_demoset, segmentation_from_document
 from lfdpipe.report.figures import plot_aligned, plot_criteria, plot_decisions, save_figure
 from lfdpipe.segment import demo_boundaries, segment, segments_document
@@ -51,7 +51,7 @@ def dataset(request, tmp_path_factory):
         path.write_text(path.read_text().replace("[ingest.ee]", "[ingest.ee]\nforce = false", 1))
     cfg = load_config(path)
     generate(SHORT_TASK, cfg.ingest, n=3, seed=4, out_dir=cfg.pipeline.raw)
-    assert run_ingest(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
+    assert ingest_files(discover([cfg.pipeline.raw]), cfg.ingest, cfg.pipeline.demos, jobs=1).n_rejected == 0
     demos = load_demoset(cfg.pipeline.demos)
     return request.param, cfg, demos, align_demos(demos, cfg.align)
 

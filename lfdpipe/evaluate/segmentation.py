@@ -196,3 +196,38 @@ def to_markdown(ev: SegmentationEvaluation, title: str) -> str:
              "| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(fmt(r[h]) for h in header) + " |" for r in rows]
     return "\n".join(lines) + "\n"
+
+
+def rows_to_csv(rows: list[dict[str, Any]]) -> str:
+    """The rows of :func:`to_rows` as CSV text (header from the first row)."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def run_evaluate_segmentation(cfg, tolerance_s: float | None = None) -> tuple[SegmentationEvaluation, Any]:
+    """The ``evaluate segmentation`` stage: segments.json against the demos' ground truth.
+
+    Writes ``<reports>/segmentation.md`` and ``.csv``; ``tolerance_s`` overrides ``[evaluate]``.
+    Returns the evaluation and the Markdown path.
+    """
+    from dataclasses import replace
+
+    from lfdpipe.evaluate.labels import true_labels
+    from lfdpipe.io import atomic_write_bytes, load_demoset, load_segments
+
+    ecfg = cfg.evaluate if tolerance_s is None else replace(cfg.evaluate, tolerance_s=tolerance_s)
+    seg = load_segments(cfg.pipeline.segments)
+    demos = load_demoset(cfg.pipeline.demos)
+    inputs = {d.demo_id: (d.t, true_labels(d, ecfg), list(seg.demo_boundaries_s[d.demo_id]))
+              for d in demos if d.demo_id in seg.demo_boundaries_s}
+    ev = evaluate(inputs, ecfg.tolerance_s)
+    out_md = cfg.pipeline.reports / "segmentation.md"
+    atomic_write_bytes(out_md, to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(seg.states)} states").encode())
+    atomic_write_bytes(out_md.with_suffix(".csv"), rows_to_csv(to_rows(ev)).encode())
+    return ev, out_md

@@ -1,9 +1,10 @@
 """Ingest stage: recordings (MCAP, CSV) → a dataset of contract Parquet demos.
 
 Functional core: :func:`ingest_file` reads one recording and returns a
-:class:`~lfdpipe.records.Demo`. :func:`run_ingest` runs it over a batch in
+:class:`~lfdpipe.records.Demo`. :func:`ingest_files` runs it over a batch in
 parallel processes, each worker writing its own demo atomically, so one bad
 file never loses the others' results; it returns an :class:`IngestReport`.
+:func:`run_ingest` is the stage: it finds the pipeline's recordings and ingests them.
 
 The dataset folder is owned by ingest: after a run it holds exactly the demos
 of that run (Parquet files left by an earlier run that this run did not write
@@ -195,8 +196,8 @@ def _process(path: Path, demo_id: str, cfg: IngestConfig, out_dir: Path, recover
     )
 
 
-def run_ingest(paths: list[Path], cfg: IngestConfig, out_dir: str | Path, jobs: int | None = None,
-               recover: bool = False, on_result: Callable[[FileResult], None] | None = None) -> IngestReport:
+def ingest_files(paths: list[Path], cfg: IngestConfig, out_dir: str | Path, jobs: int | None = None,
+                 recover: bool = False, on_result: Callable[[FileResult], None] | None = None) -> IngestReport:
     """Ingest a batch of recordings into ``out_dir``.
 
     Parameters
@@ -259,3 +260,32 @@ def run_ingest(paths: list[Path], cfg: IngestConfig, out_dir: str | Path, jobs: 
                           results=tuple(results[p] for p in paths), removed_stale=tuple(stale))
     write_json(out_dir / REPORT_NAME, report.to_dict())
     return report
+
+
+def run_ingest(cfg, inputs=None, out=None, jobs: int | None = None, recover: bool = False,
+               progress=None) -> tuple[IngestReport, Path, list[Path]]:
+    """The ``ingest`` stage: recordings (``inputs``, default ``[pipeline] raw``) → ``<work>/demos``.
+
+    Finds the recordings (``[ingest] include/exclude``), checks the pipeline file fits them, and
+    ingests them (:func:`ingest_files`); every rejected recording is reported through
+    ``progress.message`` as ``Error: <file>: <reason>``. Returns the report, the dataset folder
+    and the recordings found.
+    """
+    import logging
+
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    paths = discover(inputs or [cfg.pipeline.raw], cfg.ingest.include, cfg.ingest.exclude)
+    check_config_for(paths, cfg.ingest, cfg.path)
+    out_dir = Path(out or cfg.pipeline.demos)
+    logging.getLogger(__name__).info("ingest %d recordings into %s with %s", len(paths), out_dir, cfg.ingest.to_dict())
+    progress.start("ingest", len(paths))
+
+    def on_result(result: FileResult) -> None:
+        progress.advance()
+        if not result.ok:
+            progress.message(f"Error: {result.path}: {result.reason}")
+
+    report = ingest_files(paths, cfg.ingest, out_dir, jobs=jobs, recover=recover, on_result=on_result)
+    return report, out_dir, paths

@@ -40,14 +40,18 @@ def _mark_states(ax, seg: Segmentation | None, t: np.ndarray) -> None:
 
 
 def plot_aligned(aligned: DemoSet, seg: Segmentation | None = None, tool: bool = False) -> Figure:
+    """Fig. 8 from aligned demos (the frames computed here; see :func:`plot_frames`)."""
+    return plot_frames([demo_in_frames(d, tool) for d in aligned], aligned.demos[0].t, aligned.has_force, seg)
+
+
+def plot_frames(views: list, t: np.ndarray, has_force: bool, seg: Segmentation | None = None) -> Figure:
     """Fig. 8: aligned position and force per frame with the across-trial ±1 σ envelope.
 
-    Position-only data (no force group) gets the position column alone.
+    ``views``: per aligned demo, frame name → :class:`~lfdpipe.frames.FrameView` (``frames.parquet``);
+    ``t`` (T,) s, the aligned clock. Position-only data (no force group) gets the position column alone.
     """
-    views = [demo_in_frames(d, tool) for d in aligned]
     frames = list(views[0])
-    t = aligned.demos[0].t
-    panels = (("position", "m"), ("force", "N")) if aligned.has_force else (("position", "m"),)
+    panels = (("position", "m"), ("force", "N")) if has_force else (("position", "m"),)
     fig, axes = plt.subplots(len(frames), len(panels), figsize=(6 * len(panels), 2.6 * len(frames)), sharex=True,
                              squeeze=False)
     for r, frame in enumerate(frames):
@@ -61,7 +65,7 @@ def plot_aligned(aligned: DemoSet, seg: Segmentation | None = None, tool: bool =
             _mark_states(ax, seg, t)
             ax.set_ylabel(f"{var} in {frame} [{unit}]")
             if r == 0:
-                ax.set_title(f"aligned {var} (mean ± 1 σ over {len(aligned)} demos)")
+                ax.set_title(f"aligned {var} (mean ± 1 σ over {len(views)} demos)")
                 ax.legend(loc="upper right", fontsize=8, ncol=3)
     for ax in axes[-1]:
         ax.set_xlabel("aligned time [s]")
@@ -140,3 +144,17 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def run_figures(cfg) -> list[Path]:
+    """The ``figures`` stage: frames.parquet, criteria.parquet and segments.json → ``<reports>/figures/``."""
+    from lfdpipe.io import load_criteria, load_frames_table, load_segments
+
+    table = load_frames_table(cfg.pipeline.frames_table)
+    crit = load_criteria(cfg.pipeline.criteria_table)
+    seg = load_segments(cfg.pipeline.segments)
+    out = cfg.pipeline.figures
+    return [save_figure(plot_frames(list(table.views.values()), table.t, table.has_force, seg),
+                        out / "aligned_frames.png"),
+            save_figure(plot_criteria(crit, seg), out / "criteria.png"),
+            save_figure(plot_decisions(crit, seg), out / "decisions.png")]

@@ -64,6 +64,18 @@ def rig_for(ingest: IngestConfig, source: str | Path | None = None):
                    wrench_frame=ingest.ee.wrench_frame)
 
 
+def demo_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:
+    """The seed of every demo ``0 … n-1`` of a run with ``seed`` (independent of the worker count)."""
+    return np.random.SeedSequence(seed).spawn(n)
+
+
+def drawn_setup(seed: int, index: int):
+    """The scenario and teacher parameters of demo ``index`` of a run with ``seed`` (as ``simulate demos`` draws them)."""
+    from lfdpipe.sim.variability import draw_setup
+
+    return draw_setup(np.random.default_rng(demo_seeds(seed, index + 1)[index]), index)
+
+
 def record_one(index: int, seed_seq: np.random.SeedSequence, out_dir: Path, rig, width: int) -> DemoResult:
     """Draw setup ``index``, run the teacher and record it (a worker; deterministic in ``seed_seq``)."""
     from lfdpipe.sim.record import record_mcap
@@ -97,7 +109,7 @@ def simulate_demos(ingest: IngestConfig, n: int, seed: int, out_dir: str | Path,
     out_dir.mkdir(parents=True, exist_ok=True)
     rig = rig_for(ingest, source)
     width = max(2, len(str(n - 1)))
-    children = np.random.SeedSequence(seed).spawn(n)
+    children = demo_seeds(seed, n)
     results: dict[int, DemoResult] = {}
     if jobs <= 1:
         for i, child in enumerate(children):
