@@ -156,20 +156,28 @@ class SkillRunner:
         R_ee = rotation_from_wxyz(np.asarray(obs.ee_quat, dtype=float))
         x = R_f.inv().apply(np.asarray(obs.ee_pos, dtype=float) - p_f)
         m = leg.spec.motion
-        xdot = leg.position.predict(x)
+        force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES]) & leg.spec.force_control
+        x_star = np.asarray(m.position.attractor)
+
+        def on_position_axes(p: np.ndarray) -> np.ndarray:
+            # a force axis is no state of the motion: the force, not the DS, sets it, so the DS is
+            # evaluated as if that coordinate were at the attractor's (else, held off its
+            # demonstrated height by a different contact, the DS would never converge)
+            return np.where(force_axes, x_star, p)
+
+        xdot = leg.position.predict(on_position_axes(x))
         # the desired position runs on the DS by itself (so that the impedance spring builds up
         # against friction and contact), from the measured position at the leg's start, and never
         # leads the measured position by more than max_lead_m
         if self._xd is None:
             self._xd = x.copy()
-        xd_dot = leg.position.predict(self._xd)
+        xd_dot = leg.position.predict(on_position_axes(self._xd))
         xd = self._xd + xd_dot * self.dt
         lead = xd - x
         n = float(np.linalg.norm(lead))
         if n > self.max_lead_m:
             xd = x + lead * (self.max_lead_m / n)
         self._xd = xd
-        x_star = np.asarray(m.position.attractor)
         R_rel = R_o.inv() * R_ee
         twist = Rotation.identity()
         if leg.spec.free_twist:  # keep the current twist about the tool axis; the DS sees none
@@ -180,7 +188,7 @@ class SkillRunner:
         # leading the measured one by at most max_lead_rad
         if self._rdes is None:
             self._rdes = r.copy()
-        gamma_d = float(np.linalg.norm(xd - x_star))
+        gamma_d = float(np.linalg.norm(on_position_axes(xd) - x_star))
         r_d = _gmr(m.coupling, np.array([m.beta * gamma_d])) - leg.psi0
         rdes = self._rdes + m.alpha * leg.orientation.predict(self._rdes - r_d) * self.dt
         ahead = Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(rdes)
@@ -190,7 +198,6 @@ class SkillRunner:
         self._rdes = rdes
         q_next = R_o * leg.q_star * Rotation.from_rotvec(rdes) * twist
 
-        force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES]) & leg.spec.force_control
         force = np.zeros(3)
         for fp in st.force if leg.spec.force_control else ():
             force[AXES.index(fp.axis)] = float(_gmr(fp.model, x)[0])
@@ -217,6 +224,14 @@ class SkillRunner:
         elif self.time_in_state >= st.exit.timeout_s:
             self._exit("timeout")
         return cmd
+
+    def restart_motion(self) -> None:
+        """Restart the current leg's desired pose from the measured one at the next step.
+
+        For an executor that held the leg's motion (e.g. until contact was made on a force
+        axis): the desired pose then does not start a full lead ahead of the robot.
+        """
+        self._xd = self._rdes = None
 
     def _next_leg(self, st: S.State) -> None:
         self.leg += 1

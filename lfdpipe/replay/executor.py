@@ -1,0 +1,260 @@
+"""The learned skill on the simulated arm: Alg. 3 with the hybrid impedance law (the ``amp`` mode).
+
+:class:`SpecExecutor` is a :class:`lfdpipe.sim.world.Controller`: every physics step it reads
+what a lab's executor reads — the flange pose (site ``ee``), the F/T sensor (the contact
+wrench on the tool with white noise of ``ft_noise_n``) and the live poses of the spec's object
+frames (sites ``<name>_frame``) — never the scenario's layout or any ground truth. It asks
+:class:`lfdpipe.fsm.runtime.SkillRunner` for the set-point of Alg. 3 and turns it into a
+:class:`~lfdpipe.sim.controller.CartesianCommand` for
+:class:`~lfdpipe.sim.controller.HybridImpedanceController` on the flange (the site the spec was
+learned on). See docs/replay.md for every parameter and why.
+
+Contact on force axes (instead of the lab's hand-coded search state): on a force axis of the
+current leg, while the force the tool applies along that axis is below ``contact_force_n`` in
+the desired direction, the axis has no stiffness and is driven at ``approach_speed`` along the
+desired force's direction through the damping term, and the leg's motion on the other axes
+waits where the leg began (a force-controlled leg is a motion *in contact*: sliding before the
+tool touches would skip the start of the stroke); once the force exceeds the threshold the
+axis switches to the spec's force (feed-forward + PI) and the leg's motion starts from the
+measured pose. Contact is forgotten when the force
+falls below half the threshold for ``contact_loss_s``, and at every leg change. The vegetable's
+shortening is then followed by construction: the tool descends until it touches.
+
+Units: m, s, N, rad; frames: base (= world).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from lfdpipe.config import AXES
+from lfdpipe.fsm import spec as S
+from lfdpipe.fsm.runtime import Observation, SkillRunner
+from lfdpipe.sim.controller import CartesianCommand, HybridImpedanceController, ImpedanceGains
+from lfdpipe.sim.scene import TORQUE_LIMITS
+
+PHASE_OF_STATE = {"reach": 0, "passes": 1, "contact": 1}  # index into sim.trace.PHASE_LABELS (reach, grate, trash)
+
+
+@dataclass(frozen=True)
+class ExecutorParams:
+    """Generic executor parameters (none is specific to a task; docs/replay.md gives the reasons).
+
+    Attributes
+    ----------
+    approach_speed : float
+        Speed along a force axis before contact, m/s.
+    contact_force_n : float
+        Force along a force axis above which contact is established, N (the lab's executor: 2 N).
+    contact_loss_s : float
+        Contact is lost after the force stays below half the threshold this long, s.
+    force_ceiling_n : float
+        The run stops when the measured contact force exceeds this, N.
+    torque_limit_s : float
+        The run stops when a joint torque stays saturated (at ``TORQUE_LIMITS``) this long, s.
+    ft_noise_n : float
+        σ of the F/T sensor's white noise per axis, N.
+    force_kp, force_ki : float
+        PI gains on the force error along force axes (N/N, 1/s).
+    damping : float
+        Translational damping per axis, N·s/m.
+    max_lead_m, max_lead_rad : float
+        How far the desired pose may lead the measured one (:class:`SkillRunner`).
+    """
+
+    approach_speed: float = 0.03
+    contact_force_n: float = 2.0
+    contact_loss_s: float = 0.02
+    force_ceiling_n: float = 60.0
+    torque_limit_s: float = 0.5
+    ft_noise_n: float = 0.1
+    force_kp: float = 0.5
+    force_ki: float = 20.0
+    damping: float = 60.0
+    max_lead_m: float = 0.05
+    max_lead_rad: float = 0.3
+
+
+@dataclass
+class StateLog:
+    """One state visit: index, name, entry and exit time (s), how it ended."""
+
+    index: int
+    name: str
+    t_enter: float
+    t_exit: float | None = None
+    exit: str | None = None
+
+
+@dataclass
+class ExecutorLog:
+    """What the executor did (for the run report)."""
+
+    states: list[StateLog] = field(default_factory=list)
+    contacts: int = 0
+    contact_losses: int = 0
+    peak_force_n: float = 0.0
+
+
+class SpecExecutor:
+    """Run an FSM spec on a :class:`~lfdpipe.sim.world.GratingWorld` (a world ``Controller``).
+
+    Parameters
+    ----------
+    spec : FsmSpec
+        A validated spec.
+    world : GratingWorld
+        The world it runs in (for the model and the timestep).
+    params : ExecutorParams
+    rng : numpy.random.Generator
+        The F/T noise.
+
+    Attributes
+    ----------
+    done : bool
+        The spec finished, or the run stopped (``outcome``, ``reason``).
+    outcome, reason : str
+        ``"completed"`` / ``"stopped"`` and why.
+    """
+
+    def __init__(self, spec: S.FsmSpec, world, params: ExecutorParams = ExecutorParams(),
+                 rng: np.random.Generator | None = None):
+        self.spec = spec
+        self.params = params
+        self.dt = float(world.dt)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.runner = SkillRunner(spec, self.dt, params.max_lead_m, params.max_lead_rad)
+        rot = float(spec.states[0].stiffness.rotational)
+        self.law = HybridImpedanceController(
+            world.model, site="ee", gains=ImpedanceGains(
+                stiffness=(1.0, 1.0, 1.0), damping=(params.damping,) * 3, rot_stiffness=rot,
+                rot_damping=2.0 * math.sqrt(rot * 0.05), force_kp=params.force_kp, force_ki=params.force_ki))
+        self._ee = world.model.site("ee").id
+        self._sites = {f.name: world.model.site(f"{f.name}_frame").id for f in spec.frames
+                       if f.kind == "object"}
+        self._quat = np.empty(4)
+        self._contact = np.zeros(3, dtype=bool)
+        self._low_since = np.full(3, np.nan)
+        self._leg_key: tuple[int, int, int] | None = None
+        self._hold = np.zeros(3)
+        self._saturated_since: float | None = None
+        self.cmd = CartesianCommand()
+        self.log = ExecutorLog()
+        self.done = False
+        self.outcome = "running"
+        self.reason = ""
+        self.last: dict = {}
+
+    # ----------------------------------------------------------------- reading the robot
+    def _pose(self, data, sid: int) -> tuple[np.ndarray, np.ndarray]:
+        mujoco.mju_mat2Quat(self._quat, data.site_xmat[sid])
+        return data.site_xpos[sid].copy(), self._quat.copy()
+
+    def observe(self, world) -> tuple[Observation, np.ndarray]:
+        """The observation (EE and object poses) and the applied force (base, N, with sensor noise)."""
+        d = world.data
+        ee_pos, ee_quat = self._pose(d, self._ee)
+        objects = {name: self._pose(d, sid) for name, sid in self._sites.items()}
+        applied = -(world.contacts.force_on_tool + self.rng.normal(0.0, self.params.ft_noise_n, 3))
+        return Observation(ee_pos=ee_pos, ee_quat=ee_quat, objects=objects), applied
+
+    def _stop(self, world, reason: str) -> None:
+        self.done, self.outcome, self.reason = True, "stopped", reason
+        if self.log.states and self.log.states[-1].t_exit is None:
+            self.log.states[-1].t_exit, self.log.states[-1].exit = world.time, "stopped"
+
+    # ----------------------------------------------------------------- one step
+    def __call__(self, world) -> tuple[np.ndarray, int]:
+        p = self.params
+        data = world.data
+        if self.done:  # hold still where the run ended
+            self.cmd.vel[:] = 0.0
+            return self.law.torques(data, self.cmd, world.contacts.force_on_tool, world.in_contact, self.dt), 2
+        obs, applied = self.observe(world)
+        state_before = self.runner.state
+        if not self.log.states or self.log.states[-1].index != state_before:
+            self.log.states.append(StateLog(state_before, self.spec.states[state_before].name, world.time))
+        rc = self.runner.command(obs)
+        key = (rc.state, rc.leg, rc.cycle)
+        if key != self._leg_key:  # a new leg: contact is searched anew, from where the leg begins
+            self._leg_key = key
+            self._contact[:] = False
+            self._low_since[:] = np.nan
+            self._hold = rc.frame.T @ obs.ee_pos
+        touched_before = bool(np.all(self._contact[rc.force_axes]))
+        if self.runner.state != state_before:
+            st = self.log.states[-1]
+            st.t_exit, st.exit = world.time, self.runner.history[-1][1]
+        # contact along the force axes
+        f_task = rc.frame.T @ applied
+        k = rc.stiffness.copy()
+        force = np.zeros(3)
+        closed = np.zeros(3, dtype=bool)
+        vel = rc.vel.copy()
+        vel_task = rc.frame.T @ vel
+        for i in np.flatnonzero(rc.force_axes):
+            want = rc.force[i]
+            direction = 1.0 if want >= 0 else -1.0
+            along = direction * f_task[i]
+            if not self._contact[i] and along > p.contact_force_n:
+                self._contact[i] = True
+                self.log.contacts += 1
+            elif self._contact[i]:
+                if along < 0.5 * p.contact_force_n:
+                    if np.isnan(self._low_since[i]):
+                        self._low_since[i] = world.time
+                    elif world.time - self._low_since[i] > p.contact_loss_s:
+                        self._contact[i] = False
+                        self.log.contact_losses += 1
+                else:
+                    self._low_since[i] = np.nan
+            k[i] = 0.0
+            if self._contact[i]:
+                force[i], closed[i], vel_task[i] = want, True, 0.0
+            else:
+                vel_task[i] = direction * p.approach_speed
+        cmd = self.cmd
+        cmd.frame = rc.frame
+        pos_task = rc.frame.T @ rc.pos
+        ee_task = rc.frame.T @ obs.ee_pos
+        waiting = bool(rc.force_axes.any()) and not bool(np.all(self._contact[rc.force_axes]))
+        if waiting:  # no slide before the touch: the position axes hold where the leg began
+            free = ~rc.force_axes
+            pos_task[free], vel_task[free] = self._hold[free], 0.0
+            self.runner.restart_motion()
+        elif rc.force_axes.any() and not touched_before:
+            self.runner.restart_motion()
+        pos_task[rc.force_axes] = ee_task[rc.force_axes]  # no spring along a force axis
+        cmd.pos = rc.frame @ pos_task
+        cmd.vel = rc.frame @ vel_task
+        cmd.quat = rc.quat
+        cmd.stiffness_factor = k
+        cmd.force = force
+        cmd.force_axes = closed
+        tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.dt)
+        # safety
+        measured = float(np.linalg.norm(applied))
+        self.log.peak_force_n = max(self.log.peak_force_n, measured)
+        if not np.all(np.isfinite(tau)):
+            self._stop(world, "non-finite joint torque")
+        elif measured > p.force_ceiling_n:
+            self._stop(world, f"force ceiling: {measured:.1f} N > {p.force_ceiling_n:g} N")
+        elif np.any(np.abs(tau) >= np.asarray(TORQUE_LIMITS)):
+            if self._saturated_since is None:
+                self._saturated_since = world.time
+            elif world.time - self._saturated_since > p.torque_limit_s:
+                self._stop(world, f"joint torque limit for more than {p.torque_limit_s:g} s")
+        else:
+            self._saturated_since = None
+        if self.runner.done and not self.done:
+            self.done, self.outcome = True, "completed"
+            self.reason = "the last state exited by its condition" if all(
+                h[1] != "timeout" for h in self.runner.history) else "finished, a state timed out"
+        self.last = {"state": rc.state, "leg": rc.leg, "cycle": rc.cycle, "force": force, "contact": self._contact.copy()}
+        name = self.spec.states[rc.state].name
+        phase = 2 if rc.state == len(self.spec.states) - 1 and name == "reach" and rc.state > 0 else PHASE_OF_STATE.get(name, 0)
+        return (np.where(np.isfinite(tau), tau, 0.0), phase)
