@@ -248,6 +248,32 @@ def stages(
         _info(f"{stage.command:<22} [{stage.section or '-'}]  {ins} → {outs}")
 
 
+@app.command()
+@user_errors
+def replay(
+    config: Path = CONFIG_OPTION,
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/fsm.json."),
+    setups: str = typer.Option("0", "--setup", help="Setup indices of --seed, e.g. 3, 0-4 or 0-2,7."),
+    seed: int = typer.Option(7, "--seed", help="Seed of the drawn setups (the default demos use 0: 7 are unseen)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes over setups."),
+) -> None:
+    """Run the learned spec on the simulated arm in drawn grating setups → <reports>/replay/*.json."""
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.replay.run import Setup, parse_setups, run_replay
+
+    cfg = load_config(config)
+    try:
+        indices = parse_setups(setups)
+    except ValueError as exc:
+        raise ConfigError(None, f"--setup: {exc}") from None
+    with _Bars() as bars:
+        results = run_replay(cfg, [Setup(seed, i) for i in indices], spec, jobs=jobs, progress=bars)
+    for path, r in results:
+        _info(f"{Path(path).stem}: {r['outcome']} ({r['reason']}); {r['successful_passes']} of {r['n_passes']}"
+              f" passes successful, {r['grated_g']:.2f} g grated, {r['duration_s']:.1f} s → {path}")
+
+
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
 app.add_typer(evaluate_app, name="evaluate")
 

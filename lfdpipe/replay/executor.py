@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from lfdpipe.config import AXES
 from lfdpipe.fsm import spec as S
 from lfdpipe.fsm.runtime import Observation, SkillRunner
 from lfdpipe.sim.controller import CartesianCommand, HybridImpedanceController, ImpedanceGains
@@ -46,6 +45,9 @@ class ExecutorParams:
 
     Attributes
     ----------
+    control_hz : float
+        Rate of Alg. 3 (the spec's runtime: DS, λ, force profile, exits), Hz; the impedance law,
+        the force loop, the contact logic and the safety checks run every physics step.
     approach_speed : float
         Speed along a force axis before contact, m/s.
     contact_force_n : float
@@ -66,6 +68,7 @@ class ExecutorParams:
         How far the desired pose may lead the measured one (:class:`SkillRunner`).
     """
 
+    control_hz: float = 100.0
     approach_speed: float = 0.03
     contact_force_n: float = 2.0
     contact_loss_s: float = 0.02
@@ -126,8 +129,11 @@ class SpecExecutor:
         self.spec = spec
         self.params = params
         self.dt = float(world.dt)
+        self.every = max(1, int(round(1.0 / (params.control_hz * self.dt))))
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.runner = SkillRunner(spec, self.dt, params.max_lead_m, params.max_lead_rad)
+        self.runner = SkillRunner(spec, self.dt * self.every, params.max_lead_m, params.max_lead_rad)
+        self._rc = None
+        self._steps = 0
         rot = float(spec.states[0].stiffness.rotational)
         self.law = HybridImpedanceController(
             world.model, site="ee", gains=ImpedanceGains(
@@ -178,7 +184,12 @@ class SpecExecutor:
         state_before = self.runner.state
         if not self.log.states or self.log.states[-1].index != state_before:
             self.log.states.append(StateLog(state_before, self.spec.states[state_before].name, world.time))
-        rc = self.runner.command(obs)
+        if self._rc is None or self._steps % self.every == 0:
+            self._rc = self.runner.command(obs)
+        else:  # between runtime ticks the desired position moves on with the desired velocity
+            self._rc.pos[:] = self._rc.pos + self._rc.vel * self.dt
+        self._steps += 1
+        rc = self._rc
         key = (rc.state, rc.leg, rc.cycle)
         if key != self._leg_key:  # a new leg: contact is searched anew, from where the leg begins
             self._leg_key = key

@@ -1,0 +1,177 @@
+"""One replay: a spec (``amp``) on a drawn or given scenario of the grating world, and its report.
+
+The report (``<reports>/replay/<run>.json``, schema ``lfdpipe.replay/1``) holds the run's outcome
+and reason, every state visit (entered, exited by what, duration), every pass as the process
+model judged it (the teacher's definition: :class:`lfdpipe.sim.process.PassDetector`) with its
+failure category in the terms of the paper's Fig. 12, the grams grated and the vegetable's length
+before and after. Nothing here reads ground truth while the run goes on: the executor sees only
+sensors (:mod:`lfdpipe.replay.executor`); the process model's record is read after the run.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from lfdpipe.fsm import spec as S
+from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
+
+REPLAY_SCHEMA = "lfdpipe.replay/1"
+
+#: The process model's pass outcomes in the words of the paper's Fig. 12.
+FAILURE_CATEGORY = {
+    "success": None,
+    "missed_target": "missed the target",
+    "contact_lost": "incomplete slicing",
+    "force_too_high": "excessive force",
+    "broke": "vegetable bent or broken",
+}
+
+MARGIN_S = 5.0  # s beyond the spec's summed state timeouts before a run is cut (it never should be)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Which scenario a replay runs on: demo ``index`` of ``simulate demos --seed seed`` (a drawn setup)."""
+
+    seed: int
+    index: int
+
+    @property
+    def name(self) -> str:
+        return f"seed{self.seed:03d}_setup{self.index:03d}"
+
+    def scenario(self):
+        from lfdpipe.sim.demos import drawn_setup
+
+        return drawn_setup(self.seed, self.index)[0]
+
+
+def max_time_s(spec: S.FsmSpec) -> float:
+    """Simulated time after which a run is cut: every state's timeout (passes included) plus a margin."""
+    return float(sum(st.exit.timeout_s for st in spec.states)) + MARGIN_S
+
+
+def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams(), seed: int = 0) -> dict[str, Any]:
+    """Run ``spec`` on ``scenario`` with the executor; the report document (see the module docstring).
+
+    ``seed`` seeds the F/T sensor noise.
+    """
+    from lfdpipe.sim.world import GratingWorld, SimulationError
+
+    world = GratingWorld(scenario)
+    executor = SpecExecutor(spec, world, params, np.random.default_rng(seed))
+    n_max = int(np.ceil(max_time_s(spec) / world.dt))
+    wall = time.perf_counter()
+    try:
+        while not executor.done and world.step_count < n_max:
+            world.step(executor)
+        if not executor.done:
+            executor._stop(world, f"no end within {max_time_s(spec):.0f} s of simulated time")
+    except SimulationError as exc:  # an exploding simulation is a stopped run, never a crash
+        executor._stop(world, f"simulation error: {exc}".split("; scenario")[0])
+    wall = time.perf_counter() - wall
+    metrics = world.process.finish(world.time)
+    passes = [{"index": p.index, "t_start_s": round(p.t_start, 3), "t_end_s": round(p.t_end, 3),
+               "successful": p.outcome == "success", "outcome": p.outcome,
+               "failure": FAILURE_CATEGORY[p.outcome], "coverage": round(p.coverage, 4),
+               "grated_g": round(p.grated_g, 4), "peak_force_n": round(p.max_force_n, 3)}
+              for p in world.process.passes]
+    states = [{"index": s.index, "name": s.name, "entered_s": round(s.t_enter, 3),
+               "exited_s": None if s.t_exit is None else round(s.t_exit, 3), "exit": s.exit,
+               "duration_s": None if s.t_exit is None else round(s.t_exit - s.t_enter, 3)}
+              for s in executor.log.states]
+    return {
+        "schema": REPLAY_SCHEMA,
+        "mode": "amp",
+        "outcome": executor.outcome,
+        "reason": executor.reason,
+        "duration_s": round(world.time, 3),
+        "states": states,
+        "passes": passes,
+        "n_passes": len(passes),
+        "successful_passes": sum(p["successful"] for p in passes),
+        "grated_g": round(metrics.grated_g, 4),
+        "vegetable": {"type": scenario.vegetable, "length_before_m": round(metrics.h_init_m, 5),
+                      "length_after_m": round(metrics.h_fin_m, 5), "mass_before_g": round(metrics.w_init_g, 4),
+                      "mass_after_g": round(metrics.w_fin_g, 4)},
+        "contacts": {"established": executor.log.contacts, "lost": executor.log.contact_losses,
+                     "peak_force_n": round(executor.log.peak_force_n, 3)},
+        "executor": asdict(params),
+        "timing": {"wall_s": round(wall, 3), "real_time_factor": round(world.time / wall, 2) if wall > 0 else None},
+    }
+
+
+def parse_setups(text: str) -> list[int]:
+    """Setup indices from ``"3"``, ``"0-4"`` or ``"0-2,7"`` (inclusive ranges)."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        lo, _, hi = part.partition("-")
+        if not lo.isdigit() or (hi and not hi.isdigit()):
+            raise ValueError(f"expected setup indices like 3, 0-4 or 0-2,7, got {text!r}")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    if not out:
+        raise ValueError(f"expected setup indices like 3, 0-4 or 0-2,7, got {text!r}")
+    return out
+
+
+def load_spec(path) -> S.FsmSpec:
+    """A spec checked by ``fsm validate`` (schema and semantics) before any simulation step."""
+    from lfdpipe.errors import InputError
+    from lfdpipe.fsm.validate import validate_document
+    from lfdpipe.io import read_json
+
+    spec, problems = validate_document(read_json(path))
+    if problems or spec is None:
+        raise InputError(path, "not a valid spec: " + "; ".join(problems[:3]) + " (see `lfdpipe fsm validate`)")
+    return spec
+
+
+def _replay_one(spec_path: str, setup: Setup, params: ExecutorParams, out_dir: str) -> tuple[str, dict[str, Any]]:
+    """A worker: one setup, its report written atomically; returns (path, report)."""
+    from pathlib import Path
+
+    from lfdpipe.io import write_json
+
+    spec = load_spec(spec_path)
+    report = run_amp(spec, setup.scenario(), params, seed=setup.seed * 100_003 + setup.index)
+    report["setup"] = {"seed": setup.seed, "index": setup.index}
+    report["spec"] = str(spec_path)
+    path = write_json(Path(out_dir) / f"{setup.name}_amp.json", report)
+    return str(path), report
+
+
+def run_replay(cfg, setups: list[Setup], spec_path=None, params: ExecutorParams = ExecutorParams(),
+               jobs: int = 1, progress=None) -> list[tuple[str, dict[str, Any]]]:
+    """The ``replay`` stage (``amp``): the spec (default ``<processed>/fsm.json``) on every setup.
+
+    Reports go to ``<reports>/replay/<setup>_amp.json``; setups run in ``jobs`` processes. The
+    spec is validated once before any simulation. Returns (path, report) per setup, in order.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    spec_path = spec_path or cfg.pipeline.fsm
+    load_spec(spec_path)
+    out_dir = cfg.pipeline.reports / "replay"
+    progress.start("replay", len(setups))
+    results: dict[int, tuple[str, dict[str, Any]]] = {}
+    if jobs <= 1:
+        for k, setup in enumerate(setups):
+            results[k] = _replay_one(str(spec_path), setup, params, str(out_dir))
+            progress.advance()
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(_replay_one, str(spec_path), s, params, str(out_dir)): k for k, s in enumerate(setups)}
+            for fut in futures:
+                results[futures[fut]] = fut.result()
+                progress.advance()
+    return [results[k] for k in range(len(setups))]
