@@ -46,8 +46,10 @@ class ExecutorParams:
     Attributes
     ----------
     control_hz : float
-        Rate of Alg. 3 (the spec's runtime: DS, λ, force profile, exits), Hz; the impedance law,
-        the force loop, the contact logic and the safety checks run every physics step.
+        Rate of Alg. 3 (the spec's runtime: DS, λ, force profile, exits), Hz.
+    law_hz : float
+        Rate of the impedance law, the force loop, the contact logic and the safety checks, Hz
+        (the lab's arm took torques at 500 Hz); the torque is held between two updates.
     approach_speed : float
         Speed along a force axis before contact, m/s.
     contact_force_n : float
@@ -69,6 +71,7 @@ class ExecutorParams:
     """
 
     control_hz: float = 100.0
+    law_hz: float = 500.0
     approach_speed: float = 0.03
     contact_force_n: float = 2.0
     contact_loss_s: float = 0.02
@@ -129,9 +132,14 @@ class SpecExecutor:
         self.spec = spec
         self.params = params
         self.dt = float(world.dt)
-        self.every = max(1, int(round(1.0 / (params.control_hz * self.dt))))
+        self.law_every = max(1, int(round(1.0 / (params.law_hz * self.dt))))
+        self.every = max(1, int(round(1.0 / (params.control_hz * self.dt * self.law_every))))
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.runner = SkillRunner(spec, self.dt * self.every, params.max_lead_m, params.max_lead_rad)
+        self.law_dt = self.dt * self.law_every
+        self.runner = SkillRunner(spec, self.law_dt * self.every, params.max_lead_m, params.max_lead_rad)
+        self._tau = np.zeros(world.model.nu)
+        self._phase = 0
+        self._calls = 0
         self._rc = None
         self._steps = 0
         rot = float(spec.states[0].stiffness.rotational)
@@ -175,19 +183,28 @@ class SpecExecutor:
 
     # ----------------------------------------------------------------- one step
     def __call__(self, world) -> tuple[np.ndarray, int]:
+        self._calls += 1
+        if (self._calls - 1) % self.law_every:  # between law updates the torque is held
+            return self._tau, self._phase
+        self._tau, self._phase = self._update(world)
+        return self._tau, self._phase
+
+    def _update(self, world) -> tuple[np.ndarray, int]:
         p = self.params
         data = world.data
         if self.done:  # hold still where the run ended
             self.cmd.vel[:] = 0.0
-            return self.law.torques(data, self.cmd, world.contacts.force_on_tool, world.in_contact, self.dt), 2
-        obs, applied = self.observe(world)
+            return self.law.torques(data, self.cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt), 2
         state_before = self.runner.state
         if not self.log.states or self.log.states[-1].index != state_before:
             self.log.states.append(StateLog(state_before, self.spec.states[state_before].name, world.time))
-        if self._rc is None or self._steps % self.every == 0:
+        applied = -(world.contacts.force_on_tool + self.rng.normal(0.0, p.ft_noise_n, 3))
+        if self._rc is None or self._steps % self.every == 0:  # a runtime tick: the full observation
+            obs, _ = self.observe(world)
             self._rc = self.runner.command(obs)
         else:  # between runtime ticks the desired position moves on with the desired velocity
-            self._rc.pos[:] = self._rc.pos + self._rc.vel * self.dt
+            self._rc.pos[:] = self._rc.pos + self._rc.vel * self.law_dt
+        ee_pos = data.site_xpos[self._ee]
         self._steps += 1
         rc = self._rc
         key = (rc.state, rc.leg, rc.cycle)
@@ -195,7 +212,7 @@ class SpecExecutor:
             self._leg_key = key
             self._contact[:] = False
             self._low_since[:] = np.nan
-            self._hold = rc.frame.T @ obs.ee_pos
+            self._hold = rc.frame.T @ ee_pos
         touched_before = bool(np.all(self._contact[rc.force_axes]))
         if self.runner.state != state_before:
             st = self.log.states[-1]
@@ -231,7 +248,7 @@ class SpecExecutor:
         cmd = self.cmd
         cmd.frame = rc.frame
         pos_task = rc.frame.T @ rc.pos
-        ee_task = rc.frame.T @ obs.ee_pos
+        ee_task = rc.frame.T @ ee_pos
         waiting = bool(rc.force_axes.any()) and not bool(np.all(self._contact[rc.force_axes]))
         if waiting:  # no slide before the touch: the position axes hold where the leg began
             free = ~rc.force_axes
@@ -246,7 +263,7 @@ class SpecExecutor:
         cmd.stiffness_factor = k
         cmd.force = force
         cmd.force_axes = closed
-        tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.dt)
+        tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt)
         # safety
         measured = float(np.linalg.norm(applied))
         self.log.peak_force_n = max(self.log.peak_force_n, measured)

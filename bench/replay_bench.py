@@ -1,0 +1,112 @@
+"""Replay speed: the learned spec run by the executor (``amp``) against bare ``mj_step`` of the same scene.
+
+Both in one run on the same machine: an ``amp`` replay (the executor's sensing, Alg. 3 through
+``SkillRunner`` at 100 Hz, the hybrid impedance law at 1 kHz, contact reading and the grating
+process model every step) is timed end to end, with the time split into the runtime (Alg. 3),
+the executor and law, and the world step (physics, contacts, process model, trace); the same
+compiled model is then stepped bare (``mj_step`` in a Python loop) from the same start for the
+same number of steps — the simulator's limit. The spec is the test fixture, the one ``make run``
+fits (``tests/fixtures/fsm_grating_mujoco_seed0.json``); setups of seed 7 (unseen).
+
+Run: ``python -m bench.replay_bench --out reports/bench/replay.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import machine, table, write_report
+
+REPO = Path(__file__).resolve().parents[1]
+SPEC = REPO / "tests" / "fixtures" / "fsm_grating_mujoco_seed0.json"
+TARGET_RTF = 30.0
+
+
+class Timed:
+    """Wrap a callable and add its wall time to ``total``."""
+
+    def __init__(self, fn):
+        self.fn, self.total = fn, 0.0
+
+    def __call__(self, *args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.total += time.perf_counter() - start
+
+
+def replay_timed(spec, setup):
+    """One amp replay with the time split; returns (simulated s, wall s, runtime s, executor s, steps, report)."""
+    from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
+    from lfdpipe.replay.run import max_time_s
+    from lfdpipe.sim.world import GratingWorld
+
+    world = GratingWorld(setup.scenario())
+    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0))
+    runtime = Timed(ex.runner.command)
+    ex.runner.command = runtime
+    executor = Timed(ex.__call__)
+    n_max = int(np.ceil(max_time_s(spec) / world.dt))
+    start = time.perf_counter()
+    while not ex.done and world.step_count < n_max:
+        world.step(executor)
+    wall = time.perf_counter() - start
+    passes = sum(p.outcome == "success" for p in world.process.passes)
+    return world.time, wall, runtime.total, executor.total, world.step_count, passes, world
+
+
+def bare_steps_per_s(scenario, steps: int) -> float:
+    import mujoco
+
+    from lfdpipe.sim.scene import build_model, make_data
+
+    model = build_model(scenario)
+    data = make_data(model, scenario)
+    start = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="reports/bench/replay.md")
+    parser.add_argument("--setups", default="0,1", help="Setup indices of seed 7 (comma-separated).")
+    args = parser.parse_args()
+
+    from lfdpipe.replay.run import Setup, load_spec
+
+    spec = load_spec(SPEC)
+    rows = []
+    for index in (int(i) for i in args.setups.split(",")):
+        setup = Setup(7, index)
+        sim_s, wall, runtime, executor, steps, passes, world = replay_timed(spec, setup)
+        bare = bare_steps_per_s(setup.scenario(), steps)
+        rtf, bare_rtf = sim_s / wall, bare * world.dt
+        rows.append([index, setup.scenario().vegetable, f"{sim_s:.1f}", passes, f"{rtf:.1f}×", f"{bare_rtf:.0f}×",
+                     f"{100 * rtf / bare_rtf:.1f} %", f"{100 * runtime / wall:.0f} %",
+                     f"{100 * (executor - runtime) / wall:.0f} %", f"{100 * (wall - executor) / wall:.0f} %"])
+    text = "\n\n".join([
+        "# Replay benchmark",
+        machine(["mujoco", "numpy", "scipy"]),
+        "An `amp` replay of the spec `make run` fits, on unseen setups (seed 7), 1 ms physics step: "
+        "real-time factor (simulated s per wall s) of the whole replay beside bare `mj_step` of the same "
+        "scene for the same number of steps, in the same run; and where the replay's time goes: the "
+        "runtime (Alg. 3, `SkillRunner.command`, at 100 Hz), the executor and impedance law (every step), "
+        "the world step (physics, contact reading, grating process model, trace).",
+        table(["setup", "vegetable", "simulated (s)", "successful passes", "amp real-time factor",
+               "bare mj_step real-time factor", "amp / bare", "runtime", "executor + law", "world step"], rows),
+        f"Target: amp at ≥ {TARGET_RTF:.0f}× real time (≥ 25 % of bare `mj_step`); not reached yet. "
+        "The world step (contacts and the process model in Python every step) and the runtime's GMR and "
+        "rotation arithmetic are the costs to remove next.",
+    ]) + "\n"
+    write_report(args.out, text)
+
+
+if __name__ == "__main__":
+    main()
