@@ -253,22 +253,34 @@ def stages(
 def replay(
     config: Path = CONFIG_OPTION,
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/fsm.json."),
-    setups: str = typer.Option("0", "--setup", help="Setup indices of --seed, e.g. 3, 0-4 or 0-2,7."),
-    seed: int = typer.Option(7, "--seed", help="Seed of the drawn setups (the default demos use 0: 7 are unseen)."),
-    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes over setups."),
+    mode: str = typer.Option("amp", "--mode", help="amp (the learned spec), pos or imp (a recorded demo replayed)."),
+    setups: str = typer.Option("0", "--setup", help="amp: setup indices of --seed, e.g. 3, 0-4 or 0-2,7."),
+    seed: int = typer.Option(7, "--seed", help="amp: seed of the drawn setups (the default demos use 0: 7 are unseen)."),
+    demo: Optional[list[str]] = typer.Option(None, "--demo", help="pos/imp: demo id(s) to replay, e.g. demo_00."),
+    compensate: bool = typer.Option(True, "--compensate/--no-compensate",
+                                    help="pos/imp: follow the vegetable's shortening (the paper's replays)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="amp: worker processes over setups."),
 ) -> None:
-    """Run the learned spec on the simulated arm in drawn grating setups → <reports>/replay/*.json."""
+    """Run the learned spec (amp) or a recorded demonstration (pos, imp) on the simulated arm → <reports>/replay/."""
     from lfdpipe.config import load_config
     from lfdpipe.errors import ConfigError
-    from lfdpipe.replay.run import Setup, parse_setups, run_replay
+    from lfdpipe.replay.run import Setup, parse_setups, run_baseline_replay, run_replay
 
     cfg = load_config(config)
-    try:
-        indices = parse_setups(setups)
-    except ValueError as exc:
-        raise ConfigError(None, f"--setup: {exc}") from None
-    with _Bars() as bars:
-        results = run_replay(cfg, [Setup(seed, i) for i in indices], spec, jobs=jobs, progress=bars)
+    if mode not in ("amp", "pos", "imp"):
+        raise ConfigError(None, f"--mode: expected amp, pos or imp, got {mode!r}")
+    if mode != "amp":
+        if not demo:
+            raise ConfigError(None, f"--mode {mode}: name the demonstration(s) to replay with --demo (e.g. demo_00)")
+        with _Bars() as bars:
+            results = run_baseline_replay(cfg, list(demo), mode, compensate, progress=bars)
+    else:
+        try:
+            indices = parse_setups(setups)
+        except ValueError as exc:
+            raise ConfigError(None, f"--setup: {exc}") from None
+        with _Bars() as bars:
+            results = run_replay(cfg, [Setup(seed, i) for i in indices], spec, jobs=jobs, progress=bars)
     for path, r in results:
         _info(f"{Path(path).stem}: {r['outcome']} ({r['reason']}); {r['successful_passes']} of {r['n_passes']}"
               f" passes successful, {r['grated_g']:.2f} g grated, {r['duration_s']:.1f} s → {path}")

@@ -140,3 +140,23 @@ def test_the_learned_spec_grates_on_unseen_setups_of_demonstrated_vegetable_leng
         report = run_amp(spec, Setup(7, index).scenario())
         assert report["successful_passes"] >= 4, (index, report["passes"])
         assert report["grated_g"] > 4.0
+
+
+@pytest.mark.slow
+def test_a_position_replay_of_a_demonstration_in_its_own_setup_grates(tmp_path):
+    """``pos`` (stiff Cartesian replay of the recorded flange path, uncompensated) re-enacts a
+    teacher demonstration in its own setup: its passes grate again."""
+    from lfdpipe.config import load_config
+    from lfdpipe.ingest import discover, ingest_files
+    from lfdpipe.io import load_demo
+    from lfdpipe.replay.run import recorded_setup, run_baseline
+    from lfdpipe.sim.demos import simulate_demos
+
+    cfg = load_config(Path(__file__).resolve().parents[1] / "pipelines" / "grating.toml")
+    results = simulate_demos(cfg.ingest, n=1, seed=3, out_dir=tmp_path / "raw")
+    assert ingest_files(discover([tmp_path / "raw"]), cfg.ingest, tmp_path / "demos", jobs=1).n_rejected == 0
+    demo = load_demo(tmp_path / "demos" / "demo_00.parquet")
+    scenario, loss = recorded_setup(tmp_path / "raw" / "demo_00.mcap")
+    report = run_baseline(demo, scenario, "pos", compensate=False, demo_loss=loss)
+    assert report["outcome"] == "completed"
+    assert report["successful_passes"] >= results[0].successful_passes - 1 >= 1

@@ -74,23 +74,33 @@ def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams()
     except SimulationError as exc:  # an exploding simulation is a stopped run, never a crash
         executor._stop(world, f"simulation error: {exc}".split("; scenario")[0])
     wall = time.perf_counter() - wall
+    report = run_report(world, "amp", executor.outcome, executor.reason, wall)
+    report["states"] = [{"index": s.index, "name": s.name, "entered_s": round(s.t_enter, 3),
+                         "exited_s": None if s.t_exit is None else round(s.t_exit, 3), "exit": s.exit,
+                         "duration_s": None if s.t_exit is None else round(s.t_exit - s.t_enter, 3)}
+                        for s in executor.log.states]
+    report["contacts"] = {"established": executor.log.contacts, "lost": executor.log.contact_losses,
+                          "peak_force_n": round(executor.log.peak_force_n, 3)}
+    report["executor"] = asdict(params)
+    return report
+
+
+def run_report(world, mode: str, outcome: str, reason: str, wall: float) -> dict[str, Any]:
+    """The mode-independent part of a report: passes, grams, vegetable, timing (see the module docstring)."""
     metrics = world.process.finish(world.time)
     passes = [{"index": p.index, "t_start_s": round(p.t_start, 3), "t_end_s": round(p.t_end, 3),
                "successful": p.outcome == "success", "outcome": p.outcome,
                "failure": FAILURE_CATEGORY[p.outcome], "coverage": round(p.coverage, 4),
                "grated_g": round(p.grated_g, 4), "peak_force_n": round(p.max_force_n, 3)}
               for p in world.process.passes]
-    states = [{"index": s.index, "name": s.name, "entered_s": round(s.t_enter, 3),
-               "exited_s": None if s.t_exit is None else round(s.t_exit, 3), "exit": s.exit,
-               "duration_s": None if s.t_exit is None else round(s.t_exit - s.t_enter, 3)}
-              for s in executor.log.states]
+    scenario = world.scenario
     return {
         "schema": REPLAY_SCHEMA,
-        "mode": "amp",
-        "outcome": executor.outcome,
-        "reason": executor.reason,
+        "mode": mode,
+        "outcome": outcome,
+        "reason": reason,
         "duration_s": round(world.time, 3),
-        "states": states,
+        "states": [],
         "passes": passes,
         "n_passes": len(passes),
         "successful_passes": sum(p["successful"] for p in passes),
@@ -98,11 +108,50 @@ def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams()
         "vegetable": {"type": scenario.vegetable, "length_before_m": round(metrics.h_init_m, 5),
                       "length_after_m": round(metrics.h_fin_m, 5), "mass_before_g": round(metrics.w_init_g, 4),
                       "mass_after_g": round(metrics.w_fin_g, 4)},
-        "contacts": {"established": executor.log.contacts, "lost": executor.log.contact_losses,
-                     "peak_force_n": round(executor.log.peak_force_n, 3)},
-        "executor": asdict(params),
         "timing": {"wall_s": round(wall, 3), "real_time_factor": round(world.time / wall, 2) if wall > 0 else None},
     }
+
+
+def recorded_setup(recording) -> tuple[Any, Any]:
+    """The scenario a simulated demonstration was recorded in (its ``/lfd/scenario`` topic), and its
+    vegetable's length loss over time (:func:`lfdpipe.replay.baselines.loss_over_time`)."""
+    from lfdpipe.replay.baselines import loss_over_time
+
+    from lfdpipe.errors import InputError
+    from lfdpipe.sim.record import read_ground_truth
+    from lfdpipe.sim.scene import Scenario
+
+    truth = read_ground_truth(recording)
+    scene = (truth.scenario or {}).get("scene")
+    if not isinstance(scene, dict):
+        raise InputError(recording, "/lfd/scenario: no 'scene' (not a recording of `lfdpipe simulate demos`)")
+    scenario = Scenario(**{k: tuple(v) if isinstance(v, list) else v for k, v in scene.items()})
+    return scenario, loss_over_time(truth.passes, scenario.vegetable_radius)
+
+
+def run_baseline(demo, scenario, mode: str, compensate: bool = True, demo_loss=None) -> dict[str, Any]:
+    """Replay ``demo``'s flange trajectory in ``scenario`` with ``mode`` ``pos`` or ``imp`` (see
+    :mod:`lfdpipe.replay.baselines`); the report document."""
+    from lfdpipe.replay.baselines import TrajectoryReplay
+    from lfdpipe.sim.world import GratingWorld, SimulationError
+
+    world = GratingWorld(scenario)
+    replay = TrajectoryReplay(world, demo.t - demo.t[0], demo.ee_pos, demo.ee_quat, mode, compensate, demo_loss)
+    n_max = int(np.ceil((demo.t[-1] - demo.t[0] + MARGIN_S) / world.dt))
+    outcome, reason = "completed", "the recorded trajectory ended"
+    wall = time.perf_counter()
+    try:
+        while not replay.done and world.step_count < n_max:
+            world.step(replay)
+            force = float(np.linalg.norm(world.contacts.force_on_tool))
+            if force > ExecutorParams.force_ceiling_n:
+                outcome, reason = "stopped", f"force ceiling: {force:.1f} N > {ExecutorParams.force_ceiling_n:g} N"
+                break
+    except SimulationError as exc:
+        outcome, reason = "stopped", f"simulation error: {exc}".split("; scenario")[0]
+    report = run_report(world, mode, outcome, reason, time.perf_counter() - wall)
+    report["baseline"] = {"demo": demo.demo_id, "compensated": compensate}
+    return report
 
 
 def parse_setups(text: str) -> list[int]:
@@ -175,3 +224,30 @@ def run_replay(cfg, setups: list[Setup], spec_path=None, params: ExecutorParams 
                 results[futures[fut]] = fut.result()
                 progress.advance()
     return [results[k] for k in range(len(setups))]
+
+
+def run_baseline_replay(cfg, demo_ids: list[str], mode: str, compensate: bool = True,
+                        progress=None) -> list[tuple[str, dict[str, Any]]]:
+    """The ``replay`` stage in ``pos`` or ``imp`` mode: each demo's recorded flange trajectory in its own setup.
+
+    Reads ``<work>/demos/<id>.parquet`` (the ingested trajectory) and ``<raw>/<id>.mcap`` (its
+    setup); writes ``<reports>/replay/<id>_<mode>[_uncompensated].json``.
+    """
+    from lfdpipe.errors import InputError
+    from lfdpipe.io import load_demo, write_json
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    progress.start(f"replay {mode}", len(demo_ids))
+    out = []
+    for demo_id in demo_ids:
+        recording = cfg.pipeline.raw / f"{demo_id}.mcap"
+        if not recording.exists():
+            raise InputError(recording, f"--demo {demo_id}: no such recording (the setup of a {mode} replay)")
+        demo = load_demo(cfg.pipeline.demos / f"{demo_id}.parquet")
+        scenario, loss = recorded_setup(recording)
+        report = run_baseline(demo, scenario, mode, compensate, loss)
+        name = f"{demo_id}_{mode}" + ("" if compensate else "_uncompensated")
+        out.append((str(write_json(cfg.pipeline.reports / "replay" / f"{name}.json", report)), report))
+        progress.advance()
+    return out
