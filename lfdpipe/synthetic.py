@@ -5,15 +5,21 @@ the frame of one object — :class:`Reach` moves the end effector to a point in
 that frame (position matters), :class:`Press` makes passes along the frame's
 x axis while pressing along its -z axis with a set force (force matters). The
 generator draws object layouts, tempo, force level, tremor and pass count from
-a seeded generator, adds the uncompensated weight of the tool when the task
-has one (:attr:`SyntheticTask.tool_weight_n`), samples every stream at its own
-rate with sensor noise, mocap dropouts and transport latency (header stamp ≠
-log time), and writes one MCAP per demonstration with the topics named in the
-pipeline's ``[ingest]`` section, so ``lfdpipe ingest`` reads the files unchanged.
+a seeded generator and adds the uncompensated weight of the tool when the task
+has one (:attr:`SyntheticTask.tool_weight_n`). The result is a
+:class:`~lfdpipe.sim.trace.SimTrace` at 1 kHz (no joints, passes, vegetable or
+metrics; the task's phase labels), which the lab-rig recorder of the MuJoCo
+world, :func:`lfdpipe.sim.record.record_mcap`, writes as one MCAP per
+demonstration: every stream at its own rate with sensor noise, mocap dropouts
+and transport latency (header stamp ≠ log time), with the topics named in the
+pipeline's ``[ingest]`` section (:func:`rig_for`), so ``lfdpipe ingest`` reads
+the files unchanged. The rates and noise levels are :data:`KINEMATIC_RIG`; the
+noise model itself is documented once, in :mod:`lfdpipe.sim.record`.
 
 Ground truth, for evaluation only, goes on separate topics that no learning
-stage reads: ``/lfd/phase`` (``std_msgs/msg/String`` at the pose rate: the
-phase label) and ``/lfd/scenario`` (one JSON string: layout and parameters).
+stage reads: ``/lfd/phase`` (``std_msgs/msg/String``, one per EE pose message
+and logged with it: the phase label) and ``/lfd/scenario`` (one JSON string:
+layout and parameters).
 
 The built-in tasks are in :data:`TASKS` (``lfdpipe synthetic demos --task``):
 ``grating`` (the paper's task), ``grating_fixed`` (the grater fixed to the robot
@@ -32,19 +38,27 @@ as +F along that frame's z).
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
+
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from lfdpipe.config import IngestConfig
 from lfdpipe.errors import ConfigError
-from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous, wxyz_to_xyzw
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
+from lfdpipe.sim.record import RECORDER_VERSION, RigConfig, record_mcap
+from lfdpipe.sim.trace import SimTrace
 
 PHASE_TOPIC = "/lfd/phase"
 SCENARIO_TOPIC = "/lfd/scenario"
 _SIM_DT = 0.001  # s, internal trajectory resolution
+
+GENERATOR_VERSION = f"2.r{RECORDER_VERSION}"
+"""Version of the bytes :func:`generate` writes for a task, pipeline and seed (caches of recordings key on
+it): the generator's own number, bumped when a change to this module changes its draws or traces, and the
+recorder's :data:`~lfdpipe.sim.record.RECORDER_VERSION`. 2: recorded with :func:`~lfdpipe.sim.record.record_mcap`
+(1: this module's own sampler and writer)."""
 
 
 @dataclass(frozen=True)
@@ -216,39 +230,17 @@ TASKS: dict[str, SyntheticTask] = {t.name: t for t in (GRATING_TASK, GRATING_FIX
 """The built-in tasks by name (``lfdpipe synthetic demos --task NAME``)."""
 
 
-@dataclass(frozen=True)
-class Rates:
-    """Stream rates (Hz) and noise levels of the simulated rig."""
-
-    pose_hz: float = 100.0
-    wrench_hz: float = 500.0
-    mocap_hz: float = 120.0
-    force_noise_n: float = 0.15
-    torque_noise_nm: float = 0.01
-    mocap_noise_m: float = 0.0003
-    mocap_dropouts: tuple[int, int] = (0, 2)
-    dropout_s: tuple[float, float] = (0.05, 0.25)
-    latency_s: tuple[float, float] = (0.001, 0.004)
-
-
-@dataclass(frozen=True, eq=False)
-class SyntheticDemo:
-    """A demonstration at the internal 1 kHz resolution, with ground truth.
-
-    ``t`` (n,) s; ``ee_pos`` (n, 3) m; ``ee_quat`` (n, 4) wxyz; ``ee_force``/``ee_torque``
-    (n, 3) N, N·m, all base frame; ``objects`` name → (pos (3,), quat wxyz (4,)), static;
-    ``phase`` (n,) index into ``labels``.
-    """
-
-    t: np.ndarray
-    ee_pos: np.ndarray
-    ee_quat: np.ndarray
-    ee_force: np.ndarray
-    ee_torque: np.ndarray
-    objects: dict[str, tuple[np.ndarray, np.ndarray]]
-    phase: np.ndarray
-    labels: tuple[str, ...]
-    scenario: dict = field(default_factory=dict)
+KINEMATIC_RIG = RigConfig(
+    pose_hz=100.0, wrench_hz=500.0, mocap_hz=120.0, phase_hz=100.0, jitter=0.02, latency_s=(0.001, 0.004),
+    force_noise_n=0.15, torque_noise_nm=0.01, force_bias_n=0.0, torque_bias_nm=0.0,
+    mocap_pos_noise_m=0.0003, mocap_rot_noise_deg=0.0, mocap_dropouts=(0, 2), dropout_s=(0.05, 0.25),
+    dropout_margin_s=0.5, joint_topic=None, recording_topic=None, phase_with_pose=True,
+    phase_topic=PHASE_TOPIC, scenario_topic=SCENARIO_TOPIC,
+)
+"""The kinematic generator's rig: EE pose at 100 Hz, F/T at 500 Hz (σ 0.15 N, 0.01 N·m, no bias), motion
+capture at 120 Hz (σ 0.3 mm, no orientation noise; 0–2 dropouts of 0.05–0.25 s per object), 2 % jitter,
+1–4 ms latency; no joint states and no ``/lfd/recording``; the phase labels tagged on the EE pose messages.
+Its topics are replaced by the pipeline's (:func:`rig_for`)."""
 
 
 def _min_jerk(s: np.ndarray) -> np.ndarray:
@@ -319,8 +311,14 @@ def _tool_down_in(frame_quat: np.ndarray) -> np.ndarray:
     return rotation_to_wxyz(rotation_from_wxyz(frame_quat) * Rotation.from_euler("x", np.pi))
 
 
-def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: int) -> SyntheticDemo:
-    """Draw one demonstration of ``task`` (tempo, force, tremor, pass count, layout)."""
+def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: int) -> SimTrace:
+    """Draw one demonstration of ``task`` (tempo, force, tremor, pass count, layout).
+
+    Returns its ground truth at 1 kHz: EE pose and the wrench on the tool (base frame; no torque),
+    static objects (``objects[name]`` are broadcast (n, 3) and (n, 4) views; ``[0]`` / ``[1]`` of
+    row 0 is the placed pose), the phase as an index into the task's labels, and the drawn
+    parameters as ``scenario``; no joints, passes, vegetable or metrics.
+    """
     start = _NOMINAL_START + rng.normal(0, 0.05, 3)
     start_quat = rotation_to_wxyz(Rotation.from_euler("x", np.pi) * Rotation.from_rotvec(rng.normal(0, 0.05, 3)))
     objects = _place_objects(task, rng, layout_index, start)
@@ -376,114 +374,64 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
     pos = pos + 0.0005 * np.sin(2 * np.pi * tremor_f * t + rng.uniform(0, 2 * np.pi, (3, 1))).T
     params["objects"] = {n: {"pos": p.tolist(), "quat_wxyz": q.tolist()} for n, (p, q) in objects.items()}
     params["tremor_hz"] = tremor_f
-    return SyntheticDemo(t=t, ee_pos=pos, ee_quat=quat, ee_force=force, ee_torque=np.zeros_like(force),
-                         objects=objects, phase=phase_idx, labels=tuple(p.label for p in task.phases),
-                         scenario=params)
+    n = t.size
+    frames = {name: (np.broadcast_to(p, (n, 3)), np.broadcast_to(q, (n, 4))) for name, (p, q) in objects.items()}
+    return SimTrace(t=t, ee_pos=pos, ee_quat=quat, ee_force=force, ee_torque=np.zeros_like(force),
+                    objects=frames, phase=phase_idx, phase_labels=tuple(p.label for p in task.phases),
+                    scenario=params, rate_hz=1.0 / _SIM_DT)
 
 
-def _sample_times(duration: float, rate: float, rng: np.random.Generator) -> np.ndarray:
-    """Stamps at ``rate`` with 2 % period jitter, within [0, duration]."""
-    n = int(duration * rate)
-    t = (np.arange(n) + rng.uniform(-0.02, 0.02, n)) / rate
-    t[0] = 0.0
-    return np.clip(t, 0.0, duration)
+def rig_for(ingest: IngestConfig, base: RigConfig = KINEMATIC_RIG, source: str | Path | None = None) -> RigConfig:
+    """``base`` with the topics of ``ingest``: its EE pose and wrench topics and wrench frame, one topic per
+    object, ``/tf``-style (``tf2_msgs/msg/TFMessage``) for an object with a ``child_frame``; no wrench topic
+    when ``ingest.ee.force`` is false (a rig without a force sensor).
 
-
-def _at(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    return np.column_stack([np.interp(t, t_src, x[:, j]) for j in range(x.shape[1])])
-
-
-def write_demo(path: Path, demo: SyntheticDemo, ingest: IngestConfig, rates: Rates,
-               rng: np.random.Generator, epoch_ns: int) -> Path:
-    """Record ``demo`` as an MCAP file with the topics of ``ingest`` (ROS 2 CDR).
-
-    Objects whose config topic is ``/tf``-style (a ``child_frame`` is set) are
-    written as ``tf2_msgs/msg/TFMessage``; the others as ``PoseStamped``. With
-    ``ingest.ee.force`` false (a rig without a force sensor) no wrench topic is written.
-    Messages are written in log-time order, as a recorder would.
+    Raises
+    ------
+    ConfigError
+        A topic the recording needs is not set.
     """
-    from lfdpipe.io import atomic_path
-    from lfdpipe.ros2.writer import Ros2McapWriter
-
-    duration = float(demo.t[-1])
-    records: list[tuple[int, int, tuple]] = []  # (log_ns, order, message)
-
-    def stamp(t: float) -> int:
-        return epoch_ns + int(round(t * 1e9))
-
-    def latency() -> int:
-        return int(rng.uniform(*rates.latency_s) * 1e9)
-
-    t_pose = _sample_times(duration, rates.pose_hz, rng)
-    pos, quat = _at(demo.t, demo.ee_pos, t_pose), _at(demo.t, demo.ee_quat, t_pose)
-    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
-    for i, ti in enumerate(t_pose):
-        records.append((stamp(ti) + latency(), 0, ("pose", ingest.ee.pose_topic, stamp(ti), pos[i],
-                                                   wxyz_to_xyzw(quat[i]), "base")))
-    phase_at = demo.phase[np.clip(np.searchsorted(demo.t, t_pose), 0, demo.t.size - 1)]
-    for i, ti in enumerate(t_pose):
-        records.append((stamp(ti) + latency(), 4, ("string", PHASE_TOPIC, demo.labels[phase_at[i]])))
-
-    t_w = _sample_times(duration, rates.wrench_hz, rng) if ingest.ee.force else np.zeros(0)  # no sensor: no topic
-    force = _at(demo.t, demo.ee_force, t_w) + rng.normal(0, rates.force_noise_n, (t_w.size, 3))
-    torque = _at(demo.t, demo.ee_torque, t_w) + rng.normal(0, rates.torque_noise_nm, (t_w.size, 3))
-    if ingest.ee.wrench_frame == "ee" and t_w.size:  # a wrist sensor reports in the tool frame
-        rot = rotation_from_wxyz(_at(demo.t, demo.ee_quat, t_w))
-        force, torque = rot.inv().apply(force), rot.inv().apply(torque)
-    for i, ti in enumerate(t_w):
-        records.append((stamp(ti) + latency(), 1, ("wrench", ingest.ee.wrench_topic, stamp(ti), force[i],
-                                                   torque[i], "ee" if ingest.ee.wrench_frame == "ee" else "base")))
-
-    for k, obj in enumerate(ingest.objects):
-        if obj.name not in demo.objects:
-            raise ConfigError(None, f"ingest.objects.{obj.name}: the synthetic task has no object {obj.name!r}"
-                                    f" (it has {list(demo.objects)})")
-        p, q = demo.objects[obj.name]
-        t_m = _sample_times(duration, rates.mocap_hz, rng)
-        keep = np.ones(t_m.size, dtype=bool)
-        for _ in range(int(rng.integers(rates.mocap_dropouts[0], rates.mocap_dropouts[1] + 1))):
-            t0 = rng.uniform(0.5, max(0.6, duration - 0.5))
-            keep &= ~((t_m > t0) & (t_m < t0 + rng.uniform(*rates.dropout_s)))
-        noise = rng.normal(0, rates.mocap_noise_m, (t_m.size, 3))
-        q_xyzw = wxyz_to_xyzw(q)
-        for i in np.flatnonzero(keep):
-            ts = stamp(t_m[i])
-            if obj.child_frame is not None:
-                msg = ("tf", obj.topic, ts, [(p + noise[i], q_xyzw, "base", obj.child_frame)])
-            else:
-                msg = ("pose", obj.topic, ts, p + noise[i], q_xyzw, "base")
-            records.append((ts + latency(), 2 + k, msg))
-
-    records.sort(key=lambda r: (r[0], r[1]))
-    with atomic_path(path) as tmp, Ros2McapWriter(tmp) as w:
-        w.write_string(SCENARIO_TOPIC, epoch_ns, json.dumps(demo.scenario, sort_keys=True))
-        for log_ns, _order, msg in records:
-            kind = msg[0]
-            if kind == "pose":
-                w.write_pose(msg[1], msg[2], msg[3], msg[4], frame_id=msg[5], log_time_ns=log_ns)
-            elif kind == "wrench":
-                w.write_wrench(msg[1], msg[2], msg[3], msg[4], frame_id=msg[5], log_time_ns=log_ns)
-            elif kind == "tf":
-                w.write_tf(msg[1], msg[2], msg[3], log_time_ns=log_ns)
-            else:
-                w.write_string(msg[1], log_ns, msg[2])
-    return path
+    missing = [k for k, v in (("ingest.ee.pose_topic", ingest.ee.pose_topic),
+                              ("ingest.ee.wrench_topic", ingest.ee.wrench_topic if ingest.ee.force else "-"))
+               if v is None]
+    missing += [f"ingest.objects.{o.name}.topic" for o in ingest.objects if o.topic is None]
+    if missing:
+        raise ConfigError(source, f"{', '.join(missing)} not set (the kinematic generator records MCAP)")
+    return replace(base, ee_pose_topic=ingest.ee.pose_topic,
+                   wrench_topic=ingest.ee.wrench_topic if ingest.ee.force else None,
+                   wrench_frame=ingest.ee.wrench_frame,
+                   object_topics=tuple((o.name, o.topic) for o in ingest.objects),
+                   object_frames=tuple((o.name, o.child_frame) for o in ingest.objects if o.child_frame is not None))
 
 
 def generate(task: SyntheticTask, ingest: IngestConfig, n: int, seed: int, out_dir: str | Path,
-             rates: Rates = Rates()) -> list[Path]:
+             rig: RigConfig = KINEMATIC_RIG) -> list[Path]:
     """Write ``n`` demonstrations ``demo_00.mcap`` … into ``out_dir``; same seed, same bytes.
 
-    Layouts cycle through each object's distances (demo ``i`` uses layout ``i mod 3``).
+    Layouts cycle through each object's distances (demo ``i`` uses layout ``i mod 3``). Each demo is
+    drawn (:func:`simulate_demo`) and then recorded (:func:`~lfdpipe.sim.record.record_mcap`) from the
+    same generator, the ``i``-th child of ``SeedSequence(seed)``, with ``rig``'s rates and noise and the
+    topics of ``ingest`` (:func:`rig_for`).
+
+    Raises
+    ------
+    ConfigError
+        ``ingest`` names an object the task does not have, or lacks a topic.
     """
+    for obj in ingest.objects:
+        if obj.name not in task.objects:
+            raise ConfigError(None, f"ingest.objects.{obj.name}: the synthetic task has no object {obj.name!r}"
+                                    f" (it has {list(task.objects)})")
+    recording_rig = rig_for(ingest, rig)
     out_dir = Path(out_dir)
     children = np.random.SeedSequence(seed).spawn(n)
     width = max(2, len(str(n - 1)))
     paths = []
     for i, child in enumerate(children):
         rng = np.random.default_rng(child)
-        demo = simulate_demo(task, rng, layout_index=i)
+        trace = simulate_demo(task, rng, layout_index=i)
         epoch_ns = 1_700_000_000_000_000_000 + i * 1_000_000_000_000
-        paths.append(write_demo(out_dir / f"demo_{i:0{width}d}.mcap", demo, ingest, rates, rng, epoch_ns))
+        paths.append(record_mcap(out_dir / f"demo_{i:0{width}d}.mcap", trace, rng, rig=recording_rig,
+                                 epoch_ns=epoch_ns))
     return paths
 

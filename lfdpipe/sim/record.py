@@ -4,9 +4,16 @@
 streams a KUKA LWR + OptiTrack rig would log — each at its own rate, with
 sample-time jitter, transport latency, F/T sensor noise and bias, motion-capture
 noise and short tracking dropouts — and writes them as one ROS 2 (CDR) MCAP
-file that ``lfdpipe ingest`` reads with the ``[ingest]`` section of
-``pipelines/grating.toml`` unchanged. :func:`read_ground_truth` reads the
-evaluation-only ``/lfd/*`` topics back.
+file that ``lfdpipe ingest`` reads with the pipeline's ``[ingest]`` section
+unchanged. :func:`read_ground_truth` reads the evaluation-only ``/lfd/*``
+topics back.
+
+This is the one recorder, and the one noise model, of both simulated sources:
+the MuJoCo grating world (:mod:`lfdpipe.sim.demos`, with :class:`RigConfig`'s
+defaults and the ``[ingest]`` topics) and the kinematic generator
+(:mod:`lfdpipe.synthetic`, whose rig — no joint states, 500 Hz F/T, no F/T bias
+or mocap rotation noise, optional wrench, ``/tf`` objects — is made by
+:func:`lfdpipe.synthetic.rig_for`).
 
 Topics (defaults of :class:`RigConfig`)
 --------------------------------------
@@ -22,14 +29,23 @@ topic                         type                                rate
 ``/optitrack/bowl``           ``geometry_msgs/msg/PoseStamped``   120 Hz
 ============================  ==================================  ==========
 
+``wrench_topic = None`` (a rig without a force sensor) and ``joint_topic = None``
+(a source without joints) leave those streams out. An object listed in
+``object_frames`` is published as ``tf2_msgs/msg/TFMessage`` (one transform from
+``frame_id`` to its child frame per message; several such objects may share a
+topic such as ``/tf``) instead of ``PoseStamped``.
+
 Ground truth, for evaluation only (``std_msgs/msg/String``; no learning stage
-reads them): ``/lfd/phase`` (100 Hz, the teacher's phase label), ``/lfd/passes``
-(one JSON :class:`~lfdpipe.sim.trace.PassEvent` per pass, at its ``t_end``),
+reads them): ``/lfd/phase`` (100 Hz, the teacher's phase label, a name of
+``trace.phase_labels``), ``/lfd/passes`` (one JSON
+:class:`~lfdpipe.sim.trace.PassEvent` per pass, at its ``t_end``),
 ``/lfd/vegetable`` and ``/lfd/scenario`` (one JSON message each at the start),
 ``/lfd/metrics`` (one JSON :class:`~lfdpipe.sim.trace.RunMetrics` as the last
 message of the file) and ``/lfd/recording`` (one JSON message at the start:
 epoch, the rig configuration, the drawn F/T bias and the mocap dropout
-intervals — provenance of the recording itself).
+intervals — provenance of the recording itself). A trace without passes,
+vegetable or metrics gets no message on those topics; ``recording_topic =
+None`` leaves ``/lfd/recording`` out.
 
 Clocks
 ------
@@ -42,7 +58,9 @@ orientations). The MCAP log time is ``stamp + latency``, the latency drawn
 per message from ``latency_s``. Ground-truth messages carry no latency: their
 log time *is* their simulation time on the stamp clock (``/lfd/phase`` at exact
 multiples of ``1 / phase_hz``, no jitter), so ``(log_time - epoch_ns) / 1e9`` is
-the simulation time, the clock of the ingested demo.
+the simulation time, the clock of the ingested demo. With ``phase_with_pose``
+the labeller instead tags every EE pose message: one label per pose sample (the
+label at its stamp), logged at that pose message's log time, so 1–4 ms late.
 
 Noise
 -----
@@ -60,8 +78,10 @@ Noise
 - Robot pose and joint states: noise-free (encoder-based, as the LWR reports).
 
 Determinism: the same trace, configuration, ``epoch_ns`` and generator state
-give the same bytes (the draws happen in a fixed order; JSON is written with
+give the same bytes (the draws happen in a fixed order — bias, pose, wrench,
+joints, objects, a stream the rig lacks drawing nothing; JSON is written with
 sorted keys; see :mod:`lfdpipe.ros2.writer` for the writer's guarantees).
+:data:`RECORDER_VERSION` changes whenever that mapping from inputs to bytes does.
 """
 
 from __future__ import annotations
@@ -86,9 +106,10 @@ from lfdpipe.rotations import (
     sign_continuous,
     wxyz_to_xyzw,
 )
-from lfdpipe.sim.trace import PHASE_LABELS, PassEvent, RunMetrics, SimTrace
+from lfdpipe.sim.trace import PassEvent, RunMetrics, SimTrace
 
 __all__ = [
+    "RECORDER_VERSION",
     "GroundTruth",
     "RecordError",
     "RigConfig",
@@ -96,6 +117,12 @@ __all__ = [
     "read_ground_truth",
     "record_mcap",
 ]
+
+RECORDER_VERSION = 1
+"""Version of :func:`record_mcap`'s bytes for given inputs: bumped whenever a change to the recorder
+changes what it writes for the same trace, rig, epoch and generator state (caches of recordings key on it).
+Version 1: the recorder as the MuJoCo world has always used it (the generalisation to the kinematic
+generator's rig left those recordings byte-identical)."""
 
 _JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6", "j7")  # = lfdpipe.sim.scene.ARM_JOINTS
 _WRENCH_FRAMES = ("base", "ee")
@@ -161,12 +188,25 @@ class RigConfig:
         ``header.frame_id`` of poses and base-frame wrenches.
     joint_names : tuple of str
         ``JointState.name``, one per column of ``trace.joint_pos``.
-    ee_pose_topic, wrench_topic, joint_topic : str
+    ee_pose_topic : str
+    wrench_topic : str or None
+        ``None``: a rig without a force sensor, no wrench stream (and no F/T draws).
+    joint_topic : str or None
+        ``None``: no joint-state stream (a trace without joints needs this).
     object_topics : tuple of (name, topic)
         Mocap topic per object of ``trace.objects``; a mapping is accepted.
         Objects of the trace not listed here are not recorded.
-    phase_topic, passes_topic, vegetable_topic, metrics_topic, scenario_topic, recording_topic : str
+    object_frames : tuple of (name, child_frame)
+        Objects published as ``tf2_msgs/msg/TFMessage`` with this ``child_frame_id``
+        (parent ``frame_id``) instead of ``PoseStamped``; a mapping is accepted. Such
+        objects may share a topic (e.g. ``/tf``), with distinct child frames.
+    phase_with_pose : bool
+        ``/lfd/phase`` tags every EE pose message (one label per pose sample, logged
+        with it) instead of exact multiples of ``1 / phase_hz`` without latency.
+    phase_topic, passes_topic, vegetable_topic, metrics_topic, scenario_topic : str
         Ground-truth topics.
+    recording_topic : str or None
+        The recording's own provenance; ``None`` writes none.
     compression : {"zstd", "lz4", "none"}
         MCAP chunk compression.
 
@@ -196,8 +236,8 @@ class RigConfig:
     frame_id: str = "base"
     joint_names: tuple[str, ...] = _JOINT_NAMES
     ee_pose_topic: str = "/lwr/ee_pose"
-    wrench_topic: str = "/lwr/ee_wrench"
-    joint_topic: str = "/lwr/joint_states"
+    wrench_topic: str | None = "/lwr/ee_wrench"
+    joint_topic: str | None = "/lwr/joint_states"
     object_topics: tuple[tuple[str, str], ...] = (("grater", "/optitrack/grater"),
                                                   ("bowl", "/optitrack/bowl"))
     phase_topic: str = "/lfd/phase"
@@ -205,8 +245,10 @@ class RigConfig:
     vegetable_topic: str = "/lfd/vegetable"
     metrics_topic: str = "/lfd/metrics"
     scenario_topic: str = "/lfd/scenario"
-    recording_topic: str = "/lfd/recording"
+    recording_topic: str | None = "/lfd/recording"
     compression: str = "zstd"
+    object_frames: tuple[tuple[str, str], ...] = ()
+    phase_with_pose: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -258,9 +300,29 @@ class RigConfig:
         if len({n for n, _t in pairs}) != len(pairs):
             raise RigConfigError(f"RigConfig.object_topics: duplicate object name in {pairs!r}")
         set_(self, "object_topics", pairs)
-        topics = [(f.name, getattr(self, f.name)) for f in fields(self) if f.name.endswith("_topic")]
-        topics += [(f"object_topics[{n!r}]", t) for n, t in pairs]
-        for name, topic in topics:
+        frames = self.object_frames
+        items = list(frames.items()) if isinstance(frames, Mapping) else list(frames)
+        try:
+            child = tuple((str(n), c) for n, c in items)
+        except (TypeError, ValueError):
+            raise RigConfigError(f"RigConfig.object_frames: expected (name, child_frame) pairs, got {frames!r}") from None
+        for n, c in child:
+            if n not in dict(pairs):
+                raise RigConfigError(f"RigConfig.object_frames: object {n!r} is not in object_topics")
+            if not isinstance(c, str) or not c or "\0" in c:
+                raise RigConfigError(f"RigConfig.object_frames[{n!r}]: expected a frame name, got {c!r}")
+        if len({n for n, _c in child}) != len(child):
+            raise RigConfigError(f"RigConfig.object_frames: duplicate object name in {child!r}")
+        set_(self, "object_frames", child)
+        if not isinstance(self.phase_with_pose, bool):
+            raise RigConfigError(f"RigConfig.phase_with_pose: expected a bool, got {self.phase_with_pose!r}")
+        optional = ("wrench_topic", "joint_topic", "recording_topic")
+        topics = [(f.name, getattr(self, f.name)) for f in fields(self) if f.name.endswith("_topic")
+                  and not (f.name in optional and getattr(self, f.name) is None)]
+        tf_objects = dict(child)
+        topics += [(f"object_topics[{n!r}]", t) for n, t in pairs if n not in tf_objects]
+        tf_topics = [(f"object_topics[{n!r}]", t) for n, t in pairs if n in tf_objects]
+        for name, topic in topics + tf_topics:
             if not isinstance(topic, str) or not topic.startswith("/") or len(topic) < 2:
                 raise RigConfigError(f"RigConfig.{name}: expected a topic name starting with '/', got {topic!r}")
         seen: dict[str, str] = {}
@@ -268,12 +330,32 @@ class RigConfig:
             if topic in seen:
                 raise RigConfigError(f"RigConfig.{name}: topic {topic!r} is already used by {seen[topic]}")
             seen[topic] = name
+        shared: dict[tuple[str, str], str] = {}  # TFMessage objects may share a topic, not a child frame
+        for (name, topic), (obj, _t) in zip(tf_topics, [(n, t) for n, t in pairs if n in tf_objects]):
+            if topic in seen:
+                raise RigConfigError(f"RigConfig.{name}: topic {topic!r} is already used by {seen[topic]}")
+            key = (topic, tf_objects[obj])
+            if key in shared:
+                raise RigConfigError(f"RigConfig.object_frames[{obj!r}]: child frame {key[1]!r} on {topic!r} is"
+                                     f" already used by {shared[key]}")
+            shared[key] = name
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able dict (tuples as lists, ``object_topics`` as a dict)."""
+        """Plain JSON-able dict (tuples as lists, ``object_topics`` and ``object_frames`` as dicts).
+
+        The fields added for the kinematic generator's rig are left out at their defaults, so the
+        ``/lfd/recording`` message of a MuJoCo recording reads as before they existed.
+        """
         d = asdict(self)
         d["object_topics"] = dict(self.object_topics)
+        d["object_frames"] = dict(self.object_frames)
+        for name, default in _LATER_FIELDS.items():
+            if getattr(self, name) == default:
+                del d[name]
         return _plain(d)
+
+
+_LATER_FIELDS = {"object_frames": (), "phase_with_pose": False}  # to_dict omits them at these values
 
 
 # ---------------------------------------------------------------------------
@@ -364,16 +446,21 @@ def _check_trace(trace: SimTrace, rig: RigConfig, path: Path) -> None:
     t = np.asarray(trace.t, dtype=float)
     if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
         raise RecordError(path, "trace.t: expected at least 2 finite, strictly increasing times")
-    if trace.joint_pos.shape[1] != len(rig.joint_names):
-        raise RecordError(path, f"trace.joint_pos has {trace.joint_pos.shape[1]} columns but"
-                                f" RigConfig.joint_names has {len(rig.joint_names)}")
+    if rig.joint_topic is not None:
+        if trace.joint_pos is None:
+            raise RecordError(path, "the trace has no joint states but RigConfig.joint_topic is set"
+                                    " (set joint_topic=None)")
+        if trace.joint_pos.shape[1] != len(rig.joint_names):
+            raise RecordError(path, f"trace.joint_pos has {trace.joint_pos.shape[1]} columns but"
+                                    f" RigConfig.joint_names has {len(rig.joint_names)}")
     for name, _topic in rig.object_topics:
         if name not in trace.objects:
             raise RecordError(path, f"RigConfig.object_topics names object {name!r}, the trace has"
                                     f" {sorted(trace.objects)}")
-    bad = np.setdiff1d(np.unique(trace.phase), np.arange(len(PHASE_LABELS)))
+    labels = trace.phase_labels
+    bad = np.setdiff1d(np.unique(trace.phase), np.arange(len(labels)))
     if bad.size:
-        raise RecordError(path, f"trace.phase: indices {bad.tolist()} are not in PHASE_LABELS {PHASE_LABELS}")
+        raise RecordError(path, f"trace.phase: indices {bad.tolist()} are not in the phase labels {labels}")
 
 
 def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generator, *,
@@ -402,7 +489,8 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     Raises
     ------
     RecordError
-        The trace lacks an object of ``rig.object_topics``, or has unusable times.
+        The trace lacks an object of ``rig.object_topics``, joint states the rig records,
+        or has unusable times or phase indices.
     InputError
         The writer rejects a value (e.g. stamps not fitting int32 seconds).
 
@@ -422,9 +510,12 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     t_src = np.asarray(trace.t, dtype=float)
     t0, t1 = float(t_src[0]), float(t_src[-1])
 
-    # Draw order is part of the determinism contract: bias, pose, wrench, joints, objects.
-    bias_f = rng.normal(0.0, rig.force_bias_n, 3)
-    bias_t = rng.normal(0.0, rig.torque_bias_nm, 3)
+    # Draw order is part of the determinism contract: bias, pose, wrench, joints, objects; a stream
+    # the rig lacks (no wrench_topic / joint_topic) draws nothing.
+    has_wrench = rig.wrench_topic is not None
+    if has_wrench:
+        bias_f = rng.normal(0.0, rig.force_bias_n, 3)
+        bias_t = rng.normal(0.0, rig.torque_bias_nm, 3)
 
     streams: list[tuple[str, np.ndarray, np.ndarray, list]] = []  # (kind, stamps, logs, rows)
 
@@ -433,30 +524,32 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     s_p = _stamps(epoch_ns, t_p)
     pos = _interp(t_src, trace.ee_pos, t_p)
     quat = sign_continuous(rotation_to_wxyz(_slerp(t_src, trace.ee_quat, t_p)))
-    streams.append(("ee_pose", s_p, s_p + _latency(rng, t_p.size, rig),
-                    np.column_stack([pos, wxyz_to_xyzw(quat)]).tolist()))
+    l_p = s_p + _latency(rng, t_p.size, rig)
+    streams.append(("ee_pose", s_p, l_p, np.column_stack([pos, wxyz_to_xyzw(quat)]).tolist()))
 
     # F/T
-    t_w = _sample_times(t0, t1, rig.wrench_hz, rig.jitter, rng)
-    s_w = _stamps(epoch_ns, t_w)
-    l_w = s_w + _latency(rng, t_w.size, rig)
-    force = _interp(t_src, trace.ee_force, t_w)
-    torque = _interp(t_src, trace.ee_torque, t_w)
-    if rig.wrench_frame == "ee":
-        rot = _slerp(t_src, trace.ee_quat, t_w)
-        force, torque = rot.inv().apply(force), rot.inv().apply(torque)
-    force = force + bias_f + rng.normal(0.0, rig.force_noise_n, force.shape)
-    torque = torque + bias_t + rng.normal(0.0, rig.torque_noise_nm, torque.shape)
-    streams.append(("ee_wrench", s_w, l_w, np.column_stack([force, torque]).tolist()))
+    if has_wrench:
+        t_w = _sample_times(t0, t1, rig.wrench_hz, rig.jitter, rng)
+        s_w = _stamps(epoch_ns, t_w)
+        l_w = s_w + _latency(rng, t_w.size, rig)
+        force = _interp(t_src, trace.ee_force, t_w)
+        torque = _interp(t_src, trace.ee_torque, t_w)
+        if rig.wrench_frame == "ee":
+            rot = _slerp(t_src, trace.ee_quat, t_w)
+            force, torque = rot.inv().apply(force), rot.inv().apply(torque)
+        force = force + bias_f + rng.normal(0.0, rig.force_noise_n, force.shape)
+        torque = torque + bias_t + rng.normal(0.0, rig.torque_noise_nm, torque.shape)
+        streams.append(("ee_wrench", s_w, l_w, np.column_stack([force, torque]).tolist()))
 
     # joint states
-    t_j = _sample_times(t0, t1, rig.joint_hz, rig.jitter, rng)
-    s_j = _stamps(epoch_ns, t_j)
-    l_j = s_j + _latency(rng, t_j.size, rig)
-    q = _interp(t_src, trace.joint_pos, t_j).tolist()
-    qd = _interp(t_src, trace.joint_vel, t_j).tolist()
-    tau = _interp(t_src, trace.joint_torque, t_j).tolist()
-    streams.append(("joints", s_j, l_j, list(zip(q, qd, tau))))
+    if rig.joint_topic is not None:
+        t_j = _sample_times(t0, t1, rig.joint_hz, rig.jitter, rng)
+        s_j = _stamps(epoch_ns, t_j)
+        l_j = s_j + _latency(rng, t_j.size, rig)
+        q = _interp(t_src, trace.joint_pos, t_j).tolist()
+        qd = _interp(t_src, trace.joint_vel, t_j).tolist()
+        tau = _interp(t_src, trace.joint_torque, t_j).tolist()
+        streams.append(("joints", s_j, l_j, list(zip(q, qd, tau))))
 
     # motion capture
     dropouts: dict[str, list[tuple[float, float]]] = {}
@@ -478,13 +571,16 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
         rows = np.column_stack([p, wxyz_to_xyzw(qm)])[keep].tolist()
         streams.append((f"object:{name}", s_m[keep], (s_m + latency)[keep], rows))
 
-    # ground truth (no latency: log time = simulation time on the stamp clock)
-    n_phase = math.floor((t1 - t0) * rig.phase_hz + 1e-9) + 1
-    t_ph = t0 + np.arange(n_phase) / rig.phase_hz
+    # ground truth (no latency: log time = simulation time on the stamp clock; or with each pose)
+    if rig.phase_with_pose:
+        t_ph, s_ph, l_ph = t_p, s_p, l_p
+    else:
+        n_phase = math.floor((t1 - t0) * rig.phase_hz + 1e-9) + 1
+        t_ph = t0 + np.arange(n_phase) / rig.phase_hz
+        s_ph = l_ph = _stamps(epoch_ns, t_ph)
     idx = np.clip(np.searchsorted(t_src, t_ph + 1e-12, side="right") - 1, 0, t_src.size - 1)
-    labels = [PHASE_LABELS[int(k)] for k in np.asarray(trace.phase)[idx]]
-    s_ph = _stamps(epoch_ns, t_ph)
-    streams.append(("phase", s_ph, s_ph, labels))
+    labels = [trace.phase_labels[int(k)] for k in np.asarray(trace.phase)[idx]]
+    streams.append(("phase", s_ph, l_ph, labels))
     passes = sorted(trace.passes, key=lambda e: (e.t_end, e.index))
     s_pa = np.array([epoch_ns + round(min(max(e.t_end, t0), t1) * NS_PER_S) for e in passes], dtype=np.int64)
     streams.append(("passes", s_pa, s_pa, [_dumps(e.to_dict()) for e in passes]))
@@ -498,12 +594,14 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     end_ns = int(max(logs.max(), start_ns))
 
     objects = {name: topic for name, topic in rig.object_topics}
+    child_frames = dict(rig.object_frames)
     recording = {
         "epoch_ns": epoch_ns,
         "t0_s": t0,
         "duration_s": t1 - t0,
         "rig": rig.to_dict(),
-        "wrench_bias": {"force_n": bias_f, "torque_nm": bias_t, "frame": rig.wrench_frame},
+        "wrench_bias": ({"force_n": bias_f, "torque_nm": bias_t, "frame": rig.wrench_frame} if has_wrench
+                        else None),
         "mocap_dropouts_s": {k: [list(g) for g in v] for k, v in dropouts.items()},
         "trace_rate_hz": trace.rate_hz,
     }
@@ -511,9 +609,11 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
 
     with atomic_path(path) as tmp:
         with Ros2McapWriter(tmp, compression=rig.compression) as w:
-            w.write_string(rig.recording_topic, start_ns, _dumps(recording))
+            if rig.recording_topic is not None:
+                w.write_string(rig.recording_topic, start_ns, _dumps(recording))
             w.write_string(rig.scenario_topic, start_ns, _dumps(trace.scenario))
-            w.write_string(rig.vegetable_topic, start_ns, _dumps(trace.vegetable))
+            if trace.vegetable is not None:
+                w.write_string(rig.vegetable_topic, start_ns, _dumps(trace.vegetable))
             for k in order.tolist():
                 kind, stamps, logs_k, rows = streams[which[k]]
                 i = within[k]
@@ -533,9 +633,14 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
                 elif kind == "passes":
                     w.write_string(rig.passes_topic, log_ns, rows[i])
                 else:
-                    row = rows[i]
-                    w.write_pose(objects[kind.split(":", 1)[1]], stamp, row[:3], row[3:], rig.frame_id, log_ns)
-            w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
+                    row, name = rows[i], kind.split(":", 1)[1]
+                    if name in child_frames:
+                        w.write_tf(objects[name], stamp, [(row[:3], row[3:], rig.frame_id, child_frames[name])],
+                                   log_time_ns=log_ns)
+                    else:
+                        w.write_pose(objects[name], stamp, row[:3], row[3:], rig.frame_id, log_ns)
+            if trace.metrics is not None:
+                w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
     return path
 
 
@@ -633,8 +738,9 @@ def read_ground_truth(path: str | os.PathLike, rig: RigConfig = RigConfig()) -> 
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such file")
-    single = {rig.vegetable_topic: "vegetable", rig.metrics_topic: "metrics",
-              rig.scenario_topic: "scenario", rig.recording_topic: "recording"}
+    single = {topic: key for topic, key in ((rig.vegetable_topic, "vegetable"), (rig.metrics_topic, "metrics"),
+                                            (rig.scenario_topic, "scenario"), (rig.recording_topic, "recording"))
+              if topic is not None}
     read = read_decoded(path, [rig.phase_topic, rig.passes_topic, *single])
     first_ns = read.start_ns
     phase_ns: list[int] = []
@@ -668,6 +774,7 @@ def read_ground_truth(path: str | os.PathLike, rig: RigConfig = RigConfig()) -> 
         epoch_ns = first_ns if first_ns is not None else (phase_ns[0] if phase_ns else None)
     base = 0 if epoch_ns is None else epoch_ns
     values = {key: found[topic][1] if topic in found else None for topic, key in single.items()}
+    values.update({key: None for key in ("vegetable", "metrics", "scenario", "recording") if key not in values})
     return GroundTruth(
         epoch_ns=epoch_ns,
         phase_t=(np.asarray(phase_ns, dtype=np.int64) - base) / NS_PER_S,

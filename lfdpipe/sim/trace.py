@@ -1,9 +1,11 @@
 """What a simulated run produces: the hand-off between the physics and the recorder.
 
-A :class:`SimTrace` is the ground-truth time series of one run of the grating
-world (a teacher demonstration now, a replayed skill later), sampled at the
-trace rate on the simulation clock, together with the process model's pass
-events and Table II metrics. The recorder (:mod:`lfdpipe.sim.record`) turns it
+A :class:`SimTrace` is the ground-truth time series of one run, sampled at the
+trace rate on the simulation clock: a run of the MuJoCo grating world (a teacher
+demonstration now, a replayed skill later), with its joint states, the process
+model's pass events and Table II metrics, or a demonstration of the kinematic
+generator (:mod:`lfdpipe.synthetic`: no joints, passes, vegetable or metrics;
+its own phase labels). The recorder (:mod:`lfdpipe.sim.record`) turns either
 into the sensor streams a lab rig would log (with noise, rates, dropouts);
 replay evaluation reads the metrics directly.
 
@@ -86,7 +88,7 @@ class RunMetrics:
                 "successful_passes": self.successful_passes, "height_ratio": self.height_ratio}
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class SimTrace:
     """Ground truth of one simulated run, sampled uniformly at ``rate_hz``.
 
@@ -102,20 +104,28 @@ class SimTrace:
         External wrench on the tool (what the environment exerts on it, without the
         held weight), N and N·m, base frame, about the ``ee`` site — what a
         load-compensated wrist sensor would report after rotation into the base frame.
-    joint_pos, joint_vel, joint_torque : ndarray, shape (n, 7)
-        rad, rad/s, N·m (commanded motor torque).
+    joint_pos, joint_vel, joint_torque : ndarray, shape (n, n_joints), or None
+        rad, rad/s, N·m (commanded motor torque); the MuJoCo arm has 7 joints.
+        ``None`` (all three) for a source without joints (the kinematic generator).
     objects : Mapping[str, tuple[ndarray, ndarray]]
         Object frame per name (``grater``: site ``grater_frame``; ``bowl``: site
-        ``bowl_frame``): position (n, 3) and quaternion (n, 4).
+        ``bowl_frame``): position (n, 3) and quaternion (n, 4); a static object may
+        pass broadcast views (``numpy.broadcast_to``).
     phase : ndarray of int, shape (n,)
-        Index into :data:`PHASE_LABELS` of the teacher's current phase.
+        Index into :attr:`phase_labels` of the teacher's current phase.
+    phase_labels : tuple of str
+        The phase names, :data:`PHASE_LABELS` (the grating world's) by default.
     passes : tuple of PassEvent
-    metrics : RunMetrics
-    vegetable : Mapping[str, Any]
-        ``type``, ``length_m``, ``radius_m``, ``mass_g`` at the start.
+        Empty when the source has no process model.
+    metrics : RunMetrics or None
+        ``None`` when the source has no process model.
+    vegetable : Mapping[str, Any] or None
+        ``type``, ``length_m``, ``radius_m``, ``mass_g`` at the start; ``None`` without one.
     scenario : Mapping[str, Any]
         Scenario and teacher parameters (plain JSON), for provenance.
     rate_hz : float
+
+    All fields are keyword-only.
     """
 
     t: np.ndarray
@@ -123,31 +133,48 @@ class SimTrace:
     ee_quat: np.ndarray
     ee_force: np.ndarray
     ee_torque: np.ndarray
-    joint_pos: np.ndarray
-    joint_vel: np.ndarray
-    joint_torque: np.ndarray
     objects: Mapping[str, tuple[np.ndarray, np.ndarray]]
     phase: np.ndarray
-    passes: tuple[PassEvent, ...]
-    metrics: RunMetrics
-    vegetable: Mapping[str, Any] = field(default_factory=dict)
+    joint_pos: np.ndarray | None = None
+    joint_vel: np.ndarray | None = None
+    joint_torque: np.ndarray | None = None
+    phase_labels: tuple[str, ...] = PHASE_LABELS
+    passes: tuple[PassEvent, ...] = ()
+    metrics: RunMetrics | None = None
+    vegetable: Mapping[str, Any] | None = None
     scenario: Mapping[str, Any] = field(default_factory=dict)
     rate_hz: float = 500.0
 
     def __post_init__(self) -> None:
         n = self.t.shape[0]
-        shapes = {"ee_pos": 3, "ee_quat": 4, "ee_force": 3, "ee_torque": 3,
-                  "joint_pos": 7, "joint_vel": 7, "joint_torque": 7}
+        shapes = {"ee_pos": 3, "ee_quat": 4, "ee_force": 3, "ee_torque": 3}
         for name, width in shapes.items():
             arr = getattr(self, name)
             if arr.shape != (n, width):
                 raise ValueError(f"SimTrace.{name}: expected shape ({n}, {width}), got {arr.shape}")
+        joints = [getattr(self, k) for k in ("joint_pos", "joint_vel", "joint_torque")]
+        if any(j is None for j in joints) and not all(j is None for j in joints):
+            raise ValueError("SimTrace: joint_pos, joint_vel and joint_torque are given together or not at all")
+        if joints[0] is not None:
+            for name, arr in zip(("joint_pos", "joint_vel", "joint_torque"), joints):
+                if arr.ndim != 2 or arr.shape != (n, joints[0].shape[1]):
+                    raise ValueError(f"SimTrace.{name}: expected shape ({n}, n_joints) like joint_pos,"
+                                     f" got {arr.shape}")
         if self.phase.shape != (n,):
             raise ValueError(f"SimTrace.phase: expected shape ({n},), got {self.phase.shape}")
+        labels = tuple(self.phase_labels)
+        if not labels or not all(isinstance(x, str) and x for x in labels):
+            raise ValueError(f"SimTrace.phase_labels: expected non-empty names, got {self.phase_labels!r}")
+        object.__setattr__(self, "phase_labels", labels)
         for name, (pos, quat) in self.objects.items():
             if pos.shape != (n, 3) or quat.shape != (n, 4):
                 raise ValueError(f"SimTrace.objects[{name!r}]: expected shapes ({n}, 3) and ({n}, 4),"
                                  f" got {pos.shape} and {quat.shape}")
+
+    @property
+    def has_joints(self) -> bool:
+        """Whether the trace carries joint states."""
+        return self.joint_pos is not None
 
     @property
     def duration_s(self) -> float:
