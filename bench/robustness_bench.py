@@ -21,11 +21,16 @@ error (s), V-measure, and the wall-clock time of the five stages (s).
 
 Raw recordings are cached in ``<cache>/<source>/seed_XX/raw`` (``--cache``, else the environment
 variable ``LFDPIPE_BENCH_CACHE``, else ``data/bench/robustness``) and re-used when their marker
-file ``.complete`` is there and every recording it lists is present with its size (else the seed is
-generated again, under a lock that a second run on the same cache waits for); a run with a
-non-default ``--n-demos`` uses ``<source>_n<N>``. The
-cache is not keyed on the simulator's code: delete a source's folder after changing it. Stage
-outputs are always recomputed, since the point is to measure the current code.
+file ``.complete`` is there, names the generator version the source has now
+(:meth:`Source.generator_version`: ``lfdpipe.synthetic.GENERATOR_VERSION`` or
+``lfdpipe.sim.demos.GENERATOR_VERSION``, both including the recorder's
+``lfdpipe.sim.record.RECORDER_VERSION``) and every recording it lists is present with its size (else
+the seed is generated again, under a lock that a second run on the same cache waits for); a run with
+a non-default ``--n-demos`` uses ``<source>_n<N>``. Recordings of an older generator or recorder, or
+under a marker that names no version (runs before the version was recorded), are never re-used; a
+change to the MuJoCo world or teacher that changes the recordings must bump
+``lfdpipe.sim.demos.GENERATOR_VERSION``. Stage outputs are always recomputed, since the point is to
+measure the current code.
 
 Run: ``python -m bench.robustness_bench --out reports/bench/robustness.md`` (the MuJoCo
 recordings take ≈ 1 min of CPU per seed the first time, the kinematic ones a few seconds; the
@@ -87,6 +92,14 @@ class Source:
     task: str | None
     seeds: tuple[int, ...]
     n_demos: int = 18
+
+    def generator_version(self) -> str:
+        """The version of the recordings this source's generator writes now (the cache's key)."""
+        if self.command == "simulate":
+            from lfdpipe.sim.demos import GENERATOR_VERSION
+        else:
+            from lfdpipe.synthetic import GENERATOR_VERSION
+        return GENERATOR_VERSION
 
     def expected(self) -> tuple[str, ...]:
         """The states the extraction should find, as ``"<frame> <XYZ letters>"`` strings."""
@@ -189,19 +202,24 @@ def _lfdpipe(args: list[str]) -> None:
 
 
 def is_complete(raw: Path, n_demos: int) -> bool:
-    """True when ``raw`` holds a finished generation of ``n_demos`` recordings.
+    """True when ``raw`` holds a finished generation of ``n_demos`` recordings by the current generator.
 
-    The marker must be there and list ``n_demos`` files, each present with the size it was
-    written with; a marker without a file list (older runs) needs ``n_demos`` ``demo_*.mcap``.
-    A folder that fails this (e.g. files deleted after the marker was written) is generated again.
+    The marker must be there, name a source of :data:`SOURCES` and the generator version that source
+    has now (``generator_version``; a marker without one is from a run before versions were recorded,
+    so stale), and list ``n_demos`` files, each present with the size it was written with. A folder
+    that fails this (e.g. files deleted after the marker was written, or recordings of an older
+    generator) is generated again.
     """
     try:
         marker = json.loads((raw / MARKER).read_text())
     except (OSError, ValueError):
         return False
+    source = SOURCES.get(marker.get("source")) if isinstance(marker, dict) else None
+    if source is None or marker.get("generator_version") != source.generator_version():
+        return False
     files = marker.get("files")
-    if files is None:
-        return len(list(raw.glob("demo_*.mcap"))) == n_demos
+    if not isinstance(files, dict):
+        return False
     return len(files) == n_demos and all((raw / f).is_file() and (raw / f).stat().st_size == size
                                          for f, size in files.items())
 
@@ -256,7 +274,7 @@ def _generate(raw: Path, source: Source, seed: int, n_demos: int) -> float:
     if len(files) != n_demos:
         raise RuntimeError(f"{partial}: {len(files)} recordings after generating {n_demos}")
     (partial / MARKER).write_text(json.dumps({
-        "source": source.name, "seed": seed, "n_demos": n_demos,
+        "source": source.name, "generator_version": source.generator_version(), "seed": seed, "n_demos": n_demos,
         "command": "lfdpipe " + " ".join(a for a in args if a not in ("--out", str(partial))),
         "lfdpipe_version": __version__, "seconds": round(seconds, 1), "files": files}, indent=1) + "\n")
     shutil.rmtree(raw, ignore_errors=True)

@@ -66,6 +66,21 @@ def test_a_cached_seed_with_a_missing_recording_is_generated_again(run):
     assert (raw / "demo_01.mcap").read_bytes() == intact  # same seed, same bytes
 
 
+def test_recordings_of_another_generator_version_are_never_reused(run):
+    tmp, _out, _argv = run
+    raw = rb.raw_dir(tmp / "cache", rb.SOURCES["grating"], 0, 3)
+    marker = json.loads((raw / rb.MARKER).read_text())
+    from lfdpipe.synthetic import GENERATOR_VERSION
+
+    assert marker["generator_version"] == GENERATOR_VERSION == rb.SOURCES["grating"].generator_version()
+    assert rb.is_complete(raw, 3)
+    for stale in ({**marker, "generator_version": "1"}, {k: v for k, v in marker.items() if k != "generator_version"}):
+        (raw / rb.MARKER).write_text(json.dumps(stale))  # an older generator's, or a run before versions
+        assert not rb.is_complete(raw, 3)
+    (raw / rb.MARKER).write_text(json.dumps(marker))
+    assert rb.is_complete(raw, 3)
+
+
 def test_exactly_right_needs_same_count_order_frames_and_variables():
     right = ["grater PPP", "grater PPF", "bowl PPP"]
     assert rb.is_exact(right, rb.GRATING_STATES)
@@ -100,7 +115,8 @@ def test_a_failing_seed_is_a_row_with_its_error(tmp_path):
     raw = rb.raw_dir(tmp_path, rb.SOURCES["grating"], 5, 1)
     raw.mkdir(parents=True)
     (raw / "demo_00.mcap").write_bytes(b"not an MCAP file")
-    (raw / rb.MARKER).write_text(json.dumps({"files": {"demo_00.mcap": 16}}))  # cached, but unreadable
+    (raw / rb.MARKER).write_text(json.dumps({"source": "grating", "files": {"demo_00.mcap": 16},  # cached, but unreadable
+                                             "generator_version": rb.SOURCES["grating"].generator_version()}))
     row = rb.run_seed("grating", 5, 1, str(tmp_path))
     assert row["generated_s"] == ""
     assert row["exact"] is False and row["states"] == "" and "lfdpipe ingest failed" in row["error"]

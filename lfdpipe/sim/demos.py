@@ -24,8 +24,15 @@ import numpy as np
 from lfdpipe.config import IngestConfig
 from lfdpipe.errors import ConfigError
 
+from lfdpipe.sim.record import RECORDER_VERSION
+
 WORLD_OBJECTS = ("grater", "bowl")
 EPOCH_NS = 1_700_000_000_000_000_000
+GENERATOR_VERSION = f"1.r{RECORDER_VERSION}"
+"""Version of the bytes ``simulate demos`` writes for a pipeline and seed (caches of recordings key on it):
+the world's and teacher's own number — bump it when a change to the scene, process model, controller,
+teacher or draws changes the recordings — and the recorder's
+:data:`~lfdpipe.sim.record.RECORDER_VERSION`."""
 
 
 @dataclass(frozen=True)

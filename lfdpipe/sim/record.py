@@ -151,6 +151,18 @@ def _pair(value: Any, name: str, kind: type = float) -> tuple:
     return lo, hi
 
 
+def _name_pairs(value: Any, name: str, what: str) -> tuple[tuple[str, Any], ...]:
+    """``(object name, value)`` pairs from pairs or a mapping, names distinct."""
+    items = list(value.items()) if isinstance(value, Mapping) else list(value)
+    try:
+        pairs = tuple((str(n), v) for n, v in items)
+    except (TypeError, ValueError):
+        raise RigConfigError(f"RigConfig.{name}: expected (name, {what}) pairs, got {value!r}") from None
+    if len({n for n, _v in pairs}) != len(pairs):
+        raise RigConfigError(f"RigConfig.{name}: duplicate object name in {pairs!r}")
+    return pairs
+
+
 @dataclass(frozen=True)
 class RigConfig:
     """Rates, noise levels, timing and topic names of the simulated lab rig.
@@ -291,28 +303,14 @@ class RigConfig:
             raise RigConfigError(f"RigConfig.joint_names: expected distinct non-empty names,"
                                  f" got {self.joint_names!r}")
         set_(self, "joint_names", names)
-        objects = self.object_topics
-        items = list(objects.items()) if isinstance(objects, Mapping) else list(objects)
-        try:
-            pairs = tuple((str(n), t) for n, t in items)
-        except (TypeError, ValueError):
-            raise RigConfigError(f"RigConfig.object_topics: expected (name, topic) pairs, got {objects!r}") from None
-        if len({n for n, _t in pairs}) != len(pairs):
-            raise RigConfigError(f"RigConfig.object_topics: duplicate object name in {pairs!r}")
+        pairs = _name_pairs(self.object_topics, "object_topics", "topic")
         set_(self, "object_topics", pairs)
-        frames = self.object_frames
-        items = list(frames.items()) if isinstance(frames, Mapping) else list(frames)
-        try:
-            child = tuple((str(n), c) for n, c in items)
-        except (TypeError, ValueError):
-            raise RigConfigError(f"RigConfig.object_frames: expected (name, child_frame) pairs, got {frames!r}") from None
+        child = _name_pairs(self.object_frames, "object_frames", "child_frame")
         for n, c in child:
             if n not in dict(pairs):
                 raise RigConfigError(f"RigConfig.object_frames: object {n!r} is not in object_topics")
             if not isinstance(c, str) or not c or "\0" in c:
                 raise RigConfigError(f"RigConfig.object_frames[{n!r}]: expected a frame name, got {c!r}")
-        if len({n for n, _c in child}) != len(child):
-            raise RigConfigError(f"RigConfig.object_frames: duplicate object name in {child!r}")
         set_(self, "object_frames", child)
         if not isinstance(self.phase_with_pose, bool):
             raise RigConfigError(f"RigConfig.phase_with_pose: expected a bool, got {self.phase_with_pose!r}")

@@ -325,3 +325,77 @@ def test_missing_object_is_a_clear_error(tmp_path):
     with pytest.raises(RecordError, match="knife"):
         record(tmp_path / "k.mcap", rig=rig)
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------ the kinematic generator's rig --
+
+def bare_trace(labels=("approach", "wipe", "leave")) -> SimTrace:
+    """make_trace's motion without joints, passes, vegetable or metrics, with other phase labels."""
+    full = make_trace()
+    return SimTrace(t=full.t, ee_pos=full.ee_pos, ee_quat=full.ee_quat, ee_force=full.ee_force,
+                    ee_torque=full.ee_torque, objects=full.objects, phase=full.phase, phase_labels=labels,
+                    scenario={"task": "t"}, rate_hz=full.rate_hz)
+
+
+def test_default_rig_dict_has_no_kinematic_only_fields():
+    # the /lfd/recording message of MuJoCo recordings must read as before those fields existed
+    d = RigConfig().to_dict()
+    assert "object_frames" not in d and "phase_with_pose" not in d
+    assert RigConfig(object_frames={"bowl": "bowl"}, phase_with_pose=True).to_dict()["object_frames"] == {"bowl": "bowl"}
+
+
+def test_a_rig_without_joints_force_sensor_or_recording_topic(tmp_path):
+    rig = RigConfig(joint_topic=None, wrench_topic=None, recording_topic=None)
+    path = record(tmp_path / "bare.mcap", trace=bare_trace(), rig=rig)
+    topics = {m[0] for m in read_messages(path)}
+    assert topics == {"/lwr/ee_pose", "/optitrack/grater", "/optitrack/bowl", "/lfd/phase", "/lfd/scenario"}
+    gt = read_ground_truth(path)
+    assert [s[0] for s in gt.segments()] == ["approach", "wipe", "leave"]
+    assert gt.recording is None and gt.metrics is None and gt.vegetable is None and gt.passes == ()
+    cfg = load_config(PIPELINE).ingest
+    demo = ingest_file(path, dataclasses.replace(cfg, ee=dataclasses.replace(cfg.ee, force=False, torque=False)))
+    assert demo.ee_force is None and demo.object_names == ("grater", "bowl")
+
+
+def test_joint_states_the_trace_lacks_are_a_clear_error(tmp_path):
+    with pytest.raises(RecordError, match="joint_topic"):
+        record(tmp_path / "j.mcap", trace=bare_trace())
+    with pytest.raises(RecordError, match="phase labels"):
+        record(tmp_path / "p.mcap", trace=bare_trace(("one", "two")), rig=RigConfig(joint_topic=None))
+
+
+def test_objects_as_tf_messages_sharing_a_topic(tmp_path):
+    rig = RigConfig(joint_topic=None, object_topics={"grater": "/tf", "bowl": "/tf"},
+                    object_frames={"grater": "grater_link", "bowl": "bowl_link"})
+    path = record(tmp_path / "tf.mcap", trace=bare_trace(), rig=rig)
+    children = {msg.transforms[0].child_frame_id for _t, msg in read_decoded(path, "/tf")}
+    assert children == {"grater_link", "bowl_link"}
+    text = PIPELINE.read_text().split("[ingest.objects.grater]")[0] + (
+        '[ingest.objects.grater]\ntopic = "/tf"\nchild_frame = "grater_link"\n'
+        '[ingest.objects.bowl]\ntopic = "/tf"\nchild_frame = "bowl_link"\n')
+    (tmp_path / "p.toml").write_text(text)
+    demo = ingest_file(path, load_config(tmp_path / "p.toml").ingest)
+    assert demo.meta["streams"]["bowl"]["msg_type"] == "tf2_msgs/msg/TFMessage"
+    assert np.abs(demo.objects["grater"].pos - [0.55, -0.10, 0.12]).max() < 2e-3
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"object_frames": {"knife": "knife"}}, "not in object_topics"),
+    ({"object_topics": {"grater": "/tf", "bowl": "/tf"}, "object_frames": {"grater": "g", "bowl": "g"}},
+     "child frame 'g'"),
+    ({"object_topics": {"grater": "/tf", "bowl": "/tf"}, "object_frames": {"grater": "g"}}, "already used"),
+])
+def test_tf_objects_are_validated(kwargs, match):
+    with pytest.raises(RigConfigError, match=match):
+        RigConfig(**kwargs)
+
+
+def test_phase_labels_tagged_on_the_pose_messages(tmp_path):
+    rig = RigConfig(joint_topic=None, phase_with_pose=True)
+    path = record(tmp_path / "pp.mcap", trace=bare_trace(), rig=rig)
+    poses = read_decoded(path, "/lwr/ee_pose")
+    phases = read_decoded(path, "/lfd/phase")
+    assert [t for t, _m in phases] == [t for t, _m in poses]  # logged with each pose, so 1-4 ms late
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _t, m in poses])
+    assert np.all((np.array([t for t, _m in poses]) - stamps >= 1_000_000))
+    assert phases[0][1].data == "approach" and phases[-1][1].data == "leave"
