@@ -315,8 +315,8 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
     """Draw one demonstration of ``task`` (tempo, force, tremor, pass count, layout).
 
     Returns its ground truth at 1 kHz: EE pose and the wrench on the tool (base frame; no torque),
-    static objects (``objects[name]`` are broadcast (n, 3) and (n, 4) views; ``[0]`` / ``[1]`` of
-    row 0 is the placed pose), the phase as an index into the task's labels, and the drawn
+    static objects (``objects[name]`` is (position (n, 3), quaternion (n, 4)): read-only broadcast
+    views of the placed pose), the phase as an index into the task's labels, and the drawn
     parameters as ``scenario``; no joints, passes, vegetable or metrics.
     """
     start = _NOMINAL_START + rng.normal(0, 0.05, 3)
