@@ -159,6 +159,8 @@ def test_runner_desired_position_leads_a_held_arm_by_at_most_the_cap(spec_doc):
     held = Observation(ee_pos=np.array([-0.15, 0.08, 0.12]), ee_quat=np.array([0.0, 1.0, 0.0, 0.0]),
                        objects={"grater": identity, "bowl": identity})
     leads = [np.linalg.norm(runner.command(held).pos - held.ee_pos) for _ in range(300)]
-    assert leads[0] < 0.01                     # starts at the measured position
+    # starts at the measured position: the first set-point is one DS step (capped) from it
+    first_step = np.linalg.norm(spec.states[0].legs[0].motion.position.to_model().predict(held.ee_pos)) * 0.01
+    assert leads[0] == pytest.approx(min(first_step, 0.03), rel=1e-9, abs=1e-12)
     assert max(leads) <= 0.03 + 1e-9 and leads[-1] > 0.029  # runs ahead, up to the cap
     assert runner.state == 0                   # a held arm does not reach the attractor
