@@ -50,6 +50,8 @@ class Command:
     ----------
     frame : ndarray, shape (3, 3)
         Task frame: columns are the state frame's axes in base.
+    origin : ndarray, shape (3,)
+        The state frame's origin in base, m (with ``frame``, where the state's frame is now).
     pos, vel : ndarray, shape (3,)
         Desired position (m) and velocity (m/s).
     quat : ndarray, shape (4,)
@@ -66,6 +68,7 @@ class Command:
     """
 
     frame: np.ndarray
+    origin: np.ndarray
     pos: np.ndarray
     vel: np.ndarray
     quat: np.ndarray
@@ -206,7 +209,7 @@ class SkillRunner:
         factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
         # along a force axis the DS's velocity is no reference: damping towards it would fight the force
         vel_task = np.where(force_axes, 0.0, xd_dot)
-        cmd = Command(frame=R_f.as_matrix(), pos=p_f + R_f.apply(xd), vel=R_f.apply(vel_task),
+        cmd = Command(frame=R_f.as_matrix(), origin=p_f.copy(), pos=p_f + R_f.apply(xd), vel=R_f.apply(vel_task),
                       quat=rotation_to_wxyz(q_next), stiffness=np.asarray(st.stiffness.base) * factor,
                       stiffness_factor=factor, force=force, force_axes=force_axes,
                       state=self.state, leg=self.leg, cycle=self.cycle)

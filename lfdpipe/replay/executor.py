@@ -13,8 +13,9 @@ Contact on force axes (instead of the lab's hand-coded search state): on a force
 current leg, while the force the tool applies along that axis is below ``contact_force_n`` in
 the desired direction, the axis has no stiffness and is driven at ``approach_speed`` along the
 desired force's direction through the damping term, and the leg's motion on the other axes
-waits where the leg began (a force-controlled leg is a motion *in contact*: sliding before the
-tool touches would skip the start of the stroke); once the force exceeds the threshold the
+waits where the demonstrations began the leg (the previous leg's attractor in the same frame,
+else where the end effector is: a force-controlled leg is a motion *in contact*, and sliding
+before the tool touches would skip the start of the stroke); once the force exceeds the threshold the
 axis switches to the spec's force (feed-forward + PI) and the leg's motion starts from the
 measured pose. Contact is forgotten when the force
 falls below half the threshold for ``contact_loss_s``, and at every leg change. The vegetable's
@@ -181,6 +182,28 @@ class SpecExecutor:
         if self.log.states and self.log.states[-1].t_exit is None:
             self.log.states[-1].t_exit, self.log.states[-1].exit = world.time, "stopped"
 
+    def _leg_start(self, rc, ee_pos: np.ndarray) -> np.ndarray:
+        """Where a leg waits for its touch, in the state's frame (m).
+
+        The demonstrations began the leg where the one before it ended: the previous leg's
+        attractor when that leg is in the same frame (the previous leg of the state, the last one
+        of the previous cycle, or the last leg of the state this one came from); otherwise where
+        the end effector is. In the state's frame, so a moved object is followed.
+        """
+        here = rc.frame.T @ (ee_pos - rc.origin)
+        st = self.spec.states[rc.state]
+        if rc.leg > 0 or rc.cycle > 0:
+            prev_state, prev_leg = st, st.legs[rc.leg - 1]
+        else:
+            sources = [t.source for t in self.spec.transitions if t.target == rc.state]
+            if not sources:
+                return here
+            prev_state = self.spec.states[sources[0]]
+            prev_leg = prev_state.legs[-1]
+        if prev_state.frame != st.frame:
+            return here
+        return np.asarray(prev_leg.attractor.position, dtype=float)
+
     # ----------------------------------------------------------------- one step
     def __call__(self, world) -> tuple[np.ndarray, int]:
         self._calls += 1
@@ -212,7 +235,7 @@ class SpecExecutor:
             self._leg_key = key
             self._contact[:] = False
             self._low_since[:] = np.nan
-            self._hold = rc.frame.T @ ee_pos
+            self._hold = self._leg_start(rc, ee_pos)
         touched_before = bool(np.all(self._contact[rc.force_axes]))
         if self.runner.state != state_before:
             st = self.log.states[-1]
@@ -247,8 +270,8 @@ class SpecExecutor:
                 vel_task[i] = direction * p.approach_speed
         cmd = self.cmd
         cmd.frame = rc.frame
-        pos_task = rc.frame.T @ rc.pos
-        ee_task = rc.frame.T @ ee_pos
+        pos_task = rc.frame.T @ (rc.pos - rc.origin)
+        ee_task = rc.frame.T @ (ee_pos - rc.origin)
         waiting = bool(rc.force_axes.any()) and not bool(np.all(self._contact[rc.force_axes]))
         if waiting:  # no slide before the touch: the position axes hold where the leg began
             free = ~rc.force_axes
@@ -257,7 +280,7 @@ class SpecExecutor:
         elif rc.force_axes.any() and not touched_before:
             self.runner.restart_motion()
         pos_task[rc.force_axes] = ee_task[rc.force_axes]  # no spring along a force axis
-        cmd.pos = rc.frame @ pos_task
+        cmd.pos = rc.origin + rc.frame @ pos_task
         cmd.vel = rc.frame @ vel_task
         cmd.quat = rc.quat
         cmd.stiffness_factor = k
