@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from lfdpipe.config import AXES
 from lfdpipe.fsm import spec as S
-from lfdpipe.models.gmr import gmr
+from lfdpipe.models.gmr import GmrEvaluator, gmr
 from lfdpipe.models.seds import SEDS
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
@@ -88,11 +88,24 @@ def _gmr(g: S.Gmm, x: np.ndarray) -> np.ndarray:
                list(range(n_in)), list(range(n_in, D)))[0]
 
 
+def _evaluator(g: S.Gmm) -> GmrEvaluator:
+    """The spec's GMR of ``g`` (inputs, then outputs), precomputed (equal to :func:`_gmr`)."""
+    n_in = len(g.inputs)
+    return GmrEvaluator(g.priors, g.means, g.covariances, list(range(n_in)), list(range(n_in, n_in + len(g.outputs))))
+
+
+def _ds(model: SEDS) -> GmrEvaluator:
+    """A fitted DS's ``predict`` for one query, precomputed."""
+    d = model.n_features_in_
+    return GmrEvaluator.linear(model.priors_, model.means_[:, :d], model.covariances_[:, :d, :d], model.A_, model.b_)
+
+
 @dataclass
 class _Leg:
     spec: S.Leg
-    position: SEDS
-    orientation: SEDS
+    position: GmrEvaluator      # f_x (the position DS)
+    orientation: GmrEvaluator   # f_r (the orientation DS)
+    coupling: GmrEvaluator      # Ψ
     q_star: Rotation
     psi0: np.ndarray
 
@@ -126,10 +139,12 @@ class SkillRunner:
         self.max_lead_rad = float(max_lead_rad)
         self._xd: np.ndarray | None = None
         self._rdes: np.ndarray | None = None
-        self._legs = [[_Leg(leg, leg.motion.position.to_model(), leg.motion.orientation.to_model(),
-                            rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
+        self._legs = [[_Leg(leg, _ds(leg.motion.position.to_model()), _ds(leg.motion.orientation.to_model()),
+                            _evaluator(leg.motion.coupling), rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
                             _gmr(leg.motion.coupling, np.zeros(1)))
                        for leg in st.legs] for st in spec.states]
+        self._stiffness = [_evaluator(st.stiffness.model) for st in spec.states]
+        self._force = [[(fp.axis, _evaluator(fp.model)) for fp in st.force] for st in spec.states]
         self.state, self.leg, self.cycle = 0, 0, 0
         self.time_in_state = self.time_in_leg = 0.0
         self.history: list[tuple[int, str]] = []  # (state, "attractor" | "passes" | "timeout") per exit
@@ -168,13 +183,13 @@ class SkillRunner:
             # demonstrated height by a different contact, the DS would never converge)
             return np.where(force_axes, x_star, p)
 
-        xdot = leg.position.predict(on_position_axes(x))
+        xdot = leg.position(on_position_axes(x))
         # the desired position runs on the DS by itself (so that the impedance spring builds up
         # against friction and contact), from the measured position at the leg's start, and never
         # leads the measured position by more than max_lead_m
         if self._xd is None:
             self._xd = x.copy()
-        xd_dot = leg.position.predict(on_position_axes(self._xd))
+        xd_dot = leg.position(on_position_axes(self._xd))
         xd = self._xd + xd_dot * self.dt
         lead = xd - x
         n = float(np.linalg.norm(lead))
@@ -192,8 +207,8 @@ class SkillRunner:
         if self._rdes is None:
             self._rdes = r.copy()
         gamma_d = float(np.linalg.norm(on_position_axes(xd) - x_star))
-        r_d = _gmr(m.coupling, np.array([m.beta * gamma_d])) - leg.psi0
-        rdes = self._rdes + m.alpha * leg.orientation.predict(self._rdes - r_d) * self.dt
+        r_d = leg.coupling(np.array([m.beta * gamma_d])) - leg.psi0
+        rdes = self._rdes + m.alpha * leg.orientation(self._rdes - r_d) * self.dt
         ahead = Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(rdes)
         if ahead.magnitude() > self.max_lead_rad:
             rdes = (Rotation.from_rotvec(r) * Rotation.from_rotvec(ahead.as_rotvec() * self.max_lead_rad
@@ -202,9 +217,9 @@ class SkillRunner:
         q_next = R_o * leg.q_star * Rotation.from_rotvec(rdes) * twist
 
         force = np.zeros(3)
-        for fp in st.force if leg.spec.force_control else ():
-            force[AXES.index(fp.axis)] = float(_gmr(fp.model, x)[0])
-        lam = _gmr(st.stiffness.model, x)
+        for axis, profile in self._force[self.state] if leg.spec.force_control else ():
+            force[AXES.index(axis)] = float(profile(x)[0])
+        lam = self._stiffness[self.state](x)
         mp = st.stiffness.map
         factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
         # along a force axis the DS's velocity is no reference: damping towards it would fight the force

@@ -284,3 +284,56 @@ def fit_gmm(X: np.ndarray, n_components: int, random_state: int | None = None, *
     means = centre + gm.means_ * scale
     covariances = gm.covariances_ * np.outer(scale, scale)[None, :, :]
     return sort_components(gm.weights_, means, covariances, sort_by=sort_by)
+
+
+class GmrEvaluator:
+    """:func:`gmr` (the conditional mean) with everything that does not depend on ``x`` computed once.
+
+    For a runtime that evaluates the same mixture thousands of times a second: the Cholesky
+    factors and log-determinants of the input marginals and the per-component regressions are
+    kept, so a query costs two small batched products. Equal to :func:`gmr` to float rounding
+    (``tests/models/test_gmr.py``).
+
+    Parameters
+    ----------
+    priors : ndarray, shape (K,)
+    means : ndarray, shape (K, D)
+    covariances : ndarray, shape (K, D, D)
+    in_idx, out_idx : sequence of int
+    """
+
+    def __init__(self, priors, means, covariances, in_idx, out_idx):
+        means = np.asarray(means, dtype=float)
+        covariances = np.asarray(covariances, dtype=float)
+        D = means.shape[1]
+        i, o = _as_index(in_idx, D, "in_idx"), _as_index(out_idx, D, "out_idx")
+        A, b, _ = conditional_components(means, covariances, i, o)
+        self._set(priors, means[:, i], covariances[:, i[:, None], i[None, :]], A, b)
+
+    @classmethod
+    def linear(cls, priors, means_in, covariances_in, A, b) -> "GmrEvaluator":
+        """``Σ_k h_k(x) (A_k x + b_k)`` with ``h`` from the input marginal (a SEDS/CDS dynamical system)."""
+        self = cls.__new__(cls)
+        self._set(priors, np.asarray(means_in, dtype=float), np.asarray(covariances_in, dtype=float),
+                  np.asarray(A, dtype=float), np.asarray(b, dtype=float))
+        return self
+
+    def _set(self, priors, mu, cov_in, A, b) -> None:
+        self.n_inputs = mu.shape[1]
+        self.A, self.b, self._mu = A, b, mu
+        chol = np.linalg.cholesky(cov_in)
+        self._inv_chol = np.linalg.inv(chol)                                   # (K, I, I)
+        with np.errstate(divide="ignore"):
+            self._log_weight = (np.log(np.asarray(priors, dtype=float))
+                                - np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+                                - 0.5 * self.n_inputs * _LOG_2PI)               # (K,)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """E[y | x] for one query ``x`` of shape (I,), shape (O,)."""
+        x = np.asarray(x, dtype=float)
+        z = np.einsum("kij,kj->ki", self._inv_chol, x[None, :] - self._mu)     # (K, I)
+        a = self._log_weight - 0.5 * np.einsum("ki,ki->k", z, z)
+        m = a.max()
+        h = np.exp(a - (m if np.isfinite(m) else 0.0))
+        h /= h.sum()
+        return np.einsum("k,ko->o", h, np.einsum("koi,i->ko", self.A, x) + self.b)

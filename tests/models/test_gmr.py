@@ -178,3 +178,28 @@ def test_correlation_eigenvalue_is_scale_free():
     np.testing.assert_allclose(min_correlation_eigenvalue(S @ C @ S), 0.5, rtol=1e-12)
     assert min_correlation_eigenvalue(np.array([[[1.0, 2.0], [2.0, 1.0]]]))[0] < 0
     assert min_correlation_eigenvalue(np.array([[[0.0, 0.0], [0.0, 1.0]]]))[0] == -np.inf
+
+
+def test_the_precomputed_evaluator_equals_gmr_and_the_seds_prediction():
+    from lfdpipe.models.gmr import GmrEvaluator, gmr
+    from lfdpipe.models.seds import SEDS
+
+    rng = np.random.default_rng(3)
+    K, D = 4, 5
+    means = rng.normal(size=(K, D))
+    L = rng.normal(size=(K, D, D)) * 0.3
+    covs = L @ np.swapaxes(L, 1, 2) + 0.2 * np.eye(D)
+    priors = rng.dirichlet(np.ones(K))
+    ev = GmrEvaluator(priors, means, covs, [0, 1, 2], [3, 4])
+    for x in rng.normal(size=(20, 3)) * 2:
+        np.testing.assert_allclose(ev(x), gmr(x, priors, means, covs, [0, 1, 2], [3, 4]), rtol=1e-9, atol=1e-12)
+    far = np.array([40.0, -30.0, 25.0])  # far from every component: still finite, as gmr
+    np.testing.assert_allclose(ev(far), gmr(far, priors, means, covs, [0, 1, 2], [3, 4]), rtol=1e-7, atol=1e-9)
+    t = np.linspace(0, 1, 60)[:, None]
+    x = np.concatenate([np.hstack([np.cos(3 * t + k), np.sin(2 * t + k), 1 - t]) for k in range(3)]) * (1 - t.repeat(3, 0))
+    xdot = np.gradient(x, axis=0) * 60
+    ds = SEDS(n_components=2, random_state=0, max_iter=40).fit(x, xdot)
+    d = ds.n_features_in_
+    fast = GmrEvaluator.linear(ds.priors_, ds.means_[:, :d], ds.covariances_[:, :d, :d], ds.A_, ds.b_)
+    for q in x[::17]:
+        np.testing.assert_allclose(fast(q), ds.predict(q), rtol=1e-9, atol=1e-12)
