@@ -31,49 +31,55 @@ class Stage:
         The CLI words, e.g. ``"evaluate segmentation"``.
     section : str or None
         The pipeline-file section holding its options.
-    modules : tuple of str
-        The modules of the stage's functions and of the I/O it does (the roots of :func:`code_files`).
-    inputs, outputs : callable
-        ``paths -> tuple of Path`` (and :data:`RAW_MARKER` for the recordings); the first output is
-        the one a build tool tracks.
     run : str
         ``"module:function"`` of the stage's entry point, ``function(cfg, ...)``: it reads the
         inputs, writes the outputs with provenance and reports progress; the CLI command only
         parses its options and calls it (:func:`entry_point`).
+    extra_modules : tuple of str
+        Modules the stage's code uses besides its entry point's (the roots of :func:`code_files`
+        are the entry point's module and these: :attr:`modules`).
+    inputs, outputs : callable
+        ``paths -> tuple of Path`` (and :data:`RAW_MARKER` for the recordings); the first output is
+        the one a build tool tracks.
     then : tuple of str
         Extra commands after the stage (``{output}`` is the first output), e.g. the spec check.
     """
 
     command: str
     section: str | None
-    modules: tuple[str, ...]
+    run: str
+    extra_modules: tuple[str, ...]
     inputs: Callable[[PipelinePaths], tuple]
     outputs: Callable[[PipelinePaths], tuple]
-    run: str = ""
     then: tuple[str, ...] = ()
+
+    @property
+    def modules(self) -> tuple[str, ...]:
+        """The roots of the stage's code: its entry point's module, then :attr:`extra_modules`."""
+        return (self.run.partition(":")[0], *self.extra_modules)
 
 
 IO = "lfdpipe.io"
 
 STAGES: tuple[Stage, ...] = (
-    Stage("ingest", "ingest", ("lfdpipe.ingest", IO), lambda p: (RAW_MARKER,),
-          lambda p: (p.demos / "ingest_report.json",), run="lfdpipe.ingest:run_ingest"),
-    Stage("align", "align", ("lfdpipe.align", IO), lambda p: (p.demos / "ingest_report.json",),
-          lambda p: (p.alignment_table, p.aligned), run="lfdpipe.align:run_align"),
-    Stage("frames", "criteria", ("lfdpipe.frames", IO), lambda p: (p.alignment_table,), lambda p: (p.frames_table,),
-          run="lfdpipe.frames:run_frames"),
-    Stage("criteria", "criteria", ("lfdpipe.criteria", IO), lambda p: (p.alignment_table,),
-          lambda p: (p.criteria_table,), run="lfdpipe.criteria:run_criteria"),
-    Stage("segment", "segment", ("lfdpipe.segment", IO), lambda p: (p.criteria_table, p.alignment_table),
-          lambda p: (p.segments,), run="lfdpipe.segment:run_segment"),
-    Stage("evaluate segmentation", "evaluate", ("lfdpipe.evaluate.segmentation", "lfdpipe.evaluate.labels", IO),
-          lambda p: (p.segments, p.demos / "ingest_report.json"), lambda p: (p.reports / "segmentation.md",),
-          run="lfdpipe.evaluate.segmentation:run_evaluate_segmentation"),
-    Stage("figures", None, ("lfdpipe.report.figures", IO), lambda p: (p.segments, p.frames_table, p.criteria_table),
-          lambda p: (p.figures / "decisions.png",), run="lfdpipe.report.figures:run_figures"),
-    Stage("fit", "fit", ("lfdpipe.fit", "lfdpipe.fsm.validate", IO),
+    Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (RAW_MARKER,),
+          lambda p: (p.demos / "ingest_report.json",)),
+    Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos / "ingest_report.json",),
+          lambda p: (p.alignment_table, p.aligned)),
+    Stage("frames", "criteria", "lfdpipe.frames:run_frames", (IO,), lambda p: (p.alignment_table,),
+          lambda p: (p.frames_table,)),
+    Stage("criteria", "criteria", "lfdpipe.criteria:run_criteria", (IO,), lambda p: (p.alignment_table,),
+          lambda p: (p.criteria_table,)),
+    Stage("segment", "segment", "lfdpipe.segment:run_segment", (IO,),
+          lambda p: (p.criteria_table, p.alignment_table), lambda p: (p.segments,)),
+    Stage("evaluate segmentation", "evaluate", "lfdpipe.evaluate.segmentation:run_evaluate_segmentation",
+          ("lfdpipe.evaluate.labels", IO), lambda p: (p.segments, p.demos / "ingest_report.json"),
+          lambda p: (p.reports / "segmentation.md",)),
+    Stage("figures", None, "lfdpipe.report.figures:run_figures", (IO,),
+          lambda p: (p.segments, p.frames_table, p.criteria_table), lambda p: (p.figures / "decisions.png",)),
+    Stage("fit", "fit", "lfdpipe.fit:run_fit", ("lfdpipe.fsm.validate", IO),
           lambda p: (p.segments, p.criteria_table, p.alignment_table), lambda p: (p.fsm,),
-          run="lfdpipe.fit:run_fit", then=("fsm validate {output}",)),
+          then=("fsm validate {output}",)),
 )
 
 

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from lfdpipe.config import AXES
 from lfdpipe.fsm import spec as S
-from lfdpipe.models.gmr import GmrEvaluator, gmr
+from lfdpipe.models.gmr import GmrEvaluator
 from lfdpipe.models.seds import SEDS
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
@@ -81,15 +81,8 @@ class Command:
     cycle: int
 
 
-def _gmr(g: S.Gmm, x: np.ndarray) -> np.ndarray:
-    n_in = len(g.inputs)
-    D = n_in + len(g.outputs)
-    return gmr(np.atleast_2d(x), np.asarray(g.priors), np.asarray(g.means), np.asarray(g.covariances),
-               list(range(n_in)), list(range(n_in, D)))[0]
-
-
 def _evaluator(g: S.Gmm) -> GmrEvaluator:
-    """The spec's GMR of ``g`` (inputs, then outputs), precomputed (equal to :func:`_gmr`)."""
+    """The spec's GMR of ``g`` (inputs, then outputs), precomputed (equal to ``models.gmr.gmr``)."""
     n_in = len(g.inputs)
     return GmrEvaluator(g.priors, g.means, g.covariances, list(range(n_in)), list(range(n_in, n_in + len(g.outputs))))
 
@@ -108,6 +101,12 @@ class _Leg:
     coupling: GmrEvaluator      # Ψ
     q_star: Rotation
     psi0: np.ndarray
+
+
+def _leg_models(leg: S.Leg) -> _Leg:
+    coupling = _evaluator(leg.motion.coupling)
+    return _Leg(leg, _ds(leg.motion.position.to_model()), _ds(leg.motion.orientation.to_model()), coupling,
+                rotation_from_wxyz(np.asarray(leg.attractor.quaternion)), coupling(np.zeros(1)))
 
 
 class SkillRunner:
@@ -139,10 +138,7 @@ class SkillRunner:
         self.max_lead_rad = float(max_lead_rad)
         self._xd: np.ndarray | None = None
         self._rdes: np.ndarray | None = None
-        self._legs = [[_Leg(leg, _ds(leg.motion.position.to_model()), _ds(leg.motion.orientation.to_model()),
-                            _evaluator(leg.motion.coupling), rotation_from_wxyz(np.asarray(leg.attractor.quaternion)),
-                            _gmr(leg.motion.coupling, np.zeros(1)))
-                       for leg in st.legs] for st in spec.states]
+        self._legs = [[_leg_models(leg) for leg in st.legs] for st in spec.states]
         self._stiffness = [_evaluator(st.stiffness.model) for st in spec.states]
         self._force = [[(fp.axis, _evaluator(fp.model)) for fp in st.force] for st in spec.states]
         self.state, self.leg, self.cycle = 0, 0, 0

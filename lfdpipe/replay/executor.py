@@ -169,15 +169,19 @@ class SpecExecutor:
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[sid])
         return data.site_xpos[sid].copy(), self._quat.copy()
 
-    def observe(self, world) -> tuple[Observation, np.ndarray]:
-        """The observation (EE and object poses) and the applied force (base, N, with sensor noise)."""
+    def observe(self, world) -> Observation:
+        """The EE pose and the live pose of every object frame the spec names (base frame)."""
         d = world.data
         ee_pos, ee_quat = self._pose(d, self._ee)
         objects = {name: self._pose(d, sid) for name, sid in self._sites.items()}
-        applied = -(world.contacts.force_on_tool + self.rng.normal(0.0, self.params.ft_noise_n, 3))
-        return Observation(ee_pos=ee_pos, ee_quat=ee_quat, objects=objects), applied
+        return Observation(ee_pos=ee_pos, ee_quat=ee_quat, objects=objects)
 
-    def _stop(self, world, reason: str) -> None:
+    def measured_force(self, world) -> np.ndarray:
+        """The force the tool applies to its environment as the F/T sensor reads it (base, N, with noise)."""
+        return -(world.contacts.force_on_tool + self.rng.normal(0.0, self.params.ft_noise_n, 3))
+
+    def stop(self, world, reason: str) -> None:
+        """End the run now: outcome ``stopped`` with ``reason`` (the open state visit ends here)."""
         self.done, self.outcome, self.reason = True, "stopped", reason
         if self.log.states and self.log.states[-1].t_exit is None:
             self.log.states[-1].t_exit, self.log.states[-1].exit = world.time, "stopped"
@@ -221,10 +225,9 @@ class SpecExecutor:
         state_before = self.runner.state
         if not self.log.states or self.log.states[-1].index != state_before:
             self.log.states.append(StateLog(state_before, self.spec.states[state_before].name, world.time))
-        applied = -(world.contacts.force_on_tool + self.rng.normal(0.0, p.ft_noise_n, 3))
+        applied = self.measured_force(world)
         if self._rc is None or self._steps % self.every == 0:  # a runtime tick: the full observation
-            obs, _ = self.observe(world)
-            self._rc = self.runner.command(obs)
+            self._rc = self.runner.command(self.observe(world))
         else:  # between runtime ticks the desired position moves on with the desired velocity
             self._rc.pos[:] = self._rc.pos + self._rc.vel * self.law_dt
         ee_pos = data.site_xpos[self._ee]
@@ -291,14 +294,14 @@ class SpecExecutor:
         measured = float(np.linalg.norm(applied))
         self.log.peak_force_n = max(self.log.peak_force_n, measured)
         if not np.all(np.isfinite(tau)):
-            self._stop(world, "non-finite joint torque")
+            self.stop(world, "non-finite joint torque")
         elif measured > p.force_ceiling_n:
-            self._stop(world, f"force ceiling: {measured:.1f} N > {p.force_ceiling_n:g} N")
+            self.stop(world, f"force ceiling: {measured:.1f} N > {p.force_ceiling_n:g} N")
         elif np.any(np.abs(tau) >= np.asarray(TORQUE_LIMITS)):
             if self._saturated_since is None:
                 self._saturated_since = world.time
             elif world.time - self._saturated_since > p.torque_limit_s:
-                self._stop(world, f"joint torque limit for more than {p.torque_limit_s:g} s")
+                self.stop(world, f"joint torque limit for more than {p.torque_limit_s:g} s")
         else:
             self._saturated_since = None
         if self.runner.done and not self.done:

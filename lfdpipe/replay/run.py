@@ -70,9 +70,9 @@ def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams()
         while not executor.done and world.step_count < n_max:
             world.step(executor)
         if not executor.done:
-            executor._stop(world, f"no end within {max_time_s(spec):.0f} s of simulated time")
+            executor.stop(world, f"no end within {max_time_s(spec):.0f} s of simulated time")
     except SimulationError as exc:  # an exploding simulation is a stopped run, never a crash
-        executor._stop(world, f"simulation error: {exc}".split("; scenario")[0])
+        executor.stop(world, f"simulation error: {exc}".split("; scenario")[0])
     wall = time.perf_counter() - wall
     report = run_report(world, "amp", executor.outcome, executor.reason, wall)
     report["states"] = [{"index": s.index, "name": s.name, "entered_s": round(s.t_enter, 3),
@@ -182,13 +182,13 @@ def load_spec(path) -> S.FsmSpec:
     return spec
 
 
-def _replay_one(spec_path: str, setup: Setup, params: ExecutorParams, out_dir: str) -> tuple[str, dict[str, Any]]:
+def _replay_one(spec: S.FsmSpec, spec_path: str, setup: Setup, params: ExecutorParams,
+                out_dir: str) -> tuple[str, dict[str, Any]]:
     """A worker: one setup, its report written atomically; returns (path, report)."""
     from pathlib import Path
 
     from lfdpipe.io import write_json
 
-    spec = load_spec(spec_path)
     report = run_amp(spec, setup.scenario(), params, seed=setup.seed * 100_003 + setup.index)
     report["setup"] = {"seed": setup.seed, "index": setup.index}
     report["spec"] = str(spec_path)
@@ -209,17 +209,18 @@ def run_replay(cfg, setups: list[Setup], spec_path=None, params: ExecutorParams 
 
     progress = progress or SILENT
     spec_path = spec_path or cfg.pipeline.fsm
-    load_spec(spec_path)
+    spec = load_spec(spec_path)  # validated once, before any simulation
     out_dir = cfg.pipeline.reports / "replay"
     progress.start("replay", len(setups))
     results: dict[int, tuple[str, dict[str, Any]]] = {}
     if jobs <= 1:
         for k, setup in enumerate(setups):
-            results[k] = _replay_one(str(spec_path), setup, params, str(out_dir))
+            results[k] = _replay_one(spec, str(spec_path), setup, params, str(out_dir))
             progress.advance()
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_replay_one, str(spec_path), s, params, str(out_dir)): k for k, s in enumerate(setups)}
+            futures = {pool.submit(_replay_one, spec, str(spec_path), s, params, str(out_dir)): k
+                       for k, s in enumerate(setups)}
             for fut in futures:
                 results[futures[fut]] = fut.result()
                 progress.advance()
