@@ -243,6 +243,12 @@ class EeConfig(Section):
 
     pose_topic: str | None = key(None, "`geometry_msgs/msg/PoseStamped` (or `TransformStamped`) of the end "
                                        "effector in the base frame; required for MCAP, unused for CSV")
+    tcp_topic: str | None = key(None, "`tf2_msgs/msg/TFMessage` (e.g. `/tf_static`) or `TransformStamped` with the "
+                                       "static transform from the end effector to the mounted tool's centre point; "
+                                       "MCAP only, optional. The fit records its mean in the spec (`tcp`) so the "
+                                       "executor can run the skill with a tool of another length")
+    tcp_frame: str | None = key(None, "the tool centre point's `child_frame_id` on `tcp_topic` (required for a "
+                                       "`TFMessage` topic)")
     wrench_topic: str | None = key(None, "`geometry_msgs/msg/WrenchStamped`; required for MCAP unless "
                                          "`force = false` (then it is not read), unused for CSV")
     wrench_frame: str = key("base", "how the recorded wrench is expressed: `\"base\"` keeps it as recorded; "

@@ -301,6 +301,29 @@ def _stiffness_samples(crit: Criteria, aligned_views: list[dict], frame: str, a:
     return X, np.tile(lam.T, (len(aligned_views), 1))
 
 
+def tool_centre_point(demos: DemoSet) -> S.ToolCentrePoint | None:
+    """The demonstrations' tool centre point (``meta["tcp"]``, ingest's ``[ingest.ee] tcp_topic``): mean and
+    SD per axis of its offset, m, end-effector frame; None when no demonstration recorded one.
+
+    Raises
+    ------
+    InputError
+        Some demonstrations recorded a tool centre point and others did not (a mixed set cannot say which
+        tool its poses belong to).
+    """
+    offsets = {d.demo_id: (d.meta.get("tcp") or {}).get("offset_m") for d in demos}
+    missing = sorted(k for k, v in offsets.items() if v is None)
+    if len(missing) == len(offsets):
+        return None
+    if missing:
+        raise InputError(demos.source, f"demo {missing[0]}: no tool centre point (meta.tcp), while"
+                                       f" {len(offsets) - len(missing)} other demonstrations have one;"
+                                       f" record [ingest.ee] tcp_topic in every recording or in none")
+    values = np.array(list(offsets.values()), dtype=float)
+    return S.ToolCentrePoint(offset_m=[round(float(v), 6) for v in values.mean(axis=0)],
+                             sd_m=[round(float(v), 6) for v in values.std(axis=0)], n_demos=len(values))
+
+
 def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Criteria,
               options: FitConfig = FitConfig(), *, task: str = "task", frame_sources: Mapping[str, str] | None = None,
               provenance: Mapping[str, Any] | None = None,
@@ -441,7 +464,7 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
                    for k in range(len(states))]
     prov = dict(provenance or {})
     spec = S.FsmSpec(schema=S.FSM_SCHEMA, task=task, rate_hz=float(rate), frames=frames, states=states,
-                     transitions=transitions,
+                     transitions=transitions, tcp=tool_centre_point(demos),
                      provenance=S.Provenance(lfdpipe_version=__version__, pipeline=str(prov.get("pipeline", "")),
                                              inputs=dict(prov.get("inputs", {})), seed=options.seed,
                                              options=options.to_dict()))

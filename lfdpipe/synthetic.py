@@ -14,7 +14,9 @@ demonstration: every stream at its own rate with sensor noise, mocap dropouts
 and transport latency (header stamp ≠ log time), with the topics named in the
 pipeline's ``[ingest]`` section (:func:`rig_for`), so ``lfdpipe ingest`` reads
 the files unchanged. The rates and noise levels are :data:`KINEMATIC_RIG`; the
-noise model itself is documented once, in :mod:`lfdpipe.sim.record`.
+noise model itself is documented once, in :mod:`lfdpipe.sim.record`. The end
+effector is its own tool centre point: the trace's ``tcp_offset_m`` is zero (the
+static tool transform ``/tf_static`` says so).
 
 Ground truth, for evaluation only, goes on separate topics that no learning
 stage reads: ``/lfd/phase`` (``std_msgs/msg/String``, one per EE pose message
@@ -378,7 +380,7 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
     frames = {name: (np.broadcast_to(p, (n, 3)), np.broadcast_to(q, (n, 4))) for name, (p, q) in objects.items()}
     return SimTrace(t=t, ee_pos=pos, ee_quat=quat, ee_force=force, ee_torque=np.zeros_like(force),
                     objects=frames, phase=phase_idx, phase_labels=tuple(p.label for p in task.phases),
-                    scenario=params, rate_hz=1.0 / _SIM_DT)
+                    scenario=params, rate_hz=1.0 / _SIM_DT, tcp_offset_m=(0.0, 0.0, 0.0))
 
 
 def rig_for(ingest: IngestConfig, base: RigConfig = KINEMATIC_RIG, source: str | Path | None = None) -> RigConfig:
@@ -401,7 +403,8 @@ def rig_for(ingest: IngestConfig, base: RigConfig = KINEMATIC_RIG, source: str |
                    wrench_topic=ingest.ee.wrench_topic if ingest.ee.force else None,
                    wrench_frame=ingest.ee.wrench_frame,
                    object_topics=tuple((o.name, o.topic) for o in ingest.objects),
-                   object_frames=tuple((o.name, o.child_frame) for o in ingest.objects if o.child_frame is not None))
+                   object_frames=tuple((o.name, o.child_frame) for o in ingest.objects if o.child_frame is not None),
+                   tcp_topic=ingest.ee.tcp_topic or base.tcp_topic, tcp_frame=ingest.ee.tcp_frame or base.tcp_frame)
 
 
 def generate(task: SyntheticTask, ingest: IngestConfig, n: int, seed: int, out_dir: str | Path,

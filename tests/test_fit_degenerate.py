@@ -130,3 +130,31 @@ def test_one_demonstration_is_a_one_line_error(inputs):
     with pytest.raises(InputError, match=r"^work/demos: fitting needs at least 2 demonstrations, got 1$"):
         fit_skill(one, segmentation_from_document(doc), aligned, crit, cfg.fit)
 
+
+
+def _with_tcp(demos: DemoSet, offsets) -> DemoSet:
+    """Each demo's ``meta["tcp"]`` set to the next offset (m, EE frame), or removed for ``None``."""
+    out = []
+    for d, off in zip(demos, offsets):
+        meta = {k: v for k, v in d.meta.items() if k != "tcp"}
+        if off is not None:
+            meta["tcp"] = {"offset_m": list(off), "quat_wxyz": [1.0, 0.0, 0.0, 0.0], "origin": "/tf_static[tcp]"}
+        out.append(dataclasses.replace(d, meta=meta))
+    return DemoSet(tuple(out), source=demos.source)
+
+
+def test_the_spec_records_the_demonstrations_tool_centre_point(inputs):
+    """Mean and SD over the demonstrations (m, EE frame); none recorded → null; a mixed set is refused."""
+    from lfdpipe.fit import tool_centre_point
+
+    demos = inputs[1]
+    n = len(demos)
+    lengths = np.linspace(0.2, 0.3, n)
+    tcp = tool_centre_point(_with_tcp(demos, [(0.0, 0.0, v) for v in lengths]))
+    assert tcp.n_demos == n and tcp.offset_m == pytest.approx([0.0, 0.0, lengths.mean()], abs=1e-6)
+    assert tcp.sd_m == pytest.approx([0.0, 0.0, lengths.std()], abs=1e-6)
+    assert tool_centre_point(_with_tcp(demos, [None] * n)) is None
+    mixed = _with_tcp(demos, [(0.0, 0.0, 0.2)] * (n - 1) + [None])
+    with pytest.raises(InputError, match=rf"demo {list(demos)[-1].demo_id}: no tool centre point \(meta.tcp\), while"
+                                         rf" {n - 1} other demonstrations have one"):
+        tool_centre_point(mixed)

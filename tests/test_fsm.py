@@ -62,7 +62,7 @@ def _not_pd(doc):
     (lambda d: d.pop("task"), r"^\$: 'task' is a required property"),
     (lambda d: d["states"][0].update(frame=3), r"^\$\.states\[0\]\.frame: 3 is not of type 'string'"),
     (lambda d: d["states"][0]["variables"].update(z="effort"), r"\$\.states\[0\]\.variables\.z: 'effort' is not one of"),
-    (lambda d: d.update(schema="lfdpipe.fsm/0"), r"^\$\.schema: 'lfdpipe.fsm/1' was expected"),
+    (lambda d: d.update(schema="lfdpipe.fsm/0"), r"^\$\.schema: 'lfdpipe.fsm/2' was expected"),
     (lambda d: d["states"][0].update(frame="table"), r"\$\.states\[0\]\.frame: 'table' is not one of the frames"),
     (_unstable, r"\$\.states\[0\]\.legs\[0\]\.motion\.position: .*A_k \+ A_kᵀ"),
     (_not_pd, r"\$\.states\[1\]\.force\[0\]\.model\.covariances\[0\]: not positive definite"),
@@ -90,8 +90,9 @@ def test_table_of_states_reads_like_table_one(spec_doc):
     assert "| ψ2 | passes | grater | x | x | **F** |" in table
     assert "passes, ≤" in table and "| ψ2 | stroke | z |" in table and "| ψ2 | return | – |" in table
     assert table.count("\n| ψ") == 3 + 4  # 3 states, 4 legs
+    assert "the tool centre point the demonstrations recorded is at (0.000, 0.000, 0.000)" in table
     # every row has the header's number of cells, and each leg's values are its own
-    for block in table.split("\n\n")[2:]:
+    for block in (b for b in table.split("\n\n") if b.startswith("|")):
         rows = [r for r in block.splitlines() if r.startswith("|")]
         assert len({r.count(" | ") for r in rows if not r.startswith("|---")}) == 1, block
     stroke = next(r for r in table.splitlines() if r.startswith("| ψ2 | stroke |"))
@@ -125,7 +126,7 @@ def test_cli_validate_and_show(tmp_path, spec_doc):
     good.write_text(json.dumps(spec_doc))
     result = runner.invoke(app, ["fsm", "validate", str(good)])
     assert result.exit_code == 0, result.output
-    assert result.stdout == f"{good}: valid lfdpipe.fsm/1 spec, 3 states\n" and result.stderr == ""
+    assert result.stdout == f"{good}: valid lfdpipe.fsm/2 spec, 3 states\n" and result.stderr == ""
     quiet = runner.invoke(app, ["-q", "fsm", "validate", str(good)])
     assert quiet.exit_code == 0 and quiet.stdout == "" and quiet.stderr == ""
     result = runner.invoke(app, ["fsm", "show", str(good), "--out", str(tmp_path / "fsm.md")])

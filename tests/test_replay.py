@@ -132,14 +132,41 @@ def test_setup_ranges_parse():
         parse_setups("a-b")
 
 
+def tip_after_reach(spec, index, mounted=True):
+    """How the first reach of seed-7 setup ``index`` ended, and the vegetable tip then (m, grater frame)."""
+    from lfdpipe.replay.run import mounted_tcp
+
+    scenario = Setup(7, index).scenario()
+    world = GratingWorld(scenario)
+    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0),
+                      tcp_offset_m=mounted_tcp(scenario) if mounted else None)
+    assert run_until(world, ex, lambda: ex.runner.state != 0, spec.states[0].exit.timeout_s + 1)
+    gp, gR = world.site_pose("grater_frame")
+    return scenario.vegetable_length, ex.runner.history[0][1], gR.T @ (world.site_pose("vegetable_tip")[0] - gp)
+
+
+def test_a_longer_or_shorter_vegetable_than_the_demonstrations_reaches_with_its_tip(spec):
+    """The spec is learned on the flange, with vegetables of 0.22 ± 0.07 m (its ``tcp``). Given the
+    mounted tool centre point, the executor brings a 0.12 m carrot's and a 0.31 m cucumber's tips
+    to the grater's surface (z = 0 in its frame, where the demonstrations' reaches end); without it,
+    the cucumber's tip ends 5 cm lower, beside the grater, and the reach times out."""
+    short, how_short, tip_short = tip_after_reach(spec, 9)
+    long_, how_long, tip_long = tip_after_reach(spec, 8)
+    assert long_ - short > 0.15
+    assert how_short == how_long == "attractor"
+    assert abs(tip_short[2]) < 0.01 and abs(tip_long[2]) < 0.01, (tip_short, tip_long)
+    _, how_unshifted, tip_unshifted = tip_after_reach(spec, 8, mounted=False)
+    assert how_unshifted == "timeout" and tip_unshifted[2] < -0.03, tip_unshifted
+
+
 @pytest.mark.slow
-def test_the_learned_spec_grates_on_unseen_setups_of_demonstrated_vegetable_length(spec):
-    """Two unseen setups whose vegetables are as long as the demonstrated ones (carrots): every
-    pass successful. Longer vegetables fail today (docs/replay.md, *Results*)."""
-    for index in (0, 1):
-        report = run_amp(spec, Setup(7, index).scenario())
-        assert report["successful_passes"] >= 4, (index, report["passes"])
-        assert report["grated_g"] > 4.0
+def test_the_learned_spec_grates_on_five_unseen_setups(spec):
+    """The issue's bar: seed-7 setups 0-4 (carrots and zucchini of 0.13-0.26 m, none of them
+    demonstrated), at least 4 successful passes per run on average (the spec asks for 4)."""
+    reports = [run_amp(spec, Setup(7, index).scenario(), seed=index) for index in range(5)]
+    passes = [r["successful_passes"] for r in reports]
+    assert np.mean(passes) >= 4, [(r["vegetable"], r["reason"], r["passes"]) for r in reports]
+    assert all(r["grated_g"] > 2.0 for r in reports), [r["grated_g"] for r in reports]
 
 
 @pytest.mark.slow

@@ -71,7 +71,8 @@ def test_ground_truth_topics_are_separate_from_the_ingested_ones(grating):
 
     with open(paths[0], "rb") as fh:
         topics = {c.topic for c in make_reader(fh).get_summary().channels.values()}
-    ingested = {cfg.ingest.ee.pose_topic, cfg.ingest.ee.wrench_topic, *(o.topic for o in cfg.ingest.objects)}
+    ingested = {cfg.ingest.ee.pose_topic, cfg.ingest.ee.wrench_topic, *(o.topic for o in cfg.ingest.objects),
+                "/tf_static"}  # the tool's static transform: rig calibration, read when [ingest.ee] tcp_topic names it
     assert topics - ingested == {PHASE_TOPIC, SCENARIO_TOPIC}
 
 

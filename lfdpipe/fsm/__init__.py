@@ -1,4 +1,4 @@
-"""The finite-state-machine spec of a learned skill (``fsm.json``, schema ``lfdpipe.fsm/1``).
+"""The finite-state-machine spec of a learned skill (``fsm.json``, schema ``lfdpipe.fsm/2``).
 
 * :mod:`lfdpipe.fsm.spec` — the spec as dataclasses, to and from plain JSON;
 * :mod:`lfdpipe.fsm.schema` — the JSON Schema, generated from the dataclasses and shipped as

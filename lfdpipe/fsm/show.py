@@ -35,6 +35,9 @@ def states_table(spec: FsmSpec) -> str:
              f"Schema `{spec.schema}`, frames {', '.join(f.name for f in spec.frames)}, "
              f"{spec.rate_hz:g} Hz; written by lfdpipe {spec.provenance.lfdpipe_version} from "
              f"`{spec.provenance.pipeline}` (seed {spec.provenance.seed}).", "",
+             (f"Poses of the end effector; the tool centre point the demonstrations recorded is at "
+              f"{_fmt(spec.tcp.offset_m)} ± {_fmt(spec.tcp.sd_m)} m in its frame ({spec.tcp.n_demos} demonstrations)."
+              if spec.tcp is not None else "Poses of the end effector; the recordings carry no tool centre point."), "",
              "| state | name | frame | x | y | z | λ (x, y, z) | encoding | exit |",
              "|---|---|---|---|---|---|---|---|---|"]
     for st in spec.states:

@@ -30,7 +30,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-FSM_SCHEMA = "lfdpipe.fsm/1"
+FSM_SCHEMA = "lfdpipe.fsm/2"
 
 Axis = Literal["x", "y", "z"]
 # The variables of interest the extraction can choose ([criteria] variables). A runtime controls
@@ -257,15 +257,29 @@ class Provenance:
 
 
 @dataclass(frozen=True)
+class ToolCentrePoint:
+    """The tool the demonstrations held: its centre point in the end-effector frame, from the recordings'
+    static tool transform. An executor whose mounted tool differs runs the skill for the same tool-point
+    poses (docs/replay.md)."""
+
+    offset_m: list[float] = doc("Mean tool-centre-point offset over the demonstrations, shape (3,), m, end-effector frame.",
+                                minItems=3, maxItems=3)
+    sd_m: list[float] = doc("Its standard deviation over the demonstrations per axis, shape (3,), m.", minItems=3, maxItems=3)
+    n_demos: int = doc("Demonstrations it was recorded in (all of them).", minimum=1)
+
+
+@dataclass(frozen=True)
 class FsmSpec:
     """A learned skill: frames, states in order, transitions."""
 
-    schema: Literal["lfdpipe.fsm/1"] = doc("Spec version.")
+    schema: Literal["lfdpipe.fsm/2"] = doc("Spec version (2: ``tcp`` added).")
     task: str = doc("Task name.")
     rate_hz: float = doc("Sample rate of the demonstrations and of the models' fit, Hz.", exclusiveMinimum=0)
     frames: list[Frame] = doc("Reference frames: base first, then the objects.", minItems=1)
     states: list[State] = doc("States in execution order.", minItems=1)
     transitions: list[Transition] = doc("One per state.")
+    tcp: ToolCentrePoint | None = doc("The tool centre point the demonstrations recorded (poses are the end "
+                                      "effector's), or null when the recordings carry none.")
     provenance: Provenance = doc("What produced the spec.")
 
     def to_dict(self) -> dict[str, Any]:

@@ -92,6 +92,11 @@ def semantic_problems(spec: S.FsmSpec) -> list[str]:
         out.append("$.frames: frame names repeat")
     if names and names[0] != "base":
         out.append(f"$.frames[0].name: expected 'base' first, got {names[0]!r}")
+    if spec.tcp is not None:
+        if not np.all(np.isfinite(spec.tcp.offset_m)) or not np.all(np.isfinite(spec.tcp.sd_m)):
+            out.append("$.tcp: expected finite offset_m and sd_m")
+        elif min(spec.tcp.sd_m) < 0:
+            out.append("$.tcp.sd_m: expected standard deviations >= 0")
     for k, st in enumerate(spec.states):
         p = f"$.states[{k}]"
         if st.index != k:

@@ -22,6 +22,7 @@ from lfdpipe.rotations import xyzw_to_wxyz
 OBJECT_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED, TF_MESSAGE)
 EE_POSE_TYPES = (POSE_STAMPED, TRANSFORM_STAMPED)
 WRENCH_TYPES = (WRENCH_STAMPED,)
+TCP_TYPES = (TRANSFORM_STAMPED, TF_MESSAGE)
 
 
 def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: str,
@@ -33,9 +34,10 @@ def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: s
     if data.encoding not in ("cdr", "json"):
         raise InputError(path, f"topic {data.topic!r} has message encoding {data.encoding!r},"
                                f" expected 'cdr' (ROS 2) or 'json'")
+    frame_key = "ingest.ee.tcp_frame" if role_key == "ingest.ee.tcp_topic" else f"{role_key.rsplit('.', 1)[0]}.child_frame"
     if data.schema_name == TF_MESSAGE and child_frame is None:
         raise InputError(path, f"topic {data.topic!r} carries tf2_msgs/msg/TFMessage: set"
-                               f" {role_key.rsplit('.', 1)[0]}.child_frame to pick the transforms")
+                               f" {frame_key} to pick the transforms")
     batch = decode_topic(path, data, child_frame)
 
     keep = None
@@ -45,7 +47,7 @@ def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: s
         elif len(batch.child_frame_ids) > 1:
             raise InputError(path, f"topic {data.topic!r} ({role_key}) carries transforms of several child"
                                    f" frames {list(batch.child_frame_ids)}: set"
-                                   f" {role_key.rsplit('.', 1)[0]}.child_frame to pick one")
+                                   f" {frame_key} to pick one")
     if time_source == "log":
         log_ns = np.asarray(data.log_ns, dtype=np.int64)
         stamps = log_ns[np.asarray(batch.msg_index)] if data.schema_name == TF_MESSAGE else log_ns
@@ -61,6 +63,23 @@ def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: s
         what = f" with child_frame_id {child_frame!r}" if child_frame else ""
         raise InputError(path, f"topic {data.topic!r} ({role_key}) has no messages{what}")
     return stamps, values
+
+
+def _static_tcp(path: Path, cfg: IngestConfig, decoded) -> dict[str, Any]:
+    """The tool centre point of ``ingest.ee.tcp_topic``: one static transform from the end effector.
+
+    Returns ``{"offset_m": [x, y, z], "quat_wxyz": [...], "origin": "<topic>[<child>]"}``, the
+    translation in m in the end-effector frame. Refused when it changes during the recording (a
+    tool that moves on the flange is not a tool centre point).
+    """
+    _stamps, values, _data = decoded
+    spread = float(np.max(np.ptp(values, axis=0)))
+    if spread > 1e-6:
+        raise InputError(path, f"topic {cfg.ee.tcp_topic!r} (ingest.ee.tcp_topic): the tool transform changes"
+                               f" during the recording (by {spread:.3g}), expected a static transform")
+    origin = cfg.ee.tcp_topic if cfg.ee.tcp_frame is None else f"{cfg.ee.tcp_topic}[{cfg.ee.tcp_frame}]"
+    return {"offset_m": [float(v) for v in values[0, :3]], "quat_wxyz": [float(v) for v in values[0, 3:]],
+            "origin": origin}
 
 
 def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecording:
@@ -95,6 +114,8 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
             raise InputError(path,
                              f"ingest.objects.{obj.name}.topic is not set (needed for MCAP recordings)")
         roles.append((obj.name, obj.topic, obj.child_frame, f"ingest.objects.{obj.name}.topic", OBJECT_TYPES))
+    if cfg.ee.tcp_topic is not None:
+        roles.append(("tcp", cfg.ee.tcp_topic, cfg.ee.tcp_frame, "ingest.ee.tcp_topic", TCP_TYPES))
 
     scan = scan_mcap(path, {r[1] for r in roles})
     decoded: dict[str, tuple[np.ndarray, np.ndarray, TopicData]] = {}
@@ -108,6 +129,11 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
             raise InputError(path, f"topic {topic!r} ({key}) {state}{where}; topics present: {present}{hint}")
         stamps, values = _decode(path, data, child, cfg.time_source, key, allowed)
         decoded[role] = (stamps, values, data)
+
+    extra: dict[str, Any] = {}
+    if "tcp" in decoded:
+        extra["tcp"] = _static_tcp(path, cfg, decoded.pop("tcp"))
+        roles = [r for r in roles if r[0] != "tcp"]
 
     pose_stamps = decoded["ee_pose"][0]
     epoch_ns = int(pose_stamps.min())
@@ -124,9 +150,8 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
         stamps, values, data = decoded[role]
         origin = topic if child is None else f"{topic}[{child}]"
         streams[role] = RawStream(role, origin, data.schema_name, (stamps - epoch_ns) / 1e9, values)
-    extra: dict[str, Any] = {"mcap": {"profile": scan.profile, "library": scan.library,
-                                      "complete": scan.complete, "stop_reason": scan.stop_reason,
-                                      "time_source": cfg.time_source}}
+    extra["mcap"] = {"profile": scan.profile, "library": scan.library, "complete": scan.complete,
+                     "stop_reason": scan.stop_reason, "time_source": cfg.time_source}
     encodings = {decoded[r][2].encoding for r in decoded}
     fmt = "mcap/" + ("+".join(sorted(encodings)))
     return RawRecording(path=path, format=fmt, epoch_s=epoch_ns / 1e9, streams=streams,

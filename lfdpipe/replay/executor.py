@@ -119,6 +119,13 @@ class SpecExecutor:
     params : ExecutorParams
     rng : numpy.random.Generator
         The F/T noise.
+    tcp_offset_m : array_like, shape (3,), optional
+        The mounted tool's centre point in the end-effector frame, m (a lab's tool calibration; the
+        grating world: ``(0, 0, TOOL_LENGTH + vegetable length)``). With the spec's ``tcp`` (the
+        demonstrations' mean) the skill runs for the same tool-point poses: the runtime sees the end
+        effector where the demonstrations' tool would put it with its tip where this tool's tip is,
+        and its set-points are moved back by the difference. ``None``, or a spec without ``tcp``:
+        the poses are executed as learned.
 
     Attributes
     ----------
@@ -129,8 +136,14 @@ class SpecExecutor:
     """
 
     def __init__(self, spec: S.FsmSpec, world, params: ExecutorParams = ExecutorParams(),
-                 rng: np.random.Generator | None = None):
+                 rng: np.random.Generator | None = None, tcp_offset_m=None):
         self.spec = spec
+        #: mounted tool centre point minus the demonstrations' mean, m, end-effector frame
+        self.tcp_shift = np.zeros(3)
+        if spec.tcp is not None and tcp_offset_m is not None:
+            self.tcp_shift = np.asarray(tcp_offset_m, dtype=float) - np.asarray(spec.tcp.offset_m, dtype=float)
+        self._shifted = bool(np.any(self.tcp_shift))
+        self._rot = np.empty(9)
         self.params = params
         self.dt = float(world.dt)
         self.law_every = max(1, int(round(1.0 / (params.law_hz * self.dt))))
@@ -169,10 +182,18 @@ class SpecExecutor:
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[sid])
         return data.site_xpos[sid].copy(), self._quat.copy()
 
+    def _ee_position(self, data) -> np.ndarray:
+        """Where the end effector of the demonstrations' tool would be with its tip at this tool's (m, base)."""
+        pos = data.site_xpos[self._ee]
+        if not self._shifted:
+            return pos.copy()
+        return pos + data.site_xmat[self._ee].reshape(3, 3) @ self.tcp_shift
+
     def observe(self, world) -> Observation:
-        """The EE pose and the live pose of every object frame the spec names (base frame)."""
+        """The EE pose (see ``tcp_offset_m``) and the live pose of every object frame the spec names (base frame)."""
         d = world.data
-        ee_pos, ee_quat = self._pose(d, self._ee)
+        _, ee_quat = self._pose(d, self._ee)
+        ee_pos = self._ee_position(d)
         objects = {name: self._pose(d, sid) for name, sid in self._sites.items()}
         return Observation(ee_pos=ee_pos, ee_quat=ee_quat, objects=objects)
 
@@ -230,7 +251,7 @@ class SpecExecutor:
             self._rc = self.runner.command(self.observe(world))
         else:  # between runtime ticks the desired position moves on with the desired velocity
             self._rc.pos[:] = self._rc.pos + self._rc.vel * self.law_dt
-        ee_pos = data.site_xpos[self._ee]
+        ee_pos = self._ee_position(data)
         self._steps += 1
         rc = self._rc
         key = (rc.state, rc.leg, rc.cycle)
@@ -284,6 +305,9 @@ class SpecExecutor:
             self.runner.restart_motion()
         pos_task[rc.force_axes] = ee_task[rc.force_axes]  # no spring along a force axis
         cmd.pos = rc.origin + rc.frame @ pos_task
+        if self._shifted:  # the set-point of this tool's end effector
+            mujoco.mju_quat2Mat(self._rot, rc.quat)
+            cmd.pos = cmd.pos - self._rot.reshape(3, 3) @ self.tcp_shift
         cmd.vel = rc.frame @ vel_task
         cmd.quat = rc.quat
         cmd.stiffness_factor = k

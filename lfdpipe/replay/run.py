@@ -55,15 +55,27 @@ def max_time_s(spec: S.FsmSpec) -> float:
     return float(sum(st.exit.timeout_s for st in spec.states)) + MARGIN_S
 
 
+def mounted_tcp(scenario) -> tuple[float, float, float]:
+    """The tool centre point a lab would calibrate for the scenario's vegetable when it mounts it: its tip,
+    ``TOOL_LENGTH`` + its length along the flange's z axis (m, end-effector frame); what the grating
+    world's rig publishes on ``/tf_static``."""
+    from lfdpipe.sim.scene import TOOL_LENGTH
+
+    return (0.0, 0.0, TOOL_LENGTH + float(scenario.vegetable_length))
+
+
 def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams(), seed: int = 0) -> dict[str, Any]:
     """Run ``spec`` on ``scenario`` with the executor; the report document (see the module docstring).
 
-    ``seed`` seeds the F/T sensor noise.
+    ``seed`` seeds the F/T sensor noise. The executor is given the mounted tool centre point
+    (:func:`mounted_tcp`: the vegetable's length measured when it is mounted, as the paper's Table II
+    records it), never the vegetable's length while it shortens.
     """
     from lfdpipe.sim.world import GratingWorld, SimulationError
 
     world = GratingWorld(scenario)
-    executor = SpecExecutor(spec, world, params, np.random.default_rng(seed))
+    tcp = mounted_tcp(scenario)
+    executor = SpecExecutor(spec, world, params, np.random.default_rng(seed), tcp_offset_m=tcp)
     n_max = int(np.ceil(max_time_s(spec) / world.dt))
     wall = time.perf_counter()
     try:
@@ -82,6 +94,8 @@ def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams()
     report["contacts"] = {"established": executor.log.contacts, "lost": executor.log.contact_losses,
                           "peak_force_n": round(executor.log.peak_force_n, 3)}
     report["executor"] = asdict(params)
+    report["tcp"] = {"mounted_m": list(tcp), "demonstrated_m": None if spec.tcp is None else list(spec.tcp.offset_m),
+                     "shift_m": [round(float(v), 6) for v in executor.tcp_shift]}
     return report
 
 

@@ -68,7 +68,9 @@ def rig_for(ingest: IngestConfig, source: str | Path | None = None):
                                       f" object; set topic and no child_frame")
     return replace(RigConfig(), ee_pose_topic=ingest.ee.pose_topic, wrench_topic=ingest.ee.wrench_topic,
                    object_topics=tuple((n, objects[n].topic) for n in objects),
-                   wrench_frame=ingest.ee.wrench_frame)
+                   wrench_frame=ingest.ee.wrench_frame,
+                   tcp_topic=ingest.ee.tcp_topic or RigConfig.tcp_topic,
+                   tcp_frame=ingest.ee.tcp_frame or RigConfig.tcp_frame)
 
 
 def demo_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:

@@ -27,7 +27,13 @@ topic                         type                                rate
 ``/lwr/joint_states``         ``sensor_msgs/msg/JointState``      100 Hz
 ``/optitrack/grater``         ``geometry_msgs/msg/PoseStamped``   120 Hz
 ``/optitrack/bowl``           ``geometry_msgs/msg/PoseStamped``   120 Hz
+``/tf_static``                ``tf2_msgs/msg/TFMessage``          once
 ============================  ==================================  ==========
+
+``/tf_static`` (``tcp_topic``) holds one transform, from the end-effector frame ``ee`` to the
+mounted tool's centre point ``tcp_frame`` (``tcp``; ``trace.tcp_offset_m``, identity rotation),
+at the recording's start, as a lab's rig publishes its tool calibration: the grating world's
+vegetable tip when it is mounted. A trace without a tool, or ``tcp_topic = None``, gets none.
 
 ``wrench_topic = None`` (a rig without a force sensor) and ``joint_topic = None``
 (a source without joints) leave those streams out. An object listed in
@@ -118,11 +124,12 @@ __all__ = [
     "record_mcap",
 ]
 
-RECORDER_VERSION = 1
+RECORDER_VERSION = 2
 """Version of :func:`record_mcap`'s bytes for given inputs: bumped whenever a change to the recorder
 changes what it writes for the same trace, rig, epoch and generator state (caches of recordings key on it).
 Version 1: the recorder as the MuJoCo world has always used it (the generalisation to the kinematic
-generator's rig left those recordings byte-identical)."""
+generator's rig left those recordings byte-identical). Version 2: the tool's static transform
+(``tcp_topic``) and the two rig fields it adds to ``/lfd/recording``."""
 
 _JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6", "j7")  # = lfdpipe.sim.scene.ARM_JOINTS
 _WRENCH_FRAMES = ("base", "ee")
@@ -201,6 +208,10 @@ class RigConfig:
     joint_names : tuple of str
         ``JointState.name``, one per column of ``trace.joint_pos``.
     ee_pose_topic : str
+    tcp_topic : str or None
+        Static transform ``ee`` → ``tcp_frame`` (``tf2_msgs/msg/TFMessage``, once); ``None``: none.
+    tcp_frame : str
+        Its ``child_frame_id``.
     wrench_topic : str or None
         ``None``: a rig without a force sensor, no wrench stream (and no F/T draws).
     joint_topic : str or None
@@ -248,6 +259,8 @@ class RigConfig:
     frame_id: str = "base"
     joint_names: tuple[str, ...] = _JOINT_NAMES
     ee_pose_topic: str = "/lwr/ee_pose"
+    tcp_topic: str | None = "/tf_static"
+    tcp_frame: str = "tcp"
     wrench_topic: str | None = "/lwr/ee_wrench"
     joint_topic: str | None = "/lwr/joint_states"
     object_topics: tuple[tuple[str, str], ...] = (("grater", "/optitrack/grater"),
@@ -314,7 +327,9 @@ class RigConfig:
         set_(self, "object_frames", child)
         if not isinstance(self.phase_with_pose, bool):
             raise RigConfigError(f"RigConfig.phase_with_pose: expected a bool, got {self.phase_with_pose!r}")
-        optional = ("wrench_topic", "joint_topic", "recording_topic")
+        if not isinstance(self.tcp_frame, str) or not self.tcp_frame or "\0" in self.tcp_frame:
+            raise RigConfigError(f"RigConfig.tcp_frame: expected a frame name, got {self.tcp_frame!r}")
+        optional = ("wrench_topic", "joint_topic", "recording_topic", "tcp_topic")
         topics = [(f.name, getattr(self, f.name)) for f in fields(self) if f.name.endswith("_topic")
                   and not (f.name in optional and getattr(self, f.name) is None)]
         tf_objects = dict(child)
@@ -612,6 +627,9 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
             w.write_string(rig.scenario_topic, start_ns, _dumps(trace.scenario))
             if trace.vegetable is not None:
                 w.write_string(rig.vegetable_topic, start_ns, _dumps(trace.vegetable))
+            if trace.tcp_offset_m is not None and rig.tcp_topic is not None:
+                w.write_tf(rig.tcp_topic, start_ns, [(trace.tcp_offset_m, (0.0, 0.0, 0.0, 1.0), "ee", rig.tcp_frame)],
+                           log_time_ns=start_ns)
             for k in order.tolist():
                 kind, stamps, logs_k, rows = streams[which[k]]
                 i = within[k]

@@ -15,6 +15,7 @@ quaternions ``(w, x, y, z)``; time in seconds from the start of the run.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -124,6 +125,10 @@ class SimTrace:
     scenario : Mapping[str, Any]
         Scenario and teacher parameters (plain JSON), for provenance.
     rate_hz : float
+    tcp_offset_m : tuple of 3 floats, or None
+        The tool centre point of the mounted tool in the ``ee`` frame, m (the grating world: the
+        vegetable's tip when it is mounted, ``(0, 0, TOOL_LENGTH + length)``), as a lab calibrates
+        it; the recorder publishes it as a static transform. ``None``: no tool.
 
     All fields are keyword-only.
     """
@@ -144,9 +149,15 @@ class SimTrace:
     vegetable: Mapping[str, Any] | None = None
     scenario: Mapping[str, Any] = field(default_factory=dict)
     rate_hz: float = 500.0
+    tcp_offset_m: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         n = self.t.shape[0]
+        if self.tcp_offset_m is not None:
+            tool = tuple(float(v) for v in self.tcp_offset_m)
+            if len(tool) != 3 or not all(math.isfinite(v) for v in tool):
+                raise ValueError(f"SimTrace.tcp_offset_m: expected 3 finite numbers (m), got {self.tcp_offset_m!r}")
+            object.__setattr__(self, "tcp_offset_m", tool)
         shapes = {"ee_pos": 3, "ee_quat": 4, "ee_force": 3, "ee_torque": 3}
         for name, width in shapes.items():
             arr = getattr(self, name)

@@ -47,6 +47,7 @@ from lfdpipe.sim.process import (
     read_contacts,
 )
 from lfdpipe.sim.scene import (
+    TOOL_LENGTH,
     TORQUE_LIMITS,
     Scenario,
     build_model,
@@ -258,5 +259,6 @@ class GratingWorld:
                        "mass_g": 1e3 * vegetable_mass(s.vegetable_length, s.vegetable_radius)},
             scenario=info,
             rate_hz=self.trace_hz,
+            tcp_offset_m=(0.0, 0.0, TOOL_LENGTH + s.vegetable_length),
             **arrays,
         )

@@ -26,11 +26,12 @@ def force_signal(t):
 
 
 def write_recording(path: Path, duration=3.0, encoding="cdr", wrench_hz=1000.0, wrench_frame="base",
-                    log_offset_s=0.0, bowl_via="tf", chunk_size=1 << 20, pose_nan=None, skip=()):
+                    log_offset_s=0.0, bowl_via="tf", chunk_size=1 << 20, pose_nan=None, skip=(), tcp=()):
     """Write one demonstration: EE pose 100 Hz, wrench at ``wrench_hz``, grater PoseStamped 120 Hz,
     bowl on /tf (TFMessage with a decoy transform) or as TransformStamped.
 
-    The wrench carries a 2 Hz sinusoid plus a 300 Hz component that must not alias.
+    The wrench carries a 2 Hz sinusoid plus a 300 Hz component that must not alias. ``tcp``: (t, offset)
+    pairs written on ``/tf_static`` as the ``ee`` → ``tcp`` transform (the mounted tool's centre point).
     """
     writer_cls = Ros2McapWriter if encoding == "cdr" else JsonMcapWriter
     msgs = []
@@ -54,6 +55,8 @@ def write_recording(path: Path, duration=3.0, encoding="cdr", wrench_hz=1000.0, 
         msgs.append((ti, "grater", ("/optitrack/grater", [1.0, 2.0, 0.1], [0.0, 0.0, 0.0, 1.0])))
     for ti in np.arange(0, duration + 1e-9, 1 / 50):
         msgs.append((ti, "bowl", None))
+    for ti, offset in tcp:
+        msgs.append((ti, "tcp", offset))
     msgs.sort(key=lambda m: m[0])
     with writer_cls(path, chunk_size=chunk_size) as w:
         for ti, kind, payload in msgs:
@@ -66,6 +69,8 @@ def write_recording(path: Path, duration=3.0, encoding="cdr", wrench_hz=1000.0, 
             elif kind == "wrench":
                 w.write_wrench(payload[0], stamp, payload[1], payload[2],
                                frame_id="ee" if wrench_frame == "ee" else "base", log_time_ns=log)
+            elif kind == "tcp":
+                w.write_tf("/tf_static", stamp, [(payload, [0, 0, 0, 1], "ee", "tcp")], log_time_ns=log)
             elif kind == "grater":
                 w.write_pose(payload[0], stamp, payload[1], payload[2], frame_id="world", log_time_ns=log)
             elif bowl_via == "tf":

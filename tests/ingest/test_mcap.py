@@ -173,3 +173,26 @@ def test_input_file_is_never_modified(tmp_path, mcap_config):
     before = path.read_bytes()
     ingest_file(path, mcap_config.ingest)
     assert path.read_bytes() == before
+
+
+def _with_tcp(cfg):
+    from dataclasses import replace
+    return replace(cfg, ee=replace(cfg.ee, tcp_topic="/tf_static", tcp_frame="tcp"))
+
+
+def test_the_tool_centre_point_is_read_from_its_static_transform(tmp_path, mcap_config):
+    path = write_recording(tmp_path / "rec.mcap", tcp=[(0.0, [0.0, 0.01, 0.2])])
+    assert "tcp" not in ingest_file(path, mcap_config.ingest).meta  # not configured: not read
+    demo = ingest_file(path, _with_tcp(mcap_config.ingest))
+    assert demo.meta["tcp"] == {"offset_m": [0.0, 0.01, 0.2], "quat_wxyz": [1.0, 0.0, 0.0, 0.0],
+                                "origin": "/tf_static[tcp]"}
+
+
+def test_a_tool_transform_that_changes_or_is_missing_is_refused(tmp_path, mcap_config):
+    cfg = _with_tcp(mcap_config.ingest)
+    moving = write_recording(tmp_path / "moving.mcap", tcp=[(0.0, [0.0, 0.0, 0.2]), (1.0, [0.0, 0.0, 0.25])])
+    with pytest.raises(InputError, match=r"moving.mcap: topic '/tf_static' \(ingest.ee.tcp_topic\): the tool"
+                                         r" transform changes during the recording \(by 0.05\), expected a static"):
+        ingest_file(moving, cfg)
+    with pytest.raises(InputError, match=r"rec.mcap: topic '/tf_static' \(ingest.ee.tcp_topic\) not found"):
+        ingest_file(write_recording(tmp_path / "rec.mcap"), cfg)

@@ -70,7 +70,7 @@ def make_trace(duration_s: float = 4.0, rate_hz: float = 500.0, joint_amplitude:
                     phase=phase, passes=passes, metrics=metrics,
                     vegetable={"type": "carrot", "length_m": 0.15, "radius_m": 0.0125, "mass_g": 69.5},
                     scenario={"scene": DEFAULT_SCENE, "teacher": {"force_n": 10.0, "seed": 3}},
-                    rate_hz=rate_hz)
+                    rate_hz=rate_hz, tcp_offset_m=(0.0, 0.0, 0.2))
 
 
 def record(path: Path, seed: int = 1, trace: SimTrace | None = None, **kwargs) -> Path:
@@ -125,6 +125,8 @@ def test_ingests_with_the_pipeline_file_unchanged_and_ee_pose_matches(recorded):
     assert np.abs(demo.ee_pos - _at(trace.t, trace.ee_pos, demo.t)).max() < 2e-4
     truth_q = rotation_to_wxyz(Slerp(trace.t, rotation_from_wxyz(trace.ee_quat))(demo.t))
     assert _angle(demo.ee_quat, truth_q).max() < 1e-3
+    # the mounted tool's centre point, published once on /tf_static, exactly
+    assert demo.meta["tcp"]["offset_m"] == list(trace.tcp_offset_m)
 
 
 def test_wrench_is_truth_plus_bias_plus_documented_noise(recorded):
@@ -196,7 +198,7 @@ def test_clocks_order_types_and_joint_states(recorded):
     topics = {m[0] for m in messages}
     assert topics == {"/lwr/ee_pose", "/lwr/ee_wrench", "/lwr/joint_states", "/optitrack/grater",
                       "/optitrack/bowl", "/lfd/phase", "/lfd/passes", "/lfd/vegetable", "/lfd/metrics",
-                      "/lfd/scenario", "/lfd/recording"}
+                      "/lfd/scenario", "/lfd/recording", "/tf_static"}
     assert messages[-1][0] == "/lfd/metrics"
     poses = read_decoded(path, "/lwr/ee_pose")
     assert len(poses) == int(trace.duration_s * 100) + 1
@@ -346,14 +348,15 @@ def test_default_rig_dict_has_no_kinematic_only_fields():
 
 def test_a_rig_without_joints_force_sensor_or_recording_topic(tmp_path):
     rig = RigConfig(joint_topic=None, wrench_topic=None, recording_topic=None)
-    path = record(tmp_path / "bare.mcap", trace=bare_trace(), rig=rig)
+    path = record(tmp_path / "bare.mcap", trace=bare_trace(), rig=rig)  # no tool: no /tf_static
     topics = {m[0] for m in read_messages(path)}
     assert topics == {"/lwr/ee_pose", "/optitrack/grater", "/optitrack/bowl", "/lfd/phase", "/lfd/scenario"}
     gt = read_ground_truth(path)
     assert [s[0] for s in gt.segments()] == ["approach", "wipe", "leave"]
     assert gt.recording is None and gt.metrics is None and gt.vegetable is None and gt.passes == ()
     cfg = load_config(PIPELINE).ingest
-    demo = ingest_file(path, dataclasses.replace(cfg, ee=dataclasses.replace(cfg.ee, force=False, torque=False)))
+    demo = ingest_file(path, dataclasses.replace(cfg, ee=dataclasses.replace(cfg.ee, force=False, torque=False,
+                                                                             tcp_topic=None, tcp_frame=None)))
     assert demo.ee_force is None and demo.object_names == ("grater", "bowl")
 
 
@@ -370,7 +373,7 @@ def test_objects_as_tf_messages_sharing_a_topic(tmp_path):
     path = record(tmp_path / "tf.mcap", trace=bare_trace(), rig=rig)
     children = {msg.transforms[0].child_frame_id for _t, msg in read_decoded(path, "/tf")}
     assert children == {"grater_link", "bowl_link"}
-    text = PIPELINE.read_text().split("[ingest.objects.grater]")[0] + (
+    text = PIPELINE.read_text().split("[ingest.objects.grater]")[0].replace('tcp_topic = "/tf_static"', "") + (
         '[ingest.objects.grater]\ntopic = "/tf"\nchild_frame = "grater_link"\n'
         '[ingest.objects.bowl]\ntopic = "/tf"\nchild_frame = "bowl_link"\n')
     (tmp_path / "p.toml").write_text(text)
