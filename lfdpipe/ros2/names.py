@@ -10,6 +10,7 @@ TRANSFORM_STAMPED = "geometry_msgs/msg/TransformStamped"
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STRING = "std_msgs/msg/String"
+VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 
 NS_PER_S = 1_000_000_000
 """Nanoseconds per second: stamps and MCAP log times are integer nanoseconds."""
@@ -26,5 +27,6 @@ __all__ = [
     "STRING",
     "TF_MESSAGE",
     "TRANSFORM_STAMPED",
+    "VECTOR3_STAMPED",
     "WRENCH_STAMPED",
 ]

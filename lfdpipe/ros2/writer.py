@@ -59,6 +59,7 @@ from lfdpipe.ros2.names import (
     STRING,
     TF_MESSAGE,
     TRANSFORM_STAMPED,
+    VECTOR3_STAMPED,
     WRENCH_STAMPED,
 )
 
@@ -125,6 +126,10 @@ MSGDEFS: dict[str, str] = {
         _HEADER_DEPS,
     ),
     STRING: "string data\n",
+    VECTOR3_STAMPED: _concatenate(
+        "std_msgs/Header header\nVector3 vector\n",
+        (*_HEADER_DEPS, "geometry_msgs/Vector3"),
+    ),
 }
 """Concatenated ``ros2msg`` definition text of each supported type, by type name.
 
@@ -188,6 +193,7 @@ JSON_SCHEMAS: dict[str, dict] = {
         ),
     ),
     STRING: _schema(STRING, _obj(data={"type": "string"})),
+    VECTOR3_STAMPED: _schema(VECTOR3_STAMPED, _obj(header=_HEADER_SCHEMA, vector=_VEC3_SCHEMA)),
 }
 """JSON Schema of each supported type's JSON encoding, by type name."""
 
@@ -198,6 +204,7 @@ JSON_SCHEMAS: dict[str, dict] = {
 _ENCAPSULATION_LE = CDR_LE_HEADER
 _STAMP = struct.Struct("<iI")
 _U32 = struct.Struct("<I")
+_F3 = struct.Struct("<3d")
 _F6 = struct.Struct("<6d")
 _F7 = struct.Struct("<7d")
 
@@ -266,6 +273,15 @@ def _cdr_wrench(sec: int, nanosec: int, frame: str, v6: Sequence[float]) -> byte
         + _STAMP.pack(sec, nanosec)
         + _strings_block((frame.encode(),))
         + _F6.pack(*v6)
+    )
+
+
+def _cdr_vector3(sec: int, nanosec: int, frame: str, v3: Sequence[float]) -> bytes:
+    return (
+        _ENCAPSULATION_LE
+        + _STAMP.pack(sec, nanosec)
+        + _strings_block((frame.encode(),))
+        + _F3.pack(*v3)
     )
 
 
@@ -360,6 +376,10 @@ def _json_wrench(sec, nanosec, frame, v6) -> bytes:
     )
 
 
+def _json_vector3(sec, nanosec, frame, v3) -> bytes:
+    return _dumps({"header": _json_header(sec, nanosec, frame), "vector": _xyz(v3)})
+
+
 def _json_transform(sec, nanosec, frame, child, v7) -> bytes:
     return _dumps(_json_transform_dict(sec, nanosec, frame, child, v7))
 
@@ -400,6 +420,7 @@ class _Codec:
     tf: Callable[..., bytes]
     joint_state: Callable[..., bytes]
     string: Callable[..., bytes]
+    vector3: Callable[..., bytes]
 
 
 _CDR = _Codec(
@@ -414,6 +435,7 @@ _CDR = _Codec(
     tf=_cdr_tf,
     joint_state=_cdr_joint_state,
     string=_cdr_string,
+    vector3=_cdr_vector3,
 )
 
 _JSON = _Codec(
@@ -430,6 +452,7 @@ _JSON = _Codec(
     tf=_json_tf,
     joint_state=_json_joint_state,
     string=_json_string,
+    vector3=_json_vector3,
 )
 
 _COMPRESSION = {
@@ -586,6 +609,36 @@ class _McapRecordingWriter:
         v6 = self._vector(force, 3, "force") + self._vector(torque, 3, "torque")
         frame = self._frame(frame_id, "frame_id")
         payload = self._codec.wrench(sec, nanosec, frame, v6)
+        self._add(channel, self._log_time(log_time_ns, stamp_ns), payload)
+
+    def write_vector3(
+        self,
+        topic: str,
+        stamp_ns: int,
+        vector,
+        frame_id: str = "base",
+        log_time_ns: int | None = None,
+    ) -> None:
+        """Write one ``geometry_msgs/msg/Vector3Stamped``.
+
+        Parameters
+        ----------
+        topic : str
+            Channel topic; bound to the message type on first use.
+        stamp_ns : int
+            ``header.stamp``, nanoseconds.
+        vector : array_like, shape (3,)
+            ``vector`` (x, y, z) in ``frame_id``, in the topic's unit.
+        frame_id : str
+            ``header.frame_id``.
+        log_time_ns : int, optional
+            MCAP log time, nanoseconds; defaults to ``stamp_ns``.
+        """
+        channel = self._channel(topic, VECTOR3_STAMPED)
+        sec, nanosec = self._split_stamp(stamp_ns, "stamp_ns")
+        v3 = self._vector(vector, 3, "vector")
+        frame = self._frame(frame_id, "frame_id")
+        payload = self._codec.vector3(sec, nanosec, frame, v3)
         self._add(channel, self._log_time(log_time_ns, stamp_ns), payload)
 
     def write_transform(

@@ -34,6 +34,7 @@ def write_everything(w) -> None:
         "/joints", 1_800_000_000, ["j1", "j2", "j3"], [0.1, 0.2, 0.3], [], [1, 2, 3]
     )
     w.write_string("/note", 1_900_000_000, "grate — stroke 1")
+    w.write_vector3("/vec", 1_950_000_000, [0.5, 1.0, 0.0], frame_id="grater")
     stamps = np.arange(5, dtype=np.int64) * 10_000_000 + 2_000_000_000
     w.write_pose_series(
         "/pose_series", stamps, np.arange(15.0).reshape(5, 3), np.tile([0.0, 0, 0, 1], (5, 1))
@@ -101,6 +102,10 @@ def test_ros2_writer_reads_back_with_mcap_ros2():
     ((m, note),) = msgs["/note"]
     assert note.data == "grate — stroke 1" and m.log_time == 1_900_000_000
 
+    ((_, vec),) = msgs["/vec"]
+    assert (vec.vector.x, vec.vector.y, vec.vector.z) == (0.5, 1.0, 0.0)
+    assert vec.header.frame_id == "grater" and vec.header.stamp.nanosec == 950_000_000
+
     series = msgs["/pose_series"]
     assert [m.sequence for m, _ in series] == [0, 1, 2, 3, 4]
     assert [d.pose.position.y for _, d in series] == [1.0, 4.0, 7.0, 10.0, 13.0]
@@ -128,6 +133,7 @@ def test_cdr_payloads_are_byte_identical_to_mcap_ros2_encoder():
             w.write_pose("/pose", 10 + k, [k, 2, 3], [0, 0, 0, 1], frame_id=frame)
             w.write_transform("/tr", 10 + k, [1, k, 3], [0, 1, 0, 0], frame, frame + "_child")
             w.write_joint_state("/js", 10 + k, ["a", frame], [1, 2], [], [3, 4], frame_id=frame)
+            w.write_vector3("/v", 10 + k, [k, -1, 0.5], frame_id=frame)
         w.write_tf(
             "/tf",
             7,
@@ -187,6 +193,8 @@ def test_cdr_payloads_are_byte_identical_to_mcap_ros2_encoder():
     assert ours["/js"] == _payloads_via_mcap_ros2(names.JOINT_STATE, joints)
     assert ours["/tf"] == _payloads_via_mcap_ros2(names.TF_MESSAGE, tfs)
     assert ours["/s"] == _payloads_via_mcap_ros2(names.STRING, [{"data": "hello"}])
+    vectors = [{"header": _header(10 + k, f), "vector": xyz([k, -1, 0.5])} for k, f in enumerate(FRAMES)]
+    assert ours["/v"] == _payloads_via_mcap_ros2(names.VECTOR3_STAMPED, vectors)
 
 
 @pytest.mark.parametrize("writer_cls", [Ros2McapWriter, JsonMcapWriter])
@@ -201,7 +209,7 @@ def test_writing_is_deterministic(tmp_path, writer_cls, compression):
     assert files[0] == files[1]
     reader, raw = read_raw(files[0])
     assert reader.get_summary().statistics.chunk_count > 1
-    assert len(raw) == 16
+    assert len(raw) == 17
     buf = io.BytesIO()
     with writer_cls(buf, compression=compression, chunk_size=512) as w:
         write_everything(w)
@@ -273,6 +281,7 @@ def test_json_writer_channels_schemas_and_messages():
     assert by_topic["/joints"][0]["name"] == ["j1", "j2", "j3"]
     assert by_topic["/joints"][0]["velocity"] == []
     assert by_topic["/note"] == [{"data": "grate — stroke 1"}]
+    assert by_topic["/vec"][0]["vector"] == {"x": 0.5, "y": 1.0, "z": 0.0}
     assert len(by_topic["/pose_series"]) == 5
 
 
