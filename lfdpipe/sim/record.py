@@ -89,7 +89,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -110,6 +110,7 @@ from lfdpipe.sim.trace import PassEvent, RunMetrics, SimTrace
 
 __all__ = [
     "RECORDER_VERSION",
+    "ExtraStream",
     "GroundTruth",
     "RecordError",
     "RigConfig",
@@ -461,8 +462,25 @@ def _check_trace(trace: SimTrace, rig: RigConfig, path: Path) -> None:
         raise RecordError(path, f"trace.phase: indices {bad.tolist()} are not in the phase labels {labels}")
 
 
+@dataclass(frozen=True, eq=False)
+class ExtraStream:
+    """Messages a caller adds to a recording beside the rig's (e.g. the replay executor's topics).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Simulation time of each message, s (the trace's clock): ``header.stamp = epoch_ns +
+        round(t · 1e9)``, and the log time is the stamp (no latency, like the ground truth).
+    write : callable ``(writer, k, stamp_ns) -> None``
+        Writes message ``k`` with a :class:`lfdpipe.ros2.writer.Ros2McapWriter` method.
+    """
+
+    t: np.ndarray
+    write: Callable[[Any, int, int], None]
+
+
 def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generator, *,
-                rig: RigConfig = RigConfig(), epoch_ns: int) -> Path:
+                rig: RigConfig = RigConfig(), epoch_ns: int, extra: Sequence[ExtraStream] = ()) -> Path:
     """Write one demonstration as a ROS 2 MCAP file, the way the lab rig would log it.
 
     Parameters
@@ -478,6 +496,9 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
         Rates, noise, timing, topic names.
     epoch_ns : int
         Absolute time of simulation time 0, ns (``header.stamp`` clock).
+    extra : sequence of ExtraStream
+        More messages, merged into the log-time order (ties: after the rig's streams); they draw
+        nothing from ``rng``, so the rig's streams are the same bytes with or without them.
 
     Returns
     -------
@@ -582,6 +603,9 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     passes = sorted(trace.passes, key=lambda e: (e.t_end, e.index))
     s_pa = np.array([epoch_ns + round(min(max(e.t_end, t0), t1) * NS_PER_S) for e in passes], dtype=np.int64)
     streams.append(("passes", s_pa, s_pa, [_dumps(e.to_dict()) for e in passes]))
+    for j, stream in enumerate(extra):
+        s_x = _stamps(epoch_ns, np.asarray(stream.t, dtype=float))
+        streams.append((f"extra:{j}", s_x, s_x, stream))
 
     # Global log-time order; ties by stream order, then by sample order.
     logs = np.concatenate([s[2] for s in streams])
@@ -630,6 +654,8 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
                     w.write_string(rig.phase_topic, log_ns, rows[i])
                 elif kind == "passes":
                     w.write_string(rig.passes_topic, log_ns, rows[i])
+                elif kind.startswith("extra:"):
+                    rows.write(w, int(i), stamp)
                 else:
                     row, name = rows[i], kind.split(":", 1)[1]
                     if name in child_frames:
