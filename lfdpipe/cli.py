@@ -254,36 +254,63 @@ def replay(
     config: Path = CONFIG_OPTION,
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/fsm.json."),
     mode: str = typer.Option("amp", "--mode", help="amp (the learned spec), pos or imp (a recorded demo replayed)."),
-    setups: str = typer.Option("0", "--setup", help="amp: setup indices of --seed, e.g. 3, 0-4 or 0-2,7."),
-    seed: int = typer.Option(7, "--seed", help="amp: seed of the drawn setups (the default demos use 0: 7 are unseen)."),
+    setups: Optional[str] = typer.Option(None, "--setup",
+                                         help="amp: setup indices of --seed, e.g. 3, 0-4 or 0-2,7. Default: 0."),
+    seed: Optional[int] = typer.Option(None, "--seed",
+                                       help="amp: seed of the drawn setups. Default: 7 (the default demos use 0)."),
+    scenario: Optional[Path] = typer.Option(
+        None, "--scenario", help="amp: a scenario file (TOML; `simulate scenario` writes one) or a folder of them,"
+                                 " instead of --setup/--seed."),
+    record: Optional[Path] = typer.Option(
+        None, "--record", help="amp: also write each run as MCAP (the teacher's topics plus /replay/*): a .mcap"
+                               " file for one run, else a folder (<run>_amp.mcap each)."),
     demo: Optional[list[str]] = typer.Option(None, "--demo", help="pos/imp: demo id(s) to replay, e.g. demo_00."),
     compensate: bool = typer.Option(True, "--compensate/--no-compensate",
                                     help="pos/imp: follow the vegetable's shortening (the paper's replays)."),
-    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="amp: worker processes over setups."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="amp: worker processes over setups or scenario files."),
 ) -> None:
     """Run the learned spec (amp) or a recorded demonstration (pos, imp) on the simulated arm → <reports>/replay/."""
     from lfdpipe.config import load_config
     from lfdpipe.errors import ConfigError
-    from lfdpipe.replay.run import Setup, parse_setups, run_baseline_replay, run_replay
+    from lfdpipe.replay.run import Setup, parse_setups, run_baseline_replay, run_replay, scenario_runs
 
     cfg = load_config(config)
     if mode not in ("amp", "pos", "imp"):
         raise ConfigError(None, f"--mode: expected amp, pos or imp, got {mode!r}")
+    bad: list[LfdpipeError] = []
     if mode != "amp":
+        given = [name for name, value in (("--setup", setups), ("--seed", seed), ("--scenario", scenario),
+                                          ("--record", record)) if value is not None]
+        if given:
+            raise ConfigError(None, f"{', '.join(given)}: amp only (--mode {mode} replays --demo in its own setup)")
         if not demo:
             raise ConfigError(None, f"--mode {mode}: name the demonstration(s) to replay with --demo (e.g. demo_00)")
         with _Bars() as bars:
             results = run_baseline_replay(cfg, list(demo), mode, compensate, progress=bars)
     else:
-        try:
-            indices = parse_setups(setups)
-        except ValueError as exc:
-            raise ConfigError(None, f"--setup: {exc}") from None
-        with _Bars() as bars:
-            results = run_replay(cfg, [Setup(seed, i) for i in indices], spec, jobs=jobs, progress=bars)
+        if scenario is not None:
+            if setups is not None or seed is not None:
+                raise ConfigError(None, "--scenario runs the files' worlds: leave out --setup and --seed")
+            runs, bad = scenario_runs(scenario)
+            for exc in bad:  # a bad file is reported; the folder's other files still run
+                _err(f"Error: {exc}")
+        else:
+            try:
+                indices = parse_setups("0" if setups is None else setups)
+            except ValueError as exc:
+                raise ConfigError(None, f"--setup: {exc}") from None
+            runs = [Setup(7 if seed is None else seed, i) for i in indices]
+        results = []
+        if runs:
+            with _Bars() as bars:
+                results = run_replay(cfg, runs, spec, jobs=jobs, progress=bars, record=record)
     for path, r in results:
         _info(f"{Path(path).stem}: {r['outcome']} ({r['reason']}); {r['successful_passes']} of {r['n_passes']}"
-              f" passes successful, {r['grated_g']:.2f} g grated, {r['duration_s']:.1f} s → {path}")
+              f" passes successful, {r['grated_g']:.2f} g grated, {r['duration_s']:.1f} s → {path}"
+              + (f"; recorded → {r['recording']}" if r.get("recording") else ""))
+    if bad:
+        _err(f"Error: {len(bad)} scenario file(s) not run (above)")
+        raise typer.Exit(1)
 
 
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
@@ -421,6 +448,33 @@ def simulate_render(
             scenario, _params = drawn_setup(seed, setup)
         path = render_scenario(scenario, out)
     _info(f"wrote {path}")
+
+
+@simulate_app.command("scenario")
+@user_errors
+def simulate_scenario(
+    out: Path = typer.Option(..., "--out", "-o", help="A .toml file for one setup, else a folder (<setup>.toml each)."),
+    setups: str = typer.Option("0", "--setup", help="Setup indices of --seed, e.g. 3, 0-4 or 0-2,7."),
+    seed: int = typer.Option(7, "--seed", help="Seed of the drawn setups (replay's default: 7)."),
+) -> None:
+    """Write drawn setups as replay scenario files (templates for `replay --scenario`; the same run as --setup)."""
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.replay.run import Setup, parse_setups
+    from lfdpipe.replay.scenario import write_scenario
+
+    try:
+        indices = parse_setups(setups)
+    except ValueError as exc:
+        raise ConfigError(None, f"--setup: {exc}") from None
+    if out.suffix.lower() == ".toml" and len(indices) != 1:
+        raise ConfigError(None, f"--out {out}: {len(indices)} setups write one file each; give a folder")
+    for i in indices:
+        setup = Setup(seed, i)
+        path = out if out.suffix.lower() == ".toml" else out / f"{setup.name}.toml"
+        write_scenario(path, setup.replay_scenario(),
+                       f"Setup {i} of seed {seed}: demo {i} of `lfdpipe simulate demos --seed {seed}`; run as a\n"
+                       f"scenario it is the same run as `lfdpipe replay --setup {i} --seed {seed}`.")
+        _info(f"wrote {path}")
 
 
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",

@@ -69,6 +69,10 @@ class ExecutorParams:
         Translational damping per axis, N·s/m.
     max_lead_m, max_lead_rad : float
         How far the desired pose may lead the measured one (:class:`SkillRunner`).
+    tracking_loss_s : float
+        While the tracker has lost an object, the executor holds its last seen pose
+        (:class:`lfdpipe.replay.tracking.Tracker`); the run stops when the object of the current
+        state's frame stays lost longer than this, s.
     """
 
     control_hz: float = 100.0
@@ -84,6 +88,7 @@ class ExecutorParams:
     damping: float = 60.0
     max_lead_m: float = 0.05
     max_lead_rad: float = 0.3
+    tracking_loss_s: float = 1.0
 
 
 @dataclass
@@ -119,6 +124,8 @@ class SpecExecutor:
     params : ExecutorParams
     rng : numpy.random.Generator
         The F/T noise.
+    tracker : lfdpipe.replay.tracking.Tracker, optional
+        The object tracker with its dropouts; ``None``: every object is always seen.
 
     Attributes
     ----------
@@ -129,8 +136,9 @@ class SpecExecutor:
     """
 
     def __init__(self, spec: S.FsmSpec, world, params: ExecutorParams = ExecutorParams(),
-                 rng: np.random.Generator | None = None):
+                 rng: np.random.Generator | None = None, tracker=None):
         self.spec = spec
+        self.tracker = tracker
         self.params = params
         self.dt = float(world.dt)
         self.law_every = max(1, int(round(1.0 / (params.law_hz * self.dt))))
@@ -174,7 +182,24 @@ class SpecExecutor:
         d = world.data
         ee_pos, ee_quat = self._pose(d, self._ee)
         objects = {name: self._pose(d, sid) for name, sid in self._sites.items()}
+        if self.tracker is not None:
+            objects = self._tracked(world, objects)
         return Observation(ee_pos=ee_pos, ee_quat=ee_quat, objects=objects)
+
+    def _tracked(self, world, objects):
+        """The poses through the tracker (last seen ones while lost); stops the run when the current
+        state's object stays lost longer than ``tracking_loss_s``."""
+        objects = self.tracker.observe(world.time, objects)
+        frame = self.spec.states[self.runner.state].frame if self.runner.state >= 0 else None
+        limit = self.params.tracking_loss_s
+        if frame in objects and not self.done and self.tracker.lost_for(frame, world.time) > limit:
+            self.stop(world, f"tracking of {frame} lost for more than {limit:g} s")
+        return objects
+
+    @property
+    def runtime_command(self):
+        """The runtime's last :class:`~lfdpipe.fsm.runtime.Command` (``None`` before the first step)."""
+        return self._rc
 
     def measured_force(self, world) -> np.ndarray:
         """The force the tool applies to its environment as the F/T sensor reads it (base, N, with noise)."""

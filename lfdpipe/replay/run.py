@@ -1,4 +1,4 @@
-"""One replay: a spec (``amp``) on a drawn or given scenario of the grating world, and its report.
+"""One replay: a spec (``amp``) on a drawn setup or a scenario file of the grating world, and its report.
 
 The report (``<reports>/replay/<run>.json``, schema ``lfdpipe.replay/1``) holds the run's outcome
 and reason, every state visit (entered, exited by what, duration), every pass as the process
@@ -6,18 +6,25 @@ model judged it (the teacher's definition: :class:`lfdpipe.sim.process.PassDetec
 failure category in the terms of the paper's Fig. 12, the grams grated and the vegetable's length
 before and after. Nothing here reads ground truth while the run goes on: the executor sees only
 sensors (:mod:`lfdpipe.replay.executor`); the process model's record is read after the run.
+
+An ``amp`` run is named for what it runs on: a drawn setup (:class:`Setup`, ``seed007_setup003``)
+or a scenario file (:class:`ScenarioRun`, the file's stem; :mod:`lfdpipe.replay.scenario`); its
+report is ``<reports>/replay/<name>_amp.json`` and, with ``record``, its recording
+``<name>_amp.mcap`` (:mod:`lfdpipe.replay.recording`).
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lfdpipe.fsm import spec as S
 from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
+from lfdpipe.replay.scenario import ReplayScenario, setup_seed
 
 REPLAY_SCHEMA = "lfdpipe.replay/1"
 
@@ -49,26 +56,88 @@ class Setup:
 
         return drawn_setup(self.seed, self.index)[0]
 
+    def replay_scenario(self) -> ReplayScenario:
+        """The drawn world with its F/T noise seed (:func:`~lfdpipe.replay.scenario.setup_seed`), no dropouts."""
+        return ReplayScenario(self.scenario(), setup_seed(self.seed, self.index))
+
+    def provenance(self) -> dict[str, Any]:
+        return {"setup": {"seed": self.seed, "index": self.index}}
+
+
+@dataclass(frozen=True)
+class ScenarioRun:
+    """A replay of a scenario file (``path``, parsed into ``scenario``), named for the file's stem."""
+
+    path: str
+    scenario: ReplayScenario
+
+    @property
+    def name(self) -> str:
+        return Path(self.path).stem
+
+    def replay_scenario(self) -> ReplayScenario:
+        return self.scenario
+
+    def provenance(self) -> dict[str, Any]:
+        return {"scenario_file": self.path}
+
+
+def scenario_runs(path) -> tuple[list[ScenarioRun], list[Exception]]:
+    """The runs of a scenario file, or of every ``*.toml`` of a folder, and the files' errors.
+
+    A single file's error is raised; in a folder every file is read, the good ones become runs
+    and the bad ones' :class:`~lfdpipe.errors.ConfigError` are returned, so one bad file does
+    not lose the others' runs.
+    """
+    from lfdpipe.errors import LfdpipeError
+    from lfdpipe.replay.scenario import load_scenario, scenario_files
+
+    path = Path(path)
+    files = scenario_files(path)
+    if not path.is_dir():
+        return [ScenarioRun(str(files[0]), load_scenario(files[0]))], []
+    runs, errors = [], []
+    for f in files:
+        try:
+            runs.append(ScenarioRun(str(f), load_scenario(f)))
+        except LfdpipeError as exc:
+            errors.append(exc)
+    return runs, errors
+
 
 def max_time_s(spec: S.FsmSpec) -> float:
     """Simulated time after which a run is cut: every state's timeout (passes included) plus a margin."""
     return float(sum(st.exit.timeout_s for st in spec.states)) + MARGIN_S
 
 
-def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams(), seed: int = 0) -> dict[str, Any]:
+def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams(), seed: int = 0,
+            dropouts=(), record=None, rig=None, info: dict | None = None) -> dict[str, Any]:
     """Run ``spec`` on ``scenario`` with the executor; the report document (see the module docstring).
 
-    ``seed`` seeds the F/T sensor noise.
+    ``seed`` seeds the F/T sensor noise. ``dropouts`` (:class:`~lfdpipe.replay.scenario.Dropout`)
+    are the tracker's: the executor holds an object's last seen pose while it is lost, and the
+    report's ``tracking.holds`` lists every hold. ``record``: also write the run as MCAP there
+    (:func:`lfdpipe.replay.recording.record_run`, with the :class:`~lfdpipe.sim.record.RigConfig`
+    ``rig``; ``info`` goes into its ``/lfd/scenario``); the report's ``recording`` names it.
     """
+    from lfdpipe.replay.tracking import Tracker
     from lfdpipe.sim.world import GratingWorld, SimulationError
 
     world = GratingWorld(scenario)
-    executor = SpecExecutor(spec, world, params, np.random.default_rng(seed))
+    tracker = Tracker(dropouts) if dropouts else None
+    executor = SpecExecutor(spec, world, params, np.random.default_rng(seed), tracker=tracker)
+    sampler = None
+    if record is not None:
+        from lfdpipe.replay.recording import ExecutorSampler
+
+        sampler = ExecutorSampler(world, executor)
     n_max = int(np.ceil(max_time_s(spec) / world.dt))
     wall = time.perf_counter()
     try:
         while not executor.done and world.step_count < n_max:
             world.step(executor)
+            if sampler is not None:
+                sampler(world, executor)
         if not executor.done:
             executor.stop(world, f"no end within {max_time_s(spec):.0f} s of simulated time")
     except SimulationError as exc:  # an exploding simulation is a stopped run, never a crash
@@ -81,7 +150,15 @@ def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams()
                         for s in executor.log.states]
     report["contacts"] = {"established": executor.log.contacts, "lost": executor.log.contact_losses,
                           "peak_force_n": round(executor.log.peak_force_n, 3)}
+    report["tracking"] = {"holds": tracker.report(world.time) if tracker else [],
+                          "dropouts": [d.to_dict() for d in dropouts]}
     report["executor"] = asdict(params)
+    if record is not None:
+        from lfdpipe.replay.recording import record_run
+
+        holds = tracker.holds if tracker else ()
+        report["recording"] = str(record_run(record, world, sampler, rig, seed, holds,
+                                             info={"mode": "amp", "ft_noise_seed": seed, **(info or {})}))
     return report
 
 
@@ -182,26 +259,48 @@ def load_spec(path) -> S.FsmSpec:
     return spec
 
 
-def _replay_one(spec: S.FsmSpec, spec_path: str, setup: Setup, params: ExecutorParams,
-                out_dir: str) -> tuple[str, dict[str, Any]]:
-    """A worker: one setup, its report written atomically; returns (path, report)."""
-    from pathlib import Path
-
+def _replay_one(spec: S.FsmSpec, spec_path: str, run: Setup | ScenarioRun, params: ExecutorParams,
+                out_dir: str, record: str | None = None, rig=None) -> tuple[str, dict[str, Any]]:
+    """A worker: one run, its report written atomically; returns (path, report)."""
     from lfdpipe.io import write_json
 
-    report = run_amp(spec, setup.scenario(), params, seed=setup.seed * 100_003 + setup.index)
-    report["setup"] = {"seed": setup.seed, "index": setup.index}
+    world = run.replay_scenario()
+    report = run_amp(spec, world.scenario, params, seed=world.seed, dropouts=world.dropouts, record=record,
+                     rig=rig, info={**run.provenance(), "spec": str(spec_path)})
+    report.update(run.provenance())
+    report["ft_noise_seed"] = world.seed
     report["spec"] = str(spec_path)
-    path = write_json(Path(out_dir) / f"{setup.name}_amp.json", report)
+    path = write_json(Path(out_dir) / f"{run.name}_amp.json", report)
     return str(path), report
 
 
-def run_replay(cfg, setups: list[Setup], spec_path=None, params: ExecutorParams = ExecutorParams(),
-               jobs: int = 1, progress=None) -> list[tuple[str, dict[str, Any]]]:
-    """The ``replay`` stage (``amp``): the spec (default ``<processed>/fsm.json``) on every setup.
+def recording_paths(record, runs) -> list[str | None]:
+    """Where each run's recording goes: ``record`` itself (a ``.mcap``) for one run, else
+    ``<record>/<name>_amp.mcap``; ``None`` each without ``record``."""
+    from lfdpipe.errors import ConfigError
 
-    Reports go to ``<reports>/replay/<setup>_amp.json``; setups run in ``jobs`` processes. The
-    spec is validated once before any simulation. Returns (path, report) per setup, in order.
+    if record is None:
+        return [None] * len(runs)
+    record = Path(record)
+    if record.suffix.lower() == ".mcap":
+        if len(runs) != 1:
+            raise ConfigError(None, f"--record {record}: {len(runs)} runs write one MCAP each; give a folder"
+                                    " (not a .mcap file)")
+        return [str(record)]
+    if record.exists() and not record.is_dir():
+        raise ConfigError(None, f"--record {record}: expected a .mcap file (one run) or a folder")
+    return [str(record / f"{run.name}_amp.mcap") for run in runs]
+
+
+def run_replay(cfg, setups: list[Setup | ScenarioRun], spec_path=None, params: ExecutorParams = ExecutorParams(),
+               jobs: int = 1, progress=None, record=None) -> list[tuple[str, dict[str, Any]]]:
+    """The ``replay`` stage (``amp``): the spec (default ``<processed>/fsm.json``) on every run.
+
+    A run is a drawn :class:`Setup` or a :class:`ScenarioRun`. Reports go to
+    ``<reports>/replay/<name>_amp.json``; runs go in ``jobs`` processes. The spec is validated once
+    before any simulation. ``record`` (a ``.mcap`` for one run, else a folder,
+    :func:`recording_paths`) also writes every run as MCAP with the topics of the pipeline's
+    ``[ingest]`` (:func:`lfdpipe.sim.demos.rig_for`). Returns (path, report) per run, in order.
     """
     from concurrent.futures import ProcessPoolExecutor
 
@@ -209,17 +308,23 @@ def run_replay(cfg, setups: list[Setup], spec_path=None, params: ExecutorParams 
 
     progress = progress or SILENT
     spec_path = spec_path or cfg.pipeline.fsm
+    records = recording_paths(record, setups)
+    rig = None
+    if record is not None:
+        from lfdpipe.sim.demos import rig_for
+
+        rig = rig_for(cfg.ingest, cfg.path)
     spec = load_spec(spec_path)  # validated once, before any simulation
     out_dir = cfg.pipeline.reports / "replay"
     progress.start("replay", len(setups))
     results: dict[int, tuple[str, dict[str, Any]]] = {}
     if jobs <= 1:
         for k, setup in enumerate(setups):
-            results[k] = _replay_one(spec, str(spec_path), setup, params, str(out_dir))
+            results[k] = _replay_one(spec, str(spec_path), setup, params, str(out_dir), records[k], rig)
             progress.advance()
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_replay_one, spec, str(spec_path), s, params, str(out_dir)): k
+            futures = {pool.submit(_replay_one, spec, str(spec_path), s, params, str(out_dir), records[k], rig): k
                        for k, s in enumerate(setups)}
             for fut in futures:
                 results[futures[fut]] = fut.result()
