@@ -69,12 +69,11 @@ class ExecutorSampler:
         self.every = max(1, round(1.0 / (world.trace_hz * world.dt)))
         self.frames = [st.frame for st in executor.spec.states]
         self.names = [st.name for st in executor.spec.states]
-        self.t: list[float] = []
-        self.pos: list[np.ndarray] = []
-        self.quat: list[np.ndarray] = []
-        self.force: list[np.ndarray] = []
-        self.stiffness: list[np.ndarray] = []
+        self.dt = world.dt
+        self.k: list[int] = []
+        self.rows: list[tuple] = []  # copies of (pos, quat, frame, force, stiffness, factor)
         self.where: list[tuple[int, int, int]] = []
+        self._zero = np.zeros(3)
 
     def __call__(self, world, executor) -> None:
         k = world.step_count - 1
@@ -82,13 +81,10 @@ class ExecutorSampler:
             return
         cmd, rc = executor.cmd, executor.runtime_command
         last = executor.last
-        self.t.append(k * world.dt)
-        self.pos.append(np.array(cmd.pos, dtype=float))
-        self.quat.append(np.array(cmd.quat, dtype=float))
-        self.force.append(np.asarray(cmd.frame) @ np.asarray(cmd.force, dtype=float))
-        factor = np.zeros(3) if rc is None else np.asarray(rc.stiffness_factor, dtype=float)
-        self.stiffness.append(np.where(np.asarray(cmd.stiffness_factor) > 0, factor, 0.0))
-        self.where.append((int(last.get("state", 0)), int(last.get("leg", 0)), int(last.get("cycle", 0))))
+        self.k.append(k)
+        self.rows.append((cmd.pos.copy(), cmd.quat.copy(), cmd.frame.copy(), cmd.force.copy(),
+                          cmd.stiffness_factor.copy(), self._zero if rc is None else rc.stiffness_factor.copy()))
+        self.where.append((last.get("state", 0), last.get("leg", 0), last.get("cycle", 0)))
 
     def streams(self, holds=()) -> list:
         """The executor topics as :class:`lfdpipe.sim.record.ExtraStream` objects (``holds``:
@@ -96,13 +92,14 @@ class ExecutorSampler:
         from lfdpipe.rotations import wxyz_to_xyzw
         from lfdpipe.sim.record import ExtraStream
 
-        t = np.asarray(self.t, dtype=float)
+        t = np.asarray(self.k, dtype=float) * self.dt
         n = t.size
-        pos = np.asarray(self.pos).reshape(n, 3)
-        quat = wxyz_to_xyzw(np.asarray(self.quat).reshape(n, 4))
-        force = np.asarray(self.force).reshape(n, 3)
-        stiff = np.asarray(self.stiffness).reshape(n, 3)
-        where = self.where
+        cols = [np.asarray([r[j] for r in self.rows], dtype=float) for j in range(6)] if n else \
+            [np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3))]
+        pos, quat = cols[0].reshape(n, 3), wxyz_to_xyzw(cols[1].reshape(n, 4))
+        force = np.einsum("nij,nj->ni", cols[2].reshape(n, 3, 3), cols[3].reshape(n, 3))  # base frame
+        stiff = np.where(cols[4].reshape(n, 3) > 0, cols[5].reshape(n, 3), 0.0)  # 0 on force axes
+        where = [(int(s), int(g), int(c)) for s, g, c in self.where]
         state_rows = [k for k in range(n) if k == 0 or where[k][0] != where[k - 1][0]]
         leg_rows = [k for k in range(n) if k == 0 or where[k] != where[k - 1]]
         names, frames = self.names, self.frames
