@@ -72,6 +72,88 @@ according to its suffix.""",
     "fit": "How the fit uses these keys: [fsm.md](fsm.md#how-the-models-are-fitted-lfdpipefitpy-fit).",
 }
 
+SCENARIO_INTRO = """\
+## Replay scenario files
+
+`lfdpipe replay --config P.toml --scenario S.toml` runs the spec on the world a scenario file
+describes, instead of a drawn setup (`--setup I --seed S`); `--scenario DIR` runs every `*.toml`
+of a folder (in parallel with `--jobs`). The report is `<reports>/replay/<file stem>_amp.json`
+([replay.md](replay.md)). `lfdpipe simulate scenario --setup I --seed S -o S.toml` writes a drawn
+setup as a file, a template to edit (`-o DIR` with several setups: one file each); run as a
+scenario, it is the same run as `--setup I --seed S`.
+
+A file holds what `lfdpipe.sim.scene.Scenario` holds, the seed of the run's F/T sensor noise and
+optional tracking dropouts. Units: m and rad; positions in the robot base frame. The same rules
+as for pipeline files apply: an unknown key, a missing one, a value of the wrong kind, or a world
+the scene's checks reject (an object off the table or overlapping another, a grater the arm cannot
+press on, a joint beyond its limit) is an error that names the file and the key:
+`{error}`. In a folder, a bad file is reported and the others still run; the command then exits
+with 1.
+"""
+
+SCENARIO_NOTE = """\
+During a dropout the executor gets the object's last seen pose and the report lists the hold
+(`tracking.holds`: object, start, duration); when the object of the current state's frame stays
+lost longer than the executor's `tracking_loss_s` ({limit} s) the run stops
+([replay.md](replay.md#safety)). A short example:
+
+```toml
+seed = 700024
+
+[grater]
+position = [0.39196, -0.4531, 0.12811]
+yaw = 1.454718
+inclination = 0.770117
+
+[bowl]
+position = [0.36793, -0.13464, 0.07]
+yaw = -2.834921
+
+[vegetable]
+type = "zucchini"
+length = 0.258232
+radius = 0.011152
+
+[[dropouts]]
+object = "grater"
+start_s = 12.0
+duration_s = 0.4
+```
+"""
+
+
+def _scenario_error() -> str:
+    """The error of a misspelt scenario key, as the CLI prints it."""
+    from lfdpipe.replay.scenario import parse_scenario
+
+    try:
+        parse_scenario('[grater]\nposition = [0.5, -0.1, 0.12]\nyaw = 1.57\ninclnation = 0.79\n',
+                       Path("scenarios/s3.toml"))
+    except ConfigError as exc:
+        return f"Error: {exc}"
+    raise AssertionError("the example scenario file should not parse")  # pragma: no cover
+
+
+def render_scenario_reference() -> str:
+    """Markdown: the replay scenario file's tables, from :data:`lfdpipe.replay.scenario.SCENARIO_KEYS`."""
+    from lfdpipe.replay.scenario import _KINDS, SCENARIO_KEYS
+
+    from lfdpipe.replay.executor import ExecutorParams
+
+    titles = {"": "", "grater": "required", "bowl": "required", "vegetable": "required, the vegetable the arm holds",
+              "arm": "optional", "dropouts": "optional, any number: the tracker loses an object for a while"}
+    parts = [SCENARIO_INTRO.format(error=_scenario_error())]
+    for table in titles:
+        keys = [k for k in SCENARIO_KEYS if k.table == table]
+        head = {"": "### Top level", "dropouts": "### `[[dropouts]]`"}.get(table, f"### `[{table}]`")
+        parts += [head + (f" ({titles[table]})" if titles[table] else ""), "",
+                  "| key | value | default | meaning |", "|---|---|---|---|"]
+        parts += [f"| `{k.name}` | {_cell(_KINDS[k.kind])} | {_cell(k.default)} | {_cell(k.doc)} |" for k in keys]
+        parts.append("")
+    parts.append(SCENARIO_NOTE.format(limit=f"{ExecutorParams.tracking_loss_s:g}"))
+    return "\n".join(parts)
+
+
 OUTRO = """\
 ## Examples
 
@@ -170,6 +252,7 @@ def render_pipeline_reference() -> str:
             parts += _table(name, table_cls) + [""]
             if name in NOTES:
                 parts += [NOTES[name], ""]
+    parts.append(render_scenario_reference())
     parts.append(OUTRO)
     return "\n".join(parts)
 

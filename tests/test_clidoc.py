@@ -15,5 +15,5 @@ def test_cli_reference_is_current():
 def test_every_stage_is_documented():
     text = DOC.read_text()
     for cmd in ("ingest", "align", "frames", "criteria", "segment", "figures", "evaluate segmentation",
-                "simulate demos", "simulate render", "synthetic demos"):
+                "simulate demos", "simulate render", "simulate scenario", "replay", "synthetic demos"):
         assert f"## `lfdpipe {cmd}`" in text

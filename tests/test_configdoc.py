@@ -25,3 +25,13 @@ def test_every_section_and_key_is_documented():
             if f.name not in ("ee", "objects", "csv", "columns"):  # tables of their own
                 assert f"| `{f.name}` |" in text, f"{cls.__name__}.{f.name} has no row"
     assert "| `[ingest.csv.columns]` |" in text
+
+
+def test_the_scenario_file_example_parses():
+    """The example of *Replay scenario files* is a valid scenario file."""
+    from lfdpipe.replay.scenario import parse_scenario
+
+    text = DOC.read_text().split("## Replay scenario files", 1)[1]
+    example = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    run = parse_scenario(example, "example.toml")
+    assert run.scenario.vegetable == "zucchini" and len(run.dropouts) == 1
