@@ -228,6 +228,22 @@ def test_same_seed_same_bytes_other_seed_differs(tmp_path):
     assert a.read_bytes() != c.read_bytes()
 
 
+def test_extra_streams_are_merged_in_log_time_order_and_leave_the_rig_streams_unchanged(tmp_path):
+    from lfdpipe.sim.record import ExtraStream
+
+    plain = record(tmp_path / "plain.mcap", seed=5)
+    t = np.array([0.0, 1.25, 3.5])
+    extra = [ExtraStream(t, lambda w, k, stamp: w.write_string("/extra", stamp, f"m{k}")),
+             ExtraStream(np.zeros(0), lambda w, k, stamp: None)]
+    merged = record(tmp_path / "extra.mcap", seed=5, extra=extra)
+    rows = read_messages(merged)
+    assert [r for r in rows if r[0] != "/extra"] == read_messages(plain)
+    logs = [r[1] for r in rows]
+    assert logs == sorted(logs)
+    assert [(r[1], r[2][8:-1].decode()) for r in rows if r[0] == "/extra"] == [
+        (EPOCH_NS + round(x * 1e9), f"m{k}") for k, x in enumerate(t)]
+
+
 def test_atomic_write_leaves_no_temp_file(tmp_path, monkeypatch):
     out = tmp_path / "sub" / "demo.mcap"
     record(out)
