@@ -236,13 +236,13 @@ def stages(
 ) -> None:
     """The stages in run order with their config section, inputs and outputs (declared in lfdpipe/stages.py)."""
     from lfdpipe.config import load_config
-    from lfdpipe.stages import STAGES, make_rules
+    from lfdpipe.stages import make_rules, stages_of
 
     cfg = load_config(config)
     if make:
-        typer.echo(make_rules(cfg.pipeline, str(config), Path.cwd().resolve()), nl=False)
+        typer.echo(make_rules(cfg.pipeline, str(config), Path.cwd().resolve(), stages_of(cfg)), nl=False)
         return
-    for stage in STAGES:
+    for stage in stages_of(cfg):
         ins = ", ".join(str(p) for p in stage.inputs(cfg.pipeline))
         outs = ", ".join(str(p) for p in stage.outputs(cfg.pipeline))
         _info(f"{stage.command:<22} [{stage.section or '-'}]  {ins} → {outs}")
@@ -255,9 +255,9 @@ def replay(
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/fsm.json."),
     mode: str = typer.Option("amp", "--mode", help="amp (the learned spec), pos or imp (a recorded demo replayed)."),
     setups: Optional[str] = typer.Option(None, "--setup",
-                                         help="amp: setup indices of --seed, e.g. 3, 0-4 or 0-2,7. Default: 0."),
+                                         help="amp: setup indices of --seed, e.g. 3, 0-4 or 0-2,7. Default: [replay] setups."),
     seed: Optional[int] = typer.Option(None, "--seed",
-                                       help="amp: seed of the drawn setups. Default: 7 (the default demos use 0)."),
+                                       help="amp: seed of the drawn setups. Default: [replay] seed (7; the default demos use 0)."),
     scenario: Optional[Path] = typer.Option(
         None, "--scenario", help="amp: a scenario file (TOML; `simulate scenario` writes one) or a folder of them,"
                                  " instead of --setup/--seed."),
@@ -267,9 +267,14 @@ def replay(
     demo: Optional[list[str]] = typer.Option(None, "--demo", help="pos/imp: demo id(s) to replay, e.g. demo_00."),
     compensate: bool = typer.Option(True, "--compensate/--no-compensate",
                                     help="pos/imp: follow the vegetable's shortening (the paper's replays)."),
-    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="amp: worker processes over setups or scenario files."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1,
+                                       help="amp: worker processes over setups or scenario files. Default: one per"
+                                            " core (at most one per run)."),
 ) -> None:
-    """Run the learned spec (amp) or a recorded demonstration (pos, imp) on the simulated arm → <reports>/replay/."""
+    """Run the learned spec (amp) or a recorded demonstration (pos, imp) on the simulated arm → <reports>/replay/.
+
+    Without --setup, --seed, --scenario and --record this is the pipeline's stage: the [replay] setups, then
+    the summary <reports>/replay.md."""
     from lfdpipe.config import load_config
     from lfdpipe.errors import ConfigError
     from lfdpipe.replay.run import Setup, parse_setups, run_baseline_replay, run_replay, scenario_runs
@@ -288,6 +293,14 @@ def replay(
         with _Bars() as bars:
             results = run_baseline_replay(cfg, list(demo), mode, compensate, progress=bars)
     else:
+        if scenario is None and setups is None and seed is None and record is None:
+            from lfdpipe.replay.run import run_replay_stage
+
+            with _Bars() as bars:
+                results, summary = run_replay_stage(cfg, jobs, progress=bars, spec_path=spec)
+            _print_replays(results)
+            _info(f"summary → {summary}")
+            return
         if scenario is not None:
             if setups is not None or seed is not None:
                 raise ConfigError(None, "--scenario runs the files' worlds: leave out --setup and --seed")
@@ -296,21 +309,28 @@ def replay(
                 _err(f"Error: {exc}")
         else:
             try:
-                indices = parse_setups("0" if setups is None else setups)
+                indices = parse_setups((cfg.replay.setups or "0") if setups is None else setups)
             except ValueError as exc:
                 raise ConfigError(None, f"--setup: {exc}") from None
-            runs = [Setup(7 if seed is None else seed, i) for i in indices]
+            runs = [Setup(cfg.replay.seed if seed is None else seed, i) for i in indices]
         results = []
         if runs:
+            import os
+
             with _Bars() as bars:
-                results = run_replay(cfg, runs, spec, jobs=jobs, progress=bars, record=record)
+                results = run_replay(cfg, runs, spec, jobs=jobs or max(1, min(len(runs), os.cpu_count() or 1)),
+                                     progress=bars, record=record)
+    _print_replays(results)
+    if bad:
+        _err(f"Error: {len(bad)} scenario file(s) not run (above)")
+        raise typer.Exit(1)
+
+
+def _print_replays(results) -> None:
     for path, r in results:
         _info(f"{Path(path).stem}: {r['outcome']} ({r['reason']}); {r['successful_passes']} of {r['n_passes']}"
               f" passes successful, {r['grated_g']:.2f} g grated, {r['duration_s']:.1f} s → {path}"
               + (f"; recorded → {r['recording']}" if r.get("recording") else ""))
-    if bad:
-        _err(f"Error: {len(bad)} scenario file(s) not run (above)")
-        raise typer.Exit(1)
 
 
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)

@@ -494,6 +494,28 @@ class EvaluateConfig(Section):
                                           "a pattern containing {stem} (e.g. '{stem}_labels.csv')"),))
 
 
+_SETUPS_RE = re.compile(r"^\d+(-\d+)?(,\d+(-\d+)?)*$")
+
+
+def _setup_indices(value: str, where: str) -> str | None:
+    if not isinstance(value, str) or not _SETUPS_RE.match(value.replace(" ", "")):
+        return f"{where}: expected setup indices like \"3\", \"0-4\" or \"0-2,7\", got {value!r}"
+    return None
+
+
+@dataclass(frozen=True)
+class ReplayConfig(Section):
+    """The ``[replay]`` section: the drawn setups ``lfdpipe replay`` runs the learned spec on when the command
+    names none (keys: the fields' ``doc`` metadata)."""
+
+    setups: str | None = key(None, "setup indices of `seed`, e.g. `\"3\"`, `\"0-4\"` or `\"0-2,7\"` (`--setup`); "
+                                   "set, the pipeline has a `replay` stage (the MuJoCo grating world's tasks only); "
+                                   "absent, `lfdpipe replay` without `--setup` runs setup 0",
+                             checks=(_setup_indices,))
+    seed: int = key(7, "seed of the drawn setups (`--seed`); the default demonstrations use 0, so 7 is unseen",
+                    checks=(at_least(0),))
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """A parsed pipeline file: the folders and every stage's section (defaults where absent).
@@ -509,6 +531,7 @@ class PipelineConfig:
     segment: SegmentConfig = field(default_factory=lambda: SegmentConfig())
     evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
     fit: FitConfig = field(default_factory=lambda: FitConfig())
+    replay: ReplayConfig = field(default_factory=lambda: ReplayConfig())
 
 
 # The sections of a pipeline file, in order, and the dataclass of each.

@@ -372,3 +372,50 @@ def run_baseline_replay(cfg, demo_ids: list[str], mode: str, compensate: bool = 
         out.append((str(write_json(cfg.pipeline.reports / "replay" / f"{name}.json", report)), report))
         progress.advance()
     return out
+
+
+def replay_summary(results: list[tuple[str, dict[str, Any]]], spec_path, seed: int, setups: str) -> str:
+    """Markdown: one row per amp run (vegetable, tool shift, outcome, states that timed out, passes,
+    grams), then successful passes and grams per run as mean ± SD over the runs. No timings, so the
+    same runs give the same bytes."""
+    rows = ["| run | vegetable | length (m) | TCP shift (cm) | outcome | timed out | successful passes | grated (g) |",
+            "|---|---|---|---|---|---|---|---|"]
+    for path, r in results:
+        veg = r["vegetable"]
+        late = ", ".join(f"{s['name']} (ψ{s['index'] + 1})" for s in r["states"] if s["exit"] == "timeout") or "–"
+        shift = r.get("tcp", {}).get("shift_m") or [0.0, 0.0, 0.0]
+        rows.append(f"| {Path(path).stem.removesuffix('_amp')} | {veg['type']} | {veg['length_before_m']:.3f} | "
+                    f"{100 * shift[2]:+.1f} | {r['outcome']}: {r['reason']} | {late} | "
+                    f"{r['successful_passes']} / {r['n_passes']} | {r['grated_g']:.2f} |")
+    sp = np.array([r["successful_passes"] for _, r in results], dtype=float)
+    grams = np.array([r["grated_g"] for _, r in results], dtype=float)
+    sd = (lambda a: float(a.std(ddof=1)) if a.size > 1 else 0.0)
+    total = sum(r["n_passes"] for _, r in results)
+    spec_path = Path(spec_path).resolve()
+    shown = spec_path.relative_to(Path.cwd()) if spec_path.is_relative_to(Path.cwd()) else spec_path
+    lines = [f"# Replay of the learned spec: {len(results)} unseen setups", "",
+             f"`lfdpipe replay` of `{shown}` on setups {setups} of seed {seed} (the `[replay]` section); "
+             f"one report per run in `replay/`. See docs/replay.md.", "", *rows, "",
+             f"Successful passes per run {sp.mean():.2f} ± {sd(sp):.2f} ({int(sp.sum())} of {total} passes); "
+             f"grated per run {grams.mean():.2f} ± {sd(grams):.2f} g (mean ± SD over the runs)."]
+    return "\n".join(lines) + "\n"
+
+
+def run_replay_stage(cfg, jobs: int | None = None, progress=None,
+                     spec_path=None) -> tuple[list[tuple[str, dict[str, Any]]], Path]:
+    """The ``replay`` stage of the pipeline: the spec (default ``<processed>/fsm.json``) on the ``[replay]``
+    setups, then ``<reports>/replay.md`` (:func:`replay_summary`). ``jobs`` defaults to one process per
+    core (at most one per run)."""
+    import os
+
+    from lfdpipe.io import atomic_path
+
+    runs = [Setup(cfg.replay.seed, i) for i in parse_setups(cfg.replay.setups or "0")]
+    jobs = jobs or max(1, min(len(runs), os.cpu_count() or 1))
+    spec_path = spec_path or cfg.pipeline.fsm
+    results = run_replay(cfg, runs, spec_path, jobs=jobs, progress=progress)
+    out = cfg.pipeline.reports / "replay.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as tmp:
+        tmp.write_text(replay_summary(results, spec_path, cfg.replay.seed, cfg.replay.setups or "0"), encoding="utf-8")
+    return results, out
