@@ -15,7 +15,7 @@ after the 4-byte encapsulation header, i.e. an 8-aligned float64 sits at
     8   uint32 header.stamp.nanosec
     12  uint32 len(frame_id) + 1, then the bytes and a NUL
         [TransformStamped: pad to 4, uint32 length + bytes of child_frame_id]
-        pad to 8, then 6 or 7 float64
+        pad to 8, then 3, 6 or 7 float64 (Vector3Stamped, WrenchStamped, the poses)
 
 Choices
 -------
@@ -45,7 +45,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from lfdpipe.errors import InputError
-from lfdpipe.ros2.names import NS_PER_S, POSE_STAMPED, TF_MESSAGE, TRANSFORM_STAMPED, WRENCH_STAMPED
+from lfdpipe.ros2.names import (NS_PER_S, POSE_STAMPED, STRING, TF_MESSAGE, TRANSFORM_STAMPED, VECTOR3_STAMPED,
+                                WRENCH_STAMPED)
 
 _PAD = 64  # zero bytes after the joined payloads: fixed-size reads never run off the end
 _MAX_GATHERED_STRING = 256  # longer strings are sliced in Python, not via a (n, width) matrix
@@ -132,6 +133,31 @@ class WrenchBatch(_StampedRows):
 
     def __post_init__(self) -> None:
         _freeze(self.stamp_ns, self.force, self.torque, self.frame_index)
+
+
+@dataclass(frozen=True, eq=False)
+class Vector3Batch(_StampedRows):
+    """Decoded ``geometry_msgs/msg/Vector3Stamped`` messages.
+
+    Attributes
+    ----------
+    stamp_ns : ndarray of int64, shape (n,)
+        ``header.stamp``, nanoseconds.
+    vector : ndarray of float64, shape (n, 3)
+        ``vector`` (x, y, z) in the row's frame, in the topic's unit.
+    frame_ids : tuple of str
+        Distinct ``header.frame_id`` values, sorted.
+    frame_index : ndarray of int64, shape (n,)
+        Index of each row's frame id in ``frame_ids``.
+    """
+
+    stamp_ns: np.ndarray
+    vector: np.ndarray
+    frame_ids: tuple[str, ...]
+    frame_index: np.ndarray
+
+    def __post_init__(self) -> None:
+        _freeze(self.stamp_ns, self.vector, self.frame_index)
 
 
 @dataclass(frozen=True, eq=False)
@@ -420,6 +446,64 @@ def decode_wrench_stamped(payloads: Payloads, *, source: str | Path | None = Non
     v = _float64s(layout, "wrench", _align(f_start + f_len, 8), 6)
     ids, index = _categorise(layout, "header.frame_id", f_start, f_len)
     return WrenchBatch(stamp_ns, v[:, :3], v[:, 3:], ids, index)
+
+
+def decode_vector3_stamped(payloads: Payloads, *, source: str | Path | None = None) -> Vector3Batch:
+    """Decode CDR ``geometry_msgs/msg/Vector3Stamped`` payloads in bulk.
+
+    Parameters
+    ----------
+    payloads : sequence of bytes, length n
+        Raw message data, each starting with the 4-byte encapsulation header.
+    source : str or Path, optional
+        File the payloads came from, for error messages.
+
+    Returns
+    -------
+    Vector3Batch
+        One row per payload, in input order.
+
+    Raises
+    ------
+    InputError
+        As :func:`decode_pose_stamped`.
+    """
+    j = _Joined(payloads)
+    layout = _Layout(VECTOR3_STAMPED, j, payloads, source)
+    stamp_ns, f_start, f_len = _header(layout)
+    v = _float64s(layout, "vector", _align(f_start + f_len, 8), 3)
+    ids, index = _categorise(layout, "header.frame_id", f_start, f_len)
+    return Vector3Batch(stamp_ns, v, ids, index)
+
+
+def decode_string(payloads: Payloads, *, source: str | Path | None = None) -> list[str]:
+    """Decode CDR ``std_msgs/msg/String`` payloads: their ``data``, in input order.
+
+    A Python loop per message: for the few messages of event topics (states, pass events),
+    not for sample streams.
+
+    Raises
+    ------
+    InputError
+        Unsupported encapsulation, a truncated payload or invalid UTF-8; names the message.
+    """
+    out = []
+    for i, p in enumerate(payloads):
+        p = bytes(p)
+        if len(p) < 8:
+            raise InputError(source, f"{STRING} message {i}: payload of {len(p)} bytes is shorter than"
+                                     " the 8 bytes of the header and the string length")
+        if p[0] != 0 or p[1] > 1:
+            raise InputError(source, f"{STRING} message {i}: {_encapsulation_message(p[:4])}")
+        (length,) = struct.unpack_from("<I" if p[1] == 1 else ">I", p, 4)
+        if len(p) < 8 + length:
+            raise InputError(source, f"{STRING} message {i}: payload of {len(p)} bytes is truncated in data"
+                                     f" (the layout needs {8 + length} bytes)")
+        try:
+            out.append(p[8:8 + max(length - 1, 0)].decode("utf-8"))
+        except UnicodeDecodeError:
+            raise InputError(source, f"{STRING} message {i}: data is not valid UTF-8") from None
+    return out
 
 
 def decode_transform_stamped(
@@ -726,10 +810,13 @@ def decode_json(
 __all__ = [
     "PoseBatch",
     "TransformBatch",
+    "Vector3Batch",
     "WrenchBatch",
     "decode_json",
     "decode_pose_stamped",
+    "decode_string",
     "decode_tf_message",
     "decode_transform_stamped",
+    "decode_vector3_stamped",
     "decode_wrench_stamped",
 ]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from lfdpipe.errors import InputError
 from lfdpipe.ros2 import cdr
-from lfdpipe.ros2.names import POSE_STAMPED, TF_MESSAGE, TRANSFORM_STAMPED, WRENCH_STAMPED
+from lfdpipe.ros2.names import POSE_STAMPED, TF_MESSAGE, TRANSFORM_STAMPED, VECTOR3_STAMPED, WRENCH_STAMPED
 
 _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
 _RECORD_HEADER = struct.Struct("<BQ")
@@ -171,7 +171,8 @@ def scan_mcap(path: Path, topics: set[str]) -> McapScan:
 
 
 def decode_topic(path: Path, data: TopicData,
-                 child_frame: str | None = None) -> cdr.PoseBatch | cdr.WrenchBatch | cdr.TransformBatch:
+                 child_frame: str | None = None
+                 ) -> cdr.PoseBatch | cdr.WrenchBatch | cdr.TransformBatch | cdr.Vector3Batch:
     """Decode the payloads of one scanned topic in bulk (CDR or JSON, by its encoding).
 
     ``child_frame`` selects the transforms of a ``TFMessage`` topic (required there) and
@@ -181,7 +182,7 @@ def decode_topic(path: Path, data: TopicData,
     ------
     InputError
         Naming ``path`` and the topic: a type other than PoseStamped, WrenchStamped,
-        TransformStamped or TFMessage, or undecodable payloads.
+        TransformStamped or TFMessage (or CDR Vector3Stamped), or undecodable payloads.
     """
     try:
         if data.encoding == "json":
@@ -194,6 +195,8 @@ def decode_topic(path: Path, data: TopicData,
             return cdr.decode_transform_stamped(data.payloads)
         if data.schema_name == TF_MESSAGE:
             return cdr.decode_tf_message(data.payloads, child_frame)
+        if data.schema_name == VECTOR3_STAMPED:
+            return cdr.decode_vector3_stamped(data.payloads)
         raise InputError(None, f"type {data.schema_name or 'unknown'!r} has no bulk decoder")
     except InputError as exc:
         raise InputError(path, f"topic {data.topic!r}: {exc.message}") from None

@@ -349,6 +349,46 @@ def test_transform_and_wrench_truncation():
         cdr.decode_wrench_stamped([wr[:-1]])
 
 
+def test_vector3_and_string_match_generic_decoder(tmp_path):
+    path = tmp_path / "v.mcap"
+    rng = np.random.default_rng(3)
+    texts = ["", "a", '{"index":1,"name":"passes"}', "ψ₂ … ü", "abcdefgh" * 40]
+    with Ros2McapWriter(path) as w:
+        for k, frame in enumerate(FRAMES * 2):
+            v = rng.normal(size=3)
+            v[k % 3] = SPECIAL[k % len(SPECIAL)]
+            w.write_vector3("/vec", 1_700_000_000_123_456_789 + k * 1_000_003, v, frame_id=frame)
+        for k, text in enumerate(texts):
+            w.write_string("/str", 1_700_000_000 + k, text)
+    topics = read_topics(path.read_bytes())
+    raw, msgs = topics["/vec"]
+    batch = cdr.decode_vector3_stamped(raw)
+    assert batch.stamp_ns.tolist() == [stamp_of(m.header) for m in msgs]
+    assert_bits_equal(batch.vector, [xyz(m.vector) for m in msgs])
+    assert batch.frame_id.tolist() == [m.header.frame_id for m in msgs]
+    assert not batch.vector.flags.writeable
+    raw, msgs = topics["/str"]
+    assert cdr.decode_string(raw) == [m.data for m in msgs] == texts
+    big = HandCdr(True).string("big-endian").bytes()
+    assert cdr.decode_string([big]) == ["big-endian"]
+    assert_bits_equal(cdr.decode_vector3_stamped([HandCdr(True).stamp(1, 2).string("f").f64(1, 2, 3).bytes()]).vector,
+                      [1.0, 2.0, 3.0])
+
+
+def test_vector3_and_string_errors():
+    vec = HandCdr(False).stamp(1, 2).string("f").f64(1, 2, 3).bytes()
+    with pytest.raises(InputError, match=r"^r\.mcap: geometry_msgs/msg/Vector3Stamped message 1: payload of 43 bytes"
+                                         r" is truncated in vector \(the layout needs 44 bytes\)"):
+        cdr.decode_vector3_stamped([vec, vec[:-1]], source="r.mcap")
+    text = HandCdr(False).string("hello").bytes()
+    with pytest.raises(InputError, match=r"std_msgs/msg/String message 1: payload of 12 bytes is truncated in data"):
+        cdr.decode_string([text, text[:-2]])
+    with pytest.raises(InputError, match=r"String message 0: encapsulation 0x00 0x03 \(PL_CDR_LE\)"):
+        cdr.decode_string([b"\x00\x03" + text[2:]])
+    with pytest.raises(InputError, match=r"String message 0: data is not valid UTF-8"):
+        cdr.decode_string([HandCdr(False).u32(3).bytes() + b"\xff\xfe\0"])
+
+
 def test_tf_errors():
     tf = hand_tf(False, [(1, 2, "w", "a", range(7)), (1, 2, "w", "cube", range(7))])
     with pytest.raises(
