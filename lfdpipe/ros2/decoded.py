@@ -7,6 +7,7 @@ where the bulk decoders of :mod:`lfdpipe.ros2.cdr` do not apply.
 from __future__ import annotations
 
 import os
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
@@ -63,7 +64,7 @@ def read_decoded(path: str | os.PathLike, topics: Iterable[str]) -> DecodedTopic
                 start_ns = int(summary.statistics.message_start_time)
             for _schema, channel, message, decoded in reader.iter_decoded_messages(topics=list(topics)):
                 messages.append(DecodedMessage(channel.topic, int(message.log_time), decoded))
-    except (McapError, OSError, ValueError) as exc:
+    except (McapError, OSError, ValueError, EOFError, struct.error) as exc:  # struct.error: shorter than the magic
         raise InputError(path, f"not a readable MCAP recording ({type(exc).__name__}: {exc})") from None
     return DecodedTopics(messages, start_ns)
 

@@ -35,9 +35,10 @@ def test_read_decoded_selected_topics_in_log_time_order(tmp_path):
     assert read.start_ns == T0 - 10  # the file's first message, of any topic
 
 
-def test_read_decoded_of_a_non_mcap_file_names_it(tmp_path):
+@pytest.mark.parametrize("content", [b"not an mcap file at all", b"hi\n", b""])
+def test_read_decoded_of_a_non_mcap_file_names_it(tmp_path, content):
     bad = tmp_path / "bad.mcap"
-    bad.write_bytes(b"not an mcap file at all")
+    bad.write_bytes(content)  # also shorter than the 8 magic bytes
     with pytest.raises(InputError, match="not a readable MCAP recording") as info:
         read_decoded(bad, ["/phase"])
     assert info.value.source == str(bad)
