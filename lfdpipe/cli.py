@@ -313,6 +313,20 @@ def replay(
         raise typer.Exit(1)
 
 
+@app.command("replay-figure")
+@user_errors
+def replay_figure(
+    recording: Path = typer.Option(..., "--recording", help="An MCAP written by `replay --record`."),
+    out: Path = typer.Option(..., "--out", "-o", help="The PNG to write."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="The spec that ran, for its legs' names. Default:"
+                                                              " the one the recording names, if it exists."),
+) -> None:
+    """The figure of one replayed (amp) run from its recording: force, tool tip, stiffness, states and passes."""
+    from lfdpipe.report.replay_figure import replay_figure as draw
+
+    _info(f"wrote {draw(recording, out, spec)}")
+
+
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
 app.add_typer(evaluate_app, name="evaluate")
 
