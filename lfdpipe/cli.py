@@ -230,6 +230,16 @@ def figures(config: Path = CONFIG_OPTION) -> None:
 
 @app.command()
 @user_errors
+def report(config: Path = CONFIG_OPTION) -> None:
+    """The run's report in one place (data, constraints, figures, replay, Table II, generalisation) → <reports>/report.md."""
+    from lfdpipe.config import load_config
+    from lfdpipe.report.task_report import run_report
+
+    _info(f"wrote {run_report(load_config(config))}")
+
+
+@app.command()
+@user_errors
 def stages(
     config: Path = CONFIG_OPTION,
     make: bool = typer.Option(False, "--make", help="Print Make rules (one per stage) instead of the table."),

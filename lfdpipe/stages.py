@@ -85,6 +85,8 @@ STAGES: tuple[Stage, ...] = (
           then=("fsm validate {output}",)),
     Stage("replay", "replay", "lfdpipe.replay.run:run_replay_stage", (IO,), lambda p: (p.fsm,),
           lambda p: (p.reports / "replay.md",), applies=lambda cfg: cfg.replay.setups is not None),
+    Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
+          lambda p: (p.fsm, p.reports / "segmentation.md"), lambda p: (p.reports / "report.md",)),
 )
 
 

@@ -404,8 +404,9 @@ def replay_summary(results: list[tuple[str, dict[str, Any]]], spec_path, seed: i
 def run_replay_stage(cfg, jobs: int | None = None, progress=None,
                      spec_path=None) -> tuple[list[tuple[str, dict[str, Any]]], Path]:
     """The ``replay`` stage of the pipeline: the spec (default ``<processed>/fsm.json``) on the ``[replay]``
-    setups, then ``<reports>/replay.md`` (:func:`replay_summary`). ``jobs`` defaults to one process per
-    core (at most one per run)."""
+    setups, each run's report and recording in ``<reports>/replay/`` (``<run>_amp.json``, ``<run>_amp.mcap``),
+    then ``<reports>/replay.md`` (:func:`replay_summary`). ``jobs`` defaults to one process per core (at
+    most one per run)."""
     import os
 
     from lfdpipe.io import atomic_path
@@ -413,7 +414,7 @@ def run_replay_stage(cfg, jobs: int | None = None, progress=None,
     runs = [Setup(cfg.replay.seed, i) for i in parse_setups(cfg.replay.setups or "0")]
     jobs = jobs or max(1, min(len(runs), os.cpu_count() or 1))
     spec_path = spec_path or cfg.pipeline.fsm
-    results = run_replay(cfg, runs, spec_path, jobs=jobs, progress=progress)
+    results = run_replay(cfg, runs, spec_path, jobs=jobs, progress=progress, record=cfg.pipeline.reports / "replay")
     out = cfg.pipeline.reports / "replay.md"
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(out) as tmp:
