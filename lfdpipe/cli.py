@@ -337,6 +337,37 @@ def evaluate_segmentation(
           f" → {out_md}")
 
 
+@evaluate_app.command("table2")
+@user_errors
+def evaluate_table2(
+    config: Path = CONFIG_OPTION,
+    repeats: Optional[int] = typer.Option(None, "--repeats", min=1,
+                                          help="Repeats of the whole protocol (independent seeds). Default: "
+                                               "[evaluate.table2] repeats (3)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the protocol. Default: [evaluate.table2]."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes over the trials."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec of the amp rounds. Default: <processed>/fsm.json."),
+) -> None:
+    """The paper's Table II: teacher demos, pos/imp replays and amp rounds on shrinking vegetables → <reports>/table2.md."""
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.table2 import run_evaluate_table2
+
+    cfg = load_config(config)
+    command = " ".join(["lfdpipe evaluate table2 --config", str(config)]
+                       + [f"{flag} {value}" for flag, value in (("--repeats", repeats), ("--seed", seed),
+                                                                ("--jobs", jobs if jobs > 1 else None),
+                                                                ("--spec", spec)) if value is not None])
+    with _Bars() as bars:
+        doc, paths = run_evaluate_table2(cfg, repeats, seed, jobs, spec, progress=bars, command=command)
+    summary = doc["summary"]
+    for mode in summary["modes"]:
+        a = summary["across_repeats"][mode]
+        sd = a["sp_ratio"]["sd"]
+        _info(f"{mode}: SP_ratio {a['sp_ratio']['mean']:.1f} %" + (f" ± {sd:.1f}" if sd is not None else "")
+              + f" (paper {doc['paper'][mode]['sp_ratio']['mean']:.1f} %), {a['grams']['mean']:.2f} g per row")
+    _info("wrote " + ", ".join(str(p) for p in paths))
+
+
 @app.command()
 @user_errors
 def fit(

@@ -170,7 +170,7 @@ def _unplain(value: Any, hint: Any) -> Any:
     if dataclasses.is_dataclass(hint):
         return hint.from_dict(value)
     if typing.get_origin(hint) is tuple:
-        return tuple(value)
+        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
     if hint is Path:
         return Path(value)
     if typing.get_origin(hint) in (collections.abc.Mapping, dict):
@@ -480,6 +480,54 @@ class FitConfig(Section):
             sec.fail(f"fit.stiffness_min/stiffness_max: expected 0 <= min < max, got {lo!r}, {hi!r}")
 
 
+TABLE2_MODES = ("pos", "imp", "amp")
+#: The paper's Table II: trials 1-5 replay D_i with pos, then imp four times; trial 6 runs amp four times.
+TABLE2_PAPER_TRIALS = (("pos", "imp", "imp", "imp", "imp"),) * 5 + (("amp", "amp", "amp", "amp"),)
+
+
+def _table2_trials(value: Any, where: str) -> str | None:
+    if not isinstance(value, (list, tuple)) or not value:
+        return f"{where}: expected a list of trials, each a list of modes, got {value!r}"
+    for i, trial in enumerate(value):
+        if not (isinstance(trial, (list, tuple)) and trial and all(isinstance(m, str) for m in trial)):
+            return f"{where}[{i}]: expected a non-empty list of modes ('pos', 'imp', 'amp'), got {trial!r}"
+        for m in trial:
+            if m not in TABLE2_MODES:
+                return (f"{where}[{i}]: unknown mode {m!r} (expected 'pos', 'imp' or 'amp'; every trial begins"
+                        f" with its gcp demonstration by itself)" + _did_you_mean(m, TABLE2_MODES))
+    return None
+
+
+@dataclass(frozen=True)
+class Table2Config(Section):
+    """``[evaluate.table2]``: the protocol of ``lfdpipe evaluate table2`` (the paper's Table II; see
+    :mod:`lfdpipe.evaluate.table2` and docs/evaluation.md; keys: the fields' ``doc`` metadata)."""
+
+    trials: tuple[tuple[str, ...], ...] = key(
+        TABLE2_PAPER_TRIALS, "one list per trial: the modes of its rounds R1, R2, … after the trial's teacher "
+        "demonstration D_i (gcp, a fresh vegetable); every round replays D_i (`pos`, `imp`) or runs the spec "
+        "(`amp`) on the same, shrinking vegetable: `\"pos\"`, `\"imp\"` or `\"amp\"` each", checks=(_table2_trials,),
+        shown='the paper\'s: 5 × `["pos", "imp", "imp", "imp", "imp"]`, then `["amp", "amp", "amp", "amp"]`')
+    repeats: int = key(3, "the whole protocol this many times, with independent seeds (`--repeats`)",
+                       checks=(at_least(1),))
+    seed: int = key(12, "seed of the protocol (`--seed`): repeat k, trial i draws from child (k, i) of "
+                        "`numpy.random.SeedSequence(seed)`", checks=(at_least(0),))
+    demo_passes: int = key(5, "passes of every teacher demonstration D_i (the paper's 5)", checks=(at_least(1),))
+    amp_passes: int = key(5, "passes the spec's repeated-pass state runs in an `amp` round (the paper added the "
+                             "count as an exit condition for the evaluation); 0 = the spec's own",
+                          checks=(at_least(0),))
+    compensate: bool = key(True, "`pos`/`imp`: move the recorded path down by how much shorter the replayed "
+                                 "vegetable is than D_i's at the same moment (the paper's replays)")
+    min_length_m: float = key(0.07, "a round runs only on a vegetable at least this long (the holder grips 4 cm; "
+                                    "the paper's trials ended at 6.5-9.7 cm); the trial's later rounds are not "
+                                    "run, as the paper's trials 2 and 3 end after R3", unit="m", checks=(POSITIVE,))
+    vegetable: str | None = key(None, "the type of every trial's vegetable (the paper used one); absent: drawn per "
+                                      "trial, as the teacher's demonstrations draw it: `\"carrot\"`, "
+                                      "`\"zucchini\"` or `\"cucumber\"`",
+                                checks=(rule(lambda v: v in ("carrot", "zucchini", "cucumber"),
+                                             "'carrot', 'zucchini' or 'cucumber'"),))
+
+
 @dataclass(frozen=True)
 class EvaluateConfig(Section):
     """The ``[evaluate]`` section: ground truth for ``lfdpipe evaluate segmentation`` (keys: the fields'
@@ -492,6 +540,7 @@ class EvaluateConfig(Section):
                                    "recording, as a pattern with `{stem}`, e.g. `\"{stem}_labels.csv\"`",
                              checks=(rule(lambda v: "{stem}" in v,
                                           "a pattern containing {stem} (e.g. '{stem}_labels.csv')"),))
+    table2: Table2Config = key(doc="`lfdpipe evaluate table2`: the paper's Table II protocol", factory=Table2Config)
 
 
 @dataclass(frozen=True)
@@ -656,8 +705,8 @@ def _parse_table(cls: type, sec: _Section, given: Mapping[str, Any] | None = Non
         for check in f.metadata["checks"]:
             if value is not None and (message := check(value, sec.key(f.name))) is not None:
                 sec.fail(message)
-        if typing.get_origin(hints[f.name]) is tuple and isinstance(value, list):  # checked numbers
-            value = tuple(float(v) for v in value)
+        if typing.get_origin(hints[f.name]) is tuple and isinstance(value, list):  # checked numbers (or lists)
+            value = tuple(tuple(v) if isinstance(v, list) else float(v) for v in value)
         values[f.name] = value
     validate = getattr(cls, "_validate", None)
     if validate is not None:

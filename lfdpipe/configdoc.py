@@ -188,6 +188,8 @@ def _kind(f: dataclasses.Field, hint: Any) -> str:
     choices = meta["choices"]
     if meta["auto"]:
         text = 'number or `"auto"`'
+    elif base == tuple[tuple[str, ...], ...]:
+        text = "list of lists of strings"
     elif choices and base is str:
         text = " or ".join(f"`{_toml(c)}`" for c in choices)
     elif choices:

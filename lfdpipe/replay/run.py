@@ -221,14 +221,18 @@ def recorded_setup(recording) -> tuple[Any, Any]:
     return scenario, loss_over_time(truth.passes, scenario.vegetable_radius)
 
 
-def run_baseline(demo, scenario, mode: str, compensate: bool = True, demo_loss=None) -> dict[str, Any]:
+def run_baseline(demo, scenario, mode: str, compensate: bool = True, demo_loss=None,
+                 demo_length0_m: float | None = None) -> dict[str, Any]:
     """Replay ``demo``'s flange trajectory in ``scenario`` with ``mode`` ``pos`` or ``imp`` (see
-    :mod:`lfdpipe.replay.baselines`); the report document."""
+    :mod:`lfdpipe.replay.baselines`); the report document. ``demo_length0_m``: the length of the
+    demonstration's vegetable at its start, when the scenario's vegetable is shorter (a later round
+    on the same vegetable); the compensation then also makes up that shortfall."""
     from lfdpipe.replay.baselines import TrajectoryReplay
     from lfdpipe.sim.world import GratingWorld, SimulationError
 
     world = GratingWorld(scenario)
-    replay = TrajectoryReplay(world, demo.t - demo.t[0], demo.ee_pos, demo.ee_quat, mode, compensate, demo_loss)
+    replay = TrajectoryReplay(world, demo.t - demo.t[0], demo.ee_pos, demo.ee_quat, mode, compensate, demo_loss,
+                              demo_length0_m)
     n_max = int(np.ceil((demo.t[-1] - demo.t[0] + MARGIN_S) / world.dt))
     outcome, reason = "completed", "the recorded trajectory ended"
     wall = time.perf_counter()
@@ -242,7 +246,8 @@ def run_baseline(demo, scenario, mode: str, compensate: bool = True, demo_loss=N
     except SimulationError as exc:
         outcome, reason = "stopped", f"simulation error: {exc}".split("; scenario")[0]
     report = run_report(world, mode, outcome, reason, time.perf_counter() - wall)
-    report["baseline"] = {"demo": demo.demo_id, "compensated": compensate}
+    report["baseline"] = {"demo": demo.demo_id, "compensated": compensate,
+                          "start_shortfall_m": round(replay.shortfall_m, 6)}
     return report
 
 

@@ -71,6 +71,7 @@ __all__ = [
     "bowl_quat",
     "build_model",
     "contact_normal_force",
+    "grated",
     "grater_quat",
     "load_spec",
     "make_data",
@@ -473,6 +474,34 @@ class Scenario:
                 f"{_BOWL_CLEARANCE} m above the rim puts the wrist centre {dist:.3f} m "
                 f"from the shoulder; reachable is [{lo}, {hi}] m"
             )
+
+
+def grated(scenario: Scenario, length: float) -> Scenario:
+    """``scenario`` with its vegetable grated down to ``length`` m: the same world, a shorter vegetable.
+
+    :class:`Scenario` checks that a vegetable is one of the fresh ones the experiments use
+    (``VEGETABLE_LENGTH_RANGE``, 0.10-0.35 m). A vegetable that has been grated (the rounds of the
+    paper's Table II, on the same vegetable, :mod:`lfdpipe.evaluate.table2`) gets shorter than
+    that, down to the 4 cm the holder grips (:data:`lfdpipe.sim.process.MIN_LENGTH`). Only the
+    length changes; the layout was validated with the longer vegetable and is not checked again
+    (whether the arm still reaches with the shorter one is what the run shows).
+
+    Raises
+    ------
+    ScenarioError
+        ``length`` not in ``[MIN_LENGTH, scenario.vegetable_length]``.
+    """
+    import copy
+
+    from lfdpipe.sim.process import MIN_LENGTH
+
+    length = float(length)
+    if not (math.isfinite(length) and MIN_LENGTH <= length <= scenario.vegetable_length):
+        raise ScenarioError(f"grated: vegetable length {length} m is outside [{MIN_LENGTH}, "
+                            f"{scenario.vegetable_length}] m (the held part up to the vegetable's own length)")
+    out = copy.copy(scenario)  # a frozen dataclass copied without __post_init__'s fresh-vegetable check
+    object.__setattr__(out, "vegetable_length", length)
+    return out
 
 
 def scene_path():
