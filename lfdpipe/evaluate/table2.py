@@ -329,7 +329,7 @@ def run_trial(plan: TrialPlan) -> dict[str, Any]:
     w_init, w_fin = 1e3 * vegetable_mass(m.h_init_m, radius), 1e3 * vegetable_mass(length, radius)
     summary = {
         "w_init_g": round(w_init, 4), "w_fin_g": round(w_fin, 4), "grated_g": round(grated_total, 4),
-        "broken_g": round(max(w_init - w_fin - grated_total, 0.0), 4),
+        "broken_g": round(max(w_init - w_fin - grated_total, 0.0), 2),
         "w_ratio_pct": round(100.0 * grated_total / w_init, 4),
         "h_init_cm": round(100.0 * m.h_init_m, 4), "h_fin_cm": round(100.0 * length, 4),
         "h_ratio_pct": round(100.0 * (m.h_init_m - length) / m.h_init_m, 4),
