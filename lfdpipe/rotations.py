@@ -6,6 +6,8 @@ One order everywhere after ingest: ``(w, x, y, z)``. ROS messages carry
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -92,3 +94,90 @@ def twist_about_z(rel: Rotation) -> np.ndarray:
     q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
     tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
     return (tau + np.pi) % (2 * np.pi) - np.pi
+
+
+# --------------------------------------------------------------------------------------------
+# Single rotations on the hot path (the runtime of Alg. 3 at 100 Hz): plain-float arithmetic.
+#
+# A :class:`Rotation` costs 20-60 µs to build in scipy 1.17 (array-API dispatch), a dozen of
+# them per runtime step made the runtime the largest cost of a replay. These functions take and
+# return one quaternion as a tuple of 4 floats ``(w, x, y, z)`` (or a 3-vector / a 3 × 3 matrix
+# as tuples) and repeat scipy's own formulas in scipy's order of operations, so they agree with
+# :mod:`scipy.spatial.transform` to the last bit or two (``tests/test_rotations.py``: to 1e-12
+# on random input). Everything off the hot path keeps using :class:`Rotation`.
+# --------------------------------------------------------------------------------------------
+
+#: The identity rotation, ``(w, x, y, z)``.
+QUAT_IDENTITY: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+
+
+def quat_normalized(q) -> tuple[float, float, float, float]:
+    """``q / |q|`` for one quaternion ``(w, x, y, z)`` (what ``Rotation.from_quat`` stores)."""
+    w, x, y, z = (float(c) for c in q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0.0:
+        raise ValueError("zero-norm quaternion")
+    return (w / n, x / n, y / n, z / n)
+
+
+def quat_inverse(q) -> tuple[float, float, float, float]:
+    """Inverse of a unit quaternion ``(w, x, y, z)`` (``Rotation.inv``: the vector part negated)."""
+    w, x, y, z = q
+    return (w, -x, -y, -z)
+
+
+def quat_multiply(p, q) -> tuple[float, float, float, float]:
+    """The rotation ``p ∘ q`` (``q`` first), normalised, as ``Rotation(p) * Rotation(q)``."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    cx, cy, cz = py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx
+    return quat_normalized((pw * qw - px * qx - py * qy - pz * qz,
+                            pw * qx + qw * px + cx, pw * qy + qw * py + cy, pw * qz + qw * pz + cz))
+
+
+def quat_to_matrix(q) -> tuple[tuple[float, float, float], ...]:
+    """Rotation matrix (rows) of a unit quaternion ``(w, x, y, z)``, as ``Rotation.as_matrix``."""
+    w, x, y, z = q
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return ((x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)),
+            (2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)),
+            (2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2))
+
+
+def quat_to_rotvec(q) -> tuple[float, float, float]:
+    """Rotation vector (axis · angle, angle in [0, π]) of a unit quaternion, as ``Rotation.as_rotvec``."""
+    w, x, y, z = q
+    if w < 0 or (w == 0 and (x < 0 or (x == 0 and (y < 0 or (y == 0 and z < 0))))):
+        w, x, y, z = -w, -x, -y, -z
+    angle = 2 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 2 + a2 / 12 + 7 * a2 * a2 / 2880
+    else:
+        scale = angle / math.sin(angle / 2)
+    return (scale * x, scale * y, scale * z)
+
+
+def rotvec_to_quat(r) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation vector, as ``Rotation.from_rotvec``."""
+    rx, ry, rz = (float(c) for c in r)
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle <= 1e-3:
+        a2 = angle * angle
+        scale = 0.5 - a2 / 48 + a2 * a2 / 3840
+    else:
+        scale = math.sin(angle / 2) / angle
+    return (math.cos(angle / 2), rx * scale, ry * scale, rz * scale)
+
+
+def quat_angle(q) -> float:
+    """Rotation angle in [0, π] of a unit quaternion, as ``Rotation.magnitude``."""
+    w, x, y, z = q
+    return 2 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w))
+
+
+def quat_twist_about_z(q) -> float:
+    """:func:`twist_about_z` of one rotation given as a quaternion ``(w, x, y, z)``, rad."""
+    tau = 2.0 * float(np.arctan2(q[3], q[0]))  # numpy's arctan2, as twist_about_z (libm's differs in the last bit)
+    return (tau + math.pi) % (2 * math.pi) - math.pi

@@ -13,14 +13,25 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Mapping
 
+import math
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from lfdpipe.config import AXES
 from lfdpipe.fsm import spec as S
 from lfdpipe.models.gmr import GmrEvaluator
 from lfdpipe.models.seds import SEDS
-from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
+from lfdpipe.rotations import (
+    QUAT_IDENTITY,
+    quat_angle,
+    quat_inverse,
+    quat_multiply,
+    quat_normalized,
+    quat_to_matrix,
+    quat_to_rotvec,
+    quat_twist_about_z,
+    rotvec_to_quat,
+)
 
 SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
 
@@ -93,20 +104,41 @@ def _ds(model: SEDS) -> GmrEvaluator:
     return GmrEvaluator.linear(model.priors_, model.means_[:, :d], model.covariances_[:, :d, :d], model.A_, model.b_)
 
 
+def _constant(a, dtype=float) -> np.ndarray:
+    """A read-only array (shared by every :class:`Command` of a leg, so nobody may write it)."""
+    out = np.array(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
 @dataclass
 class _Leg:
+    """A leg's models and everything about it that does not change while it runs."""
+
     spec: S.Leg
     position: GmrEvaluator      # f_x (the position DS)
     orientation: GmrEvaluator   # f_r (the orientation DS)
     coupling: GmrEvaluator      # Ψ
-    q_star: Rotation
+    q_star: tuple               # the attractor's orientation (w, x, y, z), unit
+    q_star_inv: tuple
     psi0: np.ndarray
+    force_axes: np.ndarray      # bool (3,): the state's force variables, if the leg is force-controlled
+    position_axes: np.ndarray   # bool (3,): ~force_axes
+    any_force: bool
+    x_star: np.ndarray          # (3,) the position DS's attractor, m
+    target: np.ndarray          # (3,) the leg's attractor position (exit check), m
+    tolerance_m: np.ndarray     # (3,)
 
 
-def _leg_models(leg: S.Leg) -> _Leg:
+def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
     coupling = _evaluator(leg.motion.coupling)
+    q_star = quat_normalized(leg.attractor.quaternion)
+    force_axes = _constant([getattr(st.variables, a) == "force" for a in AXES], bool) & leg.force_control
+    force_axes.setflags(write=False)
     return _Leg(leg, _ds(leg.motion.position.to_model()), _ds(leg.motion.orientation.to_model()), coupling,
-                rotation_from_wxyz(np.asarray(leg.attractor.quaternion)), coupling(np.zeros(1)))
+                q_star, quat_inverse(q_star), coupling(np.zeros(1)), force_axes, _constant(~force_axes, bool),
+                bool(force_axes.any()), _constant(leg.motion.position.attractor),
+                _constant(leg.attractor.position), _constant(leg.tolerance_m))
 
 
 class SkillRunner:
@@ -138,9 +170,10 @@ class SkillRunner:
         self.max_lead_rad = float(max_lead_rad)
         self._xd: np.ndarray | None = None
         self._rdes: np.ndarray | None = None
-        self._legs = [[_leg_models(leg) for leg in st.legs] for st in spec.states]
+        self._legs = [[_leg_models(st, leg) for leg in st.legs] for st in spec.states]
         self._stiffness = [_evaluator(st.stiffness.model) for st in spec.states]
-        self._force = [[(fp.axis, _evaluator(fp.model)) for fp in st.force] for st in spec.states]
+        self._force = [[(AXES.index(fp.axis), _evaluator(fp.model)) for fp in st.force] for st in spec.states]
+        self._base_stiffness = [_constant(st.stiffness.base) for st in spec.states]
         self.state, self.leg, self.cycle = 0, 0, 0
         self.time_in_state = self.time_in_leg = 0.0
         self.history: list[tuple[int, str]] = []  # (state, "attractor" | "passes" | "timeout") per exit
@@ -149,35 +182,44 @@ class SkillRunner:
     def done(self) -> bool:
         return self.state < 0
 
-    def _frame_pose(self, name: str, obs: Observation) -> tuple[np.ndarray, Rotation]:
+    def _frame_pose(self, name: str, obs: Observation) -> tuple[np.ndarray, tuple]:
+        """Origin (3,) and orientation ``(w, x, y, z)`` (normalised) of frame ``name`` in base."""
         if name == "base":
-            return np.zeros(3), Rotation.identity()
+            return np.zeros(3), QUAT_IDENTITY
         if name == "tool":
-            return np.zeros(3), rotation_from_wxyz(np.asarray(obs.ee_quat))
+            return np.zeros(3), quat_normalized(obs.ee_quat)
         if name not in obs.objects:
             raise KeyError(f"observation has no pose of frame {name!r} (needed by state {self.state})")
         pos, quat = obs.objects[name]
-        return np.asarray(pos, dtype=float), rotation_from_wxyz(np.asarray(quat, dtype=float))
+        return np.asarray(pos, dtype=float), quat_normalized(quat)
 
     def command(self, obs: Observation) -> Command:
-        """The set-point for this step; advances legs, cycles and states (see ``docs/fsm.md``)."""
+        """The set-point for this step; advances legs, cycles and states (see ``docs/fsm.md``).
+
+        Rotations are single quaternions ``(w, x, y, z)`` in :mod:`lfdpipe.rotations`' hot-path
+        helpers (scipy's formulas in scipy's order; a :class:`~scipy.spatial.transform.Rotation`
+        per operation cost most of a replay); a frame's matrix is applied with ``@`` on a
+        contiguous array, as ``Rotation.apply`` does.
+        """
         if self.done:
             raise RuntimeError("the task is done")
         st = self.spec.states[self.state]
         leg = self._legs[self.state][self.leg]
-        p_f, R_f = self._frame_pose(st.frame, obs)
-        _, R_o = self._frame_pose(leg.spec.orientation_frame, obs)
-        R_ee = rotation_from_wxyz(np.asarray(obs.ee_quat, dtype=float))
-        x = R_f.inv().apply(np.asarray(obs.ee_pos, dtype=float) - p_f)
+        p_f, q_f = self._frame_pose(st.frame, obs)
+        _, q_o = self._frame_pose(leg.spec.orientation_frame, obs)
+        q_ee = quat_normalized(obs.ee_quat)
+        frame = np.array(quat_to_matrix(q_f))       # R_f, columns: the state frame's axes in base
+        frame_inv = frame.T.copy()                  # R_f⁻¹ (contiguous, as scipy applies it)
+        x = frame_inv @ (np.asarray(obs.ee_pos, dtype=float) - p_f)
         m = leg.spec.motion
-        force_axes = np.array([getattr(st.variables, a) == "force" for a in AXES]) & leg.spec.force_control
-        x_star = np.asarray(m.position.attractor)
+        force_axes = leg.force_axes
+        x_star = leg.x_star
 
         def on_position_axes(p: np.ndarray) -> np.ndarray:
             # a force axis is no state of the motion: the force, not the DS, sets it, so the DS is
             # evaluated as if that coordinate were at the attractor's (else, held off its
             # demonstrated height by a different contact, the DS would never converge)
-            return np.where(force_axes, x_star, p)
+            return np.where(force_axes, x_star, p) if leg.any_force else p
 
         xdot = leg.position(on_position_axes(x))
         # the desired position runs on the DS by itself (so that the impedance spring builds up
@@ -188,51 +230,58 @@ class SkillRunner:
         xd_dot = leg.position(on_position_axes(self._xd))
         xd = self._xd + xd_dot * self.dt
         lead = xd - x
-        n = float(np.linalg.norm(lead))
+        n = math.sqrt(lead @ lead)
         if n > self.max_lead_m:
             xd = x + lead * (self.max_lead_m / n)
         self._xd = xd
-        R_rel = R_o.inv() * R_ee
-        twist = Rotation.identity()
+        q_rel = quat_multiply(quat_inverse(q_o), q_ee)
+        twist = QUAT_IDENTITY
         if leg.spec.free_twist:  # keep the current twist about the tool axis; the DS sees none
-            twist = Rotation.from_rotvec([0.0, 0.0, float(twist_about_z(leg.q_star.inv() * R_rel)[0])])
-            R_rel = R_rel * twist.inv()
-        r = (leg.q_star.inv() * R_rel).as_rotvec()
+            twist = rotvec_to_quat((0.0, 0.0, quat_twist_about_z(quat_multiply(leg.q_star_inv, q_rel))))
+            q_rel = quat_multiply(q_rel, quat_inverse(twist))
+        r = np.array(quat_to_rotvec(quat_multiply(leg.q_star_inv, q_rel)))
         # the desired orientation also runs on its DS by itself (coupled to the desired position),
         # leading the measured one by at most max_lead_rad
         if self._rdes is None:
             self._rdes = r.copy()
-        gamma_d = float(np.linalg.norm(on_position_axes(xd) - x_star))
+        d = on_position_axes(xd) - x_star
+        gamma_d = math.sqrt(d @ d)
         r_d = leg.coupling(np.array([m.beta * gamma_d])) - leg.psi0
         rdes = self._rdes + m.alpha * leg.orientation(self._rdes - r_d) * self.dt
-        ahead = Rotation.from_rotvec(r).inv() * Rotation.from_rotvec(rdes)
-        if ahead.magnitude() > self.max_lead_rad:
-            rdes = (Rotation.from_rotvec(r) * Rotation.from_rotvec(ahead.as_rotvec() * self.max_lead_rad
-                                                                   / ahead.magnitude())).as_rotvec()
+        q_r = rotvec_to_quat(r)
+        ahead = quat_multiply(quat_inverse(q_r), rotvec_to_quat(rdes))
+        angle = quat_angle(ahead)
+        if angle > self.max_lead_rad:
+            capped = [c * self.max_lead_rad / angle for c in quat_to_rotvec(ahead)]
+            rdes = np.array(quat_to_rotvec(quat_multiply(q_r, rotvec_to_quat(capped))))
         self._rdes = rdes
-        q_next = R_o * leg.q_star * Rotation.from_rotvec(rdes) * twist
+        q_next = quat_multiply(quat_multiply(quat_multiply(q_o, leg.q_star), rotvec_to_quat(rdes)), twist)
 
         force = np.zeros(3)
-        for axis, profile in self._force[self.state] if leg.spec.force_control else ():
-            force[AXES.index(axis)] = float(profile(x)[0])
+        if leg.spec.force_control:
+            for axis, profile in self._force[self.state]:
+                force[axis] = float(profile(x)[0])
         lam = self._stiffness[self.state](x)
         mp = st.stiffness.map
         factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
         # along a force axis the DS's velocity is no reference: damping towards it would fight the force
-        vel_task = np.where(force_axes, 0.0, xd_dot)
-        cmd = Command(frame=R_f.as_matrix(), origin=p_f.copy(), pos=p_f + R_f.apply(xd), vel=R_f.apply(vel_task),
-                      quat=rotation_to_wxyz(q_next), stiffness=np.asarray(st.stiffness.base) * factor,
+        vel_task = np.where(force_axes, 0.0, xd_dot) if leg.any_force else xd_dot
+        cmd = Command(frame=frame, origin=p_f.copy(), pos=p_f + frame @ xd, vel=frame @ vel_task,
+                      quat=np.array(q_next), stiffness=self._base_stiffness[self.state] * factor,
                       stiffness_factor=factor, force=force, force_axes=force_axes,
                       state=self.state, leg=self.leg, cycle=self.cycle)
 
         # leg done: attractor reached on the position axes and in orientation, or the DS settled
-        err = np.abs(x - np.asarray(leg.spec.attractor.position))
-        within = bool(np.all((err < np.asarray(leg.spec.tolerance_m)) | force_axes))
-        reached = within and float(np.linalg.norm(r)) < leg.spec.tolerance_rad
+        err = np.abs(x - leg.target)
+        within = bool(np.all((err < leg.tolerance_m) | force_axes))
+        reached = within and math.sqrt(r @ r) < leg.spec.tolerance_rad
         self.time_in_state += self.dt
         self.time_in_leg += self.dt
-        settled = (self.time_in_leg >= SETTLE_AFTER_S
-                   and float(np.linalg.norm(xdot[~force_axes])) < leg.spec.settle_speed)
+        if self.time_in_leg >= SETTLE_AFTER_S:
+            v = xdot[leg.position_axes]
+            settled = math.sqrt(v @ v) < leg.spec.settle_speed
+        else:
+            settled = False
         if reached or settled:
             self._next_leg(st)
         elif self.time_in_state >= st.exit.timeout_s:
