@@ -266,14 +266,8 @@ class ContactReading:
     grater_normal: float = 0.0
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` of two 3-vectors, 20x faster for single vectors."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
 class _ContactIds:
-    """Geom/body/site ids :func:`read_contacts` needs (looked up once)."""
+    """Geom/body/site ids :func:`read_contacts` needs (looked up once), and its buffers."""
 
     def __init__(self, model: mujoco.MjModel):
         self.vegetable = model.geom("vegetable").id
@@ -283,6 +277,8 @@ class _ContactIds:
         self.grater = frozenset(int(g) for g in np.flatnonzero(model.geom_bodyid == grater_body))
         self.vegetable_body = model.body("vegetable").id
         self.ee_site = model.site("ee").id
+        self.f6 = np.zeros(6)
+        self.jacp = np.empty((3, model.nv))
 
 
 def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
@@ -296,23 +292,26 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
     qvel : ndarray, shape (nv,)
         Joint velocities of the step's state (``data.qvel`` *before*
         ``mj_step2`` integrated them), rad/s.
+
+    Sums and cross products are plain-float arithmetic (the same IEEE operations, in the same
+    order, as the numpy element-wise ones they replace); the rotation of each contact force
+    into the world frame stays a numpy product.
     """
-    out = ContactReading()
     ncon = data.ncon
     if ncon == 0:
-        return out
+        return ContactReading()
     contact = data.contact
     geoms = contact.geom.tolist()
     efc = contact.efc_address.tolist()
     veg, holder = ids.vegetable, ids.holder
-    f6 = np.zeros(6)
+    f6 = ids.f6
     frames = contact.frame
-    positions = contact.pos
-    ee = data.site_xpos[ids.ee_site]
-    force = out.force_on_tool
-    torque = out.torque_on_tool
-    blade_w = 0.0
-    blade_point = out.blade_point
+    positions = None
+    ee_x, ee_y, ee_z = data.site_xpos[ids.ee_site].tolist()
+    fx = fy = fz = tx = ty = tz = 0.0
+    n_contacts = 0
+    normal_total = grater_normal = blade_normal = 0.0
+    blade_w = bx = by = bz = 0.0
     for i in range(ncon):
         g1, g2 = geoms[i]
         if efc[i] < 0:
@@ -323,30 +322,41 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
             sign, tool_geom, other = 1.0, g2, g1
         else:
             continue
+        if positions is None:
+            positions = contact.pos.tolist()
         mujoco.mj_contactForce(model, data, i, f6)
         # force on geom2 in the world frame (the contact normal points 1 -> 2)
-        f_world = (sign * f6[:3]) @ frames[i].reshape(3, 3)
-        force += f_world
-        torque += _cross(positions[i] - ee, f_world)
-        out.n_contacts += 1
+        wx, wy, wz = ((sign * f6[:3]) @ frames[i].reshape(3, 3)).tolist()
+        fx += wx
+        fy += wy
+        fz += wz
+        px, py, pz = positions[i]
+        rx, ry, rz = px - ee_x, py - ee_y, pz - ee_z
+        tx += ry * wz - rz * wy
+        ty += rz * wx - rx * wz
+        tz += rx * wy - ry * wx
+        n_contacts += 1
         if tool_geom != veg:
             continue
         fn = float(f6[0])
-        out.normal_total += fn
+        normal_total += fn
         if other in ids.grater:
-            out.grater_normal += fn
+            grater_normal += fn
         if other == ids.blade:
-            out.blade_normal += fn
+            blade_normal += fn
             w = max(fn, 1e-9)
-            blade_point += w * positions[i]
+            bx += w * px
+            by += w * py
+            bz += w * pz
             blade_w += w
+    out = ContactReading(n_contacts, np.array([fx, fy, fz]), np.array([tx, ty, tz]), normal_total, blade_normal,
+                         grater_normal=grater_normal)
     if blade_w > 0.0:
-        blade_point /= blade_w
+        out.blade_point = np.array([bx / blade_w, by / blade_w, bz / blade_w])
         # the velocity field of a rigid body is affine in the point: the
         # velocity at the force-weighted mean point is the weighted mean
-        jacp = np.empty((3, model.nv))
-        mujoco.mj_jac(model, data, jacp, None, blade_point, ids.vegetable_body)
-        out.blade_velocity = jacp @ qvel
+        mujoco.mj_jac(model, data, ids.jacp, None, out.blade_point, ids.vegetable_body)
+        out.blade_velocity = ids.jacp @ qvel
     return out
 
 

@@ -133,17 +133,18 @@ class GratingWorld:
         self._objects = {"grater": self.model.site("grater_frame").id,
                          "bowl": self.model.site("bowl_frame").id}
         self._lim = np.asarray(TORQUE_LIMITS)
+        self._neg_lim = -self._lim
         self.contacts = ContactReading()
         self.step_count = 0
         self.phase = 0
+        # trace samples; the orientations are kept as site matrices and turned into quaternions
+        # only when trace() is asked for (a replay never asks)
+        self._sites = np.array([self._ee, *self._objects.values()])
+        self._site_rows: list[tuple[np.ndarray, np.ndarray]] = []  # (site_xpos, site_xmat) rows of _sites
         self._rows: dict[str, list[np.ndarray]] = {
-            k: [] for k in ("ee_pos", "ee_quat", "ee_force", "ee_torque", "joint_pos",
-                            "joint_vel", "joint_torque")}
+            k: [] for k in ("ee_force", "ee_torque", "joint_pos", "joint_vel", "joint_torque")}
         self._phase_rows: list[int] = []
-        self._obj_rows: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {
-            k: ([], []) for k in self._objects}
-        self._quat = np.empty(4)
-        self._last_quat: dict[str, np.ndarray | None] = {"ee": None, **{k: None for k in self._objects}}
+        self._warnings = self.data.warning.number  # a live view of MjData's warning counters
 
     # ------------------------------------------------------------- state --
     @property
@@ -162,36 +163,25 @@ class GratingWorld:
         return self.data.site_xpos[sid].copy(), self.data.site_xmat[sid].reshape(3, 3).copy()
 
     # -------------------------------------------------------------- step --
-    def _quat_of(self, sid: int, key: str) -> np.ndarray:
-        mujoco.mju_mat2Quat(self._quat, self.data.site_xmat[sid])
-        q = _continuous(self._quat.copy(), self._last_quat[key])
-        self._last_quat[key] = q
-        return q
-
     def step(self, controller: Controller) -> None:
         """Advance one timestep under ``controller`` (see the module docstring)."""
         m, d = self.model, self.data
         mujoco.mj_step1(m, d)
         tau, phase = controller(self)
-        tau = np.minimum(np.maximum(tau, -self._lim), self._lim)
+        tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
         d.ctrl[:] = tau
         self.phase = int(phase)
         qvel = d.qvel.copy()
         sample = self.step_count % self._every == 0
         if sample:
+            self._site_rows.append((d.site_xpos[self._sites], d.site_xmat[self._sites]))
             r = self._rows
-            r["ee_pos"].append(d.site_xpos[self._ee].copy())
-            r["ee_quat"].append(self._quat_of(self._ee, "ee"))
             r["joint_pos"].append(d.qpos.copy())
             r["joint_vel"].append(qvel)
             r["joint_torque"].append(tau)
             self._phase_rows.append(self.phase)
-            for name, sid in self._objects.items():
-                pos_rows, quat_rows = self._obj_rows[name]
-                pos_rows.append(d.site_xpos[sid].copy())
-                quat_rows.append(self._quat_of(sid, name))
         mujoco.mj_step2(m, d)
-        if d.warning.number.any():
+        if np.count_nonzero(self._warnings):
             raise SimulationError(
                 f"MuJoCo warning at t={self.time:.3f} s (step {self.step_count}): "
                 f"{warning_counts(d)}; scenario {self.scenario}")
@@ -201,6 +191,22 @@ class GratingWorld:
             self._rows["ee_force"].append(self.contacts.force_on_tool.copy())
             self._rows["ee_torque"].append(self.contacts.torque_on_tool.copy())
         self.step_count += 1
+
+    def _sampled_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Position (n, 3) and sign-continuous quaternion (n, 4) of every sampled site, by name."""
+        n = len(self._site_rows)
+        names = ["ee", *self._objects]
+        pos = np.array([p for p, _ in self._site_rows], dtype=float).reshape(n, len(names), 3)
+        quat = np.zeros((n, len(names), 4))
+        q = np.empty(4)
+        for j in range(len(names)):
+            prev = None
+            for k, (_, mats) in enumerate(self._site_rows):
+                mujoco.mju_mat2Quat(q, mats[j])
+                prev = _continuous(q.copy(), prev)
+                quat[k, j] = prev
+        return {name: (np.ascontiguousarray(pos[:, j]), np.ascontiguousarray(quat[:, j]))
+                for j, name in enumerate(names)}
 
     def run(self, controller: Controller, *, max_time: float,
             stop: Callable[[GratingWorld], bool] | None = None) -> None:
@@ -234,11 +240,11 @@ class GratingWorld:
         """
         metrics = self.process.finish(self.time)
         n = len(self._phase_rows)
+        poses = self._sampled_poses()
         arrays = {k: (np.array(v, dtype=float) if v else np.zeros((0, w)))
-                  for (k, v), w in zip(self._rows.items(), (3, 4, 3, 3, 7, 7, 7))}
-        objects = {name: (np.array(p, dtype=float).reshape(n, 3),
-                          np.array(q, dtype=float).reshape(n, 4))
-                   for name, (p, q) in self._obj_rows.items()}
+                  for (k, v), w in zip(self._rows.items(), (3, 3, 7, 7, 7))}
+        arrays["ee_pos"], arrays["ee_quat"] = poses.pop("ee")
+        objects = {name: (p.reshape(n, 3), q.reshape(n, 4)) for name, (p, q) in poses.items()}
         info: dict[str, Any] = {
             "scene": dataclasses.asdict(self.scenario),
             "material": dataclasses.asdict(self.material),
