@@ -153,7 +153,8 @@ class SpecExecutor:
                        if f.kind == "object"}
         self._quat = np.empty(4)
         self._contact = np.zeros(3, dtype=bool)
-        self._low_since = np.full(3, np.nan)
+        self._low_since = [math.nan] * 3  # per task axis: since when the force has been low, s
+        self._torque_limits = tuple(float(v) for v in TORQUE_LIMITS)
         self._leg_key: tuple[int, int, int] | None = None
         self._hold = np.zeros(3)
         self._saturated_since: float | None = None
@@ -216,6 +217,20 @@ class SpecExecutor:
         self._tau, self._phase = self._update(world)
         return self._tau, self._phase
 
+    def _on_command(self, rc) -> None:
+        """What stays fixed from one runtime tick to the next: derived from the new command once."""
+        self._frame_t = rc.frame.T
+        self._force_idx = np.flatnonzero(rc.force_axes).tolist()
+        self._free = ~rc.force_axes
+        self._vel_task = rc.frame.T @ rc.vel
+        self._vel_world = rc.frame @ self._vel_task  # the command's velocity while no axis is force-controlled
+        k = rc.stiffness.copy()
+        k[rc.force_axes] = 0.0  # no spring along a force axis
+        self._k = k
+        name = self.spec.states[rc.state].name
+        self._phase_of_rc = (2 if rc.state == len(self.spec.states) - 1 and name == "reach" and rc.state > 0
+                             else PHASE_OF_STATE.get(name, 0))
+
     def _update(self, world) -> tuple[np.ndarray, int]:
         p = self.params
         data = world.data
@@ -228,6 +243,7 @@ class SpecExecutor:
         applied = self.measured_force(world)
         if self._rc is None or self._steps % self.every == 0:  # a runtime tick: the full observation
             self._rc = self.runner.command(self.observe(world))
+            self._on_command(self._rc)
         else:  # between runtime ticks the desired position moves on with the desired velocity
             self._rc.pos[:] = self._rc.pos + self._rc.vel * self.law_dt
         ee_pos = data.site_xpos[self._ee]
@@ -237,67 +253,72 @@ class SpecExecutor:
         if key != self._leg_key:  # a new leg: contact is searched anew, from where the leg begins
             self._leg_key = key
             self._contact[:] = False
-            self._low_since[:] = np.nan
+            self._low_since = [math.nan] * 3
             self._hold = self._leg_start(rc, ee_pos)
-        touched_before = bool(np.all(self._contact[rc.force_axes]))
+        contact = self._contact
+        force_idx = self._force_idx
+        touched_before = all(contact[i] for i in force_idx)
         if self.runner.state != state_before:
             st = self.log.states[-1]
             st.t_exit, st.exit = world.time, self.runner.history[-1][1]
-        # contact along the force axes
-        f_task = rc.frame.T @ applied
-        k = rc.stiffness.copy()
+        cmd = self.cmd
         force = np.zeros(3)
         closed = np.zeros(3, dtype=bool)
-        vel = rc.vel.copy()
-        vel_task = rc.frame.T @ vel
-        for i in np.flatnonzero(rc.force_axes):
-            want = rc.force[i]
-            direction = 1.0 if want >= 0 else -1.0
-            along = direction * f_task[i]
-            if not self._contact[i] and along > p.contact_force_n:
-                self._contact[i] = True
-                self.log.contacts += 1
-            elif self._contact[i]:
-                if along < 0.5 * p.contact_force_n:
-                    if np.isnan(self._low_since[i]):
-                        self._low_since[i] = world.time
-                    elif world.time - self._low_since[i] > p.contact_loss_s:
-                        self._contact[i] = False
-                        self.log.contact_losses += 1
+        # contact along the force axes
+        if force_idx:
+            f_task = (self._frame_t @ applied).tolist()
+            vel_task = self._vel_task.copy()
+            now = world.time
+            for i in force_idx:
+                want = float(rc.force[i])
+                direction = 1.0 if want >= 0 else -1.0
+                along = direction * f_task[i]
+                if not contact[i] and along > p.contact_force_n:
+                    contact[i] = True
+                    self.log.contacts += 1
+                elif contact[i]:
+                    if along < 0.5 * p.contact_force_n:
+                        if math.isnan(self._low_since[i]):
+                            self._low_since[i] = now
+                        elif now - self._low_since[i] > p.contact_loss_s:
+                            contact[i] = False
+                            self.log.contact_losses += 1
+                    else:
+                        self._low_since[i] = math.nan
+                if contact[i]:
+                    force[i], closed[i], vel_task[i] = want, True, 0.0
                 else:
-                    self._low_since[i] = np.nan
-            k[i] = 0.0
-            if self._contact[i]:
-                force[i], closed[i], vel_task[i] = want, True, 0.0
-            else:
-                vel_task[i] = direction * p.approach_speed
-        cmd = self.cmd
+                    vel_task[i] = direction * p.approach_speed
+            pos_task = self._frame_t @ (rc.pos - rc.origin)
+            if not all(contact[i] for i in force_idx):  # no slide before the touch: the position axes hold
+                free = self._free
+                pos_task[free], vel_task[free] = self._hold[free], 0.0
+                self.runner.restart_motion()
+            elif not touched_before:
+                self.runner.restart_motion()
+            ee_task = self._frame_t @ (ee_pos - rc.origin)
+            pos_task[rc.force_axes] = ee_task[rc.force_axes]  # no spring along a force axis
+            cmd.vel = rc.frame @ vel_task
+        else:
+            pos_task = self._frame_t @ (rc.pos - rc.origin)
+            cmd.vel = self._vel_world
         cmd.frame = rc.frame
-        pos_task = rc.frame.T @ (rc.pos - rc.origin)
-        ee_task = rc.frame.T @ (ee_pos - rc.origin)
-        waiting = bool(rc.force_axes.any()) and not bool(np.all(self._contact[rc.force_axes]))
-        if waiting:  # no slide before the touch: the position axes hold where the leg began
-            free = ~rc.force_axes
-            pos_task[free], vel_task[free] = self._hold[free], 0.0
-            self.runner.restart_motion()
-        elif rc.force_axes.any() and not touched_before:
-            self.runner.restart_motion()
-        pos_task[rc.force_axes] = ee_task[rc.force_axes]  # no spring along a force axis
         cmd.pos = rc.origin + rc.frame @ pos_task
-        cmd.vel = rc.frame @ vel_task
         cmd.quat = rc.quat
-        cmd.stiffness_factor = k
+        cmd.stiffness_factor = self._k
         cmd.force = force
         cmd.force_axes = closed
         tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt)
         # safety
-        measured = float(np.linalg.norm(applied))
+        measured = math.sqrt(applied @ applied)
         self.log.peak_force_n = max(self.log.peak_force_n, measured)
-        if not np.all(np.isfinite(tau)):
+        values = tau.tolist()
+        finite = all(map(math.isfinite, values))
+        if not finite:
             self.stop(world, "non-finite joint torque")
         elif measured > p.force_ceiling_n:
             self.stop(world, f"force ceiling: {measured:.1f} N > {p.force_ceiling_n:g} N")
-        elif np.any(np.abs(tau) >= np.asarray(TORQUE_LIMITS)):
+        elif any(abs(v) >= lim for v, lim in zip(values, self._torque_limits)):
             if self._saturated_since is None:
                 self._saturated_since = world.time
             elif world.time - self._saturated_since > p.torque_limit_s:
@@ -308,7 +329,5 @@ class SpecExecutor:
             self.done, self.outcome = True, "completed"
             self.reason = "the last state exited by its condition" if all(
                 h[1] != "timeout" for h in self.runner.history) else "finished, a state timed out"
-        self.last = {"state": rc.state, "leg": rc.leg, "cycle": rc.cycle, "force": force, "contact": self._contact.copy()}
-        name = self.spec.states[rc.state].name
-        phase = 2 if rc.state == len(self.spec.states) - 1 and name == "reach" and rc.state > 0 else PHASE_OF_STATE.get(name, 0)
-        return (np.where(np.isfinite(tau), tau, 0.0), phase)
+        self.last = {"state": rc.state, "leg": rc.leg, "cycle": rc.cycle, "force": force, "contact": contact.copy()}
+        return (tau if finite else np.where(np.isfinite(tau), tau, 0.0)), self._phase_of_rc

@@ -222,6 +222,8 @@ class HybridImpedanceController:
         self._k = np.asarray(self.gains.stiffness)
         self._d = np.asarray(self.gains.damping)
         self._jac = np.zeros((6, model.nv))
+        self._jacp, self._jacr = self._jac[:3], self._jac[3:]
+        self._err = np.empty((3, 2))  # task-frame position error (col 0) and velocity error (col 1), world
         self._integral = np.zeros(3)
         self._null = None
         self._count = 0
@@ -276,34 +278,38 @@ class HybridImpedanceController:
         g = self.gains
         jac = self._jac
         sid = self.site_id
-        mujoco.mj_jacSite(self.model, data, jac[:3], jac[3:], sid)
+        mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, sid)
         qvel = data.qvel
         twist = jac @ qvel
         frame_t = cmd.frame.T
         # task-frame position error (col 0) and velocity error (col 1)
-        err = frame_t @ np.column_stack((cmd.pos - data.site_xpos[sid], cmd.vel - twist[:3]))
+        e = self._err
+        np.subtract(cmd.pos, data.site_xpos[sid], out=e[:, 0])
+        np.subtract(cmd.vel, twist[:3], out=e[:, 1])
+        err = frame_t @ e
         f_task = cmd.stiffness_factor * self._k * err[:, 0] + self._d * err[:, 1] + cmd.force
         axes = cmd.force_axes
         integral = self._integral
         if axes[0] or axes[1] or axes[2]:
-            f_err = cmd.force + frame_t @ force_on_tool  # set-point minus applied force
+            f_err = (cmd.force + frame_t @ force_on_tool).tolist()  # set-point minus applied force
             lim = g.force_integral_limit
             for i in range(3):
                 if axes[i]:
-                    e = float(f_err[i])
+                    e_i = f_err[i]
                     if in_contact:
-                        integral[i] = min(max(integral[i] + g.force_ki * e * dt, -lim), lim)
-                    f_task[i] += g.force_kp * e + integral[i]
+                        integral[i] = min(max(integral[i] + g.force_ki * e_i * dt, -lim), lim)
+                    f_task[i] += g.force_kp * e_i + integral[i]
                 else:
                     integral[i] = 0.0
-        elif integral.any():
+        elif integral[0] or integral[1] or integral[2]:
             integral[:] = 0.0
         wrench = self._wrench
         wrench[:3] = cmd.frame @ f_task
         # orientation error: mju_subQuat gives it in the site frame
-        mujoco.mju_mat2Quat(self._quat, data.site_xmat[sid])
+        xmat = data.site_xmat[sid]
+        mujoco.mju_mat2Quat(self._quat, xmat)
         mujoco.mju_subQuat(self._rot_local, cmd.quat, self._quat)
-        rot = data.site_xmat[sid].reshape(3, 3) @ self._rot_local
+        rot = xmat.reshape(3, 3) @ self._rot_local
         wrench[3:] = g.rot_stiffness * rot - g.rot_damping * twist[3:]
         tau = jac.T @ wrench + data.qfrc_bias
         if self._posture_on:

@@ -480,6 +480,7 @@ class PassDetector:
         broke : bool
             A piece broke off in this step.
         """
+        tip = tip.tolist() if isinstance(tip, np.ndarray) else tip
         in_zone = self._in_zone(tip)
         if not self._active:
             if in_zone:
@@ -564,6 +565,7 @@ class GratingProcess:
         chain.append(0)
         self._chain = np.array(chain)
         self.detector = PassDetector(material, params)
+        self._data: mujoco.MjData | None = None
 
     @property
     def passes(self) -> list[PassEvent]:
@@ -612,12 +614,14 @@ class GratingProcess:
             Kinematics (site poses) of the same state.
         """
         mat = self.material
-        g_pos = data.site_xpos[self._grater_site]
-        g_rot = data.site_xmat[self._grater_site].reshape(3, 3)
-        x_cut = g_rot[:, 0]
+        if data is not self._data:  # live views of the site poses this model reads every step
+            self._data = data
+            self._g_pos = data.site_xpos[self._grater_site]
+            self._g_rot_t = data.site_xmat[self._grater_site].reshape(3, 3).T
+            self._tip_pos = data.site_xpos[self._site]
         # removal
         if reading.blade_normal > mat.f_min_n:
-            v_fwd = float(reading.blade_velocity @ x_cut)
+            v_fwd = float(reading.blade_velocity @ self._g_rot_t[0])  # along the cutting direction (+x)
             if v_fwd > 0.0:
                 dm = mat.wear_g_per_nm * 1e-3 * (reading.blade_normal - mat.f_min_n) * v_fwd * dt
                 dl = self._remove_length(dm / self._kg_per_m)
@@ -637,7 +641,7 @@ class GratingProcess:
         if abs(self._applied_length - self.length) >= self.params.resize_tol_m:
             self.apply_geometry()
         # passes
-        tip = g_rot.T @ (data.site_xpos[self._site] - g_pos)
+        tip = self._g_rot_t @ (self._tip_pos - self._g_pos)
         self.detector.update(t, tip, reading.blade_normal, reading.grater_normal,
                              self.filtered_force, 1e3 * self.grated_kg, broke)
 
