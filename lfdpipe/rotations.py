@@ -113,7 +113,11 @@ QUAT_IDENTITY: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 def quat_normalized(q) -> tuple[float, float, float, float]:
     """``q / |q|`` for one quaternion ``(w, x, y, z)`` (what ``Rotation.from_quat`` stores)."""
-    w, x, y, z = (float(c) for c in q)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else q
+    return _normalized(float(w), float(x), float(y), float(z))
+
+
+def _normalized(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
     n = math.sqrt(x * x + y * y + z * z + w * w)
     if n == 0.0:
         raise ValueError("zero-norm quaternion")
@@ -131,8 +135,8 @@ def quat_multiply(p, q) -> tuple[float, float, float, float]:
     pw, px, py, pz = p
     qw, qx, qy, qz = q
     cx, cy, cz = py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx
-    return quat_normalized((pw * qw - px * qx - py * qy - pz * qz,
-                            pw * qx + qw * px + cx, pw * qy + qw * py + cy, pw * qz + qw * pz + cz))
+    return _normalized(pw * qw - px * qx - py * qy - pz * qz,
+                       pw * qx + qw * px + cx, pw * qy + qw * py + cy, pw * qz + qw * pz + cz)
 
 
 def quat_to_matrix(q) -> tuple[tuple[float, float, float], ...]:
@@ -161,7 +165,7 @@ def quat_to_rotvec(q) -> tuple[float, float, float]:
 
 def rotvec_to_quat(r) -> tuple[float, float, float, float]:
     """Unit quaternion ``(w, x, y, z)`` of a rotation vector, as ``Rotation.from_rotvec``."""
-    rx, ry, rz = (float(c) for c in r)
+    rx, ry, rz = r.tolist() if isinstance(r, np.ndarray) else r
     angle = math.sqrt(rx * rx + ry * ry + rz * rz)
     if angle <= 1e-3:
         a2 = angle * angle
@@ -181,3 +185,17 @@ def quat_twist_about_z(q) -> float:
     """:func:`twist_about_z` of one rotation given as a quaternion ``(w, x, y, z)``, rad."""
     tau = 2.0 * float(np.arctan2(q[3], q[0]))  # numpy's arctan2, as twist_about_z (libm's differs in the last bit)
     return (tau + math.pi) % (2 * math.pi) - math.pi
+
+
+def matrix_apply(m, v) -> tuple[float, float, float]:
+    """``m @ v`` for a 3 × 3 matrix given by rows (e.g. :func:`quat_to_matrix`) and a 3-vector."""
+    (a, b, c), (d, e, f), (g, h, i) = m
+    x, y, z = v
+    return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
+
+
+def matrix_apply_transposed(m, v) -> tuple[float, float, float]:
+    """``m.T @ v`` (the inverse rotation) for a 3 × 3 matrix given by rows and a 3-vector."""
+    (a, b, c), (d, e, f), (g, h, i) = m
+    x, y, z = v
+    return (a * x + d * y + g * z, b * x + e * y + h * z, c * x + f * y + i * z)

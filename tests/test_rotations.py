@@ -74,3 +74,12 @@ def test_identity_and_a_known_rotation():
     assert R.quat_twist_about_z(q) == pytest.approx(math.pi / 2, abs=1e-15)
     with pytest.raises(ValueError, match="zero-norm"):
         R.quat_normalized((0.0, 0.0, 0.0, 0.0))
+
+
+@settings(max_examples=100, deadline=None)
+@given(seeds)
+def test_matrix_apply_and_its_transpose_as_numpy(s):
+    rng = np.random.default_rng(s)
+    m, v = rng.normal(size=(3, 3)), rng.normal(size=3)
+    np.testing.assert_allclose(R.matrix_apply(m.tolist(), v.tolist()), m @ v, rtol=0, atol=TOL)
+    np.testing.assert_allclose(R.matrix_apply_transposed(m.tolist(), v.tolist()), m.T @ v, rtol=0, atol=TOL)

@@ -23,6 +23,8 @@ from lfdpipe.models.gmr import GmrEvaluator
 from lfdpipe.models.seds import SEDS
 from lfdpipe.rotations import (
     QUAT_IDENTITY,
+    matrix_apply,
+    matrix_apply_transposed,
     quat_angle,
     quat_inverse,
     quat_multiply,
@@ -123,11 +125,10 @@ class _Leg:
     q_star_inv: tuple
     psi0: np.ndarray
     force_axes: np.ndarray      # bool (3,): the state's force variables, if the leg is force-controlled
-    position_axes: np.ndarray   # bool (3,): ~force_axes
-    any_force: bool
-    x_star: np.ndarray          # (3,) the position DS's attractor, m
-    target: np.ndarray          # (3,) the leg's attractor position (exit check), m
-    tolerance_m: np.ndarray     # (3,)
+    held_axes: tuple            # per axis: the position DS's attractor coordinate on a force axis, else None
+    x_star_list: list           # the position DS's attractor, m
+    target: tuple               # the leg's attractor position (exit check), m
+    tolerance: tuple            # per axis, m
 
 
 def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
@@ -135,10 +136,11 @@ def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
     q_star = quat_normalized(leg.attractor.quaternion)
     force_axes = _constant([getattr(st.variables, a) == "force" for a in AXES], bool) & leg.force_control
     force_axes.setflags(write=False)
+    x_star = [float(c) for c in leg.motion.position.attractor]
     return _Leg(leg, _ds(leg.motion.position.to_model()), _ds(leg.motion.orientation.to_model()), coupling,
-                q_star, quat_inverse(q_star), coupling(np.zeros(1)), force_axes, _constant(~force_axes, bool),
-                bool(force_axes.any()), _constant(leg.motion.position.attractor),
-                _constant(leg.attractor.position), _constant(leg.tolerance_m))
+                q_star, quat_inverse(q_star), coupling(np.zeros(1)), force_axes,
+                tuple(c if f else None for c, f in zip(x_star, force_axes.tolist())), x_star,
+                tuple(float(c) for c in leg.attractor.position), tuple(float(c) for c in leg.tolerance_m))
 
 
 class SkillRunner:
@@ -182,24 +184,24 @@ class SkillRunner:
     def done(self) -> bool:
         return self.state < 0
 
-    def _frame_pose(self, name: str, obs: Observation) -> tuple[np.ndarray, tuple]:
-        """Origin (3,) and orientation ``(w, x, y, z)`` (normalised) of frame ``name`` in base."""
+    def _frame_pose(self, name: str, obs: Observation) -> tuple[list, tuple]:
+        """Origin ``[x, y, z]`` and orientation ``(w, x, y, z)`` (normalised) of frame ``name`` in base."""
         if name == "base":
-            return np.zeros(3), QUAT_IDENTITY
+            return [0.0, 0.0, 0.0], QUAT_IDENTITY
         if name == "tool":
-            return np.zeros(3), quat_normalized(obs.ee_quat)
+            return [0.0, 0.0, 0.0], quat_normalized(obs.ee_quat)
         if name not in obs.objects:
             raise KeyError(f"observation has no pose of frame {name!r} (needed by state {self.state})")
         pos, quat = obs.objects[name]
-        return np.asarray(pos, dtype=float), quat_normalized(quat)
+        return np.asarray(pos, dtype=float).tolist(), quat_normalized(quat)
 
     def command(self, obs: Observation) -> Command:
         """The set-point for this step; advances legs, cycles and states (see ``docs/fsm.md``).
 
-        Rotations are single quaternions ``(w, x, y, z)`` in :mod:`lfdpipe.rotations`' hot-path
-        helpers (scipy's formulas in scipy's order; a :class:`~scipy.spatial.transform.Rotation`
-        per operation cost most of a replay); a frame's matrix is applied with ``@`` on a
-        contiguous array, as ``Rotation.apply`` does.
+        Runs 100 times a second for every simulated replay: 3-vectors are plain floats and
+        rotations single quaternions ``(w, x, y, z)`` (the hot-path helpers of
+        :mod:`lfdpipe.rotations`; a scipy ``Rotation`` per operation cost most of a replay); only
+        the :class:`Command` holds arrays.
         """
         if self.done:
             raise RuntimeError("the task is done")
@@ -208,80 +210,80 @@ class SkillRunner:
         p_f, q_f = self._frame_pose(st.frame, obs)
         _, q_o = self._frame_pose(leg.spec.orientation_frame, obs)
         q_ee = quat_normalized(obs.ee_quat)
-        frame = np.array(quat_to_matrix(q_f))       # R_f, columns: the state frame's axes in base
-        frame_inv = frame.T.copy()                  # R_f⁻¹ (contiguous, as scipy applies it)
-        x = frame_inv @ (np.asarray(obs.ee_pos, dtype=float) - p_f)
+        frame = quat_to_matrix(q_f)  # R_f by rows; its columns are the state frame's axes in base
+        ex, ey, ez = np.asarray(obs.ee_pos, dtype=float).tolist()
+        x = matrix_apply_transposed(frame, (ex - p_f[0], ey - p_f[1], ez - p_f[2]))
         m = leg.spec.motion
         force_axes = leg.force_axes
-        x_star = leg.x_star
+        held = leg.held_axes  # per axis: the attractor's coordinate on a force axis, else None
+        dt = self.dt
 
-        def on_position_axes(p: np.ndarray) -> np.ndarray:
+        def on_position_axes(p):
             # a force axis is no state of the motion: the force, not the DS, sets it, so the DS is
             # evaluated as if that coordinate were at the attractor's (else, held off its
             # demonstrated height by a different contact, the DS would never converge)
-            return np.where(force_axes, x_star, p) if leg.any_force else p
+            return [c if h is None else h for c, h in zip(p, held)]
 
-        xdot = leg.position(on_position_axes(x))
+        xdot = leg.position(on_position_axes(x)).tolist()
         # the desired position runs on the DS by itself (so that the impedance spring builds up
         # against friction and contact), from the measured position at the leg's start, and never
         # leads the measured position by more than max_lead_m
-        if self._xd is None:
-            self._xd = x.copy()
-        xd_dot = leg.position(on_position_axes(self._xd))
-        xd = self._xd + xd_dot * self.dt
-        lead = xd - x
-        n = math.sqrt(lead @ lead)
+        xd_prev = x if self._xd is None else self._xd
+        xd_dot = leg.position(on_position_axes(xd_prev)).tolist()
+        xd = [c + v * dt for c, v in zip(xd_prev, xd_dot)]
+        lead = [a - b for a, b in zip(xd, x)]
+        n = math.sqrt(lead[0] * lead[0] + lead[1] * lead[1] + lead[2] * lead[2])
         if n > self.max_lead_m:
-            xd = x + lead * (self.max_lead_m / n)
+            s = self.max_lead_m / n
+            xd = [a + b * s for a, b in zip(x, lead)]
         self._xd = xd
         q_rel = quat_multiply(quat_inverse(q_o), q_ee)
         twist = QUAT_IDENTITY
         if leg.spec.free_twist:  # keep the current twist about the tool axis; the DS sees none
             twist = rotvec_to_quat((0.0, 0.0, quat_twist_about_z(quat_multiply(leg.q_star_inv, q_rel))))
             q_rel = quat_multiply(q_rel, quat_inverse(twist))
-        r = np.array(quat_to_rotvec(quat_multiply(leg.q_star_inv, q_rel)))
+        r = quat_to_rotvec(quat_multiply(leg.q_star_inv, q_rel))
         # the desired orientation also runs on its DS by itself (coupled to the desired position),
         # leading the measured one by at most max_lead_rad
-        if self._rdes is None:
-            self._rdes = r.copy()
-        d = on_position_axes(xd) - x_star
-        gamma_d = math.sqrt(d @ d)
-        r_d = leg.coupling(np.array([m.beta * gamma_d])) - leg.psi0
-        rdes = self._rdes + m.alpha * leg.orientation(self._rdes - r_d) * self.dt
+        rdes_prev = r if self._rdes is None else self._rdes
+        d = [a - b for a, b in zip(on_position_axes(xd), leg.x_star_list)]
+        gamma_d = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        r_d = (leg.coupling(np.array([m.beta * gamma_d])) - leg.psi0).tolist()
+        f_r = leg.orientation([a - b for a, b in zip(rdes_prev, r_d)]).tolist()
+        rdes = [a + m.alpha * v * dt for a, v in zip(rdes_prev, f_r)]
         q_r = rotvec_to_quat(r)
         ahead = quat_multiply(quat_inverse(q_r), rotvec_to_quat(rdes))
         angle = quat_angle(ahead)
         if angle > self.max_lead_rad:
             capped = [c * self.max_lead_rad / angle for c in quat_to_rotvec(ahead)]
-            rdes = np.array(quat_to_rotvec(quat_multiply(q_r, rotvec_to_quat(capped))))
+            rdes = list(quat_to_rotvec(quat_multiply(q_r, rotvec_to_quat(capped))))
         self._rdes = rdes
         q_next = quat_multiply(quat_multiply(quat_multiply(q_o, leg.q_star), rotvec_to_quat(rdes)), twist)
 
+        x_arr = np.array(x)
         force = np.zeros(3)
         if leg.spec.force_control:
             for axis, profile in self._force[self.state]:
-                force[axis] = float(profile(x)[0])
-        lam = self._stiffness[self.state](x)
+                force[axis] = float(profile(x_arr)[0])
+        lam = self._stiffness[self.state](x_arr)
         mp = st.stiffness.map
-        factor = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
+        factor = np.minimum(np.maximum(mp.offset + mp.gain * lam, mp.min), mp.max)
         # along a force axis the DS's velocity is no reference: damping towards it would fight the force
-        vel_task = np.where(force_axes, 0.0, xd_dot) if leg.any_force else xd_dot
-        cmd = Command(frame=frame, origin=p_f.copy(), pos=p_f + frame @ xd, vel=frame @ vel_task,
-                      quat=np.array(q_next), stiffness=self._base_stiffness[self.state] * factor,
-                      stiffness_factor=factor, force=force, force_axes=force_axes,
-                      state=self.state, leg=self.leg, cycle=self.cycle)
+        vel_task = [0.0 if h is not None else v for v, h in zip(xd_dot, held)]
+        pos = matrix_apply(frame, xd)
+        cmd = Command(frame=np.array(frame), origin=np.array(p_f),
+                      pos=np.array([p_f[0] + pos[0], p_f[1] + pos[1], p_f[2] + pos[2]]),
+                      vel=np.array(matrix_apply(frame, vel_task)), quat=np.array(q_next),
+                      stiffness=self._base_stiffness[self.state] * factor, stiffness_factor=factor, force=force,
+                      force_axes=force_axes, state=self.state, leg=self.leg, cycle=self.cycle)
 
         # leg done: attractor reached on the position axes and in orientation, or the DS settled
-        err = np.abs(x - leg.target)
-        within = bool(np.all((err < leg.tolerance_m) | force_axes))
-        reached = within and math.sqrt(r @ r) < leg.spec.tolerance_rad
-        self.time_in_state += self.dt
-        self.time_in_leg += self.dt
-        if self.time_in_leg >= SETTLE_AFTER_S:
-            v = xdot[leg.position_axes]
-            settled = math.sqrt(v @ v) < leg.spec.settle_speed
-        else:
-            settled = False
+        within = all(h is not None or abs(c - t) < tol for c, t, tol, h in zip(x, leg.target, leg.tolerance, held))
+        reached = within and math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) < leg.spec.tolerance_rad
+        self.time_in_state += dt
+        self.time_in_leg += dt
+        settled = (self.time_in_leg >= SETTLE_AFTER_S
+                   and math.sqrt(sum(v * v for v, h in zip(xdot, held) if h is None)) < leg.spec.settle_speed)
         if reached or settled:
             self._next_leg(st)
         elif self.time_in_state >= st.exit.timeout_s:

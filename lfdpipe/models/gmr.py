@@ -31,6 +31,8 @@ stiffness profile λ(x) of Alg. 3.
 
 from __future__ import annotations
 
+import math
+import operator
 from collections.abc import Sequence
 
 import numpy as np
@@ -327,13 +329,29 @@ class GmrEvaluator:
             self._log_weight = (np.log(np.asarray(priors, dtype=float))
                                 - np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
                                 - 0.5 * self.n_inputs * _LOG_2PI)               # (K,)
+        # One query is one product with the stacked rows [L_k⁻¹ ; A_k] (K·I + K·O, I): the whitened
+        # offsets z_k = L_k⁻¹ (x − μ_k) and the regressions m_k = A_k x + b_k at once, about a point
+        # x0 inside the data (so that subtracting L_k⁻¹ (μ_k − x0) cancels little).
+        n_comp, n_in = mu.shape
+        self._x0 = mu.mean(axis=0)
+        self._stacked = np.vstack([self._inv_chol.reshape(n_comp * n_in, n_in), A.reshape(-1, n_in)])
+        self._offset = np.concatenate([-np.einsum("kij,kj->ki", self._inv_chol, mu - self._x0).reshape(-1),
+                                       (np.einsum("koi,i->ko", A, self._x0) + b).reshape(-1)])
+        self._shape = (n_comp, n_in, b.shape[1])
+        self._log_weight_list = self._log_weight.tolist()
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """E[y | x] for one query ``x`` of shape (I,), shape (O,)."""
-        x = np.asarray(x, dtype=float)
-        z = np.einsum("kij,kj->ki", self._inv_chol, x[None, :] - self._mu)     # (K, I)
-        a = self._log_weight - 0.5 * np.einsum("ki,ki->k", z, z)
-        m = a.max()
-        h = np.exp(a - (m if np.isfinite(m) else 0.0))
-        h /= h.sum()
-        return np.einsum("k,ko->o", h, np.einsum("koi,i->ko", self.A, x) + self.b)
+        n_comp, n_in, n_out = self._shape
+        v = (self._stacked @ (np.asarray(x, dtype=float) - self._x0) + self._offset).tolist()
+        sq = [c * c for c in v[:n_comp * n_in]]
+        a = [lw - 0.5 * sum(sq[k * n_in:(k + 1) * n_in]) for k, lw in enumerate(self._log_weight_list)]
+        top = max(a)
+        if not math.isfinite(top):
+            top = 0.0
+        h = [math.exp(ak - top) for ak in a]
+        total = sum(h)
+        if not total > 0.0:  # no component has any weight (as gmr: NaN)
+            return np.full(n_out, np.nan)
+        m = v[n_comp * n_in:]  # m[k * n_out + o]: output o of component k's regression
+        return np.array([sum(map(operator.mul, h, m[o::n_out])) / total for o in range(n_out)])

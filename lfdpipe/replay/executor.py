@@ -34,6 +34,7 @@ import numpy as np
 
 from lfdpipe.fsm import spec as S
 from lfdpipe.fsm.runtime import Observation, SkillRunner
+from lfdpipe.rotations import matrix_apply, matrix_apply_transposed
 from lfdpipe.sim.controller import CartesianCommand, HybridImpedanceController, ImpedanceGains
 from lfdpipe.sim.scene import TORQUE_LIMITS
 
@@ -155,6 +156,10 @@ class SpecExecutor:
         self._contact = np.zeros(3, dtype=bool)
         self._low_since = [math.nan] * 3  # per task axis: since when the force has been low, s
         self._torque_limits = tuple(float(v) for v in TORQUE_LIMITS)
+        self._no_force = np.zeros(3)
+        self._no_axes = np.zeros(3, dtype=bool)
+        for a in (self._no_force, self._no_axes):
+            a.setflags(write=False)
         self._leg_key: tuple[int, int, int] | None = None
         self._hold = np.zeros(3)
         self._saturated_since: float | None = None
@@ -218,12 +223,19 @@ class SpecExecutor:
         return self._tau, self._phase
 
     def _on_command(self, rc) -> None:
-        """What stays fixed from one runtime tick to the next: derived from the new command once."""
-        self._frame_t = rc.frame.T
-        self._force_idx = np.flatnonzero(rc.force_axes).tolist()
-        self._free = ~rc.force_axes
-        self._vel_task = rc.frame.T @ rc.vel
-        self._vel_world = rc.frame @ self._vel_task  # the command's velocity while no axis is force-controlled
+        """What stays fixed from one runtime tick to the next, derived once from the new command.
+
+        Between ticks the law update works on plain floats: the task frame by rows
+        (``F[j][i]``: world component j of task axis i), the desired position (integrated with the
+        desired velocity), the frame's origin.
+        """
+        self._F = rc.frame.tolist()
+        self._origin = rc.origin.tolist()
+        self._pos = rc.pos.tolist()
+        self._vel = rc.vel.tolist()
+        self._want = rc.force.tolist()
+        self._force_idx = [i for i, f in enumerate(rc.force_axes.tolist()) if f]
+        self._vel_task = list(matrix_apply_transposed(self._F, self._vel))
         k = rc.stiffness.copy()
         k[rc.force_axes] = 0.0  # no spring along a force axis
         self._k = k
@@ -235,17 +247,18 @@ class SpecExecutor:
         p = self.params
         data = world.data
         if self.done:  # hold still where the run ended
-            self.cmd.vel[:] = 0.0
+            self.cmd.vel = np.zeros(3)
             return self.law.torques(data, self.cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt), 2
         state_before = self.runner.state
         if not self.log.states or self.log.states[-1].index != state_before:
             self.log.states.append(StateLog(state_before, self.spec.states[state_before].name, world.time))
-        applied = self.measured_force(world)
+        applied = self.measured_force(world).tolist()
         if self._rc is None or self._steps % self.every == 0:  # a runtime tick: the full observation
             self._rc = self.runner.command(self.observe(world))
             self._on_command(self._rc)
         else:  # between runtime ticks the desired position moves on with the desired velocity
-            self._rc.pos[:] = self._rc.pos + self._rc.vel * self.law_dt
+            dt = self.law_dt
+            self._pos = [c + v * dt for c, v in zip(self._pos, self._vel)]
         ee_pos = data.site_xpos[self._ee]
         self._steps += 1
         rc = self._rc
@@ -254,7 +267,7 @@ class SpecExecutor:
             self._leg_key = key
             self._contact[:] = False
             self._low_since = [math.nan] * 3
-            self._hold = self._leg_start(rc, ee_pos)
+            self._hold = self._leg_start(rc, ee_pos).tolist()
         contact = self._contact
         force_idx = self._force_idx
         touched_before = all(contact[i] for i in force_idx)
@@ -262,15 +275,15 @@ class SpecExecutor:
             st = self.log.states[-1]
             st.t_exit, st.exit = world.time, self.runner.history[-1][1]
         cmd = self.cmd
-        force = np.zeros(3)
-        closed = np.zeros(3, dtype=bool)
-        # contact along the force axes
-        if force_idx:
-            f_task = (self._frame_t @ applied).tolist()
-            vel_task = self._vel_task.copy()
+        if force_idx:  # contact along the force axes
+            F, origin = self._F, self._origin
+            f_task = matrix_apply_transposed(F, applied)
+            vel_task = list(self._vel_task)
+            force = [0.0, 0.0, 0.0]
+            closed = [False, False, False]
             now = world.time
             for i in force_idx:
-                want = float(rc.force[i])
+                want = self._want[i]
                 direction = 1.0 if want >= 0 else -1.0
                 along = direction * f_task[i]
                 if not contact[i] and along > p.contact_force_n:
@@ -289,28 +302,30 @@ class SpecExecutor:
                     force[i], closed[i], vel_task[i] = want, True, 0.0
                 else:
                     vel_task[i] = direction * p.approach_speed
-            pos_task = self._frame_t @ (rc.pos - rc.origin)
+            pos_task = list(matrix_apply_transposed(F, [a - o for a, o in zip(self._pos, origin)]))
             if not all(contact[i] for i in force_idx):  # no slide before the touch: the position axes hold
-                free = self._free
-                pos_task[free], vel_task[free] = self._hold[free], 0.0
+                for i in range(3):
+                    if i not in force_idx:
+                        pos_task[i], vel_task[i] = self._hold[i], 0.0
                 self.runner.restart_motion()
             elif not touched_before:
                 self.runner.restart_motion()
-            ee_task = self._frame_t @ (ee_pos - rc.origin)
-            pos_task[rc.force_axes] = ee_task[rc.force_axes]  # no spring along a force axis
-            cmd.vel = rc.frame @ vel_task
-        else:
-            pos_task = self._frame_t @ (rc.pos - rc.origin)
-            cmd.vel = self._vel_world
+            ee_task = matrix_apply_transposed(F, [a - o for a, o in zip(ee_pos.tolist(), origin)])
+            for i in force_idx:  # no spring along a force axis
+                pos_task[i] = ee_task[i]
+            cmd.pos = np.array([o + w for o, w in zip(origin, matrix_apply(F, pos_task))])
+            cmd.vel = np.array(matrix_apply(F, vel_task))
+            cmd.force, cmd.force_axes = np.array(force), np.array(closed)
+        else:  # the desired pose as it is (its task-frame components are those of the command)
+            cmd.pos = np.array(self._pos)
+            cmd.vel = rc.vel
+            cmd.force, cmd.force_axes = self._no_force, self._no_axes
         cmd.frame = rc.frame
-        cmd.pos = rc.origin + rc.frame @ pos_task
         cmd.quat = rc.quat
         cmd.stiffness_factor = self._k
-        cmd.force = force
-        cmd.force_axes = closed
         tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt)
         # safety
-        measured = math.sqrt(applied @ applied)
+        measured = math.sqrt(applied[0] * applied[0] + applied[1] * applied[1] + applied[2] * applied[2])
         self.log.peak_force_n = max(self.log.peak_force_n, measured)
         values = tau.tolist()
         finite = all(map(math.isfinite, values))
@@ -329,5 +344,6 @@ class SpecExecutor:
             self.done, self.outcome = True, "completed"
             self.reason = "the last state exited by its condition" if all(
                 h[1] != "timeout" for h in self.runner.history) else "finished, a state timed out"
-        self.last = {"state": rc.state, "leg": rc.leg, "cycle": rc.cycle, "force": force, "contact": contact.copy()}
+        self.last = {"state": rc.state, "leg": rc.leg, "cycle": rc.cycle, "force": cmd.force,
+                     "contact": contact.copy()}
         return (tau if finite else np.where(np.isfinite(tau), tau, 0.0)), self._phase_of_rc

@@ -221,28 +221,32 @@ class HybridImpedanceController:
         self.gains = ImpedanceGains() if gains is None else gains
         self._k = np.asarray(self.gains.stiffness)
         self._d = np.asarray(self.gains.damping)
-        self._jac = np.zeros((6, model.nv))
-        self._jacp, self._jacr = self._jac[:3], self._jac[3:]
-        self._err = np.empty((3, 2))  # task-frame position error (col 0) and velocity error (col 1), world
-        self._integral = np.zeros(3)
-        self._null = None
+        self._posture_on = self.gains.posture_stiffness > 0.0 or self.gains.posture_damping > 0.0
+        nv = model.nv
+        # tau = u @ H + qfrc_bias with u = [wrench (6); posture term (nv)] and H = [J; Nᵀ]: the
+        # Jacobian (mj_jacSite writes rows 0-5 in place) and the null-space projector's transpose
+        self._H = np.zeros((6 + nv if self._posture_on else 6, nv))
+        self._jac = self._H[:6]
+        self._jacp, self._jacr = self._H[:3], self._H[3:6]
+        self._u = np.zeros(self._H.shape[0])
+        self._integral = [0.0, 0.0, 0.0]
         self._count = 0
         self.posture = None if posture is None else np.asarray(posture, dtype=float).copy()
         self._quat = np.empty(4)
         self._rot_local = np.empty(3)
-        self._wrench = np.empty(6)
-        self._eye = np.eye(model.nv)
-        self._posture_on = self.gains.posture_stiffness > 0.0 or self.gains.posture_damping > 0.0
+        self._eye = np.eye(nv)
+        self._k = [float(v) for v in self.gains.stiffness]
+        self._d = [float(v) for v in self.gains.damping]
 
     def reset(self) -> None:
         """Forget the force integral and the null-space projector."""
-        self._integral[:] = 0.0
+        self._integral = [0.0, 0.0, 0.0]
         self._count = 0
 
     @property
     def force_integral(self) -> np.ndarray:
         """Integral terms per task axis, N (copy)."""
-        return self._integral.copy()
+        return np.array(self._integral)
 
     def site_state(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Position (3,), orientation (4,), linear (3,) and angular (3,) velocity of the site.
@@ -276,53 +280,72 @@ class HybridImpedanceController:
             N m, not clipped to the actuator limits.
         """
         g = self.gains
-        jac = self._jac
         sid = self.site_id
+        jac = self._jac
         mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, sid)
         qvel = data.qvel
-        twist = jac @ qvel
-        frame_t = cmd.frame.T
-        # task-frame position error (col 0) and velocity error (col 1)
-        e = self._err
-        np.subtract(cmd.pos, data.site_xpos[sid], out=e[:, 0])
-        np.subtract(cmd.vel, twist[:3], out=e[:, 1])
-        err = frame_t @ e
-        f_task = cmd.stiffness_factor * self._k * err[:, 0] + self._d * err[:, 1] + cmd.force
-        axes = cmd.force_axes
+        vx, vy, vz, wx, wy, wz = (jac @ qvel).tolist()  # site twist
+        px, py, pz = data.site_xpos[sid].tolist()
+        xmat = data.site_xmat[sid]
+        # the task frame by rows: F[j][i] is world component j of task axis i
+        (f00, f01, f02), (f10, f11, f12), (f20, f21, f22) = _floats(cmd.frame)
+        tx, ty, tz = _floats(cmd.pos)
+        ux, uy, uz = _floats(cmd.vel)
+        # task-frame position and velocity errors (Fᵀ e)
+        ex, ey, ez = tx - px, ty - py, tz - pz
+        ep = (f00 * ex + f10 * ey + f20 * ez, f01 * ex + f11 * ey + f21 * ez, f02 * ex + f12 * ey + f22 * ez)
+        ex, ey, ez = ux - vx, uy - vy, uz - vz
+        ev = (f00 * ex + f10 * ey + f20 * ez, f01 * ex + f11 * ey + f21 * ez, f02 * ex + f12 * ey + f22 * ez)
+        sf, force, axes = _floats(cmd.stiffness_factor), _floats(cmd.force), _floats(cmd.force_axes)
+        k, d = self._k, self._d
+        f_task = [sf[i] * k[i] * ep[i] + d[i] * ev[i] + force[i] for i in range(3)]
         integral = self._integral
         if axes[0] or axes[1] or axes[2]:
-            f_err = (cmd.force + frame_t @ force_on_tool).tolist()  # set-point minus applied force
+            ox, oy, oz = _floats(force_on_tool)
+            f_err = (force[0] + (f00 * ox + f10 * oy + f20 * oz), force[1] + (f01 * ox + f11 * oy + f21 * oz),
+                     force[2] + (f02 * ox + f12 * oy + f22 * oz))  # set-point minus applied force
             lim = g.force_integral_limit
             for i in range(3):
                 if axes[i]:
-                    e_i = f_err[i]
+                    e = f_err[i]
                     if in_contact:
-                        integral[i] = min(max(integral[i] + g.force_ki * e_i * dt, -lim), lim)
-                    f_task[i] += g.force_kp * e_i + integral[i]
+                        integral[i] = min(max(integral[i] + g.force_ki * e * dt, -lim), lim)
+                    f_task[i] += g.force_kp * e + integral[i]
                 else:
                     integral[i] = 0.0
         elif integral[0] or integral[1] or integral[2]:
-            integral[:] = 0.0
-        wrench = self._wrench
-        wrench[:3] = cmd.frame @ f_task
-        # orientation error: mju_subQuat gives it in the site frame
-        xmat = data.site_xmat[sid]
+            integral[:] = [0.0, 0.0, 0.0]
+        a, b, c = f_task
+        # orientation error: mju_subQuat gives it in the site frame, the site's matrix turns it to world
         mujoco.mju_mat2Quat(self._quat, xmat)
         mujoco.mju_subQuat(self._rot_local, cmd.quat, self._quat)
-        rot = xmat.reshape(3, 3) @ self._rot_local
-        wrench[3:] = g.rot_stiffness * rot - g.rot_damping * twist[3:]
-        tau = jac.T @ wrench + data.qfrc_bias
+        lx, ly, lz = self._rot_local.tolist()
+        m00, m01, m02, m10, m11, m12, m20, m21, m22 = xmat.tolist()
+        kr, dr = g.rot_stiffness, g.rot_damping
+        wrench = [f00 * a + f01 * b + f02 * c, f10 * a + f11 * b + f12 * c, f20 * a + f21 * b + f22 * c,
+                  kr * (m00 * lx + m01 * ly + m02 * lz) - dr * wx,
+                  kr * (m10 * lx + m11 * ly + m12 * lz) - dr * wy,
+                  kr * (m20 * lx + m21 * ly + m22 * lz) - dr * wz]
+        u = self._u
         if self._posture_on:
             if self.posture is None:
                 self.posture = data.qpos.copy()
             if self._count % g.posture_every == 0:
                 jjt = jac @ jac.T
                 jjt[np.diag_indices(6)] += 1e-4
-                self._null = self._eye - jac.T @ np.linalg.solve(jjt, jac)
+                self._H[6:] = (self._eye - jac.T @ np.linalg.solve(jjt, jac)).T
             self._count += 1
-            tau += self._null @ (g.posture_stiffness * (self.posture - data.qpos)
-                                 - g.posture_damping * qvel)
-        return tau
+            ks, ds = g.posture_stiffness, g.posture_damping
+            u[:6] = wrench
+            u[6:] = [ks * (q0 - q) - ds * v for q0, q, v in zip(_floats(self.posture), data.qpos.tolist(), qvel.tolist())]
+        else:
+            u[:] = wrench
+        return u @ self._H + data.qfrc_bias
+
+
+def _floats(a) -> list:
+    """``a`` as (nested) Python floats/bools: the law's arithmetic on 3-vectors is plain floats."""
+    return a.tolist() if isinstance(a, np.ndarray) else np.asarray(a).tolist()
 
 
 class JointTrajectoryController:

@@ -293,9 +293,7 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
         Joint velocities of the step's state (``data.qvel`` *before*
         ``mj_step2`` integrated them), rad/s.
 
-    Sums and cross products are plain-float arithmetic (the same IEEE operations, in the same
-    order, as the numpy element-wise ones they replace); the rotation of each contact force
-    into the world frame stays a numpy product.
+    Called every physics step: the arithmetic on 3-vectors is plain floats.
     """
     ncon = data.ncon
     if ncon == 0:
@@ -305,8 +303,7 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
     efc = contact.efc_address.tolist()
     veg, holder = ids.vegetable, ids.holder
     f6 = ids.f6
-    frames = contact.frame
-    positions = None
+    frames = positions = None
     ee_x, ee_y, ee_z = data.site_xpos[ids.ee_site].tolist()
     fx = fy = fz = tx = ty = tz = 0.0
     n_contacts = 0
@@ -323,10 +320,15 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
         else:
             continue
         if positions is None:
-            positions = contact.pos.tolist()
+            positions, frames = contact.pos.tolist(), contact.frame.tolist()
         mujoco.mj_contactForce(model, data, i, f6)
-        # force on geom2 in the world frame (the contact normal points 1 -> 2)
-        wx, wy, wz = ((sign * f6[:3]) @ frames[i].reshape(3, 3)).tolist()
+        # force on geom2 in the world frame (the contact normal points 1 -> 2): the contact
+        # frame's rows are its normal and tangents in world
+        fn, ft1, ft2 = f6[:3].tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = frames[i]
+        wx = sign * (fn * r00 + ft1 * r10 + ft2 * r20)
+        wy = sign * (fn * r01 + ft1 * r11 + ft2 * r21)
+        wz = sign * (fn * r02 + ft1 * r12 + ft2 * r22)
         fx += wx
         fy += wy
         fz += wz
@@ -338,7 +340,6 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
         n_contacts += 1
         if tool_geom != veg:
             continue
-        fn = float(f6[0])
         normal_total += fn
         if other in ids.grater:
             grater_normal += fn
@@ -617,7 +618,8 @@ class GratingProcess:
         if data is not self._data:  # live views of the site poses this model reads every step
             self._data = data
             self._g_pos = data.site_xpos[self._grater_site]
-            self._g_rot_t = data.site_xmat[self._grater_site].reshape(3, 3).T
+            self._g_mat = data.site_xmat[self._grater_site]
+            self._g_rot_t = self._g_mat.reshape(3, 3).T
             self._tip_pos = data.site_xpos[self._site]
         # removal
         if reading.blade_normal > mat.f_min_n:
@@ -640,8 +642,12 @@ class GratingProcess:
                 broke = True
         if abs(self._applied_length - self.length) >= self.params.resize_tol_m:
             self.apply_geometry()
-        # passes
-        tip = self._g_rot_t @ (self._tip_pos - self._g_pos)
+        # passes: the tip in grater-frame coordinates
+        gx, gy, gz = self._g_pos.tolist()
+        tx, ty, tz = self._tip_pos.tolist()
+        tx, ty, tz = tx - gx, ty - gy, tz - gz
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._g_mat.tolist()
+        tip = (r00 * tx + r10 * ty + r20 * tz, r01 * tx + r11 * ty + r21 * tz, r02 * tx + r12 * ty + r22 * tz)
         self.detector.update(t, tip, reading.blade_normal, reading.grater_normal,
                              self.filtered_force, 1e3 * self.grated_kg, broke)
 

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lfdpipe.models.gmr import (
     conditional_components,
@@ -203,3 +205,23 @@ def test_the_precomputed_evaluator_equals_gmr_and_the_seds_prediction():
     fast = GmrEvaluator.linear(ds.priors_, ds.means_[:, :d], ds.covariances_[:, :d, :d], ds.A_, ds.b_)
     for q in x[::17]:
         np.testing.assert_allclose(fast(q), ds.predict(q), rtol=1e-9, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([(3, 3, 3), (4, 3, 1), (3, 1, 3), (2, 2, 2)]))
+def test_the_evaluator_equals_gmr_to_rounding_within_the_data(seed, dims):
+    """The stacked one-product form of a query: gmr to 1e-12 (relative to the output's size) within 5 σ."""
+    from lfdpipe.models.gmr import GmrEvaluator, gmr
+
+    K, n_in, n_out = dims
+    rng = np.random.default_rng(seed)
+    scale = rng.uniform(0.01, 10.0, size=n_in + n_out)  # mixed units, e.g. metres next to newtons
+    means = rng.normal(size=(K, n_in + n_out)) * scale * 5.0 + rng.normal(size=n_in + n_out) * scale * 20.0
+    L = rng.normal(size=(K, n_in + n_out, n_in + n_out)) * 0.3
+    covs = (L @ np.swapaxes(L, 1, 2) + 0.2 * np.eye(n_in + n_out)) * np.outer(scale, scale)
+    priors = rng.dirichlet(np.ones(K))
+    ev = GmrEvaluator(priors, means, covs, list(range(n_in)), list(range(n_in, n_in + n_out)))
+    for k in range(10):
+        x = means[k % K, :n_in] + rng.normal(size=n_in) * scale[:n_in] * rng.uniform(0.0, 5.0)
+        want = gmr(x, priors, means, covs, list(range(n_in)), list(range(n_in, n_in + n_out)))
+        np.testing.assert_allclose(ev(x), want, rtol=0, atol=1e-12 * (np.abs(want).max() + np.abs(means[:, n_in:]).max()))
