@@ -223,12 +223,14 @@ class HybridImpedanceController:
         self._d = np.asarray(self.gains.damping)
         self._posture_on = self.gains.posture_stiffness > 0.0 or self.gains.posture_damping > 0.0
         nv = model.nv
-        # tau = u @ H + qfrc_bias with u = [wrench (6); posture term (nv)] and H = [J; Nᵀ]: the
-        # Jacobian (mj_jacSite writes rows 0-5 in place) and the null-space projector's transpose
-        self._H = np.zeros((6 + nv if self._posture_on else 6, nv))
+        # tau = u @ H + qfrc_bias, one product: u = [wrench (6); q_0 - q (nv); qdot (nv)] and
+        # H = [J; K_q Nᵀ; -D_q Nᵀ] (mj_jacSite writes the Jacobian into rows 0-5 in place; the
+        # null-space rows are refreshed with N)
+        self._H = np.zeros((6 + 2 * nv if self._posture_on else 6, nv))
         self._jac = self._H[:6]
         self._jacp, self._jacr = self._H[:3], self._H[3:6]
         self._u = np.zeros(self._H.shape[0])
+        self._reg = 1e-4 * np.eye(6)
         self._integral = [0.0, 0.0, 0.0]
         self._count = 0
         self.posture = None if posture is None else np.asarray(posture, dtype=float).copy()
@@ -327,19 +329,18 @@ class HybridImpedanceController:
                   kr * (m10 * lx + m11 * ly + m12 * lz) - dr * wy,
                   kr * (m20 * lx + m21 * ly + m22 * lz) - dr * wz]
         u = self._u
+        u[:6] = wrench
         if self._posture_on:
             if self.posture is None:
                 self.posture = data.qpos.copy()
+            nv = self.model.nv
             if self._count % g.posture_every == 0:
-                jjt = jac @ jac.T
-                jjt[np.diag_indices(6)] += 1e-4
-                self._H[6:] = (self._eye - jac.T @ np.linalg.solve(jjt, jac)).T
+                null_t = (self._eye - jac.T @ np.linalg.solve(jac @ jac.T + self._reg, jac)).T
+                self._H[6:6 + nv] = g.posture_stiffness * null_t
+                self._H[6 + nv:] = -g.posture_damping * null_t
             self._count += 1
-            ks, ds = g.posture_stiffness, g.posture_damping
-            u[:6] = wrench
-            u[6:] = [ks * (q0 - q) - ds * v for q0, q, v in zip(_floats(self.posture), data.qpos.tolist(), qvel.tolist())]
-        else:
-            u[:] = wrench
+            np.subtract(self.posture, data.qpos, out=u[6:6 + nv])
+            u[6 + nv:] = qvel
         return u @ self._H + data.qfrc_bias
 
 

@@ -350,15 +350,16 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
             by += w * py
             bz += w * pz
             blade_w += w
-    out = ContactReading(n_contacts, np.array([fx, fy, fz]), np.array([tx, ty, tz]), normal_total, blade_normal,
-                         grater_normal=grater_normal)
     if blade_w > 0.0:
-        out.blade_point = np.array([bx / blade_w, by / blade_w, bz / blade_w])
+        blade_point = np.array([bx / blade_w, by / blade_w, bz / blade_w])
         # the velocity field of a rigid body is affine in the point: the
         # velocity at the force-weighted mean point is the weighted mean
-        mujoco.mj_jac(model, data, ids.jacp, None, out.blade_point, ids.vegetable_body)
-        out.blade_velocity = ids.jacp @ qvel
-    return out
+        mujoco.mj_jac(model, data, ids.jacp, None, blade_point, ids.vegetable_body)
+        blade_velocity = ids.jacp @ qvel
+    else:
+        blade_point, blade_velocity = np.zeros(3), np.zeros(3)
+    return ContactReading(n_contacts, np.array([fx, fy, fz]), np.array([tx, ty, tz]), normal_total, blade_normal,
+                          blade_point, blade_velocity, grater_normal)
 
 
 class PassDetector:
@@ -565,6 +566,10 @@ class GratingProcess:
             b = int(model.body_parentid[b])
         chain.append(0)
         self._chain = np.array(chain)
+        m = model  # views of the model fields the shrinking rewrites (row views stay valid: the model is private)
+        self._views = (m.geom_size[self._geom], m.geom_pos[self._geom], m.site_pos[self._site],
+                       m.body_mass[self._body:self._body + 1], m.body_inertia[self._body], m.body_ipos[self._body],
+                       m.body_subtreemass)
         self.detector = PassDetector(material, params)
         self._data: mujoco.MjData | None = None
 
@@ -587,17 +592,17 @@ class GratingProcess:
 
     def apply_geometry(self) -> None:
         """Write the current length into the model (geom, site, mass, inertia)."""
-        m = self.model
         length, r = self.length, self.radius
-        m.geom_size[self._geom, 1] = 0.5 * length - r
-        m.geom_pos[self._geom, 2] = 0.5 * length
-        m.site_pos[self._site, 2] = length
+        geom_size, geom_pos, site_pos, body_mass, body_inertia, body_ipos, subtree = self._views
+        geom_size[1] = 0.5 * length - r
+        geom_pos[2] = 0.5 * length
+        site_pos[2] = length
         mass, inertia = capsule_inertia(length, r)
-        dm = mass - float(m.body_mass[self._body])
-        m.body_mass[self._body] = mass
-        m.body_inertia[self._body] = inertia
-        m.body_ipos[self._body, 2] = 0.5 * length
-        m.body_subtreemass[self._chain] += dm
+        dm = mass - float(body_mass[0])
+        body_mass[0] = mass
+        body_inertia[:] = inertia
+        body_ipos[2] = 0.5 * length
+        subtree[self._chain] += dm
         self._applied_length = length
 
     def update(self, t: float, dt: float, reading: ContactReading, data: mujoco.MjData) -> None:
@@ -619,11 +624,12 @@ class GratingProcess:
             self._data = data
             self._g_pos = data.site_xpos[self._grater_site]
             self._g_mat = data.site_xmat[self._grater_site]
-            self._g_rot_t = self._g_mat.reshape(3, 3).T
             self._tip_pos = data.site_xpos[self._site]
         # removal
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._g_mat.tolist()  # grater_frame's axes are columns
         if reading.blade_normal > mat.f_min_n:
-            v_fwd = float(reading.blade_velocity @ self._g_rot_t[0])  # along the cutting direction (+x)
+            vx, vy, vz = reading.blade_velocity.tolist()
+            v_fwd = vx * r00 + vy * r10 + vz * r20  # along the cutting direction (+x)
             if v_fwd > 0.0:
                 dm = mat.wear_g_per_nm * 1e-3 * (reading.blade_normal - mat.f_min_n) * v_fwd * dt
                 dl = self._remove_length(dm / self._kg_per_m)
@@ -646,7 +652,6 @@ class GratingProcess:
         gx, gy, gz = self._g_pos.tolist()
         tx, ty, tz = self._tip_pos.tolist()
         tx, ty, tz = tx - gx, ty - gy, tz - gz
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._g_mat.tolist()
         tip = (r00 * tx + r10 * ty + r20 * tz, r01 * tx + r11 * ty + r21 * tz, r02 * tx + r12 * ty + r22 * tz)
         self.detector.update(t, tip, reading.blade_normal, reading.grater_normal,
                              self.filtered_force, 1e3 * self.grated_kg, broke)
