@@ -82,15 +82,18 @@ def main() -> None:
     from lfdpipe.replay.run import Setup, load_spec
 
     spec = load_spec(SPEC)
-    rows = []
+    rows, rtfs, shares = [], [], []
     for index in (int(i) for i in args.setups.split(",")):
         setup = Setup(7, index)
         sim_s, wall, runtime, executor, steps, passes, world = replay_timed(spec, setup)
         bare = bare_steps_per_s(setup.scenario(), steps)
         rtf, bare_rtf = sim_s / wall, bare * world.dt
+        rtfs.append(rtf)
+        shares.append(100 * rtf / bare_rtf)
         rows.append([index, setup.scenario().vegetable, f"{sim_s:.1f}", passes, f"{rtf:.1f}×", f"{bare_rtf:.0f}×",
                      f"{100 * rtf / bare_rtf:.1f} %", f"{100 * runtime / wall:.0f} %",
                      f"{100 * (executor - runtime) / wall:.0f} %", f"{100 * (wall - executor) / wall:.0f} %"])
+    reached = min(rtfs) >= TARGET_RTF and min(shares) >= 25.0
     text = "\n\n".join([
         "# Replay benchmark",
         machine(["mujoco", "numpy", "scipy"]),
@@ -101,9 +104,15 @@ def main() -> None:
         "the world step (physics, contact reading, grating process model, trace).",
         table(["setup", "vegetable", "simulated (s)", "successful passes", "amp real-time factor",
                "bare mj_step real-time factor", "amp / bare", "runtime", "executor + law", "world step"], rows),
-        f"Target: amp at ≥ {TARGET_RTF:.0f}× real time (≥ 25 % of bare `mj_step`); not reached yet. "
-        "The world step (contacts and the process model in Python every step) and the runtime's GMR and "
-        "rotation arithmetic are the costs to remove next.",
+        f"Target: amp at ≥ {TARGET_RTF:.0f}× real time (≥ 25 % of bare `mj_step`); "
+        + ("reached" if reached else "not reached")
+        + f": {min(rtfs):.1f}–{max(rtfs):.1f}× here, {min(shares):.0f}–{max(shares):.0f} % of bare `mj_step` "
+        "(3.6–4.9×, 4–6 % before the hot paths lost their scipy `Rotation`s, reductions and per-step "
+        "allocations). What remains is Python's cost per step, spread thin: the world step (contact "
+        "reading with `mj_contactForce` per contact, the process model's shrinking and pass detector, "
+        "trace sampling, all every 1 ms) is about half, the law at 500 Hz and the runtime's six GMR "
+        "queries at 100 Hz most of the rest; each numpy call costs about 1 µs against 8–12 µs of "
+        "`mj_step`, so the next factor needs compiled per-step code, not leaner Python.",
     ]) + "\n"
     write_report(args.out, text)
 

@@ -208,7 +208,7 @@ class SkillRunner:
         st = self.spec.states[self.state]
         leg = self._legs[self.state][self.leg]
         p_f, q_f = self._frame_pose(st.frame, obs)
-        _, q_o = self._frame_pose(leg.spec.orientation_frame, obs)
+        q_o = q_f if leg.spec.orientation_frame == st.frame else self._frame_pose(leg.spec.orientation_frame, obs)[1]
         q_ee = quat_normalized(obs.ee_quat)
         frame = quat_to_matrix(q_f)  # R_f by rows; its columns are the state frame's axes in base
         ex, ey, ez = np.asarray(obs.ee_pos, dtype=float).tolist()
