@@ -266,14 +266,8 @@ class ContactReading:
     grater_normal: float = 0.0
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.cross`` of two 3-vectors, 20x faster for single vectors."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
 class _ContactIds:
-    """Geom/body/site ids :func:`read_contacts` needs (looked up once)."""
+    """Geom/body/site ids :func:`read_contacts` needs (looked up once), and its buffers."""
 
     def __init__(self, model: mujoco.MjModel):
         self.vegetable = model.geom("vegetable").id
@@ -283,6 +277,8 @@ class _ContactIds:
         self.grater = frozenset(int(g) for g in np.flatnonzero(model.geom_bodyid == grater_body))
         self.vegetable_body = model.body("vegetable").id
         self.ee_site = model.site("ee").id
+        self.f6 = np.zeros(6)
+        self.jacp = np.empty((3, model.nv))
 
 
 def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
@@ -296,23 +292,23 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
     qvel : ndarray, shape (nv,)
         Joint velocities of the step's state (``data.qvel`` *before*
         ``mj_step2`` integrated them), rad/s.
+
+    Called every physics step: the arithmetic on 3-vectors is plain floats.
     """
-    out = ContactReading()
     ncon = data.ncon
     if ncon == 0:
-        return out
+        return ContactReading()
     contact = data.contact
     geoms = contact.geom.tolist()
     efc = contact.efc_address.tolist()
     veg, holder = ids.vegetable, ids.holder
-    f6 = np.zeros(6)
-    frames = contact.frame
-    positions = contact.pos
-    ee = data.site_xpos[ids.ee_site]
-    force = out.force_on_tool
-    torque = out.torque_on_tool
-    blade_w = 0.0
-    blade_point = out.blade_point
+    f6 = ids.f6
+    frames = positions = None
+    ee_x, ee_y, ee_z = data.site_xpos[ids.ee_site].tolist()
+    fx = fy = fz = tx = ty = tz = 0.0
+    n_contacts = 0
+    normal_total = grater_normal = blade_normal = 0.0
+    blade_w = bx = by = bz = 0.0
     for i in range(ncon):
         g1, g2 = geoms[i]
         if efc[i] < 0:
@@ -323,31 +319,47 @@ def read_contacts(model: mujoco.MjModel, data: mujoco.MjData, ids: _ContactIds,
             sign, tool_geom, other = 1.0, g2, g1
         else:
             continue
+        if positions is None:
+            positions, frames = contact.pos.tolist(), contact.frame.tolist()
         mujoco.mj_contactForce(model, data, i, f6)
-        # force on geom2 in the world frame (the contact normal points 1 -> 2)
-        f_world = (sign * f6[:3]) @ frames[i].reshape(3, 3)
-        force += f_world
-        torque += _cross(positions[i] - ee, f_world)
-        out.n_contacts += 1
+        # force on geom2 in the world frame (the contact normal points 1 -> 2): the contact
+        # frame's rows are its normal and tangents in world
+        fn, ft1, ft2 = f6[:3].tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = frames[i]
+        wx = sign * (fn * r00 + ft1 * r10 + ft2 * r20)
+        wy = sign * (fn * r01 + ft1 * r11 + ft2 * r21)
+        wz = sign * (fn * r02 + ft1 * r12 + ft2 * r22)
+        fx += wx
+        fy += wy
+        fz += wz
+        px, py, pz = positions[i]
+        rx, ry, rz = px - ee_x, py - ee_y, pz - ee_z
+        tx += ry * wz - rz * wy
+        ty += rz * wx - rx * wz
+        tz += rx * wy - ry * wx
+        n_contacts += 1
         if tool_geom != veg:
             continue
-        fn = float(f6[0])
-        out.normal_total += fn
+        normal_total += fn
         if other in ids.grater:
-            out.grater_normal += fn
+            grater_normal += fn
         if other == ids.blade:
-            out.blade_normal += fn
+            blade_normal += fn
             w = max(fn, 1e-9)
-            blade_point += w * positions[i]
+            bx += w * px
+            by += w * py
+            bz += w * pz
             blade_w += w
     if blade_w > 0.0:
-        blade_point /= blade_w
+        blade_point = np.array([bx / blade_w, by / blade_w, bz / blade_w])
         # the velocity field of a rigid body is affine in the point: the
         # velocity at the force-weighted mean point is the weighted mean
-        jacp = np.empty((3, model.nv))
-        mujoco.mj_jac(model, data, jacp, None, blade_point, ids.vegetable_body)
-        out.blade_velocity = jacp @ qvel
-    return out
+        mujoco.mj_jac(model, data, ids.jacp, None, blade_point, ids.vegetable_body)
+        blade_velocity = ids.jacp @ qvel
+    else:
+        blade_point, blade_velocity = np.zeros(3), np.zeros(3)
+    return ContactReading(n_contacts, np.array([fx, fy, fz]), np.array([tx, ty, tz]), normal_total, blade_normal,
+                          blade_point, blade_velocity, grater_normal)
 
 
 class PassDetector:
@@ -470,6 +482,7 @@ class PassDetector:
         broke : bool
             A piece broke off in this step.
         """
+        tip = tip.tolist() if isinstance(tip, np.ndarray) else tip
         in_zone = self._in_zone(tip)
         if not self._active:
             if in_zone:
@@ -553,7 +566,12 @@ class GratingProcess:
             b = int(model.body_parentid[b])
         chain.append(0)
         self._chain = np.array(chain)
+        m = model  # views of the model fields the shrinking rewrites (row views stay valid: the model is private)
+        self._views = (m.geom_size[self._geom], m.geom_pos[self._geom], m.site_pos[self._site],
+                       m.body_mass[self._body:self._body + 1], m.body_inertia[self._body], m.body_ipos[self._body],
+                       m.body_subtreemass)
         self.detector = PassDetector(material, params)
+        self._data: mujoco.MjData | None = None
 
     @property
     def passes(self) -> list[PassEvent]:
@@ -574,17 +592,17 @@ class GratingProcess:
 
     def apply_geometry(self) -> None:
         """Write the current length into the model (geom, site, mass, inertia)."""
-        m = self.model
         length, r = self.length, self.radius
-        m.geom_size[self._geom, 1] = 0.5 * length - r
-        m.geom_pos[self._geom, 2] = 0.5 * length
-        m.site_pos[self._site, 2] = length
+        geom_size, geom_pos, site_pos, body_mass, body_inertia, body_ipos, subtree = self._views
+        geom_size[1] = 0.5 * length - r
+        geom_pos[2] = 0.5 * length
+        site_pos[2] = length
         mass, inertia = capsule_inertia(length, r)
-        dm = mass - float(m.body_mass[self._body])
-        m.body_mass[self._body] = mass
-        m.body_inertia[self._body] = inertia
-        m.body_ipos[self._body, 2] = 0.5 * length
-        m.body_subtreemass[self._chain] += dm
+        dm = mass - float(body_mass[0])
+        body_mass[0] = mass
+        body_inertia[:] = inertia
+        body_ipos[2] = 0.5 * length
+        subtree[self._chain] += dm
         self._applied_length = length
 
     def update(self, t: float, dt: float, reading: ContactReading, data: mujoco.MjData) -> None:
@@ -602,12 +620,16 @@ class GratingProcess:
             Kinematics (site poses) of the same state.
         """
         mat = self.material
-        g_pos = data.site_xpos[self._grater_site]
-        g_rot = data.site_xmat[self._grater_site].reshape(3, 3)
-        x_cut = g_rot[:, 0]
+        if data is not self._data:  # live views of the site poses this model reads every step
+            self._data = data
+            self._g_pos = data.site_xpos[self._grater_site]
+            self._g_mat = data.site_xmat[self._grater_site]
+            self._tip_pos = data.site_xpos[self._site]
         # removal
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._g_mat.tolist()  # grater_frame's axes are columns
         if reading.blade_normal > mat.f_min_n:
-            v_fwd = float(reading.blade_velocity @ x_cut)
+            vx, vy, vz = reading.blade_velocity.tolist()
+            v_fwd = vx * r00 + vy * r10 + vz * r20  # along the cutting direction (+x)
             if v_fwd > 0.0:
                 dm = mat.wear_g_per_nm * 1e-3 * (reading.blade_normal - mat.f_min_n) * v_fwd * dt
                 dl = self._remove_length(dm / self._kg_per_m)
@@ -626,8 +648,11 @@ class GratingProcess:
                 broke = True
         if abs(self._applied_length - self.length) >= self.params.resize_tol_m:
             self.apply_geometry()
-        # passes
-        tip = g_rot.T @ (data.site_xpos[self._site] - g_pos)
+        # passes: the tip in grater-frame coordinates
+        gx, gy, gz = self._g_pos.tolist()
+        tx, ty, tz = self._tip_pos.tolist()
+        tx, ty, tz = tx - gx, ty - gy, tz - gz
+        tip = (r00 * tx + r10 * ty + r20 * tz, r01 * tx + r11 * ty + r21 * tz, r02 * tx + r12 * ty + r22 * tz)
         self.detector.update(t, tip, reading.blade_normal, reading.grater_normal,
                              self.filtered_force, 1e3 * self.grated_kg, broke)
 
