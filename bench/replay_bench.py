@@ -75,12 +75,12 @@ def replay_timed(spec, setup):
     Returns (simulated s, wall s, runtime s, executor s, steps, successful passes, world, bare steps/s).
     """
     from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
-    from lfdpipe.replay.run import max_time_s
+    from lfdpipe.replay.run import max_time_s, mounted_tcp
     from lfdpipe.sim.world import GratingWorld
 
     world = GratingWorld(setup.scenario())
     bare = BareStepper(setup.scenario())
-    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0))
+    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0), tcp_offset_m=mounted_tcp(world.scenario))
     runtime = Timed(ex.runner.command)
     ex.runner.command = runtime
     executor = Timed(ex.__call__)

@@ -15,7 +15,7 @@ import pytest
 from lfdpipe.errors import InputError
 from lfdpipe.fsm.validate import validate_document
 from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
-from lfdpipe.replay.run import Setup, load_spec, parse_setups, run_amp
+from lfdpipe.replay.run import Setup, load_spec, mounted_tcp, parse_setups, run_amp
 from lfdpipe.sim.scene import grater_quat, set_mocap_pose
 from lfdpipe.sim.world import GratingWorld
 
@@ -44,15 +44,15 @@ def flange_error_in(world, frame_site, attractor):
 
 def reach_end(spec, push_n):
     world = GratingWorld(Setup(7, 0).scenario())
-    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0))
+    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0), tcp_offset_m=mounted_tcp(world.scenario))
     flange = world.model.body("flange").id
     run_until(world, ex, lambda: world.time > 2.0, 3.0)
     world.data.xfrc_applied[flange, :3] = [0.0, push_n, 0.0]
     run_until(world, ex, lambda: world.time > 2.3, 1.0)
     world.data.xfrc_applied[flange, :3] = 0.0
     assert run_until(world, ex, lambda: ex.runner.state != 0, spec.states[0].exit.timeout_s)
-    gp, gR = world.site_pose("grater_frame")
-    return ex.runner.history[0], gR.T @ (world.site_pose("ee")[0] - gp)
+    gp, gR = world.site_pose("grater_frame")  # the end effector as the spec sees it (the mounted tool's shift)
+    return ex.runner.history[0], gR.T @ (ex.ee_position(world.data) - gp)
 
 
 def test_a_reach_ends_by_its_own_condition_and_a_push_does_not_change_where(spec):
@@ -72,7 +72,7 @@ def test_a_reach_ends_by_its_own_condition_and_a_push_does_not_change_where(spec
 def test_the_force_state_presses_with_the_learned_force_while_sliding(spec):
     """First stroke of the passes state: after the touch the normal force follows the profile."""
     world = GratingWorld(Setup(7, 0).scenario())
-    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0))
+    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0), tcp_offset_m=mounted_tcp(world.scenario))
     assert run_until(world, ex, lambda: ex.runner.state == 1 and ex.last.get("contact", [0, 0, 0])[2], 25.0)
     errors, speeds = [], []
     gp, gR = world.site_pose("grater_frame")
@@ -94,7 +94,7 @@ def test_a_grater_moved_after_the_reach_is_followed(spec):
     """The grater is moved 3 cm sideways once the reach has ended: the strokes follow it and grate."""
     scenario = Setup(7, 0).scenario()
     world = GratingWorld(scenario)
-    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0))
+    ex = SpecExecutor(spec, world, ExecutorParams(), np.random.default_rng(0), tcp_offset_m=mounted_tcp(world.scenario))
     assert run_until(world, ex, lambda: ex.runner.state == 1, 20.0)
     yaw = scenario.grater_yaw
     moved = np.asarray(scenario.grater_position) + 0.03 * np.array([-np.sin(yaw), np.cos(yaw), 0.0])

@@ -196,7 +196,7 @@ class SpecExecutor:
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[sid])
         return data.site_xpos[sid].copy(), self._quat.copy()
 
-    def _ee_position(self, data) -> np.ndarray:
+    def ee_position(self, data) -> np.ndarray:
         """Where the end effector of the demonstrations' tool would be with its tip at this tool's (m, base)."""
         pos = data.site_xpos[self._ee]
         if not self._shifted:
@@ -207,7 +207,7 @@ class SpecExecutor:
         """The EE pose (see ``tcp_offset_m``) and the live pose of every object frame the spec names (base frame)."""
         d = world.data
         _, ee_quat = self._pose(d, self._ee)
-        ee_pos = self._ee_position(d)
+        ee_pos = self.ee_position(d)
         objects = {name: self._pose(d, sid) for name, sid in self._sites.items()}
         if self.tracker is not None:
             objects = self._tracked(world, objects)
@@ -305,7 +305,7 @@ class SpecExecutor:
         else:  # between runtime ticks the desired position moves on with the desired velocity
             dt = self.law_dt
             self._pos = [c + v * dt for c, v in zip(self._pos, self._vel)]
-        ee_pos = self._ee_position(data)
+        ee_pos = self.ee_position(data)
         self._steps += 1
         rc = self._rc
         key = (rc.state, rc.leg, rc.cycle)
