@@ -391,6 +391,17 @@ def _decode_utf8(
 # Public CDR decoders
 
 
+def _stamped_float64s(payloads: Payloads, type_name: str, field: str, count: int, source):
+    """A ``std_msgs/Header`` followed by ``count`` float64 (``field``): (stamp_ns, values (n, count),
+    frame ids, per-row index into them)."""
+    j = _Joined(payloads)
+    layout = _Layout(type_name, j, payloads, source)
+    stamp_ns, f_start, f_len = _header(layout)
+    v = _float64s(layout, field, _align(f_start + f_len, 8), count)
+    ids, index = _categorise(layout, "header.frame_id", f_start, f_len)
+    return stamp_ns, v, ids, index
+
+
 def decode_pose_stamped(payloads: Payloads, *, source: str | Path | None = None) -> PoseBatch:
     """Decode CDR ``geometry_msgs/msg/PoseStamped`` payloads in bulk.
 
@@ -412,11 +423,7 @@ def decode_pose_stamped(payloads: Payloads, *, source: str | Path | None = None)
         Unsupported encapsulation, or a payload too short for the layout; names
         the first bad payload's index.
     """
-    j = _Joined(payloads)
-    layout = _Layout(POSE_STAMPED, j, payloads, source)
-    stamp_ns, f_start, f_len = _header(layout)
-    v = _float64s(layout, "pose", _align(f_start + f_len, 8), 7)
-    ids, index = _categorise(layout, "header.frame_id", f_start, f_len)
+    stamp_ns, v, ids, index = _stamped_float64s(payloads, POSE_STAMPED, "pose", 7, source)
     return PoseBatch(stamp_ns, v[:, :3], v[:, 3:], ids, index)
 
 
@@ -440,11 +447,7 @@ def decode_wrench_stamped(payloads: Payloads, *, source: str | Path | None = Non
     InputError
         As :func:`decode_pose_stamped`.
     """
-    j = _Joined(payloads)
-    layout = _Layout(WRENCH_STAMPED, j, payloads, source)
-    stamp_ns, f_start, f_len = _header(layout)
-    v = _float64s(layout, "wrench", _align(f_start + f_len, 8), 6)
-    ids, index = _categorise(layout, "header.frame_id", f_start, f_len)
+    stamp_ns, v, ids, index = _stamped_float64s(payloads, WRENCH_STAMPED, "wrench", 6, source)
     return WrenchBatch(stamp_ns, v[:, :3], v[:, 3:], ids, index)
 
 
@@ -468,11 +471,7 @@ def decode_vector3_stamped(payloads: Payloads, *, source: str | Path | None = No
     InputError
         As :func:`decode_pose_stamped`.
     """
-    j = _Joined(payloads)
-    layout = _Layout(VECTOR3_STAMPED, j, payloads, source)
-    stamp_ns, f_start, f_len = _header(layout)
-    v = _float64s(layout, "vector", _align(f_start + f_len, 8), 3)
-    ids, index = _categorise(layout, "header.frame_id", f_start, f_len)
+    stamp_ns, v, ids, index = _stamped_float64s(payloads, VECTOR3_STAMPED, "vector", 3, source)
     return Vector3Batch(stamp_ns, v, ids, index)
 
 
