@@ -394,7 +394,10 @@ def replay_summary(results: list[tuple[str, dict[str, Any]]], spec_path, seed: i
                     f"{r['successful_passes']} / {r['n_passes']} | {r['grated_g']:.2f} |")
     sp = np.array([r["successful_passes"] for _, r in results], dtype=float)
     grams = np.array([r["grated_g"] for _, r in results], dtype=float)
-    sd = (lambda a: float(a.std(ddof=1)) if a.size > 1 else 0.0)
+
+    def sd(a: np.ndarray) -> float:
+        return float(a.std(ddof=1)) if a.size > 1 else 0.0
+
     total = sum(r["n_passes"] for _, r in results)
     spec_path = Path(spec_path).resolve()
     shown = spec_path.relative_to(Path.cwd()) if spec_path.is_relative_to(Path.cwd()) else spec_path

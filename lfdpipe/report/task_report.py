@@ -16,7 +16,6 @@ gives the same bytes.
 from __future__ import annotations
 
 import json
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
