@@ -337,6 +337,36 @@ def evaluate_segmentation(
           f" → {out_md}")
 
 
+@evaluate_app.command("generalization")
+@user_errors
+def evaluate_generalization(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Unseen layouts. Default: [evaluate.generalization] n (50)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0,
+                                       help="Seed of the layout draws. Default: [evaluate.generalization] seed (12)."),
+    variants: Optional[str] = typer.Option(
+        None, "--variants", help="Comma-separated: amp, base_frame, fixed_stiffness, position_only."
+                                 " Default: [evaluate.generalization] variants (all four)."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/fsm.json."),
+    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes over the layout × variant runs."),
+) -> None:
+    """The learned spec and its ablations on unseen layouts → <reports>/generalization.md, .csv, figure."""
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.generalization import VARIANT_LABELS, run_evaluate_generalization
+
+    cfg = load_config(config)
+    chosen = None if variants is None else [v.strip() for v in variants.split(",") if v.strip()]
+    with _Bars() as bars:
+        result, paths = run_evaluate_generalization(cfg, n, seed, jobs, chosen, spec, progress=bars)
+    for v in result.variants:
+        s = result.summary[v]
+        lo, hi = s["ci95"]
+        _info(f"{VARIANT_LABELS.get(v, v)}: {s['completed']} of {s['n']} layouts completed ({100 * s['completion']:.0f} %,"
+              f" 95 % CI {100 * lo:.0f}–{100 * hi:.0f} %), SP_ratio {100 * s['sp_ratio']:.0f} %,"
+              f" {s['grams_per_pass']:.2f} g per pass")
+    _info(f"→ {paths['md']}, {paths['csv'].name}, {paths['figure']}")
+
+
 @app.command()
 @user_errors
 def fit(

@@ -480,6 +480,25 @@ class FitConfig(Section):
             sec.fail(f"fit.stiffness_min/stiffness_max: expected 0 <= min < max, got {lo!r}, {hi!r}")
 
 
+#: The variants ``lfdpipe evaluate generalization`` runs (lfdpipe.evaluate.generalization): the learned spec and
+#: its three ablations.
+GENERALIZATION_VARIANTS: tuple[str, ...] = ("amp", "base_frame", "fixed_stiffness", "position_only")
+
+
+@dataclass(frozen=True)
+class GeneralizationConfig(Section):
+    """The ``[evaluate.generalization]`` section: ``lfdpipe evaluate generalization`` (docs/generalization.md)."""
+
+    n: int = key(50, "unseen layouts drawn (each run with every variant)", checks=(at_least(1),))
+    seed: int = key(12, "seed of the layout draws (layout i from the i-th child of `SeedSequence(seed)`)",
+                    checks=(at_least(0),))
+    variants: tuple[str, ...] = key(GENERALIZATION_VARIANTS, "what runs on every layout: `amp` (the learned "
+                                    "spec), `base_frame` (re-fit with every state in the base frame), "
+                                    "`fixed_stiffness` (stiffness factor 1: no λ modulation), `position_only` "
+                                    "(no force control: position on every axis)",
+                                    choices=GENERALIZATION_VARIANTS, item="variant")
+
+
 @dataclass(frozen=True)
 class EvaluateConfig(Section):
     """The ``[evaluate]`` section: ground truth for ``lfdpipe evaluate segmentation`` (keys: the fields'
@@ -492,6 +511,8 @@ class EvaluateConfig(Section):
                                    "recording, as a pattern with `{stem}`, e.g. `\"{stem}_labels.csv\"`",
                              checks=(rule(lambda v: "{stem}" in v,
                                           "a pattern containing {stem} (e.g. '{stem}_labels.csv')"),))
+    generalization: GeneralizationConfig = key(doc="`lfdpipe evaluate generalization`: unseen layouts and the "
+                                                   "ablations", factory=GeneralizationConfig)
 
 
 @dataclass(frozen=True)

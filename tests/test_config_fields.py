@@ -33,7 +33,7 @@ TABLES = _tables()
 def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
-        "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "FitConfig"}
+        "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "GeneralizationConfig", "FitConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)

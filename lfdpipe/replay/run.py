@@ -4,7 +4,8 @@ The report (``<reports>/replay/<run>.json``, schema ``lfdpipe.replay/1``) holds 
 and reason, every state visit (entered, exited by what, duration), every pass as the process
 model judged it (the teacher's definition: :class:`lfdpipe.sim.process.PassDetector`) with its
 failure category in the terms of the paper's Fig. 12, the grams grated and the vegetable's length
-before and after. Nothing here reads ground truth while the run goes on: the executor sees only
+before and after, and where the flange and the vegetable's tip are at the end (``end``). Nothing here
+reads ground truth while the run goes on: the executor sees only
 sensors (:mod:`lfdpipe.replay.executor`); the process model's record is read after the run.
 
 An ``amp`` run is named for what it runs on: a drawn setup (:class:`Setup`, ``seed007_setup003``)
@@ -166,6 +167,8 @@ def run_amp(spec: S.FsmSpec, scenario, params: ExecutorParams = ExecutorParams()
     report["tracking"] = {"holds": tracker.report(world.time) if tracker else [],
                           "dropouts": [d.to_dict() for d in dropouts]}
     report["executor"] = asdict(params)
+    report["end"] = {"ee_m": [round(float(v), 5) for v in world.data.site("ee").xpos],
+                     "tip_m": [round(float(v), 5) for v in world.data.site("vegetable_tip").xpos]}
     report["tcp"] = {"mounted_m": list(tcp), "demonstrated_m": None if spec.tcp is None else list(spec.tcp.offset_m),
                      "shift_m": [round(float(v), 6) for v in executor.tcp_shift]}
     if record is not None:
