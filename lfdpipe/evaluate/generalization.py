@@ -84,7 +84,7 @@ from collections import Counter
 from concurrent.futures import Executor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -494,35 +494,41 @@ class RunTask:
     seed: int = 0
 
 
-def evaluate_runs(tasks: Sequence[RunTask], executor: Executor | None = None, progress=None) -> list[dict[str, Any]]:
+def evaluate_runs(tasks: Sequence[RunTask], executor: Executor | None = None, progress=None,
+                  on_result: Callable[[RunTask, dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """The report of every task, in order: :func:`run_layout` through ``executor`` (any
     :class:`concurrent.futures.Executor`: a process pool, or a Dask client's ``get_executor()``), or
     in this process when ``None``. A run whose future fails (a broken worker, an unpicklable input) is
-    reported as an ``error`` run with the reason; the others go on."""
+    reported as an ``error`` run with the reason; the others go on. ``on_result(task, report)`` is
+    called as each run ends (in completion order)."""
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
     progress.start("generalization", len(tasks))
     out: dict[int, dict[str, Any]] = {}
+
+    def done(k: int, report: dict[str, Any]) -> None:
+        out[k] = report
+        if on_result is not None:
+            on_result(tasks[k], report)
+        progress.advance()
+
     if executor is None:
         for k, t in enumerate(tasks):
-            out[k] = run_layout(t.spec_doc, t.scenario, t.params, t.seed)
-            progress.advance()
+            done(k, run_layout(t.spec_doc, t.scenario, t.params, t.seed))
     else:
         futures = {}
         for k, t in enumerate(tasks):
             try:
                 futures[executor.submit(run_layout, t.spec_doc, t.scenario, t.params, t.seed)] = k
             except Exception as exc:  # e.g. a shut-down or broken pool
-                out[k] = error_report(f"not submitted: {type(exc).__name__}: {exc}")
-                progress.advance()
+                done(k, error_report(f"not submitted: {type(exc).__name__}: {exc}"))
         for fut in as_completed(futures):
-            k = futures[fut]
             try:
-                out[k] = fut.result()
+                report = fut.result()
             except Exception as exc:
-                out[k] = error_report(f"worker failed: {type(exc).__name__}: {exc}")
-            progress.advance()
+                report = error_report(f"worker failed: {type(exc).__name__}: {exc}")
+            done(futures[fut], report)
     return [out[k] for k in range(len(tasks))]
 
 
@@ -652,10 +658,10 @@ def run_row(layout: Layout, variant: str, report: Mapping[str, Any], spec: S.Fsm
 
 def evaluate_generalization(spec: S.FsmSpec, layouts: Sequence[Layout], variants: Sequence[str] = ("amp",),
                             specs: Mapping[str, S.FsmSpec] | None = None, executor: Executor | None = None,
-                            params=None, progress=None) -> tuple[list[dict[str, Any]], list[dict[str, Any]],
-                                                                 dict[str, dict[str, Any]]]:
+                            params=None, progress=None, on_result=None
+                            ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, dict[str, Any]]]:
     """Run every variant on every layout; (rows, reports, summary). ``specs``: the variants' specs
-    (:func:`variant_specs`; ``amp`` = ``spec`` when absent)."""
+    (:func:`variant_specs`; ``amp`` = ``spec`` when absent); ``on_result``: :func:`evaluate_runs`'."""
     specs = dict(specs or {})
     specs.setdefault("amp", spec)
     missing = [v for v in variants if v not in specs]
@@ -663,7 +669,7 @@ def evaluate_generalization(spec: S.FsmSpec, layouts: Sequence[Layout], variants
         raise ValueError(f"no spec for variant(s) {missing}")
     docs = {v: specs[v].to_dict() for v in variants}
     tasks = [RunTask(v, lay.index, docs[v], lay.scenario, params, lay.noise_seed) for v in variants for lay in layouts]
-    reports = evaluate_runs(tasks, executor, progress)
+    reports = evaluate_runs(tasks, executor, progress, on_result)
     by_index = {lay.index: lay for lay in layouts}
     rows = [run_row(by_index[t.layout], t.variant, r, specs[t.variant]) for t, r in zip(tasks, reports)]
     summary = {}
@@ -946,13 +952,19 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
         if v != "amp":
             write_json(spec_dir / f"fsm_{v}.json", sp.to_dict())
     layouts, rejections = draw_layouts(n, seed)
-    if executor is not None:
-        rows, reports, summary = evaluate_generalization(spec, layouts, variants, specs, executor, progress=progress)
-    elif jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            rows, reports, summary = evaluate_generalization(spec, layouts, variants, specs, pool, progress=progress)
+    run_dir = spec_dir / "runs"
+
+    def save(task: RunTask, report: dict[str, Any]) -> None:  # every run's report as soon as it ends
+        write_json(run_dir / f"{task.variant}_{task.layout:03d}.json", report)
+
+    def run(pool):
+        return evaluate_generalization(spec, layouts, variants, specs, pool, progress=progress, on_result=save)
+
+    if executor is not None or jobs <= 1:
+        rows, reports, summary = run(executor)
     else:
-        rows, reports, summary = evaluate_generalization(spec, layouts, variants, specs, None, progress=progress)
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            rows, reports, summary = run(pool)
     wall = time.perf_counter() - wall
     try:
         training = training_graters(load_demoset(cfg.pipeline.demos))
@@ -964,8 +976,6 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
                   "pipeline": str(cfg.path), "runs": len(rows), "wall_s": round(wall, 1),
                   "distribution": {"evaluation": asdict(EVALUATION), "training": training_distribution()}}
     result = GeneralizationResult(layouts, rejections, variants, rows, summary, provenance, reports, training)
-    for (v, lay), rep in zip(((v, lay) for v in variants for lay in layouts), reports):
-        write_json(spec_dir / "runs" / f"{v}_{lay.index:03d}.json", rep)
     paths = write_outputs(result, cfg.pipeline.reports,
                           f"Generalisation of {cfg.pipeline.name}: {n} unseen layouts, {len(variants)} variant(s)")
     return result, paths
