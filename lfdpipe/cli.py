@@ -362,8 +362,8 @@ def evaluate_generalization(
         s = result.summary[v]
         lo, hi = s["ci95"]
         _info(f"{VARIANT_LABELS.get(v, v)}: {s['completed']} of {s['n']} layouts completed ({100 * s['completion']:.0f} %,"
-              f" 95 % CI {100 * lo:.0f}–{100 * hi:.0f} %), SP_ratio {100 * s['sp_ratio']:.0f} %,"
-              f" {s['grams_per_pass']:.2f} g per pass")
+              f" 95 % CI {100 * lo:.0f}–{100 * hi:.0f} %), SP_ratio {100 * s['sp_ratio']:.0f} %"
+              + (f", {s['grams_per_pass']:.2f} g per pass" if s["passes_made"] else ", no pass made"))
     _info(f"→ {paths['md']}, {paths['csv'].name}, {paths['figure']}")
 
 

@@ -69,9 +69,9 @@ N passes over the grater (strokes sweeping ≥ 50 % of the blade within 2 cm of 
 successful or not); (iv) at the end the vegetable's tip is above the bowl (horizontally within its
 9 cm outer radius of the centre, above the rim). A reach that ends by its timeout still counts when
 the rest holds; *strict* completion also needs every state to exit by its own condition. Per
-variant: completion rate with the Wilson 95 % interval, SP_ratio = successful passes / the spec's N
-passes per layout (a run that stopped early has its missing passes counted as failed), grams per
-pass made.
+variant: completion rate with the Wilson 95 % interval, SP_ratio = successful passes (at most N per
+run) / the spec's N passes per layout (a run that stopped early has its missing passes counted as
+failed), grams per pass made.
 """
 
 from __future__ import annotations
@@ -609,6 +609,7 @@ def summarise(rows: Sequence[Mapping[str, Any]], passes_per_run: int) -> dict[st
     k = sum(bool(r["completed"]) for r in rows)
     lo, hi = wilson_interval(k, n)
     sp = sum(int(r["successful_passes"]) for r in rows)
+    credited = sum(min(int(r["successful_passes"]), passes_per_run) for r in rows)  # at most N per run
     made = sum(int(r["n_passes"]) for r in rows)
     grams = [float(r["grated_g"]) for r in rows]
     failures = Counter(r["category"] for r in rows if not r["completed"])
@@ -616,8 +617,9 @@ def summarise(rows: Sequence[Mapping[str, Any]], passes_per_run: int) -> dict[st
     return {
         "n": n, "completed": k, "completion": k / n if n else float("nan"), "ci95": (lo, hi),
         "strict": sum(bool(r["strict"]) for r in rows),
-        "successful_passes": sp, "passes_made": made, "passes_commanded": passes_per_run * n,
-        "sp_ratio": sp / (passes_per_run * n) if n else float("nan"),
+        "successful_passes": sp, "passes_credited": credited, "passes_made": made,
+        "passes_commanded": passes_per_run * n,
+        "sp_ratio": credited / (passes_per_run * n) if n else float("nan"),
         "sp_per_made": sp / made if made else float("nan"),
         "grams": sum(grams), "grams_per_pass": sum(grams) / made if made else float("nan"),
         "grams_mean": float(np.mean(grams)) if grams else float("nan"),
@@ -656,6 +658,24 @@ def run_row(layout: Layout, variant: str, report: Mapping[str, Any], spec: S.Fsm
             "pass_failures": [p["failure"] for p in report.get("passes", []) if p.get("failure")]}
 
 
+GROUP_DRAWS = ("flange distance", "inclination", "height", "bowl distance", "length for its type", "mass")
+
+
+def groups(rows: Sequence[Mapping[str, Any]], n_pass: int) -> dict[str, dict[str, Any]]:
+    """:func:`summarise` of subsets of one variant's rows: inside the training support, outside it on each
+    of :data:`GROUP_DRAWS`, outside on three or more draws, and per vegetable type."""
+    def outside(r):
+        return [d for d in r["outside_training"].split(";") if d]
+
+    out = {"inside the training support": summarise([r for r in rows if not outside(r)], n_pass)}
+    for d in GROUP_DRAWS:
+        out[f"outside training: {d}"] = summarise([r for r in rows if d in outside(r)], n_pass)
+    out["outside training on 3 or more draws"] = summarise([r for r in rows if len(outside(r)) >= 3], n_pass)
+    for veg in ("carrot", "zucchini", "cucumber"):
+        out[f"{veg}s"] = summarise([r for r in rows if r["vegetable"] == veg], n_pass)
+    return out
+
+
 def evaluate_generalization(spec: S.FsmSpec, layouts: Sequence[Layout], variants: Sequence[str] = ("amp",),
                             specs: Mapping[str, S.FsmSpec] | None = None, executor: Executor | None = None,
                             params=None, progress=None, on_result=None
@@ -677,12 +697,7 @@ def evaluate_generalization(spec: S.FsmSpec, layouts: Sequence[Layout], variants
         vr = [r for r in rows if r["variant"] == v]
         n_pass = passes_per_run(specs[v])
         summary[v] = summarise(vr, n_pass)
-        summary[v]["groups"] = {
-            "inside the training support": summarise([r for r in vr if not r["outside_training"]], n_pass),
-            "outside it": summarise([r for r in vr if r["outside_training"]], n_pass),
-            **{f"{veg}s": summarise([r for r in vr if r["vegetable"] == veg], n_pass)
-               for veg in ("carrot", "zucchini", "cucumber")},
-        }
+        summary[v]["groups"] = groups(vr, n_pass)
     return rows, reports, summary
 
 
@@ -703,7 +718,7 @@ def summary_line(v: str, s: Mapping[str, Any]) -> str:
     lo, hi = s["ci95"]
     fails = ", ".join(f"{c} {k}" for k, c in s["failures"].items()) or "–"
     return (f"| {VARIANT_LABELS.get(v, v)} | {s['completed']} / {s['n']} | {_pct(s['completion'])} "
-            f"| {_pct(lo)} – {_pct(hi)} | {s['strict']} | {s['successful_passes']} / {s['passes_commanded']} "
+            f"| {_pct(lo)} – {_pct(hi)} | {s['strict']} | {s['passes_credited']} / {s['passes_commanded']} "
             f"({_pct(s['sp_ratio'])}) | {_pct(s['sp_per_made'])} | {_num(s['grams_per_pass'])} "
             f"| {_num(s['grams_mean'])} ± {_num(s['grams_sd'])} | {fails} |")
 
@@ -750,16 +765,21 @@ def to_markdown(result: GeneralizationResult, title: str) -> str:
              "Completion: no stop, every state finished in order, the passes state by its own exit with all its "
              "passes made over the grater, and the vegetable's tip above the bowl at the end (a reach that ended by "
              "its timeout is tolerated; *strict* counts runs whose every state ended by its own condition). CI: "
-             "Wilson 95 %. SP_ratio: successful passes over the spec's passes per layout; SP / made: over the passes "
-             "the process model counted.", "",
+             "Wilson 95 %. SP_ratio: successful passes (at most the spec's N per layout) over the spec's N passes per "
+             "layout; SP / made: all successful passes over the passes the process model counted (it counts a "
+             "stroke the blade cuts in two, or a return that slides down the blade, as two).", "",
              "| variant | completed | rate | 95 % CI | strict | successful passes (SP_ratio) | SP / made | g per pass "
              "| g per layout | failures |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     lines += [summary_line(v, result.summary[v]) for v in result.variants]
     lines += ["", "### By group", "",
+              "Subsets of the same runs (empty ones left out); a layout is in every group of a draw it has outside "
+              "the training range.", "",
               "| variant | group | completed | rate | 95 % CI | SP_ratio | g per pass |", "|---|---|---|---|---|---|---|"]
     for v in result.variants:
         for g, s in result.summary[v]["groups"].items():
+            if not s["n"]:
+                continue
             lo, hi = s["ci95"]
             ci = f"{_pct(lo)} – {_pct(hi)}" if s["n"] else "–"
             lines.append(f"| {VARIANT_LABELS.get(v, v)} | {g} | {s['completed']} / {s['n']} | {_pct(s['completion'])} "
@@ -830,9 +850,13 @@ def plot_layouts(result: GeneralizationResult):
     from lfdpipe.sim.scene import BOWL_RADIUS, GRATER_HALF_WIDTH, GRATER_X_EXTENT, TABLE_X_RANGE, TABLE_Y_RANGE
 
     nv = len(result.variants)
-    fig, axes = plt.subplots(1, nv, figsize=(4.4 * nv, 4.9), squeeze=False)
+    ncol = min(nv, 2)
+    nrow = math.ceil(nv / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.6 * ncol, 4.9 * nrow + 0.6), squeeze=False)
     by = {(r["variant"], r["layout"]): r for r in result.rows}
-    for ax, v in zip(axes[0], result.variants):
+    for ax in axes.flat[nv:]:
+        ax.set_visible(False)
+    for ax, v in zip(axes.flat, result.variants):
         ax.add_patch(Rectangle((TABLE_X_RANGE[0], TABLE_Y_RANGE[0]), TABLE_X_RANGE[1] - TABLE_X_RANGE[0],
                                TABLE_Y_RANGE[1] - TABLE_Y_RANGE[0], fill=False, ec="0.6", lw=0.8))
         ax.add_patch(Circle((0, 0), 0.07, color="0.3"))
@@ -862,12 +886,12 @@ def plot_layouts(result: GeneralizationResult):
         ax.set_ylim(TABLE_Y_RANGE[0] - 0.05, TABLE_Y_RANGE[1] + 0.05)
         ax.set_aspect("equal")
         ax.set_xlabel("base x (m)")
+        ax.set_ylabel("base y (m)")
         ax.grid(alpha=0.2)
-    axes[0, 0].set_ylabel("base y (m)")
     handles = [Line2D([], [], marker="s", ls="", color=c, alpha=0.6, label=k) for k, c in OUTCOME_COLOURS.items()]
     handles.append(Line2D([], [], marker="+", ls="", color="0.55", label="training graters"))
     fig.suptitle("Unseen layouts, top view (grater footprint with its cutting direction, bowl circle)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1 - 0.45 / fig.get_figheight()))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, 0.0))
     return fig
@@ -917,6 +941,15 @@ def write_outputs(result: GeneralizationResult, reports: Path, title: str) -> di
     write_json(paths["json"], result_document(result))
     save_figure(plot_layouts(result), paths["figure"])
     return paths
+
+
+def shown_path(path) -> str:
+    """``path`` relative to the working directory when it lies below it (reports read the same on every machine)."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = None, jobs: int = 1,
@@ -970,10 +1003,10 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
         training = training_graters(load_demoset(cfg.pipeline.demos))
     except Exception:  # the figure's grey crosses only
         training = []
-    provenance = {"spec": str(spec_path), "spec_sha256": sha256_file(spec_path), "seed": seed, "n": n,
+    provenance = {"spec": shown_path(spec_path), "spec_sha256": sha256_file(spec_path), "seed": seed, "n": n,
                   "variants": variants, "variant_spec_sha256": {v: spec_sha(sp) for v, sp in specs.items()},
                   "jobs": jobs if executor is None else "executor", "lfdpipe_version": __version__,
-                  "pipeline": str(cfg.path), "runs": len(rows), "wall_s": round(wall, 1),
+                  "pipeline": shown_path(cfg.path), "runs": len(rows), "wall_s": round(wall, 1),
                   "distribution": {"evaluation": asdict(EVALUATION), "training": training_distribution()}}
     result = GeneralizationResult(layouts, rejections, variants, rows, summary, provenance, reports, training)
     paths = write_outputs(result, cfg.pipeline.reports,
