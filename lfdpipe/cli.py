@@ -395,12 +395,14 @@ def evaluate_table2(
     """The paper's Table II: teacher demos, pos/imp replays and amp rounds on shrinking vegetables → <reports>/table2.md."""
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.table2 import run_evaluate_table2
+    from lfdpipe.io import shown_path
 
     cfg = load_config(config)
     command = " ".join(["lfdpipe evaluate table2 --config", str(config)]
                        + [f"{flag} {value}" for flag, value in (("--repeats", repeats), ("--seed", seed),
                                                                 ("--jobs", jobs if jobs > 1 else None),
-                                                                ("--spec", spec)) if value is not None])
+                                                                ("--spec", None if spec is None else shown_path(spec)))
+                          if value is not None])
     with _Bars() as bars:
         doc, paths = run_evaluate_table2(cfg, repeats, seed, jobs, spec, progress=bars, command=command)
     summary = doc["summary"]

@@ -441,3 +441,12 @@ def provenance(cfg: Any, options: Mapping[str, Any], inputs: str | Path) -> dict
 
     return {"lfdpipe_version": __version__, "pipeline": str(cfg.path), "options": dict(options),
             "input": str(inputs)}
+
+
+def shown_path(path) -> str:
+    """``path`` relative to the working directory when it lies below it (reports read the same on every machine)."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)

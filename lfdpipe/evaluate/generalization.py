@@ -89,6 +89,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from lfdpipe.config import GENERALIZATION_VARIANTS
+from lfdpipe.io import shown_path
 from lfdpipe.fsm import spec as S
 
 log = logging.getLogger(__name__)
@@ -943,13 +944,6 @@ def write_outputs(result: GeneralizationResult, reports: Path, title: str) -> di
     return paths
 
 
-def shown_path(path) -> str:
-    """``path`` relative to the working directory when it lies below it (reports read the same on every machine)."""
-    path = Path(path)
-    try:
-        return str(path.resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(path)
 
 
 def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = None, jobs: int = 1,

@@ -64,6 +64,8 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from lfdpipe.io import shown_path
+
 log = logging.getLogger(__name__)
 
 TABLE2_SCHEMA = "lfdpipe.table2/1"
@@ -669,7 +671,7 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
             "command": command or f"lfdpipe evaluate table2 --config {cfg.path} --repeats {repeats} --seed {seed}",
             "options": t2.to_dict(), "repeats": repeats, "seed": seed, "jobs": jobs,
             "schedule": [list(m) for m in t2.trials],
-            "spec": None if spec_file is None else str(spec_file),
+            "spec": None if spec_file is None else shown_path(spec_file),
             "spec_sha256": None if spec_file is None else sha256_file(spec_file),
             "amp_passes": amp_passes, "wall_s": round(wall, 1),
         },
