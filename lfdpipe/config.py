@@ -564,11 +564,26 @@ class EvaluateConfig(Section):
                                                    "ablations", factory=GeneralizationConfig)
 
 
-_SETUPS_RE = re.compile(r"^\d+(-\d+)?(,\d+(-\d+)?)*$")
+def parse_setups(text: str) -> list[int]:
+    """Setup indices from ``"3"``, ``"0-4"`` or ``"0-2,7"`` (inclusive ranges); ``ValueError`` otherwise."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        lo, _, hi = part.partition("-")
+        if not lo.isdigit() or (hi and not hi.isdigit()):
+            raise ValueError(f"expected setup indices like 3, 0-4 or 0-2,7, got {text!r}")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    if not out:
+        raise ValueError(f"expected setup indices like 3, 0-4 or 0-2,7, got {text!r}")
+    return out
 
 
 def _setup_indices(value: str, where: str) -> str | None:
-    if not isinstance(value, str) or not _SETUPS_RE.match(value.replace(" ", "")):
+    try:
+        parse_setups(value)
+    except (ValueError, AttributeError):
         return f"{where}: expected setup indices like \"3\", \"0-4\" or \"0-2,7\", got {value!r}"
     return None
 

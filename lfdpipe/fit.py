@@ -471,6 +471,22 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
     return spec, report
 
 
+def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str, Any]]:
+    """What the ``fit`` stage reads: demos, segmentation, aligned demos, criteria, and :func:`fit_skill`'s
+    keyword arguments (task, frame sources, provenance with the inputs' SHA-256)."""
+    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file
+
+    paths = cfg.pipeline
+    segments = load_segments(paths.segments)
+    demos = load_demoset(paths.demos)
+    aligned = load_demoset(paths.aligned)
+    crit = load_criteria(paths.criteria_table)
+    inputs = {str(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
+    kwargs = {"task": paths.name, "frame_sources": {o.name: o.topic or o.name for o in cfg.ingest.objects},
+              "provenance": {"pipeline": str(cfg.path), "inputs": inputs}}
+    return demos, segments, aligned, crit, kwargs
+
+
 def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
     """The ``fit`` stage: segments.json, criteria, demos and aligned demos → ``<processed>/fsm.json``.
 
@@ -479,20 +495,14 @@ def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
     path written (``out`` overrides the pipeline's).
     """
     from lfdpipe.fsm.validate import semantic_problems
-    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file, write_json
+    from lfdpipe.io import write_json
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
     paths = cfg.pipeline
-    segments = load_segments(paths.segments)
-    demos = load_demoset(paths.demos)
-    aligned = load_demoset(paths.aligned)
-    crit = load_criteria(paths.criteria_table)
-    inputs = {str(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
-    sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
+    demos, segments, aligned, crit, kwargs = fit_inputs(cfg)
     progress.start("fit", len(segments.states))
-    spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, task=paths.name, frame_sources=sources,
-                             provenance={"pipeline": str(cfg.path), "inputs": inputs},
+    spec, report = fit_skill(demos, segments, aligned, crit, cfg.fit, **kwargs,
                              progress=lambda label: progress.advance())
     problems = semantic_problems(spec)
     if problems:  # a fit that cannot be executed is a bug or degenerate data: say where

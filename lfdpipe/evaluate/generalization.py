@@ -409,22 +409,6 @@ def base_frame_spec(demos, segments, aligned, crit, options, **fit_kwargs) -> S.
     return _mark(spec, "base_frame")
 
 
-def ablation_inputs(cfg):
-    """What ``lfdpipe fit`` reads (:func:`lfdpipe.fit.run_fit`): demos, segmentation, aligned demos, criteria,
-    and the fit's keyword arguments (task, frame sources, provenance)."""
-    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file
-
-    paths = cfg.pipeline
-    segments = load_segments(paths.segments)
-    demos = load_demoset(paths.demos)
-    aligned = load_demoset(paths.aligned)
-    crit = load_criteria(paths.criteria_table)
-    inputs = {str(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
-    kwargs = {"task": paths.name, "frame_sources": {o.name: o.topic or o.name for o in cfg.ingest.objects},
-              "provenance": {"pipeline": str(cfg.path), "inputs": inputs}}
-    return demos, segments, aligned, crit, kwargs
-
-
 def variant_specs(spec: S.FsmSpec, variants: Sequence[str], cfg=None) -> dict[str, S.FsmSpec]:
     """The spec of every variant (``base_frame`` re-fits from ``cfg``'s interim artifacts), each validated."""
     from lfdpipe.errors import InputError
@@ -441,7 +425,9 @@ def variant_specs(spec: S.FsmSpec, variants: Sequence[str], cfg=None) -> dict[st
         elif v == "base_frame":
             if cfg is None:
                 raise ValueError("variant base_frame re-fits: give the pipeline config")
-            demos, segments, aligned, crit, kwargs = ablation_inputs(cfg)
+            from lfdpipe.fit import fit_inputs
+
+            demos, segments, aligned, crit, kwargs = fit_inputs(cfg)
             out[v] = base_frame_spec(demos, segments, aligned, crit, cfg.fit, **kwargs)
         else:
             raise ValueError(f"unknown variant {v!r} (expected one of {GENERALIZATION_VARIANTS})")

@@ -153,6 +153,7 @@ class SpecExecutor:
             self.tcp_shift = np.asarray(tcp_offset_m, dtype=float) - np.asarray(spec.tcp.offset_m, dtype=float)
         self._shifted = bool(np.any(self.tcp_shift))
         self._rot = np.empty(9)
+        self._set_point_shift = np.zeros(3)  # R(desired orientation) · tcp_shift, base frame, per runtime tick
         self.params = params
         self.dt = float(world.dt)
         self.law_every = max(1, int(round(1.0 / (params.law_hz * self.dt))))
@@ -277,6 +278,9 @@ class SpecExecutor:
         """
         self._F = rc.frame.tolist()
         self._origin = rc.origin.tolist()
+        if self._shifted:
+            mujoco.mju_quat2Mat(self._rot, rc.quat)
+            self._set_point_shift = self._rot.reshape(3, 3) @ self.tcp_shift
         self._pos = rc.pos.tolist()
         self._vel = rc.vel.tolist()
         self._want = rc.force.tolist()
@@ -368,8 +372,7 @@ class SpecExecutor:
             cmd.force, cmd.force_axes = self._no_force, self._no_axes
         cmd.frame = rc.frame
         if self._shifted:  # the set-point of this tool's end effector
-            mujoco.mju_quat2Mat(self._rot, rc.quat)
-            cmd.pos = cmd.pos - self._rot.reshape(3, 3) @ self.tcp_shift
+            cmd.pos = cmd.pos - self._set_point_shift
         cmd.quat = rc.quat
         cmd.stiffness_factor = self._k
         tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt)

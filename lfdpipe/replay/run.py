@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from lfdpipe.config import parse_setups
 from lfdpipe.fsm import spec as S
 from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
 from lfdpipe.replay.scenario import ReplayScenario, setup_seed
@@ -252,22 +253,6 @@ def run_baseline(demo, scenario, mode: str, compensate: bool = True, demo_loss=N
     report["baseline"] = {"demo": demo.demo_id, "compensated": compensate,
                           "start_shortfall_m": round(replay.shortfall_m, 6)}
     return report
-
-
-def parse_setups(text: str) -> list[int]:
-    """Setup indices from ``"3"``, ``"0-4"`` or ``"0-2,7"`` (inclusive ranges)."""
-    out: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        lo, _, hi = part.partition("-")
-        if not lo.isdigit() or (hi and not hi.isdigit()):
-            raise ValueError(f"expected setup indices like 3, 0-4 or 0-2,7, got {text!r}")
-        out.extend(range(int(lo), int(hi or lo) + 1))
-    if not out:
-        raise ValueError(f"expected setup indices like 3, 0-4 or 0-2,7, got {text!r}")
-    return out
 
 
 def load_spec(path) -> S.FsmSpec:

@@ -31,12 +31,12 @@ def _rel(path: Path, base: Path) -> str:
     return Path(os.path.relpath(Path(path).resolve(), Path(base).resolve())).as_posix()
 
 
-def _body(markdown: Path) -> str:
-    """A stage's Markdown report without its title line, headings moved one level down."""
-    lines = markdown.read_text(encoding="utf-8").splitlines()
+def _body(markdown: str, demote: bool = True) -> str:
+    """Markdown without its title line; with ``demote``, its headings one level down."""
+    lines = markdown.splitlines()
     if lines and lines[0].startswith("# "):
         lines = lines[1:]
-    return "\n".join(("#" + ln) if ln.startswith("#") else ln for ln in lines).strip() + "\n"
+    return "\n".join(("#" + ln) if demote and ln.startswith("#") else ln for ln in lines).strip() + "\n"
 
 
 def _mean_sd(values) -> str:
@@ -115,7 +115,7 @@ def constraints_section(cfg) -> list[str]:
     out = ["## The extracted constraints", ""]
     if cfg.pipeline.fsm.exists():
         table = states_table(load_spec(cfg.pipeline.fsm))
-        out += [_body_text(table), ""]
+        out += [_body(table, demote=False)]
     else:
         out += ["No spec yet (`lfdpipe fit`).", ""]
     seg = reports / "segmentation.md"
@@ -130,17 +130,11 @@ def constraints_section(cfg) -> list[str]:
     return out
 
 
-def _body_text(markdown: str) -> str:
-    lines = markdown.splitlines()
-    if lines and lines[0].startswith("# "):
-        lines = lines[1:]
-    return "\n".join(lines).strip()
-
-
-def _included(path: Path, title: str, missing: str, reports: Path) -> list[str]:
+def _included(path: Path, title: str, missing: str) -> list[str]:
+    """A stage's Markdown report under ``title``, or ``missing`` when the stage has not run."""
     out = [f"## {title}", ""]
     if path.exists():
-        return out + [_body(path)]
+        return out + [_body(path.read_text(encoding="utf-8"))]
     return out + [missing, ""]
 
 
@@ -148,7 +142,7 @@ def replay_section(cfg, sheet: Path | None) -> list[str]:
     """``replay.md`` and the contact sheet of its first run."""
     reports = cfg.pipeline.reports
     out = _included(reports / "replay.md", "The learned skill on the simulated arm",
-                    "No replay (the pipeline has no `[replay]` setups, or `lfdpipe replay` has not run).", reports)
+                    "No replay (the pipeline has no `[replay]` setups, or `lfdpipe replay` has not run).")
     if sheet is not None and sheet.exists():
         out += [f"![the first replayed run]({_rel(sheet, reports)})", ""]
     amp = cfg.pipeline.figures / "replay_amp.png"
@@ -169,9 +163,9 @@ def build_report(cfg, sheet: Path | None = None) -> str:
     out += constraints_section(cfg)
     out += replay_section(cfg, sheet)
     out += _included(reports / "table2.md", "Table II: the paper's protocol",
-                     "Not run (`lfdpipe evaluate table2`).", reports)
+                     "Not run (`lfdpipe evaluate table2`).")
     out += _included(reports / "generalization.md", "Generalisation and ablations",
-                     "Not run (`lfdpipe evaluate generalization`).", reports)
+                     "Not run (`lfdpipe evaluate generalization`).")
     scene = cfg.pipeline.figures / "scene.png"
     if scene.exists():
         out += ["## The scene", "", f"![the grating world]({_rel(scene, reports)})", ""]
