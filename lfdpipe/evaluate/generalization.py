@@ -81,7 +81,7 @@ import logging
 import math
 import time
 from collections import Counter
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -488,35 +488,14 @@ def evaluate_runs(tasks: Sequence[RunTask], executor: Executor | None = None, pr
     in this process when ``None``. A run whose future fails (a broken worker, an unpicklable input) is
     reported as an ``error`` run with the reason; the others go on. ``on_result(task, report)`` is
     called as each run ends (in completion order)."""
-    from lfdpipe.progress import SILENT
+    from lfdpipe.parallel import run_all
 
-    progress = progress or SILENT
-    progress.start("generalization", len(tasks))
-    out: dict[int, dict[str, Any]] = {}
+    def failed(k: int, exc: BaseException) -> dict[str, Any]:
+        return error_report(f"worker failed: {type(exc).__name__}: {exc}")
 
-    def done(k: int, report: dict[str, Any]) -> None:
-        out[k] = report
-        if on_result is not None:
-            on_result(tasks[k], report)
-        progress.advance()
-
-    if executor is None:
-        for k, t in enumerate(tasks):
-            done(k, run_layout(t.spec_doc, t.scenario, t.params, t.seed))
-    else:
-        futures = {}
-        for k, t in enumerate(tasks):
-            try:
-                futures[executor.submit(run_layout, t.spec_doc, t.scenario, t.params, t.seed)] = k
-            except Exception as exc:  # e.g. a shut-down or broken pool
-                done(k, error_report(f"not submitted: {type(exc).__name__}: {exc}"))
-        for fut in as_completed(futures):
-            try:
-                report = fut.result()
-            except Exception as exc:
-                report = error_report(f"worker failed: {type(exc).__name__}: {exc}")
-            done(futures[fut], report)
-    return [out[k] for k in range(len(tasks))]
+    return run_all(run_layout, [(t.spec_doc, t.scenario, t.params, t.seed) for t in tasks], label="generalization",
+                   executor=executor, progress=progress, on_error=failed,
+                   on_result=None if on_result is None else (lambda k, report: on_result(tasks[k], report)))
 
 
 # ---------------------------------------------------------------------------

@@ -370,35 +370,16 @@ def run_protocol(plans: Sequence[TrialPlan], jobs: int = 1, progress=None, execu
     """Run every plan's trial; records in plan order. ``executor``: any ``concurrent.futures``-style
     executor to submit :func:`run_trial` to (e.g. a Dask client's ``get_executor()``); else ``jobs``
     processes (1: in this process)."""
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from lfdpipe.progress import SILENT
-
-    progress = progress or SILENT
-    progress.start("table2 trials", len(plans))
-    results: dict[int, dict[str, Any]] = {}
+    from lfdpipe.parallel import run_all
 
     def done(k: int, record: dict[str, Any]) -> None:
-        results[k] = record
-        progress.advance()
         log.info("repeat %d trial %d (%s): %s; w_ratio %.1f %%, %.0f s", record["repeat"], record["trial"],
                  record["vegetable"]["type"], ", ".join(f"{r['label']} {r['mode']} {r['sp']}/{r['passes_performed']}"
                                                          f" {r['delta_w_g']:.1f} g" for r in record["rows"]),
                  record["summary"]["w_ratio_pct"], record["wall_s"])
 
-    if executor is None and jobs <= 1:
-        for k, plan in enumerate(plans):
-            done(k, run_trial(plan))
-    else:
-        pool = executor or ProcessPoolExecutor(max_workers=jobs)
-        try:
-            futures = {pool.submit(run_trial, plan): k for k, plan in enumerate(plans)}
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result())
-        finally:
-            if executor is None:
-                pool.shutdown(cancel_futures=True)
-    return [results[k] for k in range(len(plans))]
+    return run_all(run_trial, [(plan,) for plan in plans], label="table2 trials", jobs=jobs, executor=executor,
+                   progress=progress, on_result=done)
 
 
 def _stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:

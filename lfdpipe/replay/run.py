@@ -310,11 +310,8 @@ def run_replay(cfg, setups: list[Setup | ScenarioRun], spec_path=None, params: E
     :func:`recording_paths`) also writes every run as MCAP with the topics of the pipeline's
     ``[ingest]`` (:func:`lfdpipe.sim.demos.rig_for`). Returns (path, report) per run, in order.
     """
-    from concurrent.futures import ProcessPoolExecutor
+    from lfdpipe.parallel import run_all
 
-    from lfdpipe.progress import SILENT
-
-    progress = progress or SILENT
     spec_path = spec_path or cfg.pipeline.fsm
     records = recording_paths(record, setups)
     rig = None
@@ -324,20 +321,8 @@ def run_replay(cfg, setups: list[Setup | ScenarioRun], spec_path=None, params: E
         rig = rig_for(cfg.ingest, cfg.path)
     spec = load_spec(spec_path)  # validated once, before any simulation
     out_dir = cfg.pipeline.reports / "replay"
-    progress.start("replay", len(setups))
-    results: dict[int, tuple[str, dict[str, Any]]] = {}
-    if jobs <= 1:
-        for k, setup in enumerate(setups):
-            results[k] = _replay_one(spec, str(spec_path), setup, params, str(out_dir), records[k], rig)
-            progress.advance()
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_replay_one, spec, str(spec_path), s, params, str(out_dir), records[k], rig): k
-                       for k, s in enumerate(setups)}
-            for fut in futures:
-                results[futures[fut]] = fut.result()
-                progress.advance()
-    return [results[k] for k in range(len(setups))]
+    calls = [(spec, str(spec_path), s, params, str(out_dir), records[k], rig) for k, s in enumerate(setups)]
+    return run_all(_replay_one, calls, label="replay", jobs=jobs, progress=progress)
 
 
 def run_baseline_replay(cfg, demo_ids: list[str], mode: str, compensate: bool = True,

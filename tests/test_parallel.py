@@ -1,0 +1,33 @@
+"""lfdpipe.parallel.run_all: the same results in call order wherever the calls run."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from lfdpipe.parallel import run_all
+
+
+def _square_or_fail(x):
+    if x == 3:
+        raise RuntimeError("three")
+    return x * x
+
+
+def test_results_come_back_in_call_order_in_process_and_on_an_executor():
+    calls = [(x,) for x in (5, 1, 4, 2)]
+    seen = []
+    assert run_all(_square_or_fail, calls, label="t") == [25, 1, 16, 4]
+    with ThreadPoolExecutor(2) as pool:
+        assert run_all(_square_or_fail, calls, label="t", executor=pool,
+                       on_result=lambda k, r: seen.append((k, r))) == [25, 1, 16, 4]
+    assert sorted(seen) == [(0, 25), (1, 1), (2, 16), (3, 4)]
+    assert run_all(_square_or_fail, calls, label="t", jobs=2) == [25, 1, 16, 4]
+
+
+def test_a_failed_call_raises_or_gets_its_stand_in_and_the_others_still_run():
+    calls = [(x,) for x in (2, 3, 4)]
+    with pytest.raises(RuntimeError, match="three"):
+        run_all(_square_or_fail, calls, label="t")
+    with ThreadPoolExecutor(2) as pool:
+        assert run_all(_square_or_fail, calls, label="t", executor=pool,
+                       on_error=lambda k, exc: f"failed: {exc}") == [4, "failed: three", 16]
