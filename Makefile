@@ -23,7 +23,7 @@ SEED ?= 0
 SOURCE ?= simulate
 SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py $(wildcard lfdpipe/ros2/*.py)
 
-.PHONY: help venv run kinematic wiping test test-slow lint docs bench clean
+.PHONY: help venv run evaluate-full kinematic wiping test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -51,7 +51,7 @@ $(STAGES_MK): $(INSTALLED) $(PIPELINE) $(wildcard lfdpipe/*.py lfdpipe/*/*.py)
 	@mkdir -p $(@D)
 	$(LFDPIPE) stages --make --config $(PIPELINE) > $@.tmp && mv $@.tmp $@
 
-ifneq ($(filter run,$(MAKECMDGOALS)),)
+ifneq ($(filter run evaluate-full,$(MAKECMDGOALS)),)
 include $(STAGES_MK)
 endif
 
@@ -59,6 +59,15 @@ $(REPORTS)/fsm.md: $(PROCESSED)/fsm.json
 	$(LFDPIPE) fsm show $< --out $@
 
 run: $(STAGE_TARGETS) $(REPORTS)/fsm.md ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → FSM spec → reports
+
+FULL_REPEATS ?= 3
+FULL_LAYOUTS ?= 50
+# The full protocol on make run's spec, beside make run's short one (its own folder, so make run never
+# overwrites it); then the report again, which shows its summaries.
+evaluate-full: run ## Table II with 3 repeats and the generalisation on 50 layouts → reports/<task>/full/ (about 40 min here)
+	$(LFDPIPE) evaluate table2 --config $(PIPELINE) --repeats $(FULL_REPEATS) --out $(REPORTS)/full
+	$(LFDPIPE) evaluate generalization --config $(PIPELINE) --n $(FULL_LAYOUTS) --out $(REPORTS)/full
+	$(LFDPIPE) report --config $(PIPELINE)
 
 kinematic: ## The same chain on demonstrations of the fast kinematic generator (pipelines/grating_kinematic.toml)
 	$(MAKE) run PIPELINE=pipelines/grating_kinematic.toml TASK=grating_kinematic SOURCE=synthetic

@@ -252,10 +252,12 @@ def stages(
     if make:
         typer.echo(make_rules(cfg.pipeline, str(config), Path.cwd().resolve(), stages_of(cfg)), nl=False)
         return
-    for stage in stages_of(cfg):
+    stages = stages_of(cfg)
+    width = max(len(s.command) for s in stages)
+    for stage in stages:
         ins = ", ".join(str(p) for p in stage.inputs(cfg.pipeline))
         outs = ", ".join(str(p) for p in stage.outputs(cfg.pipeline))
-        _info(f"{stage.command:<22} [{stage.section or '-'}]  {ins} → {outs}")
+        _info(f"{stage.command:<{width}} [{stage.section or '-'}]  {ins} → {outs}")
 
 
 @app.command()
@@ -389,8 +391,11 @@ def evaluate_table2(
                                           help="Repeats of the whole protocol (independent seeds). Default: "
                                                "[evaluate.table2] repeats (3)."),
     seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the protocol. Default: [evaluate.table2]."),
-    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes over the trials."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1,
+                                       help="Worker processes over the trials. Default: one per core."),
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec of the amp rounds. Default: <processed>/fsm.json."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports (figures in its"
+                                                                  " figures/). Default: the pipeline's reports."),
 ) -> None:
     """The paper's Table II: teacher demos, pos/imp replays and amp rounds on shrinking vegetables → <reports>/table2.md."""
     from lfdpipe.config import load_config
@@ -400,18 +405,19 @@ def evaluate_table2(
     cfg = load_config(config)
     command = " ".join(["lfdpipe evaluate table2 --config", str(config)]
                        + [f"{flag} {value}" for flag, value in (("--repeats", repeats), ("--seed", seed),
-                                                                ("--jobs", jobs if jobs > 1 else None),
-                                                                ("--spec", None if spec is None else shown_path(spec)))
+                                                                ("--spec", None if spec is None else shown_path(spec)),
+                                                                ("--out", None if out is None else shown_path(out)))
                           if value is not None])
     with _Bars() as bars:
-        doc, paths = run_evaluate_table2(cfg, repeats, seed, jobs, spec, progress=bars, command=command)
+        doc, paths = run_evaluate_table2(cfg, repeats, seed, jobs, spec, progress=bars, command=command, out=out)
     summary = doc["summary"]
     for mode in summary["modes"]:
         a = summary["across_repeats"][mode]
         sd = a["sp_ratio"]["sd"]
         _info(f"{mode}: SP_ratio {a['sp_ratio']['mean']:.1f} %" + (f" ± {sd:.1f}" if sd is not None else "")
               + f" (paper {doc['paper'][mode]['sp_ratio']['mean']:.1f} %), {a['grams']['mean']:.2f} g per row")
-    _info("wrote " + ", ".join(str(p) for p in paths))
+    prov = doc["provenance"]
+    _info(f"{prov['wall_s'] / 60:.1f} min wall over {prov['jobs']} worker(s); wrote " + ", ".join(str(p) for p in paths))
 
 
 @evaluate_app.command("generalization")
@@ -425,7 +431,10 @@ def evaluate_generalization(
         None, "--variants", help="Comma-separated: amp, base_frame, fixed_stiffness, position_only."
                                  " Default: [evaluate.generalization] variants (all four)."),
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/fsm.json."),
-    jobs: int = typer.Option(1, "--jobs", "-j", min=1, help="Worker processes over the layout × variant runs."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes over the layout ×"
+                                                                         " variant runs. Default: one per core."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports (figures in its"
+                                                                  " figures/). Default: the pipeline's reports."),
 ) -> None:
     """The learned spec and its ablations on unseen layouts → <reports>/generalization.md, .csv, figure."""
     from lfdpipe.config import load_config
@@ -434,14 +443,16 @@ def evaluate_generalization(
     cfg = load_config(config)
     chosen = None if variants is None else [v.strip() for v in variants.split(",") if v.strip()]
     with _Bars() as bars:
-        result, paths = run_evaluate_generalization(cfg, n, seed, jobs, chosen, spec, progress=bars)
+        result, paths = run_evaluate_generalization(cfg, n, seed, jobs, chosen, spec, progress=bars, out=out)
     for v in result.variants:
         s = result.summary[v]
         lo, hi = s["ci95"]
         _info(f"{VARIANT_LABELS.get(v, v)}: {s['completed']} of {s['n']} layouts completed ({100 * s['completion']:.0f} %,"
               f" 95 % CI {100 * lo:.0f}–{100 * hi:.0f} %), SP_ratio {100 * s['sp_ratio']:.0f} %"
               + (f", {s['grams_per_pass']:.2f} g per pass" if s["passes_made"] else ", no pass made"))
-    _info(f"→ {paths['md']}, {paths['csv'].name}, {paths['figure']}")
+    prov = result.provenance
+    _info(f"{prov['runs']} runs in {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s)"
+          f" → {paths['md']}, {paths['csv'].name}, {paths['figure']}")
 
 
 @app.command()

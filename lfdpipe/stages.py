@@ -64,6 +64,13 @@ class Stage:
 
 IO = "lfdpipe.io"
 
+
+def _replays(cfg) -> bool:
+    """Whether a pipeline runs its spec in the simulated world (``[replay] setups``): the replay and
+    the evaluation stages."""
+    return cfg.replay.setups is not None
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (RAW_MARKER,),
           lambda p: (p.demos / "ingest_report.json",)),
@@ -84,9 +91,15 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.segments, p.criteria_table, p.alignment_table), lambda p: (p.fsm,),
           then=("fsm validate {output}",)),
     Stage("replay", "replay", "lfdpipe.replay.run:run_replay_stage", (IO,), lambda p: (p.fsm,),
-          lambda p: (p.reports / "replay.md",), applies=lambda cfg: cfg.replay.setups is not None),
+          lambda p: (p.reports / "replay.md",), applies=_replays),
+    Stage("evaluate table2", "evaluate.table2", "lfdpipe.evaluate.table2:run_evaluate_table2", (IO,), lambda p: (p.fsm,),
+          lambda p: (p.reports / "table2.md",), applies=_replays),
+    Stage("evaluate generalization", "evaluate.generalization", "lfdpipe.evaluate.generalization:run_evaluate_generalization",
+          ("lfdpipe.fit", IO), lambda p: (p.fsm, p.segments, p.criteria_table, p.alignment_table),
+          lambda p: (p.reports / "generalization.md",), applies=_replays),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
-          lambda p: (p.fsm, p.reports / "segmentation.md", p.reports / "replay.md"),
+          lambda p: (p.fsm, p.reports / "segmentation.md", p.reports / "replay.md", p.reports / "table2.md",
+                     p.reports / "generalization.md"),
           lambda p: (p.reports / "report.md",)),
 )
 

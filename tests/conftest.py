@@ -32,10 +32,11 @@ def write_pipeline(tmp_path: Path, ingest_toml: str, name: str = "task") -> Path
 
 
 def grating_pipeline(tmp_path: Path) -> Path:
-    """A pipeline file in tmp_path with the [ingest] section of pipelines/grating.toml."""
+    """A pipeline file in tmp_path with the [ingest] and [replay] sections of pipelines/grating.toml (not
+    its make-run-sized [evaluate.*] ones: a test appends its own)."""
     repo = Path(__file__).resolve().parents[1]
-    ingest = (repo / "pipelines" / "grating.toml").read_text().split("[ingest]", 1)[1]
-    return write_pipeline(tmp_path, "[ingest]" + ingest, name="grating")
+    ingest = (repo / "pipelines" / "grating.toml").read_text().split("[ingest]", 1)[1].split("\n[evaluate", 1)[0]
+    return write_pipeline(tmp_path, "[ingest]" + ingest.rstrip() + "\n", name="grating")
 
 
 MCAP_INGEST = """

@@ -210,6 +210,7 @@ def test_the_command_writes_the_report_with_provenance(spec, tmp_path):
     assert res.exit_code == 0, res.output
     md = (tmp_path / "reports" / "generalization.md").read_text()
     assert "2 unseen layouts (seed 3), 2 variant(s)" in md and "(b) λ fixed at 1" in md
+    assert "wall" not in md and "worker" not in md  # the same runs write the same bytes on any machine
     assert (tmp_path / "reports" / "figures" / "generalization.png").exists()
     assert (tmp_path / "work" / "generalization" / "fsm_fixed_stiffness.json").exists()
     bad = CliRunner().invoke(app, ["evaluate", "generalization", "--config", str(cfg_path), "--variants", "ampp"])

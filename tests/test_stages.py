@@ -6,7 +6,7 @@ from typer.main import get_command
 
 from lfdpipe.cli import app
 from lfdpipe.config import load_config
-from lfdpipe.stages import STAGES, code_files, make_rules
+from lfdpipe.stages import STAGES, code_files, make_rules, stages_of
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -54,6 +54,20 @@ def test_make_rules_chain_every_stage_through_the_pipeline_folders():
     assert "$(RAW_MARKER)" in rules.split("\n\n")[2]  # ingest waits for complete recordings
 
 
+#: The evaluation stages at their smallest: one trial of one round each, one layout, the spec alone.
+TINY_EVALUATION = """
+[evaluate.table2]
+trials = [["pos", "amp"]]
+repeats = 1
+demo_passes = 2
+amp_passes = 1
+
+[evaluate.generalization]
+n = 1
+variants = ["amp"]
+"""
+
+
 def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_provenance(tmp_path):
     """The library path (no CLI): each stage reads its inputs and writes its outputs with provenance."""
     import json
@@ -67,7 +81,9 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     from conftest import grating_pipeline
 
     path = grating_pipeline(tmp_path)
+    path.write_text(path.read_text().replace('setups = "0-4"', 'setups = "0"') + TINY_EVALUATION)
     cfg = load_config(path)
+    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES]  # the grating task has them all
     generate(GRATING_TASK, cfg.ingest, n=4, seed=3, out_dir=cfg.pipeline.raw)
     messages, done = [], {}
 
@@ -85,7 +101,7 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
             messages.append(("message", line))
 
     (cfg.pipeline.raw / "broken.mcap").write_bytes(b"not an MCAP file")
-    for stage in STAGES:
+    for stage in stages_of(cfg):
         fn = entry_point(stage)
         fn(cfg, progress=Recorder()) if stage.command in ("ingest", "align", "fit") else fn(cfg)
         for out in stage.outputs(cfg.pipeline):
@@ -101,3 +117,11 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     assert seg["provenance"]["pipeline"] == str(path) and seg["provenance"]["options"]["frame_rule"] == "endpoint"
     spec = json.loads(cfg.pipeline.fsm.read_text())
     assert spec["provenance"]["pipeline"] == str(path)
+    from lfdpipe.io import sha256_file
+
+    table2 = json.loads((cfg.pipeline.reports / "table2.json").read_text())["provenance"]
+    general = json.loads((cfg.pipeline.reports / "generalization.json").read_text())["provenance"]
+    assert table2["pipeline"] == str(path) and table2["schedule"] == [["pos", "amp"]]
+    assert table2["spec_sha256"] == general["spec_sha256"] == sha256_file(cfg.pipeline.fsm)  # the stages' own spec
+    report = (cfg.pipeline.reports / "report.md").read_text()
+    assert "## Table II: the paper's protocol\n\n" in report and "Not run (`lfdpipe evaluate" not in report

@@ -11,6 +11,7 @@ import io
 import json
 import pickle
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -64,11 +65,22 @@ def test_a_bad_table2_key_is_a_one_line_config_error(tmp_path, text, match):
     assert result.stderr.strip().count("\n") == 0 and result.stderr.startswith(f"Error: {path}: ")
 
 
-def test_the_default_schedule_is_the_papers():
-    t2 = load_config(_default_config()).evaluate.table2
-    assert t2.trials == (("pos", "imp", "imp", "imp", "imp"),) * 5 + (("amp",) * 4,)
-    assert (t2.repeats, t2.demo_passes, t2.amp_passes, t2.compensate) == (3, 5, 5, True)
-    assert type(t2).from_dict(json.loads(json.dumps(t2.to_dict()))) == t2
+def test_the_default_schedule_is_the_papers_and_make_run_runs_it_once():
+    import re
+
+    from lfdpipe.config import GeneralizationConfig, Table2Config
+
+    full = Table2Config()
+    assert full.trials == (("pos", "imp", "imp", "imp", "imp"),) * 5 + (("amp",) * 4,)
+    assert (full.repeats, full.demo_passes, full.amp_passes, full.compensate) == (3, 5, 5, True)
+    assert type(full).from_dict(json.loads(json.dumps(full.to_dict()))) == full
+    grating = load_config(_default_config()).evaluate
+    assert grating.table2 == replace(full, repeats=1)  # make run: one repeat of the paper's six trials
+    assert grating.generalization.n < GeneralizationConfig().n
+    # make evaluate-full: the sections' defaults at full size
+    makefile = (_default_config().parents[1] / "Makefile").read_text()
+    assert re.search(r"^FULL_REPEATS \?= (\d+)$", makefile, re.M).group(1) == str(full.repeats)
+    assert re.search(r"^FULL_LAYOUTS \?= (\d+)$", makefile, re.M).group(1) == str(GeneralizationConfig().n)
 
 
 def _default_config():
@@ -224,9 +236,10 @@ def test_amp_runs_the_evaluation_pass_count():
 def tiny(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("table2")
     path = pipeline(tmp)
-    result = CliRunner().invoke(app, ["evaluate", "table2", "--config", str(path)])
+    result = CliRunner().invoke(app, ["evaluate", "table2", "--config", str(path), "--out", str(tmp / "full")])
     assert result.exit_code == 0, result.stderr + result.stdout
-    reports = tmp / "reports"
+    assert not (tmp / "reports").exists()  # --out: beside the pipeline's reports, never over them
+    reports = tmp / "full"
     return {"stdout": result.stdout, "reports": reports, "doc": json.loads((reports / "table2.json").read_text())}
 
 
@@ -241,6 +254,9 @@ def test_the_tiny_protocol_writes_every_output(tiny):
     assert prov["schedule"] == [["pos", "amp"]] and prov["seed"] == 3 and prov["repeats"] == 1
     assert len(prov["spec_sha256"]) == 64 and prov["amp_passes"] == 1
     assert tiny["doc"]["trials"][0]["seed"] == {"entropy": 3, "spawn_key": [0, 0]}
+    assert prov["wall_s"] > 0 and prov["jobs"] == 1  # one trial: one worker, whatever the cores
+    md = (r / "table2.md").read_text()
+    assert "wall" not in md and "job" not in md and "--out" in md  # the same inputs, the same bytes anywhere
 
 
 def test_the_tiny_protocol_has_the_papers_columns_and_layout(tiny):

@@ -51,3 +51,29 @@ def test_the_report_says_what_has_not_run_and_includes_what_has(tmp_path):
     text = out.read_text()
     assert "## Table II: the paper's protocol\n\n### Per mode\n\n| mode | SP_ratio |" in text
     assert "# Table II\n" not in text and str(Path.cwd()) not in text
+
+
+def test_the_report_shows_the_full_protocols_summaries_and_marks_them_stale_for_another_spec(tmp_path):
+    from lfdpipe.io import sha256_file
+
+    cfg = load_config(grating_pipeline(tmp_path))
+    reports = cfg.pipeline.reports
+    assert "`make evaluate-full` runs Table II with 3 repeats" in build_report(cfg)  # not run: says how
+    cfg.pipeline.fsm.parent.mkdir(parents=True)
+    cfg.pipeline.fsm.write_bytes((Path(__file__).parent / "fixtures" / "fsm_grating_mujoco_seed0.json").read_bytes())
+    sha = sha256_file(cfg.pipeline.fsm)[:16]
+    (reports / "full").mkdir(parents=True)
+    (reports / "full" / "table2.md").write_text(
+        f"# Table II\n\nspec (sha256 `{sha}`).\n\n## Per mode\n\n| amp | 100 % |\n\n![SP](figures/table2.png) "
+        "[docs](https://example.org/x.md)\n\n## Table II, repeat 1\n\n| R1 |\n")
+    (reports / "full" / "generalization.md").write_text(
+        "# Generalisation\n\nspec (sha256 `0123456789abcdef…`).\n\n## Results\n\n| amp | 49 / 50 |\n\n"
+        "## Layouts\n\n| every layout |\n")
+    text = build_report(cfg)
+    full = text.split("## The full protocol\n", 1)[1]
+    table2, general = full.split("### Generalisation and ablations", 1)
+    assert "### Table II ([full/table2.md](full/table2.md))" in table2 and "#### Per mode\n\n| amp | 100 % |" in table2
+    assert "| R1 |" not in table2 and "Stale" not in table2  # the summary only; made with this spec
+    assert "![SP](full/figures/table2.png) [docs](https://example.org/x.md)" in table2  # links from report.md
+    assert "#### Results\n\n| amp | 49 / 50 |" in general and "| every layout |" not in general
+    assert "**Stale**: made with another spec than the current" in general and f"`{sha}`" in general

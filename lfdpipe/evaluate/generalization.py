@@ -80,6 +80,7 @@ import hashlib
 import logging
 import math
 import time
+import os
 from collections import Counter
 from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field, replace
@@ -725,7 +726,7 @@ def to_markdown(result: GeneralizationResult, title: str) -> str:
     lines = [f"# {title}", "",
              f"{n} unseen layouts (seed {prov['seed']}), {len(result.variants)} variant(s); spec "
              f"`{prov['spec']}` (sha256 `{prov['spec_sha256'][:16]}…`); lfdpipe {prov['lfdpipe_version']}; "
-             f"{prov['runs']} runs in {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s). "
+             f"{prov['runs']} runs. "
              "Definitions and how each ablation is built: docs/generalization.md.", "",
              "## Results", "",
              "Completion: no stop, every state finished in order, the passes state by its own exit with all its "
@@ -911,12 +912,16 @@ def write_outputs(result: GeneralizationResult, reports: Path, title: str) -> di
 
 
 
-def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = None, jobs: int = 1,
+def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = None, jobs: int | None = None,
                                 variants: Sequence[str] | None = None, spec_path=None, progress=None,
-                                executor: Executor | None = None) -> tuple[GeneralizationResult, dict[str, Path]]:
-    """The ``evaluate generalization`` command: draw ``n`` layouts (default ``[evaluate.generalization]``), build
-    the variants' specs, run them (``executor``, else a process pool of ``jobs`` workers, else in this
-    process), write the outputs. Returns the result and the paths written."""
+                                executor: Executor | None = None, out=None
+                                ) -> tuple[GeneralizationResult, dict[str, Path]]:
+    """The ``evaluate generalization`` stage: draw ``n`` layouts (default ``[evaluate.generalization]``), build
+    the variants' specs, run them (``executor``, else a process pool of ``jobs`` workers, one per core by
+    default, or in this process for one), write the outputs under ``out`` (default: the pipeline's
+    reports folder). The Markdown holds no wall time or worker count (the JSON's provenance does), so
+    the same inputs and seed write the same bytes on any machine. Returns the result and the paths
+    written."""
     from concurrent.futures import ProcessPoolExecutor
 
     from lfdpipe import __version__
@@ -952,6 +957,7 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
     def run(pool):
         return evaluate_generalization(spec, layouts, variants, specs, pool, progress=progress, on_result=save)
 
+    jobs = jobs or max(1, min(n * len(variants), os.cpu_count() or 1))
     if executor is not None or jobs <= 1:
         rows, reports, summary = run(executor)
     else:
@@ -968,6 +974,6 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
                   "pipeline": shown_path(cfg.path), "runs": len(rows), "wall_s": round(wall, 1),
                   "distribution": {"evaluation": asdict(EVALUATION), "training": training_distribution()}}
     result = GeneralizationResult(layouts, rejections, variants, rows, summary, provenance, reports, training)
-    paths = write_outputs(result, cfg.pipeline.reports,
+    paths = write_outputs(result, cfg.pipeline.reports if out is None else Path(out),
                           f"Generalisation of {cfg.pipeline.name}: {n} unseen layouts, {len(variants)} variant(s)")
     return result, paths

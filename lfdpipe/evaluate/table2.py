@@ -56,6 +56,7 @@ and seconds elsewhere.
 from __future__ import annotations
 
 import logging
+import os
 import tempfile
 import time
 from dataclasses import dataclass, replace
@@ -491,8 +492,7 @@ def to_markdown(doc: dict[str, Any]) -> str:
     lines = [f"# Table II: evaluation of the control modes ({prov['task']})", "",
              f"`{prov['command']}` — {k} repeat(s) of {len(prov['schedule'])} trials "
              f"(seed {prov['seed']}; repeat k, trial i: `SeedSequence({prov['seed']}, spawn_key=(k-1, i-1))`), "
-             f"spec `{prov['spec'] or '–'}` (sha256 `{(prov['spec_sha256'] or '–')[:16]}`), "
-             f"{prov['wall_s'] / 60:.1f} min wall with {prov['jobs']} job(s). Schedule: "
+             f"spec `{prov['spec'] or '–'}` (sha256 `{(prov['spec_sha256'] or '–')[:16]}`). Schedule: "
              + "; ".join(f"trial {i + 1}: D, " + ", ".join(m) for i, m in enumerate(prov['schedule']))
              + f". Demonstrations of {prov['options']['demo_passes']} passes; amp runs "
              f"{prov['amp_passes'] if prov['amp_passes'] is not None else '–'} passes; compensation "
@@ -617,15 +617,18 @@ def figure_failures(summary: dict[str, Any]):
 # The stage
 
 
-def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None, jobs: int = 1,
-                        spec_path=None, progress=None, executor=None, command: str | None = None):
+def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None, jobs: int | None = None,
+                        spec_path=None, progress=None, executor=None, command: str | None = None, out=None):
     """The ``evaluate table2`` stage: run the protocol of ``[evaluate.table2]`` and write the reports.
 
-    Writes ``<reports>/table2.md``, ``table2.csv`` (the paper's rows of every repeat), ``table2.json``
+    Writes ``<out>/table2.md``, ``table2.csv`` (the paper's rows of every repeat), ``table2.json``
     (every trial's record, the summary, the paper's values and provenance) and
-    ``<reports>/figures/table2.png``, ``table2_failures.png``, each atomically. ``repeats`` and
-    ``seed`` override the section's; the spec (default ``<processed>/fsm.json``) is validated before
-    any simulation, and only read when the schedule has an ``amp`` round. Returns (document, paths).
+    ``<out>/figures/table2.png``, ``table2_failures.png``, each atomically; ``out`` defaults to the
+    pipeline's reports folder. ``repeats`` and ``seed`` override the section's; ``jobs`` defaults to
+    one process per core (at most one per trial); the spec (default ``<processed>/fsm.json``) is
+    validated before any simulation, and only read when the schedule has an ``amp`` round. The
+    Markdown holds no wall time or worker count, so the same inputs and seed write the same bytes on
+    any machine (both are in the JSON's provenance). Returns (document, paths).
     """
     from lfdpipe import __version__
     from lfdpipe.io import atomic_write_bytes, sha256_file, write_json
@@ -639,6 +642,7 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
         spec_file = Path(spec_path or cfg.pipeline.fsm)
         spec = with_passes(load_spec(spec_file), t2.amp_passes)  # validated before any simulation
     plans = plan_protocol(cfg, t2, spec, repeats, seed)
+    jobs = jobs or max(1, min(len(plans), os.cpu_count() or 1))
     log.info("evaluate table2: %d repeat(s) × %d trials, seed %d, %s", repeats, len(t2.trials), seed, t2.to_dict())
     wall = time.perf_counter()
     trials = run_protocol(plans, jobs, progress, executor)
@@ -660,12 +664,12 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
         "paper": paper_summary(),
         "trials": trials,
     }
-    reports = cfg.pipeline.reports
+    reports = Path(out) if out is not None else cfg.pipeline.reports
     paths = [write_json(reports / "table2.json", doc),
              atomic_write_bytes(reports / "table2.csv", rows_to_csv(table_rows(trials)).encode()),
              atomic_write_bytes(reports / "table2.md", to_markdown(doc).encode())]
     from lfdpipe.report.figures import save_figure
 
-    paths.append(save_figure(figure_sp_ratio(summary, doc["paper"]), cfg.pipeline.figures / "table2.png"))
-    paths.append(save_figure(figure_failures(summary), cfg.pipeline.figures / "table2_failures.png"))
+    paths.append(save_figure(figure_sp_ratio(summary, doc["paper"]), reports / "figures" / "table2.png"))
+    paths.append(save_figure(figure_failures(summary), reports / "figures" / "table2_failures.png"))
     return doc, paths

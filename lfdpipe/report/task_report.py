@@ -5,7 +5,9 @@ demonstrations, their vegetables and layouts), the extracted constraints (the st
 ``fsm show`` and the segmentation's scores against the ground truth), the extraction figures, the
 learned skill on the simulated arm (``replay.md`` and a contact sheet rendered from the first
 replay's recording), Table II (``table2.md``), the generalisation and its ablations
-(``generalization.md``) and the scene picture. A part whose stage did not run (a pipeline without a
+(``generalization.md``), the summaries of the full protocol's reports when ``make evaluate-full``
+has written them (``<reports>/full/``, marked stale when made with another spec) and the scene
+picture. A part whose stage did not run (a pipeline without a
 replay, a real dataset without a simulator) says so and names the command that makes it.
 
 Ground truth (the recordings' ``/lfd/*`` topics) is read here for the description of the data
@@ -138,6 +140,52 @@ def _included(path: Path, title: str, missing: str) -> list[str]:
     return out + [missing, ""]
 
 
+def _until(markdown: str, heading: str) -> str:
+    """``markdown`` up to (without) its first line starting with ``heading``."""
+    lines = markdown.splitlines()
+    cut = next((i for i, ln in enumerate(lines) if ln.startswith(heading)), len(lines))
+    return "\n".join(lines[:cut])
+
+
+def _rebase_links(markdown: str, folder: str) -> str:
+    """Relative Markdown links and images of a report in ``folder`` (relative to the report's folder)
+    made relative to the report's folder instead; absolute, web and anchor links unchanged."""
+    import re
+
+    return re.sub(r"\]\((?![a-z]+:|/|#)([^)\s]+)\)", lambda m: f"]({folder}/{m.group(1)})", markdown)
+
+
+#: The full protocol's reports (``make evaluate-full``, ``<reports>/full/``) and the heading their
+#: summary ends at: the report shows the summaries and links the rest.
+FULL_PARTS = (("table2.md", "## Table II, repeat", "Table II"),
+              ("generalization.md", "## Layouts", "Generalisation and ablations"))
+
+
+def full_protocol_section(cfg) -> list[str]:
+    """The summaries of the full protocol's reports in ``<reports>/full/`` (``make evaluate-full``), each
+    marked stale when its header does not name the current spec's sha256; a pointer when absent."""
+    from lfdpipe.io import sha256_file, shown_path
+
+    reports = cfg.pipeline.reports
+    full = reports / "full"
+    out = ["## The full protocol", ""]
+    present = [(full / name, stop, title) for name, stop, title in FULL_PARTS if (full / name).exists()]
+    if not present:
+        return out + ["Not run here: `make evaluate-full` runs Table II with 3 repeats and the generalisation on "
+                      "50 layouts into `full/`; the sections above are the short protocol of `make run`.", ""]
+    current = sha256_file(cfg.pipeline.fsm)[:16] if cfg.pipeline.fsm.exists() else None
+    out += ["`make evaluate-full` (the protocol at full size; the sections above are `make run`'s short one). "
+            "Summaries; the full reports are linked.", ""]
+    for path, stop, title in present:
+        text = path.read_text(encoding="utf-8")
+        out += [f"### {title} ([{_rel(path, reports)}]({_rel(path, reports)}))", ""]
+        if current is not None and current not in text:
+            out += [f"**Stale**: made with another spec than the current `{shown_path(cfg.pipeline.fsm)}` "
+                    f"(sha256 `{current}`); rerun `make evaluate-full`.", ""]
+        out += [_rebase_links(_body(_body(_until(text, stop))), _rel(path.parent, reports))]
+    return out
+
+
 def replay_section(cfg, sheet: Path | None) -> list[str]:
     """``replay.md`` and the contact sheet of its first run."""
     reports = cfg.pipeline.reports
@@ -166,6 +214,7 @@ def build_report(cfg, sheet: Path | None = None) -> str:
                      "Not run (`lfdpipe evaluate table2`).")
     out += _included(reports / "generalization.md", "Generalisation and ablations",
                      "Not run (`lfdpipe evaluate generalization`).")
+    out += full_protocol_section(cfg)
     scene = cfg.pipeline.figures / "scene.png"
     if scene.exists():
         out += ["## The scene", "", f"![the grating world]({_rel(scene, reports)})", ""]
