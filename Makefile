@@ -1,4 +1,4 @@
-# lfdpipe — stage targets chain through the folders of the pipeline file.
+# lfdpipe — the documented entry points; `lfdpipe run` does the stage work (lfdpipe/stages.py).
 # `make help` lists the targets.
 
 .DELETE_ON_ERROR:
@@ -13,21 +13,13 @@ INSTALLED := $(VENV)/.installed
 
 PIPELINE ?= pipelines/grating.toml
 TASK ?= grating
-RAW := data/raw/$(TASK)
-WORK := data/interim/$(TASK)
 REPORTS := reports/$(TASK)
-PROCESSED := data/processed/$(TASK)
-N_DEMOS ?= 18
-SEED ?= 0
-# simulate: the MuJoCo grating world and its teacher (default); synthetic: the kinematic generator
-SOURCE ?= simulate
-SIM_CODE := $(wildcard lfdpipe/sim/*.py) $(wildcard lfdpipe/assets/mjcf/*/*.xml) lfdpipe/synthetic.py $(wildcard lfdpipe/ros2/*.py)
 
 .PHONY: help venv run evaluate-full kinematic wiping test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
-	  awk 'BEGIN {FS = ":.*## "}; {printf "  %-12s %s\n", $$1, $$2}'
+	  awk 'BEGIN {FS = ":.*## "}; {printf "  %-13s %s\n", $$1, $$2}'
 
 $(INSTALLED): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -37,48 +29,26 @@ $(INSTALLED): pyproject.toml constraints.txt
 
 venv: $(INSTALLED) ## Create .venv (if missing) and install lfdpipe with its test and benchmark tools
 
-$(RAW)/.complete-$(SOURCE): $(INSTALLED) $(PIPELINE) $(SIM_CODE)
-	rm -f $(RAW)/.complete-* $(RAW)/*.mcap
-	$(LFDPIPE) $(SOURCE) demos --config $(PIPELINE) --n $(N_DEMOS) --seed $(SEED) --out $(RAW)
-	@touch $@
-
-# The stage rules (one per stage: its inputs, the pipeline file and every package module its code
-# imports) are generated from the stage list in lfdpipe/stages.py; `lfdpipe stages` prints it.
-RAW_MARKER := $(RAW)/.complete-$(SOURCE)
-STAGES_MK := $(WORK)/.stages.mk
-
-$(STAGES_MK): $(INSTALLED) $(PIPELINE) $(wildcard lfdpipe/*.py lfdpipe/*/*.py)
-	@mkdir -p $(@D)
-	$(LFDPIPE) stages --make --config $(PIPELINE) > $@.tmp && mv $@.tmp $@
-
-ifneq ($(filter run evaluate-full,$(MAKECMDGOALS)),)
-include $(STAGES_MK)
-endif
-
-$(REPORTS)/fsm.md: $(PROCESSED)/fsm.json
-	$(LFDPIPE) fsm show $< --out $@
-
-run: $(STAGE_TARGETS) $(REPORTS)/fsm.md ## Main job: grating demonstrations (SOURCE=simulate|synthetic) → dataset → constraints → segments → FSM spec → reports
+# The stages, their order and what each depends on are declared once, in lfdpipe/stages.py;
+# `lfdpipe run` skips the stages whose inputs, config and code are unchanged (docs/running.md).
+run: $(INSTALLED) ## Main job: simulated grating demonstrations → dataset → constraints → segments → FSM spec → replay → evaluation → report
+	$(LFDPIPE) run $(PIPELINE)
 
 FULL_REPEATS ?= 3
 FULL_LAYOUTS ?= 50
 # The full protocol on make run's spec, beside make run's short one (its own folder, so make run never
 # overwrites it); then the report again, which shows its summaries.
-evaluate-full: run ## Table II with 3 repeats and the generalisation on 50 layouts → reports/<task>/full/ (about 40 min here)
+evaluate-full: run ## Table II with 3 repeats and the generalisation on 50 layouts → reports/<task>/full/ (about 25 min here)
 	$(LFDPIPE) evaluate table2 --config $(PIPELINE) --repeats $(FULL_REPEATS) --out $(REPORTS)/full
 	$(LFDPIPE) evaluate generalization --config $(PIPELINE) --n $(FULL_LAYOUTS) --out $(REPORTS)/full
-	$(LFDPIPE) report --config $(PIPELINE)
+	$(LFDPIPE) run $(PIPELINE) --from report
 
-kinematic: ## The same chain on demonstrations of the fast kinematic generator (pipelines/grating_kinematic.toml)
-	$(MAKE) run PIPELINE=pipelines/grating_kinematic.toml TASK=grating_kinematic SOURCE=synthetic
+kinematic: $(INSTALLED) ## The same chain on demonstrations of the fast kinematic generator (pipelines/grating_kinematic.toml)
+	$(LFDPIPE) run pipelines/grating_kinematic.toml
 
 wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper states it and with the tool frame
-	for p in pipelines/wiping.toml pipelines/wiping_tool.toml; do \
-	  for stage in ingest align frames criteria segment; do $(LFDPIPE) $$stage --config $$p || exit 1; done; \
-	  $(LFDPIPE) evaluate segmentation --config $$p && $(LFDPIPE) figures --config $$p || exit 1; \
-	  $(LFDPIPE) fit --config $$p || exit 1; \
-	  t=$$(basename $$p .toml); $(LFDPIPE) fsm show data/processed/$$t/fsm.json --out reports/$$t/fsm.md >/dev/null || exit 1; \
-	done
+	$(LFDPIPE) run pipelines/wiping.toml
+	$(LFDPIPE) run pipelines/wiping_tool.toml
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"
@@ -102,5 +72,5 @@ bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA, fit, ro
 	$(BIN)/python -m bench.robustness_bench --out reports/bench/robustness.md
 	$(BIN)/python -m bench.replay_bench --out reports/bench/replay.md
 
-clean: ## Remove generated data (data/raw, data/interim, data/processed)
+clean: ## Remove generated data (data/raw, data/interim, data/processed; the manifests with them)
 	rm -rf data/raw data/interim data/processed

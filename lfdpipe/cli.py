@@ -238,26 +238,108 @@ def report(config: Path = CONFIG_OPTION) -> None:
     _info(f"wrote {run_report(load_config(config))}")
 
 
+def _invoke(words: list[str]) -> int:
+    """Run ``lfdpipe WORDS…`` in this process with this call's global options; its exit code (an
+    unexpected exception: one ``Error:`` line, the traceback only with --verbose, code 1)."""
+    from typer.main import get_command
+
+    args = (["--verbose"] if OPTIONS.verbose else []) + (["--quiet"] if OPTIONS.quiet else []) + words
+    verbose, quiet = OPTIONS.verbose, OPTIONS.quiet
+    try:
+        code = get_command(app).main(args=args, prog_name="lfdpipe", standalone_mode=False)
+    except typer.Exit as exc:
+        code = exc.exit_code
+    except typer.TyperException as exc:  # a usage error (click's ClickException)
+        exc.show()
+        code = getattr(exc, "exit_code", 2)
+    except Exception as exc:  # a bug in a stage: one line, as the CLI promises
+        if OPTIONS.verbose:
+            traceback.print_exc(file=sys.stderr)
+        _err(f"Error: lfdpipe {' '.join(words)}: {type(exc).__name__}: {exc}")
+        code = 1
+    finally:
+        OPTIONS.verbose, OPTIONS.quiet = verbose, quiet
+    return code if isinstance(code, int) else 0
+
+
+@app.command("run")
+@user_errors
+def run_command(
+    pipeline: Path = typer.Argument(..., help="The pipeline file."),
+    start: Optional[str] = typer.Option(None, "--from", help="Begin at this stage (the ones before are not"
+                                                             " checked)."),
+    until: Optional[str] = typer.Option(None, "--until", help="Stop after this stage."),
+    force: bool = typer.Option(False, "--force", help="Run the chosen stages even when up to date."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Print what would run and why; run nothing."),
+) -> None:
+    """Run the pipeline's stages in order, skipping those whose inputs, config and code are unchanged."""
+    import time
+
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.runner import plan, run_pipeline, select
+    from lfdpipe.stages import stages_of
+
+    cfg = load_config(pipeline)
+    try:
+        chosen = select(stages_of(cfg), start, until)
+    except ValueError as exc:
+        raise ConfigError(None, str(exc)) from None
+    width = max(len(s.command) for s in chosen)
+    if dry_run:
+        for d in plan(cfg, chosen, force):
+            typer.echo(f"{'run ' if d.run else 'skip'}  {d.stage.command:<{width}}  {d.reason}")
+        return
+
+    def execute(stage) -> int:
+        code = _invoke([*stage.command.split(), "--config", str(pipeline)])
+        output = stage.outputs(cfg.pipeline)[0]
+        for extra in stage.then if code == 0 else ():
+            code = _invoke(["--quiet", *extra.format(output=output).split()])
+            if code:
+                break
+        return code
+
+    def announce(d) -> None:
+        if d.run:
+            _info(f"▶ {d.stage.command}: {d.reason}")
+        else:
+            _info(f"· {d.stage.command}: {d.reason}")
+
+    def finished(d) -> None:
+        if d.status == "done":
+            _info(f"  {d.stage.command} done in {d.seconds:.1f} s")
+
+    t0 = time.perf_counter()
+    decisions = run_pipeline(cfg, execute, chosen, force, on_decision=announce, on_done=finished)
+    ran = [d for d in decisions if d.status == "done"]
+    failed = [d for d in decisions if d.status == "failed"]
+    took = time.perf_counter() - t0
+    if failed:
+        _err(f"Error: stage {failed[0].stage.command!r} failed (above); {len(ran)} stage(s) ran before it,"
+             f" the {sum(d.status == 'not run' for d in decisions)} after it did not run")
+        raise typer.Exit(1)
+    if ran:
+        _info(f"{len(ran)} stage(s) run, {len(decisions) - len(ran)} up to date or kept, in {took:.1f} s")
+    else:
+        _info(f"everything is up to date ({len(decisions)} stages checked in {took:.1f} s)")
+
+
 @app.command()
 @user_errors
-def stages(
-    config: Path = CONFIG_OPTION,
-    make: bool = typer.Option(False, "--make", help="Print Make rules (one per stage) instead of the table."),
-) -> None:
-    """The stages in run order with their config section, inputs and outputs (declared in lfdpipe/stages.py)."""
+def stages(config: Path = CONFIG_OPTION) -> None:
+    """The stages in run order with their config sections, inputs and outputs (declared in lfdpipe/stages.py)."""
     from lfdpipe.config import load_config
-    from lfdpipe.stages import make_rules, stages_of
+    from lfdpipe.stages import stages_of
 
     cfg = load_config(config)
-    if make:
-        typer.echo(make_rules(cfg.pipeline, str(config), Path.cwd().resolve(), stages_of(cfg)), nl=False)
-        return
     stages = stages_of(cfg)
     width = max(len(s.command) for s in stages)
     for stage in stages:
-        ins = ", ".join(str(p) for p in stage.inputs(cfg.pipeline))
+        ins = ", ".join(str(p) for p in stage.inputs(cfg.pipeline)) or "–"
         outs = ", ".join(str(p) for p in stage.outputs(cfg.pipeline))
-        _info(f"{stage.command:<{width}} [{stage.section or '-'}]  {ins} → {outs}")
+        sections = ", ".join(stage.sections) or "-"
+        _info(f"{stage.command:<{width}} [{sections}]  {ins} → {outs}")
 
 
 @app.command()
@@ -520,23 +602,20 @@ app.add_typer(simulate_app, name="simulate")
 @user_errors
 def simulate_demos(
     config: Path = CONFIG_OPTION,
-    n: int = typer.Option(18, "--n", min=1, help="Number of demonstrations."),
-    seed: int = typer.Option(0, "--seed", help="Seed; the same seed writes the same bytes."),
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Number of demonstrations. Default: [source] n (18)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed; the same seed writes the same bytes."
+                                                                   " Default: [source] seed (0)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes. Default: all cores."),
 ) -> None:
     """Teacher demonstrations in the MuJoCo grating world, recorded as ROS 2 MCAP (ground truth on /lfd/*)."""
-    import os
-
     from lfdpipe.config import load_config
-    from lfdpipe.sim.demos import simulate_demos as run
+    from lfdpipe.sim.demos import run_simulate_stage
 
     cfg = load_config(config)
     out_dir = out or cfg.pipeline.raw
     with _Bars() as bars:
-        bars.start("simulate", n)
-        results = run(cfg.ingest, n=n, seed=seed, out_dir=out_dir, jobs=jobs or os.cpu_count() or 1,
-                      on_result=lambda r: bars.advance(), source=config)
+        results = run_simulate_stage(cfg, n, seed, out_dir, jobs, progress=bars)
     total = sum(r.n_passes for r in results)
     ok = sum(r.successful_passes for r in results)
     _info(f"wrote {len(results)} demonstrations to {out_dir}: {ok} of {total} passes successful"
@@ -604,22 +683,20 @@ app.add_typer(synthetic_app, name="synthetic")
 @user_errors
 def synthetic_demos(
     config: Path = typer.Option(..., "--config", "-c", help="Pipeline file; its [ingest] names the topics."),
-    n: int = typer.Option(18, "--n", min=1, help="Number of demonstrations."),
-    seed: int = typer.Option(0, "--seed", help="Seed; the same seed writes the same bytes."),
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Number of demonstrations. Default: [source] n (18)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed; the same seed writes the same bytes."
+                                                                   " Default: [source] seed (0)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
-    task: str = typer.Option("grating", "--task",
-                             help="Built-in task: grating, grating_fixed, polish_rack or scoop."),
+    task: Optional[str] = typer.Option(None, "--task", help="Built-in task: grating, grating_fixed, polish_rack or"
+                                                            " scoop. Default: [source] task (grating)."),
 ) -> None:
     """Write N demonstrations of a built-in task with the pipeline's topics (ground truth on /lfd/*)."""
     from lfdpipe.config import load_config
-    from lfdpipe.errors import ConfigError
-    from lfdpipe.synthetic import TASKS as tasks, generate
+    from lfdpipe.synthetic import run_synthetic_stage
 
-    if task not in tasks:
-        raise ConfigError(None, f"--task: unknown task {task!r} (expected one of: {', '.join(tasks)})")
     cfg = load_config(config)
     out_dir = out or cfg.pipeline.raw
-    paths = generate(tasks[task], cfg.ingest, n=n, seed=seed, out_dir=out_dir)
+    paths = run_synthetic_stage(cfg, n, seed, out_dir, task)
     _info(f"wrote {len(paths)} demonstrations to {out_dir}")
 
 

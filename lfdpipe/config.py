@@ -588,6 +588,29 @@ def _setup_indices(value: str, where: str) -> str | None:
     return None
 
 
+#: Where ``lfdpipe run`` gets demonstrations when the raw folder holds none: the MuJoCo world's teacher
+#: (``lfdpipe simulate demos``) or the kinematic generator (``lfdpipe synthetic demos``).
+GENERATORS = ("simulate", "synthetic")
+SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
+
+
+@dataclass(frozen=True)
+class SourceConfig(Section):
+    """The ``[source]`` section: a simulated source of demonstrations. With ``generator`` set, the pipeline
+    has a first stage that writes ``n`` demonstrations into the empty raw folder (``lfdpipe run``); absent,
+    the raw folder holds the lab's recordings (keys: the fields' ``doc`` metadata)."""
+
+    generator: str | None = key(None, "`\"simulate\"` (the MuJoCo grating world and its teacher, `lfdpipe simulate "
+                                      "demos`) or `\"synthetic\"` (the kinematic generator, `lfdpipe synthetic "
+                                      "demos`); absent: recordings only",
+                                checks=(rule(lambda v: v in GENERATORS, "'simulate' or 'synthetic'"),))
+    n: int = key(18, "demonstrations written (`--n`)", checks=(at_least(1),))
+    seed: int = key(0, "seed of the demonstrations (`--seed`); the same seed writes the same bytes",
+                    checks=(at_least(0),))
+    task: str = key("grating", "the kinematic generator's built-in task (`synthetic` only, `--task`)",
+                    choices=SYNTHETIC_TASKS)
+
+
 @dataclass(frozen=True)
 class ReplayConfig(Section):
     """The ``[replay]`` section: the drawn setups ``lfdpipe replay`` runs the learned spec on when the command
@@ -611,6 +634,7 @@ class PipelineConfig:
     path: Path
     pipeline: PipelinePaths
     ingest: IngestConfig
+    source: SourceConfig = field(default_factory=lambda: SourceConfig())
     align: AlignConfig = field(default_factory=lambda: AlignConfig())
     criteria: CriteriaConfig = field(default_factory=lambda: CriteriaConfig())
     segment: SegmentConfig = field(default_factory=lambda: SegmentConfig())

@@ -491,11 +491,13 @@ def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
     """The ``fit`` stage: segments.json, criteria, demos and aligned demos → ``<processed>/fsm.json``.
 
     The spec is checked (``fsm.validate.semantic_problems``) before it is written: a fit that
-    cannot be executed is refused with the first problems. Returns the spec, the timings and the
-    path written (``out`` overrides the pipeline's).
+    cannot be executed is refused with the first problems. At the pipeline's own location (no
+    ``out``) the states' table of ``fsm show`` goes to ``<reports>/fsm.md`` as well. Returns the
+    spec, the timings and the path written (``out`` overrides the pipeline's).
     """
+    from lfdpipe.fsm.show import states_table
     from lfdpipe.fsm.validate import semantic_problems
-    from lfdpipe.io import write_json
+    from lfdpipe.io import atomic_write_bytes, write_json
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
@@ -507,4 +509,7 @@ def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
     problems = semantic_problems(spec)
     if problems:  # a fit that cannot be executed is a bug or degenerate data: say where
         raise InputError(paths.segments, "the fitted spec is not valid: " + "; ".join(problems[:3]))
-    return spec, report, write_json(out or paths.fsm, spec.to_dict())
+    written = write_json(out or paths.fsm, spec.to_dict())
+    if out is None:
+        atomic_write_bytes(paths.reports / "fsm.md", states_table(spec).encode())
+    return spec, report, written

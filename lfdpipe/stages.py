@@ -1,16 +1,17 @@
-"""The pipeline's stages, declared once: command, config section, inputs, outputs, code.
+"""The pipeline's stages, declared once: command, config sections, inputs, outputs, code.
 
 Every stage is a ``lfdpipe <command> --config P.toml`` that reads the artifacts of earlier
 stages from the folders of the pipeline file and writes its own (docs/constraint-extraction.md,
-docs/fsm.md). :data:`STAGES` lists them in run order; the Makefile's stage rules are generated
-from it (``lfdpipe stages --make``), so a rule's prerequisites are the stage's inputs, the
-pipeline file and every package module the stage's code imports (:func:`code_files`, read from
-the import statements, lazy ones included), never a hand-kept list.
+docs/fsm.md, docs/running.md). :data:`STAGES` lists them in run order; ``lfdpipe run``
+(:mod:`lfdpipe.runner`) runs them and skips a stage whose inputs, config sections, package
+version and code (every package module the stage imports, :func:`code_files`, read from the import
+statements, lazy ones included) are unchanged since its last successful run.
 """
 
 from __future__ import annotations
 
 import ast
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -18,7 +19,6 @@ from typing import Any, Callable
 from lfdpipe.config import PipelinePaths
 
 PACKAGE_DIR = Path(__file__).resolve().parent
-RAW_MARKER = "$(RAW_MARKER)"  # the Makefile's "recordings complete" marker (a make variable, not a path)
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,8 @@ class Stage:
     command : str
         The CLI words, e.g. ``"evaluate segmentation"``.
     section : str or None
-        The pipeline-file section holding its options.
+        The pipeline-file section holding its options (dotted for a sub-section, e.g.
+        ``"evaluate.table2"``).
     run : str
         ``"module:function"`` of the stage's entry point, ``function(cfg, ...)``: it reads the
         inputs, writes the outputs with provenance and reports progress; the CLI command only
@@ -39,12 +40,15 @@ class Stage:
         Modules the stage's code uses besides its entry point's (the roots of :func:`code_files`
         are the entry point's module and these: :attr:`modules`).
     inputs, outputs : callable
-        ``paths -> tuple of Path`` (and :data:`RAW_MARKER` for the recordings); the first output is
-        the one a build tool tracks.
+        ``paths -> tuple of Path``, files or folders (a folder stands for every file below it).
+        The outputs are what the stage writes and nothing else does.
     then : tuple of str
-        Extra commands after the stage (``{output}`` is the first output), e.g. the spec check.
+        Commands run after the stage, formatted with ``{output}`` (the first output), e.g. the
+        spec check.
     applies : callable
         ``cfg -> bool``: whether a pipeline has the stage (default: every pipeline).
+    reads : tuple of str
+        Other sections whose values the stage's results depend on.
     """
 
     command: str
@@ -55,11 +59,22 @@ class Stage:
     outputs: Callable[[PipelinePaths], tuple]
     then: tuple[str, ...] = ()
     applies: Callable[[Any], bool] = lambda cfg: True
+    reads: tuple[str, ...] = ()
 
     @property
     def modules(self) -> tuple[str, ...]:
         """The roots of the stage's code: its entry point's module, then :attr:`extra_modules`."""
         return (self.run.partition(":")[0], *self.extra_modules)
+
+    @property
+    def sections(self) -> tuple[str, ...]:
+        """Every section the stage's results depend on: :attr:`section`, then :attr:`reads`."""
+        return ((self.section,) if self.section else ()) + self.reads
+
+    @property
+    def generates(self) -> bool:
+        """A source stage: it writes the recordings into the raw folder (only when that is empty)."""
+        return self.section == "source"
 
 
 IO = "lfdpipe.io"
@@ -71,35 +86,52 @@ def _replays(cfg) -> bool:
     return cfg.replay.setups is not None
 
 
+def _generator(name: str) -> Callable[[Any], bool]:
+    return lambda cfg: cfg.source.generator == name
+
+
+def _none(p: PipelinePaths) -> tuple:
+    return ()
+
+
 STAGES: tuple[Stage, ...] = (
-    Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (RAW_MARKER,),
-          lambda p: (p.demos / "ingest_report.json",)),
-    Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos / "ingest_report.json",),
+    Stage("simulate demos", "source", "lfdpipe.sim.demos:run_simulate_stage", (IO,), _none,
+          lambda p: (p.raw,), applies=_generator("simulate"), reads=("ingest",)),
+    Stage("synthetic demos", "source", "lfdpipe.synthetic:run_synthetic_stage", (IO,), _none,
+          lambda p: (p.raw,), applies=_generator("synthetic"), reads=("ingest",)),
+    Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (p.raw,), lambda p: (p.demos,)),
+    Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos,),
           lambda p: (p.alignment_table, p.aligned)),
-    Stage("frames", "criteria", "lfdpipe.frames:run_frames", (IO,), lambda p: (p.alignment_table,),
+    Stage("frames", "criteria", "lfdpipe.frames:run_frames", (IO,), lambda p: (p.alignment_table, p.aligned),
           lambda p: (p.frames_table,)),
-    Stage("criteria", "criteria", "lfdpipe.criteria:run_criteria", (IO,), lambda p: (p.alignment_table,),
+    Stage("criteria", "criteria", "lfdpipe.criteria:run_criteria", (IO,), lambda p: (p.alignment_table, p.aligned),
           lambda p: (p.criteria_table,)),
     Stage("segment", "segment", "lfdpipe.segment:run_segment", (IO,),
           lambda p: (p.criteria_table, p.alignment_table), lambda p: (p.segments,)),
     Stage("evaluate segmentation", "evaluate", "lfdpipe.evaluate.segmentation:run_evaluate_segmentation",
-          ("lfdpipe.evaluate.labels", IO), lambda p: (p.segments, p.demos / "ingest_report.json"),
-          lambda p: (p.reports / "segmentation.md",)),
+          ("lfdpipe.evaluate.labels", IO), lambda p: (p.segments, p.demos),
+          lambda p: (p.reports / "segmentation.md", p.reports / "segmentation.csv")),
     Stage("figures", None, "lfdpipe.report.figures:run_figures", (IO,),
-          lambda p: (p.segments, p.frames_table, p.criteria_table), lambda p: (p.figures / "decisions.png",)),
+          lambda p: (p.segments, p.frames_table, p.criteria_table),
+          lambda p: (p.figures / "decisions.png", p.figures / "aligned_frames.png", p.figures / "criteria.png")),
     Stage("fit", "fit", "lfdpipe.fit:run_fit", ("lfdpipe.fsm.validate", IO),
-          lambda p: (p.segments, p.criteria_table, p.alignment_table), lambda p: (p.fsm,),
+          lambda p: (p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos),
+          lambda p: (p.fsm, p.reports / "fsm.md"),
           then=("fsm validate {output}",)),
     Stage("replay", "replay", "lfdpipe.replay.run:run_replay_stage", (IO,), lambda p: (p.fsm,),
-          lambda p: (p.reports / "replay.md",), applies=_replays),
-    Stage("evaluate table2", "evaluate.table2", "lfdpipe.evaluate.table2:run_evaluate_table2", (IO,), lambda p: (p.fsm,),
-          lambda p: (p.reports / "table2.md",), applies=_replays),
-    Stage("evaluate generalization", "evaluate.generalization", "lfdpipe.evaluate.generalization:run_evaluate_generalization",
-          ("lfdpipe.fit", IO), lambda p: (p.fsm, p.segments, p.criteria_table, p.alignment_table),
-          lambda p: (p.reports / "generalization.md",), applies=_replays),
+          lambda p: (p.reports / "replay.md", p.reports / "replay"), applies=_replays),
+    Stage("evaluate table2", "evaluate.table2", "lfdpipe.evaluate.table2:run_evaluate_table2", (IO,),
+          lambda p: (p.fsm,), lambda p: (p.reports / "table2.md", p.reports / "table2.csv", p.reports / "table2.json"),
+          applies=_replays),
+    Stage("evaluate generalization", "evaluate.generalization",
+          "lfdpipe.evaluate.generalization:run_evaluate_generalization", ("lfdpipe.fit", IO),
+          lambda p: (p.fsm, p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos),
+          lambda p: (p.reports / "generalization.md", p.reports / "generalization.csv",
+                     p.reports / "generalization.json"), applies=_replays, reads=("fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
-          lambda p: (p.fsm, p.reports / "segmentation.md", p.reports / "replay.md", p.reports / "table2.md",
-                     p.reports / "generalization.md"),
+          lambda p: (p.fsm, p.raw, p.reports / "segmentation.md", p.reports / "replay.md", p.reports / "table2.md",
+                     p.reports / "generalization.md", p.reports / "full" / "table2.md",
+                     p.reports / "full" / "generalization.md"),
           lambda p: (p.reports / "report.md",)),
 )
 
@@ -124,8 +156,10 @@ def module_file(module: str) -> Path | None:
     return None
 
 
-def _imports(path: Path, module: str) -> set[str]:
-    """Package modules named by the import statements of one file (function-level ones too)."""
+@functools.lru_cache(maxsize=None)
+def _imports(path: Path, module: str) -> frozenset[str]:
+    """Package modules named by the import statements of one file (function-level ones too); parsed
+    once per process (``lfdpipe run`` asks for every stage's files)."""
     names: set[str] = set()
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -139,7 +173,7 @@ def _imports(path: Path, module: str) -> set[str]:
                 base = node.module or ""
             names.add(base)
             names.update(f"{base}.{a.name}" for a in node.names)  # `from pkg import module`
-    return {n for n in names if n.split(".")[0] == "lfdpipe" and module_file(n) is not None}
+    return frozenset(n for n in names if n.split(".")[0] == "lfdpipe" and module_file(n) is not None)
 
 
 def code_files(*modules: str) -> list[Path]:
@@ -162,28 +196,3 @@ def code_files(*modules: str) -> list[Path]:
 def stages_of(cfg) -> tuple[Stage, ...]:
     """The stages a parsed pipeline file has (:attr:`Stage.applies`), in run order."""
     return tuple(s for s in STAGES if s.applies(cfg))
-
-
-def make_rules(paths: PipelinePaths, pipeline: str, repo: Path, stages: tuple[Stage, ...] = STAGES) -> str:
-    """Make rules for ``stages`` (see the module docstring), paths relative to ``repo``."""
-
-    def rel(p) -> str:
-        if isinstance(p, str):
-            return p
-        p = Path(p).resolve()
-        return str(p.relative_to(repo)) if p.is_relative_to(repo) else str(p)
-
-    lines = ["# Generated by `lfdpipe stages --make` from lfdpipe/stages.py: do not edit.", "",
-             "STAGE_TARGETS := " + " ".join(rel(s.outputs(paths)[0]) for s in stages), ""]
-    # an input that only a stage this pipeline lacks would write is not a prerequisite
-    absent = {str(Path(o).resolve()) for s in STAGES if s not in stages for o in s.outputs(paths)}
-    for stage in stages:
-        target = rel(stage.outputs(paths)[0])
-        code = [rel(f) for f in code_files(*stage.modules)]
-        prereqs = [rel(p) for p in stage.inputs(paths) if not (isinstance(p, Path) and p.suffix == "")
-                   and not (isinstance(p, Path) and str(p.resolve()) in absent)]
-        lines.append(f"{target}: {' '.join([*prereqs, pipeline, *code])}")
-        lines.append(f"\t$(LFDPIPE) {stage.command} --config {pipeline}")
-        lines.extend(f"\t$(LFDPIPE) {extra.format(output='$@')}" for extra in stage.then)
-        lines.append("")
-    return "\n".join(lines)

@@ -438,3 +438,16 @@ def generate(task: SyntheticTask, ingest: IngestConfig, n: int, seed: int, out_d
                                  epoch_ns=epoch_ns))
     return paths
 
+
+
+def run_synthetic_stage(cfg, n: int | None = None, seed: int | None = None, out=None, task: str | None = None,
+                        progress=None) -> list[Path]:
+    """The ``synthetic demos`` stage (``[source] generator = "synthetic"``): ``n`` demonstrations of the
+    built-in ``task`` (defaults: ``[source]``) into ``out`` (default ``[pipeline] raw``)."""
+    from lfdpipe.errors import ConfigError
+
+    task = cfg.source.task if task is None else task
+    if task not in TASKS:
+        raise ConfigError(None, f"--task: unknown task {task!r} (expected one of: {', '.join(TASKS)})")
+    return generate(TASKS[task], cfg.ingest, n=cfg.source.n if n is None else n,
+                    seed=cfg.source.seed if seed is None else seed, out_dir=out or cfg.pipeline.raw)

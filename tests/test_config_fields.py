@@ -34,7 +34,7 @@ def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "FitConfig",
-        "ReplayConfig"}
+        "ReplayConfig", "SourceConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)
@@ -67,7 +67,7 @@ def test_allowed_values_are_the_stages_vocabularies():
 
 
 def test_known_sections_follow_the_pipeline_config():
-    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "align", "criteria", "segment", "evaluate", "fit", "replay")
+    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "evaluate", "fit", "replay")
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=lambda p: p.name)

@@ -6,7 +6,7 @@ from typer.main import get_command
 
 from lfdpipe.cli import app
 from lfdpipe.config import load_config
-from lfdpipe.stages import STAGES, code_files, make_rules, stages_of
+from lfdpipe.stages import STAGES, code_files, stages_of
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -40,18 +40,22 @@ def test_code_files_follow_imports_transitively_and_inside_functions():
     assert {"lfdpipe/models/cds.py", "lfdpipe/fsm/spec.py", "lfdpipe/contact.py"} <= fit
 
 
-def test_make_rules_chain_every_stage_through_the_pipeline_folders():
-    cfg = load_config(REPO / "pipelines" / "grating.toml")
-    rules = make_rules(cfg.pipeline, "pipelines/grating.toml", REPO)
-    targets = [line.split(":")[0] for line in rules.splitlines() if line and not line.startswith(("#", "\t", "STAGE"))]
-    assert targets == [str(s.outputs(cfg.pipeline)[0].resolve().relative_to(REPO)) for s in STAGES]
-    declared = next(line for line in rules.splitlines() if line.startswith("STAGE_TARGETS := "))
-    assert declared.split(" := ")[1].split() == targets
-    align = next(line for line in rules.splitlines() if line.startswith("data/interim/grating/alignment.parquet:"))
-    assert "data/interim/grating/demos/ingest_report.json" in align and "lfdpipe/contact.py" in align
-    fit_block = rules.split("data/processed/grating/fsm.json:")[1]
-    assert "\t$(LFDPIPE) fit --config pipelines/grating.toml\n\t$(LFDPIPE) fsm validate $@" in fit_block
-    assert "$(RAW_MARKER)" in rules.split("\n\n")[2]  # ingest waits for complete recordings
+def test_every_input_is_an_earlier_stages_output_or_the_recordings():
+    """The declared graph is closed: a stage reads the raw folder, what a stage before it writes, or
+    the full protocol's reports (``make evaluate-full``, optional: an absent input is a state)."""
+    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml"):
+        cfg = load_config(REPO / "pipelines" / name)
+        produced: set = set()
+        ours = {p for s in stages_of(cfg) for p in s.outputs(cfg.pipeline)}
+        for stage in stages_of(cfg):
+            for p in stage.inputs(cfg.pipeline):
+                # the report shows what there is: the full protocol's reports, a stage this pipeline lacks
+                optional = stage.command == "report" and (p.parent.name == "full" or p not in ours)
+                assert p == cfg.pipeline.raw or p in produced or optional, (name, stage.command, p)
+            produced |= set(stage.outputs(cfg.pipeline))
+        generators = [s.command for s in stages_of(cfg) if s.generates]
+        assert generators == {"grating.toml": ["simulate demos"], "grating_kinematic.toml": ["synthetic demos"],
+                              "wiping.toml": []}[name]
 
 
 #: The evaluation stages at their smallest: one trial of one round each, one layout, the spec alone.
@@ -83,7 +87,7 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     path = grating_pipeline(tmp_path)
     path.write_text(path.read_text().replace('setups = "0-4"', 'setups = "0"') + TINY_EVALUATION)
     cfg = load_config(path)
-    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES]  # the grating task has them all
+    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates]  # all but a source
     generate(GRATING_TASK, cfg.ingest, n=4, seed=3, out_dir=cfg.pipeline.raw)
     messages, done = [], {}
 

@@ -141,3 +141,20 @@ def simulate_demos(ingest: IngestConfig, n: int, seed: int, out_dir: str | Path,
         "passes": total, "successful_passes": ok,
         "demos": [json.loads(json.dumps(r.__dict__)) for r in ordered]})
     return ordered
+
+
+def run_simulate_stage(cfg, n: int | None = None, seed: int | None = None, out=None, jobs: int | None = None,
+                       progress=None) -> list[DemoResult]:
+    """The ``simulate demos`` stage (``[source] generator = "simulate"``): ``n`` teacher demonstrations
+    (default ``[source] n``, ``seed``) into ``out`` (default ``[pipeline] raw``), one process per core by
+    default; ``progress`` counts the demonstrations."""
+    import os
+
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    n = cfg.source.n if n is None else n
+    progress.start("simulate", n)
+    return simulate_demos(cfg.ingest, n=n, seed=cfg.source.seed if seed is None else seed,
+                          out_dir=out or cfg.pipeline.raw, jobs=jobs or os.cpu_count() or 1,
+                          on_result=lambda r: progress.advance(), source=cfg.path)
