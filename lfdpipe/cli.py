@@ -262,6 +262,125 @@ def _invoke(words: list[str]) -> int:
     return code if isinstance(code, int) else 0
 
 
+def _stage_executor(cfg, pipeline: Path):
+    """``execute(stage) -> exit code`` for :func:`lfdpipe.runner.run_pipeline`: the stage's command on
+    ``pipeline`` in this process, then its ``then`` commands (quiet)."""
+
+    def execute(stage) -> int:
+        code = _invoke([*stage.command.split(), "--config", str(pipeline)])
+        output = stage.outputs(cfg.pipeline)[0]
+        for extra in stage.then if code == 0 else ():
+            code = _invoke(["--quiet", *extra.format(output=output).split()])
+            if code:
+                break
+        return code
+
+    return execute
+
+
+def batch_task(pipeline_file: str, force: bool = False, start: str | None = None, until: str | None = None) -> dict:
+    """One folder of ``lfdpipe batch``, in a worker process: ``lfdpipe run FILE [--from START] [--until
+    UNTIL] [--force]`` quietly; its outcome ``{"status", "stages_run", "seconds", "error"}`` (the first
+    ``Error:`` line of a failure)."""
+    import contextlib
+    import io
+    import time
+
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.runner import run_pipeline, select
+    from lfdpipe.stages import stages_of
+
+    err = io.StringIO()
+    t0 = time.perf_counter()
+    quiet = OPTIONS.quiet
+    OPTIONS.quiet = True
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                cfg = load_config(pipeline_file)
+                try:
+                    chosen = select(stages_of(cfg), start, until)
+                except ValueError as exc:
+                    raise ConfigError(None, str(exc)) from None
+                decisions = run_pipeline(cfg, _stage_executor(cfg, Path(pipeline_file)), chosen, force=force)
+            except LfdpipeError as exc:
+                typer.echo(f"Error: {exc}", err=True)
+                decisions = None
+    finally:
+        OPTIONS.quiet = quiet
+    errors = [line for line in err.getvalue().splitlines() if line.startswith("Error:")]
+    ran = 0 if decisions is None else sum(d.status == "done" for d in decisions)
+    failed = decisions is None or any(d.status == "failed" for d in decisions)
+    if failed:
+        stage = next((d.stage.command for d in decisions or () if d.status == "failed"), None)
+        message = errors[0] if errors else "Error: failed"
+        error = f"{stage}: {message}" if stage else message
+    return {"status": "failed" if failed else ("done" if ran else "up to date"), "stages_run": ran,
+            "seconds": time.perf_counter() - t0, "error": error if failed else None}
+
+
+@app.command("batch")
+@user_errors
+def batch_command(
+    pipeline: Path = typer.Argument(..., help="The pipeline file, run once per subfolder of ROOT."),
+    root: Path = typer.Argument(..., help="A folder of folders of recordings (one task or session each)."),
+    workers: Optional[int] = typer.Option(None, "--workers", "-w", min=1,
+                                          help="Worker processes of the local cluster. Default: one per core"
+                                               " (at most one per folder)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="An existing Dask cluster's scheduler,"
+                                                                      " tcp://HOST:PORT, instead of a local one."),
+    start: Optional[str] = typer.Option(None, "--from", help="Begin every folder's run at this stage."),
+    until: Optional[str] = typer.Option(None, "--until", help="End every folder's run after this stage."),
+    force: bool = typer.Option(False, "--force", help="Rerun every chosen stage of every folder."),
+) -> None:
+    """The pipeline on every subfolder of ROOT on a Dask cluster → ROOT_summary.{md,csv} beside ROOT."""
+    import os
+
+    from lfdpipe.batch import folders, run_batch, write_summary
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import ConfigError, InputError
+
+    from lfdpipe.runner import select
+    from lfdpipe.stages import stages_of
+
+    cfg = load_config(pipeline)
+    try:
+        select(stages_of(cfg), start, until)  # a typo fails here, once, not in every folder
+    except ValueError as exc:
+        raise ConfigError(None, str(exc)) from None
+    if not root.is_dir():
+        raise InputError(root, "not a folder (expected a folder whose subfolders hold recordings)")
+    subs = folders(root)
+    if not subs:
+        raise InputError(root, "no subfolders to run (expected one folder of recordings per task or session)")
+    counts = {"done": 0, "failed": 0}
+
+    def show(r) -> None:
+        counts["failed" if r.status == "failed" else "done"] += 1
+        running = len(subs) - counts["done"] - counts["failed"]
+        mark = "✗" if r.status == "failed" else "✓"
+        detail = r.error if r.status == "failed" else (f"{r.stages_run} stage(s) run" if r.stages_run else "up to date")
+        if not OPTIONS.quiet:
+            bars.message(f"{mark} {r.folder}: {detail} ({r.seconds:.0f} s) — {counts['done']} done,"
+                         f" {counts['failed']} failed, {running} to go")
+
+    from lfdpipe.cluster import dask_client
+
+    n_workers = workers or max(1, min(len(subs), os.cpu_count() or 1))
+    try:
+        with dask_client(scheduler, n_workers=n_workers, verbose=OPTIONS.verbose) as client, _Bars() as bars:
+            results = run_batch(cfg, pipeline, root, functools.partial(batch_task, start=start, until=until),
+                                client.get_executor(), force, progress=bars, on_result=show)
+    except OSError as exc:
+        raise ConfigError(None, f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    md, _ = write_summary(results, pipeline, root)
+    failed = [r for r in results if r.status == "failed"]
+    _info(f"{len(results) - len(failed)} of {len(results)} folder(s) succeeded, {len(failed)} failed → {md}")
+    if failed:
+        raise typer.Exit(1)
+
+
 @app.command("run")
 @user_errors
 def run_command(
@@ -291,15 +410,6 @@ def run_command(
             typer.echo(f"{'run ' if d.run else 'skip'}  {d.stage.command:<{width}}  {d.reason}")
         return
 
-    def execute(stage) -> int:
-        code = _invoke([*stage.command.split(), "--config", str(pipeline)])
-        output = stage.outputs(cfg.pipeline)[0]
-        for extra in stage.then if code == 0 else ():
-            code = _invoke(["--quiet", *extra.format(output=output).split()])
-            if code:
-                break
-        return code
-
     def announce(d) -> None:
         if d.run:
             _info(f"▶ {d.stage.command}: {d.reason}")
@@ -311,7 +421,8 @@ def run_command(
             _info(f"  {d.stage.command} done in {d.seconds:.1f} s")
 
     t0 = time.perf_counter()
-    decisions = run_pipeline(cfg, execute, chosen, force, on_decision=announce, on_done=finished)
+    decisions = run_pipeline(cfg, _stage_executor(cfg, pipeline), chosen, force, on_decision=announce,
+                             on_done=finished)
     ran = [d for d in decisions if d.status == "done"]
     failed = [d for d in decisions if d.status == "failed"]
     took = time.perf_counter() - t0

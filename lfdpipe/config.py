@@ -191,6 +191,10 @@ class PipelinePaths(Section):
     work: Path = key(doc="stage artifacts; ingest writes its dataset to `<work>/demos/`, then alignment, criteria ...")
     processed: Path = key(doc="the learned spec (`fsm.json`)")
     reports: Path = key(doc="reports and figures")
+    extends: str | None = key(None, "a base pipeline file (relative to this file's folder) whose tables this file "
+                                    "overrides key by key, e.g. to re-root its folders (`lfdpipe batch` does) or to "
+                                    "change one stage's options; the folders still resolve against the working "
+                                    "directory")
 
     @property
     def demos(self) -> Path:
@@ -797,6 +801,40 @@ def _parse_table(cls: type, sec: _Section, given: Mapping[str, Any] | None = Non
     return cls(**values)
 
 
+def _merged(base: dict, over: dict) -> dict:
+    """``base`` with ``over``'s keys: tables merged key by key, any other value replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _extended(data: dict, source: Path, seen: frozenset) -> dict:
+    """The tables of a file with ``[pipeline] extends = "base.toml"``: the base file's (itself possibly
+    extending another; a relative path is relative to the extending file's folder), overridden key
+    by key by this file's. Without ``extends``: ``data`` unchanged."""
+    pipeline = data.get("pipeline")
+    if not isinstance(pipeline, dict) or "extends" not in pipeline:
+        return data
+    base = pipeline["extends"]
+    if not isinstance(base, str) or not base:
+        raise ConfigError(source, f"pipeline.extends: expected the path of a pipeline file, got {base!r}")
+    path = Path(base).expanduser()
+    path = path if path.is_absolute() else source.parent / path
+    if path.resolve() in seen or path.resolve() == source.resolve():
+        raise ConfigError(source, f"pipeline.extends: {path} extends itself (a cycle)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = "not found" if isinstance(exc, FileNotFoundError) else f"cannot be read ({exc})"
+        raise ConfigError(source, f"pipeline.extends: the base pipeline file {path} {reason}") from None
+    try:
+        base_data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, f"not valid TOML: {exc}") from None
+    return _merged(_extended(base_data, path, seen | {source.resolve()}), data)
+
+
 def parse_config(text: str, source: Path, base_dir: Path | None = None) -> PipelineConfig:
     """Parse the text of a pipeline file.
 
@@ -813,6 +851,7 @@ def parse_config(text: str, source: Path, base_dir: Path | None = None) -> Pipel
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, f"not valid TOML: {exc}") from None
+    data = _extended(data, Path(source), frozenset())
     for k in data:
         if k not in KNOWN_SECTIONS:
             raise ConfigError(source, f"unknown section [{k}] (expected one of: "
