@@ -1,0 +1,165 @@
+"""Scaling out: ``lfdpipe batch`` over 8 folders and a 16-layout generalisation sweep, serial against Dask.
+
+Side by side in one run on the same machine:
+
+- **batch**: 8 folders of kinematic grating demonstrations (3 each, seeds 100–107), the
+  pipeline ``pipelines/grating_kinematic.toml`` up to ``fit``; the serial reference runs the same
+  folder tasks one after another in one process (warm: this process has imported and compiled
+  everything on a folder first), then ``run_batch`` on a ``LocalCluster`` of 1 and of 2 workers
+  (fresh worker processes, which pay their imports and compilation once each: that is part of
+  what a batch costs). Every run starts from empty work folders (``--force`` would not remove the
+  first-use costs of the serial run, so the folders are copied afresh).
+- **sweep**: ``evaluate generalization`` of the test fixture spec on 16 layouts, the spec only:
+  serial, a process pool of 2 and a 2-worker ``LocalCluster`` (``executor=client.get_executor()``).
+- **scheduler overhead**: 200 no-op tasks through the 2-worker cluster's executor, per task,
+  against the mean task of the batch.
+
+Run: ``python -m bench.batch_bench --out reports/bench/batch.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from bench.common import machine, table, write_report
+
+REPO = Path(__file__).resolve().parents[1]
+SPEC = REPO / "tests" / "fixtures" / "fsm_grating_mujoco_seed0.json"
+N_FOLDERS = 8
+N_LAYOUTS = 16
+UNTIL = "fit"
+
+
+def _noop(x: int) -> int:
+    return x
+
+
+def _folders(tmp: Path) -> Path:
+    from lfdpipe.config import load_config
+    from lfdpipe.synthetic import GRATING_TASK, generate
+
+    root = tmp / "sessions"
+    ingest = load_config(REPO / "pipelines" / "grating_kinematic.toml").ingest
+    for i in range(N_FOLDERS):
+        generate(GRATING_TASK, ingest, n=3, seed=100 + i, out_dir=root / f"s{i}")
+    return root
+
+
+def _pipeline(tmp: Path, name: str) -> Path:
+    path = tmp / f"{name}.toml"
+    path.write_text(f'[pipeline]\nextends = "{REPO / "pipelines" / "grating_kinematic.toml"}"\n'
+                    f'raw = "{tmp / "unused"}"\nwork = "{tmp / name / "work"}"\n'
+                    f'processed = "{tmp / name / "processed"}"\nreports = "{tmp / name / "reports"}"\n')
+    return path
+
+
+def bench_batch(tmp: Path) -> tuple[list[list[object]], float]:
+    from lfdpipe.batch import run_batch
+    from lfdpipe.cli import batch_task
+    from lfdpipe.cluster import dask_client
+    from lfdpipe.config import load_config
+
+    root = _folders(tmp)
+    task = functools.partial(batch_task, until=UNTIL)
+    warm = _pipeline(tmp, "warmup")
+    run_batch(load_config(warm), warm, root, task, None)  # this process: imports and compilation, once
+    rows, times = [], {}
+    for label, workers in (("serial, one process (warm)", None), ("LocalCluster, 1 worker", 1),
+                           ("LocalCluster, 2 workers", 2)):
+        path = _pipeline(tmp, f"run_{workers}")
+        cfg = load_config(path)
+        t0 = time.perf_counter()
+        if workers is None:
+            results = run_batch(cfg, path, root, task, None)
+        else:
+            with dask_client(None, n_workers=workers) as client:
+                t0 = time.perf_counter()  # the cluster's start (≈ 1 s) is reported apart
+                results = run_batch(cfg, path, root, task, client.get_executor())
+        wall = time.perf_counter() - t0
+        assert all(r.status == "done" for r in results), [r.error for r in results]
+        times[label] = wall
+        rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times['serial, one process (warm)'] / wall:.2f}×"])
+    mean_task = times["serial, one process (warm)"] / N_FOLDERS
+    return rows, mean_task
+
+
+def bench_sweep(tmp: Path) -> list[list[object]]:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from lfdpipe.cluster import dask_client
+    from lfdpipe.evaluate.generalization import draw_layouts, evaluate_generalization
+    from lfdpipe.replay.run import load_spec
+
+    spec = load_spec(SPEC)
+    layouts, _ = draw_layouts(N_LAYOUTS, 12)
+    specs = {"amp": spec}
+    rows, serial = [], None
+    for label in ("serial, one process", "process pool, 2", "LocalCluster, 2 workers"):
+        t0 = time.perf_counter()
+        if label.startswith("serial"):
+            out = evaluate_generalization(spec, layouts, ["amp"], specs, None)
+        elif label.startswith("process"):
+            with ProcessPoolExecutor(2) as pool:
+                out = evaluate_generalization(spec, layouts, ["amp"], specs, pool)
+        else:
+            with dask_client(None, n_workers=2) as client:
+                t0 = time.perf_counter()
+                out = evaluate_generalization(spec, layouts, ["amp"], specs, client.get_executor())
+        wall = time.perf_counter() - t0
+        serial = serial or wall
+        completed = sum(r["completed"] for r in out[0])
+        rows.append([label, f"{wall:.1f}", f"{wall / N_LAYOUTS:.1f}", f"{serial / wall:.2f}×", f"{completed} / {N_LAYOUTS}"])
+    return rows
+
+
+def bench_overhead(mean_task_s: float) -> list[list[object]]:
+    from lfdpipe.cluster import dask_client
+
+    with dask_client(None, n_workers=2) as client:
+        ex = client.get_executor()
+        list(ex.map(_noop, range(20)))  # warm
+        t0 = time.perf_counter()
+        futures = [ex.submit(_noop, i) for i in range(200)]
+        [f.result() for f in futures]
+        per_task = (time.perf_counter() - t0) / 200
+    return [["200 no-op tasks, 2 workers", f"{1000 * per_task:.2f} ms", f"{mean_task_s:.1f} s",
+             f"{100 * per_task / mean_task_s:.3f} %"]]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=REPO / "reports" / "bench" / "batch.md")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        load0 = os.getloadavg()[0]
+        batch_rows, mean_task = bench_batch(tmp)
+        sweep_rows = bench_sweep(tmp)
+        overhead_rows = bench_overhead(mean_task)
+        load1 = os.getloadavg()[0]
+        shutil.rmtree(tmp, ignore_errors=True)
+    speed_batch = batch_rows[-1][-1]
+    text = "\n".join([
+        "# Scaling out: batch and sweeps on Dask", "",
+        machine(["dask", "distributed", "mujoco", "tslearn"]) + f" Load average {load0:.1f} at the start, "
+        f"{load1:.1f} at the end.", "",
+        __doc__.split("\n\n", 1)[1].rsplit("\n\nRun:", 1)[0], "",
+        f"## `lfdpipe batch`: {N_FOLDERS} folders, up to `{UNTIL}`", "",
+        table(["how", "wall [s]", "per folder [s]", "speed-up vs serial"], batch_rows), "",
+        f"Target ≥ 1.8× on 2 workers: {speed_batch}.", "",
+        f"## A {N_LAYOUTS}-layout sweep (`evaluate generalization`, the spec only)", "",
+        table(["how", "wall [s]", "per layout [s]", "speed-up vs serial", "completed"], sweep_rows), "",
+        "## Scheduler overhead per task", "",
+        table(["measured", "per task", "mean batch task", "overhead"], overhead_rows), "",
+        "Target < 5 % of a task.", ""])
+    write_report(args.out, text)
+
+
+if __name__ == "__main__":
+    main()
