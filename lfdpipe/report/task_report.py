@@ -170,6 +170,8 @@ def full_protocol_section(cfg) -> list[str]:
     full = reports / "full"
     out = ["## The full protocol", ""]
     present = [(full / name, stop, title) for name, stop, title in FULL_PARTS if (full / name).exists()]
+    if not present and cfg.replay.setups is None:  # a pipeline without the simulated evaluation
+        return []
     if not present:
         return out + ["Not run here: `make evaluate-full` runs Table II with 3 repeats and the generalisation on "
                       "50 layouts into `full/`; the sections above are the short protocol of `make run`.", ""]
