@@ -284,6 +284,7 @@ def batch_task(pipeline_file: str, force: bool = False, start: str | None = None
     ``Error:`` line of a failure)."""
     import contextlib
     import io
+    import os
     import time
 
     from lfdpipe.config import load_config
@@ -291,10 +292,13 @@ def batch_task(pipeline_file: str, force: bool = False, start: str | None = None
     from lfdpipe.runner import run_pipeline, select
     from lfdpipe.stages import stages_of
 
+    from lfdpipe.parallel import JOBS_ENV
+
     err = io.StringIO()
     t0 = time.perf_counter()
-    quiet = OPTIONS.quiet
+    quiet, jobs = OPTIONS.quiet, os.environ.get(JOBS_ENV)
     OPTIONS.quiet = True
+    os.environ[JOBS_ENV] = "1"  # the folders are the parallelism: each stage in this worker alone
     try:
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
             try:
@@ -309,6 +313,10 @@ def batch_task(pipeline_file: str, force: bool = False, start: str | None = None
                 decisions = None
     finally:
         OPTIONS.quiet = quiet
+        if jobs is None:
+            os.environ.pop(JOBS_ENV, None)
+        else:
+            os.environ[JOBS_ENV] = jobs
     errors = [line for line in err.getvalue().splitlines() if line.startswith("Error:")]
     ran = 0 if decisions is None else sum(d.status == "done" for d in decisions)
     failed = decisions is None or any(d.status == "failed" for d in decisions)
@@ -520,10 +528,10 @@ def replay(
             runs = [Setup(cfg.replay.seed if seed is None else seed, i) for i in indices]
         results = []
         if runs:
-            import os
+            from lfdpipe.parallel import default_jobs
 
             with _Bars() as bars:
-                results = run_replay(cfg, runs, spec, jobs=jobs or max(1, min(len(runs), os.cpu_count() or 1)),
+                results = run_replay(cfg, runs, spec, jobs=jobs or default_jobs(len(runs)),
                                      progress=bars, record=record)
     _print_replays(results)
     if bad:

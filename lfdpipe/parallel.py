@@ -12,7 +12,21 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
-__all__ = ["run_all"]
+__all__ = ["run_all", "default_jobs"]
+
+#: Environment variable that sets the default number of worker processes of every command (one per
+#: core when unset); ``lfdpipe batch`` sets it to 1 in its workers, whose folders are the parallelism.
+JOBS_ENV = "LFDPIPE_JOBS"
+
+
+def default_jobs(n_items: int | None = None) -> int:
+    """The default worker processes for ``n_items`` independent items: ``$LFDPIPE_JOBS`` when set (a
+    positive integer), else one per core; never more than ``n_items``, never fewer than 1."""
+    import os
+
+    value = os.environ.get(JOBS_ENV, "").strip()
+    jobs = int(value) if value.isdigit() and int(value) > 0 else (os.cpu_count() or 1)
+    return max(1, min(jobs, n_items)) if n_items is not None else max(1, jobs)
 
 
 def run_all(fn: Callable[..., Any], calls: Sequence[tuple], *, label: str, jobs: int = 1,

@@ -31,3 +31,16 @@ def test_a_failed_call_raises_or_gets_its_stand_in_and_the_others_still_run():
     with ThreadPoolExecutor(2) as pool:
         assert run_all(_square_or_fail, calls, label="t", executor=pool,
                        on_error=lambda k, exc: f"failed: {exc}") == [4, "failed: three", 16]
+
+
+def test_the_default_worker_count_follows_lfdpipe_jobs_and_the_items(monkeypatch):
+    import os
+
+    from lfdpipe.parallel import default_jobs
+
+    monkeypatch.delenv("LFDPIPE_JOBS", raising=False)
+    assert default_jobs() == (os.cpu_count() or 1) and default_jobs(1) == 1
+    monkeypatch.setenv("LFDPIPE_JOBS", "3")
+    assert default_jobs(10) == 3 and default_jobs(2) == 2 and default_jobs() == 3
+    monkeypatch.setenv("LFDPIPE_JOBS", "zero")  # not a positive integer: the cores
+    assert default_jobs(64) == min(64, os.cpu_count() or 1)

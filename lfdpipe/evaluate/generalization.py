@@ -80,7 +80,6 @@ import hashlib
 import logging
 import math
 import time
-import os
 from collections import Counter
 from concurrent.futures import Executor
 from dataclasses import asdict, dataclass, field, replace
@@ -957,7 +956,9 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
     def run(pool):
         return evaluate_generalization(spec, layouts, variants, specs, pool, progress=progress, on_result=save)
 
-    jobs = jobs or max(1, min(n * len(variants), os.cpu_count() or 1))
+    from lfdpipe.parallel import default_jobs
+
+    jobs = jobs or default_jobs(n * len(variants))
     if executor is not None or jobs <= 1:
         rows, reports, summary = run(executor)
     else:

@@ -56,7 +56,6 @@ and seconds elsewhere.
 from __future__ import annotations
 
 import logging
-import os
 import tempfile
 import time
 from dataclasses import dataclass, replace
@@ -642,7 +641,9 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
         spec_file = Path(spec_path or cfg.pipeline.fsm)
         spec = with_passes(load_spec(spec_file), t2.amp_passes)  # validated before any simulation
     plans = plan_protocol(cfg, t2, spec, repeats, seed)
-    jobs = jobs or max(1, min(len(plans), os.cpu_count() or 1))
+    from lfdpipe.parallel import default_jobs
+
+    jobs = jobs or default_jobs(len(plans))
     log.info("evaluate table2: %d repeat(s) × %d trials, seed %d, %s", repeats, len(t2.trials), seed, t2.to_dict())
     wall = time.perf_counter()
     trials = run_protocol(plans, jobs, progress, executor)

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import fnmatch
 import logging
-import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -236,7 +235,9 @@ def ingest_files(paths: list[Path], cfg: IngestConfig, out_dir: str | Path, jobs
         else:
             todo.append((group[0], stem))
 
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
+    from lfdpipe.parallel import default_jobs
+
+    jobs = max(1, min(jobs or default_jobs(), len(todo) or 1))
     if jobs == 1:
         for p, stem in todo:
             results[p] = _process(p, stem, cfg, out_dir, recover)

@@ -387,13 +387,12 @@ def run_replay_stage(cfg, jobs: int | None = None, progress=None,
     """The ``replay`` stage of the pipeline: the spec (default ``<processed>/fsm.json``) on the ``[replay]``
     setups, each run's report and recording in ``<reports>/replay/`` (``<run>_amp.json``, ``<run>_amp.mcap``),
     then ``<reports>/replay.md`` (:func:`replay_summary`). ``jobs`` defaults to one process per core (at
-    most one per run)."""
-    import os
-
+    most one per run; ``$LFDPIPE_JOBS``)."""
     from lfdpipe.io import atomic_path
+    from lfdpipe.parallel import default_jobs
 
     runs = [Setup(cfg.replay.seed, i) for i in parse_setups(cfg.replay.setups or "0")]
-    jobs = jobs or max(1, min(len(runs), os.cpu_count() or 1))
+    jobs = jobs or default_jobs(len(runs))
     spec_path = spec_path or cfg.pipeline.fsm
     results = run_replay(cfg, runs, spec_path, jobs=jobs, progress=progress, record=cfg.pipeline.reports / "replay")
     out = cfg.pipeline.reports / "replay.md"

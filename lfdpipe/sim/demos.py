@@ -148,13 +148,12 @@ def run_simulate_stage(cfg, n: int | None = None, seed: int | None = None, out=N
     """The ``simulate demos`` stage (``[source] generator = "simulate"``): ``n`` teacher demonstrations
     (default ``[source] n``, ``seed``) into ``out`` (default ``[pipeline] raw``), one process per core by
     default; ``progress`` counts the demonstrations."""
-    import os
-
+    from lfdpipe.parallel import default_jobs
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
     n = cfg.source.n if n is None else n
     progress.start("simulate", n)
     return simulate_demos(cfg.ingest, n=n, seed=cfg.source.seed if seed is None else seed,
-                          out_dir=out or cfg.pipeline.raw, jobs=jobs or os.cpu_count() or 1,
+                          out_dir=out or cfg.pipeline.raw, jobs=jobs or default_jobs(n),
                           on_result=lambda r: progress.advance(), source=cfg.path)
