@@ -1,4 +1,4 @@
-"""Temporal alignment of demonstrations with DTW (tslearn), onto one common clock.
+"""Temporal alignment of demonstrations with DTW (dtaidistance's C implementation), onto one common clock.
 
 Every demonstration is warped onto the time axis of a reference, so that all
 aligned demos have the reference's length ``T``. One warping per demo carries
@@ -23,9 +23,9 @@ How it works, and the choices behind it
 2. **Resolution.** DTW runs on a decimated copy of the features at
    ``dtw_rate_hz`` (default 10 Hz; a moving average over the decimation factor
    first). The constraints this pipeline looks for change over seconds
-   (ω = 2–3 s), so 0.1 s is ample, and it bounds memory and time: tslearn
-   holds the full cost matrix (a 60 s demo at 100 Hz would need 288 MB per
-   pair; at 10 Hz it needs 2.9 MB).
+   (ω = 2–3 s), so 0.1 s is ample, and it bounds memory and time: without a
+   band the DTW holds the full accumulated cost matrix (a 60 s demo at 100 Hz
+   would need 288 MB per pair; at 10 Hz it needs 2.9 MB).
 3. **Reference.** ``"medoid"`` (default): the demo with the least summed DTW
    distance to the others (``N (N-1) / 2`` decimated DTWs); ``"dba"``: a DBA
    barycenter of the decimated features (``tslearn.barycenters``); or a demo id.
@@ -55,8 +55,10 @@ How it works, and the choices behind it
    ``index_maps[demo_id][j]`` is the demo's own sample index (float) at aligned
    sample ``j``, so any aligned time maps back to each demo's own seconds.
 
-tslearn compiles its DTW with numba on the first call in a process, which takes seconds
-(measured in ``docs/constraint-extraction.md``, "Resolution").
+DTW is dtaidistance's C implementation (:func:`_dtw`), which gives tslearn's ``dtw_path`` results
+bit for bit, ties included, without tslearn's start-up: its import and the numba compilation of its DTW
+on the first call cost every process 6–8 s (``docs/constraint-extraction.md``, "Resolution"). The DBA
+barycenter (``reference = "dba"``) is still tslearn's, and pays that start-up.
 """
 
 from __future__ import annotations
@@ -164,16 +166,60 @@ def decimate(x: np.ndarray, factor: int) -> np.ndarray:
     return smooth[idx]
 
 
-def _dtw(ref: np.ndarray, other: np.ndarray, band: float) -> tuple[list[tuple[int, int]], float]:
-    from tslearn.metrics import dtw_path
+def sakoe_chiba_radius(n: int, m: int, band: float) -> int:
+    """The Sakoe–Chiba radius (samples) of ``[align] band`` for series of ``n`` and ``m`` samples.
 
-    # be="numpy": tslearn otherwise chooses its backend by formatting the arrays with str(), which
-    # costs more than the DTW itself for short decimated series (reports/bench/extraction.md)
-    if band > 0:
-        radius = max(1, int(np.ceil(band * max(len(ref), len(other)))))
-        radius = max(radius, abs(len(ref) - len(other)) + 1)
-        return dtw_path(ref, other, global_constraint="sakoe_chiba", sakoe_chiba_radius=radius, be="numpy")
-    return dtw_path(ref, other, be="numpy")
+    ``⌈band · max(n, m)⌉``, at least 1 and at least ``|n − m| + 1`` (so that a path exists). The band
+    is tslearn's: sample ``i`` of the shorter series may be paired with samples ``i − r`` to
+    ``i + |n − m| + r`` of the longer.
+    """
+    radius = max(1, int(np.ceil(band * max(n, m))))
+    return max(radius, abs(n - m) + 1)
+
+
+def _dtw(ref: np.ndarray, other: np.ndarray, band: float) -> tuple[list[tuple[int, int]], float]:
+    """DTW path and distance between two feature series (dtaidistance's C implementation).
+
+    Parameters
+    ----------
+    ref, other : ndarray, shapes (n, k) and (m, k)
+        Scaled features (dimensionless), one row per decimated sample.
+    band : float
+        ``[align] band``: Sakoe–Chiba radius as a fraction of the longer series (0: no band).
+
+    Returns
+    -------
+    path : list of (int, int)
+        Index pairs (ref sample, other sample), from (0, 0) to (n − 1, m − 1).
+    distance : float
+        √(Σ over the path of the squared Euclidean distances), dimensionless.
+
+    Notes
+    -----
+    The same path and distance as tslearn's ``dtw_path(ref, other, be="numpy")`` (with
+    ``global_constraint="sakoe_chiba"``, ``sakoe_chiba_radius`` = :func:`sakoe_chiba_radius`, when
+    ``band > 0``), bit for bit, ties included: both accumulate the same costs in the same order,
+    and dtaidistance's ``window`` of ``radius + 1`` is tslearn's band of ``radius``. Where two
+    predecessors of a cell tie, both prefer the diagonal, but tslearn then prefers the step
+    along ``ref`` and dtaidistance the step along the second series, so the series go in swapped
+    and the path is transposed back. ``tests/test_align_dtw.py`` checks the equality. Why
+    dtaidistance rather than tslearn: tslearn's import (1–2 s) and the numba compilation of its
+    DTW on the first call (5–6 s) are paid by every process; dtaidistance's C library imports in
+    ≈ 0.2 s and needs no compilation (``reports/bench/extraction.md``). ``use_c=True`` is essential:
+    ``dtw_ndim.warping_path`` defaults to its pure-Python loop.
+    """
+    from dtaidistance import dtw, dtw_ndim
+
+    if dtw.dtw_cc is None:
+        raise ImportError("dtaidistance is installed without its C library (dtaidistance.dtw_cc); "
+                          "reinstall it from a wheel: pip install -c constraints.txt dtaidistance")
+    a = np.ascontiguousarray(other, dtype=np.float64)
+    b = np.ascontiguousarray(ref, dtype=np.float64)
+    if a.shape[1] == 1:  # dtaidistance takes one-column series as 1-D arrays
+        a, b = a[:, 0].copy(), b[:, 0].copy()
+    kwargs = {"window": sakoe_chiba_radius(len(ref), len(other), band) + 1} if band > 0 else {}
+    path, dist = dtw_ndim.warping_path(a, b, use_c=True, include_distance=True, **kwargs)
+    return [(int(j), int(i)) for i, j in path], float(dist)
 
 
 def _pieces(n: int, cuts: tuple[int, ...]) -> list[tuple[int, int]]:
