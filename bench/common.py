@@ -22,6 +22,19 @@ def best_of(fn: Callable[[], object], repeat: int = 3) -> tuple[float, float]:
     return min(times), statistics.median(times)
 
 
+def busy_cpu_s() -> float:
+    """Busy CPU seconds of the whole machine since boot (/proc/stat), all cores summed."""
+    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def load_average() -> tuple[float, float, float]:
+    """The 1, 5 and 15 min load averages (/proc/loadavg)."""
+    one, five, fifteen = Path("/proc/loadavg").read_text().split()[:3]
+    return float(one), float(five), float(fifteen)
+
+
 def machine(packages: list[str]) -> str:
     """A Markdown line describing where the numbers were measured."""
     libs = ", ".join(f"{p} {version(p)}" for p in packages)

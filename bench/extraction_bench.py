@@ -1,5 +1,14 @@
-"""Extraction benchmark: `align_demos` and `compute_criteria` over N demos × T samples, with
-tslearn's DTW and dtaidistance's C DTW on the same data as the speed reference.
+"""Extraction benchmark: the per-process cost of `make run`'s stages, and `align_demos` and
+`compute_criteria` over N demos × T samples, with tslearn's DTW and dtaidistance's C DTW on the same
+data as the speed reference.
+
+Stages (first section): every stage of ``make run`` up to ``fit`` (ingest, align, frames, criteria,
+segment, fit) on make run's recordings (``--pipeline``, default ``pipelines/grating.toml``, its
+``[pipeline] raw`` folder or ``--recordings``; only read) in a temporary work folder, each as fresh
+``lfdpipe <stage>`` processes (wall and CPU), interleaved with processes that call the stage's entry
+point twice (the second call is the work; the difference is the start-up: interpreter, imports,
+compilation); and the start-up of the DTW back-ends (tslearn, tslearn with numba's cache, dtaidistance)
+in fresh processes. ``--no-stages`` leaves it out.
 
 Data: N synthetic demonstrations built directly as :class:`lfdpipe.records.Demo` (no MCAP, no
 ingest), 100 Hz, lengths T ± 10 % (seeded), two static objects, five smooth min-jerk phases
@@ -12,8 +21,8 @@ data, then times the call. Peak memory: the child's kernel high-water mark of re
 tslearn's cost matrix is allocated by numba's runtime and dtaidistance's by C ``malloc``,
 neither of which tracemalloc sees.
 
-Run: ``python -m bench.extraction_bench --out reports/bench/extraction.md`` (≈ 5–7 min on
-2 cores); ``--quick`` runs a small grid for a smoke test.
+Run: ``python -m bench.extraction_bench --out reports/bench/extraction.md`` (≈ 7–10 min on
+2 cores, after ``make run``); ``--quick`` runs a small grid for a smoke test.
 """
 
 from __future__ import annotations
@@ -23,6 +32,7 @@ import ctypes
 import inspect
 import json
 import math
+import os
 import re
 import statistics
 import subprocess
@@ -240,7 +250,6 @@ def medoid_workload(feats: list[np.ndarray]) -> tuple[list, int]:
 
 def child_pipeline(n_demos: int, n_samples: int, seed: int) -> dict:
     """align_demos (default AlignConfig) and compute_criteria on one (N, T) set."""
-    warm = warm_up_tslearn()
     import lfdpipe.align as align_mod
     from lfdpipe.align import align_demos
     from lfdpipe.config import AlignConfig, CriteriaConfig
@@ -251,7 +260,7 @@ def child_pipeline(n_demos: int, n_samples: int, seed: int) -> dict:
 
     stats = {"calls": 0, "cells": 0, "seconds": 0.0}
     inner = align_mod._dtw
-    be_numpy = 'be="numpy"' in inspect.getsource(inner)
+    dtw_library = "dtaidistance" if "dtaidistance" in inspect.getsource(inner) else "tslearn"
 
     def counting_dtw(ref, other, band):
         start = time.perf_counter()
@@ -278,7 +287,7 @@ def child_pipeline(n_demos: int, n_samples: int, seed: int) -> dict:
     aligned = holder["alignment"].aligned
     criteria = timed(lambda: compute_criteria(aligned, CriteriaConfig()), max_runs=3, budget_s=8.0)
     lengths = [d.n_steps for d in demos]
-    return {"kind": "pipeline", "N": n_demos, "T": n_samples, "warm": warm, "align": align, "be_numpy": be_numpy,
+    return {"kind": "pipeline", "N": n_demos, "T": n_samples, "align": align, "dtw_library": dtw_library,
             "criteria": criteria, "dtw": holder["dtw"], "samples": sum(lengths),
             "max_len": max(lengths), "aligned_len": aligned.demos[0].n_steps,
             "input_bytes": demoset_bytes(demos), "aligned_bytes": demoset_bytes(aligned)}
@@ -333,6 +342,148 @@ def child_reference(n_demos: int, n_samples: int, seed: int, resolution: str) ->
             "results": results, "rel_distance_diff": agree, "small_call_s": small}
 
 
+# ------------------------------------------------------------------ make run's stages, per process
+
+STAGE_COMMANDS = ("ingest", "align", "frames", "criteria", "segment", "fit")  # make run's extraction and fit
+STAGE_RUNS = 3     # fresh `lfdpipe <stage>` processes per stage (the fastest is reported)
+STAGE_CALLS = 2    # calls of the stage's entry point in one process: the first pays the start-up
+DTW_BACKENDS = ("tslearn", "tslearn, numba cache", "dtaidistance")
+
+
+def stage_pipeline(folder: Path, pipeline: Path, raw: Path) -> Path:
+    """A copy of ``pipeline`` whose folders are under ``folder`` (its recordings: ``raw``, only read),
+    without the [replay] and [evaluate.*] sections: make run's stages up to ``fit``."""
+    import tomllib
+
+    from bench.common import write_pipeline_file
+
+    text = pipeline.read_text()
+    name = tomllib.loads(text)["pipeline"]["name"]
+    sections = re.split(r"(?m)^(?=\[)", text)
+    keep = [sec for sec in sections
+            if sec.startswith("[") and not re.match(r"\[(pipeline|replay|evaluate)[\].]", sec)]
+    folder.mkdir(parents=True, exist_ok=True)
+    return write_pipeline_file(folder, name, "".join(keep), raw=raw)
+
+
+def child_stage(config: str, command: str, calls: int) -> dict:
+    """``calls`` calls of a stage's entry point (what its CLI command runs) in this one process: wall and
+    CPU seconds of each (CPU: this process and the worker processes it waited for)."""
+    import resource
+
+    def cpu() -> float:
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return time.process_time() + kids.ru_utime + kids.ru_stime
+
+    start = time.perf_counter()
+    import lfdpipe.cli  # noqa: F401  (the CLI shell, which every command imports first)
+    cli_import = time.perf_counter() - start
+    from lfdpipe.config import load_config
+    from lfdpipe.stages import STAGES, entry_point
+
+    stage = next(s for s in STAGES if s.command == command)
+    times, cpus = [], []
+    for _ in range(calls):
+        start, cpu0 = time.perf_counter(), cpu()
+        entry_point(stage)(load_config(config))
+        times.append(time.perf_counter() - start)
+        cpus.append(cpu() - cpu0)
+    return {"cli_import_s": cli_import, "calls_s": times, "calls_cpu_s": cpus}
+
+
+def child_startup(backend: str) -> dict:
+    """Start-up of one DTW back-end in a fresh process: import, first call (12 × 9 pair), second call.
+
+    ``"tslearn, numba cache"`` switches numba's on-disk cache on for tslearn's compiled functions
+    (``Dispatcher.enable_caching``; the cache folder comes from ``NUMBA_CACHE_DIR``) before the first call.
+    """
+    a, b = np.random.default_rng(0).normal(size=(2, 12, 9))
+    start = time.perf_counter()
+    if backend.startswith("tslearn"):
+        from tslearn.metrics import dtw_path
+
+        if backend == "tslearn, numba cache":
+            from numba.core.registry import CPUDispatcher
+            import tslearn.metrics._dtw
+            import tslearn.metrics._masks
+            import tslearn.metrics.utils
+
+            for mod in (tslearn.metrics._dtw, tslearn.metrics._masks, tslearn.metrics.utils):
+                for value in vars(mod).values():
+                    if isinstance(value, CPUDispatcher):
+                        value.enable_caching()
+
+        def call():
+            return dtw_path(a, b, be="numpy")
+    else:
+        from lfdpipe.align import _dtw
+
+        def call():
+            return _dtw(a, b, 0.0)
+    imported = time.perf_counter()
+    call()
+    first = time.perf_counter()
+    call()
+    second = time.perf_counter()
+    return {"backend": backend, "import_s": imported - start, "first_s": first - imported, "second_s": second - first}
+
+
+def run_process(argv: list[str], env: dict | None = None) -> dict:
+    """Wall time of one fresh process (fails loudly), the others' CPU during it and the load average."""
+    from bench.common import busy_cpu_s, load_average
+
+    root = Path(__file__).resolve().parents[1]
+    usage0 = os.times()
+    busy0, start = busy_cpu_s(), time.perf_counter()
+    proc = subprocess.run(argv, cwd=root, capture_output=True, text=True, check=False, env=env)
+    wall = time.perf_counter() - start
+    usage1 = os.times()
+    own = (usage1.children_user - usage0.children_user) + (usage1.children_system - usage0.children_system)
+    if proc.returncode != 0:
+        sys.stderr.write(proc.stdout + proc.stderr)
+        raise SystemExit(f"benchmark process failed: {argv}")
+    return {"wall": wall, "cpu": own, "others": max(0.0, busy_cpu_s() - busy0 - own) / wall,
+            "load": load_average()[0], "stdout": proc.stdout}
+
+
+def measure_stages(pipeline: Path, raw: Path, runs: int = STAGE_RUNS) -> dict:
+    """make run's stages in fresh processes on a copy of ``pipeline`` (see :func:`stage_pipeline`)."""
+    import tempfile
+
+    from bench.common import load_average
+
+    root = Path(__file__).resolve().parents[1]
+    shown = pipeline.relative_to(root) if pipeline.is_relative_to(root) else pipeline
+    out: dict = {"pipeline": shown.as_posix(), "raw": str(raw), "n_recordings": len(list(raw.glob("*.mcap"))),
+                 "load_before": load_average(), "stages": [], "backends": []}
+    py = sys.executable
+    with tempfile.TemporaryDirectory(prefix="lfdpipe-stage-bench-") as tmp:
+        cfg = stage_pipeline(Path(tmp), pipeline, raw)
+        out["shell"] = [run_process([py, "-c", "import lfdpipe.cli"]) for _ in range(runs)]
+        for command in STAGE_COMMANDS:
+            cli, children = [], []
+            for _ in range(runs):  # interleaved, so that both see the same load
+                cli.append(run_process([py, "-m", "lfdpipe.cli", "-q", command, "--config", str(cfg)]))
+                spec = {"kind": "stage", "config": str(cfg), "command": command, "calls": STAGE_CALLS}
+                children.append(json.loads(run_process([py, "-m", "bench.extraction_bench", "--child",
+                                                        json.dumps(spec)])["stdout"].strip().splitlines()[-1]))
+            out["stages"].append({"command": command, "cli": cli, "children": children})
+            print(f"  {command}: CLI " + ", ".join(f"{r['wall']:.2f}" for r in cli) + " s; calls "
+                  + "; ".join(", ".join(f"{t:.2f}" for t in c["calls_s"]) for c in children) + " s",
+                  file=sys.stderr, flush=True)
+        cache = Path(tmp) / "numba-cache"
+        for backend in DTW_BACKENDS:
+            env = dict(os.environ, NUMBA_CACHE_DIR=str(cache)) if "cache" in backend else None
+            rows = []
+            for _ in range(runs + ("cache" in backend)):  # the numba cache's first process fills it
+                spec = {"kind": "startup", "backend": backend}
+                rows.append(json.loads(run_process([py, "-m", "bench.extraction_bench", "--child", json.dumps(spec)],
+                                                   env=env)["stdout"].strip().splitlines()[-1]))
+            out["backends"].append({"backend": backend, "runs": rows})
+    out["load_after"] = load_average()
+    return out
+
+
 def run_child(spec: dict) -> dict:
     """Run one case in a fresh interpreter; its result is the last stdout line (JSON)."""
     root = Path(__file__).resolve().parents[1]
@@ -366,15 +517,76 @@ def all_pairs_cells(lengths: list[int], ref: int) -> tuple[int, int]:
     return n * (n - 1) // 2 + n - 1, cells
 
 
-def build_report(pipe: list[dict], refs: list[dict], args, total_s: float) -> str:
+def stage_section(st: dict) -> str:
+    """The report's first section: make run's stages, wall time per fresh process = start-up + work."""
+    from bench.common import table
+
+    shell = min(r["wall"] for r in st["shell"])
+    rows, totals = [], {"wall": 0.0, "work": 0.0, "cpu": 0.0, "work_cpu": 0.0}
+    for r in st["stages"]:
+        kids = r["children"]
+        wall, cpu = min(c["wall"] for c in r["cli"]), min(c["cpu"] for c in r["cli"])
+        warm, warm_cpu = min(min(c["calls_s"][1:]) for c in kids), min(min(c["calls_cpu_s"][1:]) for c in kids)
+        first = min(c["calls_s"][0] - min(c["calls_s"][1:]) for c in kids)
+        for k, v in (("wall", wall), ("work", warm), ("cpu", cpu), ("work_cpu", warm_cpu)):
+            totals[k] += v
+        rows.append([f"`{r['command']}`", f"{wall:.2f}", f"{warm:.2f}", f"**{wall - warm:.2f}**", f"{cpu:.2f}",
+                     f"{warm_cpu:.2f}", f"**{cpu - warm_cpu:.2f}**", f"{shell:.2f}", f"{first:.2f}",
+                     " / ".join(f"{c['wall']:.1f}" for c in r["cli"]), f"{max(c['others'] for c in r['cli']):.1f}"])
+    rows.append(["**sum**", f"**{totals['wall']:.2f}**", f"**{totals['work']:.2f}**",
+                 f"**{totals['wall'] - totals['work']:.2f}**", f"**{totals['cpu']:.2f}**", f"**{totals['work_cpu']:.2f}**",
+                 f"**{totals['cpu'] - totals['work_cpu']:.2f}**", "", "", "", ""])
+    t_stage = table(["stage", "wall (s)", "work (s)", "start-up (s)", "CPU (s)", "work CPU (s)", "start-up CPU (s)",
+                     "interpreter + `import lfdpipe.cli` (s)", "first call − warm call (s)",
+                     "wall, each process (s)", "others' CPU (cores, worst)"], rows)
+    brows = []
+    for b in st["backends"]:
+        runs = b["runs"][1:] if "cache" in b["backend"] else b["runs"]
+        imp, first, second = (min(r[k] for r in runs) for k in ("import_s", "first_s", "second_s"))
+        label = b["backend"] + (" (warm cache; the process that filled it: "
+                                f"{b['runs'][0]['import_s'] + b['runs'][0]['first_s']:.1f} s)" if "cache" in b["backend"] else "")
+        brows.append([label, f"{imp:.2f}", f"{first:.3f}", f"{second * 1e3:.2f}", f"**{imp + first - second:.2f}**"])
+    t_backend = table(["DTW back-end", "import (s)", "first call (s)", "second call (ms)",
+                       "start-up: import + first call − second (s)"], brows)
+    lb, la = st["load_before"], st["load_after"]
+    return "\n\n".join([
+        "## `make run`'s stages: start-up and work per process",
+        (f"Every stage of `make run` up to the spec (`{st['pipeline']}` without its [replay] and "
+         f"[evaluate.*] sections, on the {st['n_recordings']} recordings of `{st['raw']}`, its folders in a temporary "
+         f"directory) is a fresh `lfdpipe <stage> --config …` process. **Wall**: the fastest of {len(st['stages'][0]['cli'])} "
+         f"such processes (`python -m lfdpipe.cli -q <stage>`, as `make` runs the console script), in stage order, each "
+         f"on the previous stage's artifacts. **Work**: the fastest second call of the stage's entry point "
+         f"(`lfdpipe.stages`, the function the command runs) in a process whose first call paid the imports and any "
+         f"compilation ({len(st['stages'][0]['children'])} such processes, interleaved with the CLI runs). "
+         f"**Start-up** = wall − work: interpreter start, imports, compilation, reading the pipeline file and the "
+         f"command line. The same in CPU seconds (the process and the worker processes it waited for), which the "
+         f"machine's other load disturbs less. Parts of the start-up: the interpreter with `import lfdpipe.cli` "
+         f"(the fastest of {len(st['shell'])} `python -c \"import lfdpipe.cli\"`), and the stage's first call "
+         f"minus its second (its lazy imports, numba compilation, first use of the code). `ingest` reads the recordings in worker processes (one per core), so its work "
+         f"includes starting and importing those. \"Others' CPU\": what the rest of the machine used "
+         f"during the process (/proc/stat busy time minus the process's own CPU), in cores out of "
+         f"{os.cpu_count()}; load average {lb[0]:.2f} / {lb[1]:.2f} / {lb[2]:.2f} (1 / 5 / 15 min) before "
+         f"and {la[0]:.2f} / {la[1]:.2f} / {la[2]:.2f} after this section: the machine was shared, so the "
+         f"walls are upper bounds."),
+        t_stage,
+        ("DTW back-ends, each in fresh processes (the fastest of 3; 12 × 9 features). tslearn compiles its DTW "
+         "with numba on the first call of every process; with numba's on-disk cache switched on for its compiled "
+         "functions (`Dispatcher.enable_caching`, which tslearn does not do) part of that compilation is still "
+         "paid, and the import stays. `lfdpipe.align._dtw` (dtaidistance's C library) compiles nothing."),
+        t_backend,
+    ])
+
+
+def build_report(pipe: list[dict], refs: list[dict], args, total_s: float, stages: dict | None = None) -> str:
     from bench.common import machine, table
 
-    warm = [r["warm"] for r in pipe + refs]
+    warm = [r["warm"] for r in refs]
     compile_s = [w["compile_s"] for w in warm]
     compile_band_s = [w["compile_band_s"] for w in warm]
     import_s = [w["import_s"] for w in warm]
     ref_n = refs[0]["N"]
-    lf_be_numpy = all(r.get("be_numpy") for r in pipe)
+    lf_library = {r.get("dtw_library", "tslearn") for r in pipe}
+    lf_library = lf_library.pop() if len(lf_library) == 1 else "/".join(sorted(lf_library))
 
     def rng_txt(xs, fmt="{:.1f}"):
         lo, hi = fmt.format(min(xs)), fmt.format(max(xs))
@@ -469,8 +681,11 @@ def build_report(pipe: list[dict], refs: list[dict], args, total_s: float) -> st
         f"≈ 10 N press-and-slide force bump and a ≈ 3 N placing bump, sensor noise. `align_demos` runs with the "
         f"default `AlignConfig` (medoid, 10 Hz decimated DTW, no band; its features are force + EE position in "
         f"both object frames, 9 columns), `compute_criteria` with the default `CriteriaConfig` on the aligned set. "
+        f"`lfdpipe.align` computes its DTW with {lf_library}. "
         f"Each row of the first table, and each T of each reference table, ran in its own fresh Python process, "
-        f"which imported tslearn and compiled its DTW on tiny inputs first, so the one-time cost is excluded: tslearn import {rng_txt(import_s)} s, numba compile "
+        f"which first ran `align_demos` and `compute_criteria` on 3 tiny demos (first table) or imported tslearn "
+        f"and compiled its DTW on tiny inputs (reference tables), so the one-time cost is excluded (it is measured "
+        f"above): tslearn import {rng_txt(import_s)} s, numba compile "
         f"of `dtw_path` {rng_txt(compile_s)} s, {rng_txt(compile_band_s)} s more for the Sakoe–Chiba variant "
         f"(range over {len(warm)} processes). Times: best of up to 3 runs, repeated only while their sum "
         f"stays under 8 s (full-rate references: 3 s; decimated references: up to 5 runs, 6 s); see runs. The machine is shared and noisy "
@@ -480,12 +695,12 @@ def build_report(pipe: list[dict], refs: list[dict], args, total_s: float) -> st
         f"tracemalloc, because tslearn's cost matrix comes from numba's allocator and dtaidistance's from C "
         f"`malloc`, which tracemalloc does not see. \"of which DTW\": time inside `lfdpipe.align._dtw` (wrapped "
         f"by the benchmark); the rest is feature extraction, decimation and warping every signal at full rate.\n\n"
-        f"References: tslearn `dtw_path(..., be=\"numpy\")` "
-        + ("(as `lfdpipe.align` calls it)" if lf_be_numpy else "(`lfdpipe.align` calls it without `be`, as in the "
-           "\"be=None\" row)")
+        f"References: tslearn `dtw_path(..., be=\"numpy\")` (what `lfdpipe.align` called before it moved to "
+        f"dtaidistance)"
         + f", tslearn with its default `be=None` (decimated only), and dtaidistance "
         f"`dtw_ndim.warping_path(a, b, use_c=True, include_distance=True)` (its default `use_c=False` is a "
-        f"pure-Python loop); distances agree to {agree:.0e} relative on every workload. Cells: n × m per DTW, or "
+        f"pure-Python loop; `lfdpipe.align._dtw` makes this call with the series swapped, which gives tslearn's "
+        f"paths also where steps tie); distances agree to {agree:.0e} relative on every workload. Cells: n × m per DTW, or "
         f"the cells inside the band — radius ⌈0.1 × longer length⌉, at least the length difference + 1, as in "
         f"`lfdpipe.align`; dtaidistance `window = radius + 1` is the identical band. The full {len(pipe)}-case "
         f"grid ran; nothing was cut."
@@ -527,32 +742,34 @@ def build_report(pipe: list[dict], refs: list[dict], args, total_s: float) -> st
         f"arrays with `str()` (`tslearn.backend.instantiate_backend`); numpy prints arrays of up to 1,000 values "
         f"in full, so a call on a 100 × 9 pair (a ≈ 10 s demo at 10 Hz) costs {small_default:.1f} ms instead of "
         f"{small_numpy:.2f} ms with `be=\"numpy\"`"
-        + ("; `lfdpipe.align._dtw` passes `be=\"numpy\"`. " if lf_be_numpy
-           else "; `lfdpipe.align._dtw` does not pass `be`, so it pays this. ")
+        + ("; `lfdpipe.align._dtw` no longer calls tslearn. " if lf_library == "dtaidistance"
+           else "; `lfdpipe.align._dtw` passes `be=\"numpy\"`. ")
         + f"On this grid (series of ≥ {min_dec} decimated samples; longer arrays are printed summarised) the "
         f"default costs the decimated workload {rng_txt(be_gain, '{:.2f}')}× the time of `be=\"numpy\"` (row \"{TSLEARN_DEFAULT_BE}\")."
     )
 
     return "\n\n".join([
-        "# Extraction benchmark (align + criteria)",
-        machine(["numpy", "scipy", "tslearn", "numba", "dtaidistance"]),
+        "# Extraction benchmark (make run's stages; align + criteria)",
+        machine(["numpy", "scipy", "scikit-learn", "tslearn", "numba", "dtaidistance"]),
+        *([stage_section(stages)] if stages else []),
+        "## DTW and criteria on synthetic sets",
         method,
-        "## `align_demos` and `compute_criteria` (default configs)",
+        "### `align_demos` and `compute_criteria` (default configs)",
         t1,
-        f"## Speed reference on the same decimated features (N = {ref_n})",
+        f"### Speed reference on the same decimated features (N = {ref_n})",
         ("The DTW calls `align_demos` makes, on its own features: N(N − 1)/2 pairs for the medoid, then "
         "N − 1 to it. Last two columns: lfdpipe's whole `align_demos`, and its time inside DTW, over this row."),
         t2,
-        f"## Speed reference on the full-rate features (100 Hz, N = {ref_n}): N − 1 DTWs to the medoid",
+        f"### Speed reference on the full-rate features (100 Hz, N = {ref_n}): N − 1 DTWs to the medoid",
         t3,
-        "## What decimation buys: `dtw_rate_hz = 100` (no decimation) vs the default 10 Hz",
+        "### What decimation buys: `dtw_rate_hz = 100` (no decimation) vs the default 10 Hz",
         (f"The 100 Hz rows are not run: DTW calls and cells of the medoid workload for the seeded lengths "
         f"(longest demo as reference), time = cells ÷ tslearn's measured full-rate throughput at T = {t_big:,} "
         f"({rate / 1e6:,.0f} M cells/s), cost matrix of the largest pair at tslearn's 9 B/cell (float64 "
         f"accumulated cost + bool mask). Last column: what a method holding all N cost matrices at once would "
         f"need (8 B/cell). 10 Hz rows: measured, from the first table."),
         t4,
-        "## Conclusion",
+        "### Conclusion",
         conclusion,
         notes,
         (f"Run time: `python -m bench.extraction_bench` (the `make bench` step) took {total_s / 60:.1f} min, "
@@ -567,32 +784,53 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small grid (smoke test)")
     parser.add_argument("--raw", help="also save the raw child results to this JSON file")
     parser.add_argument("--from-raw", help="rebuild the report from a --raw file without measuring")
+    parser.add_argument("--pipeline", default="pipelines/grating.toml",
+                        help="pipeline file of the per-stage section (make run's)")
+    parser.add_argument("--recordings", help="its recordings (default: the pipeline's raw folder; make run "
+                                             "writes them); only read")
+    parser.add_argument("--no-stages", action="store_true", help="leave out the per-stage section")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     from bench.common import write_report
 
     if args.from_raw:
         raw = json.loads(Path(args.from_raw).read_text())
-        write_report(args.out, build_report(raw["pipe"], raw["refs"], args, raw["total_s"]))
+        write_report(args.out, build_report(raw["pipe"], raw["refs"], args, raw["total_s"], raw.get("stages")))
         return
 
     if args.child:
         spec = json.loads(args.child)
         kind = spec.pop("kind")
-        result = child_pipeline(**spec) if kind == "pipeline" else child_reference(**spec)
-        print(json.dumps(result))
+        children = {"pipeline": child_pipeline, "reference": child_reference, "stage": child_stage,
+                    "startup": child_startup}
+        print(json.dumps(children[kind](**spec)))
         return
 
     try:
         import dtaidistance  # noqa: F401
     except ImportError:
-        raise SystemExit("bench.extraction_bench needs dtaidistance: "
-                         "pip install -c constraints.txt -e '.[bench]'") from None
+        raise SystemExit("bench.extraction_bench needs dtaidistance (a dependency of lfdpipe): "
+                         "pip install -c constraints.txt -e .") from None
+    start = time.perf_counter()
+    stages = None
+    if not args.no_stages:
+        root = Path(__file__).resolve().parents[1]
+        pipeline = (root / args.pipeline).resolve()
+        if args.recordings:
+            recordings = Path(args.recordings).resolve()
+        else:
+            from lfdpipe.config import load_config
+
+            recordings = load_config(pipeline, base_dir=root).pipeline.raw
+        if not any(Path(recordings).glob("*.mcap")):
+            raise SystemExit(f"no recordings in {recordings}: run `make run` first, pass --recordings, "
+                             "or leave the section out with --no-stages")
+        print(f"extraction bench: make run's stages on {recordings}", file=sys.stderr, flush=True)
+        stages = measure_stages(pipeline, Path(recordings))
     if args.quick:
         grid_n, grid_t, ref_t, full_t = (6, 12), (1000, 2000), (2000,), (2000,)
     else:
         grid_n, grid_t, ref_t, full_t = (18, 36, 72), (2000, 5000, 10000), (2000, 5000, 10000), (2000, 5000, 10000)
-    start = time.perf_counter()
     print("extraction bench: align + criteria grid", file=sys.stderr, flush=True)
     pipe = [run_child({"kind": "pipeline", "n_demos": n, "n_samples": t, "seed": args.seed})
             for t in grid_t for n in grid_n]
@@ -603,8 +841,8 @@ def main() -> None:
                         "seed": args.seed, "resolution": "full"}) for t in full_t]
     total = time.perf_counter() - start
     if args.raw:
-        Path(args.raw).write_text(json.dumps({"pipe": pipe, "refs": refs, "total_s": total}))
-    write_report(args.out, build_report(pipe, refs, args, total))
+        Path(args.raw).write_text(json.dumps({"pipe": pipe, "refs": refs, "total_s": total, "stages": stages}))
+    write_report(args.out, build_report(pipe, refs, args, total, stages))
 
 
 if __name__ == "__main__":

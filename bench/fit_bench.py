@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import sys
 import tempfile
@@ -61,6 +60,8 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
+
+from bench.common import busy_cpu_s as _busy_s
 
 REPO = Path(__file__).resolve().parents[1]
 BUDGET_S = 20.0          # repeat fit_skill while the runs' sum stays under this (at most MAX_RUNS)
@@ -140,13 +141,6 @@ class Recorder:
 
     def close(self):
         self._fit_mod._motion, self._fit_mod.GMRProfile = self._orig_motion, self._orig_profile
-
-
-def _busy_s() -> float:
-    """Busy CPU seconds of the whole machine since boot (/proc/stat)."""
-    fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
-    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[:8])
-    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
 
 
 def run_fit(inputs: dict, recorder: Recorder, one_thread: bool) -> dict:
