@@ -442,6 +442,25 @@ def replay_figure(
 
 
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
+
+SCHEDULER_HELP = ("Address of a running Dask scheduler (tcp://HOST:PORT): the simulations run on its workers"
+                  " instead of local processes (docs/evaluation.md, running at scale).")
+
+
+def _sweep_executor(scheduler: Optional[str], jobs: Optional[int]):
+    """The executor of a sweep command: the Dask cluster at ``--scheduler`` (a context manager
+    yielding None without it: the command's local process pool of ``--jobs``)."""
+    from lfdpipe.cluster import executor_for
+    from lfdpipe.errors import ConfigError
+
+    if scheduler is not None and jobs is not None:
+        raise ConfigError(None, f"--jobs {jobs} --scheduler {scheduler}: give one (--jobs sets the local worker"
+                                " processes; with --scheduler the cluster's workers run the simulations)")
+    return executor_for(scheduler, quiet=not OPTIONS.verbose)
+
+
+def _workers(prov: dict, scheduler: Optional[str]) -> str:
+    return f"on the Dask cluster at {scheduler}" if scheduler else f"over {prov['jobs']} worker(s)"
 app.add_typer(evaluate_app, name="evaluate")
 
 
@@ -478,8 +497,15 @@ def evaluate_table2(
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec of the amp rounds. Default: <processed>/fsm.json."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports (figures in its"
                                                                   " figures/). Default: the pipeline's reports."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=SCHEDULER_HELP),
+    fresh: bool = typer.Option(False, "--fresh", help="Run every trial again, ignoring the records stored in"
+                                                      " <work>/table2/trials/ (by default a trial stored by an"
+                                                      " earlier run of the same plan, spec and code is reused)."),
 ) -> None:
-    """The paper's Table II: teacher demos, pos/imp replays and amp rounds on shrinking vegetables → <reports>/table2.md."""
+    """The paper's Table II: teacher demos, pos/imp replays and amp rounds on shrinking vegetables → <reports>/table2.md.
+
+    Every trial's record is stored as it ends; a rerun reuses those of exactly the same trials, so an
+    interrupted protocol resumes where it stopped."""
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.table2 import run_evaluate_table2
     from lfdpipe.io import shown_path
@@ -490,8 +516,9 @@ def evaluate_table2(
                                                                 ("--spec", None if spec is None else shown_path(spec)),
                                                                 ("--out", None if out is None else shown_path(out)))
                           if value is not None])
-    with _Bars() as bars:
-        doc, paths = run_evaluate_table2(cfg, repeats, seed, jobs, spec, progress=bars, command=command, out=out)
+    with _sweep_executor(scheduler, jobs) as executor, _Bars() as bars:
+        doc, paths = run_evaluate_table2(cfg, repeats, seed, jobs, spec, progress=bars, command=command, out=out,
+                                         executor=executor, fresh=fresh)
     summary = doc["summary"]
     for mode in summary["modes"]:
         a = summary["across_repeats"][mode]
@@ -499,7 +526,8 @@ def evaluate_table2(
         _info(f"{mode}: SP_ratio {a['sp_ratio']['mean']:.1f} %" + (f" ± {sd:.1f}" if sd is not None else "")
               + f" (paper {doc['paper'][mode]['sp_ratio']['mean']:.1f} %), {a['grams']['mean']:.2f} g per row")
     prov = doc["provenance"]
-    _info(f"{prov['wall_s'] / 60:.1f} min wall over {prov['jobs']} worker(s); wrote " + ", ".join(str(p) for p in paths))
+    _info(f"{len(doc['trials'])} trials, {prov['reused']} reused from {shown_path(cfg.pipeline.work / 'table2' / 'trials')}"
+          f"; {prov['wall_s'] / 60:.1f} min wall {_workers(prov, scheduler)}; wrote " + ", ".join(str(p) for p in paths))
 
 
 @evaluate_app.command("generalization")
@@ -517,15 +545,24 @@ def evaluate_generalization(
                                                                          " variant runs. Default: one per core."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports (figures in its"
                                                                   " figures/). Default: the pipeline's reports."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=SCHEDULER_HELP),
+    fresh: bool = typer.Option(False, "--fresh", help="Run every layout × variant again, ignoring the reports"
+                                                      " stored in <work>/generalization/runs/ (by default a run"
+                                                      " stored by an earlier sweep of the same spec, layout and"
+                                                      " code is reused)."),
 ) -> None:
-    """The learned spec and its ablations on unseen layouts → <reports>/generalization.md, .csv, figure."""
+    """The learned spec and its ablations on unseen layouts → <reports>/generalization.md, .csv, figure.
+
+    Every run's report is stored as it ends; a rerun reuses those of exactly the same runs, so an
+    interrupted sweep resumes where it stopped."""
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.generalization import VARIANT_LABELS, run_evaluate_generalization
 
     cfg = load_config(config)
     chosen = None if variants is None else [v.strip() for v in variants.split(",") if v.strip()]
-    with _Bars() as bars:
-        result, paths = run_evaluate_generalization(cfg, n, seed, jobs, chosen, spec, progress=bars, out=out)
+    with _sweep_executor(scheduler, jobs) as executor, _Bars() as bars:
+        result, paths = run_evaluate_generalization(cfg, n, seed, jobs, chosen, spec, progress=bars, out=out,
+                                                    executor=executor, fresh=fresh)
     for v in result.variants:
         s = result.summary[v]
         lo, hi = s["ci95"]
@@ -533,8 +570,11 @@ def evaluate_generalization(
               f" 95 % CI {100 * lo:.0f}–{100 * hi:.0f} %), SP_ratio {100 * s['sp_ratio']:.0f} %"
               + (f", {s['grams_per_pass']:.2f} g per pass" if s["passes_made"] else ", no pass made"))
     prov = result.provenance
-    _info(f"{prov['runs']} runs in {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s)"
-          f" → {paths['md']}, {paths['csv'].name}, {paths['figure']}")
+    from lfdpipe.io import shown_path
+
+    _info(f"{prov['runs']} runs, {prov['reused']} reused from {shown_path(cfg.pipeline.work / 'generalization' / 'runs')};"
+          f" {prov['wall_s']:.0f} s wall {_workers(prov, scheduler)} → {paths['md']}, {paths['csv'].name},"
+          f" {paths['figure']}")
 
 
 @app.command()

@@ -36,7 +36,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from lfdpipe.stages import PACKAGE_DIR, STAGES, Stage, code_files, stages_of
+from lfdpipe.stages import STAGES, Stage, stages_of
+from lfdpipe.stages import code_hash as stages_code_hash
 
 MANIFEST_SCHEMA = "lfdpipe.manifest/1"
 
@@ -84,14 +85,9 @@ def section_values(cfg, name: str) -> dict[str, Any]:
 
 
 def code_hash(stage: Stage) -> str:
-    """SHA-256 over the stage's code files (and the MuJoCo assets, when the simulator is among them)."""
-    files = list(code_files(*stage.modules))
-    if any("sim" in f.relative_to(PACKAGE_DIR).parts[:1] for f in files):
-        files += sorted(p for p in (PACKAGE_DIR / "assets").rglob("*") if p.is_file())
-    h = hashlib.sha256()
-    for f in files:
-        h.update(f.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0" + _sha_file(f).encode() + b"\n")
-    return h.hexdigest()
+    """SHA-256 over the stage's code files (and the MuJoCo assets, when the simulator is among them):
+    :func:`lfdpipe.stages.code_hash` of :attr:`Stage.modules`."""
+    return stages_code_hash(*stage.modules)
 
 
 def _canonical(obj: Any) -> str:

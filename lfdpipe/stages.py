@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -191,6 +192,20 @@ def code_files(*modules: str) -> list[Path]:
         parents = [".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)]
         todo.extend(parents + sorted(_imports(path, name)))
     return sorted(set(seen.values()))
+
+
+def code_hash(*modules: str) -> str:
+    """SHA-256 over the package files ``modules`` import (:func:`code_files`: relative path and content
+    hash of each), plus the MuJoCo assets when the simulator is among them: it changes with any change
+    of the code those modules run."""
+    files = list(code_files(*modules))
+    if any("sim" in f.relative_to(PACKAGE_DIR).parts[:1] for f in files):
+        files += sorted(p for p in (PACKAGE_DIR / "assets").rglob("*") if p.is_file())
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.relative_to(PACKAGE_DIR).as_posix().encode() + b"\0" + hashlib.sha256(f.read_bytes()).hexdigest().encode()
+                 + b"\n")
+    return h.hexdigest()
 
 
 def stages_of(cfg) -> tuple[Stage, ...]:

@@ -482,21 +482,54 @@ class RunTask:
     seed: int = 0
 
 
+def run_name(task: RunTask) -> str:
+    """The stored run's file name (without ``.json``): ``<variant>_<layout>``, the layout 3 digits."""
+    return f"{task.variant}_{task.layout:03d}"
+
+
+def run_identity(task: RunTask, spec_sha256: str | None = None) -> dict[str, Any]:
+    """Everything a run's report depends on (plain JSON): the variant and its spec's hash
+    (:func:`spec_sha`, computed when not given), the layout's index, world (the scenario, start pose
+    included) and F/T noise seed, the executor's parameters, and the code and package versions
+    (:func:`lfdpipe.sweep.environment`). A stored run is reused only when this is equal."""
+    from lfdpipe.replay.executor import ExecutorParams
+    from lfdpipe.sweep import environment
+
+    params = task.params if task.params is not None else ExecutorParams()
+    return {"kind": "generalization run", "variant": task.variant, "layout": task.layout,
+            "spec_sha256": spec_sha256 or spec_sha(task.spec_doc), "scenario": asdict(task.scenario),
+            "noise_seed": int(task.seed), "executor": asdict(params),
+            "environment": environment("lfdpipe.evaluate.generalization")}
+
+
 def evaluate_runs(tasks: Sequence[RunTask], executor: Executor | None = None, progress=None,
-                  on_result: Callable[[RunTask, dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+                  on_result: Callable[[RunTask, dict[str, Any]], None] | None = None,
+                  store=None) -> list[dict[str, Any]]:
     """The report of every task, in order: :func:`run_layout` through ``executor`` (any
     :class:`concurrent.futures.Executor`: a process pool, or a Dask client's ``get_executor()``), or
     in this process when ``None``. A run whose future fails (a broken worker, an unpicklable input) is
     reported as an ``error`` run with the reason; the others go on. ``on_result(task, report)`` is
-    called as each run ends (in completion order)."""
-    from lfdpipe.parallel import run_all
+    called as each run ends (in completion order).
+
+    ``store`` (a :class:`lfdpipe.sweep.ResultStore`): every run's report is stored as it ends
+    (:func:`run_name`, :func:`run_identity`) and a stored report of exactly the same run is reused
+    instead of running it (``on_result`` is not called for those). ``error`` reports are not
+    stored: they run again next time."""
+    from lfdpipe.sweep import run_resumable
 
     def failed(k: int, exc: BaseException) -> dict[str, Any]:
         return error_report(f"worker failed: {type(exc).__name__}: {exc}")
 
-    return run_all(run_layout, [(t.spec_doc, t.scenario, t.params, t.seed) for t in tasks], label="generalization",
-                   executor=executor, progress=progress, on_error=failed,
-                   on_result=None if on_result is None else (lambda k, report: on_result(tasks[k], report)))
+    keys = None
+    if store is not None:
+        shas: dict[int, str] = {}  # one hash per spec document, not per run
+        keys = [(run_name(t), run_identity(t, shas.setdefault(id(t.spec_doc), spec_sha(t.spec_doc))))
+                for t in tasks]
+    return run_resumable(run_layout, [(t.spec_doc, t.scenario, t.params, t.seed) for t in tasks],
+                         label="generalization", store=store, keys=keys,
+                         keep=lambda report: report.get("outcome") != "error", executor=executor,
+                         progress=progress, on_error=failed,
+                         on_result=None if on_result is None else (lambda k, report: on_result(tasks[k], report)))
 
 
 # ---------------------------------------------------------------------------
@@ -645,10 +678,10 @@ def groups(rows: Sequence[Mapping[str, Any]], n_pass: int) -> dict[str, dict[str
 
 def evaluate_generalization(spec: S.FsmSpec, layouts: Sequence[Layout], variants: Sequence[str] = ("amp",),
                             specs: Mapping[str, S.FsmSpec] | None = None, executor: Executor | None = None,
-                            params=None, progress=None, on_result=None
+                            params=None, progress=None, on_result=None, store=None
                             ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[str, dict[str, Any]]]:
     """Run every variant on every layout; (rows, reports, summary). ``specs``: the variants' specs
-    (:func:`variant_specs`; ``amp`` = ``spec`` when absent); ``on_result``: :func:`evaluate_runs`'."""
+    (:func:`variant_specs`; ``amp`` = ``spec`` when absent); ``on_result``, ``store``: :func:`evaluate_runs`'."""
     specs = dict(specs or {})
     specs.setdefault("amp", spec)
     missing = [v for v in variants if v not in specs]
@@ -656,7 +689,7 @@ def evaluate_generalization(spec: S.FsmSpec, layouts: Sequence[Layout], variants
         raise ValueError(f"no spec for variant(s) {missing}")
     docs = {v: specs[v].to_dict() for v in variants}
     tasks = [RunTask(v, lay.index, docs[v], lay.scenario, params, lay.noise_seed) for v in variants for lay in layouts]
-    reports = evaluate_runs(tasks, executor, progress, on_result)
+    reports = evaluate_runs(tasks, executor, progress, on_result, store)
     by_index = {lay.index: lay for lay in layouts}
     rows = [run_row(by_index[t.layout], t.variant, r, specs[t.variant]) for t, r in zip(tasks, reports)]
     summary = {}
@@ -914,14 +947,19 @@ def write_outputs(result: GeneralizationResult, reports: Path, title: str) -> di
 
 def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = None, jobs: int | None = None,
                                 variants: Sequence[str] | None = None, spec_path=None, progress=None,
-                                executor: Executor | None = None, out=None
+                                executor: Executor | None = None, out=None, fresh: bool = False
                                 ) -> tuple[GeneralizationResult, dict[str, Path]]:
     """The ``evaluate generalization`` stage: draw ``n`` layouts (default ``[evaluate.generalization]``), build
     the variants' specs, run them (``executor``, else a process pool of ``jobs`` workers, one per core by
     default, or in this process for one), write the outputs under ``out`` (default: the pipeline's
     reports folder). The Markdown holds no wall time or worker count (the JSON's provenance does), so
     the same inputs and seed write the same bytes on any machine. Returns the result and the paths
-    written."""
+    written.
+
+    Every run's report is stored in ``<work>/generalization/runs/`` as it ends, and a run whose stored
+    report is of exactly the same simulation (:func:`run_identity`) is not run again, unless
+    ``fresh``: a sweep that was stopped resumes, and writes what an uninterrupted one would. The
+    provenance's ``reused`` counts them."""
     from concurrent.futures import ProcessPoolExecutor
 
     from lfdpipe import __version__
@@ -941,7 +979,6 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
         raise ConfigError(None, f"--variants: expected some of {', '.join(GENERALIZATION_VARIANTS)}, got {variants}")
     spec_path = Path(spec_path or cfg.pipeline.fsm)
     spec = load_spec(spec_path)  # validated before any simulation
-    log.info("generalization: %d layouts, seed %d, variants %s, spec %s, %d job(s)", n, seed, variants, spec_path, jobs)
     wall = time.perf_counter()
     specs = variant_specs(spec, variants, cfg)
     spec_dir = cfg.pipeline.work / "generalization"
@@ -949,15 +986,16 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
         if v != "amp":
             write_json(spec_dir / f"fsm_{v}.json", sp.to_dict())
     layouts, rejections = draw_layouts(n, seed)
-    run_dir = spec_dir / "runs"
+    from lfdpipe.sweep import ResultStore
 
-    def save(task: RunTask, report: dict[str, Any]) -> None:  # every run's report as soon as it ends
-        write_json(run_dir / f"{task.variant}_{task.layout:03d}.json", report)
+    store = ResultStore(spec_dir / "runs", fresh=fresh)
 
     def run(pool):
-        return evaluate_generalization(spec, layouts, variants, specs, pool, progress=progress, on_result=save)
+        return evaluate_generalization(spec, layouts, variants, specs, pool, progress=progress, store=store)
 
     jobs = jobs or max(1, min(n * len(variants), os.cpu_count() or 1))
+    log.info("generalization: %d layouts, seed %d, variants %s, spec %s, %s", n, seed, variants, spec_path,
+             "on the executor given" if executor is not None else f"{jobs} job(s)")
     if executor is not None or jobs <= 1:
         rows, reports, summary = run(executor)
     else:
@@ -971,7 +1009,8 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
     provenance = {"spec": shown_path(spec_path), "spec_sha256": sha256_file(spec_path), "seed": seed, "n": n,
                   "variants": variants, "variant_spec_sha256": {v: spec_sha(sp) for v, sp in specs.items()},
                   "jobs": jobs if executor is None else "executor", "lfdpipe_version": __version__,
-                  "pipeline": shown_path(cfg.path), "runs": len(rows), "wall_s": round(wall, 1),
+                  "pipeline": shown_path(cfg.path), "runs": len(rows), "reused": store.reused,
+                  "wall_s": round(wall, 1),
                   "distribution": {"evaluation": asdict(EVALUATION), "training": training_distribution()}}
     result = GeneralizationResult(layouts, rejections, variants, rows, summary, provenance, reports, training)
     paths = write_outputs(result, cfg.pipeline.reports if out is None else Path(out),

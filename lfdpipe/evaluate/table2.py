@@ -367,11 +367,43 @@ def plan_protocol(cfg, t2=None, spec=None, repeats: int | None = None, seed: int
             for k in range(repeats) for i, modes in enumerate(t2.trials)]
 
 
-def run_protocol(plans: Sequence[TrialPlan], jobs: int = 1, progress=None, executor=None) -> list[dict[str, Any]]:
+def trial_name(plan: TrialPlan) -> str:
+    """The stored trial's file name (without ``.json``): ``r<repeat>_t<trial>``, 1-based as in the report
+    (repeat 3 digits, trial 2)."""
+    return f"r{plan.repeat + 1:03d}_t{plan.trial + 1:02d}"
+
+
+def trial_identity(plan: TrialPlan) -> dict[str, Any]:
+    """Everything a trial's record depends on (plain JSON): its seed (entropy and spawn key), the
+    rounds' modes, the options, the spec's hash (with ``amp_passes`` applied; None without amp
+    rounds), the recording rig and ``[ingest]``, and the code and package versions
+    (:func:`lfdpipe.sweep.environment`). A stored trial is reused only when this is equal."""
+    import dataclasses
+    import hashlib
+
+    from lfdpipe.io import dumps_json
+    from lfdpipe.sweep import environment
+
+    spec_sha = None if plan.spec is None else hashlib.sha256(dumps_json(plan.spec.to_dict()).encode()).hexdigest()
+    return {"kind": "table2 trial", "repeat": plan.repeat + 1, "trial": plan.trial + 1,
+            "seed": {"entropy": int(plan.seed.entropy), "spawn_key": [int(k) for k in plan.seed.spawn_key],
+                     "pool_size": int(plan.seed.pool_size)},
+            "modes": list(plan.modes), "spec_sha256": spec_sha,
+            "options": {"demo_passes": plan.demo_passes, "compensate": plan.compensate,
+                        "min_length_m": plan.min_length_m, "vegetable": plan.vegetable},
+            "ingest": plan.ingest.to_dict(), "rig": dataclasses.asdict(plan.rig),
+            "environment": environment("lfdpipe.evaluate.table2")}
+
+
+def run_protocol(plans: Sequence[TrialPlan], jobs: int = 1, progress=None, executor=None,
+                 store=None) -> list[dict[str, Any]]:
     """Run every plan's trial; records in plan order. ``executor``: any ``concurrent.futures``-style
     executor to submit :func:`run_trial` to (e.g. a Dask client's ``get_executor()``); else ``jobs``
-    processes (1: in this process)."""
-    from lfdpipe.parallel import run_all
+    processes (1: in this process). ``store`` (a :class:`lfdpipe.sweep.ResultStore`): every trial's
+    record is stored as it ends (:func:`trial_name`, :func:`trial_identity`) and a stored record of
+    exactly the same trial is reused instead of running it. A trial that raises ends the protocol
+    (the trials stored so far stay)."""
+    from lfdpipe.sweep import run_resumable
 
     def done(k: int, record: dict[str, Any]) -> None:
         log.info("repeat %d trial %d (%s): %s; w_ratio %.1f %%, %.0f s", record["repeat"], record["trial"],
@@ -379,8 +411,9 @@ def run_protocol(plans: Sequence[TrialPlan], jobs: int = 1, progress=None, execu
                                                          f" {r['delta_w_g']:.1f} g" for r in record["rows"]),
                  record["summary"]["w_ratio_pct"], record["wall_s"])
 
-    return run_all(run_trial, [(plan,) for plan in plans], label="table2 trials", jobs=jobs, executor=executor,
-                   progress=progress, on_result=done)
+    keys = None if store is None else [(trial_name(p), trial_identity(p)) for p in plans]
+    return run_resumable(run_trial, [(plan,) for plan in plans], label="table2 trials", store=store, keys=keys,
+                         jobs=jobs, executor=executor, progress=progress, on_result=done)
 
 
 def _stats(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -618,7 +651,8 @@ def figure_failures(summary: dict[str, Any]):
 
 
 def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None, jobs: int | None = None,
-                        spec_path=None, progress=None, executor=None, command: str | None = None, out=None):
+                        spec_path=None, progress=None, executor=None, command: str | None = None, out=None,
+                        fresh: bool = False):
     """The ``evaluate table2`` stage: run the protocol of ``[evaluate.table2]`` and write the reports.
 
     Writes ``<out>/table2.md``, ``table2.csv`` (the paper's rows of every repeat), ``table2.json``
@@ -629,10 +663,17 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
     validated before any simulation, and only read when the schedule has an ``amp`` round. The
     Markdown holds no wall time or worker count, so the same inputs and seed write the same bytes on
     any machine (both are in the JSON's provenance). Returns (document, paths).
+
+    Every trial's record is stored in ``<work>/table2/trials/`` as it ends, and a trial whose stored
+    record is of exactly the same plan (:func:`trial_identity`) is not run again, unless ``fresh``:
+    a protocol that was stopped resumes and writes what an uninterrupted one would (repeat k's
+    trials are the same whatever ``repeats`` is, so a longer protocol reuses a shorter one's). The
+    provenance's ``reused`` counts them.
     """
     from lfdpipe import __version__
     from lfdpipe.io import atomic_write_bytes, sha256_file, write_json
     from lfdpipe.replay.run import load_spec
+    from lfdpipe.sweep import ResultStore
 
     t2 = cfg.evaluate.table2
     repeats = t2.repeats if repeats is None else repeats
@@ -645,7 +686,8 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
     jobs = jobs or max(1, min(len(plans), os.cpu_count() or 1))
     log.info("evaluate table2: %d repeat(s) × %d trials, seed %d, %s", repeats, len(t2.trials), seed, t2.to_dict())
     wall = time.perf_counter()
-    trials = run_protocol(plans, jobs, progress, executor)
+    store = ResultStore(cfg.pipeline.work / "table2" / "trials", fresh=fresh)
+    trials = run_protocol(plans, jobs, progress, executor, store)
     wall = time.perf_counter() - wall
     summary = summarize(trials)
     amp_passes = next((p.amp_passes for p in plans if p.spec is not None), None)
@@ -654,7 +696,8 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
         "provenance": {
             "lfdpipe_version": __version__, "pipeline": str(cfg.path), "task": cfg.pipeline.name,
             "command": command or f"lfdpipe evaluate table2 --config {cfg.path} --repeats {repeats} --seed {seed}",
-            "options": t2.to_dict(), "repeats": repeats, "seed": seed, "jobs": jobs,
+            "options": t2.to_dict(), "repeats": repeats, "seed": seed,
+            "jobs": jobs if executor is None else "executor", "reused": store.reused,
             "schedule": [list(m) for m in t2.trials],
             "spec": None if spec_file is None else shown_path(spec_file),
             "spec_sha256": None if spec_file is None else sha256_file(spec_file),

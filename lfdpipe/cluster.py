@@ -1,0 +1,140 @@
+"""A Dask cluster as a :class:`concurrent.futures.Executor` (``--scheduler tcp://HOST:PORT``).
+
+Every command that runs many independent simulations hands them to
+:func:`lfdpipe.parallel.run_all`, which takes any executor. :func:`executor_for` turns the address
+of a running Dask scheduler into one (``distributed.Client(address).get_executor()``) for the
+duration of a ``with`` block, and ``None`` into ``None`` (the caller's local process pool)::
+
+    with executor_for(scheduler) as executor:  # scheduler: "tcp://10.0.0.5:8786" or None
+        run_evaluate_generalization(cfg, executor=executor)
+
+:func:`connect` gives the client itself (e.g. for a ``LocalCluster``'s address, or to ask how many
+workers there are). Both are small on purpose: the address in, a client or an executor out, the
+client closed at the end (which cancels what is still queued). A scheduler that cannot be reached
+within ``timeout_s`` (default :data:`CONNECT_TIMEOUT_S`) or a malformed address is a
+:class:`~lfdpipe.errors.ConfigError` of one line naming the option and the address.
+
+Dask facts that matter here (measured with distributed 2026.11, see also
+``/work/shared/dependency-notes.md``):
+
+* ``distributed`` is imported only by these functions (≈ 0.4–1.5 s), so commands that do not use
+  a cluster, and ``lfdpipe --help``, do not pay for it.
+* Tasks are submitted with ``pure=False``: every call is its own task (no hashing of the arguments,
+  no merging of equal calls).
+* Importing ``distributed`` configures its own loggers (level INFO, their own stderr handler);
+  ``quiet=True`` raises them to ERROR for the block and restores them afterwards (the CLI passes
+  ``quiet=not --verbose``).
+* The workers import the functions they run by module name: they need the same lfdpipe (and
+  MuJoCo, numpy) as the client. The simulations hold the GIL, so start workers with one thread
+  each (``dask worker ADDRESS --nworkers N --nthreads 1``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Iterator
+from concurrent.futures import Executor
+from typing import Any
+
+__all__ = ["CONNECT_TIMEOUT_S", "connect", "executor_for", "quiet_dask_logs"]
+
+log = logging.getLogger(__name__)
+
+#: Seconds to wait for the scheduler to answer before giving up.
+CONNECT_TIMEOUT_S = 5.0
+#: The loggers ``distributed`` configures at import (its own handlers) and :func:`quiet_dask_logs` quiets.
+DASK_LOGGERS = ("distributed", "tornado", "bokeh")
+
+
+@contextlib.contextmanager
+def quiet_dask_logs(level: int = logging.ERROR) -> Iterator[None]:
+    """Raise Dask's loggers (:data:`DASK_LOGGERS`) to ``level`` inside the block; restore them after."""
+    loggers = [logging.getLogger(name) for name in DASK_LOGGERS]
+    before = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(max(level, lg.getEffectiveLevel()))
+    try:
+        yield
+    finally:
+        for lg, lvl in zip(loggers, before):
+            lg.setLevel(lvl)
+
+
+def connect(address: str, *, timeout_s: float = CONNECT_TIMEOUT_S, option: str = "--scheduler") -> Any:
+    """A ``distributed.Client`` connected to the scheduler at ``address`` (``tcp://HOST:PORT``; a bare
+    ``HOST:PORT`` means tcp). Not made the default Dask scheduler of the process. Close it when done.
+
+    Raises
+    ------
+    ConfigError
+        ``address`` is malformed or nothing answers there within ``timeout_s``; the message names
+        ``option`` and the address.
+    """
+    import distributed
+    from distributed.comm import parse_address
+    from distributed.comm.registry import get_backend
+
+    from lfdpipe.errors import ConfigError
+
+    where = f"{option} {address}"
+    try:
+        scheme, location = parse_address(address)
+        backend = get_backend(scheme)  # an unknown scheme would otherwise fail only after a long wait
+        try:
+            backend.get_address_host_port(location)  # the port is there and a number
+        except NotImplementedError:  # inproc:// has no host and port
+            pass
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(None, f"{where}: not a Dask scheduler address ({exc}); expected tcp://HOST:PORT") from None
+    try:
+        client = distributed.Client(address, timeout=timeout_s, set_as_default=False)
+    except Exception as exc:
+        _close_half_made(exc)
+        if isinstance(exc, (OSError, TimeoutError)):
+            raise ConfigError(None, f"{where}: no Dask scheduler answered within {timeout_s:g} s") from None
+        reason = " ".join(f"{type(exc).__name__}: {exc}".split())  # e.g. something that is not a Dask scheduler
+        raise ConfigError(None, f"{where}: cannot connect to a Dask scheduler ({reason[:200]})") from None
+    workers = len(client.scheduler_info().get("workers", {}))
+    log.info("connected to the Dask scheduler at %s (%d worker(s))", address, workers)
+    if not workers:
+        log.warning("the Dask scheduler at %s has no workers yet: the runs wait until some join", address)
+    return client
+
+
+def _close_half_made(exc: BaseException) -> None:
+    """Close the client a failed ``Client(...)`` left behind. On most failures other than a timeout its
+    constructor leaves it "connecting"; garbage-collected at exit, it would then wait twice the
+    timeout in ``Client.__del__`` and print a traceback."""
+    import distributed
+
+    tb = exc.__traceback__
+    while tb is not None:
+        client = tb.tb_frame.f_locals.get("self")
+        if isinstance(client, distributed.Client):
+            with contextlib.suppress(Exception):
+                client.close(timeout=2)
+            return
+        tb = tb.tb_next
+
+
+@contextlib.contextmanager
+def executor_for(scheduler: str | None, *, timeout_s: float = CONNECT_TIMEOUT_S, option: str = "--scheduler",
+                 quiet: bool = True) -> Iterator[Executor | None]:
+    """An executor on the Dask scheduler at ``scheduler`` for the block, or ``None`` for ``None``.
+
+    ``quiet``: Dask's own log lines below ERROR are silenced inside the block (:func:`quiet_dask_logs`).
+    The client is closed when the block ends, also on an error or an interrupt (the scheduler then
+    drops the tasks still queued). Raises :class:`~lfdpipe.errors.ConfigError` as :func:`connect`.
+    """
+    if scheduler is None:
+        yield None
+        return
+    import distributed  # noqa: F401  (first: its import sets its loggers' levels, which quiet_dask_logs then raises)
+
+    with quiet_dask_logs() if quiet else contextlib.nullcontext():
+        client = connect(scheduler, timeout_s=timeout_s, option=option)
+        try:
+            yield client.get_executor(pure=False)
+        finally:
+            client.close()
