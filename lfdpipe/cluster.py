@@ -11,8 +11,9 @@ duration of a ``with`` block, and ``None`` into ``None`` (the caller's local pro
 :func:`connect` gives the client itself (e.g. for a ``LocalCluster``'s address, or to ask how many
 workers there are). Both are small on purpose: the address in, a client or an executor out, the
 client closed at the end (which cancels what is still queued). A scheduler that cannot be reached
-within ``timeout_s`` (default :data:`CONNECT_TIMEOUT_S`) or a malformed address is a
-:class:`~lfdpipe.errors.ConfigError` of one line naming the option and the address.
+within ``timeout_s`` (default :data:`CONNECT_TIMEOUT_S`), a malformed address, and a cluster that
+cancels the block's tasks (the scheduler was lost) are a :class:`~lfdpipe.errors.ClusterError` of
+one line naming the option and the address.
 
 Dask facts that matter here (measured with distributed 2026.11, see also
 ``/work/shared/dependency-notes.md``):
@@ -22,8 +23,12 @@ Dask facts that matter here (measured with distributed 2026.11, see also
 * Tasks are submitted with ``pure=False``: every call is its own task (no hashing of the arguments,
   no merging of equal calls).
 * Importing ``distributed`` configures its own loggers (level INFO, their own stderr handler);
-  ``quiet=True`` raises them to ERROR for the block and restores them afterwards (the CLI passes
-  ``quiet=not --verbose``).
+  ``quiet=True`` raises them to CRITICAL for the block and restores them afterwards (the CLI passes
+  ``quiet=not --verbose``): what matters reaches the caller through the futures (a lost scheduler,
+  for one, logs a traceback at ERROR while it cancels every task, which :func:`executor_for` turns
+  into one ``ClusterError``).
+* A failed ``Client(...)`` can leave a half-made client whose ``__del__`` waits twice the timeout
+  at exit and prints a traceback: :func:`connect` closes it.
 * The workers import the functions they run by module name: they need the same lfdpipe (and
   MuJoCo, numpy) as the client. The simulations hold the GIL, so start workers with one thread
   each (``dask worker ADDRESS --nworkers N --nthreads 1``).
@@ -48,12 +53,16 @@ DASK_LOGGERS = ("distributed", "tornado", "bokeh")
 
 
 @contextlib.contextmanager
-def quiet_dask_logs(level: int = logging.ERROR) -> Iterator[None]:
-    """Raise Dask's loggers (:data:`DASK_LOGGERS`) to ``level`` inside the block; restore them after."""
-    loggers = [logging.getLogger(name) for name in DASK_LOGGERS]
+def quiet_dask_logs(level: int = logging.CRITICAL) -> Iterator[None]:
+    """Raise Dask's loggers (:data:`DASK_LOGGERS` and every logger below them that has a level of its
+    own, such as ``distributed.client``) to at least ``level`` inside the block; restore them after."""
+    names = sorted({*DASK_LOGGERS, *(name for name in logging.root.manager.loggerDict
+                                     if name.split(".")[0] in DASK_LOGGERS)})
+    loggers = [logging.getLogger(name) for name in names]
     before = [lg.level for lg in loggers]
     for lg in loggers:
-        lg.setLevel(max(level, lg.getEffectiveLevel()))
+        if lg.level != logging.NOTSET or lg.name in DASK_LOGGERS:
+            lg.setLevel(max(level, lg.level))
     try:
         yield
     finally:
@@ -67,7 +76,7 @@ def connect(address: str, *, timeout_s: float = CONNECT_TIMEOUT_S, option: str =
 
     Raises
     ------
-    ConfigError
+    ClusterError
         ``address`` is malformed or nothing answers there within ``timeout_s``; the message names
         ``option`` and the address.
     """
@@ -75,7 +84,7 @@ def connect(address: str, *, timeout_s: float = CONNECT_TIMEOUT_S, option: str =
     from distributed.comm import parse_address
     from distributed.comm.registry import get_backend
 
-    from lfdpipe.errors import ConfigError
+    from lfdpipe.errors import ClusterError
 
     where = f"{option} {address}"
     try:
@@ -86,15 +95,15 @@ def connect(address: str, *, timeout_s: float = CONNECT_TIMEOUT_S, option: str =
         except NotImplementedError:  # inproc:// has no host and port
             pass
     except (ValueError, TypeError) as exc:
-        raise ConfigError(None, f"{where}: not a Dask scheduler address ({exc}); expected tcp://HOST:PORT") from None
+        raise ClusterError(None, f"{where}: not a Dask scheduler address ({exc}); expected tcp://HOST:PORT") from None
     try:
         client = distributed.Client(address, timeout=timeout_s, set_as_default=False)
     except Exception as exc:
         _close_half_made(exc)
         if isinstance(exc, (OSError, TimeoutError)):
-            raise ConfigError(None, f"{where}: no Dask scheduler answered within {timeout_s:g} s") from None
+            raise ClusterError(None, f"{where}: no Dask scheduler answered within {timeout_s:g} s") from None
         reason = " ".join(f"{type(exc).__name__}: {exc}".split())  # e.g. something that is not a Dask scheduler
-        raise ConfigError(None, f"{where}: cannot connect to a Dask scheduler ({reason[:200]})") from None
+        raise ClusterError(None, f"{where}: cannot connect to a Dask scheduler ({reason[:200]})") from None
     workers = len(client.scheduler_info().get("workers", {}))
     log.info("connected to the Dask scheduler at %s (%d worker(s))", address, workers)
     if not workers:
@@ -123,18 +132,31 @@ def executor_for(scheduler: str | None, *, timeout_s: float = CONNECT_TIMEOUT_S,
                  quiet: bool = True) -> Iterator[Executor | None]:
     """An executor on the Dask scheduler at ``scheduler`` for the block, or ``None`` for ``None``.
 
-    ``quiet``: Dask's own log lines below ERROR are silenced inside the block (:func:`quiet_dask_logs`).
-    The client is closed when the block ends, also on an error or an interrupt (the scheduler then
-    drops the tasks still queued). Raises :class:`~lfdpipe.errors.ConfigError` as :func:`connect`.
+    ``quiet``: Dask's own log lines are silenced inside the block (:func:`quiet_dask_logs`). The
+    client is closed when the block ends, also on an error or an interrupt (the scheduler then drops
+    the tasks still queued).
+
+    Raises
+    ------
+    ClusterError
+        As :func:`connect`; also when a task's future is cancelled by the cluster inside the block (a
+        ``concurrent.futures.CancelledError`` escaping it: the scheduler was lost or shut down).
     """
     if scheduler is None:
         yield None
         return
     import distributed  # noqa: F401  (first: its import sets its loggers' levels, which quiet_dask_logs then raises)
 
+    from concurrent.futures import CancelledError
+
+    from lfdpipe.errors import ClusterError
+
     with quiet_dask_logs() if quiet else contextlib.nullcontext():
         client = connect(scheduler, timeout_s=timeout_s, option=option)
         try:
             yield client.get_executor(pure=False)
+        except CancelledError:
+            raise ClusterError(None, f"{option} {scheduler}: the Dask cluster cancelled the tasks (the scheduler"
+                                     " was lost or shut down)") from None
         finally:
             client.close()

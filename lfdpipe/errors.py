@@ -35,3 +35,7 @@ class ConfigError(LfdpipeError):
 
 class InputError(LfdpipeError):
     """A recording or artifact cannot be read or does not satisfy its contract."""
+
+
+class ClusterError(LfdpipeError):
+    """A Dask scheduler cannot be reached at the address given, or the cluster dropped the work."""

@@ -142,3 +142,39 @@ def golden(request):
             pytest.fail(f"{path.name} differs at {msg}; obtained result in {path.with_suffix('.obtained.json').name}")
 
     return check
+
+
+# ---------------------------------------------------------------------------
+# Sweeps: a Dask cluster and helpers to compare a resumed sweep with an uninterrupted one
+
+
+@pytest.fixture(scope="session")
+def dask_scheduler():
+    """The address of a ``distributed.LocalCluster`` of 2 single-threaded worker processes, made once per
+    session (≈ 1–5 s) and closed at its end. Its workers import lfdpipe by module name, from this
+    process's ``sys.path``."""
+    import logging
+
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  silence_logs=logging.ERROR) as cluster:
+        yield cluster.scheduler_address
+
+
+def without_keys(doc, keys=("wall_s", "jobs", "reused")):
+    """A JSON value with every ``keys`` entry removed at any depth (what differs between a resumed or
+    cluster run and an uninterrupted local one: wall times, worker counts, reused results)."""
+    if isinstance(doc, dict):
+        return {k: without_keys(v, keys) for k, v in doc.items() if k not in keys}
+    if isinstance(doc, list):
+        return [without_keys(v, keys) for v in doc]
+    return doc
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on (at the time of the call)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

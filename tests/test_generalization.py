@@ -262,3 +262,153 @@ def test_the_base_frame_ablation_refits_every_state_and_leg_in_base(tmp_path):
     assert spec.provenance.options["ablation"] == "base_frame"
     base = G.base_frame_segmentation(seg, crit)
     assert all(math.isfinite(v) for st in base.states for v in st.lam.values())
+
+
+# --------------------------------------------------------------------------- resuming and --scheduler
+
+SWEEP = ["evaluate", "generalization", "--config", "pipeline.toml", "--n", "2", "--variants", "amp,fixed_stiffness",
+         "--seed", "3"]
+
+
+class Killed(Exception):
+    """Stands for the sweep's process being killed."""
+
+
+def _sweep_folder(tmp, spec):
+    """A pipeline in ``tmp`` whose spec is the fixture's with 1 s timeouts; the commands run with ``tmp`` as
+    the working directory, so that every path the Markdown shows is the same in every folder."""
+    from conftest import grating_pipeline
+    from lfdpipe.io import write_json
+
+    grating_pipeline(tmp)
+    write_json(tmp / "processed" / "fsm.json", short_spec(spec, 1.0).to_dict())
+    return tmp
+
+
+def _sweep(folder, *extra):
+    import contextlib
+
+    from lfdpipe.cli import app
+
+    with contextlib.chdir(folder):
+        res = CliRunner().invoke(app, [*SWEEP, *extra])
+    out = {"res": res, "runs": folder / "work" / "generalization" / "runs"}
+    if res.exit_code == 0:
+        reports = folder / "reports"
+        out.update(md=(reports / "generalization.md").read_bytes(),
+                   doc=json.loads((reports / "generalization.json").read_text()))
+    return out
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(spec, tmp_path_factory):
+    """The two-layout, two-variant sweep run in one go on a local pool."""
+    whole = _sweep(_sweep_folder(tmp_path_factory.mktemp("whole"), spec), "--jobs", "2")
+    assert whole["res"].exit_code == 0, whole["res"].output
+    assert "4 runs, 0 reused from work/generalization/runs;" in whole["res"].stdout
+    return whole
+
+
+def test_a_killed_sweep_resumes_and_writes_the_uninterrupted_summary(spec, uninterrupted, tmp_path, monkeypatch):
+    from conftest import without_keys
+    from lfdpipe.sweep import ResultStore
+
+    folder = _sweep_folder(tmp_path, spec)
+    save, stored = ResultStore.save, []
+
+    def save_then_die(self, name, identity, result):  # the process dies after its second stored run
+        out = save(self, name, identity, result)
+        stored.append(name)
+        if len(stored) == 2:
+            raise Killed
+        return out
+
+    with monkeypatch.context() as m:
+        m.setattr(ResultStore, "save", save_then_die)
+        killed = _sweep(folder, "--jobs", "1")
+    assert isinstance(killed["res"].exception, Killed) and not (folder / "reports" / "generalization.md").exists()
+    assert sorted(p.stem for p in killed["runs"].glob("*.json")) == sorted(stored)
+    assert not list(killed["runs"].glob("*.tmp"))
+
+    resumed = _sweep(folder)
+    assert resumed["res"].exit_code == 0, resumed["res"].output
+    assert "4 runs, 2 reused from work/generalization/runs;" in resumed["res"].stdout
+    assert resumed["md"] == uninterrupted["md"]  # byte for byte
+    assert without_keys(resumed["doc"]) == without_keys(uninterrupted["doc"])
+    assert resumed["doc"]["provenance"]["reused"] == 2
+
+    # a stored run of another spec, and one whose file is damaged, are run again; the others reused
+    other = killed["runs"] / f"{stored[0]}.json"
+    doc = json.loads(other.read_text())
+    doc["identity"]["spec_sha256"] = "0" * 64
+    other.write_text(json.dumps(doc))
+    (killed["runs"] / f"{stored[1]}.json").write_text('{"schema": "lfdpipe.sweep-resu')
+    again = _sweep(folder)
+    assert "4 runs, 2 reused from work/generalization/runs;" in again["res"].stdout
+    assert again["md"] == uninterrupted["md"]
+    assert json.loads(other.read_text())["identity"]["spec_sha256"] == G.spec_sha(short_spec(spec, 1.0))
+
+    fresh = _sweep(folder, "--fresh")
+    assert "4 runs, 0 reused" in fresh["res"].stdout and fresh["md"] == uninterrupted["md"]
+
+
+def test_the_run_identity_changes_with_whatever_changes_the_run(spec, layouts):
+    lay = layouts[0][0]
+    doc = short_spec(spec, 1.0).to_dict()
+    task = G.RunTask("amp", 0, doc, lay.scenario, None, lay.noise_seed)
+    same = G.run_identity(G.RunTask("amp", 0, short_spec(spec, 1.0).to_dict(), lay.scenario, None, lay.noise_seed))
+    assert G.run_identity(task) == same and same["spec_sha256"] == G.spec_sha(doc)
+    from lfdpipe.replay.executor import ExecutorParams
+
+    for changed in (replace(task, spec_doc=short_spec(spec, 1.1).to_dict()), replace(task, seed=task.seed + 1),
+                    replace(task, scenario=replace(lay.scenario, vegetable_length=lay.scenario.vegetable_length + 1e-6)),
+                    replace(task, params=ExecutorParams(ft_noise_n=0.2)), replace(task, variant="fixed_stiffness")):
+        assert G.run_identity(changed) != same
+    assert G.run_identity(replace(task, params=ExecutorParams())) == same  # None means the defaults
+
+
+def test_the_sweep_on_a_dask_cluster_gives_the_local_pools_results(spec, uninterrupted, tmp_path, dask_scheduler):
+    from conftest import without_keys
+
+    on_cluster = _sweep(_sweep_folder(tmp_path, spec), "--scheduler", dask_scheduler)
+    assert on_cluster["res"].exit_code == 0, on_cluster["res"].output
+    assert f"on the Dask cluster at {dask_scheduler}" in on_cluster["res"].stdout
+    assert "distributed" not in on_cluster["res"].stderr  # Dask's own log lines stay out of the CLI's
+    assert on_cluster["md"] == uninterrupted["md"]
+    assert without_keys(on_cluster["doc"]) == without_keys(uninterrupted["doc"])
+    assert on_cluster["doc"]["provenance"]["jobs"] == "executor"
+    assert len(list(on_cluster["runs"].glob("*.json"))) == 4  # stored on the client's side
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error(spec, tmp_path):
+    import time
+
+    from conftest import free_port
+
+    address = f"tcp://127.0.0.1:{free_port()}"
+    t0 = time.perf_counter()
+    res = _sweep(_sweep_folder(tmp_path, spec), "--scheduler", address)["res"]
+    assert res.exit_code == 1 and time.perf_counter() - t0 < 30
+    assert res.stderr == f"Error: --scheduler {address}: no Dask scheduler answered within 5 s\n"
+    assert "Traceback" not in res.output and not (tmp_path / "work" / "generalization" / "runs").exists()
+    both = _sweep(tmp_path, "--scheduler", address, "--jobs", "2")["res"]
+    assert both.exit_code == 1 and both.stderr.startswith(f"Error: --jobs 2 --scheduler {address}: give one")
+
+
+class _CancellingExecutor(Executor):
+    """Every future comes back cancelled (what a lost Dask scheduler does to the queued runs)."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut = Future()
+        fut.cancel()
+        fut.set_running_or_notify_cancel()  # as an executor does for a cancelled future
+        return fut
+
+
+def test_cancelled_runs_stop_the_sweep_instead_of_becoming_error_rows(spec, layouts):
+    from concurrent.futures import CancelledError
+
+    lay = layouts[0][0]
+    tasks = [G.RunTask("amp", 0, short_spec(spec, 0.5).to_dict(), lay.scenario, None, lay.noise_seed)]
+    with pytest.raises(CancelledError):
+        G.evaluate_runs(tasks, _CancellingExecutor())

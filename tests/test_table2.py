@@ -316,3 +316,118 @@ def test_golden_summary_of_the_tiny_protocol(tiny, golden):
     golden("table2_tiny", obtained, {"delta_w_g": 0.1, "grams": 0.1, "grated_g": 0.1, "broken_g": 0.1,
                                      "w_init_g": 0.1, "w_fin_g": 0.1, "w_ratio_pct": 0.5, "h_ratio_pct": 0.5,
                                      "h_init_cm": 0.1, "h_fin_cm": 0.1, "sp_ratio": 1e-9})
+
+
+# ---------------------------------------------------------------------------
+# Resuming a stopped protocol, and running it on a Dask cluster (two 1-pass trials with a pos round)
+
+TWO = """
+[evaluate.table2]
+trials = [["pos"], ["pos"]]
+repeats = 1
+seed = 3
+demo_passes = 1
+amp_passes = 1
+"""
+PROTOCOL = ["evaluate", "table2", "--config", "pipeline.toml", "--out", "out"]
+
+
+class Killed(Exception):
+    """Stands for the protocol's process being killed."""
+
+
+def _protocol(folder, *extra):
+    """The command run with ``folder`` as the working directory (every path the Markdown shows is then
+    the same in every folder)."""
+    import contextlib
+
+    with contextlib.chdir(folder):
+        res = CliRunner().invoke(app, [*PROTOCOL, *extra])
+    out = {"res": res, "trials": folder / "work" / "table2" / "trials"}
+    if res.exit_code == 0:
+        out.update(md=(folder / "out" / "table2.md").read_bytes(),
+                   doc=json.loads((folder / "out" / "table2.json").read_text()))
+    return out
+
+
+@pytest.fixture(scope="module")
+def two_trials(tmp_path_factory):
+    """The two-trial protocol run in one go on a local pool."""
+    folder = tmp_path_factory.mktemp("whole")
+    pipeline(folder, TWO)
+    whole = _protocol(folder, "--jobs", "2")
+    assert whole["res"].exit_code == 0, whole["res"].output
+    assert "2 trials, 0 reused from work/table2/trials;" in whole["res"].stdout
+    assert sorted(p.name for p in whole["trials"].iterdir()) == ["r001_t01.json", "r001_t02.json"]
+    return whole
+
+
+def test_a_killed_protocol_resumes_and_writes_the_uninterrupted_table(two_trials, tmp_path, monkeypatch):
+    from conftest import without_keys
+    from lfdpipe.sweep import ResultStore
+
+    pipeline(tmp_path, TWO)
+    save = ResultStore.save
+
+    def save_then_die(self, name, identity, result):  # the process dies after its first stored trial
+        save(self, name, identity, result)
+        raise Killed
+
+    with monkeypatch.context() as m:
+        m.setattr(ResultStore, "save", save_then_die)
+        killed = _protocol(tmp_path, "--jobs", "1")
+    assert isinstance(killed["res"].exception, Killed) and not (tmp_path / "out" / "table2.md").exists()
+    assert [p.name for p in killed["trials"].iterdir()] == ["r001_t01.json"]
+
+    resumed = _protocol(tmp_path)
+    assert resumed["res"].exit_code == 0, resumed["res"].output
+    assert "2 trials, 1 reused from work/table2/trials;" in resumed["res"].stdout
+    assert resumed["md"] == two_trials["md"]  # byte for byte
+    assert without_keys(resumed["doc"]) == without_keys(two_trials["doc"])
+    assert resumed["doc"]["provenance"]["reused"] == 1
+
+    (killed["trials"] / "r001_t02.json").write_text("{\"schema\": ")  # a damaged file is run again
+    again = _protocol(tmp_path)
+    assert "2 trials, 1 reused" in again["res"].stdout and again["md"] == two_trials["md"]
+
+
+def test_a_trials_identity_is_its_plan_whatever_the_number_of_repeats():
+    from lfdpipe.replay.run import load_spec
+
+    cfg = load_config(_default_config())
+    spec = T.with_passes(load_spec(FIXTURE), 5)
+    one, three = T.plan_protocol(cfg, spec=spec, repeats=1), T.plan_protocol(cfg, spec=spec, repeats=3)
+    assert [T.trial_identity(p) for p in one] == [T.trial_identity(p) for p in three[:6]]  # a longer run reuses
+    assert [T.trial_name(p) for p in three[5:7]] == ["r001_t06", "r002_t01"]
+    ids = [T.trial_identity(p) for p in three]
+    assert len({json.dumps(i, sort_keys=True) for i in ids}) == 18
+    amp = three[5]
+    assert T.trial_identity(amp)["spec_sha256"] and T.trial_identity(three[0])["spec_sha256"] is None
+    for changed in (replace(amp, spec=T.with_passes(load_spec(FIXTURE), 4)), replace(amp, compensate=False),
+                    replace(amp, seed=T.child_seed(np.random.SeedSequence(4), 0, 5)), replace(amp, demo_passes=4),
+                    replace(amp, ingest=replace(amp.ingest, rate_hz=50.0))):
+        assert T.trial_identity(changed) != T.trial_identity(amp)
+
+
+def test_the_protocol_on_a_dask_cluster_gives_the_local_pools_table(two_trials, tmp_path, dask_scheduler):
+    from conftest import without_keys
+
+    pipeline(tmp_path, TWO)
+    stored = tmp_path / "work" / "table2" / "trials"
+    stored.mkdir(parents=True)  # trial 1 as the local pool left it (in another folder): the cluster runs trial 2
+    shutil.copy(two_trials["trials"] / "r001_t01.json", stored)
+    on_cluster = _protocol(tmp_path, "--scheduler", dask_scheduler)
+    assert on_cluster["res"].exit_code == 0, on_cluster["res"].output
+    assert "2 trials, 1 reused from work/table2/trials; " in on_cluster["res"].stdout
+    assert f"on the Dask cluster at {dask_scheduler}" in on_cluster["res"].stdout
+    assert on_cluster["md"] == two_trials["md"]
+    assert without_keys(on_cluster["doc"]) == without_keys(two_trials["doc"])
+    assert on_cluster["doc"]["provenance"]["jobs"] == "executor" and len(list(on_cluster["trials"].iterdir())) == 2
+
+
+def test_a_malformed_scheduler_address_is_a_one_line_error(tmp_path):
+    pipeline(tmp_path, TWO)
+    res = _protocol(tmp_path, "--scheduler", "nope://host:1")["res"]
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert res.stderr.startswith("Error: --scheduler nope://host:1: not a Dask scheduler address (unknown address"
+                                 " scheme 'nope'") and res.stderr.count("\n") == 1

@@ -514,10 +514,15 @@ def evaluate_runs(tasks: Sequence[RunTask], executor: Executor | None = None, pr
     ``store`` (a :class:`lfdpipe.sweep.ResultStore`): every run's report is stored as it ends
     (:func:`run_name`, :func:`run_identity`) and a stored report of exactly the same run is reused
     instead of running it (``on_result`` is not called for those). ``error`` reports are not
-    stored: they run again next time."""
+    stored: they run again next time. A cancelled future (the executor dropped the work, e.g. a lost
+    Dask scheduler) ends the sweep with ``concurrent.futures.CancelledError``."""
+    from concurrent.futures import CancelledError
+
     from lfdpipe.sweep import run_resumable
 
     def failed(k: int, exc: BaseException) -> dict[str, Any]:
+        if isinstance(exc, CancelledError):  # the executor dropped the work (e.g. a lost Dask scheduler): stop
+            raise exc
         return error_report(f"worker failed: {type(exc).__name__}: {exc}")
 
     keys = None
