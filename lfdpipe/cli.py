@@ -444,7 +444,7 @@ def replay_figure(
 evaluate_app = typer.Typer(help="Compare results against ground truth.", no_args_is_help=True)
 
 SCHEDULER_HELP = ("Address of a running Dask scheduler (tcp://HOST:PORT): the simulations run on its workers"
-                  " instead of local processes (docs/evaluation.md, running at scale).")
+                  " instead of local processes ({doc}, running at scale).")
 
 
 def _sweep_executor(scheduler: Optional[str], jobs: Optional[int]):
@@ -497,7 +497,7 @@ def evaluate_table2(
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec of the amp rounds. Default: <processed>/fsm.json."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports (figures in its"
                                                                   " figures/). Default: the pipeline's reports."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=SCHEDULER_HELP),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=SCHEDULER_HELP.format(doc="docs/evaluation.md")),
     fresh: bool = typer.Option(False, "--fresh", help="Run every trial again, ignoring the records stored in"
                                                       " <work>/table2/trials/ (by default a trial stored by an"
                                                       " earlier run of the same plan, spec and code is reused)."),
@@ -545,7 +545,8 @@ def evaluate_generalization(
                                                                          " variant runs. Default: one per core."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports (figures in its"
                                                                   " figures/). Default: the pipeline's reports."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help=SCHEDULER_HELP),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler",
+                                            help=SCHEDULER_HELP.format(doc="docs/generalization.md")),
     fresh: bool = typer.Option(False, "--fresh", help="Run every layout × variant again, ignoring the reports"
                                                       " stored in <work>/generalization/runs/ (by default a run"
                                                       " stored by an earlier sweep of the same spec, layout and"
