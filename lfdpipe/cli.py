@@ -94,6 +94,18 @@ def main_options(
     level = logging.DEBUG if verbose else (logging.ERROR if quiet else logging.WARNING)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", force=True)
     logging.captureWarnings(True)  # warnings.warn → the "py.warnings" logger (WARNING): -q silences them
+    if not verbose:
+        for handler in logging.getLogger().handlers:
+            handler.addFilter(_not_dask)
+
+
+def _not_dask(record: logging.LogRecord) -> bool:
+    """Drop Dask's own log records (below CRITICAL) unless -v: imported after this callback, ``distributed``
+    logs through the root handler at INFO (connections, scheduler events); what matters reaches the
+    command through its futures (:mod:`lfdpipe.cluster`)."""
+    from lfdpipe.cluster import DASK_LOGGERS
+
+    return record.name.split(".")[0] not in DASK_LOGGERS or record.levelno >= logging.CRITICAL
 
 
 def _rich_progress():

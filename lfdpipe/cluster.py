@@ -22,11 +22,13 @@ Dask facts that matter here (measured with distributed 2026.11, see also
   a cluster, and ``lfdpipe --help``, do not pay for it.
 * Tasks are submitted with ``pure=False``: every call is its own task (no hashing of the arguments,
   no merging of equal calls).
-* Importing ``distributed`` configures its own loggers (level INFO, their own stderr handler);
-  ``quiet=True`` raises them to CRITICAL for the block and restores them afterwards (the CLI passes
-  ``quiet=not --verbose``): what matters reaches the caller through the futures (a lost scheduler,
-  for one, logs a traceback at ERROR while it cancels every task, which :func:`executor_for` turns
-  into one ``ClusterError``).
+* Importing ``distributed`` sets its loggers' levels (``distributed`` INFO) and, unless the root
+  logger already has a handler (as under the CLI, whose records then carry Dask's too), gives them
+  a stderr handler of their own. ``quiet=True`` raises them to CRITICAL for the block and restores
+  them afterwards (the CLI passes ``quiet=not --verbose``, and its root handler also drops Dask's
+  records below CRITICAL, which covers what an in-process scheduler logs after the block): what
+  matters reaches the caller through the futures (a lost scheduler, for one, logs a traceback at
+  ERROR while it cancels every task, which :func:`executor_for` turns into one ``ClusterError``).
 * A failed ``Client(...)`` can leave a half-made client whose ``__del__`` waits twice the timeout
   at exit and prints a traceback: :func:`connect` closes it.
 * The workers import the functions they run by module name: they need the same lfdpipe (and

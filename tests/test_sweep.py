@@ -142,3 +142,18 @@ def test_tasks_cancelled_by_the_cluster_are_one_cluster_error(dask_scheduler):
     with pytest.raises(ClusterError, match=rf"^--scheduler {dask_scheduler}: the Dask cluster cancelled the tasks"):
         with executor_for(dask_scheduler):
             raise CancelledError()
+
+
+def test_the_cli_drops_dasks_log_records_unless_verbose():
+    import logging
+
+    from lfdpipe.cli import _not_dask
+
+    def record(name, level):
+        return logging.LogRecord(name, level, __file__, 1, "m", None, None)
+
+    assert not _not_dask(record("distributed.scheduler", logging.INFO))
+    assert not _not_dask(record("distributed.client", logging.ERROR))
+    assert not _not_dask(record("tornado.application", logging.ERROR))
+    assert _not_dask(record("distributed", logging.CRITICAL))
+    assert _not_dask(record("lfdpipe.sweep", logging.INFO)) and _not_dask(record("distributedish", logging.INFO))

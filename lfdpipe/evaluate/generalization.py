@@ -58,9 +58,11 @@ Runs and definitions
 Every (layout, variant) is one independent simulation, :func:`run_layout` (a top-level pure
 function of picklable inputs → the ``lfdpipe.replay/1`` report), dispatched by :func:`evaluate_runs`
 to any :class:`concurrent.futures.Executor` (a ``ProcessPoolExecutor`` over ``--jobs`` local cores; a
-Dask ``distributed.Client.get_executor()`` works the same). An exception in a run is its report
+Dask cluster's, ``--scheduler``: :mod:`lfdpipe.cluster`). An exception in a run is its report
 (outcome ``error``, the reason), never the others' end. All variants of a layout use the same F/T
-noise seed.
+noise seed. Every run's report is stored as it ends (``<work>/generalization/runs/``, with
+:func:`run_identity`) and reused by a later sweep of exactly the same run (:mod:`lfdpipe.sweep`), so
+a stopped sweep resumes.
 
 A run **completes the task** (:func:`judge`) when (i) it neither stopped (safety, simulation error)
 nor raised; (ii) every state of the spec was entered and exited, in order; (iii) the passes state

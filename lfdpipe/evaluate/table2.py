@@ -49,7 +49,9 @@ depend on how many repeats or workers there are.
 
 :func:`run_trial` is a pure top-level function of a picklable :class:`TrialPlan`: the trials of
 all repeats run in a ``concurrent.futures`` executor (processes, ``jobs``), or any executor given
-(e.g. a Dask client's). Units: grams, centimetres and percent in the table (the paper's), metres
+(e.g. a Dask cluster's, ``--scheduler``: :mod:`lfdpipe.cluster`). Every trial's record is stored as
+it ends (``<work>/table2/trials/``, with :func:`trial_identity`) and reused by a later run of
+exactly the same plan (:mod:`lfdpipe.sweep`), so a stopped protocol resumes. Units: grams, centimetres and percent in the table (the paper's), metres
 and seconds elsewhere.
 """
 
