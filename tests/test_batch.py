@@ -140,8 +140,8 @@ def test_a_bad_scheduler_address_is_a_one_line_error(tmp_path):
     (root / "a").mkdir(parents=True)
     result = CliRunner().invoke(app, ["batch", str(_pipeline(tmp_path)), str(root), "--scheduler",
                                       "tcp://127.0.0.1:9"])
-    assert result.exit_code == 1 and "--scheduler tcp://127.0.0.1:9: cannot connect" in result.stderr
-    assert "Traceback" not in result.output
+    assert result.exit_code == 1 and "--scheduler tcp://127.0.0.1:9: no Dask scheduler answered" in result.stderr
+    assert "Traceback" not in result.output and len(result.stderr.strip().splitlines()) == 1
 
 
 def test_a_pipeline_file_extends_another_key_by_key(tmp_path):
