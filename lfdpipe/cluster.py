@@ -44,7 +44,7 @@ from collections.abc import Iterator
 from concurrent.futures import Executor
 from typing import Any
 
-__all__ = ["CONNECT_TIMEOUT_S", "connect", "executor_for", "quiet_dask_logs"]
+__all__ = ["CONNECT_TIMEOUT_S", "DASK_LOGGERS", "connect", "executor_for", "quiet_dask_logs"]
 
 log = logging.getLogger(__name__)
 
