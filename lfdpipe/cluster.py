@@ -44,11 +44,7 @@ from collections.abc import Iterator
 from concurrent.futures import Executor
 from typing import Any
 
-<<<<<<< HEAD
-__all__ = ["CONNECT_TIMEOUT_S", "connect", "dask_client", "executor_for", "quiet_dask_logs"]
-=======
 __all__ = ["CONNECT_TIMEOUT_S", "DASK_LOGGERS", "connect", "dask_client", "executor_for", "quiet_dask_logs"]
->>>>>>> sweeps
 
 log = logging.getLogger(__name__)
 
