@@ -1,0 +1,64 @@
+"""Segmenters behind ``[segment] method``: per-series state sequences with **shared** labels.
+
+The variance criterion (:mod:`lfdpipe.segment`, ``method = "variance"``) segments the aligned
+demonstrations of one task and gives every segment a new state. The methods here segment each
+demonstration on its own clock and label recurring primitives alike, within and across
+demonstrations: the same label is the same primitive (a stroke and a return repeated a dozen
+times are two labels, not two dozen states).
+
+Every method is one module with one entry point of the same form::
+
+    fit_labels(series, *, seed=0, **params) -> Labelling
+
+``series`` is a sequence of arrays, shape (n_i, d), one per demonstration, in the features the
+caller chose (units as given; each method documents the scaling it applies). The result holds,
+per series, an integer label per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Labelling:
+    """The output of a segmenter.
+
+    labels : tuple of ndarray, shapes (n_i,), int
+        Per series and sample, the state label, 0 … n_states − 1; equal labels are the same
+        primitive in every series.
+    n_states : int
+        Number of distinct labels used.
+    score : float or None
+        The method's own objective at the result (e.g. the BP-HMM's joint log probability), or
+        None for methods without one.
+    info : mapping
+        Method-specific facts for reports (iterations, chains, seconds), plain JSON values.
+    """
+
+    labels: tuple[np.ndarray, ...]
+    n_states: int
+    score: float | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+def relabel_in_order(labels: tuple[np.ndarray, ...]) -> tuple[tuple[np.ndarray, ...], int]:
+    """Labels renumbered 0, 1, … in order of first appearance (series in order, then time).
+
+    A segmenter's raw labels are arbitrary integers (feature indices, cluster ids); this makes
+    equal results compare equal. Returns the relabelled series and the number of labels.
+    """
+    order: dict[int, int] = {}
+    flat = [np.asarray(lab, dtype=int).reshape(-1) for lab in labels]
+    for lab in flat:
+        _, first = np.unique(lab, return_index=True)
+        for v in lab[np.sort(first)]:
+            order.setdefault(int(v), len(order))
+    if not order:
+        return tuple(flat), 0
+    keys = np.array(sorted(order))
+    values = np.array([order[int(k)] for k in keys])
+    return tuple(values[np.searchsorted(keys, lab)] for lab in flat), len(order)
