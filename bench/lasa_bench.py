@@ -164,7 +164,8 @@ def run_one(task: tuple) -> dict:
     train = [demos[i] for i in tr_idx]
     test = [demos[i] for i in te_idx]
     model = SEDS(n_components=cfg["n_components"], objective=objective, max_iter=cfg["max_iter"],
-                 tol=cfg["tol"], random_state=cfg["seed"] + rep, subsample=cfg["subsample"])
+                 tol=cfg["tol"], random_state=cfg["seed"] + rep, subsample=cfg["subsample"],
+                 stall_tol=cfg["stall_tol"], n_iter_no_change=cfg["n_iter_no_change"])
     with threadpool_limits(1):
         t0 = time.perf_counter()
         stable, stab_msg = True, ""
@@ -341,7 +342,8 @@ def write_markdown(results: list[dict], cfg: dict, wall: float, figures: list[st
         f"same splits for both objectives); {rep_text}, as many as fit the ≈ 10-minute budget "
         "(the reference used 10).",
         f"- Model: `SEDS(n_components={cfg['n_components']}, objective=…, max_iter={cfg['max_iter']}, "
-        f"tol={cfg['tol']:g}, subsample={cfg['subsample']}, random_state={cfg['seed']} + repetition)`, "
+        f"tol={cfg['tol']:g}, stall_tol={cfg['stall_tol']:g}, n_iter_no_change={cfg['n_iter_no_change']}, "
+        f"subsample={cfg['subsample']}, random_state={cfg['seed']} + repetition)`, "
         f"fitted on every {cfg['subsample']}th sample of the 4 training demos (1000 points); "
         "attractor = their mean end point. Metrics use all samples.",
         "- Velocity RMSE (mm/s): mean over all samples of ‖f(x) − ẋ‖/√2, the ds-opt toolbox definition "
@@ -418,6 +420,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-components", type=int, default=6)
     ap.add_argument("--max-iter", type=int, default=500)
     ap.add_argument("--tol", type=float, default=1e-9)
+    ap.add_argument("--stall-tol", type=float, default=1e-6, help="SEDS plateau criterion (0: off)")
+    ap.add_argument("--n-iter-no-change", type=int, default=10)
     ap.add_argument("--subsample", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
@@ -434,6 +438,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--reps takes one value or one per objective")
     reps = [1] * len(objectives) if args.quick else (args.reps * len(objectives))[: len(objectives)]
     cfg = dict(n_components=args.n_components, objectives=objectives, max_iter=args.max_iter, tol=args.tol,
+               stall_tol=args.stall_tol, n_iter_no_change=args.n_iter_no_change,
                subsample=args.subsample, seed=args.seed, reps=reps, jobs=args.jobs, shapes=shapes)
     cfg["away"] = {s: away_fraction(s) for s in shapes}
     tasks = [(SHAPES.index(s), r, o, cfg) for o, n in zip(objectives, reps) for s in shapes for r in range(n)]

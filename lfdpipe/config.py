@@ -450,6 +450,10 @@ class FitConfig(Section):
     force_components: int = key(3, "K of the force GMMs", checks=(at_least(1),))
     stiffness_components: int = key(3, "K of the λ GMMs", checks=(at_least(1),))
     objective: str = key("likelihood", "SEDS objective", choices=SEDS_OBJECTIVES)
+    seds_stall_tol: float = key(1e-6, "a SEDS fit stops once its loss fell by at most this × max(|loss|, 1) over the "
+                                "last seds_n_iter_no_change iterations; 0 runs to L-BFGS-B's own criterion",
+                                checks=(at_least(0),))
+    seds_n_iter_no_change: int = key(10, "the window of that criterion, in L-BFGS-B iterations", checks=(at_least(1),))
     fit_rate_hz: float = key(20.0, "rate the demonstrations are subsampled to for the SEDS fits", unit="Hz",
                              checks=(POSITIVE,))
     orientation_alpha: float = key(3.0, "α of every leg's CDS: the speed of the orientation DS "

@@ -245,7 +245,8 @@ def _motion(positions: list[np.ndarray], quats: list[np.ndarray], attractor: S.P
     step, k_pos, k_ori, k_coupling = fit_sizes([p.shape[0] for p in positions], rate_hz, options)
     cds = CDS(n_components=k_pos, n_components_orientation=k_ori,
               n_components_coupling=k_coupling, objective=options.objective,
-              random_state=options.seed, subsample=step, alpha=options.orientation_alpha)
+              random_state=options.seed, subsample=step, alpha=options.orientation_alpha,
+              stall_tol=options.seds_stall_tol, n_iter_no_change=options.seds_n_iter_no_change)
     cds.fit(positions, quats, 1.0 / rate_hz,
             attractor=np.asarray(attractor.position), attractor_quat=np.asarray(attractor.quaternion))
     return cds
@@ -474,14 +475,14 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
 def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str, Any]]:
     """What the ``fit`` stage reads: demos, segmentation, aligned demos, criteria, and :func:`fit_skill`'s
     keyword arguments (task, frame sources, provenance with the inputs' SHA-256)."""
-    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file
+    from lfdpipe.io import load_criteria, load_demoset, load_segments, sha256_file, shown_path
 
     paths = cfg.pipeline
     segments = load_segments(paths.segments)
     demos = load_demoset(paths.demos)
     aligned = load_demoset(paths.aligned)
     crit = load_criteria(paths.criteria_table)
-    inputs = {str(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
+    inputs = {shown_path(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
     kwargs = {"task": paths.name, "frame_sources": {o.name: o.topic or o.name for o in cfg.ingest.objects},
               "provenance": {"pipeline": str(cfg.path), "inputs": inputs}}
     return demos, segments, aligned, crit, kwargs

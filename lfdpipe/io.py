@@ -435,12 +435,13 @@ def load_segments(path: str | Path) -> Segmentation:
 def provenance(cfg: Any, options: Mapping[str, Any], inputs: str | Path) -> dict[str, Any]:
     """What produced a stage artifact: lfdpipe version, pipeline file, the stage's options, its input.
 
-    ``cfg`` is the :class:`~lfdpipe.config.PipelineConfig` the stage ran with (its ``path`` as given).
+    ``cfg`` is the :class:`~lfdpipe.config.PipelineConfig` the stage ran with (its ``path`` as given);
+    the input is shown relative to the working directory when it lies below it (:func:`shown_path`).
     """
     from lfdpipe import __version__
 
     return {"lfdpipe_version": __version__, "pipeline": str(cfg.path), "options": dict(options),
-            "input": str(inputs)}
+            "input": shown_path(inputs)}
 
 
 def shown_path(path) -> str:

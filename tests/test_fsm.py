@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 from lfdpipe.cli import app
 from lfdpipe.fsm.schema import generate, shipped
 from lfdpipe.fsm.show import states_table
-from lfdpipe.fsm.spec import FsmSpec
+from lfdpipe.fsm.spec import FsmSpec, behaviour_sha256
 from lfdpipe.fsm.validate import validate_document
 
 GOLDEN_FSM = Path(__file__).resolve().parent / "golden" / "fsm_grating_seed11.json"
@@ -82,6 +82,20 @@ def _not_pd(doc):
 def test_each_problem_is_named_by_its_path(spec_doc, edit, message):
     problems = _broken(spec_doc, edit)
     assert any(re.search(message, p) for p in problems), problems
+
+
+def test_the_behaviour_hash_ignores_provenance_and_sees_every_executed_number(spec_doc):
+    base = behaviour_sha256(spec_doc)
+    moved = copy.deepcopy(spec_doc)  # the same fit in another checkout: other paths, other artifact hashes
+    moved["provenance"]["pipeline"] = "/elsewhere/pipelines/grating.toml"
+    moved["provenance"]["inputs"] = {"/elsewhere/" + k: "f" * 64 for k in spec_doc["provenance"]["inputs"]}
+    assert behaviour_sha256(moved) == base == behaviour_sha256(FsmSpec.from_dict(spec_doc))
+    assert len(base) == 64 and "provenance" in spec_doc  # the document itself is not changed
+    for edit in (lambda d: d["states"][0]["stiffness"]["map"].update(gain=0.2501),
+                 lambda d: d["transitions"].reverse(), lambda d: d.update(rate_hz=d["rate_hz"] + 1)):
+        other = copy.deepcopy(spec_doc)
+        edit(other)
+        assert behaviour_sha256(other) != base
 
 
 def test_table_of_states_reads_like_table_one(spec_doc):

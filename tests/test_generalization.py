@@ -182,7 +182,7 @@ def test_three_layouts_produce_the_table_and_the_figure(spec, layouts, tmp_path,
         assert s["n"] == 3 and s["passes_commanded"] == 12 and 0 <= s["ci95"][0] <= s["completion"] <= s["ci95"][1] <= 1
         assert s["failures"].get("error") == 1
     result = G.GeneralizationResult(lays, rejections, ["amp", "position_only"], rows, summary,
-                                    {"spec": str(FIXTURE), "spec_sha256": "0" * 64, "seed": 12, "n": 3,
+                                    {"spec": str(FIXTURE), "spec_behaviour_sha256": "0" * 64, "seed": 12, "n": 3,
                                      "lfdpipe_version": "t", "runs": 6, "wall_s": 1.0, "jobs": 2},
                                     reports, [(0.5, -0.2)])
     paths = G.write_outputs(result, tmp_path, "Generalisation test")
@@ -340,13 +340,13 @@ def test_a_killed_sweep_resumes_and_writes_the_uninterrupted_summary(spec, unint
     # a stored run of another spec, and one whose file is damaged, are run again; the others reused
     other = killed["runs"] / f"{stored[0]}.json"
     doc = json.loads(other.read_text())
-    doc["identity"]["spec_sha256"] = "0" * 64
+    doc["identity"]["spec_behaviour_sha256"] = "0" * 64
     other.write_text(json.dumps(doc))
     (killed["runs"] / f"{stored[1]}.json").write_text('{"schema": "lfdpipe.sweep-resu')
     again = _sweep(folder)
     assert "4 runs, 2 reused from work/generalization/runs;" in again["res"].stdout
     assert again["md"] == uninterrupted["md"]
-    assert json.loads(other.read_text())["identity"]["spec_sha256"] == G.spec_sha(short_spec(spec, 1.0))
+    assert json.loads(other.read_text())["identity"]["spec_behaviour_sha256"] == G.spec_sha(short_spec(spec, 1.0))
 
     fresh = _sweep(folder, "--fresh")
     assert "4 runs, 0 reused" in fresh["res"].stdout and fresh["md"] == uninterrupted["md"]
@@ -357,7 +357,7 @@ def test_the_run_identity_changes_with_whatever_changes_the_run(spec, layouts):
     doc = short_spec(spec, 1.0).to_dict()
     task = G.RunTask("amp", 0, doc, lay.scenario, None, lay.noise_seed)
     same = G.run_identity(G.RunTask("amp", 0, short_spec(spec, 1.0).to_dict(), lay.scenario, None, lay.noise_seed))
-    assert G.run_identity(task) == same and same["spec_sha256"] == G.spec_sha(doc)
+    assert G.run_identity(task) == same and same["spec_behaviour_sha256"] == G.spec_sha(doc)
     from lfdpipe.replay.executor import ExecutorParams
 
     for changed in (replace(task, spec_doc=short_spec(spec, 1.1).to_dict()), replace(task, seed=task.seed + 1),

@@ -121,11 +121,11 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     assert seg["provenance"]["pipeline"] == str(path) and seg["provenance"]["options"]["frame_rule"] == "endpoint"
     spec = json.loads(cfg.pipeline.fsm.read_text())
     assert spec["provenance"]["pipeline"] == str(path)
-    from lfdpipe.io import sha256_file
+    from lfdpipe.fsm.spec import behaviour_sha256
 
     table2 = json.loads((cfg.pipeline.reports / "table2.json").read_text())["provenance"]
     general = json.loads((cfg.pipeline.reports / "generalization.json").read_text())["provenance"]
     assert table2["pipeline"] == str(path) and table2["schedule"] == [["pos", "amp"]]
-    assert table2["spec_sha256"] == general["spec_sha256"] == sha256_file(cfg.pipeline.fsm)  # the stages' own spec
+    assert table2["spec_behaviour_sha256"] == general["spec_behaviour_sha256"] == behaviour_sha256(spec)  # the stages' own spec
     report = (cfg.pipeline.reports / "report.md").read_text()
     assert "## Table II: the paper's protocol\n\n" in report and "Not run (`lfdpipe evaluate" not in report

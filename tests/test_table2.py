@@ -252,7 +252,7 @@ def test_the_tiny_protocol_writes_every_output(tiny):
         assert any(line.startswith(f"{mode}: SP_ratio ") for line in tiny["stdout"].splitlines())
     prov = tiny["doc"]["provenance"]
     assert prov["schedule"] == [["pos", "amp"]] and prov["seed"] == 3 and prov["repeats"] == 1
-    assert len(prov["spec_sha256"]) == 64 and prov["amp_passes"] == 1
+    assert len(prov["spec_behaviour_sha256"]) == 64 and prov["amp_passes"] == 1
     assert tiny["doc"]["trials"][0]["seed"] == {"entropy": 3, "spawn_key": [0, 0]}
     assert prov["wall_s"] > 0 and prov["jobs"] == 1  # one trial: one worker, whatever the cores
     md = (r / "table2.md").read_text()
@@ -402,7 +402,7 @@ def test_a_trials_identity_is_its_plan_whatever_the_number_of_repeats():
     ids = [T.trial_identity(p) for p in three]
     assert len({json.dumps(i, sort_keys=True) for i in ids}) == 18
     amp = three[5]
-    assert T.trial_identity(amp)["spec_sha256"] and T.trial_identity(three[0])["spec_sha256"] is None
+    assert T.trial_identity(amp)["spec_behaviour_sha256"] and T.trial_identity(three[0])["spec_behaviour_sha256"] is None
     for changed in (replace(amp, spec=T.with_passes(load_spec(FIXTURE), 4)), replace(amp, compensate=False),
                     replace(amp, seed=T.child_seed(np.random.SeedSequence(4), 0, 5)), replace(amp, demo_passes=4),
                     replace(amp, ingest=replace(amp.ingest, rate_hz=50.0))):

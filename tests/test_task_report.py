@@ -1,5 +1,6 @@
 """The pipeline's replay stage summary and the task report (``lfdpipe report``)."""
 
+import json
 from pathlib import Path
 
 from lfdpipe.config import load_config
@@ -54,20 +55,20 @@ def test_the_report_says_what_has_not_run_and_includes_what_has(tmp_path):
 
 
 def test_the_report_shows_the_full_protocols_summaries_and_marks_them_stale_for_another_spec(tmp_path):
-    from lfdpipe.io import sha256_file
+    from lfdpipe.fsm.spec import behaviour_sha256
 
     cfg = load_config(grating_pipeline(tmp_path))
     reports = cfg.pipeline.reports
     assert "`make evaluate-full` runs Table II with 3 repeats" in build_report(cfg)  # not run: says how
     cfg.pipeline.fsm.parent.mkdir(parents=True)
     cfg.pipeline.fsm.write_bytes((Path(__file__).parent / "fixtures" / "fsm_grating_mujoco_seed0.json").read_bytes())
-    sha = sha256_file(cfg.pipeline.fsm)[:16]
+    sha = behaviour_sha256(json.loads(cfg.pipeline.fsm.read_text()))[:16]
     (reports / "full").mkdir(parents=True)
     (reports / "full" / "table2.md").write_text(
-        f"# Table II\n\nspec (sha256 `{sha}`).\n\n## Per mode\n\n| amp | 100 % |\n\n![SP](figures/table2.png) "
+        f"# Table II\n\nspec (behaviour sha256 `{sha}`).\n\n## Per mode\n\n| amp | 100 % |\n\n![SP](figures/table2.png) "
         "[docs](https://example.org/x.md)\n\n## Table II, repeat 1\n\n| R1 |\n")
     (reports / "full" / "generalization.md").write_text(
-        "# Generalisation\n\nspec (sha256 `0123456789abcdef…`).\n\n## Results\n\n| amp | 49 / 50 |\n\n"
+        "# Generalisation\n\nspec (behaviour sha256 `0123456789abcdef…`).\n\n## Results\n\n| amp | 49 / 50 |\n\n"
         "## Layouts\n\n| every layout |\n")
     text = build_report(cfg)
     full = text.split("## The full protocol\n", 1)[1]

@@ -78,7 +78,6 @@ failed), grams per pass made.
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import math
 import time
@@ -323,16 +322,13 @@ def _mark(spec: S.FsmSpec, ablation: str, source_sha: str | None = None) -> S.Fs
     prov = spec.provenance
     inputs = dict(prov.inputs)
     if source_sha is not None:
-        inputs["source spec (sha256 of its canonical JSON)"] = source_sha
+        inputs["source spec (behaviour sha256)"] = source_sha
     return replace(spec, provenance=replace(prov, options={**prov.options, "ablation": ablation}, inputs=inputs))
 
 
 def spec_sha(spec_or_doc: S.FsmSpec | Mapping[str, Any]) -> str:
-    """SHA-256 of a spec's canonical JSON (:func:`lfdpipe.io.dumps_json`)."""
-    from lfdpipe.io import dumps_json
-
-    doc = spec_or_doc.to_dict() if isinstance(spec_or_doc, S.FsmSpec) else spec_or_doc
-    return hashlib.sha256(dumps_json(doc).encode()).hexdigest()
+    """The spec's behaviour hash (:func:`lfdpipe.fsm.spec.behaviour_sha256`: canonical JSON without provenance)."""
+    return S.behaviour_sha256(spec_or_doc)
 
 
 def fixed_stiffness_spec(spec: S.FsmSpec) -> S.FsmSpec:
@@ -498,7 +494,7 @@ def run_identity(task: RunTask, spec_sha256: str | None = None) -> dict[str, Any
 
     params = task.params if task.params is not None else ExecutorParams()
     return {"kind": "generalization run", "variant": task.variant, "layout": task.layout,
-            "spec_sha256": spec_sha256 or spec_sha(task.spec_doc), "scenario": asdict(task.scenario),
+            "spec_behaviour_sha256": spec_sha256 or spec_sha(task.spec_doc), "scenario": asdict(task.scenario),
             "noise_seed": int(task.seed), "executor": asdict(params),
             "environment": environment("lfdpipe.evaluate.generalization")}
 
@@ -764,7 +760,7 @@ def to_markdown(result: GeneralizationResult, title: str) -> str:
     n = len(result.layouts)
     lines = [f"# {title}", "",
              f"{n} unseen layouts (seed {prov['seed']}), {len(result.variants)} variant(s); spec "
-             f"`{prov['spec']}` (sha256 `{prov['spec_sha256'][:16]}…`); lfdpipe {prov['lfdpipe_version']}; "
+             f"`{prov['spec']}` (behaviour sha256 `{prov['spec_behaviour_sha256'][:16]}…`); lfdpipe {prov['lfdpipe_version']}; "
              f"{prov['runs']} runs. "
              "Definitions and how each ablation is built: docs/generalization.md.", "",
              "## Results", "",
@@ -969,7 +965,7 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
     from concurrent.futures import ProcessPoolExecutor
 
     from lfdpipe import __version__
-    from lfdpipe.io import load_demoset, sha256_file, write_json
+    from lfdpipe.io import load_demoset, write_json
     from lfdpipe.progress import SILENT
     from lfdpipe.replay.run import load_spec
 
@@ -1014,8 +1010,8 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
         training = training_graters(load_demoset(cfg.pipeline.demos))
     except Exception:  # the figure's grey crosses only
         training = []
-    provenance = {"spec": shown_path(spec_path), "spec_sha256": sha256_file(spec_path), "seed": seed, "n": n,
-                  "variants": variants, "variant_spec_sha256": {v: spec_sha(sp) for v, sp in specs.items()},
+    provenance = {"spec": shown_path(spec_path), "spec_behaviour_sha256": spec_sha(spec), "seed": seed, "n": n,
+                  "variants": variants, "variant_spec_behaviour_sha256": {v: spec_sha(sp) for v, sp in specs.items()},
                   "jobs": jobs if executor is None else "executor", "lfdpipe_version": __version__,
                   "pipeline": shown_path(cfg.path), "runs": len(rows), "reused": store.reused,
                   "wall_s": round(wall, 1),

@@ -380,16 +380,15 @@ def trial_identity(plan: TrialPlan) -> dict[str, Any]:
     rounds), the recording rig and ``[ingest]``, and the code and package versions
     (:func:`lfdpipe.sweep.environment`). A stored trial is reused only when this is equal."""
     import dataclasses
-    import hashlib
 
-    from lfdpipe.io import dumps_json
+    from lfdpipe.fsm.spec import behaviour_sha256
     from lfdpipe.sweep import environment
 
-    spec_sha = None if plan.spec is None else hashlib.sha256(dumps_json(plan.spec.to_dict()).encode()).hexdigest()
+    spec_sha = None if plan.spec is None else behaviour_sha256(plan.spec)
     return {"kind": "table2 trial", "repeat": plan.repeat + 1, "trial": plan.trial + 1,
             "seed": {"entropy": int(plan.seed.entropy), "spawn_key": [int(k) for k in plan.seed.spawn_key],
                      "pool_size": int(plan.seed.pool_size)},
-            "modes": list(plan.modes), "spec_sha256": spec_sha,
+            "modes": list(plan.modes), "spec_behaviour_sha256": spec_sha,
             "options": {"demo_passes": plan.demo_passes, "compensate": plan.compensate,
                         "min_length_m": plan.min_length_m, "vegetable": plan.vegetable},
             "ingest": plan.ingest.to_dict(), "rig": dataclasses.asdict(plan.rig),
@@ -526,7 +525,7 @@ def to_markdown(doc: dict[str, Any]) -> str:
     lines = [f"# Table II: evaluation of the control modes ({prov['task']})", "",
              f"`{prov['command']}` — {k} repeat(s) of {len(prov['schedule'])} trials "
              f"(seed {prov['seed']}; repeat k, trial i: `SeedSequence({prov['seed']}, spawn_key=(k-1, i-1))`), "
-             f"spec `{prov['spec'] or '–'}` (sha256 `{(prov['spec_sha256'] or '–')[:16]}`). Schedule: "
+             f"spec `{prov['spec'] or '–'}` (behaviour sha256 `{(prov['spec_behaviour_sha256'] or '–')[:16]}`). Schedule: "
              + "; ".join(f"trial {i + 1}: D, " + ", ".join(m) for i, m in enumerate(prov['schedule']))
              + f". Demonstrations of {prov['options']['demo_passes']} passes; amp runs "
              f"{prov['amp_passes'] if prov['amp_passes'] is not None else '–'} passes; compensation "
@@ -672,7 +671,8 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
     provenance's ``reused`` counts them.
     """
     from lfdpipe import __version__
-    from lfdpipe.io import atomic_write_bytes, sha256_file, write_json
+    from lfdpipe.fsm.spec import behaviour_sha256
+    from lfdpipe.io import atomic_write_bytes, write_json
     from lfdpipe.replay.run import load_spec
     from lfdpipe.sweep import ResultStore
 
@@ -703,7 +703,7 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
             "jobs": jobs if executor is None else "executor", "reused": store.reused,
             "schedule": [list(m) for m in t2.trials],
             "spec": None if spec_file is None else shown_path(spec_file),
-            "spec_sha256": None if spec_file is None else sha256_file(spec_file),
+            "spec_behaviour_sha256": None if spec is None else behaviour_sha256(load_spec(spec_file)),
             "amp_passes": amp_passes, "wall_s": round(wall, 1),
         },
         "summary": summary,

@@ -340,3 +340,22 @@ def build(kind: Any, value: Any, path: str) -> Any:
             raise ValueError(f"{path}: expected {kind.__name__}, got {value!r}")
         return value
     raise TypeError(f"{path}: unsupported type {kind!r}")  # pragma: no cover - a spec definition error
+
+
+def behaviour_sha256(spec_or_doc: Any) -> str:
+    """SHA-256 of a spec's canonical JSON **without its** ``provenance``: the identity of what a runtime executes.
+
+    Two fits that produce the same states, transitions, frames and tool centre point have the
+    same behaviour hash, wherever their inputs lay (the provenance records local paths and the
+    SHA-256 of local artifacts, so the file's own hash differs between checkouts). Evaluation
+    results are keyed and reported by this hash. Canonical JSON: sorted keys, 2-space indent,
+    trailing newline, no NaN (:func:`lfdpipe.io.dumps_json`); outside Python,
+    ``jq -S 'del(.provenance)'`` gives the same document, not always the same bytes.
+    """
+    import hashlib
+    import json
+
+    doc = spec_or_doc.to_dict() if hasattr(spec_or_doc, "to_dict") else dict(spec_or_doc)
+    doc.pop("provenance", None)
+    text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
+    return hashlib.sha256(text.encode()).hexdigest()

@@ -98,7 +98,7 @@ class CDS(BaseEstimator):
         Gaussians of the slave SEDS f_r.
     n_components_coupling : int, default 3
         Gaussians of the coupling GMM on (γ, r).
-    objective, max_iter, tol, reg_covar, stability_margin, subsample
+    objective, max_iter, tol, stall_tol, n_iter_no_change, reg_covar, stability_margin, subsample
         Passed to both :class:`~lfdpipe.models.seds.SEDS` models; ``reg_covar`` and
         ``subsample`` also apply to the coupling GMM.
     random_state : int or None, default None
@@ -136,7 +136,8 @@ class CDS(BaseEstimator):
                  n_components_coupling: int = 3, objective: str = "likelihood", max_iter: int = 1000,
                  tol: float = 1e-9, random_state: int | None = None, reg_covar: float = 1e-4,
                  stability_margin: float = 1e-3, subsample: int = 1, alpha: float = 1.0,
-                 beta: float = 1.0, slave_input: str = "orientation"):
+                 beta: float = 1.0, slave_input: str = "orientation", stall_tol: float = 1e-6,
+                 n_iter_no_change: int = 10):
         self.n_components = n_components
         self.n_components_orientation = n_components_orientation
         self.n_components_coupling = n_components_coupling
@@ -150,11 +151,14 @@ class CDS(BaseEstimator):
         self.alpha = alpha
         self.beta = beta
         self.slave_input = slave_input
+        self.stall_tol = stall_tol
+        self.n_iter_no_change = n_iter_no_change
 
     def _seds(self, n_components: int) -> SEDS:
         return SEDS(n_components=n_components, objective=self.objective, max_iter=self.max_iter,
                     tol=self.tol, random_state=self.random_state, reg_covar=self.reg_covar,
-                    stability_margin=self.stability_margin, subsample=self.subsample)
+                    stability_margin=self.stability_margin, subsample=self.subsample,
+                    stall_tol=self.stall_tol, n_iter_no_change=self.n_iter_no_change)
 
     # --------------------------------------------------------------------------- fitting
     def fit(self, x, q, dt: float, attractor=None, attractor_quat=None) -> CDS:

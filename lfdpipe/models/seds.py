@@ -277,6 +277,25 @@ def _objective(theta: np.ndarray, lay: _Layout, Z: np.ndarray, V: np.ndarray, ob
 
 # ------------------------------------------------------------------------------- estimator
 
+class _Plateau:
+    """L-BFGS-B callback: stop once the loss fell by at most ``tol · max(|loss|, 1)`` over the
+    last ``window`` iterations (SEDS's ``stall_tol`` and ``n_iter_no_change``)."""
+
+    def __init__(self, tol: float, window: int):
+        self.tol, self.window = tol, max(int(window), 1)
+        self.losses: list[float] = []
+        self.stalled = False
+
+    def __call__(self, intermediate_result) -> None:  # this parameter name makes SciPy pass the OptimizeResult
+        self.losses.append(float(intermediate_result.fun))
+        if self.tol <= 0 or len(self.losses) <= self.window:
+            return
+        loss = self.losses[-1]
+        if self.losses[-1 - self.window] - loss <= self.tol * max(abs(loss), 1.0):
+            self.stalled = True
+            raise StopIteration
+
+
 class SEDS(RegressorMixin, BaseEstimator):
     """Globally asymptotically stable DS ẋ = f(x) learned from demonstrations (SEDS).
 
@@ -288,9 +307,15 @@ class SEDS(RegressorMixin, BaseEstimator):
         Negative log-likelihood of (x, ẋ) under the constrained GMM (SEDS-likelihood), or mean
         squared error of the GMR velocities (SEDS-MSE).
     max_iter : int, default 1000
-        L-BFGS-B iterations.
+        L-BFGS-B iterations, at most.
     tol : float, default 1e-9
-        L-BFGS-B ``ftol`` (relative decrease of the loss at which it stops).
+        L-BFGS-B ``ftol`` (relative decrease of the loss over one iteration at which it stops).
+    stall_tol : float, default 1e-6
+        Convergence on a plateau: the fit stops once the loss fell by at most
+        ``stall_tol · max(|loss|, 1)`` over the last ``n_iter_no_change`` iterations (the
+        window's total decrease, not one step's, so a slow steady descent goes on). 0 turns it off.
+    n_iter_no_change : int, default 10
+        The window of that criterion, in L-BFGS-B iterations.
     random_state : int or None, default None
         Seed of the EM (k-means) initialisation; the optimisation itself is deterministic.
     reg_covar : float, default 1e-4
@@ -319,6 +344,9 @@ class SEDS(RegressorMixin, BaseEstimator):
         Final and initial objective value (normalised units).
     n_iter_ : int
         L-BFGS-B iterations used.
+    stopped_ : str
+        Why the optimisation stopped: ``"stalled"`` (the plateau criterion), ``"converged"``
+        (L-BFGS-B's own ``ftol``/``gtol``), ``"max_iter"`` or ``"failed"`` (the initial point kept).
     fit_time_ : float
         Seconds spent in ``fit``.
     stability_ : StabilityReport
@@ -335,11 +363,14 @@ class SEDS(RegressorMixin, BaseEstimator):
 
     def __init__(self, n_components: int = 5, objective: str = "likelihood", max_iter: int = 1000,
                  tol: float = 1e-9, random_state: int | None = None, reg_covar: float = 1e-4,
-                 stability_margin: float = 1e-3, subsample: int = 1):
+                 stability_margin: float = 1e-3, subsample: int = 1, stall_tol: float = 1e-6,
+                 n_iter_no_change: int = 10):
         self.n_components = n_components
         self.objective = objective
         self.max_iter = max_iter
         self.tol = tol
+        self.stall_tol = stall_tol
+        self.n_iter_no_change = n_iter_no_change
         self.random_state = random_state
         self.reg_covar = reg_covar
         self.stability_margin = stability_margin
@@ -394,12 +425,14 @@ class SEDS(RegressorMixin, BaseEstimator):
 
         # one BLAS thread: the objective's matrices are small; with two threads a busy second core
         # made whole fits 8-10x slower, and a quiet one gives no speed-up (reports/bench/fit.md)
+        plateau = _Plateau(float(self.stall_tol), int(self.n_iter_no_change))
         with threadpool_limits(1):
             res = minimize(_objective, theta0, args=(lay, Z, Vn, self.objective, reg, margin),
-                           jac=True, method="L-BFGS-B",
+                           jac=True, method="L-BFGS-B", callback=plateau,
                            options=dict(maxiter=int(self.max_iter), ftol=float(self.tol), gtol=1e-9,
                                         maxcor=20))
-        theta = res.x if np.all(np.isfinite(res.x)) and res.fun <= init_loss else theta0
+        usable = bool(np.all(np.isfinite(res.x)) and res.fun <= init_loss)
+        theta = res.x if usable else theta0
         p = lay.unpack(theta, reg, margin)
 
         # back to physical units
@@ -421,6 +454,8 @@ class SEDS(RegressorMixin, BaseEstimator):
         self.loss_ = float(min(res.fun, init_loss))
         self.init_loss_ = float(init_loss)
         self.n_iter_ = int(res.nit)
+        self.stopped_ = ("failed" if not usable else "stalled" if plateau.stalled
+                         else "max_iter" if res.nit >= int(self.max_iter) else "converged")
         self.optimizer_message_ = str(res.message)
         self.stability_ = self.check_stability()
         self.fit_time_ = time.perf_counter() - start

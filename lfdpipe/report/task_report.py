@@ -163,8 +163,10 @@ FULL_PARTS = (("table2.md", "## Table II, repeat", "Table II"),
 
 def full_protocol_section(cfg) -> list[str]:
     """The summaries of the full protocol's reports in ``<reports>/full/`` (``make evaluate-full``), each
-    marked stale when its header does not name the current spec's sha256; a pointer when absent."""
-    from lfdpipe.io import sha256_file, shown_path
+    marked stale when its header does not name the current spec's behaviour sha256
+    (:func:`lfdpipe.fsm.spec.behaviour_sha256`, the same in every checkout); a pointer when absent."""
+    from lfdpipe.fsm.spec import behaviour_sha256
+    from lfdpipe.io import read_json, shown_path
 
     reports = cfg.pipeline.reports
     full = reports / "full"
@@ -175,7 +177,7 @@ def full_protocol_section(cfg) -> list[str]:
     if not present:
         return out + ["Not run here: `make evaluate-full` runs Table II with 3 repeats and the generalisation on "
                       "50 layouts into `full/`; the sections above are the short protocol of `make run`.", ""]
-    current = sha256_file(cfg.pipeline.fsm)[:16] if cfg.pipeline.fsm.exists() else None
+    current = behaviour_sha256(read_json(cfg.pipeline.fsm))[:16] if cfg.pipeline.fsm.exists() else None
     out += ["`make evaluate-full` (the protocol at full size; the sections above are `make run`'s short one). "
             "Summaries; the full reports are linked.", ""]
     for path, stop, title in present:
@@ -183,7 +185,7 @@ def full_protocol_section(cfg) -> list[str]:
         out += [f"### {title} ([{_rel(path, reports)}]({_rel(path, reports)}))", ""]
         if current is not None and current not in text:
             out += [f"**Stale**: made with another spec than the current `{shown_path(cfg.pipeline.fsm)}` "
-                    f"(sha256 `{current}`); rerun `make evaluate-full`.", ""]
+                    f"(behaviour sha256 `{current}`); rerun `make evaluate-full`.", ""]
         out += [_rebase_links(_body(_body(_until(text, stop))), _rel(path.parent, reports))]
     return out
 

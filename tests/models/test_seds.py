@@ -191,6 +191,35 @@ def test_likelihood_objective_also_fits_the_spirals():
     assert np.linalg.norm(rep - xs[0], axis=1).mean() < 0.1 * R0
 
 
+def test_the_plateau_criterion_stops_early_at_almost_the_same_loss():
+    xs, vs = spiral_demos()
+    full = SEDS(n_components=4, objective="mse", max_iter=1000, random_state=0, stall_tol=0).fit(xs, vs)
+    early = SEDS(n_components=4, objective="mse", max_iter=1000, random_state=0).fit(xs, vs)
+    assert full.stopped_ in ("converged", "max_iter") and early.stopped_ == "stalled"
+    assert early.n_iter_ < full.n_iter_ and early.n_iter_ > early.n_iter_no_change
+    # it stops where ten iterations gain at most 1e-5 of the loss: the rest of the descent is worth little
+    assert early.loss_ - full.loss_ <= 0.01 * max(abs(full.loss_), 1.0)
+    assert early.stability_.ok
+    rep = early.integrate(xs[0][0], 0.01, len(xs[0]) - 1, method="rk4")
+    assert np.linalg.norm(rep - xs[0], axis=1).mean() < 0.1 * R0
+
+
+def test_a_slow_steady_descent_is_not_a_plateau():
+    # the likelihood of the spirals still falls by 1e-4 to 1e-2 of itself every ten iterations at 1000
+    xs, vs = spiral_demos()
+    off = SEDS(n_components=4, objective="likelihood", max_iter=300, random_state=0, stall_tol=0).fit(xs, vs)
+    on = SEDS(n_components=4, objective="likelihood", max_iter=300, random_state=0).fit(xs, vs)
+    assert on.stopped_ == off.stopped_ == "max_iter" and on.n_iter_ == off.n_iter_ == 300 and on.loss_ == off.loss_
+
+
+def test_a_wider_window_or_a_smaller_tolerance_never_stops_sooner():
+    xs, vs = spiral_demos()
+    fits = {(tol, n): SEDS(n_components=3, objective="mse", max_iter=600, random_state=0, stall_tol=tol,
+                           n_iter_no_change=n).fit(xs, vs).n_iter_ for tol in (1e-4, 1e-6) for n in (5, 20)}
+    assert fits[(1e-6, 5)] >= fits[(1e-4, 5)] and fits[(1e-6, 20)] >= fits[(1e-4, 20)]
+    assert fits[(1e-4, 20)] >= fits[(1e-4, 5)] and fits[(1e-6, 20)] >= fits[(1e-6, 5)]
+
+
 # ------------------------------------------------------------------------ exchange
 
 def test_to_dict_from_dict_round_trip_gives_identical_predictions(spiral):
