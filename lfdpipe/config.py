@@ -33,8 +33,8 @@ from typing import Any, Callable, Mapping
 from lfdpipe.errors import ConfigError
 # The data contract's names live in lfdpipe.records; re-exported here for the stages that import them
 # from the config (``from lfdpipe.config import AXES``).
-from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, CRITERIA_VARIABLES, FRAME_RULES,  # noqa: F401
-                             QUAT_COMPONENTS, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
+from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_EMISSIONS, CHANGEPOINT_COSTS,  # noqa: F401
+                             CRITERIA_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
                              check_groups, contract_fields, group_fields)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -422,6 +422,42 @@ class CriteriaConfig(Section):
 
 
 @dataclass(frozen=True)
+class BphmmConfig(Section):
+    """``[segment.bphmm]``: the BP-HMM segmenter (:mod:`lfdpipe.segmenters.bphmm`; docs/segmenters.md)."""
+
+    emission: str = key("ar1", "the behaviours' emission model: `\"ar1\"` (a first-order vector autoregression) "
+                               "or `\"gaussian\"`", choices=BPHMM_EMISSIONS)
+    n_iter: int = key(200, "MCMC iterations per chain", checks=(at_least(1),))
+    n_chains: int = key(3, "independent chains; the one with the best joint log probability is kept",
+                        checks=(at_least(1),))
+    gamma: float = key(2.0, "the IBP mass γ: the expected number of behaviours per series", checks=(POSITIVE,))
+    kappa: float = key(25.0, "the sticky self-transition weight κ", checks=(at_least(0),))
+
+
+@dataclass(frozen=True)
+class HmmConfig(Section):
+    """``[segment.hmm]``: the Gaussian HMM baseline (:mod:`lfdpipe.segmenters.hmm`)."""
+
+    n_states: int | None = key(None, "the number of states; absent: chosen by BIC in 1 … max_states",
+                               checks=(at_least(1),))
+    max_states: int = key(8, "the most states BIC may choose", checks=(at_least(1),))
+    covariance_type: str = key("full", "`\"full\"` or `\"diag\"` covariances", choices=("full", "diag"))
+    stickiness: float = key(10.0, "extra Dirichlet pseudo-count on the transition matrix's diagonal",
+                            checks=(at_least(0),))
+
+
+@dataclass(frozen=True)
+class ChangepointConfig(Section):
+    """``[segment.changepoint]``: the change-point baseline (:mod:`lfdpipe.segmenters.changepoint`)."""
+
+    cost: str = key("normal", "ruptures' segment cost: `\"normal\"` (mean and covariance), `\"l2\"` (mean), "
+                              "`\"rbf\"` (kernel)", choices=CHANGEPOINT_COSTS)
+    penalty_factor: float = key(1.0, "PELT's penalty is this × (parameters per segment) × log n", checks=(POSITIVE,))
+    min_size_s: float = key(1.0, "the shortest segment", unit="s", checks=(POSITIVE,))
+    max_states: int = key(8, "the most labels the clustering of the segments may use", checks=(at_least(1),))
+
+
+@dataclass(frozen=True)
 class SegmentConfig(Section):
     """The ``[segment]`` section (see :mod:`lfdpipe.segment`; keys: the fields' ``doc`` metadata)."""
 
@@ -436,6 +472,18 @@ class SegmentConfig(Section):
                                       "aligned clock (the literal per-window rule)", choices=FRAME_RULES)
     join_handovers: bool = key(True, "neighbouring states with the same variables are one motion unless the end "
                                      "effector rests between them")
+    method: str = key("variance", "how the task is cut: `\"variance\"` (the paper's criterion on the aligned demos), "
+                                  "`\"bphmm\"`, `\"hmm\"` or `\"changepoint\"` (each demo on its own clock, recurring "
+                                  "primitives sharing a label; docs/segmenters.md)", choices=SEGMENT_METHODS)
+    features: tuple[str, ...] = key(("position", "force"), "what the segmenters other than `variance` see, each "
+                                    "demo resampled to rate_hz (lfdpipe.segmenters.features)",
+                                    choices=SEGMENTER_FEATURES, item="feature")
+    rate_hz: float = key(10.0, "the rate the segmenters other than `variance` see the demos at", unit="Hz",
+                         checks=(POSITIVE,))
+    seed: int = key(0, "seed of the segmenters' random choices", checks=(at_least(0),))
+    bphmm: BphmmConfig = key(doc="`method = \"bphmm\"`", factory=BphmmConfig)
+    hmm: HmmConfig = key(doc="`method = \"hmm\"`", factory=HmmConfig)
+    changepoint: ChangepointConfig = key(doc="`method = \"changepoint\"`", factory=ChangepointConfig)
 
 
 @dataclass(frozen=True)

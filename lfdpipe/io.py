@@ -19,7 +19,8 @@ import numpy as np
 
 from lfdpipe.errors import InputError
 from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig
-from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, SEGMENTS_SCHEMA, Alignment,
+from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, SEGMENT_METHODS,
+                             SEGMENTS_SCHEMA, SEGMENTS_SCHEMAS_READ, Alignment,
                              Criteria, Demo, DemoSet, Segmentation, State)
 
 if TYPE_CHECKING:
@@ -377,7 +378,7 @@ def segmentation_from_document(doc: Any, source: str | Path = "segments.json") -
     """
     if not isinstance(doc, Mapping):
         raise InputError(source, "expected a JSON object")
-    if doc.get("schema") != SEGMENTS_SCHEMA:
+    if doc.get("schema") not in SEGMENTS_SCHEMAS_READ:
         raise InputError(source, f"schema is {doc.get('schema')!r}, expected {SEGMENTS_SCHEMA!r}")
     frames = doc.get("frames")
     if not isinstance(frames, list) or not frames or not all(isinstance(f, str) for f in frames):
@@ -402,12 +403,28 @@ def segmentation_from_document(doc: Any, source: str | Path = "segments.json") -
     demos = doc.get("demos")
     if not isinstance(demos, Mapping):
         raise InputError(source, "demos: expected an object of demo id → {boundaries_s: [...]}")
-    bounds = {}
+    bounds, sequences = {}, {}
+    method = doc.get("method", "variance")
+    if method not in SEGMENT_METHODS:
+        raise InputError(source, f"method: expected one of {list(SEGMENT_METHODS)}, got {method!r}")
+    n_labels = doc.get("n_labels", 0)
+    if not isinstance(n_labels, int) or n_labels < 0:
+        raise InputError(source, f"n_labels: expected a non-negative integer, got {n_labels!r}")
     for demo_id, entry in demos.items():
         values = entry.get("boundaries_s") if isinstance(entry, Mapping) else None
         if not isinstance(values, list) or not all(isinstance(b, (int, float)) for b in values):
             raise InputError(source, f"demos.{demo_id}.boundaries_s: expected a list of seconds")
         bounds[str(demo_id)] = tuple(float(b) for b in values)
+        seq = entry.get("sequence")
+        if seq is None:
+            continue
+        ok = (isinstance(seq, list) and seq and all(
+            isinstance(r, list) and len(r) == 2 and isinstance(r[0], (int, float)) and isinstance(r[1], int)
+            and 0 <= r[1] < max(n_labels, 1) for r in seq) and [r[0] for r in seq] == sorted({r[0] for r in seq}))
+        if not ok:
+            raise InputError(source, f"demos.{demo_id}.sequence: expected [[start_s, label], ...] with increasing "
+                                     f"starts and labels in 0 … n_labels − 1 ({n_labels})")
+        sequences[str(demo_id)] = tuple((float(s), int(lab)) for s, lab in seq)
     labels = doc.get("labels")
     if labels is None:
         frame_label, variable_label = np.zeros(0, dtype=np.int64), np.zeros((3, 0), dtype=np.int64)
@@ -421,7 +438,7 @@ def segmentation_from_document(doc: Any, source: str | Path = "segments.json") -
     return Segmentation(frames=frames, variables=variables, states=tuple(states), frame_label=frame_label,
                         variable_label=variable_label,
                         options=SegmentConfig.from_dict(options) if isinstance(options, Mapping) else SegmentConfig(),
-                        demo_boundaries_s=bounds)
+                        demo_boundaries_s=bounds, method=method, demo_sequences=sequences, n_labels=n_labels)
 
 
 def load_segments(path: str | Path) -> Segmentation:

@@ -60,6 +60,10 @@ ALIGN_FEATURES = ("force", "tool_force", "object_position", "frame_position", "p
 ALIGN_ANCHORS = ("contact", "none")         # align.anchors
 CRITERIA_VARIABLES = ("position", "force", "torque", "velocity")
 FRAME_RULES = ("endpoint", "vote")          # segment.frame_rule (lfdpipe.segment.state_frame)
+SEGMENT_METHODS = ("variance", "bphmm", "hmm", "changepoint")  # segment.method (lfdpipe.segmenters)
+SEGMENTER_FEATURES = ("position", "orientation", "velocity", "force", "body_velocity")  # segment.features
+BPHMM_EMISSIONS = ("ar1", "gaussian")       # segment.bphmm.emission
+CHANGEPOINT_COSTS = ("normal", "l2", "rbf")  # segment.changepoint.cost
 SEDS_OBJECTIVES = ("likelihood", "mse")     # fit.objective (lfdpipe.models.seds)
 
 
@@ -103,7 +107,8 @@ DEMO_SCHEMA = "lfdpipe.demo/1"
 ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
 FRAMES_SCHEMA = "lfdpipe.frames/1"
 CRITERIA_SCHEMA = "lfdpipe.criteria/1"
-SEGMENTS_SCHEMA = "lfdpipe.segments/1"
+SEGMENTS_SCHEMA = "lfdpipe.segments/2"
+SEGMENTS_SCHEMAS_READ = ("lfdpipe.segments/1", SEGMENTS_SCHEMA)  # /2 added method and the demos' sequences
 _QUAT_NORM_TOL = 1e-6
 
 
@@ -556,6 +561,15 @@ class Segmentation:
     demo_boundaries_s : mapping of str to tuple of float
         Per demonstration id, its segmentation points (the interior state changes) in its own
         seconds; empty until mapped through the alignment (``segment.demo_boundaries``).
+    method : str
+        The ``[segment] method`` that cut the task (``"variance"``, ``"bphmm"``, ``"hmm"``,
+        ``"changepoint"``).
+    demo_sequences : mapping of str to tuple of (float, int)
+        For the methods other than ``variance``: per demonstration, its shared-label sequence run-length
+        encoded, ``((start_s, label), ...)`` in its own seconds (equal labels are the same primitive
+        in every demo). Empty for ``variance`` (its states are its labels).
+    n_labels : int
+        The number of distinct shared labels (0 for ``variance``).
     """
 
     frames: tuple[str, ...]
@@ -565,6 +579,9 @@ class Segmentation:
     variable_label: np.ndarray
     options: SegmentConfig = field(default_factory=_default_segment_options)
     demo_boundaries_s: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    method: str = "variance"
+    demo_sequences: Mapping[str, tuple[tuple[float, int], ...]] = field(default_factory=dict)
+    n_labels: int = 0
 
     @property
     def boundaries(self) -> list[int]:

@@ -380,7 +380,16 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
                         rest if options.join_handovers else None)
     if options.join_handovers:
         spans = join_handovers(spans, rest)
+    states = states_of_spans(crit, spans, frame_label, options, w1, w2, rest)
+    return Segmentation(frames=crit.frames, variables=crit.variables, states=states,
+                        frame_label=frame_label, variable_label=var_label, options=options)
 
+
+def states_of_spans(crit: Criteria, spans: list[_Span], frame_label: np.ndarray, options: SegmentConfig,
+                    w1: int, w2: int, rest: Callable[[int], bool]) -> tuple[State, ...]:
+    """Every span's frame and variables decided (``frame_rule``), identical neighbours joined, λ per axis."""
+    T = crit.t.size
+    rate = crit.rate_hz
     votes_in: dict[int, np.ndarray] = {}
 
     force = crit.variables.index("force") if "force" in crit.variables else None
@@ -409,7 +418,6 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
         joined.append((_Span(span.start, span.end, variables), f))
 
     pos = crit.variables.index("position") if "position" in crit.variables else None
-    force = crit.variables.index("force") if "force" in crit.variables else None
     states = []
     for k, (span, f) in enumerate(joined):
         a, b = span.start, span.end
@@ -421,8 +429,69 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
             lam[ax] = round(float((c_x - c_f).mean()), 6)
         states.append(State(index=k, start_index=a, end_index=b, start=round(a / rate, 6),
                             end=round(b / rate, 6), frame=crit.frames[f], variables=variables, lam=lam))
-    return Segmentation(frames=crit.frames, variables=crit.variables, states=tuple(states),
-                        frame_label=frame_label, variable_label=var_label, options=options)
+    return tuple(states)
+
+
+def aligned_labels(sequences: Mapping[str, tuple[np.ndarray, np.ndarray]], index_maps: Mapping[str, np.ndarray],
+                   rate_hz: float) -> np.ndarray:
+    """Per demo, its own-clock labels carried onto the aligned clock: shape (N, T), int.
+
+    ``sequences`` maps a demo id to ``(t, labels)``: seconds on its own clock, and the label
+    per sample. ``index_maps`` (``Alignment.index_maps``) gives per demo its own fractional sample
+    index at every aligned sample, at ``rate_hz``; aligned sample k takes the label of the demo's
+    sample nearest to its own time ``index_maps[demo][k] / rate_hz``.
+    """
+    out = []
+    for demo_id, (t, labels) in sequences.items():
+        own = np.asarray(index_maps[demo_id], dtype=float) / rate_hz
+        i = np.clip(np.searchsorted(t, own), 1, len(t) - 1)
+        nearest = np.where(own - t[i - 1] <= t[i] - own, i - 1, i)
+        out.append(np.asarray(labels)[nearest])
+    return np.stack(out)
+
+
+def consensus_labels(per_demo: np.ndarray, n_labels: int) -> np.ndarray:
+    """The label most demos have at each aligned sample, shape (T,); a tie goes to the smaller label."""
+    counts = np.stack([(per_demo == k).sum(axis=0) for k in range(max(n_labels, 1))])
+    return counts.argmax(axis=0)
+
+
+def segment_from_labels(crit: Criteria, options: SegmentConfig, alignment: Alignment,
+                        sequences: Mapping[str, tuple[np.ndarray, np.ndarray]], n_labels: int) -> Segmentation:
+    """The states of a segmenter's shared labels (``method`` other than ``variance``).
+
+    The per-demo labels are carried onto the aligned clock (:func:`aligned_labels`) and each
+    aligned sample takes the demos' majority (:func:`consensus_labels`); the runs of that
+    consensus are the candidate states. Short ones merge as in :func:`segment` (``min_state_s``
+    in every demo's own seconds), without ``join_handovers`` (a label change is the segmenter's
+    evidence, not a vote handing over); then each state's frame, variables and λ come from the
+    criteria exactly as for the variance method, and neighbours that end up with the same frame
+    and variables are one state (a stroke and a return, two labels, are one passes state of the
+    FSM). The per-demo label sequences are kept beside the states (``demo_sequences``).
+    """
+    rate = crit.rate_hz
+    options = resolve_options(options, crit)
+    w1 = max(1, int(round(options.frame_window_s * rate)))
+    w2 = max(1, int(round(options.variable_window_s * rate)))
+    frame_label = vote_frames(crit, w1)
+    var_label = vote_variables(crit, frame_label, w2)
+    per_demo = aligned_labels(sequences, alignment.index_maps, alignment.rate_hz)
+    consensus = consensus_labels(per_demo, n_labels)
+    keys = [(int(c),) for c in consensus]
+    spans = [_Span(a, b, tuple(int(np.bincount(var_label[i, a:b]).argmax()) for i in range(3)))
+             for a, b in _runs(keys)]
+    rest = rest_points(crit.speed, crit.window // 2)
+    spans = merge_short(spans, options.min_state_s, _own_duration(alignment), rest)
+    states = states_of_spans(crit, spans, frame_label, options, w1, w2, rest)
+    runs = {d: tuple((round(float(t[a]), 6), int(lab[a])) for a in _run_starts(lab)) for d, (t, lab) in sequences.items()}
+    return Segmentation(frames=crit.frames, variables=crit.variables, states=states, frame_label=frame_label,
+                        variable_label=var_label, options=options, method=options.method,
+                        demo_sequences=runs, n_labels=int(n_labels))
+
+
+def _run_starts(labels: np.ndarray) -> list[int]:
+    labels = np.asarray(labels)
+    return [0, *(np.flatnonzero(np.diff(labels)) + 1).tolist()] if labels.size else []
 
 
 def _own_duration(alignment: Alignment) -> Callable[[int, int], float]:
@@ -447,19 +516,30 @@ def label_runs(labels: np.ndarray, names: tuple[str, ...]) -> list[list]:
 
 def segments_document(seg: Segmentation, demo_boundaries_s: Mapping[str, list[float]] | None,
                       provenance: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``segments.json`` document (schema ``lfdpipe.segments/1``; read by ``io.load_segments``).
+    """The ``segments.json`` document (schema ``lfdpipe.segments/2``; read by ``io.load_segments``).
 
     ``demo_boundaries_s`` defaults to ``seg.demo_boundaries_s``. ``labels`` holds the per-sample
     votes run-length encoded (``n_samples`` aligned samples): the frame, and the variable per axis
-    in the voted frame.
+    in the voted frame. ``method`` names the segmenter; for the methods other than ``variance``,
+    every demo also has its ``sequence`` of shared labels, ``[[start_s, label], ...]`` in its own
+    seconds, and ``n_labels`` counts the labels.
     """
     bounds = seg.demo_boundaries_s if demo_boundaries_s is None else demo_boundaries_s
+
+    def demo_entry(d: str, bs) -> dict[str, Any]:
+        entry: dict[str, Any] = {"boundaries_s": [round(float(b), 6) for b in bs]}
+        if d in seg.demo_sequences:
+            entry["sequence"] = [[round(float(s), 6), int(lab)] for s, lab in seg.demo_sequences[d]]
+        return entry
+
     return {
         "schema": SEGMENTS_SCHEMA,
+        "method": seg.method,
+        "n_labels": int(seg.n_labels),
         "frames": list(seg.frames),
         "variables": list(seg.variables),
         "states": [s.to_dict() for s in seg.states],
-        "demos": {d: {"boundaries_s": [round(float(b), 6) for b in bs]} for d, bs in bounds.items()},
+        "demos": {d: demo_entry(d, bs) for d, bs in bounds.items()},
         "labels": {"n_samples": int(np.asarray(seg.frame_label).size),
                    "frame": label_runs(seg.frame_label, seg.frames),
                    **{ax: label_runs(seg.variable_label[i], seg.variables) for i, ax in enumerate(AXES)}},
@@ -474,16 +554,23 @@ def demo_boundaries(seg: Segmentation, alignment: Alignment) -> dict[str, list[f
 
 
 def run_segment(cfg) -> Segmentation:
-    """The ``segment`` stage: criteria and alignment → ``<work>/segments.json`` (with provenance).
+    """The ``segment`` stage: criteria and alignment (and, for the methods other than ``variance``, the
+    demos) → ``<work>/segments.json`` (with provenance).
 
     The one path that segments with the warping maps (so ``min_state_s`` holds in every demo's own
     seconds) and stores every demo's boundaries.
     """
-    from lfdpipe.io import load_alignment, load_criteria, provenance, write_json
+    from lfdpipe.io import load_alignment, load_criteria, load_demoset, provenance, write_json
 
     crit = load_criteria(cfg.pipeline.criteria_table)
     alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
-    seg = segment(crit, cfg.segment, alignment)
+    if cfg.segment.method == "variance":
+        seg = segment(crit, cfg.segment, alignment)
+    else:
+        from lfdpipe.segmenters.demos import label_demos
+
+        sequences, labelling = label_demos(load_demoset(cfg.pipeline.demos), cfg.segment)
+        seg = segment_from_labels(crit, cfg.segment, alignment, sequences, labelling.n_states)
     seg = replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
     write_json(cfg.pipeline.segments,
                segments_document(seg, None, provenance(cfg, seg.options.to_dict(), cfg.pipeline.criteria_table)))

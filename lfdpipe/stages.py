@@ -79,6 +79,8 @@ class Stage:
 
 
 IO = "lfdpipe.io"
+# imported by name (``[segment] method``), so the import scan cannot see them
+SEGMENTERS = tuple(f"lfdpipe.segmenters.{m}" for m in ("demos", "bphmm", "hmm", "changepoint"))
 
 
 def _replays(cfg) -> bool:
@@ -107,8 +109,8 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.frames_table,)),
     Stage("criteria", "criteria", "lfdpipe.criteria:run_criteria", (IO,), lambda p: (p.alignment_table, p.aligned),
           lambda p: (p.criteria_table,)),
-    Stage("segment", "segment", "lfdpipe.segment:run_segment", (IO,),
-          lambda p: (p.criteria_table, p.alignment_table), lambda p: (p.segments,)),
+    Stage("segment", "segment", "lfdpipe.segment:run_segment", SEGMENTERS + (IO,),
+          lambda p: (p.criteria_table, p.alignment_table, p.demos), lambda p: (p.segments,)),
     Stage("evaluate segmentation", "evaluate", "lfdpipe.evaluate.segmentation:run_evaluate_segmentation",
           ("lfdpipe.evaluate.labels", IO), lambda p: (p.segments, p.demos),
           lambda p: (p.reports / "segmentation.md", p.reports / "segmentation.csv")),

@@ -23,7 +23,8 @@ def test_every_section_and_key_is_documented():
     for cls in (*config.SECTIONS.values(), config.EeConfig, config.ObjectConfig, config.CsvConfig,
                 config.Table2Config, config.GeneralizationConfig):
         for f in config.keys(cls):
-            if f.name not in ("ee", "objects", "csv", "columns", "table2", "generalization"):  # tables of their own
+            if f.name not in ("ee", "objects", "csv", "columns", "table2", "generalization", "bphmm", "hmm",
+                                  "changepoint"):  # tables of their own
                 assert f"| `{f.name}` |" in text, f"{cls.__name__}.{f.name} has no row"
     assert "| `[ingest.csv.columns]` |" in text
 

@@ -89,3 +89,18 @@ def test_short_excursions_do_not_create_states():
     c["criterion"][1, 1, 1, 700:850] = 0.8       # 1.5 s of force on y: shorter than min_state_s
     seg = segment(make_criteria(c), SegmentConfig(min_state_s=2.0))
     assert len(seg.states) == 1 and seg.states[0].frame == "a"
+
+
+def test_a_segmenters_labels_reach_the_aligned_clock_through_the_warping_and_the_majority_decides():
+    from lfdpipe.segment import aligned_labels, consensus_labels
+
+    T = 10
+    maps = {"a": np.arange(T, dtype=float), "b": np.arange(T, dtype=float) * 2.0, "c": np.arange(T, dtype=float)}
+    seqs = {"a": (np.arange(T) / 10.0, np.r_[[0] * 5, [1] * 5]),
+            "b": (np.arange(2 * T) / 10.0, np.r_[[0] * 10, [1] * 10]),  # twice as slow: its change at 1.0 s own
+            "c": (np.arange(T) / 10.0, np.r_[[0] * 3, [2] * 7])}
+    per_demo = aligned_labels(seqs, maps, 10.0)
+    assert per_demo.shape == (3, T) and per_demo[1].tolist() == [0] * 5 + [1] * 5  # … is aligned 0.5 s
+    consensus = consensus_labels(per_demo, 3)
+    assert consensus.tolist() == [0] * 5 + [1] * 5  # c's label 2 is outvoted
+    assert consensus_labels(np.array([[0, 2], [2, 0]]), 3).tolist() == [0, 0]  # a tie: the smaller label

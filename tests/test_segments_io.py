@@ -53,7 +53,7 @@ def test_the_golden_document_loads():
 
 
 @pytest.mark.parametrize("edit, message", [
-    (lambda d: d.update(schema="lfdpipe.segments/0"), "schema is 'lfdpipe.segments/0', expected 'lfdpipe.segments/1'"),
+    (lambda d: d.update(schema="lfdpipe.segments/0"), "schema is 'lfdpipe.segments/0', expected 'lfdpipe.segments/2'"),
     (lambda d: d["states"][1].update(frame="table"), "states[1].frame: 'table' is not one of"),
     (lambda d: d["states"][0].pop("lambda"), "states[0]: missing or malformed field"),
     (lambda d: d["demos"]["d0"].update(boundaries_s="3.1"), "demos.d0.boundaries_s: expected a list of seconds"),
@@ -83,3 +83,26 @@ def test_a_document_without_labels_still_loads_its_states():
     del doc["labels"]
     seg = segmentation_from_document(doc)
     assert len(seg.states) == 3 and seg.frame_label.size == 0
+
+
+def test_a_segmenters_shared_labels_load_back_and_a_version_1_document_still_loads(tmp_path):
+    from dataclasses import replace
+
+    seg = replace(small_segmentation(), method="hmm", n_labels=3,
+                  demo_sequences={"d0": ((0.0, 0), (0.031, 2), (0.052, 0)), "d1": ((0.0, 1), (0.06, 2))})
+    doc = segments_document(seg, None, {"options": seg.options.to_dict()})
+    assert doc["demos"]["d0"]["sequence"] == [[0.0, 0], [0.031, 2], [0.052, 0]] and doc["method"] == "hmm"
+    back = load_segments(write_json(tmp_path / "segments.json", doc))
+    assert back.method == "hmm" and back.n_labels == 3 and dict(back.demo_sequences) == dict(seg.demo_sequences)
+    old = copy.deepcopy(doc)
+    old.update(schema="lfdpipe.segments/1")
+    for k in ("method", "n_labels"):
+        old.pop(k)
+    for entry in old["demos"].values():
+        entry.pop("sequence")
+    v1 = segmentation_from_document(old)
+    assert v1.method == "variance" and v1.n_labels == 0 and not v1.demo_sequences and v1.states == seg.states
+    bad = copy.deepcopy(doc)
+    bad["demos"]["d1"]["sequence"] = [[0.0, 1], [0.06, 3]]  # label 3 of 3 labels
+    with pytest.raises(InputError, match=r"demos\.d1\.sequence: expected \[\[start_s, label\]"):
+        segmentation_from_document(bad, "x.json")

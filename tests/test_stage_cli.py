@@ -65,7 +65,7 @@ def test_quiet_silences_third_party_warnings_and_verbose_shows_them(chained, tmp
 
 def test_segments_json_has_the_documented_shape(chained):
     doc = json.loads(chained.pipeline.segments.read_text())
-    assert doc["schema"] == "lfdpipe.segments/1" and doc["frames"] == ["base", "grater", "bowl"]
+    assert doc["schema"] == "lfdpipe.segments/2" and doc["frames"] == ["base", "grater", "bowl"]
     assert [s["frame"] for s in doc["states"]] == ["grater", "grater", "bowl"]
     assert doc["states"][1]["variables"] == {"x": "position", "y": "position", "z": "force"}
     assert set(doc["states"][0]["lambda"]) == {"x", "y", "z"}

@@ -126,6 +126,18 @@ def state_labels(t: np.ndarray, boundaries_s: Sequence[float]) -> np.ndarray:
     return np.searchsorted(np.asarray(boundaries_s, dtype=float), t, side="right")
 
 
+def sequence_labels(t: np.ndarray, sequence: Sequence[tuple[float, int]]) -> np.ndarray:
+    """Shared label per sample from a run-length sequence ``((start_s, label), ...)`` (demo seconds)."""
+    starts = np.array([s for s, _ in sequence], dtype=float)
+    labels = np.array([lab for _, lab in sequence], dtype=int)
+    return labels[np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(labels) - 1)]
+
+
+def sequence_boundaries(sequence: Sequence[tuple[float, int]]) -> list[float]:
+    """The interior label changes of a run-length sequence, s."""
+    return [float(s) for s, _ in sequence[1:]]
+
+
 @dataclass(frozen=True)
 class SegmentationEvaluation:
     """Per-demo and pooled scores."""
@@ -137,7 +149,7 @@ class SegmentationEvaluation:
 
 
 def evaluate(demos: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[float]]],
-             tolerance_s: float = 1.0) -> SegmentationEvaluation:
+             tolerance_s: float = 1.0, predicted: Mapping[str, np.ndarray] | None = None) -> SegmentationEvaluation:
     """Score segmentations.
 
     Parameters
@@ -146,11 +158,14 @@ def evaluate(demos: Mapping[str, tuple[np.ndarray, np.ndarray, Sequence[float]]]
         Per demo: its sample times (s, shape (n,)), the true label per sample, and the
         detected interior boundaries (s, demo clock).
     tolerance_s : float
+    predicted : Mapping[str, ndarray], optional
+        Per demo, the detected label per sample (shared labels of a segmenter: equal labels are
+        the same primitive in every demo). Default: the state index from the boundaries.
     """
     per_demo, scores, all_true, all_pred = {}, [], [], []
     for demo_id, (t, labels, detected) in demos.items():
         score = match_boundaries(detected, true_boundaries(t, labels), tolerance_s)
-        pred = state_labels(t, distinct_boundaries(detected))
+        pred = predicted[demo_id] if predicted is not None else state_labels(t, distinct_boundaries(detected))
         scores.append(score)
         # pooled label metrics need state ids that do not collide across demos' phases: the state
         # index is the same state of the same task in every demo, so it is kept as it is
@@ -227,7 +242,29 @@ def run_evaluate_segmentation(cfg, tolerance_s: float | None = None) -> tuple[Se
     inputs = {d.demo_id: (d.t, true_labels(d, ecfg), list(seg.demo_boundaries_s[d.demo_id]))
               for d in demos if d.demo_id in seg.demo_boundaries_s}
     ev = evaluate(inputs, ecfg.tolerance_s)
+    text = to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(seg.states)} states")
+    rows = to_rows(ev)
+    if seg.demo_sequences:  # a segmenter's shared labels: its own boundaries and primitives, scored too
+        shared = shared_label_evaluation(seg, demos, ecfg)
+        text += "\n" + to_markdown(shared, f"Shared labels of `{seg.method}`: {seg.n_labels} labels").replace(
+            "# Shared", "## Shared", 1).replace(
+            "state-to-phase mapping.", "label-to-phase mapping. Boundaries: every change of the shared label.")
+        rows += [{**r, "demo": f"{r['demo']} (shared labels)"} for r in to_rows(shared)]
     out_md = cfg.pipeline.reports / "segmentation.md"
-    atomic_write_bytes(out_md, to_markdown(ev, f"Segmentation of {cfg.pipeline.name}: {len(seg.states)} states").encode())
-    atomic_write_bytes(out_md.with_suffix(".csv"), rows_to_csv(to_rows(ev)).encode())
+    atomic_write_bytes(out_md, text.encode())
+    atomic_write_bytes(out_md.with_suffix(".csv"), rows_to_csv(rows).encode())
     return ev, out_md
+
+
+def shared_label_evaluation(seg, demos, ecfg) -> SegmentationEvaluation:
+    """A segmenter's per-demo label sequences (``seg.demo_sequences``) against the ground truth: its
+    boundaries are the label changes, its per-sample labels the shared ones."""
+    from lfdpipe.evaluate.labels import true_labels
+
+    inputs, predicted = {}, {}
+    for d in demos:
+        if d.demo_id in seg.demo_sequences:
+            sequence = seg.demo_sequences[d.demo_id]
+            inputs[d.demo_id] = (d.t, true_labels(d, ecfg), sequence_boundaries(sequence))
+            predicted[d.demo_id] = sequence_labels(d.t, sequence)
+    return evaluate(inputs, ecfg.tolerance_s, predicted)

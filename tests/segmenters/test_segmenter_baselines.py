@@ -1,0 +1,141 @@
+"""The baselines behind ``[segment] method`` (hmmlearn's Gaussian HMM, ruptures' PELT + clustering),
+the features they see, and the shared labels on real recordings through the segment stage."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sklearn.metrics import v_measure_score
+
+from lfdpipe.segmenters import Labelling, changepoint, hmm, relabel_in_order
+from lfdpipe.segmenters.features import demo_series, feature_block
+from lfdpipe.segmenters.scaling import check_series
+
+from conftest import WIPING_DIR
+
+MEANS = {0: (0.0, 0.0, 0.0), 1: (3.0, 0.0, 1.0), 2: (0.0, 3.0, -1.0)}
+
+
+def piecewise(runs, seed, noise=0.3):
+    """A 3-D series of constant-mean runs ((label, n), ...) with Gaussian noise; and its labels."""
+    rng = np.random.default_rng(seed)
+    xs = [np.asarray(MEANS[lab]) + noise * rng.normal(size=(n, 3)) for lab, n in runs]
+    return np.vstack(xs), np.concatenate([np.full(n, lab) for lab, n in runs])
+
+
+@pytest.fixture(scope="module")
+def recurring():
+    """Two series in which primitives recur within and across series (1 appears three times)."""
+    a = piecewise([(0, 60), (1, 40), (2, 60), (1, 40)], seed=1)
+    b = piecewise([(1, 50), (0, 40), (2, 50), (1, 30)], seed=2)
+    return [a[0], b[0]], np.concatenate([a[1], b[1]])
+
+
+@pytest.mark.parametrize("module", [hmm, changepoint], ids=["hmm", "changepoint"])
+def test_recurring_primitives_share_one_label_within_and_across_series(module, recurring):
+    series, truth = recurring
+    result = module.fit_labels(series, seed=0)
+    assert isinstance(result, Labelling) and [len(x) for x in result.labels] == [len(s) for s in series]
+    assert result.n_states == 3 and v_measure_score(truth, np.concatenate(result.labels)) > 0.95
+
+
+@pytest.mark.parametrize("module", [hmm, changepoint], ids=["hmm", "changepoint"])
+def test_same_seed_same_labels_and_labels_in_order_of_appearance(module, recurring):
+    series, _ = recurring
+    one, two = module.fit_labels(series, seed=3), module.fit_labels(series, seed=3)
+    assert all(np.array_equal(a, b) for a, b in zip(one.labels, two.labels))
+    assert one.labels[0][0] == 0 and set(np.concatenate(one.labels)) == set(range(one.n_states))
+
+
+def test_the_hmm_chooses_its_size_by_bic_and_takes_a_given_one(recurring):
+    series, _ = recurring
+    chosen = hmm.fit_labels(series, seed=0, max_states=5)
+    assert chosen.info["n_components"] == 3 and min(chosen.info["bic"], key=chosen.info["bic"].get) == "3"
+    assert hmm.fit_labels(series, seed=0, n_states=2).n_states <= 2
+
+
+def test_a_stickier_hmm_switches_less_on_noise():
+    x, _ = piecewise([(0, 150), (1, 150)], seed=5, noise=1.2)  # heavy overlap between the two means
+    loose = hmm.fit_labels([x], seed=0, n_states=2, stickiness=0.0)
+    sticky = hmm.fit_labels([x], seed=0, n_states=2, stickiness=200.0)
+    switches = [int(np.count_nonzero(np.diff(r.labels[0]))) for r in (loose, sticky)]
+    assert switches[1] <= switches[0] and switches[1] <= 3
+
+
+def test_change_points_fall_on_the_true_changes():
+    x, truth = piecewise([(0, 80), (1, 60), (2, 70)], seed=4)
+    ends = changepoint.change_points((x - x.mean(0)) / x.std(0), "normal", min_size=10)
+    assert len(ends) == 3 and np.allclose(ends, [80, 140, 210], atol=3)
+    assert changepoint.change_points(x[:15], "normal", min_size=10) == [15]  # too short to cut
+
+
+def test_bad_series_are_refused_naming_the_series():
+    good = np.zeros((10, 3))
+    with pytest.raises(ValueError, match="series 1: contains NaN"):
+        check_series([good, np.full((10, 3), np.nan)])
+    with pytest.raises(ValueError, match="series 0: expected at least 2 samples"):
+        check_series([np.zeros((1, 3))])
+    with pytest.raises(ValueError, match="series 1: has 2 columns, series 0 has 3"):
+        check_series([good, np.zeros((10, 2))])
+    with pytest.raises(ValueError, match="expected one of normal, l2, rbf"):
+        changepoint.change_points(good, "l1")
+
+
+def test_relabel_in_order_is_first_appearance_across_series():
+    labels, n = relabel_in_order((np.array([7, 7, 2]), np.array([9, 2, 7])))
+    assert n == 3 and labels[0].tolist() == [0, 0, 1] and labels[1].tolist() == [2, 1, 0]
+
+
+def _demo(t, pos, quat, force=None):
+    from lfdpipe.records import Demo
+
+    return Demo(demo_id="d", t=t, ee_pos=pos, ee_quat=quat, ee_force=force, ee_torque=None)
+
+
+def test_features_resample_on_the_demos_own_clock_and_body_velocity_ignores_the_world():
+    from scipy.spatial.transform import Rotation
+
+    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+
+    t = np.arange(0, 3.0, 0.01)  # a turn of less than π: the rotation vector does not wrap
+    pos = np.column_stack([np.cos(t), np.sin(t), 0.1 * t])  # a helix
+    rot = Rotation.from_rotvec(np.column_stack([0 * t, 0 * t, t]))  # turning with it
+    demo = _demo(t, pos, rotation_to_wxyz(rot))
+    ts, x = demo_series(demo, ("position", "velocity", "force"), 10.0)
+    assert np.allclose(np.diff(ts), 0.1) and ts[-1] <= t[-1] and x.shape == (ts.size, 9)
+    assert np.allclose(x[:, 6:], 0.0)  # no force recorded: zeros
+    world = Rotation.from_euler("xyz", [0.4, -1.1, 2.0])
+    moved = _demo(t, world.apply(pos) + [1.0, -2.0, 0.5], rotation_to_wxyz(world * rotation_from_wxyz(demo.ee_quat)))
+    a, b = feature_block(demo, "body_velocity"), feature_block(moved, "body_velocity")
+    assert np.allclose(a, b, atol=1e-9) and not np.allclose(feature_block(demo, "velocity"),
+                                                             feature_block(moved, "velocity"))
+    assert np.allclose(feature_block(demo, "orientation")[:, 2], t, atol=1e-9)  # rotation vector from the start
+
+
+@pytest.mark.skipif(not WIPING_DIR.is_dir(), reason=f"real wiping recordings not found at {WIPING_DIR}")
+@pytest.mark.parametrize("method", ["hmm", "changepoint"])
+def test_the_segment_stage_writes_shared_labels_for_the_wiping_recordings(tmp_path, method):
+    from typer.testing import CliRunner
+
+    from lfdpipe.cli import app
+    from lfdpipe.io import load_segments
+
+    repo = Path(__file__).resolve().parents[2]
+    pipeline = tmp_path / "wiping.toml"
+    pipeline.write_text(f'[pipeline]\nextends = "{repo / "pipelines" / "wiping.toml"}"\nwork = "{tmp_path / "w"}"\n'
+                        f'processed = "{tmp_path / "p"}"\nreports = "{tmp_path / "r"}"\n\n'
+                        f'[segment]\nmethod = "{method}"\n')
+    result = CliRunner().invoke(app, ["--quiet", "run", str(pipeline), "--until", "evaluate segmentation"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "w" / "segments.json").read_text())
+    assert doc["method"] == method and doc["n_labels"] >= 2 and set(doc["demos"]) == {f"wiping_0{i}" for i in range(1, 5)}
+    for entry in doc["demos"].values():
+        starts = [s for s, _ in entry["sequence"]]
+        assert starts[0] == 0.0 and starts == sorted(starts) and len(entry["sequence"]) >= 2
+    seg = load_segments(tmp_path / "w" / "segments.json")
+    assert seg.method == method and seg.n_labels == doc["n_labels"] and len(seg.states) >= 2
+    report = (tmp_path / "r" / "segmentation.md").read_text()
+    assert f"## Shared labels of `{method}`" in report
+    rows = (tmp_path / "r" / "segmentation.csv").read_text()
+    assert "pooled (shared labels)" in rows
