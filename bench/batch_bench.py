@@ -2,13 +2,14 @@
 
 Side by side in one run on the same machine:
 
-- **batch**: 8 folders of kinematic grating demonstrations (3 each, seeds 100–107), the
-  pipeline ``pipelines/grating_kinematic.toml`` up to ``fit``; the serial reference runs the same
-  folder tasks one after another in one process (warm: this process has imported and compiled
-  everything on a folder first), then ``run_batch`` on a ``LocalCluster`` of 1 and of 2 workers
-  (fresh worker processes, which pay their imports and compilation once each: that is part of
-  what a batch costs). Every run starts from empty work folders (``--force`` would not remove the
-  first-use costs of the serial run, so the folders are copied afresh).
+- **batch**: 8 folders of kinematic grating demonstrations (6 each, seeds 100–107), the
+  pipeline ``pipelines/grating_kinematic.toml`` up to ``fit``. Two serial references: the same
+  folder tasks one after another in this process (warm: it has imported and compiled everything
+  on a folder first; the best a serial run can do), and a shell loop, ``lfdpipe run`` in a fresh
+  process per folder (what a user writes without ``batch``: every process pays its imports and
+  compilation). Then ``run_batch`` on a ``LocalCluster`` of 1 and of 2 workers (fresh worker
+  processes, which pay their imports and compilation once each: that is part of what a batch
+  costs). Every run starts from empty work folders (each row has its own).
 - **sweep**: ``evaluate generalization`` of the test fixture spec on 16 layouts, the spec only:
   serial, a process pool of 2 and a 2-worker ``LocalCluster`` (``executor=client.get_executor()``).
 - **scheduler overhead**: 200 no-op tasks through the 2-worker cluster's executor, per task,
@@ -32,6 +33,7 @@ from bench.common import machine, table, write_report
 REPO = Path(__file__).resolve().parents[1]
 SPEC = REPO / "tests" / "fixtures" / "fsm_grating_mujoco_seed0.json"
 N_FOLDERS = 8
+N_DEMOS = 6
 N_LAYOUTS = 16
 UNTIL = "fit"
 
@@ -47,7 +49,7 @@ def _folders(tmp: Path) -> Path:
     root = tmp / "sessions"
     ingest = load_config(REPO / "pipelines" / "grating_kinematic.toml").ingest
     for i in range(N_FOLDERS):
-        generate(GRATING_TASK, ingest, n=3, seed=100 + i, out_dir=root / f"s{i}")
+        generate(GRATING_TASK, ingest, n=N_DEMOS, seed=100 + i, out_dir=root / f"s{i}")
     return root
 
 
@@ -59,7 +61,27 @@ def _pipeline(tmp: Path, name: str) -> Path:
     return path
 
 
-def bench_batch(tmp: Path) -> tuple[list[list[object]], float]:
+def shell_loop(tmp: Path, root: Path) -> float:
+    """Wall time of ``lfdpipe run`` in a fresh process per folder, one after another, s."""
+    import subprocess
+    import sys
+
+    from lfdpipe.batch import folder_pipeline, folders
+    from lfdpipe.config import load_config
+    from lfdpipe.parallel import JOBS_ENV
+
+    path = _pipeline(tmp, "shell")
+    cfg = load_config(path)
+    files = [folder_pipeline(cfg, path, f) for f in folders(root)]
+    env = {**os.environ, JOBS_ENV: "1"}
+    t0 = time.perf_counter()
+    for f in files:
+        subprocess.run([str(Path(sys.executable).parent / "lfdpipe"), "--quiet", "run", str(f), "--until", UNTIL],
+                       check=True, env=env, cwd=REPO)
+    return time.perf_counter() - t0
+
+
+def bench_batch(tmp: Path) -> tuple[list[list[object]], float, dict[str, float]]:
     from lfdpipe.batch import run_batch
     from lfdpipe.cli import batch_task
     from lfdpipe.cluster import dask_client
@@ -70,8 +92,13 @@ def bench_batch(tmp: Path) -> tuple[list[list[object]], float]:
     warm = _pipeline(tmp, "warmup")
     run_batch(load_config(warm), warm, root, task, None)  # this process: imports and compilation, once
     rows, times = [], {}
-    for label, workers in (("serial, one process (warm)", None), ("LocalCluster, 1 worker", 1),
-                           ("LocalCluster, 2 workers", 2)):
+    warm_label = "serial, one process (warm)"
+    for label, workers in ((warm_label, None), ("serial, a fresh `lfdpipe run` per folder", "shell"),
+                           ("LocalCluster, 1 worker", 1), ("LocalCluster, 2 workers", 2)):
+        if workers == "shell":
+            wall = times[label] = shell_loop(tmp, root)
+            rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times[warm_label] / wall:.2f}×", "1.00×"])
+            continue
         path = _pipeline(tmp, f"run_{workers}")
         cfg = load_config(path)
         t0 = time.perf_counter()
@@ -84,9 +111,11 @@ def bench_batch(tmp: Path) -> tuple[list[list[object]], float]:
         wall = time.perf_counter() - t0
         assert all(r.status == "done" for r in results), [r.error for r in results]
         times[label] = wall
-        rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times['serial, one process (warm)'] / wall:.2f}×"])
-    mean_task = times["serial, one process (warm)"] / N_FOLDERS
-    return rows, mean_task
+        shell = times.get("serial, a fresh `lfdpipe run` per folder")
+        rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times[warm_label] / wall:.2f}×",
+                     "–" if shell is None else f"{shell / wall:.2f}×"])
+    mean_task = times[warm_label] / N_FOLDERS
+    return rows, mean_task, times
 
 
 def bench_sweep(tmp: Path) -> list[list[object]]:
@@ -139,20 +168,28 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         load0 = os.getloadavg()[0]
-        batch_rows, mean_task = bench_batch(tmp)
+        batch_rows, mean_task, times = bench_batch(tmp)
         sweep_rows = bench_sweep(tmp)
         overhead_rows = bench_overhead(mean_task)
         load1 = os.getloadavg()[0]
         shutil.rmtree(tmp, ignore_errors=True)
-    speed_batch = batch_rows[-1][-1]
+    warm, shell, one, two = (times["serial, one process (warm)"], times["serial, a fresh `lfdpipe run` per folder"],
+                             times["LocalCluster, 1 worker"], times["LocalCluster, 2 workers"])
+    startup = max(one - warm, 0.0)  # what a fresh worker pays once: imports, numba and DTW compilation
+    findings = (f"Against the warm serial run: {warm / two:.2f}× on 2 workers; against the shell loop: "
+                f"{shell / two:.2f}×; against the 1-worker cluster "
+                f"(the same start-up paid once): {one / two:.2f}×. A fresh worker's start-up, the 1-worker "
+                f"cluster's wall less the warm serial one, is {startup:.1f} s; without it the 2 workers take "
+                f"{max(two - startup, 1e-9):.1f} s for {warm:.1f} s of serial work, "
+                f"{warm / max(two - startup, 1e-9):.2f}×.")
     text = "\n".join([
         "# Scaling out: batch and sweeps on Dask", "",
         machine(["dask", "distributed", "mujoco", "tslearn"]) + f" Load average {load0:.1f} at the start, "
         f"{load1:.1f} at the end.", "",
         __doc__.split("\n\n", 1)[1].rsplit("\n\nRun:", 1)[0], "",
         f"## `lfdpipe batch`: {N_FOLDERS} folders, up to `{UNTIL}`", "",
-        table(["how", "wall [s]", "per folder [s]", "speed-up vs serial"], batch_rows), "",
-        f"Target ≥ 1.8× on 2 workers: {speed_batch}.", "",
+        table(["how", "wall [s]", "per folder [s]", "speed-up vs warm serial", "vs the shell loop"], batch_rows), "",
+        f"Target ≥ 1.8× on 2 workers. {findings}", "",
         f"## A {N_LAYOUTS}-layout sweep (`evaluate generalization`, the spec only)", "",
         table(["how", "wall [s]", "per layout [s]", "speed-up vs serial", "completed"], sweep_rows), "",
         "## Scheduler overhead per task", "",

@@ -612,6 +612,28 @@ def evaluate_segmentation(
           f" → {out_md}")
 
 
+@evaluate_app.command("segmenters")
+@user_errors
+def evaluate_segmenters(
+    config: Path = CONFIG_OPTION,
+    methods: str = typer.Option("variance,bphmm,hmm,changepoint", "--methods",
+                                help="Comma-separated methods to compare."),
+) -> None:
+    """Every segmenter on the pipeline's demos against the ground truth → <reports>/segmenters.md (needs the
+    stages up to criteria: `lfdpipe run P.toml --until criteria`)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.segmenters import run_evaluate_segmenters
+
+    cfg = load_config(config)
+    chosen = [m.strip() for m in methods.split(",") if m.strip()]
+    rows, out = run_evaluate_segmenters(cfg, chosen, progress=lambda m: _info(f"{m} done"))
+    for r in rows:
+        _info(f"{r['method']}: " + (f"boundary F {r['f_measure']:.3f}, V-measure {r['v_measure']:.3f}, clustering F "
+                                    f"{r['clustering_f']:.3f}, {r['labels']} labels, {r['seconds']:.1f} s"
+                                    if not r["error"] else f"failed: {r['error']}"))
+    _info(f"→ {out}")
+
+
 @evaluate_app.command("table2")
 @user_errors
 def evaluate_table2(
