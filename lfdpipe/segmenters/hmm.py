@@ -36,7 +36,7 @@ def _fit_one(X: np.ndarray, lengths: list[int], K: int, covariance_type: str, n_
 
     model = GaussianHMM(n_components=K, covariance_type=covariance_type, n_iter=n_iter, tol=1e-3,
                         random_state=seed, transmat_prior=1.0 + stickiness * np.eye(K), min_covar=1e-3,
-                        covars_prior=COVARS_PRIOR, implementation="log")
+                        covars_prior=COVARS_PRIOR, implementation="scaling")
     try:
         model.fit(X, lengths)
         return model, float(model.score(X, lengths))
