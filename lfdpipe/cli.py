@@ -620,7 +620,7 @@ def evaluate_segmenters(
                                 help="Comma-separated methods to compare."),
 ) -> None:
     """Every segmenter on the pipeline's demos against the ground truth → <reports>/segmenters.md (needs the
-    stages up to criteria: `lfdpipe run P.toml --until criteria`)."""
+    stages up to criteria, `lfdpipe run P.toml --until criteria`; without criteria, variance is left out)."""
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.segmenters import run_evaluate_segmenters
 

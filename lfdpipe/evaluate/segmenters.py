@@ -39,8 +39,12 @@ class MethodScore:
     error: str | None = None
 
 
-def score_method(cfg, method: str, demos, alignment, crit) -> MethodScore:
-    """Run ``method`` with the pipeline's ``[segment]`` options and score it (see module docstring)."""
+def score_method(cfg, method: str, demos, alignment=None, crit=None) -> MethodScore:
+    """Run ``method`` with the pipeline's ``[segment]`` options and score it (see module docstring).
+
+    Without ``alignment`` and ``crit`` (a pipeline that stops before them: recordings without force
+    or objects, such as the primitives benchmark) the shared-label methods are scored alone
+    (``n_states`` 0) and ``variance``, which needs them, raises ``ValueError``."""
     from lfdpipe.evaluate.labels import true_labels
     from lfdpipe.evaluate.segmentation import evaluate, sequence_boundaries, sequence_labels, state_labels
     from lfdpipe.segment import demo_boundaries, segment, segment_from_labels
@@ -49,24 +53,28 @@ def score_method(cfg, method: str, demos, alignment, crit) -> MethodScore:
     truth = {d.demo_id: true_labels(d, cfg.evaluate) for d in demos}
     t0 = time.perf_counter()
     if method == "variance":
+        if crit is None or alignment is None:
+            raise ValueError("the variance method needs the aligned demos' criteria (run the pipeline to criteria)")
         seg = segment(crit, options, alignment)
         seconds = time.perf_counter() - t0
         bounds = demo_boundaries(seg, alignment)
         inputs = {d.demo_id: (d.t, truth[d.demo_id], bounds[d.demo_id]) for d in demos}
         predicted = {d.demo_id: state_labels(d.t, bounds[d.demo_id]) for d in demos}
-        n_labels = len(seg.states)
+        n_labels = n_states = len(seg.states)
     else:
         from lfdpipe.segmenters.demos import label_demos
 
         sequences, labelling = label_demos(demos, options)
         seconds = time.perf_counter() - t0
-        seg = segment_from_labels(crit, options, alignment, sequences, labelling.n_states)
-        inputs = {d.demo_id: (d.t, truth[d.demo_id], sequence_boundaries(seg.demo_sequences[d.demo_id]))
-                  for d in demos}
-        predicted = {d.demo_id: sequence_labels(d.t, seg.demo_sequences[d.demo_id]) for d in demos}
+        runs = {d: tuple((float(t[a]), int(lab[a])) for a in range(len(lab)) if a == 0 or lab[a] != lab[a - 1])
+                for d, (t, lab) in sequences.items()}
+        n_states = (len(segment_from_labels(crit, options, alignment, sequences, labelling.n_states).states)
+                    if crit is not None and alignment is not None else 0)
+        inputs = {d.demo_id: (d.t, truth[d.demo_id], sequence_boundaries(runs[d.demo_id])) for d in demos}
+        predicted = {d.demo_id: sequence_labels(d.t, runs[d.demo_id]) for d in demos}
         n_labels = labelling.n_states
     ev = evaluate(inputs, cfg.evaluate.tolerance_s, predicted)
-    return MethodScore(method=method, scores=dict(ev.pooled), n_labels=n_labels, n_states=len(seg.states),
+    return MethodScore(method=method, scores=dict(ev.pooled), n_labels=n_labels, n_states=n_states,
                        seconds=seconds)
 
 
@@ -79,8 +87,9 @@ def compare(cfg, methods: Sequence[str] = SEGMENT_METHODS, progress=None) -> lis
     if unknown or not methods:
         raise ConfigError(None, f"--methods: expected some of {', '.join(SEGMENT_METHODS)}, got {list(methods)}")
     demos = load_demoset(cfg.pipeline.demos)
-    alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
-    crit = load_criteria(cfg.pipeline.criteria_table)
+    have = cfg.pipeline.criteria_table.exists() and cfg.pipeline.alignment_table.exists()
+    alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table) if have else None
+    crit = load_criteria(cfg.pipeline.criteria_table) if have else None
     rows = []
     for method in methods:
         try:
