@@ -869,6 +869,38 @@ def synthetic_demos(
     _info(f"wrote {len(paths)} demonstrations to {out_dir}")
 
 
+@synthetic_app.command("primitives")
+@user_errors
+def synthetic_primitives(
+    config: Optional[Path] = typer.Option(None, "--config", "-c",
+                                          help="Pipeline file; its [ingest.ee] pose_topic names the topic and its"
+                                               " [source] the defaults. Default: none (topic /lwr/ee_pose)."),
+    exp: Optional[int] = typer.Option(None, "--exp", min=1, max=3,
+                                      help="1 invariant, 2 translated, 3 translated and rotated. Default:"
+                                           " [source] exp (3)."),
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Number of series. Default: [source] n (18)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed; the same seed writes the same bytes."
+                                                                   " Default: [source] seed (0)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw (required"
+                                                                 " without --config)."),
+    primitives: Optional[int] = typer.Option(None, "--primitives", min=1,
+                                             help="Instances per series. Default: [source] primitives (6)."),
+    scale: Optional[bool] = typer.Option(None, "--scale/--no-scale",
+                                         help="Scale durations and sizes (Exp 2, 3). Default: [source] scale"
+                                              " (no)."),
+    orientation: Optional[str] = typer.Option(None, "--orientation",
+                                              help="continuous or rigid: how a rotated instance carries the tool."
+                                                   " Default: [source] orientation (continuous)."),
+) -> None:
+    """Write N series of the primitive-motion benchmark (RoboHow D5.2 Table 2.1) as MCAP (ground truth on /lfd/*)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.primitives import run_primitives_stage
+
+    cfg = load_config(config) if config is not None else None
+    paths = run_primitives_stage(cfg, n, seed, out, exp, primitives=primitives, scale=scale, orientation=orientation)
+    _info(f"wrote {len(paths)} series to {paths[0].parent if paths else out}")
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

@@ -594,8 +594,10 @@ def _setup_indices(value: str, where: str) -> str | None:
 
 #: Where ``lfdpipe run`` gets demonstrations when the raw folder holds none: the MuJoCo world's teacher
 #: (``lfdpipe simulate demos``) or the kinematic generator (``lfdpipe synthetic demos``).
-GENERATORS = ("simulate", "synthetic")
+GENERATORS = ("simulate", "synthetic", "primitives")
 SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
+#: How a rotated instance of the primitives benchmark carries the tool (``[source] orientation``, lfdpipe.primitives).
+PRIMITIVE_ORIENTATIONS = ("continuous", "rigid")
 
 
 @dataclass(frozen=True)
@@ -605,14 +607,33 @@ class SourceConfig(Section):
     the raw folder holds the lab's recordings (keys: the fields' ``doc`` metadata)."""
 
     generator: str | None = key(None, "`\"simulate\"` (the MuJoCo grating world and its teacher, `lfdpipe simulate "
-                                      "demos`) or `\"synthetic\"` (the kinematic generator, `lfdpipe synthetic "
-                                      "demos`); absent: recordings only",
-                                checks=(rule(lambda v: v in GENERATORS, "'simulate' or 'synthetic'"),))
+                                      "demos`), `\"synthetic\"` (the kinematic generator, `lfdpipe synthetic "
+                                      "demos`) or `\"primitives\"` (the toy benchmark of primitive motion "
+                                      "categories, `lfdpipe synthetic primitives`, docs/primitives.md); absent: "
+                                      "recordings only",
+                                checks=(rule(lambda v: v in GENERATORS, "'simulate', 'synthetic' or 'primitives'"),))
     n: int = key(18, "demonstrations written (`--n`)", checks=(at_least(1),))
     seed: int = key(0, "seed of the demonstrations (`--seed`); the same seed writes the same bytes",
                     checks=(at_least(0),))
     task: str = key("grating", "the kinematic generator's built-in task (`synthetic` only, `--task`)",
                     choices=SYNTHETIC_TASKS)
+    exp: int = key(3, "the experiment of the primitives benchmark (`primitives` only, `--exp`): 1 invariant "
+                      "instances, 2 translated (a continuous trajectory), 3 translated and rotated",
+                   checks=(rule(lambda v: v in (1, 2, 3), "1, 2 or 3"),))
+    primitives: int = key(6, "instances of primitive motion categories per series (`primitives` only, "
+                             "`--primitives`)", checks=(at_least(1),))
+    scale: bool = key(False, "scale every instance's duration and size by factors drawn from [0.6, 1.5] "
+                             "(`primitives` only, Exp 2 and 3, `--scale`)")
+    orientation: str = key("continuous", "how a rotated instance carries the tool (`primitives` only, "
+                                         "`--orientation`): `\"continuous\"` turns the path and the rotational "
+                                         "motion, the tool starting where the previous instance left it; "
+                                         "`\"rigid\"` turns the whole instance, tool included (the orientation "
+                                         "jumps at Exp 3's boundaries)", choices=PRIMITIVE_ORIENTATIONS)
+
+    @classmethod
+    def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
+        if values["scale"] and values["exp"] == 1:
+            sec.fail("source.scale: Exp 1 has invariant instances (no scaling); scale applies to exp = 2 or 3")
 
 
 @dataclass(frozen=True)

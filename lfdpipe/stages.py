@@ -100,6 +100,8 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.raw,), applies=_generator("simulate"), reads=("ingest",)),
     Stage("synthetic demos", "source", "lfdpipe.synthetic:run_synthetic_stage", (IO,), _none,
           lambda p: (p.raw,), applies=_generator("synthetic"), reads=("ingest",)),
+    Stage("synthetic primitives", "source", "lfdpipe.primitives:run_primitives_stage", (IO,), _none,
+          lambda p: (p.raw,), applies=_generator("primitives"), reads=("ingest",)),
     Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (p.raw,), lambda p: (p.demos,)),
     Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos,),
           lambda p: (p.alignment_table, p.aligned)),
@@ -208,6 +210,16 @@ def code_hash(*modules: str) -> str:
     return h.hexdigest()
 
 
+#: The stages of a pipeline whose source is the primitives benchmark (``[source] generator = "primitives"``,
+#: :mod:`lfdpipe.primitives`): its series and their ingest. The constraint-extraction stages need a task
+#: (force, objects, one phase order), which the benchmark's toy series of shuffled motions are not.
+PRIMITIVES_STAGES = ("synthetic primitives", "ingest")
+
+
 def stages_of(cfg) -> tuple[Stage, ...]:
-    """The stages a parsed pipeline file has (:attr:`Stage.applies`), in run order."""
-    return tuple(s for s in STAGES if s.applies(cfg))
+    """The stages a parsed pipeline file has (:attr:`Stage.applies`; for the primitives benchmark only
+    :data:`PRIMITIVES_STAGES`), in run order."""
+    chosen = tuple(s for s in STAGES if s.applies(cfg))
+    if cfg.source.generator == "primitives":
+        chosen = tuple(s for s in chosen if s.command in PRIMITIVES_STAGES)
+    return chosen
