@@ -609,7 +609,7 @@ class SourceConfig(Section):
     generator: str | None = key(None, "`\"simulate\"` (the MuJoCo grating world and its teacher, `lfdpipe simulate "
                                       "demos`), `\"synthetic\"` (the kinematic generator, `lfdpipe synthetic "
                                       "demos`) or `\"primitives\"` (the toy benchmark of primitive motion "
-                                      "categories, `lfdpipe synthetic primitives`, docs/primitives.md); absent: "
+                                      "categories, `lfdpipe synthetic primitives`, [primitives.md](primitives.md)); absent: "
                                       "recordings only",
                                 checks=(rule(lambda v: v in GENERATORS, "'simulate', 'synthetic' or 'primitives'"),))
     n: int = key(18, "demonstrations written (`--n`)", checks=(at_least(1),))
