@@ -36,7 +36,9 @@ def plot_primitives(seed: int = 0) -> Figure:
             ax.plot(*np.column_stack([p, p + d]), color=PMC_COLOURS[name], lw=0.6, alpha=0.6)
     ax.set_title("the PMCs (local frames)")
     ax.legend(loc="upper left", fontsize=7)
-    ax.set_box_aspect((1, 4, 0.8))
+    ax.set_box_aspect((1.2, 4, 1))
+    ax.set_xticks([-0.1, 0.0, 0.1, 0.2])
+    ax.set_yticks([])
     ax.tick_params(labelsize=6)
 
     series = generate_series(3, 1, seed)[0]
