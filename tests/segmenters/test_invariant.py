@@ -31,8 +31,9 @@ def transformed(pos, quat, q_g, t_g):
 
 
 def curve(u):
-    """A smooth test motion by path parameter u (rad): a conical spiral, the tool nodding and turning."""
-    pos = np.column_stack([0.1 * np.cos(u), 0.1 * np.sin(u), 0.02 * u + 0.01 * np.sin(2 * u)])
+    """A smooth test motion by path parameter u (rad): a wobbling helix (curvature 17-21 1/m), the tool
+    nodding and turning."""
+    pos = np.column_stack([0.05 * np.cos(u), 0.05 * np.sin(u), 0.01 * u + 0.005 * np.sin(2 * u)])
     rot = Rotation.from_rotvec(np.column_stack([0.3 * np.sin(u), np.zeros_like(u), 0.5 * u]))
     return pos, rotation_to_wxyz(rot)
 
@@ -56,8 +57,8 @@ def test_differential_invariants_are_invariant_to_a_rigid_transform(q_g, t_g):
     pos2, _ = transformed(POS, QUAT, q_g, t_g)
     a, b = differential_invariants(POS, DT), differential_invariants(pos2, DT)
     assert a.shape == (POS.shape[0], 3)
-    # torsion is set to 0 below min_curvature: a sample at the threshold may fall either side
-    near = np.abs(a[:, 1] - 10.0) < 1e-6
+    # torsion is set to 0 below min_curvature, both below min_speed: a sample at a threshold may fall either side
+    near = (np.abs(a[:, 1] - 10.0) < 1e-6) | (np.abs(a[:, 0] - 0.01) < 1e-9)
     assert np.allclose(a[~near], b[~near], atol=1e-6, rtol=1e-7)
 
 
@@ -106,7 +107,8 @@ def test_speed_normalised_body_velocities_are_equal_under_a_time_rescaling(c):
 @settings(max_examples=10, deadline=None)
 @given(c=st.floats(0.5, 2.0))
 def test_curvature_torsion_and_normalised_speed_are_equal_under_a_time_rescaling(c):
-    a, b = resampled_features(c, lambda p, q: differential_invariants(p, DT, normalize=True))
+    # noise-free: a short window, so that its smoothing bias (which does depend on the speed) stays small
+    a, b = resampled_features(c, lambda p, q: differential_invariants(p, DT, window_s=0.2, normalize=True))
     assert np.allclose(a, b, rtol=0.01, atol=0.01 * np.abs(a).max(axis=0))
 
 
