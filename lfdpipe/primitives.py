@@ -5,7 +5,9 @@ A series is a 7-D pose time series of an end effector (position, m, and unit qua
 categories, :data:`PMC_NAMES`. Each PMC is one canonical motion (:func:`pmc_path`), defined in a
 local frame with its start at the origin and its orientation path relative to the start
 (identity at ``s = 0``); every orientation path is closed (it ends where it starts), so a
-trajectory can be continuous in orientation without a rotation between instances.
+trajectory can be continuous in orientation without a rotation between instances, and so is its
+quaternion path (it ends at ``+q``, not ``−q``: the screw makes two turns), so that identical
+instances are identical 7-D arrays in a sign-continuous series.
 
 =========================  ========  ===================================================================
 PMC                        duration  canonical path, ``s`` in [0, 1) (progress, uniform in time)
@@ -20,17 +22,18 @@ PMC                        duration  canonical path, ``s`` in [0, 1) (progress, 
                                      θ = 2πms, r = 0.04 m, m = 2 turns, h = 0.03 m per turn;
                                      orientation constant
 ``pure_screw``             3.0 s     a rotation about the local x axis with translation along it:
-                                     ``(d s, 0, 0)``, d = 0.10 m, while turning 2π about x
+                                     ``(d s, 0, 0)``, d = 0.10 m, while making two turns (4π) about x
 =========================  ========  ===================================================================
 
 (Positions are shifted so that each path starts at the origin.) The tool's base orientation is
-tool-down, ``Rx(π)`` (:data:`TOOL_DOWN`), and the first instance of every series starts at
-:data:`START_POS` (m).
+:data:`TOOL_BASE`, ``Ry(3π/4)``: its z axis forward and 45° below the horizontal (a tool-down
+orientation is a half turn, ``w = 0``, whose quaternion sign the noise would pick at random per
+series), and the first instance of every series starts at :data:`START_POS` (m).
 
 Instance variation per experiment (``exp``), as the chapter's Table 2.1:
 
 - **Exp 1**, invariant PMCs: every instance of a PMC is identical, starting at :data:`START_POS`
-  with orientation :data:`TOOL_DOWN` (so the series jumps back at every boundary);
+  with orientation :data:`TOOL_BASE` (so the series jumps back at every boundary);
 - **Exp 2**, translated: each instance starts where the previous one ended (a continuous
   trajectory); the first start is drawn uniformly within ±:data:`START_BOX_M` of
   :data:`START_POS` per axis. The chapter: "the only difference between motion primitives within a
@@ -49,7 +52,7 @@ How a rotated instance carries the tool (``orientation``):
   (``p = p₀ + R a p_c(s)``, ``q(s) = R Q_c(s) R⁻¹ q₀``, with ``q₀`` where the previous instance left
   the tool): the series is continuous in position and orientation, and the tool's orientation
   relative to the path differs between instances (as a different mounting of the tool would);
-- ``"rigid"``: the whole instance, tool included, is a rigid copy (``q(s) = R Q_c(s) Rx(π)``): the
+- ``"rigid"``: the whole instance, tool included, is a rigid copy (``q(s) = R Q_c(s) Q_base``): the
   orientation jumps at boundaries in Exp 3, and body-frame velocities of instances of one PMC are
   equal (:mod:`lfdpipe.segmenters.invariant`).
 
@@ -113,8 +116,8 @@ START_BOX_M = 0.10
 """Exp 2, 3: the first start is drawn uniformly within ± this of :data:`START_POS` per axis, m."""
 SCALE_RANGE = (0.6, 1.5)
 """With ``scale``: the range of the duration and amplitude factors (drawn uniformly, independently)."""
-TOOL_DOWN = Rotation.from_euler("x", np.pi)
-"""The tool's base orientation: its z axis along base −z."""
+TOOL_BASE = Rotation.from_euler("y", 0.75 * np.pi)
+"""The tool's base orientation: its z axis forward (+x) and 45° below the horizontal; ``w = cos 67.5°``."""
 
 PHASE_TOPIC = "/lfd/phase"
 SCENARIO_TOPIC = "/lfd/scenario"
@@ -128,7 +131,7 @@ _SADDLE_R, _SADDLE_H = 0.06, 0.02
 _LINE_L = 0.20
 _SINE_L, _SINE_A, _SINE_K = 0.20, 0.03, 2
 _HELIX_R, _HELIX_TURNS, _HELIX_PITCH = 0.04, 2, 0.03
-_SCREW_D, _SCREW_ANGLE = 0.10, 2 * np.pi
+_SCREW_D, _SCREW_ANGLE = 0.10, 4 * np.pi   # two turns: one would end the quaternion path at −q
 
 
 def _saddle(s: np.ndarray) -> tuple[np.ndarray, Rotation]:
@@ -349,7 +352,7 @@ def draw_series(rng: np.random.Generator, exp: int, *, n_primitives: int = N_PRI
     start = np.asarray(START_POS, dtype=np.float64)
     if exp > 1:
         start = start + rng.uniform(-START_BOX_M, START_BOX_M, 3)
-    q_start = TOOL_DOWN
+    q_start = TOOL_BASE
     pos_parts, rot_parts, label_parts, instances = [], [], [], []
     k0 = 0
     for idx in seq:
@@ -359,10 +362,10 @@ def draw_series(rng: np.random.Generator, exp: int, *, n_primitives: int = N_PRI
         n = max(2, int(round(DURATIONS_S[name] * f_t * rate_hz)))
         local_pos, local_rot = pmc_path(name, np.arange(n + 1) / n)   # the last sample is the end (s = 1)
         if exp == 1:
-            start, q_start = np.asarray(START_POS, dtype=np.float64), TOOL_DOWN
+            start, q_start = np.asarray(START_POS, dtype=np.float64), TOOL_BASE
         world_pos = start + rot.apply(f_a * local_pos)
         if orientation == "rigid":
-            world_rot = rot * local_rot * TOOL_DOWN
+            world_rot = rot * local_rot * TOOL_BASE
         else:
             world_rot = rot * local_rot * rot.inv() * q_start
         instances.append(Instance(pmc=name, start_s=k0 / rate_hz, end_s=(k0 + n) / rate_hz,

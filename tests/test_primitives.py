@@ -15,7 +15,7 @@ from lfdpipe.config import EvaluateConfig, load_config
 from lfdpipe.errors import ConfigError
 from lfdpipe.evaluate.labels import true_labels
 from lfdpipe.io import load_demo
-from lfdpipe.primitives import (DURATIONS_S, PMC_NAMES, POS_NOISE_M, RATE_HZ, SCALE_RANGE, START_POS, TOOL_DOWN,
+from lfdpipe.primitives import (DURATIONS_S, PMC_NAMES, POS_NOISE_M, RATE_HZ, SCALE_RANGE, START_POS, TOOL_BASE,
                                 generate, generate_series, pmc_path)
 from lfdpipe.rotations import rotation_from_wxyz
 from lfdpipe.stages import stages_of
@@ -108,7 +108,8 @@ def test_exp1_instances_of_a_pmc_are_identical(series):
             sl = s.instance_slice(j)
             assert np.array_equal(s.clean_pos[sl], ref_s.clean_pos[ref]) or np.allclose(
                 s.clean_pos[sl], ref_s.clean_pos[ref], atol=1e-12)
-            assert same_rotations(s.clean_quat[sl], ref_s.clean_quat[ref])
+            assert np.allclose(s.clean_quat[sl], ref_s.clean_quat[ref], atol=1e-12)   # the same sign too
+            assert np.abs(s.pose[sl] - ref_s.pose[ref]).max() < 15 * POS_NOISE_M     # measured: within the noise
         assert np.allclose(ref_s.clean_pos[ref][0], START_POS)
 
 
@@ -121,7 +122,7 @@ def test_exp2_instances_are_translated_only(series):
         for s, j in found:
             sl = s.instance_slice(j)
             assert np.allclose(s.clean_pos[sl] - s.clean_pos[sl][0], ref - ref[0], atol=1e-12)
-            assert same_rotations(s.clean_quat[sl], ref_s.clean_quat[ref_s.instance_slice(ref_j)])
+            assert np.allclose(s.clean_quat[sl], ref_s.clean_quat[ref_s.instance_slice(ref_j)], atol=1e-12)
             starts.add(tuple(np.round(s.clean_pos[sl][0], 6)))
         assert len(starts) == len(found)   # at different places
 
@@ -151,7 +152,7 @@ def test_exp3_instances_are_equal_after_their_inverse_rigid_transform(series, ke
 def test_rigid_exp3_tool_orientation_is_the_turned_tool_down(series):
     for s in series["3r"]:
         for inst in s.instances:
-            assert same_rotations(inst.start_quat_wxyz, (rot(inst.rotation_wxyz) * TOOL_DOWN).as_quat(scalar_first=True))
+            assert same_rotations(inst.start_quat_wxyz, (rot(inst.rotation_wxyz) * TOOL_BASE).as_quat(scalar_first=True))
 
 
 def steps(s, clean=True):
