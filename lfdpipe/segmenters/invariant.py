@@ -20,7 +20,7 @@ sample period ``dt`` (s):
   tool's orientation altogether; curvature and torsion are geometric, so also invariant to time
   scaling (speed is not, unless normalised); none is invariant to spatial scaling (κ and τ scale by
   1/a);
-- :func:`segment_descriptor`, shape (6,): for clustering already-cut segments, the shape of the
+- :func:`segment_descriptor`, shape (6,): for clustering already-cut segments (:func:`group_segments`), the shape of the
   segment's position covariance (the square roots of its eigenvalues, normalised, after resampling by
   arc length) and the spread of its orientations (square roots of the eigenvalues of the covariance of
   the rotation vectors relative to its first orientation). Invariant to rigid transforms, to time
@@ -368,3 +368,40 @@ def segment_descriptor(pos: np.ndarray, quat: np.ndarray, dt: float, *, n_points
     rel = (rot[0].inv() * rot).as_rotvec()
     spread = covariance_spectrum(np.cov(rel.T, bias=True), normalize=False)
     return np.concatenate([shape, spread])
+
+
+def group_segments(descriptors: np.ndarray, n_groups: int) -> np.ndarray:
+    """Group already-cut segments by their descriptors: Ward's hierarchical clustering, cut at ``n_groups``.
+
+    Parameters
+    ----------
+    descriptors : ndarray, shape (m, d)
+        One row per segment, e.g. :func:`segment_descriptor` (d = 6).
+    n_groups : int
+        Number of groups, 1 … m.
+
+    Returns
+    -------
+    ndarray of int, shape (m,)
+        The group of every segment, 0 … n_groups − 1 in order of first appearance
+        (:func:`lfdpipe.segmenters.relabel_in_order`).
+
+    Raises
+    ------
+    InputError
+        Not a finite 2-D array, or ``n_groups`` out of range.
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    from lfdpipe.segmenters import relabel_in_order
+
+    x = np.asarray(descriptors, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] < 1 or not np.all(np.isfinite(x)):
+        raise InputError(None, f"descriptors: expected a finite (m, d) array, got shape {x.shape}")
+    if not isinstance(n_groups, (int, np.integer)) or not 1 <= n_groups <= x.shape[0]:
+        raise InputError(None, f"n_groups: expected an integer from 1 to {x.shape[0]}, got {n_groups!r}")
+    if x.shape[0] == 1:
+        return np.zeros(1, dtype=int)
+    raw = fcluster(linkage(x, method="ward"), int(n_groups), criterion="maxclust")
+    (labels,), _n = relabel_in_order((raw,))
+    return labels

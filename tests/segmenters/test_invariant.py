@@ -13,8 +13,10 @@ from scipy.spatial.transform import Rotation, Slerp
 from lfdpipe.errors import InputError
 from lfdpipe.primitives import generate_series
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+from lfdpipe.evaluate.segmentation import label_metrics
 from lfdpipe.segmenters.invariant import (body_velocities, covariance_spectrum, differential_invariants,
-                                          invariant_features, segment_descriptor, spectral_distance, speed_scale)
+                                          group_segments, invariant_features, segment_descriptor, spectral_distance,
+                                          speed_scale)
 
 DT = 0.01
 SERIES = generate_series(3, 1, 21, orientation="rigid")[0]   # noisy, 6 instances, 17-20 s
@@ -169,6 +171,42 @@ def test_instances_of_one_pmc_in_exp3_look_alike_in_the_invariant_features_and_n
     n = min(f.shape[0] for f in feats)
     assert np.allclose(feats[0][:n], feats[1][:n], rtol=1e-6, atol=1e-6)
     assert np.abs(raw[0][:n] - raw[0][0] - (raw[1][:n] - raw[1][0])).max() > 0.01
+
+
+def grouping_scores(exp, **options):
+    """V-measure (per sample) of grouping the true segments of 10 series into 5 groups by the descriptor, and
+    by the mean and covariance of the raw 7-D pose (a Gaussian emission's parameters)."""
+    truth, sizes, desc, raw = [], [], [], []
+    for s in generate_series(exp, 10, 0, **options):
+        for j, inst in enumerate(s.instances):
+            sl = s.instance_slice(j)
+            pose = s.pose[sl]
+            truth.append(inst.pmc)
+            sizes.append(sl.stop - sl.start)
+            desc.append(segment_descriptor(s.pos[sl], s.quat[sl], DT))
+            raw.append(np.concatenate([pose.mean(axis=0), np.cov(pose.T)[np.triu_indices(7)]]))
+    per_sample = np.repeat(truth, sizes)
+    return tuple(label_metrics(per_sample, np.repeat(group_segments(np.array(x), 5), sizes))["v_measure"]
+                 for x in (desc, raw))
+
+
+@pytest.mark.parametrize("exp, options", [(1, {}), (2, {}), (3, {}), (3, {"orientation": "rigid"}),
+                                          (3, {"scale": True})])
+def test_grouping_true_segments_by_the_descriptor_is_perfect_where_the_raw_pose_fails(exp, options):
+    v_desc, v_raw = grouping_scores(exp, **options)
+    assert v_desc == pytest.approx(1.0)
+    if exp == 1:
+        assert v_raw == pytest.approx(1.0)   # identical instances: the raw pose groups them too (Table 2.1)
+    else:
+        assert v_raw < 0.7
+
+
+def test_group_segments_numbers_groups_in_order_and_checks_its_input():
+    x = np.array([[0.0, 0.0], [5.0, 5.0], [0.1, 0.0], [5.0, 5.1], [9.0, 0.0]])
+    assert group_segments(x, 3).tolist() == [0, 1, 0, 1, 2]
+    assert group_segments(x[:1], 1).tolist() == [0]
+    with pytest.raises(InputError, match="n_groups: expected an integer from 1 to 5, got 6"):
+        group_segments(x, 6)
 
 
 @settings(max_examples=25, deadline=None)
