@@ -34,7 +34,7 @@ def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "FitConfig",
-        "ReplayConfig", "SourceConfig"}
+        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)
