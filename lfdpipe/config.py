@@ -481,6 +481,12 @@ class SegmentConfig(Section):
     rate_hz: float = key(10.0, "the rate the segmenters other than `variance` see the demos at", unit="Hz",
                          checks=(POSITIVE,))
     seed: int = key(0, "seed of the segmenters' random choices", checks=(at_least(0),))
+    regroup: str = key("none", "`\"invariant\"`: keep a segmenter's cuts and relabel its segments by a descriptor "
+                               "invariant to rigid transforms and time scaling (docs/segmenters.md); `\"none\"`: its "
+                               "own labels", choices=("none", "invariant"))
+    regroup_min_s: float = key(0.5, "with regroup: a segment shorter than this joins the one before it", unit="s",
+                               checks=(POSITIVE,))
+    regroup_max_groups: int = key(8, "with regroup: the most labels", checks=(at_least(1),))
     bphmm: BphmmConfig = key(doc="`method = \"bphmm\"`", factory=BphmmConfig)
     hmm: HmmConfig = key(doc="`method = \"hmm\"`", factory=HmmConfig)
     changepoint: ChangepointConfig = key(doc="`method = \"changepoint\"`", factory=ChangepointConfig)

@@ -61,7 +61,8 @@ ALIGN_ANCHORS = ("contact", "none")         # align.anchors
 CRITERIA_VARIABLES = ("position", "force", "torque", "velocity")
 FRAME_RULES = ("endpoint", "vote")          # segment.frame_rule (lfdpipe.segment.state_frame)
 SEGMENT_METHODS = ("variance", "bphmm", "hmm", "changepoint")  # segment.method (lfdpipe.segmenters)
-SEGMENTER_FEATURES = ("position", "orientation", "velocity", "force", "body_velocity")  # segment.features
+SEGMENTER_FEATURES = ("position", "orientation", "velocity", "force", "body_velocity", "body_velocity_scaled",
+                      "differential")  # segment.features (lfdpipe.segmenters.features)
 BPHMM_EMISSIONS = ("ar1", "gaussian")       # segment.bphmm.emission
 CHANGEPOINT_COSTS = ("normal", "l2", "rbf")  # segment.changepoint.cost
 SEDS_OBJECTIVES = ("likelihood", "mse")     # fit.objective (lfdpipe.models.seds)

@@ -33,10 +33,77 @@ def method_params(options) -> dict[str, Any]:
 def label_demos(demos: DemoSet, options) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], Labelling]:
     """Every demo's shared labels under ``options`` (``[segment]``; ``method`` other than ``variance``).
 
-    Returns per demo id ``(t, labels)`` (seconds on its own clock at ``options.rate_hz``, an int
-    label per sample) and the segmenter's :class:`Labelling`.
+    With ``regroup = "invariant"`` the method's segments are then relabelled by
+    :func:`regroup_invariant`. Returns per demo id ``(t, labels)`` (seconds on its own clock at
+    ``options.rate_hz``, an int label per sample) and the :class:`Labelling` (its labels the final ones).
     """
     series = {d.demo_id: demo_series(d, tuple(options.features), options.rate_hz) for d in demos.demos}
     module = importlib.import_module(f"lfdpipe.segmenters.{options.method}")
     labelling = module.fit_labels([x for _, x in series.values()], seed=options.seed, **method_params(options))
+    if options.regroup == "invariant":
+        labelling = regroup_invariant(demos, [t for t, _ in series.values()], labelling,
+                                      min_segment_s=options.regroup_min_s, max_groups=options.regroup_max_groups,
+                                      seed=options.seed)
     return ({d: (t, lab) for (d, (t, _)), lab in zip(series.items(), labelling.labels)}, labelling)
+
+
+def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
+    starts = [0, *(np.flatnonzero(np.diff(labels)) + 1).tolist(), len(labels)]
+    return list(zip(starts[:-1], starts[1:]))
+
+
+def absorb_short(labels: np.ndarray, min_len: int) -> np.ndarray:
+    """Runs shorter than ``min_len`` samples take the label of the run before them (the first run: the
+    one after it), shortest first, until none is left or one run remains."""
+    labels = np.asarray(labels).copy()
+    while True:
+        runs = _runs(labels)
+        if len(runs) <= 1:
+            return labels
+        k = min(range(len(runs)), key=lambda i: (runs[i][1] - runs[i][0], i))
+        a, b = runs[k]
+        if b - a >= min_len:
+            return labels
+        labels[a:b] = labels[runs[k - 1][0]] if k > 0 else labels[runs[k + 1][0]]
+
+
+def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labelling, *, min_segment_s: float = 0.5,
+                      max_groups: int = 8, seed: int = 0) -> Labelling:
+    """Transform-invariant clustering of a segmenter's segments (the chapter's next step; docs/segmenters.md).
+
+    A segmenter fed with poses cuts well but labels a primitive performed at another position or
+    orientation as another primitive. Here its cuts are kept and its labels replaced: runs shorter
+    than ``min_segment_s`` join their predecessor, every remaining run of every demo (its samples
+    at the demo's own rate) is described by :func:`lfdpipe.segmenters.invariant.segment_descriptor`
+    (shape of the arc-length-resampled path and spread of the orientations: invariant to rigid
+    transforms and time scaling), and a diagonal Gaussian mixture on all descriptors, its size by
+    BIC in 1 … ``max_groups`` (:func:`lfdpipe.segmenters.changepoint.cluster_segments`), gives each
+    run its label. The descriptors are standardised over the runs first (the six numbers have
+    different units).
+    """
+    from lfdpipe.segmenters import relabel_in_order
+    from lfdpipe.segmenters.changepoint import cluster_segments
+    from lfdpipe.segmenters.invariant import segment_descriptor
+
+    spans, descriptors, out = [], [], []
+    for i, (demo, t, lab) in enumerate(zip(demos.demos, times, labelling.labels)):
+        rate = 1.0 / float(t[1] - t[0]) if len(t) > 1 else 1.0
+        lab = absorb_short(lab, max(1, int(round(min_segment_s * rate))))
+        out.append(lab)
+        dt = float(demo.t[1] - demo.t[0])
+        for a, b in _runs(lab):
+            lo = int(np.searchsorted(demo.t, t[a] - 1e-9))
+            hi = int(np.searchsorted(demo.t, t[b - 1] + 1e-9, side="right"))
+            hi = max(hi, lo + 3)
+            descriptors.append(segment_descriptor(demo.ee_pos[lo:hi], demo.ee_quat[lo:hi], dt))
+            spans.append((i, a, b))
+    x = np.asarray(descriptors)
+    sd = x.std(axis=0)
+    x = (x - x.mean(axis=0)) / np.where(sd > 1e-12, sd, 1.0)
+    groups = cluster_segments(x, max_groups, seed)
+    for (i, a, b), g in zip(spans, groups):
+        out[i][a:b] = g
+    labels, n = relabel_in_order(tuple(out))
+    return Labelling(labels=labels, n_states=n, score=labelling.score,
+                     info={**labelling.info, "regroup": "invariant", "segments": len(spans),
+                           "labels_before_regroup": labelling.n_states})

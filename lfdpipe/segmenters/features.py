@@ -11,7 +11,15 @@ alignment needed). ``[segment] features`` chooses what they see, each a 3-column
 - ``velocity`` : end-effector linear velocity, m/s, base frame (central differences);
 - ``force`` : end-effector force, N, base frame (zeros when the recording has none);
 - ``body_velocity`` : linear and angular velocity in the moving end-effector frame (6 columns,
-  m/s and rad/s): invariant to where and how the task is placed in the world.
+  m/s and rad/s; :func:`lfdpipe.segmenters.invariant.body_velocities`, Savitzky–Golay over 0.1 s):
+  invariant to where and how the task is placed in the world;
+- ``body_velocity_scaled`` : the same divided by the demo's median speed (m/m and rad/m): also
+  invariant to performing the motion faster or slower;
+- ``differential`` : speed (divided by the demo's median speed), curvature (1/m) and torsion (1/m)
+  of the position path (:func:`lfdpipe.segmenters.invariant.differential_invariants`): invariant
+  to any rigid transform of the path and to the tool's orientation altogether.
+
+The last three are the transform-invariant representations of docs/primitives.md.
 
 Every block is resampled to ``rate_hz`` by linear interpolation on the demo's own clock
 (the BP-HMM's cost is linear in the number of samples; 10 Hz keeps a 20 s demo at 200 samples
@@ -23,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfdpipe.records import Demo
+from lfdpipe.records import SEGMENTER_FEATURES, Demo
 
-FEATURES = ("position", "orientation", "velocity", "force", "body_velocity")
+FEATURES = SEGMENTER_FEATURES
 
 
 def resample_times(demo: Demo, rate_hz: float) -> np.ndarray:
@@ -40,8 +48,9 @@ def _interp(t_new: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 def feature_block(demo: Demo, name: str) -> np.ndarray:
-    """One feature block on the demo's own samples: shape (n, 3), or (n, 6) for ``body_velocity``."""
+    """One feature block on the demo's own samples: shape (n, 3), or (n, 6) for the body velocities."""
     from lfdpipe.rotations import rotation_from_wxyz
+    from lfdpipe.segmenters import invariant
 
     if name == "position":
         return demo.ee_pos
@@ -52,14 +61,11 @@ def feature_block(demo: Demo, name: str) -> np.ndarray:
     rot = rotation_from_wxyz(demo.ee_quat)
     if name == "orientation":
         return (rot[0].inv() * rot).as_rotvec()
-    if name == "body_velocity":
-        v_base = np.gradient(demo.ee_pos, demo.t, axis=0)
-        # angular velocity from the relative rotation between neighbours, in the body frame
-        rel = rot[:-1].inv() * rot[1:]
-        dt = np.diff(demo.t)[:, None]
-        w_body = rel.as_rotvec() / dt
-        w_body = np.vstack([w_body, w_body[-1:]])
-        return np.hstack([rot.inv().apply(v_base), w_body])
+    dt = float(demo.t[1] - demo.t[0])  # the demo contract's clock is uniform
+    if name in ("body_velocity", "body_velocity_scaled"):
+        return invariant.body_velocities(demo.ee_pos, demo.ee_quat, dt, normalize=name == "body_velocity_scaled")
+    if name == "differential":
+        return invariant.differential_invariants(demo.ee_pos, dt, normalize=True)
     raise ValueError(f"unknown feature {name!r}; expected one of {', '.join(FEATURES)}")
 
 

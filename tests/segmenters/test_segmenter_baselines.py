@@ -139,3 +139,34 @@ def test_the_segment_stage_writes_shared_labels_for_the_wiping_recordings(tmp_pa
     assert f"## Shared labels of `{method}`" in report
     rows = (tmp_path / "r" / "segmentation.csv").read_text()
     assert "pooled (shared labels)" in rows
+
+
+def test_absorb_short_gives_a_short_run_to_its_predecessor():
+    from lfdpipe.segmenters.demos import absorb_short
+
+    labels = np.array([0] * 10 + [1] * 2 + [0] * 5 + [2] * 8)
+    assert absorb_short(labels, 3).tolist() == [0] * 17 + [2] * 8
+    assert absorb_short(np.array([5, 1, 1, 1, 1]), 2).tolist() == [1] * 5  # the first run: its successor's
+    assert absorb_short(np.array([3, 3]), 10).tolist() == [3, 3]
+
+
+@pytest.mark.parametrize("orientation", ["continuous", "rigid"])
+def test_invariant_regrouping_labels_rotated_instances_of_one_primitive_alike(orientation):
+    """Exp 3 of the primitives benchmark cut at the true boundaries, every segment its own label: the
+    transform-invariant descriptor brings the rotated, translated instances of each PMC together."""
+    from lfdpipe.primitives import generate_series
+    from lfdpipe.records import Demo, DemoSet
+    from lfdpipe.segmenters.demos import regroup_invariant
+
+    series = generate_series(3, 6, 4, orientation=orientation)
+    demos, times, labels, truth = [], [], [], []
+    for j, s in enumerate(series):
+        demos.append(Demo(demo_id=f"s{j}", t=s.t - s.t[0], ee_pos=s.pos, ee_quat=s.quat, ee_force=None, ee_torque=None))
+        every = np.arange(0, len(s.t), 10)  # 10 Hz, as the segmenters see it
+        times.append(s.t[every] - s.t[0])
+        labels.append(np.cumsum(np.r_[0, np.diff(s.labels[every]) != 0]) + 100 * j)  # one label per segment
+        truth.append(s.labels[every])
+    before = Labelling(labels=tuple(labels), n_states=int(sum(len(np.unique(x)) for x in labels)))
+    after = regroup_invariant(DemoSet(demos=tuple(demos)), times, before)
+    assert after.info["labels_before_regroup"] == before.n_states and after.n_states == 5
+    assert v_measure_score(np.concatenate(truth), np.concatenate(after.labels)) > 0.95
