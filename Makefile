@@ -63,7 +63,7 @@ docs: $(INSTALLED) ## Regenerate docs/cli.md (the commands' --help) and docs/pip
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
-bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA, fit, robustness, replay, batch); reports under reports/bench/
+bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA, fit, robustness, replay, batch, segmenters); reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
@@ -72,6 +72,7 @@ bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA, fit, ro
 	$(BIN)/python -m bench.robustness_bench --out reports/bench/robustness.md
 	$(BIN)/python -m bench.replay_bench --out reports/bench/replay.md
 	$(BIN)/python -m bench.batch_bench --out reports/bench/batch.md
+	$(BIN)/python -m bench.segmenters_bench --out reports/bench/segmenters.md
 
 clean: ## Remove generated data (data/raw, data/interim, data/processed; the manifests with them)
 	rm -rf data/raw data/interim data/processed
