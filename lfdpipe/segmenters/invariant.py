@@ -359,6 +359,7 @@ def segment_descriptor(pos: np.ndarray, quat: np.ndarray, dt: float, *, n_points
         at = np.interp(np.linspace(0.0, arc[-1], n_points), arc, t)
     else:
         at = np.linspace(0.0, t[-1], n_points)
+    at = np.clip(at, 0.0, t[-1])  # interp can land a rounding error past the last sample, which Slerp refuses
     points = np.column_stack([np.interp(at, t, smooth[:, j]) for j in range(3)])
     if np.allclose(points, points[0], atol=1e-12):
         shape = np.zeros(3)

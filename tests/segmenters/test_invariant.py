@@ -126,7 +126,7 @@ def rescaled(pos, quat, c, a, q_g, t_g):
     """The segment performed at speed factor c (resampled), its path scaled by a about its start, then
     moved by (R_g, t_g)."""
     t = np.arange(pos.shape[0]) * DT
-    t_new = np.arange(0, t[-1] / c, DT) * c
+    t_new = np.minimum(np.arange(0, t[-1] / c, DT) * c, t[-1])  # rounding may pass the last sample
     p = CubicSpline(t, pos)(t_new)
     q = rotation_to_wxyz(Slerp(t, rotation_from_wxyz(quat))(t_new))
     p = p[0] + a * (p - p[0])
