@@ -1,0 +1,324 @@
+"""BP-HMM segmenter: shared behaviours across demonstrations (Fox et al. 2009; Hughes et al. 2012).
+
+The beta-process HMM gives every series a subset f_i of an unbounded set of features
+(behaviours); series i switches among its features as a sticky HMM, each feature k emitting
+either a Gaussian N(μ_k, Σ_k) or an AR(1) process y_t = A_k y_{t−1} + e, e ~ N(0, Σ_k)
+(RoboHow D5.2, chapter 2). Equal labels in different series are the same feature.
+
+Pieces
+------
+* :mod:`lfdpipe.segmenters.bphmm_messages` — forward–backward and backward-filtering
+  forward-sampling, log domain, vectorised over series and states;
+* :mod:`lfdpipe.segmenters.bphmm_emissions` — the conjugate emission models (MNIW; NIW is its
+  q = 1 case) and the Huang–Wand hierarchical covariance prior;
+* :mod:`lfdpipe.segmenters.bphmm_sampler` — the MCMC sweep (Gibbs on shared features, data-driven
+  birth/death, split–merge with sequential allocation, z, θ, η, hyperparameters);
+* this module — input checks, scaling, data-derived hyperparameters, chains, the estimator
+  :class:`BPHMM` and the segmenter entry point :func:`fit_labels`.
+
+Decisions where the papers leave room
+-------------------------------------
+* **Scaling.** Every dimension is standardised over all series pooled (mean 0, standard
+  deviation 1; a constant dimension keeps scale 1), so the data-derived priors below are in
+  units of the data's spread and the AR(1) (which has no intercept) acts on deviations from the
+  pooled mean.
+* **Gaussian prior (NIW).** m_0 = 0 (the pooled mean), κ_0 = 0.01: μ | Σ ~ N(0, 100 Σ), so for a
+  within-behaviour spread of 0.1–0.3 standard deviations the prior on μ spans the data (1–3
+  standard deviations) instead of pulling means to the centre.
+* **AR(1) prior.** A | Σ ~ MN(0, Σ, R_0⁻¹) with R_0 = v̄ I, v̄ the mean over dimensions of the
+  variance of the first differences y_t − y_{t−1}: with innovations as large as a random walk's,
+  the prior standard deviation of each entry of A is then ≈ 1 (A ≈ I for smooth motion is
+  plausible a priori; R_0 = I would shrink A towards 0 with a prior error of ~1/v̄ nats per entry).
+* **Covariance prior.** ``"huang_wand"`` (default): ν_HW = 2 (marginally uniform correlations,
+  Huang & Wand's recommendation), A_j = 1e5 (their non-informative choice), a shared by all
+  features (see :mod:`~lfdpipe.segmenters.bphmm_emissions`). ``"iw"``: ν = p + 2, S_0 =
+  diag(s) so E[Σ] = S_0, with s_j = 0.25 for the Gaussian (half a standard deviation) and the
+  variance of the first differences of dimension j for the AR(1) — the user-specific S_0 the
+  chapter warns about, kept for comparison.
+* **First AR sample.** Dropped from the likelihood (see the emissions module).
+* **Hyperparameters.** γ (IBP mass) = 2, α (transition concentration) = 1, κ (sticky) = 50 fixed
+  by default; ``sample_gamma=True`` draws γ (Gamma(1, 1) prior). κ is not sampled.
+* **Initialisation.** One feature shared by all series (z ≡ 0); births and splits grow the
+  model. Hughes et al. found this start works well with split–merge moves.
+* **Chains and result.** ``n_chains`` chains with seeds spawned from one
+  :class:`numpy.random.SeedSequence`; the labels are those of the sample with the highest joint
+  log probability over all iterations of all chains (the MAP sample, a common point estimate
+  for BP-HMM segmentations; averaging labels across samples is ill-posed under relabelling).
+
+Cost
+----
+See ``reports/bench/bphmm.md`` for measured seconds per iteration. One iteration costs about
+(K + 4 + 3 · n_split_merge) forward passes over the longest series, each a Python loop over T
+of a few small numpy operations, plus O(Σ T_i · K · d²) for the likelihoods.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from lfdpipe.segmenters import Labelling, relabel_in_order
+from lfdpipe.segmenters import bphmm_emissions as em
+from lfdpipe.segmenters import bphmm_sampler as sm
+
+__all__ = ["BPHMM", "fit_labels", "standardise", "default_prior"]
+
+log = logging.getLogger(__name__)
+
+COVARIANCE_PRIORS = ("huang_wand", "iw")
+NU_HW = 2.0
+A_HW = 1e5
+KAPPA0_GAUSSIAN = 0.01
+
+
+def check_series(series) -> list[np.ndarray]:
+    """The series as float arrays of shape (n_i, d), checked.
+
+    Raises
+    ------
+    ValueError
+        Naming the series index: not 1-D/2-D, fewer than 2 samples, NaN or infinite values, or
+        a dimension different from series 0's. A 1-D series is read as (n_i, 1).
+    """
+    if isinstance(series, np.ndarray) and series.ndim == 3:
+        series = list(series)
+    if isinstance(series, np.ndarray) or not isinstance(series, Sequence) or len(series) == 0:
+        raise ValueError("series must be a non-empty sequence of arrays of shape (n_i, d)")
+    out = []
+    for i, y in enumerate(series):
+        a = np.asarray(y, dtype=float)
+        if a.ndim == 1:
+            a = a[:, None]
+        if a.ndim != 2:
+            raise ValueError(f"series {i}: shape {a.shape}; expected (n_i, d)")
+        if a.shape[0] < 2:
+            raise ValueError(f"series {i}: {a.shape[0]} sample(s); the BP-HMM needs at least 2")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"series {i}: contains NaN or infinite values")
+        if out and a.shape[1] != out[0].shape[1]:
+            raise ValueError(f"series {i}: dimension {a.shape[1]}, series 0 has {out[0].shape[1]}")
+        out.append(a)
+    return out
+
+
+def standardise(series: list[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Per-dimension standardisation over all series pooled.
+
+    Returns
+    -------
+    scaled : list of ndarray, shapes (n_i, d)
+    mean, scale : ndarray, shape (d,)
+        In the input's units; a dimension with zero spread gets scale 1.
+    """
+    cat = np.vstack(series)
+    mean = cat.mean(axis=0)
+    scale = cat.std(axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    return [(y - mean) / scale for y in series], mean, scale
+
+
+def default_prior(series: list[np.ndarray], emission: str, covariance_prior: str) -> tuple[em.MNIWPrior, np.ndarray]:
+    """Data-derived MNIW prior (module doc) for standardised series, and the Huang–Wand A.
+
+    Returns
+    -------
+    prior : MNIWPrior
+        With ``"huang_wand"`` its ν and S are placeholders replaced by the conditional prior
+        given a during sampling.
+    A_hw : ndarray, shape (p,)
+    """
+    p = series[0].shape[1]
+    diffs = np.vstack([np.diff(y, axis=0) for y in series])
+    v_diff = np.maximum(diffs.var(axis=0) + (diffs.mean(axis=0) ** 2), 1e-12)   # mean square step
+    if emission == "gaussian":
+        M0, K0 = np.zeros((p, 1)), np.array([[KAPPA0_GAUSSIAN]])
+        s = np.full(p, 0.25)
+    elif emission == "ar1":
+        M0, K0 = np.zeros((p, p)), float(v_diff.mean()) * np.eye(p)
+        s = v_diff
+    else:
+        raise ValueError(f"emission={emission!r}; expected one of {em.EMISSIONS}")
+    if covariance_prior not in COVARIANCE_PRIORS:
+        raise ValueError(f"covariance_prior={covariance_prior!r}; expected one of {COVARIANCE_PRIORS}")
+    nu = p + 2.0
+    return em.MNIWPrior(M0=M0, K0=K0, nu=nu, S=np.diag(s) * (nu - p - 1)), np.full(p, A_HW)
+
+
+class BPHMM(BaseEstimator):
+    """Beta-process HMM segmenter with shared features.
+
+    Parameters
+    ----------
+    emission : {"ar1", "gaussian"}
+        Emission model of every feature.
+    n_iter : int
+        MCMC iterations (sweeps) per chain. Default 60 (see the recovery numbers in
+        ``reports/bench/bphmm.md``).
+    n_chains : int
+        Independent chains; the best sample over all chains is kept.
+    gamma : float
+        IBP mass γ (expected features per series); the start value when ``sample_gamma``.
+    alpha : float
+        Transition concentration (γ_t of Fox et al.): η_i^{jk} ~ Gamma(α + κ δ_jk, 1).
+    kappa : float
+        Sticky self-transition weight κ.
+    covariance_prior : {"huang_wand", "iw"}
+    sample_gamma : bool
+        Gibbs-sample γ (Gamma(1, 1) prior).
+    n_split_merge : int
+        Split–merge proposals per iteration.
+    birth_window : (int, int)
+        Length range, samples, of the data window of a birth proposal.
+    random_state : int or None
+        Seed of the chains (None: fresh entropy).
+
+    Attributes
+    ----------
+    labels_ : tuple of ndarray, shapes (n_i,), int
+        Per-series states relabelled 0, 1, … in order of first appearance.
+    features_ : ndarray of bool, shape (N, n_features)
+        F of the kept sample, columns in label order (columns of features no step uses last).
+    log_prob_ : float
+        Joint log probability of the kept sample, nats (standardised data).
+    log_prob_trace_ : ndarray, shape (n_chains, n_iter)
+        Joint log probability after every iteration of every chain.
+    n_iter_ : int
+        Iterations run per chain.
+    fit_time_ : float
+        Seconds (wall) for the whole fit.
+    sec_per_iter_ : float
+        Mean wall seconds per iteration.
+    move_stats_ : dict
+        Proposed and accepted counts per move type (best chain).
+    mean_, scale_ : ndarray, shape (d,)
+        The standardisation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> y = np.concatenate([rng.normal(0, 0.1, (40, 2)), rng.normal(3, 0.1, (40, 2))])
+    >>> model = BPHMM(emission="gaussian", n_iter=10, n_chains=1, random_state=0).fit([y, y[::-1]])
+    >>> [np.unique(lab).size for lab in model.labels_]
+    [2, 2]
+    """
+
+    def __init__(self, emission: str = "ar1", n_iter: int = 60, n_chains: int = 2, gamma: float = 2.0,
+                 alpha: float = 1.0, kappa: float = 50.0, covariance_prior: str = "huang_wand",
+                 sample_gamma: bool = False, n_split_merge: int = 3, birth_window: tuple[int, int] = (20, 60),
+                 random_state: int | None = None):
+        self.emission = emission
+        self.n_iter = n_iter
+        self.n_chains = n_chains
+        self.gamma = gamma
+        self.alpha = alpha
+        self.kappa = kappa
+        self.covariance_prior = covariance_prior
+        self.sample_gamma = sample_gamma
+        self.n_split_merge = n_split_merge
+        self.birth_window = birth_window
+        self.random_state = random_state
+
+    def _hyper(self, scaled: list[np.ndarray]) -> sm.Hyper:
+        if self.emission not in em.EMISSIONS:
+            raise ValueError(f"emission={self.emission!r}; expected one of {em.EMISSIONS}")
+        for name in ("gamma", "alpha"):
+            if not float(getattr(self, name)) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r}; expected a positive number")
+        if not float(self.kappa) >= 0:
+            raise ValueError(f"kappa={self.kappa!r}; expected a number ≥ 0")
+        lo, hi = (int(v) for v in self.birth_window)
+        if not 1 <= lo <= hi:
+            raise ValueError(f"birth_window={self.birth_window!r}; expected (lo, hi) with 1 ≤ lo ≤ hi")
+        prior, A_hw = default_prior(scaled, self.emission, self.covariance_prior)
+        return sm.Hyper(base_prior=prior, gamma=float(self.gamma), alpha=float(self.alpha),
+                        kappa=float(self.kappa), covariance_prior=self.covariance_prior, nu_hw=NU_HW, A_hw=A_hw,
+                        sample_gamma=bool(self.sample_gamma), n_split_merge=int(self.n_split_merge),
+                        birth_window=(lo, hi))
+
+    def fit(self, series, y=None) -> BPHMM:
+        """Sample the BP-HMM posterior of ``series`` and keep the best sample.
+
+        Parameters
+        ----------
+        series : sequence of ndarray, shapes (n_i, d)
+            One array per demonstration, any units (standardised internally), n_i ≥ 2.
+        y : ignored
+
+        Returns
+        -------
+        self
+        """
+        start = time.perf_counter()
+        data_in = check_series(series)
+        n_iter, n_chains = int(self.n_iter), int(self.n_chains)
+        if n_iter < 1 or n_chains < 1:
+            raise ValueError(f"n_iter={self.n_iter!r}, n_chains={self.n_chains!r}; expected ≥ 1")
+        scaled, self.mean_, self.scale_ = standardise(data_in)
+        hyp = self._hyper(scaled)
+        data = sm.Data.from_series(scaled, self.emission)
+        seeds = np.random.SeedSequence(self.random_state).spawn(n_chains)
+        trace = np.empty((n_chains, n_iter))
+        best = (-np.inf, None, None, None)
+        from threadpoolctl import threadpool_limits
+
+        # one BLAS thread: the matrices are tiny; a second thread only adds contention
+        with threadpool_limits(1):
+            for c, ss in enumerate(seeds):
+                rng = np.random.default_rng(ss)
+                state = sm.initial_state(data, hyp, rng)
+                for it in range(n_iter):
+                    sm.sweep(state, data, hyp, rng)
+                    lp = sm.log_joint(state, data, hyp)
+                    trace[c, it] = lp
+                    if lp > best[0]:
+                        best = (lp, [z.copy() for z in state.z], state.F.copy(), dict(state.stats))
+                log.debug("BP-HMM chain %d: log p %.6g, %d features", c, trace[c, -1], state.K)
+        lp, z, F, stats = best
+        labels, n_states = relabel_in_order(tuple(z))
+        used = []
+        for zi in z:
+            for k in zi:
+                if int(k) not in used:
+                    used.append(int(k))
+        unused = [k for k in range(F.shape[1]) if k not in used]
+        self.labels_ = labels
+        self.n_states_ = n_states
+        self.features_ = F[:, used + unused]
+        self.log_prob_ = float(lp)
+        self.log_prob_trace_ = trace
+        self.n_iter_ = n_iter
+        self.move_stats_ = {k: tuple(v) for k, v in stats.items()}
+        self.fit_time_ = time.perf_counter() - start
+        self.sec_per_iter_ = self.fit_time_ / (n_iter * n_chains)
+        return self
+
+
+def fit_labels(series, *, seed: int = 0, **params: Any) -> Labelling:
+    """Segment ``series`` with the BP-HMM (the segmenters' entry point).
+
+    Parameters
+    ----------
+    series : sequence of ndarray, shapes (n_i, d)
+        Any units; standardised per dimension over all series.
+    seed : int
+        ``random_state`` of :class:`BPHMM`.
+    **params
+        Other :class:`BPHMM` parameters (``emission``, ``n_iter``, ``n_chains``, …).
+
+    Returns
+    -------
+    Labelling
+        score = the kept sample's joint log probability (nats, standardised data); info:
+        emission, n_iter, n_chains, seconds, n_features (features in F) and n_states.
+    """
+    model = BPHMM(random_state=seed, **params).fit(series)
+    return Labelling(labels=model.labels_, n_states=model.n_states_, score=model.log_prob_,
+                     info={"method": "bphmm", "emission": model.emission, "n_iter": model.n_iter_,
+                           "n_chains": int(model.n_chains), "seconds": round(model.fit_time_, 3),
+                           "n_features": int(model.features_.shape[1]), "n_states": int(model.n_states_)})
