@@ -18,10 +18,13 @@ Pieces
 
 Decisions where the papers leave room
 -------------------------------------
-* **Scaling.** Every dimension is standardised over all series pooled (mean 0, standard
-  deviation 1; a constant dimension keeps scale 1), so the data-derived priors below are in
-  units of the data's spread and the AR(1) (which has no intercept) acts on deviations from the
-  pooled mean.
+* **Scaling.** Every dimension is divided by its standard deviation over all series pooled (a
+  constant dimension keeps scale 1), so the data-derived priors below are in units of the
+  data's spread. The Gaussian's data are also centred on the pooled mean. The AR(1)'s are
+  **not centred**: y_t = A_k y_{t−1} + e has no intercept, and centring on m would turn it into
+  y_t = D⁻¹A_kD y_{t−1} + D⁻¹(A_k − I)m + e, a behaviour-dependent intercept the model cannot
+  represent (on data drawn from the model this split one behaviour into several by position),
+  while a diagonal scaling D maps A_k to D⁻¹A_kD exactly.
 * **Gaussian prior (NIW).** m_0 = 0 (the pooled mean), κ_0 = 0.01: μ | Σ ~ N(0, 100 Σ), so for a
   within-behaviour spread of 0.1–0.3 standard deviations the prior on μ spans the data (1–3
   standard deviations) instead of pulling means to the centre.
@@ -66,7 +69,7 @@ from lfdpipe.segmenters import Labelling, relabel_in_order
 from lfdpipe.segmenters import bphmm_emissions as em
 from lfdpipe.segmenters import bphmm_sampler as sm
 
-__all__ = ["BPHMM", "fit_labels", "standardise", "default_prior"]
+__all__ = ["BPHMM", "check_series", "default_prior", "fit_labels", "simulate", "standardise"]
 
 log = logging.getLogger(__name__)
 
@@ -106,18 +109,26 @@ def check_series(series) -> list[np.ndarray]:
     return out
 
 
-def standardise(series: list[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+def standardise(series: list[np.ndarray], centre: bool = True) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
     """Per-dimension standardisation over all series pooled.
+
+    Parameters
+    ----------
+    series : list of ndarray, shapes (n_i, d)
+    centre : bool
+        Subtract the pooled mean (False for the AR(1), see the module doc).
 
     Returns
     -------
     scaled : list of ndarray, shapes (n_i, d)
+        (y − mean) / scale.
     mean, scale : ndarray, shape (d,)
-        In the input's units; a dimension with zero spread gets scale 1.
+        In the input's units (mean 0 when not centring); a dimension with zero spread gets
+        scale 1.
     """
     cat = np.vstack(series)
-    mean = cat.mean(axis=0)
-    scale = cat.std(axis=0)
+    mean = cat.mean(axis=0) if centre else np.zeros(cat.shape[1])
+    scale = cat.std(axis=0)            # about the mean in both cases
     scale = np.where(scale > 0, scale, 1.0)
     return [(y - mean) / scale for y in series], mean, scale
 
@@ -196,7 +207,7 @@ class BPHMM(BaseEstimator):
     move_stats_ : dict
         Proposed and accepted counts per move type (best chain).
     mean_, scale_ : ndarray, shape (d,)
-        The standardisation.
+        The standardisation (mean_ is 0 for the AR(1)).
 
     Examples
     --------
@@ -259,7 +270,7 @@ class BPHMM(BaseEstimator):
         n_iter, n_chains = int(self.n_iter), int(self.n_chains)
         if n_iter < 1 or n_chains < 1:
             raise ValueError(f"n_iter={self.n_iter!r}, n_chains={self.n_chains!r}; expected ≥ 1")
-        scaled, self.mean_, self.scale_ = standardise(data_in)
+        scaled, self.mean_, self.scale_ = standardise(data_in, centre=self.emission != "ar1")
         hyp = self._hyper(scaled)
         data = sm.Data.from_series(scaled, self.emission)
         seeds = np.random.SeedSequence(self.random_state).spawn(n_chains)
@@ -322,3 +333,63 @@ def fit_labels(series, *, seed: int = 0, **params: Any) -> Labelling:
                      info={"method": "bphmm", "emission": model.emission, "n_iter": model.n_iter_,
                            "n_chains": int(model.n_chains), "seconds": round(model.fit_time_, 3),
                            "n_features": int(model.features_.shape[1]), "n_states": int(model.n_states_)})
+
+
+def _rotation(d: int, i: int, j: int, angle: float) -> np.ndarray:
+    R = np.eye(d)
+    c, s = np.cos(angle), np.sin(angle)
+    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    return R
+
+
+def simulate(emission: str, subsets: Sequence[Sequence[int]] = ((0, 1), (1, 2), (0, 2), (0, 1, 2)),
+             n_samples: int = 300, dim: int = 3, mean_duration: float = 50.0, seed: int = 0
+             ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Series drawn from a BP-HMM with known, well-separated behaviours (for tests and benchmarks).
+
+    Behaviour k (k = 0 … max(subsets)): Gaussian μ_k = 3 e_{k mod d}·(−1)^{⌊k/d⌋}, Σ_k = 0.3² I;
+    AR(1) A_k = the rotation by (−1)^k 0.25 (1 + k/2) rad per step in the plane of axes
+    (k mod d, k + 1 mod d), Σ_k = 0.05² I, y_0 ~ N(0, I). Rotations keep the amplitude, so
+    (A_j − A_k) y stays large against the noise and the behaviours are separable at every step.
+    Series i switches among ``subsets[i]`` with self-transition probability 1 − 1/mean_duration
+    (otherwise uniformly to another of its behaviours), starting uniformly.
+
+    Returns
+    -------
+    series : list of ndarray, shapes (n_samples, dim)
+    labels : list of ndarray of int, shapes (n_samples,)
+        The true behaviour of every sample.
+    """
+    rng = np.random.default_rng(seed)
+    n_beh = 1 + max(max(s) for s in subsets)
+    eye = np.eye(dim)
+    if emission == "gaussian":
+        mu = [3.0 * eye[k % dim] * (-1) ** (k // dim) for k in range(n_beh)]
+        sd = 0.3
+    elif emission == "ar1":
+        A = [_rotation(dim, k % dim, (k + 1) % dim, (-1) ** k * 0.25 * (1 + k / 2)) for k in range(n_beh)]
+        sd = 0.05
+    else:
+        raise ValueError(f"emission={emission!r}; expected one of {em.EMISSIONS}")
+    stay = 1.0 - 1.0 / mean_duration
+    series, labels = [], []
+    for sub in subsets:
+        sub = list(sub)
+        z = np.empty(n_samples, dtype=int)
+        z[0] = rng.choice(sub)
+        for t in range(1, n_samples):
+            if len(sub) > 1 and rng.random() > stay:
+                z[t] = rng.choice([k for k in sub if k != z[t - 1]])
+            else:
+                z[t] = z[t - 1]
+        y = np.empty((n_samples, dim))
+        e = rng.normal(0.0, sd, (n_samples, dim))
+        for t in range(n_samples):
+            k = z[t]
+            if emission == "gaussian":
+                y[t] = mu[k] + e[t]
+            else:
+                y[t] = (A[k] @ y[t - 1] if t else rng.normal(0.0, 1.0, dim)) + e[t]
+        series.append(y)
+        labels.append(z)
+    return series, labels

@@ -66,7 +66,8 @@ from scipy.special import gammaln, logsumexp
 from lfdpipe.segmenters import bphmm_emissions as em
 from lfdpipe.segmenters.bphmm_messages import forward, masked_log_params, path_log_prob, sample_states
 
-__all__ = ["Data", "Hyper", "State", "initial_state", "log_joint", "sweep"]
+__all__ = ["Data", "Hyper", "SplitMergeProposal", "State", "initial_state", "log_joint", "propose_split_merge",
+           "sweep"]
 
 
 # --------------------------------------------------------------------------- containers
@@ -523,16 +524,70 @@ def _collapsed_terms(data: Data, hyp: Hyper, prior, F, z, series, features) -> f
     return float(out + em.log_marginal(prior, n, G).sum())
 
 
-def split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) -> None:
-    """One split–merge proposal with sequential allocation (see module doc)."""
-    N, K = state.F.shape
+@dataclass
+class SplitMergeProposal:
+    """A split or merge proposal before the accept step.
+
+    Attributes
+    ----------
+    kind : {"split", "merge"}
+    log_ratio : float
+        log of the Metropolis–Hastings ratio, nats (−inf: impossible).
+    log_q : float
+        log probability of the split allocation (generated, or of the current split state).
+    F, z : the proposed configuration (features: the untouched ones, then the new ones)
+    others : ndarray of int
+        Current indices of the untouched features, in their new order.
+    series : ndarray of int
+        The series that have an involved feature.
+    """
+
+    kind: str
+    log_ratio: float
+    log_q: float
+    F: np.ndarray
+    z: list
+    others: np.ndarray
+    series: np.ndarray
+
+
+def _random_anchors(data: Data, rng) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """Two distinct (series, step) pairs, uniform over the samples in the likelihood."""
     cand = np.concatenate([np.flatnonzero(v) + data.offsets[i] for i, v in enumerate(data.valid)])
     if cand.size < 2:
-        return
-    g1, g2 = rng.choice(cand, size=2, replace=False)
-    i1 = int(np.searchsorted(data.offsets, g1, side="right") - 1)
-    i2 = int(np.searchsorted(data.offsets, g2, side="right") - 1)
-    t1, t2 = int(g1 - data.offsets[i1]), int(g2 - data.offsets[i2])
+        return None
+    out = []
+    for g in rng.choice(cand, size=2, replace=False):
+        i = int(np.searchsorted(data.offsets, g, side="right") - 1)
+        out.append((i, int(g - data.offsets[i])))
+    return out[0], out[1]
+
+
+def split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) -> bool:
+    """One split–merge proposal with sequential allocation (see module doc); True if accepted."""
+    anchors = _random_anchors(data, rng)
+    if anchors is None:
+        return False
+    prop = propose_split_merge(state, data, hyp, rng, anchors)
+    state.stats[prop.kind][0] += 1
+    if not np.log(rng.random()) < prop.log_ratio:
+        return False
+    state.stats[prop.kind][1] += 1
+    _commit(state, data, hyp, rng, prop.F, prop.z, prop.others, prop.series)
+    return True
+
+
+def propose_split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Generator,
+                        anchors) -> SplitMergeProposal:
+    """The split (anchors on one feature) or merge (on two) proposal and its log MH ratio.
+
+    Parameters
+    ----------
+    anchors : ((i1, t1), (i2, t2))
+        Distinct (series, step) pairs.
+    """
+    N, K = state.F.shape
+    (i1, t1), (i2, t2) = anchors
     k1, k2 = int(state.z[i1][t1]), int(state.z[i2][t2])
     split = k1 == k2
     involved = [k1] if split else [k1, k2]
@@ -546,7 +601,6 @@ def split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) 
     in_k = {s: np.isin(state.z[s], involved) for s in series}
     z_local = {s: np.where(in_k[s], 0, loc[state.z[s]]) for s in series}
     others_active = {s: state.F[s, others] for s in series}
-    anchors = ((i1, t1), (i2, t2))
     A, B = n_others, n_others + 1
 
     # the two configurations in a common local numbering: others, then a, b (split) or k (merged)
@@ -582,21 +636,16 @@ def split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) 
                   for s in series}
         log_q, _ = _allocate(data, hyp, state.prior, order, anchors, in_k, z_local, others_active,
                              n_others, rng, target=target)
+    kind = "split" if split else "merge"
     if not np.isfinite(log_q):
-        state.stats["split" if split else "merge"][0] += 1
-        return
+        return SplitMergeProposal(kind, -np.inf, log_q, merged_F, merged_z, others, series)
     lp_split = log_ibp(split_F, state.gamma) + _collapsed_terms(data, hyp, state.prior, split_F, split_z,
                                                                  series, [A, B])
     lp_merged = log_ibp(merged_F, state.gamma) + _collapsed_terms(data, hyp, state.prior, merged_F, merged_z,
                                                                    series, [n_others])
-    log_r = (lp_split - lp_merged - log_q) if split else (lp_merged - lp_split + log_q)
-    kind = "split" if split else "merge"
-    state.stats[kind][0] += 1
-    if not np.log(rng.random()) < log_r:
-        return
-    state.stats[kind][1] += 1
-    F_new, z_new = (split_F, split_z) if split else (merged_F, merged_z)
-    _commit(state, data, hyp, rng, F_new, z_new, others, series)
+    if split:
+        return SplitMergeProposal(kind, lp_split - lp_merged - log_q, log_q, split_F, split_z, others, series)
+    return SplitMergeProposal(kind, lp_merged - lp_split + log_q, log_q, merged_F, merged_z, others, series)
 
 
 def _commit(state: State, data: Data, hyp: Hyper, rng, F_new, z_new, others, series) -> None:
