@@ -205,7 +205,9 @@ class BPHMM(BaseEstimator):
     sec_per_iter_ : float
         Mean wall seconds per iteration.
     move_stats_ : dict
-        Proposed and accepted counts per move type (best chain).
+        Proposed and accepted counts per move type, in the best sample's chain up to that sample.
+    move_seconds_ : dict
+        Wall seconds per move type, summed over all chains.
     mean_, scale_ : ndarray, shape (d,)
         The standardisation (mean_ is 0 for the AR(1)).
 
@@ -276,6 +278,7 @@ class BPHMM(BaseEstimator):
         seeds = np.random.SeedSequence(self.random_state).spawn(n_chains)
         trace = np.empty((n_chains, n_iter))
         best = (-np.inf, None, None, None)
+        seconds: dict[str, float] = {}
         from threadpoolctl import threadpool_limits
 
         # one BLAS thread: the matrices are tiny; a second thread only adds contention
@@ -288,7 +291,10 @@ class BPHMM(BaseEstimator):
                     lp = sm.log_joint(state, data, hyp)
                     trace[c, it] = lp
                     if lp > best[0]:
-                        best = (lp, [z.copy() for z in state.z], state.F.copy(), dict(state.stats))
+                        best = (lp, [z.copy() for z in state.z], state.F.copy(),
+                                {k: tuple(v) for k, v in state.stats.items()})
+                for k, v in state.seconds.items():
+                    seconds[k] = seconds.get(k, 0.0) + v
                 log.debug("BP-HMM chain %d: log p %.6g, %d features", c, trace[c, -1], state.K)
         lp, z, F, stats = best
         labels, n_states = relabel_in_order(tuple(z))
@@ -304,7 +310,8 @@ class BPHMM(BaseEstimator):
         self.log_prob_ = float(lp)
         self.log_prob_trace_ = trace
         self.n_iter_ = n_iter
-        self.move_stats_ = {k: tuple(v) for k, v in stats.items()}
+        self.move_stats_ = stats
+        self.move_seconds_ = seconds
         self.fit_time_ = time.perf_counter() - start
         self.sec_per_iter_ = self.fit_time_ / (n_iter * n_chains)
         return self

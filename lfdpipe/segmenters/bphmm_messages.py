@@ -87,17 +87,17 @@ def forward(loglik, log_init, log_trans, lengths=None) -> tuple[np.ndarray, np.n
     lik, shift = _shifted(ll)
     P = np.exp(lt)
     alpha = np.empty((B, T, K))
-    logc = np.empty((B, T))
+    c = np.empty((B, T))
+    a = np.exp(li) * lik[:, 0]
+    for t in range(T):
+        if t:
+            a = np.matmul(a[:, None, :], P)[:, 0, :] * lik[:, t]
+        ct = a.sum(axis=1)
+        c[:, t] = ct
+        a = a / np.maximum(ct, 1e-300)[:, None]
+        alpha[:, t] = a
     with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.exp(li) * lik[:, 0]
-        for t in range(T):
-            if t:
-                a = np.matmul(a[:, None, :], P)[:, 0, :] * lik[:, t]
-            c = a.sum(axis=1)
-            logc[:, t] = np.log(c)
-            a = a / np.where(c > 0, c, 1.0)[:, None]
-            alpha[:, t] = a
-        cum = np.cumsum(logc + shift, axis=1)
+        cum = np.cumsum(np.log(c) + shift, axis=1)
         log_alpha = np.log(alpha) + cum[:, :, None]
     log_marg = cum[np.arange(B), n - 1]
     log_marg = np.where(np.isnan(log_marg), -np.inf, log_marg)
@@ -123,19 +123,21 @@ def backward(loglik, log_trans, lengths=None) -> np.ndarray:
     lik, shift = _shifted(ll)
     P = np.exp(lt)
     beta = np.ones((B, T, K))
-    logs = np.zeros((B, T))
+    s = np.ones((B, T))
+    b = np.ones((B, K))
+    t_reset = int(n.min()) - 1                  # from here down no series has ended
+    for t in range(T - 2, -1, -1):
+        b = np.matmul(P, (lik[:, t + 1] * b)[:, :, None])[:, :, 0]
+        st = np.maximum(b.sum(axis=1), 1e-300)
+        b = b / st[:, None]
+        s[:, t] = st
+        if t >= t_reset:                         # rows at or beyond their last step restart at 1
+            b[t >= n - 1] = 1.0
+        beta[:, t] = b
     with np.errstate(divide="ignore", invalid="ignore"):
-        b = np.ones((B, K))
-        for t in range(T - 2, -1, -1):
-            b = np.matmul(P, (lik[:, t + 1] * b)[:, :, None])[:, :, 0]
-            s = b.max(axis=1)
-            s = np.where(s > 0, s, 1.0)
-            b = b / s[:, None]
-            logs[:, t] = np.log(s) + shift[:, t + 1]
-            last = t >= n - 1                    # at or beyond the series' last step
-            b[last] = 1.0
-            logs[last, t] = 0.0
-            beta[:, t] = b
+        logs = np.log(s)
+        logs[:, :-1] += shift[:, 1:]
+        logs[np.arange(T)[None, :] >= (n - 1)[:, None]] = 0.0
         cum = np.cumsum(logs[:, ::-1], axis=1)[:, ::-1]
         log_beta = np.log(beta) + cum[:, :, None]
     return log_beta.reshape(lead + (T, K))
@@ -185,24 +187,29 @@ def sample_states(loglik, log_init, log_trans, rng: np.random.Generator, lengths
     B, T, K = ll.shape
     lb = backward(ll, lt, n) if log_beta is None else np.asarray(log_beta, dtype=float).reshape(B, T, K)
     w = ll + lb                                   # log p(y_t | k) β_t(k)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        log_marg = logsumexp(li + w[:, 0], axis=1)
+        wmax = w.max(axis=2, keepdims=True)
+        E = np.exp(w - np.where(np.isfinite(wmax), wmax, 0.0))     # (B, T, K), max 1 per step
+        P = np.exp(lt)
     u = rng.random((T, B))
     z = np.empty((B, T), dtype=int)
     rows = np.arange(B)
-    with np.errstate(invalid="ignore"):
-        g0 = li + w[:, 0]
-        log_marg = logsumexp(g0, axis=1)
-        g = g0
-        prev = None
-        for t in range(T):
-            if t:
-                g = lt[rows, prev] + w[:, t]
-            m = g.max(axis=1, keepdims=True)
-            p = np.exp(g - m)
-            c = np.cumsum(p, axis=1)
-            k = (c < (u[t] * c[:, -1])[:, None]).sum(axis=1)
-            k = np.minimum(k, K - 1)
-            z[:, t] = k
-            prev = k
+    p = np.exp(li) * E[:, 0]
+    prev = np.zeros(B, dtype=int)
+    for t in range(T):
+        if t:
+            p = P[rows, prev] * E[:, t]
+        c = np.cumsum(p, axis=1)
+        tot = c[:, -1]
+        if not np.all(tot > 0):                   # underflow in probability space: redo in logs
+            bad = ~(tot > 0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                g = (li[bad] if t == 0 else lt[rows[bad], prev[bad]]) + w[bad, t]
+                c[bad] = np.cumsum(np.exp(g - g.max(axis=1, keepdims=True)), axis=1)
+            tot = c[:, -1]
+        prev = np.minimum((c < (u[t] * tot)[:, None]).sum(axis=1), K - 1)
+        z[:, t] = prev
     return z.reshape(lead + (T,)), np.where(np.isnan(log_marg), -np.inf, log_marg).reshape(lead)
 
 

@@ -58,13 +58,14 @@ One sweep (:func:`sweep`), in this order
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.special import gammaln, logsumexp
 
 from lfdpipe.segmenters import bphmm_emissions as em
-from lfdpipe.segmenters.bphmm_messages import forward, masked_log_params, path_log_prob, sample_states
+from lfdpipe.segmenters.bphmm_messages import backward, forward, masked_log_params, path_log_prob, sample_states
 
 __all__ = ["Data", "Hyper", "SplitMergeProposal", "State", "initial_state", "log_joint", "propose_split_merge",
            "sweep"]
@@ -154,6 +155,8 @@ class State:
         Per-sample log-likelihoods under the current θ, 0 on padded and invalid steps.
     stats : dict
         Move counters (proposed/accepted), for reports.
+    seconds : dict
+        Wall seconds spent in each move, summed over sweeps.
     """
 
     F: np.ndarray
@@ -166,6 +169,7 @@ class State:
     prior: em.MNIWPrior
     ll: np.ndarray
     stats: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
 
     @property
     def K(self) -> int:
@@ -422,6 +426,80 @@ def _sticky_log_trans(active: np.ndarray, alpha: float, kappa: float) -> tuple[n
     return masked_log_params(w, active)
 
 
+class _ClampedChain:
+    """One series' proposal HMM in which only the ``free`` steps are uncertain, for several options.
+
+    Steps outside ``free`` are clamped to ``z_clamped`` (their emission rows in ``base`` are 0 at
+    that state and −inf elsewhere). Given them, the maximal runs of free steps are conditionally
+    independent, so each run is handled as its own short chain, extended by its clamped
+    neighbours (probability one) so that the transitions into and out of the run are inside it;
+    the transitions between two clamped steps, and the initial probability of a clamped first
+    step, are a constant computed without a loop. All runs and options share one batched pass
+    whose length is the longest run, not T. The result equals the full T-step chain (tested).
+
+    Parameters
+    ----------
+    base : ndarray, shape (T, K)
+        Emission log-likelihoods (−inf: not allowed).
+    free : ndarray of bool, shape (T,)
+    z_clamped : ndarray of int, shape (T,)
+    active : ndarray of bool, shape (n_opt, K)
+        The active states of each option; transitions are the sticky prior mean over them.
+    alpha, kappa : float
+    """
+
+    def __init__(self, base, free, z_clamped, active, alpha: float, kappa: float):
+        T, K = base.shape
+        self.z_clamped = np.asarray(z_clamped, dtype=int)
+        n_opt = active.shape[0]
+        li, lt = _sticky_log_trans(active, alpha, kappa)
+        clamped = ~free
+        pairs = np.flatnonzero(clamped[:-1] & clamped[1:]) + 1
+        zc = self.z_clamped
+        const = lt[:, zc[pairs - 1], zc[pairs]].sum(axis=1) + (li[:, zc[0]] if clamped[0] else 0.0)
+        d = np.diff(np.concatenate([[0], free.astype(np.int8), [0]]))
+        starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+        self.lo, self.hi = np.maximum(starts - 1, 0), np.minimum(ends + 1, T)
+        R = starts.size
+        self.R = R
+        if R == 0:
+            self.log_marginal = const
+            return
+        self.L = self.hi - self.lo
+        Lmax = int(self.L.max())
+        ll = np.zeros((n_opt, R, Lmax, K))
+        for r in range(R):
+            ll[:, r, :self.L[r]] = base[self.lo[r]:self.hi[r]]
+        ll = np.where(active[:, None, None, :], ll, -np.inf)
+        init = np.where((starts > 0)[None, :, None], 0.0, li[:, None, :])   # a clamped first row selects
+        self.ll, self.init = ll, init
+        self.trans = np.broadcast_to(lt[:, None], (n_opt, R, K, K))
+        self.lengths = np.broadcast_to(self.L, (n_opt, R))
+        self.lb = backward(ll, self.trans, self.lengths)
+        self.log_Z = logsumexp(init + ll[:, :, 0] + self.lb[:, :, 0], axis=-1)    # (n_opt, R)
+        self.log_marginal = self.log_Z.sum(axis=1) + const
+
+    def sample(self, o: int, rng: np.random.Generator) -> np.ndarray:
+        """A path of option ``o`` from its posterior (clamped steps unchanged), shape (T,)."""
+        z = self.z_clamped.copy()
+        if self.R == 0:
+            return z
+        zw, _ = sample_states(self.ll[o], self.init[o], self.trans[o], rng, self.L, log_beta=self.lb[o])
+        for r in range(self.R):
+            z[self.lo[r]:self.hi[r]] = zw[r, :self.L[r]]
+        return z
+
+    def path_log_prob(self, o: int, z: np.ndarray) -> float:
+        """log p(z | clamped steps, y) under option ``o``, nats."""
+        if self.R == 0:
+            return 0.0 if np.array_equal(z, self.z_clamped) else -np.inf
+        zw = np.zeros((self.R, self.ll.shape[2]), dtype=int)
+        for r in range(self.R):
+            zw[r, :self.L[r]] = z[self.lo[r]:self.hi[r]]
+        lp = path_log_prob(zw, self.ll[o], self.init[o], self.trans[o], self.L) - self.log_Z[o]
+        return float(lp.sum())
+
+
 def _allocate(data: Data, hyp: Hyper, prior: em.MNIWPrior, order, anchors, in_k: dict, z_local: dict,
               others_active: dict, n_others: int, rng, target: dict | None = None):
     """Sequential allocation of the steps of merged feature k to new features a and b.
@@ -483,25 +561,22 @@ def _allocate(data: Data, hyp: Hyper, prior: em.MNIWPrior, order, anchors, in_k:
         if s == i2:
             base[t2, A] = -np.inf
         n_opt = len(allowed)
-        lls = np.broadcast_to(base, (n_opt, T, Kl)).copy()
         act = np.zeros((n_opt, Kl), dtype=bool)
         act[:, :n_others] = others_active[s]
         for o, c in enumerate(allowed):
             act[o, A], act[o, B] = option_sets[c]
-            lls[o, :, ~act[o]] = -np.inf
-        li, lt = _sticky_log_trans(act, hyp.alpha, hyp.kappa)
-        _, logml = forward(lls, li, lt)
+        chain = _ClampedChain(base, ks, np.where(ks, 0, z_local[s]), act, hyp.alpha, hyp.kappa)
+        logml = chain.log_marginal
         log_p_opt = logml - logsumexp(logml)
         if target is None:
             o = int(rng.choice(n_opt, p=np.exp(log_p_opt - logsumexp(log_p_opt))))
-            zs, _ = sample_states(lls[o], li[o], lt[o], rng)
+            zs = chain.sample(o, rng)
         else:
             c, zs = target[s]
             if c not in allowed:
                 return -np.inf, result
             o = allowed.index(c)
-        lp_path = path_log_prob(zs, lls[o], li[o], lt[o]) - logml[o]
-        log_q += float(log_p_opt[o] + lp_path)
+        log_q += float(log_p_opt[o] + chain.path_log_prob(o, zs))
         result[s] = (allowed[o], zs)
         for col, lab in ((0, A), (1, B)):
             n_add, G_add = data.block_stats(s, ks & (zs == lab))
@@ -725,16 +800,22 @@ def log_joint(state: State, data: Data, hyp: Hyper) -> float:
 
 
 def sweep(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) -> None:
-    """One MCMC iteration: moves 1–7 of the module doc, in order."""
-    gibbs_shared_features(state, data, hyp, rng)
-    birth_death(state, data, hyp, rng)
-    sample_z(state, data, rng)
+    """One MCMC iteration: moves 1–7 of the module doc, in order (wall seconds per move are
+    accumulated in ``state.seconds``)."""
+    def timed(name, fn, *args):
+        start = time.perf_counter()
+        fn(*args)
+        state.seconds[name] = state.seconds.get(name, 0.0) + time.perf_counter() - start
+
+    timed("gibbs_f", gibbs_shared_features, state, data, hyp, rng)
+    timed("birth_death", birth_death, state, data, hyp, rng)
+    timed("z", sample_z, state, data, rng)
     for _ in range(hyp.n_split_merge):
-        split_merge(state, data, hyp, rng)
+        timed("split_merge", split_merge, state, data, hyp, rng)
     _drop_empty(state)
-    sample_theta(state, data, rng)
-    _sample_eta(state, hyp, rng, range(data.N))
-    sample_hyper(state, data, hyp, rng)
+    timed("theta", sample_theta, state, data, rng)
+    timed("eta", _sample_eta, state, hyp, rng, range(data.N))
+    timed("hyper", sample_hyper, state, data, hyp, rng)
 
 
 def _drop_empty(state: State) -> None:

@@ -289,6 +289,29 @@ def test_dirichlet_multinomial_equals_polya_urn():
     assert sm.log_dm(np.array([1, 0]), active, alpha, kappa) == -np.inf
 
 
+def test_clamped_chain_equals_full_chain():
+    """The run-by-run proposal chain of split–merge equals the full T-step clamped chain."""
+    rng = np.random.default_rng(12)
+    T, K = 40, 5
+    for trial in range(5):
+        free = rng.random(T) < 0.5
+        free[:3] = trial % 2 == 0                # runs touching the start, or a clamped start
+        z_cl = rng.integers(0, 3, T)             # clamped states among the 3 "other" features
+        base = np.full((T, K), -np.inf)
+        base[~free, z_cl[~free]] = 0.0
+        base[free, 3:] = rng.normal(scale=2.0, size=(free.sum(), 2))
+        active = np.array([[1, 1, 1, 1, 0], [1, 1, 1, 0, 1], [1, 1, 1, 1, 1]], dtype=bool)
+        chain = sm._ClampedChain(base, free, np.where(free, 0, z_cl), active, 1.0, 5.0)
+        li, lt = sm._sticky_log_trans(active, 1.0, 5.0)
+        full = np.where(active[:, None, :], base[None], -np.inf)
+        np.testing.assert_allclose(chain.log_marginal, forward(full, li, lt)[1], atol=1e-9)
+        for o in range(3):
+            z = chain.sample(o, rng)
+            assert np.array_equal(z[~free], z_cl[~free]) and active[o, z].all()
+            full_lp = path_log_prob(z, full[o], li[o], lt[o]) - forward(full[o], li[o], lt[o])[1]
+            assert abs(chain.path_log_prob(o, z) - full_lp) < 1e-9
+
+
 def _merged_state(data, hyp, seed):
     """The sampler's initial state: every sample in one feature."""
     return sm.initial_state(data, hyp, np.random.default_rng(seed))
