@@ -56,6 +56,51 @@ def forward_cost(T: int = 500, K: int = 8, B: int = 5) -> list[list]:
     return rows
 
 
+_NUMBA_SRC = """
+import numpy as np
+from numba import njit
+
+@njit(cache=False)
+def forward_scaled(lik, P, init):
+    B, T, K = lik.shape
+    out = np.zeros(B)
+    for b in range(B):
+        a = init[b] * lik[b, 0]
+        c = a.sum()
+        out[b] += np.log(c)
+        a /= c
+        for t in range(1, T):
+            a2 = np.zeros(K)
+            for j in range(K):
+                for k in range(K):
+                    a2[k] += a[j] * P[b, j, k]
+            a = a2 * lik[b, t]
+            c = a.sum()
+            out[b] += np.log(c)
+            a /= c
+    return out
+"""
+
+
+def numba_forward_cost(T: int = 500, K: int = 8, B: int = 5) -> list | None:
+    """The same scaled forward recursion compiled by numba (not used by lfdpipe): compile and run time."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return None
+    ns: dict = {}
+    exec(_NUMBA_SRC, ns)
+    rng = np.random.default_rng(0)
+    lik = np.exp(rng.normal(size=(B, T, K)))
+    P = rng.dirichlet(np.ones(K), size=(B, K))
+    init = np.full((B, K), 1.0 / K)
+    start = time.perf_counter()
+    ns["forward_scaled"](lik, P, init)
+    compile_s = time.perf_counter() - start
+    best, _ = best_of(lambda: ns["forward_scaled"](lik, P, init), repeat=5)
+    return [B, T, K, f"{compile_s:.2f}", f"{best * 1000:.3f}", f"{best / T * 1e6:.2f}"]
+
+
 def recovery(emission: str, seeds, **params) -> tuple[list[float], float]:
     scores, secs = [], []
     for seed in seeds:
@@ -105,6 +150,10 @@ against the truth (4 behaviours).
 ## Forward pass alone (the inner loop of every move)
 
 {table(["batch", "T", "K", "ms per pass", "µs per step"], forward_cost())}
+
+The same recursion compiled by numba (bench only, `cache=False`; first call = compilation):
+
+{table(["batch", "T", "K", "first call s", "ms per pass", "µs per step"], [numba_forward_cost() or ["n/a"] * 6])}
 
 ## Recovery over seeds (4 series × 300 samples × 3-D, 3 behaviours shared in overlapping subsets)
 

@@ -341,6 +341,10 @@ def test_split_merge_splits_two_distinct_states():
     """Started with both behaviours in one feature, split–merge alone separates them in ≤ 10 proposals."""
     data, hyp, zs = model_state("gaussian", seed=2, n_samples=120, subsets=((0, 1), (0, 1), (0, 1)))
     state = _merged_state(data, hyp, 0)
+    # anchors in different true behaviours: a decisive split (a ratio of about e^600, from log densities in the thousands)
+    first = [next((i, int(np.flatnonzero(z == k)[0])) for i, z in enumerate(zs) if (z == k).any()) for k in (0, 1)]
+    prop = sm.propose_split_merge(state, data, hyp, np.random.default_rng(0), tuple(first))
+    assert prop.kind == "split" and prop.log_ratio > 300
     rng = np.random.default_rng(0)
     for _ in range(10):
         sm.split_merge(state, data, hyp, rng)
