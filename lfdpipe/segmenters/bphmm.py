@@ -30,8 +30,9 @@ Decisions where the papers leave room
   standard deviations) instead of pulling means to the centre.
 * **AR(1) prior.** A | Σ ~ MN(0, Σ, R_0⁻¹) with R_0 = v̄ I, v̄ the mean over dimensions of the
   variance of the first differences y_t − y_{t−1}: with innovations as large as a random walk's,
-  the prior standard deviation of each entry of A is then ≈ 1 (A ≈ I for smooth motion is
-  plausible a priori; R_0 = I would shrink A towards 0 with a prior error of ~1/v̄ nats per entry).
+  the prior standard deviation of each entry of A is then ≈ 1, so A ≈ I (smooth motion) is
+  plausible a priori; R_0 = I would shrink A towards 0 at a prior cost of about 1/(2 v̄) nats per
+  diagonal entry, hundreds of nats per feature for smooth motion, which suppresses new features.
 * **Covariance prior.** ``"huang_wand"`` (default): ν_HW = 2 (marginally uniform correlations,
   Huang & Wand's recommendation), A_j = 1e5 (their non-informative choice), a shared by all
   features (see :mod:`~lfdpipe.segmenters.bphmm_emissions`). ``"iw"``: ν = p + 2, S_0 =
@@ -42,7 +43,7 @@ Decisions where the papers leave room
 * **Hyperparameters.** γ (IBP mass) = 2, α (transition concentration) = 1, κ (sticky) = 50 fixed
   by default; ``sample_gamma=True`` draws γ (Gamma(1, 1) prior). κ is not sampled.
 * **Initialisation.** One feature shared by all series (z ≡ 0); births and splits grow the
-  model. Hughes et al. found this start works well with split–merge moves.
+  model (on the tests' data, split–merge separates two behaviours within a few proposals).
 * **Chains and result.** ``n_chains`` chains with seeds spawned from one
   :class:`numpy.random.SeedSequence`; the labels are those of the sample with the highest joint
   log probability over all iterations of all chains (the MAP sample, a common point estimate
