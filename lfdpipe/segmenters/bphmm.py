@@ -46,8 +46,11 @@ Decisions where the papers leave room
   model (on the tests' data, split–merge separates two behaviours within a few proposals).
 * **Chains and result.** ``n_chains`` chains with seeds spawned from one
   :class:`numpy.random.SeedSequence`; the labels are those of the sample with the highest joint
-  log probability over all iterations of all chains (the MAP sample, a common point estimate
-  for BP-HMM segmentations; averaging labels across samples is ill-posed under relabelling).
+  log probability over all iterations of all chains (a MAP sample; averaging labels across
+  samples is ill-posed under relabelling). The probability ranked is the *collapsed* joint
+  log p(F, z, a, y), θ and η integrated out, not the density with θ and η instantiated: the
+  latter compares densities over spaces of different dimension and preferred an over-split
+  sample on AR(1) data (see :func:`~lfdpipe.segmenters.bphmm_sampler.log_collapsed`).
 
 Cost
 ----
@@ -196,9 +199,13 @@ class BPHMM(BaseEstimator):
     features_ : ndarray of bool, shape (N, n_features)
         F of the kept sample, columns in label order (columns of features no step uses last).
     log_prob_ : float
-        Joint log probability of the kept sample, nats (standardised data).
+        Joint log probability log p(F, z, a, y) of the kept sample with θ and η integrated out
+        (:func:`~lfdpipe.segmenters.bphmm_sampler.log_collapsed`), nats, standardised data.
     log_prob_trace_ : ndarray, shape (n_chains, n_iter)
-        Joint log probability after every iteration of every chain.
+        The same after every iteration of every chain.
+    log_joint_trace_ : ndarray, shape (n_chains, n_iter)
+        The full joint log density log p(F, η, z, θ, a, y) with everything instantiated
+        (:func:`~lfdpipe.segmenters.bphmm_sampler.log_joint`), for diagnostics only.
     n_iter_ : int
         Iterations run per chain.
     fit_time_ : float
@@ -278,6 +285,7 @@ class BPHMM(BaseEstimator):
         data = sm.Data.from_series(scaled, self.emission)
         seeds = np.random.SeedSequence(self.random_state).spawn(n_chains)
         trace = np.empty((n_chains, n_iter))
+        joint = np.empty((n_chains, n_iter))
         best = (-np.inf, None, None, None)
         seconds: dict[str, float] = {}
         from threadpoolctl import threadpool_limits
@@ -289,8 +297,9 @@ class BPHMM(BaseEstimator):
                 state = sm.initial_state(data, hyp, rng)
                 for it in range(n_iter):
                     sm.sweep(state, data, hyp, rng)
-                    lp = sm.log_joint(state, data, hyp)
+                    lp = sm.log_collapsed(state, data, hyp)
                     trace[c, it] = lp
+                    joint[c, it] = sm.log_joint(state, data, hyp)
                     if lp > best[0]:
                         best = (lp, [z.copy() for z in state.z], state.F.copy(),
                                 {k: tuple(v) for k, v in state.stats.items()})
@@ -310,6 +319,7 @@ class BPHMM(BaseEstimator):
         self.features_ = F[:, used + unused]
         self.log_prob_ = float(lp)
         self.log_prob_trace_ = trace
+        self.log_joint_trace_ = joint
         self.n_iter_ = n_iter
         self.move_stats_ = stats
         self.move_seconds_ = seconds

@@ -67,8 +67,8 @@ from scipy.special import gammaln, logsumexp
 from lfdpipe.segmenters import bphmm_emissions as em
 from lfdpipe.segmenters.bphmm_messages import backward, forward, masked_log_params, path_log_prob, sample_states
 
-__all__ = ["Data", "Hyper", "SplitMergeProposal", "State", "initial_state", "log_joint", "propose_split_merge",
-           "sweep"]
+__all__ = ["Data", "Hyper", "SplitMergeProposal", "State", "initial_state", "log_collapsed", "log_joint",
+           "propose_split_merge", "sweep"]
 
 
 # --------------------------------------------------------------------------- containers
@@ -797,6 +797,28 @@ def log_joint(state: State, data: Data, hyp: Hyper) -> float:
     if hyp.sample_gamma:
         lp += -state.gamma                                # Gamma(1, 1)
     return lp
+
+
+def log_collapsed(state: State, data: Data, hyp: Hyper) -> float:
+    """log p(F, z, a, y) with θ and η integrated out, nats: the score that ranks samples.
+
+    log p(F) + Σ_i log p(z_i | f_i) (Dirichlet-multinomial) + Σ_k log p(Y_k | a) (MNIW marginal
+    of the data assigned to k) + log p(a) (Huang–Wand; and log p(γ) when γ is sampled). Unlike
+    :func:`log_joint` it does not compare densities over parameter spaces of different
+    dimension: with θ and η instantiated, a sample with more features can have the higher joint
+    density only because each extra θ_k sits where the (data-adapted) prior density exceeds one,
+    which on AR(1) data drawn from the model ranked an over-split sample (V-measure 0.75) above
+    the true segmentation (0.99).
+    """
+    lp = log_ibp(state.F, state.gamma)
+    lp += sum(log_dm(z, state.F[i], hyp.alpha, hyp.kappa) for i, z in enumerate(state.z))
+    n, G = _feature_stats(data, state.z, state.K)
+    lp += float(em.log_marginal(state.prior, n, G).sum())
+    if state.a is not None:
+        lp += em.hw_log_prior(state.a, hyp.A_hw)
+    if hyp.sample_gamma:
+        lp += -state.gamma
+    return float(lp)
 
 
 def sweep(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) -> None:
