@@ -86,6 +86,8 @@ class Data:
         φ_t φ_tᵀ of every sample, flattened, zero where not valid (for sufficient statistics).
     offsets : ndarray of int, shape (N + 1,)
         Series i occupies rows offsets[i]:offsets[i + 1] of ``outer``.
+    valid_offsets : ndarray of int, shape (N + 1,)
+        The same for the samples in the likelihood only.
     """
 
     phi: list
@@ -93,6 +95,7 @@ class Data:
     lengths: np.ndarray
     outer: np.ndarray
     offsets: np.ndarray
+    valid_offsets: np.ndarray
 
     @classmethod
     def from_series(cls, series, emission: str) -> Data:
@@ -101,7 +104,9 @@ class Data:
         D = cat.shape[1]
         outer = (cat[:, :, None] * cat[:, None, :]).reshape(-1, D * D) * np.concatenate(valid)[:, None]
         lengths = np.array([len(v) for v in valid])
-        return cls(list(phi), list(valid), lengths, outer, np.concatenate([[0], np.cumsum(lengths)]))
+        n_valid = np.array([v.sum() for v in valid])
+        return cls(list(phi), list(valid), lengths, outer, np.concatenate([[0], np.cumsum(lengths)]),
+                   np.concatenate([[0], np.cumsum(n_valid)]))
 
     @property
     def N(self) -> int:
@@ -626,21 +631,57 @@ class SplitMergeProposal:
     series: np.ndarray
 
 
-def _random_anchors(data: Data, rng) -> tuple[tuple[int, int], tuple[int, int]] | None:
-    """Two distinct (series, step) pairs, uniform over the samples in the likelihood."""
-    cand = np.concatenate([np.flatnonzero(v) + data.offsets[i] for i, v in enumerate(data.valid)])
-    if cand.size < 2:
+def _valid_labels(data: Data, z: list) -> np.ndarray:
+    """Labels of the samples in the likelihood, all series concatenated, shape (n_valid,)."""
+    return np.concatenate([zi[v] for zi, v in zip(z, data.valid)])
+
+
+def _valid_position(data: Data, anchor: tuple[int, int]) -> int:
+    i, t = anchor
+    return int(data.valid_offsets[i] + np.count_nonzero(data.valid[i][:t]))
+
+
+def _anchor_log_prob(data: Data, z: list, anchors) -> float:
+    """log probability of drawing ``anchors`` under the anchor rule, given labels z.
+
+    The rule: anchor 1 is a sample of a feature drawn uniformly among the used ones, uniform
+    within it; anchor 2 likewise among the features that still have a sample other than anchor 1.
+    Compared with uniform samples this proposes merges of small features as often as of large
+    ones (uniform samples hit a pair of 50-sample features among 2 500 samples once in ~1 000
+    proposals); the rule depends on the state, so the MH ratio carries
+    P_proposed(anchors) / P_current(anchors) (anchors as an auxiliary variable redrawn each move).
+    """
+    lab = _valid_labels(data, z)
+    g1, g2 = (_valid_position(data, a) for a in anchors)
+    used, counts = np.unique(lab, return_counts=True)
+    avail = counts - (used == lab[g1])
+    n1 = counts[used == lab[g1]][0]
+    n2 = avail[used == lab[g2]][0]
+    return float(-np.log(used.size) - np.log(n1) - np.log(np.count_nonzero(avail)) - np.log(n2))
+
+
+def _random_anchors(data: Data, z: list, rng) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """Two distinct (series, step) pairs drawn by the anchor rule of :func:`_anchor_log_prob`."""
+    lab = _valid_labels(data, z)
+    if lab.size < 2:
         return None
+    used, counts = np.unique(lab, return_counts=True)
+    k1 = rng.choice(used)
+    g1 = int(rng.choice(np.flatnonzero(lab == k1)))
+    avail = counts - (used == k1)
+    k2 = rng.choice(used[avail > 0])
+    cand = np.flatnonzero(lab == k2)
+    g2 = int(rng.choice(cand[cand != g1]))
     out = []
-    for g in rng.choice(cand, size=2, replace=False):
-        i = int(np.searchsorted(data.offsets, g, side="right") - 1)
-        out.append((i, int(g - data.offsets[i])))
+    for g in (g1, g2):
+        i = int(np.searchsorted(data.valid_offsets, g, side="right") - 1)
+        out.append((i, int(np.flatnonzero(data.valid[i])[g - data.valid_offsets[i]])))
     return out[0], out[1]
 
 
 def split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Generator) -> bool:
     """One split–merge proposal with sequential allocation (see module doc); True if accepted."""
-    anchors = _random_anchors(data, rng)
+    anchors = _random_anchors(data, state.z, rng)
     if anchors is None:
         return False
     prop = propose_split_merge(state, data, hyp, rng, anchors)
@@ -718,9 +759,13 @@ def propose_split_merge(state: State, data: Data, hyp: Hyper, rng: np.random.Gen
                                                                  series, [A, B])
     lp_merged = log_ibp(merged_F, state.gamma) + _collapsed_terms(data, hyp, state.prior, merged_F, merged_z,
                                                                    series, [n_others])
+    anchor_split = _anchor_log_prob(data, split_z, anchors)
+    anchor_merged = _anchor_log_prob(data, merged_z, anchors)
     if split:
-        return SplitMergeProposal(kind, lp_split - lp_merged - log_q, log_q, split_F, split_z, others, series)
-    return SplitMergeProposal(kind, lp_merged - lp_split + log_q, log_q, merged_F, merged_z, others, series)
+        return SplitMergeProposal(kind, lp_split - lp_merged - log_q + anchor_split - anchor_merged, log_q,
+                                  split_F, split_z, others, series)
+    return SplitMergeProposal(kind, lp_merged - lp_split + log_q + anchor_merged - anchor_split, log_q,
+                              merged_F, merged_z, others, series)
 
 
 def _commit(state: State, data: Data, hyp: Hyper, rng, F_new, z_new, others, series) -> None:

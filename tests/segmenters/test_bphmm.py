@@ -312,6 +312,23 @@ def test_clamped_chain_equals_full_chain():
             assert abs(chain.path_log_prob(o, z) - full_lp) < 1e-9
 
 
+def test_anchor_rule_probabilities():
+    """_anchor_log_prob is a distribution over ordered pairs of distinct samples and matches the
+    frequencies of _random_anchors (AR data: the first sample of each series is never an anchor)."""
+    ys = [np.random.default_rng(0).normal(size=(6, 2)), np.random.default_rng(1).normal(size=(5, 2))]
+    data = sm.Data.from_series(ys, "ar1")
+    z = [np.array([0, 0, 0, 1, 1, 2]), np.array([2, 2, 0, 0, 0])]
+    samples = [(i, t) for i, v in enumerate(data.valid) for t in np.flatnonzero(v)]
+    pairs = [(a, b) for a in samples for b in samples if a != b]
+    p = np.exp([sm._anchor_log_prob(data, z, pair) for pair in pairs])
+    assert abs(p.sum() - 1.0) < 1e-12
+    rng = np.random.default_rng(2)
+    index = {pair: n for n, pair in enumerate(pairs)}
+    n = 20_000
+    counts = np.bincount([index[sm._random_anchors(data, z, rng)] for _ in range(n)], minlength=len(pairs))
+    assert 0.5 * np.abs(counts / n - p).sum() < 0.03
+
+
 def _merged_state(data, hyp, seed):
     """The sampler's initial state: every sample in one feature."""
     return sm.initial_state(data, hyp, np.random.default_rng(seed))
