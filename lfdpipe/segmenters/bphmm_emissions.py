@@ -47,7 +47,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import stats
-from scipy.special import multigammaln
+from scipy.special import gammaln, multigammaln
 
 __all__ = [
     "EMISSIONS",
@@ -59,6 +59,7 @@ __all__ = [
     "log_prior_density",
     "loglik",
     "posterior",
+    "predictive_loglik",
     "regressors",
     "sample_posterior",
     "sample_prior",
@@ -269,6 +270,43 @@ def loglik(phi: np.ndarray, valid: np.ndarray, M: np.ndarray, Sigma: np.ndarray)
     R = np.asarray(phi, dtype=float) @ np.swapaxes(Gm, 1, 2)     # (K, T, p)
     half_logdet = np.log(np.diagonal(L, axis1=1, axis2=2)).sum(axis=1)
     out = -0.5 * (R ** 2).sum(axis=2) - half_logdet[:, None] - 0.5 * p * _LOG_2PI
+    return np.where(valid[None, :], out, 0.0).T
+
+
+def predictive_loglik(prior: MNIWPrior, n, G, phi: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Posterior predictive log density of every sample under every feature's statistics.
+
+    y_t | x_t, data ~ multivariate t with ν_n − p + 1 degrees of freedom, location M_n x_t and
+    scale S_n (1 + x_tᵀ K_n⁻¹ x_t) / (ν_n − p + 1): the density of a new sample with (M, Σ)
+    integrated out, which is what the split–merge allocation scores samples with (a point
+    estimate from the few samples of a seed window is overconfident).
+
+    Parameters
+    ----------
+    prior : MNIWPrior
+    n : array_like, shape (K,)
+    G : ndarray, shape (K, q + p, q + p)
+    phi : ndarray, shape (T, q + p)
+    valid : ndarray of bool, shape (T,)
+
+    Returns
+    -------
+    ndarray, shape (T, K)
+        nats; 0 where not valid.
+    """
+    p, q = prior.p, prior.q
+    Mn, Kn, nun, Sn = posterior(prior, n, G)
+    phi = np.asarray(phi, dtype=float)
+    x, y = phi[:, :q], phi[:, q:]
+    Ls = np.linalg.cholesky(Sn)
+    Ws = np.linalg.inv(Ls)
+    Wk = np.linalg.inv(np.linalg.cholesky(Kn))
+    u = y @ np.swapaxes(Ws, 1, 2) - x @ np.swapaxes(Ws @ Mn, 1, 2)        # (K, T, p): Ls⁻¹ (y − M x)
+    c = 1.0 + ((x @ np.swapaxes(Wk, 1, 2)) ** 2).sum(axis=2)             # (K, T)
+    nu = nun - p + 1
+    half_logdet = np.log(np.diagonal(Ls, axis1=1, axis2=2)).sum(axis=1)
+    out = (gammaln(0.5 * (nu + p)) - gammaln(0.5 * nu) - 0.5 * p * _LOG_PI - half_logdet)[:, None] \
+        - 0.5 * p * np.log(c) - 0.5 * (nu + p)[:, None] * np.log1p((u ** 2).sum(axis=2) / c)
     return np.where(valid[None, :], out, 0.0).T
 
 

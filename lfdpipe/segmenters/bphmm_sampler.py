@@ -38,13 +38,15 @@ One sweep (:func:`sweep`), in this order
 4. Split–merge with sequential allocation (Hughes et al. 2012), on (F, z) with θ of the
    split/merged features and η of the touched series integrated out (collapsed target:
    p(F) Π_i p(z_i | f_i) [Dirichlet-multinomial] Π_k p(Y_k) [MNIW marginal]). Two anchors,
-   (series, step) pairs drawn uniformly without replacement. Same feature k → split into a
+   distinct (series, step) pairs, each a uniform sample of a uniformly drawn used feature (the
+   ratio of the anchors' probabilities in the two states enters the MH ratio, see
+   :func:`_anchor_log_prob`). Same feature k → split into a
    (anchor 1) and b (anchor 2); different → merge. The split visits the series having k in the
    order anchor 1, anchor 2, the rest at random; each chooses among {a}, {b}, {a, b} (anchors
    must keep theirs) in proportion to its marginal likelihood under a clamped HMM (steps not in
-   k keep their state; steps in k may take the chosen new states; emission parameters are the
-   posterior means from windows around the anchors plus the data allocated so far; transitions
-   the sticky prior mean), then draws its k-steps from that HMM by backward filtering, forward
+   k keep their state; steps in k may take the chosen new states; emissions are scored by the
+   posterior predictive (multivariate t) given windows around the anchors plus the data
+   allocated so far; transitions are the sticky prior mean), then draws its k-steps from that HMM by backward filtering, forward
    sampling. The merge's reverse probability replays this allocation on the merged state with
    the actual choices. Accepted by Metropolis–Hastings in log space; θ of the new features and
    η of the touched series are then drawn from their conditionals.
@@ -554,8 +556,7 @@ def _allocate(data: Data, hyp: Hyper, prior: em.MNIWPrior, order, anchors, in_k:
             allowed = [c for c in allowed if option_sets[c][0]]
         if s == i2:
             allowed = [c for c in allowed if option_sets[c][1]]
-        M, Sig = _point_theta(prior, nab, Gab)
-        ll_ab = em.loglik(data.phi[s], data.valid[s], M, Sig)          # (T, 2)
+        ll_ab = em.predictive_loglik(prior, nab, Gab, data.phi[s], data.valid[s])   # (T, 2)
         ks = in_k[s]
         base = np.full((T, Kl), -np.inf)
         base[~ks, z_local[s][~ks]] = 0.0

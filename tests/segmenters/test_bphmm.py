@@ -217,6 +217,24 @@ def test_gaussian_emission_is_niw():
     np.testing.assert_allclose(Sn, prior.S + scatter + k0 * 12 / kn * np.outer(d, d), atol=1e-10)
 
 
+@pytest.mark.parametrize("emission", ["gaussian", "ar1"])
+def test_predictive_loglik_matches_scipy_t(emission):
+    rng = np.random.default_rng(13)
+    p = 3
+    prior = _prior(emission, p, rng)
+    y = rng.normal(size=(8, p))
+    phi, valid = em.regressors(y, emission)
+    n, G = em.scatter(phi[:5], valid[:5, None].astype(float))
+    pred = em.predictive_loglik(prior, n, G, phi, valid)
+    Mn, Kn, nun, Sn = (a[0] for a in em.posterior(prior, n, G))
+    q = prior.q
+    for t in np.flatnonzero(valid):
+        x = phi[t, :q]
+        df = nun - p + 1
+        ref = stats.multivariate_t.logpdf(y[t], loc=Mn @ x, shape=Sn * (1 + x @ np.linalg.solve(Kn, x)) / df, df=df)
+        assert abs(pred[t, 0] - ref) < 1e-10
+
+
 def test_loglik_matches_scipy():
     rng = np.random.default_rng(9)
     y = rng.normal(size=(7, 3))
