@@ -139,7 +139,7 @@ class Hyper:
     sample_gamma: bool = False
     n_split_merge: int = 3
     birth_window: tuple[int, int] = (20, 60)
-    seed_halfwidth: int = 10
+    seed_halfwidth: int = 30
 
 
 @dataclass
@@ -507,6 +507,25 @@ class _ClampedChain:
         return float(lp.sum())
 
 
+def _seed_window(in_k: np.ndarray, t: int, h: int) -> np.ndarray:
+    """Mask of the run of merged-feature steps containing anchor step t, clipped to t ± h.
+
+    A run (one segment of the merged feature) is usually one behaviour even when the feature
+    mixes several, so its data estimate the anchor's behaviour; a plain window could straddle
+    two segments of different behaviours.
+    """
+    T = in_k.size
+    lo = t
+    while lo > max(0, t - h) and in_k[lo - 1]:
+        lo -= 1
+    hi = t
+    while hi < min(T - 1, t + h) and in_k[hi + 1]:
+        hi += 1
+    mask = np.zeros(T, dtype=bool)
+    mask[lo:hi + 1] = True
+    return mask
+
+
 def _allocate(data: Data, hyp: Hyper, prior: em.MNIWPrior, order, anchors, in_k: dict, z_local: dict,
               others_active: dict, n_others: int, rng, target: dict | None = None):
     """Sequential allocation of the steps of merged feature k to new features a and b.
@@ -541,9 +560,7 @@ def _allocate(data: Data, hyp: Hyper, prior: em.MNIWPrior, order, anchors, in_k:
     h = hyp.seed_halfwidth
     stats = []
     for (s, t) in anchors:
-        mask = np.zeros(data.lengths[s], dtype=bool)
-        mask[max(0, t - h):t + h + 1] = True
-        stats.append(data.block_stats(s, mask & in_k[s]))
+        stats.append(data.block_stats(s, _seed_window(in_k[s], t, h)))
     nab = np.array([stats[0][0], stats[1][0]])
     Gab = np.stack([stats[0][1], stats[1][1]])
     log_q = 0.0
