@@ -54,9 +54,17 @@ Decisions where the papers leave room
 
 Cost
 ----
-See ``reports/bench/bphmm.md`` for measured seconds per iteration. One iteration costs about
-(K + 4 + 3 · n_split_merge) forward passes over the longest series, each a Python loop over T
-of a few small numpy operations, plus O(Σ T_i · K · d²) for the likelihoods.
+Measured (``reports/bench/bphmm.md``, ``python -m bench.bphmm_bench``; one core, shared machine):
+with the defaults (60 iterations × 2 chains, 3 split–merge proposals per iteration) 5 series ×
+500 samples × 7-D with 4 behaviours take ≈ 7 s (≈ 60 ms per iteration at K = 4 features, AR(1)
+or Gaussian), 10 × 500 × 7 ≈ 11–12 s (≈ 95 ms), 5 × 250 × 7 ≈ 4 s. About 40–50 % of an
+iteration is split–merge, 30 % the Gibbs pass on F (K batched forward passes), 10 % each the z
+draws and births/deaths. Every move is a Python loop over time of a few small numpy operations
+(≈ 4–5 µs per step and batch); the cost grows linearly in T and in the number of series, and
+with K through the Gibbs pass. Numba would run the recursion ≈ 15× faster (0.3 µs per step) but
+compiles for ≈ 0.6 s per function in every fresh process (or needs an on-disk cache); numpy meets
+the target, so there is none. On the tests' data 30 iterations of one chain already recover the
+segmentation for 10 of 10 seeds; the defaults double both for margin.
 """
 
 from __future__ import annotations
