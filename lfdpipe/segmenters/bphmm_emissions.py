@@ -351,7 +351,7 @@ def hw_sample_scale(Sigma: np.ndarray, nu_hw: float, A: np.ndarray, rng: np.rand
     prec_diag = np.diagonal(np.linalg.inv(Sigma), axis1=1, axis2=2).sum(axis=0)
     shape = 0.5 * (K * (nu_hw + p - 1) + 1)
     rate = nu_hw * prec_diag + 1.0 / np.asarray(A, dtype=float) ** 2
-    return stats.invgamma.rvs(shape, scale=rate, random_state=rng)
+    return np.atleast_1d(stats.invgamma.rvs(shape, scale=rate, size=rate.shape, random_state=rng))
 
 
 def hw_log_prior(a: np.ndarray, A: np.ndarray) -> float:

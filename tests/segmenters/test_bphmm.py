@@ -462,6 +462,16 @@ def test_covariance_prior_option(covariance_prior):
     assert v_measure_score(np.concatenate(zs), np.concatenate(lab.labels)) > 0.8
 
 
+@pytest.mark.parametrize("emission", ["gaussian", "ar1"])
+def test_edge_shapes(emission):
+    """One 1-D series, series of 2 and 3 samples (shorter than the birth window), constant data."""
+    rng = np.random.default_rng(14)
+    for series in ([rng.normal(size=50)], [rng.normal(size=(3, 2)), rng.normal(size=(2, 2))], [np.zeros((10, 2))]):
+        lab = bp.fit_labels(series, emission=emission, n_iter=3, n_chains=2)
+        assert [x.shape for x in lab.labels] == [(len(y),) for y in series]
+        assert np.isfinite(lab.score)
+
+
 def test_bad_input_names_the_series():
     good = np.zeros((10, 2))
     bad = good.copy()
