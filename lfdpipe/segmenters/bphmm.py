@@ -156,12 +156,12 @@ def default_prior(series: list[np.ndarray], emission: str, covariance_prior: str
     A_hw : ndarray, shape (p,)
     """
     p = series[0].shape[1]
-    diffs = np.vstack([np.diff(y, axis=0) for y in series])
-    v_diff = np.maximum(diffs.var(axis=0) + (diffs.mean(axis=0) ** 2), 1e-12)   # mean square step
     if emission == "gaussian":
         M0, K0 = np.zeros((p, 1)), np.array([[KAPPA0_GAUSSIAN]])
         s = np.full(p, 0.25)
     elif emission == "ar1":
+        diffs = np.vstack([np.diff(y, axis=0) for y in series])
+        v_diff = np.maximum(np.mean(diffs ** 2, axis=0), 1e-12)           # mean square step
         M0, K0 = np.zeros((p, p)), float(v_diff.mean()) * np.eye(p)
         s = v_diff
     else:

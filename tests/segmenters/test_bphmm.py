@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
-from scipy.special import logsumexp
+from scipy.special import gammaln, logsumexp
 from sklearn.metrics import v_measure_score
 
 from lfdpipe.segmenters import Labelling
@@ -402,6 +402,75 @@ def test_sweep_keeps_state_consistent():
         for i, z in enumerate(state.z):
             assert z.shape == (data.lengths[i],) and state.F[i, z].all()
         assert np.isfinite(sm.log_joint(state, data, hyp))
+
+
+def _mcmc(data, hyp, n_sweeps, record):
+    rng = np.random.default_rng(0)
+    state = sm.initial_state(data, hyp, rng)
+    out = []
+    for it in range(n_sweeps):
+        sm.sweep(state, data, hyp, rng)
+        if it >= 100:
+            out.append(record(state))
+    return np.array(out, dtype=float)
+
+
+@pytest.mark.slow
+def test_sampler_matches_exact_posterior_one_series():
+    """N = 1, two 1-D samples: the exact posterior over (K, z) with θ, η integrated is a sum over
+    K of Poisson(γ)/K! weights (labelled features) times K ways for z_0 = z_1 or K(K − 1) for
+    z_0 ≠ z_1; every move but the Gibbs pass on F (no shared features) must leave it invariant."""
+    gamma, alpha, kappa = 2.0, 1.0, 5.0
+    y = [np.array([[-0.7], [0.7]])]
+    hyp = bp.BPHMM(emission="gaussian", covariance_prior="iw", gamma=gamma, alpha=alpha, kappa=kappa)._hyper(y)
+    data = sm.Data.from_series(y, "gaussian")
+    phi = data.phi[0]
+    ml_same = em.log_marginal(hyp.base_prior, *em.scatter(phi, np.ones((2, 1))))[0]
+    ml_diff = sum(em.log_marginal(hyp.base_prior, *em.scatter(phi[t:t + 1], np.ones((1, 1))))[0] for t in (0, 1))
+    K = np.arange(1, 40)
+    lpK = K * np.log(gamma) - gamma - gammaln(K + 1)
+    same = lpK + np.log((alpha + kappa) / (K * alpha + kappa)) + ml_same
+    diff = lpK + np.log(np.maximum(K - 1, 1e-300)) + np.log(alpha / (K * alpha + kappa)) + ml_diff
+    Z = logsumexp(np.r_[same, diff])
+    p_same = np.exp(logsumexp(same) - Z)
+    EK = float((K * np.exp(np.logaddexp(same, diff) - Z)).sum())
+    rec = _mcmc(data, hyp, 2500, lambda s: (s.K, s.z[0][0] == s.z[0][1]))
+    assert 0.2 < p_same < 0.8
+    assert abs(rec[:, 1].mean() - p_same) < 0.05, (rec[:, 1].mean(), p_same)
+    assert abs(rec[:, 0].mean() - EK) < 0.2, (rec[:, 0].mean(), EK)
+
+
+@pytest.mark.slow
+def test_sampler_matches_exact_posterior_two_series():
+    """N = 2 series of one 1-D sample each: enumeration over K ≤ 8 features and their column
+    patterns ({series 0}, {series 1}, {both}); exercises the Gibbs pass on shared features too."""
+    gamma = 1.0
+    ys = [np.array([[-0.3]]), np.array([[0.3]])]
+    hyp = bp.BPHMM(emission="gaussian", covariance_prior="iw", gamma=gamma)._hyper(ys)
+    data = sm.Data.from_series(ys, "gaussian")
+    phis = np.vstack(data.phi)
+    ml_same = em.log_marginal(hyp.base_prior, *em.scatter(phis, np.ones((2, 1))))[0]
+    ml_diff = sum(em.log_marginal(hyp.base_prior, *em.scatter(phis[i:i + 1], np.ones((1, 1))))[0] for i in (0, 1))
+    rows = []
+    for K in range(1, 9):
+        # labelled-feature IBP for N = 2: γ^K / K! e^{−γ H_2} Π_k (2 − m_k)! (m_k − 1)! / 2!
+        base = K * np.log(gamma) - gammaln(K + 1) - 1.5 * gamma + K * np.log(0.5)
+        for pattern in itertools.product(range(3), repeat=K):
+            pat = np.array(pattern)
+            n0, n1, shared = np.sum(pat != 1), np.sum(pat != 0), np.sum(pat == 2)
+            if n0 and n1:
+                ps = shared / (n0 * n1)                   # z uniform over each series' features
+                rows.append((K, shared, base + np.log(ps) + ml_same if ps else -np.inf,
+                             base + np.log1p(-ps) + ml_diff if ps < 1 else -np.inf))
+    rows = np.array(rows)
+    Z = logsumexp(np.r_[rows[:, 2], rows[:, 3]])
+    w = np.exp(np.logaddexp(rows[:, 2], rows[:, 3]) - Z)
+    p_same = np.exp(logsumexp(rows[:, 2]) - Z)
+    rec = _mcmc(data, hyp, 2500, lambda s: (s.K, s.z[0][0] == s.z[1][0], s.F.all(axis=0).sum()))
+    assert 0.1 < p_same < 0.9
+    assert abs(rec[:, 1].mean() - p_same) < 0.05, (rec[:, 1].mean(), p_same)
+    assert abs(rec[:, 0].mean() - (w * rows[:, 0]).sum()) < 0.2
+    assert abs(rec[:, 2].mean() - (w * rows[:, 1]).sum()) < 0.1
 
 
 # --------------------------------------------------------------------------- recovery
