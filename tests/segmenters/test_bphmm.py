@@ -18,6 +18,7 @@ from lfdpipe.segmenters import Labelling
 from lfdpipe.segmenters import bphmm as bp
 from lfdpipe.segmenters import bphmm_emissions as em
 from lfdpipe.segmenters import bphmm_sampler as sm
+from lfdpipe.segmenters import bphmm_splitmerge as smm
 from lfdpipe.segmenters.bphmm_messages import (backward, forward, forward_backward, masked_log_params,
                                                path_log_prob, sample_states)
 
@@ -319,8 +320,8 @@ def test_clamped_chain_equals_full_chain():
         base[~free, z_cl[~free]] = 0.0
         base[free, 3:] = rng.normal(scale=2.0, size=(free.sum(), 2))
         active = np.array([[1, 1, 1, 1, 0], [1, 1, 1, 0, 1], [1, 1, 1, 1, 1]], dtype=bool)
-        chain = sm._ClampedChain(base, free, np.where(free, 0, z_cl), active, 1.0, 5.0)
-        li, lt = sm._sticky_log_trans(active, 1.0, 5.0)
+        chain = smm._ClampedChain(base, free, np.where(free, 0, z_cl), active, 1.0, 5.0)
+        li, lt = smm._sticky_log_trans(active, 1.0, 5.0)
         full = np.where(active[:, None, :], base[None], -np.inf)
         np.testing.assert_allclose(chain.log_marginal, forward(full, li, lt)[1], atol=1e-9)
         for o in range(3):
@@ -338,12 +339,12 @@ def test_anchor_rule_probabilities():
     z = [np.array([0, 0, 0, 1, 1, 2]), np.array([2, 2, 0, 0, 0])]
     samples = [(i, t) for i, v in enumerate(data.valid) for t in np.flatnonzero(v)]
     pairs = [(a, b) for a in samples for b in samples if a != b]
-    p = np.exp([sm._anchor_log_prob(data, z, pair) for pair in pairs])
+    p = np.exp([smm._anchor_log_prob(data, z, pair) for pair in pairs])
     assert abs(p.sum() - 1.0) < 1e-12
     rng = np.random.default_rng(2)
     index = {pair: n for n, pair in enumerate(pairs)}
     n = 20_000
-    counts = np.bincount([index[sm._random_anchors(data, z, rng)] for _ in range(n)], minlength=len(pairs))
+    counts = np.bincount([index[smm._random_anchors(data, z, rng)] for _ in range(n)], minlength=len(pairs))
     assert 0.5 * np.abs(counts / n - p).sum() < 0.03
 
 
