@@ -12,7 +12,9 @@ Pieces
 * :mod:`lfdpipe.segmenters.bphmm_emissions` — the conjugate emission models (MNIW; NIW is its
   q = 1 case) and the Huang–Wand hierarchical covariance prior;
 * :mod:`lfdpipe.segmenters.bphmm_sampler` — the MCMC sweep (Gibbs on shared features, data-driven
-  birth/death, split–merge with sequential allocation, z, θ, η, hyperparameters);
+  birth/death, split–merge with sequential allocation, z, θ, η, hyperparameters), with
+  :mod:`~lfdpipe.segmenters.bphmm_splitmerge` (the split–merge move) and
+  :mod:`~lfdpipe.segmenters.bphmm_state` (the sampler's state and shared pieces);
 * this module — input checks, scaling, data-derived hyperparameters, chains, the estimator
   :class:`BPHMM` and the segmenter entry point :func:`fit_labels`.
 

@@ -35,22 +35,21 @@ One sweep (:func:`sweep`), in this order
    probability 1 when U = 0 and ½ otherwise):
    (γ/N)/(U + 1) · p(θ*)/q(θ*) · p(y_i | f'_i)/p(y_i | f_i) · q_death/q_birth.
 3. z_i for every series by backward filtering, forward sampling.
-4. Split–merge with sequential allocation (Hughes et al. 2012), on (F, z) with θ of the
-   split/merged features and η of the touched series integrated out (collapsed target:
-   p(F) Π_i p(z_i | f_i) [Dirichlet-multinomial] Π_k p(Y_k) [MNIW marginal]). Two anchors,
-   distinct (series, step) pairs, each a uniform sample of a uniformly drawn used feature (the
-   ratio of the anchors' probabilities in the two states enters the MH ratio, see
-   :func:`_anchor_log_prob`). Same feature k → split into a (anchor 1) and b (anchor 2);
-   different → merge. The split visits the series having k in the order anchor 1, anchor 2,
-   the rest at random; each chooses among {a}, {b}, {a, b} (anchors must keep theirs) in
-   proportion to its marginal likelihood under a clamped HMM (steps not in k keep their state;
-   steps in k may take the chosen new states; emissions are scored by the posterior predictive,
-   a multivariate t, given the anchors' runs of k (:func:`_seed_window`) plus the data
-   allocated so far; transitions are the sticky prior mean), then draws its k-steps from that
-   HMM by backward filtering, forward sampling, run by run (:class:`_ClampedChain`). The
-   merge's reverse probability replays this allocation on the merged state with the actual
-   choices. Accepted by Metropolis–Hastings in log space; θ of the new features and η of the
-   touched series are then drawn from their conditionals.
+4. Split–merge with sequential allocation (Hughes et al. 2012; :mod:`.bphmm_splitmerge`), on
+   (F, z) with θ of the split/merged features and η of the touched series integrated out
+   (collapsed target: p(F) Π_i p(z_i | f_i) [Dirichlet-multinomial] Π_k p(Y_k) [MNIW
+   marginal]). Two anchors, distinct (series, step) pairs, each a uniform sample of a uniformly
+   drawn used feature (the ratio of the anchors' probabilities in the two states enters the MH
+   ratio). Same feature k → split into a (anchor 1) and b (anchor 2); different → merge. The
+   split visits the series having k in the order anchor 1, anchor 2, the rest at random; each
+   chooses among {a}, {b}, {a, b} (anchors must keep theirs) in proportion to its marginal
+   likelihood under a clamped HMM (steps not in k keep their state; steps in k may take the
+   chosen new states; emissions are scored by the posterior predictive, a multivariate t,
+   given the anchors' runs of k (≤ ±30 steps) plus the data allocated so far; transitions are
+   the sticky prior mean), then draws its k-steps from that HMM by backward filtering, forward
+   sampling, run by run. The merge's reverse probability replays this allocation on the merged
+   state with the actual choices. Accepted by Metropolis–Hastings in log space; θ of the new
+   features and η of the touched series are then drawn from their conditionals.
 5. θ_k from the MNIW posterior given the data assigned to k.
 6. η_i from its conditional: for active rows j, π_ij ~ Dir(α + κ δ_j + n_ij) and the row sum
    C_ij ~ Gamma(K_i α + κ) (independent of π_ij, and not informed by z), η_ij = C_ij π_ij;
