@@ -12,7 +12,8 @@ the end, and the share of the sweep spent in each move (``BPHMM.move_seconds_``)
 pass, the inner loop of every move, is timed alone (best of 5) per step of T.
 
 Recovery: V-measure (``sklearn.metrics.v_measure_score``, concatenated labels) against the true
-behaviours, per seed (seed = simulation seed = sampler seed).
+behaviours, per seed (seed = simulation seed = sampler seed); also on noisier behaviours with
+either covariance prior (``covariance_prior="huang_wand"`` or ``"iw"``).
 
 Run: ``python -m bench.bphmm_bench --out reports/bench/bphmm.md`` (≈ 10 min on one idle core);
 ``--quick`` runs the 5 × 500 × 7 cost row and 3 recovery seeds.
@@ -111,6 +112,23 @@ def recovery(emission: str, seeds, **params) -> tuple[list[float], float]:
     return scores, float(np.mean(secs))
 
 
+def hard_rows(seeds) -> list[list]:
+    """Noisier behaviours (5 × 500 × 7, 4 behaviours), both covariance priors, 30 iterations × 1 chain."""
+    rows = []
+    for emission, noise in (("gaussian", 1.2), ("ar1", 1.0)):
+        for cp in ("huang_wand", "iw"):
+            scores, states = [], []
+            for seed in seeds:
+                ys, zs = simulate(emission, subsets=SUBSETS, n_samples=500, dim=7, mean_duration=60.0, seed=seed,
+                                  noise=noise)
+                m = BPHMM(emission=emission, n_iter=30, n_chains=1, covariance_prior=cp, random_state=seed).fit(ys)
+                scores.append(v_measure_score(np.concatenate(zs), np.concatenate(m.labels_)))
+                states.append(m.n_states_)
+            rows.append([emission, noise, cp, " ".join(f"{v:.3f}" for v in scores), " ".join(map(str, states)),
+                         f"{min(scores):.3f}"])
+    return rows
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="reports/bench/bphmm.md")
@@ -132,6 +150,7 @@ def main(argv=None) -> None:
             rec_rows.append([emission, params["n_iter"], params["n_chains"], len(scores),
                              " ".join(f"{s:.3f}" for s in scores), sum(s >= 0.9 for s in scores),
                              f"{min(scores):.3f}", f"{sec:.1f}"])
+    hard = hard_rows(range(2) if args.quick else range(5))
     text = f"""# BP-HMM segmenter benchmark
 
 {machine(["numpy", "scipy", "scikit-learn"])} Load average before: {load0[0]:.2f}; after: {load_average()[0]:.2f}
@@ -158,6 +177,13 @@ The same recursion compiled by numba (bench only, `cache=False`; first call = co
 ## Recovery over seeds (4 series × 300 samples × 3-D, 3 behaviours shared in overlapping subsets)
 
 {table(["emission", "n_iter", "n_chains", "seeds", "V-measure per seed", "≥ 0.9", "min", "mean fit s"], rec_rows)}
+
+## Noisier behaviours, Huang–Wand against the plain inverse-Wishart prior
+
+5 series × 500 × 7-D, 4 behaviours, noise standard deviation raised from 0.3 to 1.2 (Gaussian, means 3 apart)
+and from 0.05 to 1.0 (AR(1)); 30 iterations, 1 chain; 4 true states.
+
+{table(["emission", "noise sd", "covariance prior", "V-measure per seed", "states per seed", "min"], hard)}
 """
     write_report(args.out, text)
 

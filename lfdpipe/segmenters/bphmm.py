@@ -371,16 +371,17 @@ def _rotation(d: int, i: int, j: int, angle: float) -> np.ndarray:
 
 
 def simulate(emission: str, subsets: Sequence[Sequence[int]] = ((0, 1), (1, 2), (0, 2), (0, 1, 2)),
-             n_samples: int = 300, dim: int = 3, mean_duration: float = 50.0, seed: int = 0
-             ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+             n_samples: int = 300, dim: int = 3, mean_duration: float = 50.0, noise: float | None = None,
+             seed: int = 0) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Series drawn from a BP-HMM with known, well-separated behaviours (for tests and benchmarks).
 
     Behaviour k (k = 0 … max(subsets)): Gaussian μ_k = 3 e_{k mod d}·(−1)^{⌊k/d⌋}, Σ_k = 0.3² I;
     AR(1) A_k = the rotation by (−1)^k 0.25 (1 + k/2) rad per step in the plane of axes
     (k mod d, k + 1 mod d), Σ_k = 0.05² I, y_0 ~ N(0, I). Rotations keep the amplitude, so
     (A_j − A_k) y stays large against the noise and the behaviours are separable at every step.
-    Series i switches among ``subsets[i]`` with self-transition probability 1 − 1/mean_duration
-    (otherwise uniformly to another of its behaviours), starting uniformly.
+    ``noise`` replaces the standard deviation of Σ_k (0.3 and 0.05) to make behaviours harder to
+    tell apart. Series i switches among ``subsets[i]`` with self-transition probability
+    1 − 1/mean_duration (otherwise uniformly to another of its behaviours), starting uniformly.
 
     Returns
     -------
@@ -393,10 +394,10 @@ def simulate(emission: str, subsets: Sequence[Sequence[int]] = ((0, 1), (1, 2), 
     eye = np.eye(dim)
     if emission == "gaussian":
         mu = [3.0 * eye[k % dim] * (-1) ** (k // dim) for k in range(n_beh)]
-        sd = 0.3
+        sd = 0.3 if noise is None else float(noise)
     elif emission == "ar1":
         A = [_rotation(dim, k % dim, (k + 1) % dim, (-1) ** k * 0.25 * (1 + k / 2)) for k in range(n_beh)]
-        sd = 0.05
+        sd = 0.05 if noise is None else float(noise)
     else:
         raise ValueError(f"emission={emission!r}; expected one of {em.EMISSIONS}")
     stay = 1.0 - 1.0 / mean_duration
