@@ -427,11 +427,14 @@ class BphmmConfig(Section):
 
     emission: str = key("ar1", "the behaviours' emission model: `\"ar1\"` (a first-order vector autoregression) "
                                "or `\"gaussian\"`", choices=BPHMM_EMISSIONS)
-    n_iter: int = key(200, "MCMC iterations per chain", checks=(at_least(1),))
-    n_chains: int = key(3, "independent chains; the one with the best joint log probability is kept",
+    n_iter: int = key(60, "MCMC iterations per chain", checks=(at_least(1),))
+    n_chains: int = key(2, "independent chains; the sample with the best collapsed joint log probability is kept",
                         checks=(at_least(1),))
     gamma: float = key(2.0, "the IBP mass γ: the expected number of behaviours per series", checks=(POSITIVE,))
-    kappa: float = key(25.0, "the sticky self-transition weight κ", checks=(at_least(0),))
+    kappa: float = key(50.0, "the sticky self-transition weight κ", checks=(at_least(0),))
+    covariance_prior: str = key("huang_wand", "the behaviours' covariance prior: `\"huang_wand\"` (hierarchical, "
+                                              "eqs. 2.3-2.4) or `\"iw\"` (inverse Wishart)",
+                                choices=("huang_wand", "iw"))
 
 
 @dataclass(frozen=True)

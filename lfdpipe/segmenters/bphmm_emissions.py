@@ -217,13 +217,27 @@ def log_marginal(prior: MNIWPrior, n, G) -> np.ndarray:
             + 0.5 * p * (_logdet(prior.K0) - _logdet(Kn)))
 
 
+EIG_FLOOR = 1e-8  # of the largest eigenvalue: a draw stays positive definite to scipy's check (cond < 1e8)
+
+
+def _floored(S: np.ndarray) -> np.ndarray:
+    """``S`` (symmetric) with its eigenvalues floored at ``EIG_FLOOR`` × the largest; unchanged when it is
+    already that well conditioned. An inverse-Wishart draw in 7-9 dimensions from a few samples of
+    badly scaled features (heavy-tailed torsion, say) can come out numerically singular."""
+    w, V = np.linalg.eigh(S)
+    floor = EIG_FLOOR * max(float(w[-1]), np.finfo(float).tiny)
+    if w[0] >= floor:
+        return S
+    return (V * np.maximum(w, floor)) @ V.T
+
+
 def _draw(Mn, Kn, nun, Sn, rng) -> tuple[np.ndarray, np.ndarray]:
     K, p, q = Mn.shape
     M = np.empty((K, p, q))
     Sig = np.empty((K, p, p))
     for k in range(K):
         S = np.atleast_2d(stats.invwishart.rvs(df=nun[k], scale=Sn[k], random_state=rng))
-        Sig[k] = 0.5 * (S + S.T)
+        Sig[k] = _floored(0.5 * (S + S.T))
         colcov = np.linalg.inv(Kn[k])
         M[k] = stats.matrix_normal.rvs(mean=Mn[k], rowcov=Sig[k], colcov=0.5 * (colcov + colcov.T),
                                        random_state=rng).reshape(p, q)

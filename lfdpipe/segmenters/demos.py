@@ -18,7 +18,7 @@ def method_params(options) -> dict[str, Any]:
     if method == "bphmm":
         b = options.bphmm
         return {"emission": b.emission, "n_iter": b.n_iter, "n_chains": b.n_chains, "gamma": b.gamma,
-                "kappa": b.kappa}
+                "kappa": b.kappa, "covariance_prior": b.covariance_prior}
     if method == "hmm":
         h = options.hmm
         return {"n_states": h.n_states, "max_states": h.max_states, "covariance_type": h.covariance_type,

@@ -556,3 +556,20 @@ def test_bad_input_names_the_series():
         bp.fit_labels([good], emission="hmm")
     with pytest.raises(ValueError, match="covariance_prior"):
         bp.fit_labels([good], covariance_prior="wishart")
+
+
+def test_nearly_collinear_badly_scaled_columns_do_not_break_the_sampler():
+    """Regression: a posterior draw of Σ in 9-D from such data came out numerically singular and the
+    joint's matrix-normal density refused it (the invariant features of the primitives benchmark)."""
+    from lfdpipe.segmenters.bphmm import fit_labels
+
+    rng = np.random.default_rng(0)
+    series = []
+    for i in range(3):
+        x = np.cumsum(rng.normal(size=(120, 1)), axis=0)
+        tails = rng.standard_t(1.5, size=(120, 2)) * 30.0  # torsion-like heavy tails
+        cols = [x, 1e3 * x + 1e-6 * rng.normal(size=(120, 1)), tails, rng.normal(size=(120, 5)) * 1e-3]
+        series.append(np.hstack(cols))
+    for emission in ("ar1", "gaussian"):
+        result = fit_labels(series, seed=1, emission=emission, n_iter=8, n_chains=1)
+        assert [len(x) for x in result.labels] == [120] * 3 and np.isfinite(result.score)
