@@ -114,7 +114,7 @@ def test_features_resample_on_the_demos_own_clock_and_body_velocity_ignores_the_
 
 
 @pytest.mark.skipif(not WIPING_DIR.is_dir(), reason=f"real wiping recordings not found at {WIPING_DIR}")
-@pytest.mark.parametrize("method", ["hmm", "changepoint"])
+@pytest.mark.parametrize("method", ["bphmm", "hmm", "changepoint"])
 def test_the_segment_stage_writes_shared_labels_for_the_wiping_recordings(tmp_path, method):
     from typer.testing import CliRunner
 
