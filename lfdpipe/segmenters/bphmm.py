@@ -81,6 +81,7 @@ from sklearn.base import BaseEstimator
 
 from lfdpipe.segmenters import Labelling, relabel_in_order
 from lfdpipe.segmenters import bphmm_emissions as em
+from lfdpipe.segmenters.scaling import check_series
 from lfdpipe.segmenters import bphmm_sampler as sm
 
 __all__ = ["BPHMM", "check_series", "default_prior", "fit_labels", "simulate", "standardise"]
@@ -91,36 +92,6 @@ COVARIANCE_PRIORS = ("huang_wand", "iw")
 NU_HW = 2.0
 A_HW = 1e5
 KAPPA0_GAUSSIAN = 0.01
-
-
-def check_series(series) -> list[np.ndarray]:
-    """The series as float arrays of shape (n_i, d), checked.
-
-    Raises
-    ------
-    ValueError
-        Naming the series index: not 1-D/2-D, fewer than 2 samples, NaN or infinite values, or
-        a dimension different from series 0's. A 1-D series is read as (n_i, 1).
-    """
-    if isinstance(series, np.ndarray) and series.ndim == 3:
-        series = list(series)
-    if isinstance(series, np.ndarray) or not isinstance(series, Sequence) or len(series) == 0:
-        raise ValueError("series must be a non-empty sequence of arrays of shape (n_i, d)")
-    out = []
-    for i, y in enumerate(series):
-        a = np.asarray(y, dtype=float)
-        if a.ndim == 1:
-            a = a[:, None]
-        if a.ndim != 2:
-            raise ValueError(f"series {i}: shape {a.shape}; expected (n_i, d)")
-        if a.shape[0] < 2:
-            raise ValueError(f"series {i}: {a.shape[0]} sample(s); the BP-HMM needs at least 2")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"series {i}: contains NaN or infinite values")
-        if out and a.shape[1] != out[0].shape[1]:
-            raise ValueError(f"series {i}: dimension {a.shape[1]}, series 0 has {out[0].shape[1]}")
-        out.append(a)
-    return out
 
 
 def standardise(series: list[np.ndarray], centre: bool = True) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:

@@ -74,9 +74,9 @@ def test_bad_series_are_refused_naming_the_series():
     good = np.zeros((10, 3))
     with pytest.raises(ValueError, match="series 1: contains NaN"):
         check_series([good, np.full((10, 3), np.nan)])
-    with pytest.raises(ValueError, match="series 0: expected at least 2 samples"):
+    with pytest.raises(ValueError, match="series 0: 1 sample"):
         check_series([np.zeros((1, 3))])
-    with pytest.raises(ValueError, match="series 1: has 2 columns, series 0 has 3"):
+    with pytest.raises(ValueError, match="series 1: dimension 2, series 0 has 3"):
         check_series([good, np.zeros((10, 2))])
     with pytest.raises(ValueError, match="expected one of normal, l2, rbf"):
         changepoint.change_points(good, "l1")
