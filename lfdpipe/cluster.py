@@ -164,6 +164,12 @@ def executor_for(scheduler: str | None, *, timeout_s: float = CONNECT_TIMEOUT_S,
             client.close()
 
 
+# The local workers run GIL-bound Python stages; the worker's statistical profiler samples the task
+# thread's stack every 10 ms and its event loop checks its health every 20 ms, both in the same
+# process (reports/bench/batch.md measures the difference). A remote cluster keeps its own config.
+LOCAL_WORKER_SETTINGS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "200ms"}
+
+
 @contextlib.contextmanager
 def dask_client(address: str | None = None, n_workers: int | None = None, verbose: bool = False,
                 timeout_s: float = CONNECT_TIMEOUT_S) -> Iterator[Any]:
@@ -181,7 +187,8 @@ def dask_client(address: str | None = None, n_workers: int | None = None, verbos
     import dask
     import distributed
 
-    settings = {"distributed.worker.daemon": False, "logging": {"distributed": "info" if verbose else "critical"}}
+    settings = {"distributed.worker.daemon": False, "logging": {"distributed": "info" if verbose else "critical"},
+                **LOCAL_WORKER_SETTINGS}
     with dask.config.set(settings), (contextlib.nullcontext() if verbose else quiet_dask_logs()):
         if address:
             client = connect(address, timeout_s=timeout_s)
