@@ -10,7 +10,8 @@ Data sets (each made afresh in a temporary folder; the learning stages never rea
 - **kinematic grating** (``pipelines/grating_kinematic.toml``, 6 demos, seeds 0, 1, 2), **MuJoCo
   grating** (``pipelines/grating.toml``, its 18 demos, seed 7) and the **real wiping recordings**
   (``pipelines/wiping.toml`` and ``wiping_tool.toml``, when ``../shared/datasets/wiping`` is there),
-  with their pipelines' own ``[segment]`` options.
+  with their pipelines' own ``[segment]`` options; the wiping recordings also with the body-frame
+  velocities and the force, regrouped, over the segmenters' seeds 0–4.
 
 Methods: ``variance`` (where the pipeline has criteria), ``bphmm`` (when installed), ``hmm``,
 ``changepoint``. Scores as ``lfdpipe evaluate segmenters`` (``lfdpipe/evaluate/segmenters.py``).
@@ -70,7 +71,7 @@ def _prepare(path: Path, until: str) -> None:
         raise RuntimeError(f"{path}: {result.output.strip().splitlines()[-1:]}")
 
 
-def _score(path: Path, methods: list[str], features=None, regroup=None) -> dict[str, dict]:
+def _score(path: Path, methods: list[str], features=None, regroup=None, seed=None) -> dict[str, dict]:
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.segmenters import compare
 
@@ -80,6 +81,8 @@ def _score(path: Path, methods: list[str], features=None, regroup=None) -> dict[
         seg = dataclasses.replace(seg, features=features)
     if regroup is not None:
         seg = dataclasses.replace(seg, regroup=regroup)
+    if seed is not None:
+        seg = dataclasses.replace(seg, seed=seed)
     rows = compare(dataclasses.replace(cfg, segment=seg), methods)
     return {r.method: {**{k: r.scores.get(k, float("nan")) for k in KEYS}, "labels": r.n_labels,
                        "seconds": r.seconds, "error": r.error} for r in rows}
@@ -146,6 +149,12 @@ def bench_tasks(tmp: Path, seeds: list[int], methods: list[str], progress) -> li
             _prepare(path, "criteria")
             rows += _rows(f"real {name.replace('_', ' ')}", "pipeline", [_score(path, methods)])
             progress(name)
+        # the view that does best on the real recordings: motion in the tool's frame and force, regrouped
+        path = tmp / "wiping.toml"
+        shared = [m for m in methods if m != "variance"]
+        runs = [_score(path, shared, ("body_velocity", "force"), "invariant", seed) for seed in range(5)]
+        rows += _rows("real wiping", "body velocity + force + regroup, segment seeds 0-4", runs)
+        progress("wiping, invariant view")
     return rows
 
 
