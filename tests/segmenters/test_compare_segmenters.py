@@ -54,3 +54,4 @@ def test_an_unknown_method_is_a_one_line_error(wiping):
     pipeline, _ = wiping
     result = CliRunner().invoke(app, ["evaluate", "segmenters", "--config", str(pipeline), "--methods", "kmeans"])
     assert result.exit_code != 0 and "--methods: expected some of variance, bphmm, hmm, changepoint" in result.output
+
