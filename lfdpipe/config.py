@@ -33,7 +33,8 @@ from typing import Any, Callable, Mapping
 from lfdpipe.errors import ConfigError
 # The data contract's names live in lfdpipe.records; re-exported here for the stages that import them
 # from the config (``from lfdpipe.config import AXES``).
-from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_EMISSIONS, CHANGEPOINT_COSTS,  # noqa: F401
+from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_COVARIANCE_PRIORS,  # noqa: F401
+                             BPHMM_EMISSIONS, CHANGEPOINT_COSTS,
                              CRITERIA_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
                              check_groups, contract_fields, group_fields)
 
@@ -434,7 +435,7 @@ class BphmmConfig(Section):
     kappa: float = key(50.0, "the sticky self-transition weight κ", checks=(at_least(0),))
     covariance_prior: str = key("huang_wand", "the behaviours' covariance prior: `\"huang_wand\"` (hierarchical, "
                                               "eqs. 2.3-2.4) or `\"iw\"` (inverse Wishart)",
-                                choices=("huang_wand", "iw"))
+                                choices=BPHMM_COVARIANCE_PRIORS)
 
 
 @dataclass(frozen=True)

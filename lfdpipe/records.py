@@ -64,6 +64,7 @@ SEGMENT_METHODS = ("variance", "bphmm", "hmm", "changepoint")  # segment.method 
 SEGMENTER_FEATURES = ("position", "orientation", "velocity", "force", "body_velocity", "body_velocity_scaled",
                       "differential")  # segment.features (lfdpipe.segmenters.features)
 BPHMM_EMISSIONS = ("ar1", "gaussian")       # segment.bphmm.emission
+BPHMM_COVARIANCE_PRIORS = ("huang_wand", "iw")  # segment.bphmm.covariance_prior
 CHANGEPOINT_COSTS = ("normal", "l2", "rbf")  # segment.changepoint.cost
 SEDS_OBJECTIVES = ("likelihood", "mse")     # fit.objective (lfdpipe.models.seds)
 

@@ -368,14 +368,9 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
     """
     rate = crit.rate_hz
     T = crit.t.size
-    options = resolve_options(options, crit)
-    w1 = max(1, int(round(options.frame_window_s * rate)))
-    w2 = max(1, int(round(options.variable_window_s * rate)))
-    frame_label = vote_frames(crit, w1)
-    var_label = vote_variables(crit, frame_label, w2)
+    options, w1, w2, frame_label, var_label, rest = _votes(crit, options)
     keys = [(int(frame_label[t]), *map(int, var_label[:, t])) for t in range(T)]
     duration = _own_duration(alignment) if alignment is not None else (lambda a, b: (b - a) / rate)
-    rest = rest_points(crit.speed, crit.window // 2)
     spans = merge_short([_Span(a, b, keys[a][1:]) for a, b in _runs(keys)], options.min_state_s, duration,
                         rest if options.join_handovers else None)
     if options.join_handovers:
@@ -383,6 +378,17 @@ def segment(crit: Criteria, options: SegmentConfig = SegmentConfig(),
     states = states_of_spans(crit, spans, frame_label, options, w1, w2, rest)
     return Segmentation(frames=crit.frames, variables=crit.variables, states=states,
                         frame_label=frame_label, variable_label=var_label, options=options)
+
+
+def _votes(crit: Criteria, options: SegmentConfig):
+    """The options resolved for ``crit``, the vote windows ω1, ω2 (samples), the per-sample frame and
+    variable votes, and the rest-point test: what every method's states are decided from."""
+    options = resolve_options(options, crit)
+    w1 = max(1, int(round(options.frame_window_s * crit.rate_hz)))
+    w2 = max(1, int(round(options.variable_window_s * crit.rate_hz)))
+    frame_label = vote_frames(crit, w1)
+    return (options, w1, w2, frame_label, vote_variables(crit, frame_label, w2),
+            rest_points(crit.speed, crit.window // 2))
 
 
 def states_of_spans(crit: Criteria, spans: list[_Span], frame_label: np.ndarray, options: SegmentConfig,
@@ -469,29 +475,18 @@ def segment_from_labels(crit: Criteria, options: SegmentConfig, alignment: Align
     and variables are one state (a stroke and a return, two labels, are one passes state of the
     FSM). The per-demo label sequences are kept beside the states (``demo_sequences``).
     """
-    rate = crit.rate_hz
-    options = resolve_options(options, crit)
-    w1 = max(1, int(round(options.frame_window_s * rate)))
-    w2 = max(1, int(round(options.variable_window_s * rate)))
-    frame_label = vote_frames(crit, w1)
-    var_label = vote_variables(crit, frame_label, w2)
-    per_demo = aligned_labels(sequences, alignment.index_maps, alignment.rate_hz)
-    consensus = consensus_labels(per_demo, n_labels)
-    keys = [(int(c),) for c in consensus]
+    from lfdpipe.segmenters import label_sequence, runs
+
+    options, w1, w2, frame_label, var_label, rest = _votes(crit, options)
+    consensus = consensus_labels(aligned_labels(sequences, alignment.index_maps, alignment.rate_hz), n_labels)
     spans = [_Span(a, b, tuple(int(np.bincount(var_label[i, a:b]).argmax()) for i in range(3)))
-             for a, b in _runs(keys)]
-    rest = rest_points(crit.speed, crit.window // 2)
+             for a, b in runs(consensus)]
     spans = merge_short(spans, options.min_state_s, _own_duration(alignment), rest)
     states = states_of_spans(crit, spans, frame_label, options, w1, w2, rest)
-    runs = {d: tuple((round(float(t[a]), 6), int(lab[a])) for a in _run_starts(lab)) for d, (t, lab) in sequences.items()}
     return Segmentation(frames=crit.frames, variables=crit.variables, states=states, frame_label=frame_label,
                         variable_label=var_label, options=options, method=options.method,
-                        demo_sequences=runs, n_labels=int(n_labels))
-
-
-def _run_starts(labels: np.ndarray) -> list[int]:
-    labels = np.asarray(labels)
-    return [0, *(np.flatnonzero(np.diff(labels)) + 1).tolist()] if labels.size else []
+                        demo_sequences={d: label_sequence(t, lab) for d, (t, lab) in sequences.items()},
+                        n_labels=int(n_labels))
 
 
 def _own_duration(alignment: Alignment) -> Callable[[int, int], float]:

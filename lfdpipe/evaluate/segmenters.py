@@ -39,10 +39,11 @@ class MethodScore:
     error: str | None = None
 
 
-def score_method(cfg, method: str, demos, alignment=None, crit=None) -> MethodScore:
+def score_method(cfg, method: str, demos, alignment=None, crit=None, truth=None) -> MethodScore:
     """Run ``method`` with the pipeline's ``[segment]`` options and score it (see module docstring).
 
-    Without ``alignment`` and ``crit`` (a pipeline that stops before them: recordings without force
+    ``truth`` maps a demo id to its true label per sample (read from the recordings when not given;
+    :func:`compare` reads them once for every method). Without ``alignment`` and ``crit`` (a pipeline that stops before them: recordings without force
     or objects, such as the primitives benchmark) the shared-label methods are scored alone
     (``n_states`` 0) and ``variance``, which needs them, raises ``ValueError``."""
     from lfdpipe.evaluate.labels import true_labels
@@ -50,7 +51,7 @@ def score_method(cfg, method: str, demos, alignment=None, crit=None) -> MethodSc
     from lfdpipe.segment import demo_boundaries, segment, segment_from_labels
 
     options = replace(cfg.segment, method=method)
-    truth = {d.demo_id: true_labels(d, cfg.evaluate) for d in demos}
+    truth = truth if truth is not None else {d.demo_id: true_labels(d, cfg.evaluate) for d in demos}
     t0 = time.perf_counter()
     if method == "variance":
         if crit is None or alignment is None:
@@ -62,12 +63,12 @@ def score_method(cfg, method: str, demos, alignment=None, crit=None) -> MethodSc
         predicted = {d.demo_id: state_labels(d.t, bounds[d.demo_id]) for d in demos}
         n_labels = n_states = len(seg.states)
     else:
+        from lfdpipe.segmenters import label_sequence
         from lfdpipe.segmenters.demos import label_demos
 
         sequences, labelling = label_demos(demos, options)
         seconds = time.perf_counter() - t0
-        runs = {d: tuple((float(t[a]), int(lab[a])) for a in range(len(lab)) if a == 0 or lab[a] != lab[a - 1])
-                for d, (t, lab) in sequences.items()}
+        runs = {d: label_sequence(t, lab) for d, (t, lab) in sequences.items()}
         n_states = (len(segment_from_labels(crit, options, alignment, sequences, labelling.n_states).states)
                     if crit is not None and alignment is not None else 0)
         inputs = {d.demo_id: (d.t, truth[d.demo_id], sequence_boundaries(runs[d.demo_id])) for d in demos}
@@ -81,6 +82,7 @@ def score_method(cfg, method: str, demos, alignment=None, crit=None) -> MethodSc
 def compare(cfg, methods: Sequence[str] = SEGMENT_METHODS, progress=None) -> list[MethodScore]:
     """Every method of ``methods`` on the pipeline's demos (one :class:`MethodScore` each, failures kept)."""
     from lfdpipe.errors import ConfigError
+    from lfdpipe.evaluate.labels import true_labels
     from lfdpipe.io import load_alignment, load_criteria, load_demoset
 
     unknown = [m for m in methods if m not in SEGMENT_METHODS]
@@ -90,10 +92,11 @@ def compare(cfg, methods: Sequence[str] = SEGMENT_METHODS, progress=None) -> lis
     have = cfg.pipeline.criteria_table.exists() and cfg.pipeline.alignment_table.exists()
     alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table) if have else None
     crit = load_criteria(cfg.pipeline.criteria_table) if have else None
+    truth = {d.demo_id: true_labels(d, cfg.evaluate) for d in demos}
     rows = []
     for method in methods:
         try:
-            rows.append(score_method(cfg, method, demos, alignment, crit))
+            rows.append(score_method(cfg, method, demos, alignment, crit, truth))
         except (ValueError, ArithmeticError, ImportError) as exc:  # a method's failure is a row of the table
             rows.append(MethodScore(method=method, scores={}, n_labels=0, n_states=0, seconds=float("nan"),
                                     error=f"{type(exc).__name__}: {exc}".splitlines()[0]))

@@ -679,10 +679,11 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
     t2 = cfg.evaluate.table2
     repeats = t2.repeats if repeats is None else repeats
     seed = t2.seed if seed is None else seed
-    spec = spec_file = None
+    spec = spec_file = spec_sha = None
     if any("amp" in modes for modes in t2.trials):
         spec_file = Path(spec_path or cfg.pipeline.fsm)
-        spec = with_passes(load_spec(spec_file), t2.amp_passes)  # validated before any simulation
+        learned = load_spec(spec_file)  # validated before any simulation
+        spec, spec_sha = with_passes(learned, t2.amp_passes), behaviour_sha256(learned)
     plans = plan_protocol(cfg, t2, spec, repeats, seed)
     from lfdpipe.parallel import default_jobs
 
@@ -703,7 +704,7 @@ def run_evaluate_table2(cfg, repeats: int | None = None, seed: int | None = None
             "jobs": jobs if executor is None else "executor", "reused": store.reused,
             "schedule": [list(m) for m in t2.trials],
             "spec": None if spec_file is None else shown_path(spec_file),
-            "spec_behaviour_sha256": None if spec is None else behaviour_sha256(load_spec(spec_file)),
+            "spec_behaviour_sha256": spec_sha,
             "amp_passes": amp_passes, "wall_s": round(wall, 1),
         },
         "summary": summary,

@@ -45,6 +45,21 @@ class Labelling:
     info: Mapping[str, Any] = field(default_factory=dict)
 
 
+def runs(labels) -> list[tuple[int, int]]:
+    """``[start, end)`` sample ranges of the runs of equal labels, in order (none for no samples)."""
+    labels = np.asarray(labels).reshape(-1)
+    if not labels.size:
+        return []
+    starts = [0, *(np.flatnonzero(labels[1:] != labels[:-1]) + 1).tolist(), labels.size]
+    return list(zip(starts[:-1], starts[1:]))
+
+
+def label_sequence(t: np.ndarray, labels) -> tuple[tuple[float, int], ...]:
+    """Run-length form of per-sample labels: ``((start_s, label), ...)`` with ``t`` the samples' seconds."""
+    labels = np.asarray(labels).reshape(-1)
+    return tuple((float(t[a]), int(labels[a])) for a, _ in runs(labels))
+
+
 def relabel_in_order(labels: tuple[np.ndarray, ...]) -> tuple[tuple[np.ndarray, ...], int]:
     """Labels renumbered 0, 1, … in order of first appearance (series in order, then time).
 

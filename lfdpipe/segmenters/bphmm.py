@@ -79,6 +79,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from lfdpipe.records import BPHMM_COVARIANCE_PRIORS
 from lfdpipe.segmenters import Labelling, relabel_in_order
 from lfdpipe.segmenters import bphmm_emissions as em
 from lfdpipe.segmenters.scaling import check_series
@@ -88,7 +89,7 @@ __all__ = ["BPHMM", "check_series", "default_prior", "fit_labels", "simulate", "
 
 log = logging.getLogger(__name__)
 
-COVARIANCE_PRIORS = ("huang_wand", "iw")
+COVARIANCE_PRIORS = BPHMM_COVARIANCE_PRIORS
 NU_HW = 2.0
 A_HW = 1e5
 KAPPA0_GAUSSIAN = 0.01

@@ -49,6 +49,8 @@ import numpy as np
 from scipy import stats
 from scipy.special import gammaln, multigammaln
 
+from lfdpipe.records import BPHMM_EMISSIONS
+
 __all__ = [
     "EMISSIONS",
     "MNIWPrior",
@@ -66,7 +68,7 @@ __all__ = [
     "scatter",
 ]
 
-EMISSIONS = ("gaussian", "ar1")
+EMISSIONS = BPHMM_EMISSIONS  # ("ar1", "gaussian"), the [segment.bphmm] emission choices
 _LOG_PI = np.log(np.pi)
 _LOG_2PI = np.log(2.0 * np.pi)
 

@@ -25,10 +25,11 @@ from typing import Sequence
 
 import numpy as np
 
+from lfdpipe.records import CHANGEPOINT_COSTS
 from lfdpipe.segmenters import Labelling, relabel_in_order
 from lfdpipe.segmenters.scaling import check_series, standardise
 
-COSTS = ("normal", "l2", "rbf")
+COSTS = CHANGEPOINT_COSTS  # ("normal", "l2", "rbf"), the [segment.changepoint] cost choices
 
 
 def change_points(x: np.ndarray, cost: str = "normal", penalty: float | None = None, penalty_factor: float = 1.0,

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from lfdpipe.records import DemoSet
-from lfdpipe.segmenters import Labelling
+from lfdpipe.segmenters import Labelling, runs
 from lfdpipe.segmenters.features import demo_series
 
 
@@ -47,24 +47,19 @@ def label_demos(demos: DemoSet, options) -> tuple[dict[str, tuple[np.ndarray, np
     return ({d: (t, lab) for (d, (t, _)), lab in zip(series.items(), labelling.labels)}, labelling)
 
 
-def _runs(labels: np.ndarray) -> list[tuple[int, int]]:
-    starts = [0, *(np.flatnonzero(np.diff(labels)) + 1).tolist(), len(labels)]
-    return list(zip(starts[:-1], starts[1:]))
-
-
 def absorb_short(labels: np.ndarray, min_len: int) -> np.ndarray:
     """Runs shorter than ``min_len`` samples take the label of the run before them (the first run: the
     one after it), shortest first, until none is left or one run remains."""
     labels = np.asarray(labels).copy()
     while True:
-        runs = _runs(labels)
-        if len(runs) <= 1:
+        spans = runs(labels)
+        if len(spans) <= 1:
             return labels
-        k = min(range(len(runs)), key=lambda i: (runs[i][1] - runs[i][0], i))
-        a, b = runs[k]
+        k = min(range(len(spans)), key=lambda i: (spans[i][1] - spans[i][0], i))
+        a, b = spans[k]
         if b - a >= min_len:
             return labels
-        labels[a:b] = labels[runs[k - 1][0]] if k > 0 else labels[runs[k + 1][0]]
+        labels[a:b] = labels[spans[k - 1][0]] if k > 0 else labels[spans[k + 1][0]]
 
 
 def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labelling, *, min_segment_s: float = 0.5,
@@ -91,7 +86,7 @@ def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labell
         lab = absorb_short(lab, max(1, int(round(min_segment_s * rate))))
         out.append(lab)
         dt = float(demo.t[1] - demo.t[0])
-        for a, b in _runs(lab):
+        for a, b in runs(lab):
             lo = int(np.searchsorted(demo.t, t[a] - 1e-9))
             hi = int(np.searchsorted(demo.t, t[b - 1] + 1e-9, side="right"))
             hi = max(hi, lo + 3)

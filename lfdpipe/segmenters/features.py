@@ -33,7 +33,6 @@ import numpy as np
 
 from lfdpipe.records import SEGMENTER_FEATURES, Demo
 
-FEATURES = SEGMENTER_FEATURES
 
 
 def resample_times(demo: Demo, rate_hz: float) -> np.ndarray:
@@ -66,7 +65,7 @@ def feature_block(demo: Demo, name: str) -> np.ndarray:
         return invariant.body_velocities(demo.ee_pos, demo.ee_quat, dt, normalize=name == "body_velocity_scaled")
     if name == "differential":
         return invariant.differential_invariants(demo.ee_pos, dt, normalize=True)
-    raise ValueError(f"unknown feature {name!r}; expected one of {', '.join(FEATURES)}")
+    raise ValueError(f"unknown feature {name!r}; expected one of {', '.join(SEGMENTER_FEATURES)}")
 
 
 def demo_series(demo: Demo, features: tuple[str, ...], rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +79,7 @@ def demo_series(demo: Demo, features: tuple[str, ...], rate_hz: float) -> tuple[
         The feature blocks side by side, in the order of ``features``.
     """
     if not features:
-        raise ValueError("features: expected at least one of " + ", ".join(FEATURES))
+        raise ValueError("features: expected at least one of " + ", ".join(SEGMENTER_FEATURES))
     t_new = resample_times(demo, rate_hz)
     blocks = [_interp(t_new, demo.t, feature_block(demo, name)) for name in features]
     return t_new, np.hstack(blocks)
