@@ -9,7 +9,9 @@ Side by side in one run on the same machine:
   process per folder (what a user writes without ``batch``: every process pays its imports and
   compilation). Then ``run_batch`` on a ``LocalCluster`` of 1 and of 2 workers (fresh worker
   processes, which pay their imports and compilation once each: that is part of what a batch
-  costs). Every run starts from empty work folders (each row has its own).
+  costs). The machine's own limit for 2 workers: two fresh plain processes at once, each running
+  half of the folders one after another (no Dask; the folders dealt largest first, as the batch
+  starts them). Every run starts from empty work folders (each row has its own).
 - **sweep**: ``evaluate generalization`` of the test fixture spec on 16 layouts, the spec only:
   serial, a process pool of 2 and a 2-worker ``LocalCluster`` (``executor=client.get_executor()``).
 - **scheduler overhead**: 200 no-op tasks through the 2-worker cluster's executor, per task,
@@ -36,6 +38,8 @@ N_FOLDERS = 8
 N_DEMOS = 6
 N_LAYOUTS = 16
 UNTIL = "fit"
+SHELL = "serial, a fresh `lfdpipe run` per folder"
+PLAIN = "two plain processes at once (no Dask: the limit)"
 
 
 def _noop(x: int) -> int:
@@ -81,6 +85,40 @@ def shell_loop(tmp: Path, root: Path) -> float:
     return time.perf_counter() - t0
 
 
+def serial_folders(pipeline: str, root: str) -> None:
+    """Run every folder of ``root`` in this process, one after another (a plain worker of the limit row)."""
+    from lfdpipe.batch import run_batch
+    from lfdpipe.cli import batch_task
+    from lfdpipe.config import load_config
+
+    results = run_batch(load_config(Path(pipeline)), Path(pipeline), Path(root),
+                        functools.partial(batch_task, until=UNTIL), None)
+    assert all(r.status == "done" for r in results), [r.error for r in results]
+
+
+def two_plain_processes(tmp: Path, root: Path) -> float:
+    """Wall time of two fresh processes at once, each running half of the folders serially, s."""
+    import subprocess
+    import sys
+
+    from lfdpipe.batch import folders, largest_first
+
+    subs = folders(root)
+    halves = [tmp / "halves" / str(h) for h in (0, 1)]
+    for h in halves:
+        h.mkdir(parents=True)
+    for rank, k in enumerate(largest_first(subs)):  # dealt largest first: 0, 1, 0, 1, ...
+        (halves[rank % 2] / subs[k].name).symlink_to(subs[k].resolve(), target_is_directory=True)
+    path = _pipeline(tmp, "plain")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    code = "import sys; from bench.batch_bench import serial_folders; serial_folders(sys.argv[1], sys.argv[2])"
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(path), str(h)], env=env, cwd=REPO) for h in halves]
+    if any(p.wait() for p in procs):
+        raise RuntimeError("a plain process of the limit row failed")
+    return time.perf_counter() - t0
+
+
 def bench_batch(tmp: Path) -> tuple[list[list[object]], float, dict[str, float]]:
     from lfdpipe.batch import run_batch
     from lfdpipe.cli import batch_task
@@ -93,11 +131,16 @@ def bench_batch(tmp: Path) -> tuple[list[list[object]], float, dict[str, float]]
     run_batch(load_config(warm), warm, root, task, None)  # this process: imports and compilation, once
     rows, times = [], {}
     warm_label = "serial, one process (warm)"
-    for label, workers in ((warm_label, None), ("serial, a fresh `lfdpipe run` per folder", "shell"),
-                           ("LocalCluster, 1 worker", 1), ("LocalCluster, 2 workers", 2)):
+    for label, workers in ((warm_label, None), (SHELL, "shell"), ("LocalCluster, 1 worker", 1),
+                           (PLAIN, "plain"), ("LocalCluster, 2 workers", 2)):
         if workers == "shell":
             wall = times[label] = shell_loop(tmp, root)
             rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times[warm_label] / wall:.2f}×", "1.00×"])
+            continue
+        if workers == "plain":
+            wall = times[label] = two_plain_processes(tmp, root)
+            rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times[warm_label] / wall:.2f}×",
+                         f"{times[SHELL] / wall:.2f}×"])
             continue
         path = _pipeline(tmp, f"run_{workers}")
         cfg = load_config(path)
@@ -111,7 +154,7 @@ def bench_batch(tmp: Path) -> tuple[list[list[object]], float, dict[str, float]]
         wall = time.perf_counter() - t0
         assert all(r.status == "done" for r in results), [r.error for r in results]
         times[label] = wall
-        shell = times.get("serial, a fresh `lfdpipe run` per folder")
+        shell = times.get(SHELL)
         rows.append([label, f"{wall:.1f}", f"{wall / N_FOLDERS:.1f}", f"{times[warm_label] / wall:.2f}×",
                      "–" if shell is None else f"{shell / wall:.2f}×"])
     mean_task = times[warm_label] / N_FOLDERS
@@ -173,15 +216,17 @@ def main() -> None:
         overhead_rows = bench_overhead(mean_task)
         load1 = os.getloadavg()[0]
         shutil.rmtree(tmp, ignore_errors=True)
-    warm, shell, one, two = (times["serial, one process (warm)"], times["serial, a fresh `lfdpipe run` per folder"],
-                             times["LocalCluster, 1 worker"], times["LocalCluster, 2 workers"])
+    warm, shell, one, two, plain = (times["serial, one process (warm)"], times[SHELL], times["LocalCluster, 1 worker"],
+                                    times["LocalCluster, 2 workers"], times[PLAIN])
     startup = max(one - warm, 0.0)  # what a fresh worker pays once: imports, numba and DTW compilation
     findings = (f"Against the warm serial run: {warm / two:.2f}× on 2 workers; against the shell loop: "
                 f"{shell / two:.2f}×; against the 1-worker cluster "
                 f"(the same start-up paid once): {one / two:.2f}×. A fresh worker's start-up, the 1-worker "
                 f"cluster's wall less the warm serial one, is {startup:.1f} s; without it the 2 workers take "
                 f"{max(two - startup, 1e-9):.1f} s for {warm:.1f} s of serial work, "
-                f"{warm / max(two - startup, 1e-9):.2f}×.")
+                f"{warm / max(two - startup, 1e-9):.2f}×. Two plain processes at once, the machine's limit for "
+                f"2 workers with the same start-up, take {plain:.1f} s ({warm / plain:.2f}×): the 2-worker cluster "
+                f"runs at {100 * plain / two:.0f} % of it.")
     text = "\n".join([
         "# Scaling out: batch and sweeps on Dask", "",
         machine(["dask", "distributed", "mujoco", "tslearn"]) + f" Load average {load0:.1f} at the start, "

@@ -68,6 +68,29 @@ def folders(root: Path) -> list[Path]:
     return sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith((".", "_")))
 
 
+def recording_bytes(folder: Path) -> int:
+    """Total size of the files under ``folder``, bytes: the batch's estimate of a folder's cost."""
+    total = 0
+    for path in Path(folder).rglob("*"):
+        try:
+            if path.is_file():
+                total += path.stat().st_size
+        except OSError:  # a file removed meanwhile, a broken link: the folder's own run reports it
+            pass
+    return total
+
+
+def largest_first(subs: list[Path]) -> list[int]:
+    """The order a batch starts its folders in: most recording bytes first, ties in folder order.
+
+    Longest-processing-time-first: with more folders than workers, starting the longest ones first
+    keeps the last worker from starting a long folder while the others sit idle. A folder's run time
+    grows with its demonstrations' length and number, which its bytes track.
+    """
+    sizes = [recording_bytes(sub) for sub in subs]
+    return sorted(range(len(subs)), key=lambda k: (-sizes[k], k))
+
+
 def _toml_string(value: str) -> str:
     return json.dumps(value, ensure_ascii=False)  # a TOML basic string: the same escapes as JSON's
 
@@ -110,7 +133,8 @@ def run_batch(cfg, pipeline_file: Path, root: Path, task: Callable[[str, bool], 
               executor: Executor | None, force: bool = False, progress=None,
               on_result: Callable[[FolderResult], None] | None = None) -> list[FolderResult]:
     """Run every folder of ``root`` (:func:`folders`) as ``task(folder_pipeline_file, force)`` on
-    ``executor`` (this process when None), in folder order in the result.
+    ``executor`` (this process when None), the largest folders first (:func:`largest_first`), in folder
+    order in the result.
 
     ``task`` returns ``{"status", "stages_run", "seconds", "error"}`` (the CLI's runs ``lfdpipe run``);
     a task that raises, or a worker lost, is that folder's failure with the exception's one line.
@@ -139,7 +163,7 @@ def run_batch(cfg, pipeline_file: Path, root: Path, task: Callable[[str, bool], 
             on_result(result_of(k, outcome))
 
     outcomes = run_all(task, [(str(f), force) for f in files], label="batch (folders)", executor=executor,
-                       progress=progress, on_result=finished, on_error=lost)
+                       progress=progress, on_result=finished, on_error=lost, order=largest_first(subs))
     return [result_of(k, o) for k, o in enumerate(outcomes)]
 
 

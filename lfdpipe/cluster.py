@@ -166,8 +166,17 @@ def executor_for(scheduler: str | None, *, timeout_s: float = CONNECT_TIMEOUT_S,
 
 # The local workers run GIL-bound Python stages; the worker's statistical profiler samples the task
 # thread's stack every 10 ms and its event loop checks its health every 20 ms, both in the same
-# process (reports/bench/batch.md measures the difference). A remote cluster keeps its own config.
-LOCAL_WORKER_SETTINGS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "200ms"}
+# process. The nanny also starts each worker with MALLOC_TRIM_THRESHOLD_=65536, which makes glibc hand
+# freed memory back to the system at once: the stages' many large, short-lived numpy arrays then pay
+# fresh page faults on every allocation (a folder task ran 12 % slower, in a worker or in a plain
+# process with the variable set). The local workers keep the single-threaded BLAS of Dask's default
+# and glibc's own trimming (reports/bench/batch.md measures the difference). A remote cluster keeps its
+# own config.
+LOCAL_WORKER_SETTINGS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "200ms",
+    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1},
+}
 
 
 @contextlib.contextmanager

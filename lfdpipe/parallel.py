@@ -32,7 +32,8 @@ def default_jobs(n_items: int | None = None) -> int:
 def run_all(fn: Callable[..., Any], calls: Sequence[tuple], *, label: str, jobs: int = 1,
             executor: Executor | None = None, progress=None,
             on_result: Callable[[int, Any], None] | None = None,
-            on_error: Callable[[int, BaseException], Any] | None = None) -> list[Any]:
+            on_error: Callable[[int, BaseException], Any] | None = None,
+            order: Sequence[int] | None = None) -> list[Any]:
     """``fn(*calls[k])`` for every k; the results in call order.
 
     Parameters
@@ -51,12 +52,18 @@ def run_all(fn: Callable[..., Any], calls: Sequence[tuple], *, label: str, jobs:
     on_error : callable, optional
         ``on_error(k, exc) -> result``: the stand-in result of a call that raised or could not be
         submitted; without it the exception propagates.
+    order : sequence of int, optional
+        The order the calls start in (a permutation of their indices; default: call order), e.g. the
+        longest first so that parallel workers finish together. The results stay in call order.
     """
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
+    order = list(range(len(calls))) if order is None else [int(k) for k in order]
+    if sorted(order) != list(range(len(calls))):
+        raise ValueError(f"order must be a permutation of 0..{len(calls) - 1}, got {order}")
     progress.start(label, len(calls))
     results: dict[int, Any] = {}
 
@@ -72,9 +79,9 @@ def run_all(fn: Callable[..., Any], calls: Sequence[tuple], *, label: str, jobs:
         done(k, on_error(k, exc))
 
     if executor is None and jobs <= 1:
-        for k, args in enumerate(calls):
+        for k in order:
             try:
-                result = fn(*args)
+                result = fn(*calls[k])
             except Exception as exc:
                 failed(k, exc)
             else:
@@ -83,9 +90,9 @@ def run_all(fn: Callable[..., Any], calls: Sequence[tuple], *, label: str, jobs:
     pool = executor or ProcessPoolExecutor(max_workers=jobs)
     try:
         futures = {}
-        for k, args in enumerate(calls):
+        for k in order:
             try:
-                futures[pool.submit(fn, *args)] = k
+                futures[pool.submit(fn, *calls[k])] = k
             except Exception as exc:  # e.g. a shut-down or broken pool
                 failed(k, exc)
         for fut in as_completed(futures):

@@ -174,3 +174,15 @@ def test_a_pipeline_file_extends_another_key_by_key(tmp_path):
     missing.write_text('[pipeline]\nextends = "nope.toml"\n')
     with pytest.raises(ConfigError, match=r"missing\.toml: pipeline\.extends: the base pipeline file .*nope\.toml not found"):
         load_config(missing)
+
+
+def test_the_folders_with_the_most_recording_bytes_start_first(tmp_path):
+    from lfdpipe.batch import folders, largest_first, recording_bytes
+
+    for name, sizes in (("a", [10]), ("b", [300, 5]), ("c", [100]), ("d", [100])):
+        (tmp_path / name / "sub").mkdir(parents=True)
+        for i, size in enumerate(sizes):
+            (tmp_path / name / "sub" / f"demo_{i}.mcap").write_bytes(b"x" * size)
+    subs = folders(tmp_path)
+    assert [recording_bytes(s) for s in subs] == [10, 305, 100, 100]
+    assert largest_first(subs) == [1, 2, 3, 0]  # b, then c and d (a tie: folder order), then a

@@ -44,3 +44,21 @@ def test_the_default_worker_count_follows_lfdpipe_jobs_and_the_items(monkeypatch
     assert default_jobs(10) == 3 and default_jobs(2) == 2 and default_jobs() == 3
     monkeypatch.setenv("LFDPIPE_JOBS", "zero")  # not a positive integer: the cores
     assert default_jobs(64) == min(64, os.cpu_count() or 1)
+
+
+def test_calls_start_in_the_given_order_and_the_results_stay_in_call_order():
+    started = []
+
+    def record(x):
+        started.append(x)
+        return -x
+
+    assert run_all(record, [(x,) for x in (10, 20, 30)], label="t", order=[2, 0, 1]) == [-10, -20, -30]
+    assert started == [30, 10, 20]
+    with ThreadPoolExecutor(1) as pool:  # one worker: the submission order is the start order
+        started.clear()
+        assert run_all(record, [(x,) for x in (10, 20, 30)], label="t", executor=pool,
+                       order=[1, 2, 0]) == [-10, -20, -30]
+    assert started == [20, 30, 10]
+    with pytest.raises(ValueError, match="permutation"):
+        run_all(record, [(1,), (2,)], label="t", order=[0, 0])
