@@ -111,6 +111,9 @@ FRAMES_SCHEMA = "lfdpipe.frames/1"
 CRITERIA_SCHEMA = "lfdpipe.criteria/1"
 SEGMENTS_SCHEMA = "lfdpipe.segments/2"
 SEGMENTS_SCHEMAS_READ = ("lfdpipe.segments/1", SEGMENTS_SCHEMA)  # /2 added method and the demos' sequences
+DOMINANCE_SCHEMA = "lfdpipe.dominance/1"
+DOMINANCE_VARIABLES = ("position", "force")  # the variables arm dominance is decided for (Pais & Billard 2014)
+ROLES = ("active", "passive", "independent")  # an arm's role in a state, per variable (lfdpipe.dominance)
 _QUAT_NORM_TOL = 1e-6
 
 
@@ -589,3 +592,158 @@ class Segmentation:
     def boundaries(self) -> list[int]:
         """Interior state changes, aligned sample indices."""
         return [s.start_index for s in self.states[1:]]
+
+
+NO_ARM = -1  # ``Dominance.dominant``: no arm dominates at that sample
+
+
+@dataclass(frozen=True, eq=False)
+class Dominance:
+    """Which arm dominates, per variable and aligned sample (:func:`lfdpipe.dominance.arm_dominance`).
+
+    Arrays are indexed ``[arm, variable, t]`` or ``[variable, t]`` with ``arms`` and
+    ``variables``; every arm's criteria are on the one shared aligned clock ``t``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,), s on the shared aligned clock
+    arms : tuple of str
+        Arm names, in the order given (``dominant`` indexes them).
+    variables : tuple of str
+        Among :data:`DOMINANCE_VARIABLES` (``"position"``, ``"force"``): those every arm has.
+    score : ndarray, shape (A, V, T)
+        Each arm's evidence for the variable, dimensionless in [−1, 1]: the best over the
+        considered frames of the variable's 3-vector criterion on the arms' shared scale
+        (``lfdpipe.dominance``); NaN where the variable changes beyond noise in none of them.
+    raw : ndarray of int, shape (V, T)
+        The per-sample decision before smoothing: an arm index, or :data:`NO_ARM`.
+    dominant : ndarray of int, shape (V, T)
+        The decision after the vote window and the minimum duration: an arm index, or
+        :data:`NO_ARM` (neither dominates).
+    margin : ndarray, shape (V, T)
+        Per sample, the best arm's floored score minus the runner-up's, ≥ 0, same units as
+        ``score`` (0 where all arms are at or below the floor).
+    options : Mapping[str, Any]
+        The :class:`lfdpipe.dominance.DominanceOptions` used, as plain values.
+    """
+
+    t: np.ndarray
+    arms: tuple[str, ...]
+    variables: tuple[str, ...]
+    score: np.ndarray
+    raw: np.ndarray
+    dominant: np.ndarray
+    margin: np.ndarray
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        A, V, T = len(self.arms), len(self.variables), np.asarray(self.t).size
+        set_ = object.__setattr__
+        set_(self, "t", np.asarray(self.t, dtype=np.float64))
+        set_(self, "arms", tuple(self.arms))
+        set_(self, "variables", tuple(self.variables))
+        for name, shape, dtype in (("score", (A, V, T), np.float64), ("raw", (V, T), np.int64),
+                                   ("dominant", (V, T), np.int64), ("margin", (V, T), np.float64)):
+            arr = np.asarray(getattr(self, name), dtype=dtype)
+            if arr.shape != shape:
+                raise ValueError(f"Dominance.{name}: expected shape {shape}, got {arr.shape}")
+            set_(self, name, arr)
+        for name in ("raw", "dominant"):
+            arr = getattr(self, name)
+            if arr.size and (arr.min() < NO_ARM or arr.max() >= A):
+                raise ValueError(f"Dominance.{name}: values must be {NO_ARM} (none) or an arm index < {A}")
+        set_(self, "options", MappingProxyType(dict(self.options)))
+
+    def series(self, variable: str) -> np.ndarray:
+        """The decided arm index per sample for ``variable`` (:data:`NO_ARM` for none), shape (T,)."""
+        return self.dominant[self.variables.index(variable)]
+
+    def dominant_names(self, variable: str) -> list[str | None]:
+        """Per sample, the dominant arm's name for ``variable``, or None."""
+        return [None if k == NO_ARM else self.arms[k] for k in self.series(variable).tolist()]
+
+    def to_columns(self) -> dict[str, np.ndarray]:
+        """The long table form: one row per (variable, t); columns ``variable, t, raw, dominant, margin``
+        and ``score_<arm>`` per arm (NaN: no significant evidence). Arm indices as in ``arms``."""
+        V, T = self.dominant.shape
+        cols: dict[str, np.ndarray] = {
+            "variable": np.repeat(np.array(self.variables, dtype=object), T),
+            "t": np.tile(self.t, V),
+            "raw": self.raw.reshape(-1),
+            "dominant": self.dominant.reshape(-1),
+            "margin": self.margin.reshape(-1),
+        }
+        for a, arm in enumerate(self.arms):
+            cols[f"score_{arm}"] = self.score[a].reshape(-1)
+        return cols
+
+    def metadata(self) -> dict[str, Any]:
+        """What the long table does not hold: schema, arms, variables, options (plain JSON values)."""
+        return {"schema": DOMINANCE_SCHEMA, "arms": list(self.arms), "variables": list(self.variables),
+                "options": dict(self.options)}
+
+    @classmethod
+    def from_columns(cls, columns: Mapping[str, np.ndarray], metadata: Mapping[str, Any]) -> "Dominance":
+        """The inverse of :meth:`to_columns` and :meth:`metadata`; ``ValueError`` on another schema."""
+        if metadata.get("schema") != DOMINANCE_SCHEMA:
+            raise ValueError(f"metadata schema is {metadata.get('schema')!r}, expected {DOMINANCE_SCHEMA!r}")
+        arms, variables = tuple(metadata["arms"]), tuple(metadata["variables"])
+        V = len(variables)
+        T = np.asarray(columns["t"]).size // max(V, 1)
+        shape = (V, T)
+        return cls(t=np.asarray(columns["t"], dtype=np.float64)[:T].copy(), arms=arms, variables=variables,
+                   score=np.stack([np.asarray(columns[f"score_{a}"], dtype=np.float64).reshape(shape) for a in arms]),
+                   raw=np.asarray(columns["raw"]).reshape(shape), dominant=np.asarray(columns["dominant"]).reshape(shape),
+                   margin=np.asarray(columns["margin"], dtype=np.float64).reshape(shape),
+                   options=dict(metadata.get("options", {})))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON form (lists; a NaN score is ``None``), read back by :meth:`from_dict`."""
+        score = [[[None if not np.isfinite(v) else float(v) for v in row] for row in arm] for arm in self.score]
+        return {**self.metadata(), "t": self.t.tolist(), "score": score, "raw": self.raw.tolist(),
+                "dominant": self.dominant.tolist(), "margin": self.margin.tolist()}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> "Dominance":
+        """The inverse of :meth:`to_dict`; ``ValueError`` on another schema."""
+        if doc.get("schema") != DOMINANCE_SCHEMA:
+            raise ValueError(f"schema is {doc.get('schema')!r}, expected {DOMINANCE_SCHEMA!r}")
+        score = np.array([[[np.nan if v is None else v for v in row] for row in arm] for arm in doc["score"]],
+                         dtype=np.float64).reshape(len(doc["arms"]), len(doc["variables"]), len(doc["t"]))
+        return cls(t=np.asarray(doc["t"], dtype=np.float64), arms=tuple(doc["arms"]),
+                   variables=tuple(doc["variables"]), score=score,
+                   raw=np.asarray(doc["raw"], dtype=np.int64).reshape(len(doc["variables"]), -1),
+                   dominant=np.asarray(doc["dominant"], dtype=np.int64).reshape(len(doc["variables"]), -1),
+                   margin=np.asarray(doc["margin"], dtype=np.float64).reshape(len(doc["variables"]), -1),
+                   options=dict(doc.get("options", {})))
+
+
+@dataclass(frozen=True)
+class StateRoles:
+    """Each arm's role in one state, per variable (:func:`lfdpipe.dominance.state_roles`).
+
+    ``start_index`` inclusive, ``end_index`` exclusive (shared aligned samples). ``roles[arm][variable]``
+    is one of :data:`ROLES`: ``"active"`` (the arm that dominates the variable over the state),
+    ``"passive"`` (another arm, while one is active), ``"independent"`` (no arm dominates: each arm
+    is encoded on its own). ``dominant[variable]`` names the active arm or is None; ``share[variable]``
+    is the share of the state's samples on which that arm dominates (of the most dominant arm when
+    none qualifies), in [0, 1].
+    """
+
+    index: int
+    start_index: int
+    end_index: int
+    roles: Mapping[str, Mapping[str, str]]
+    dominant: Mapping[str, str | None]
+    share: Mapping[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "start_index": self.start_index, "end_index": self.end_index,
+                "roles": {a: dict(r) for a, r in self.roles.items()}, "dominant": dict(self.dominant),
+                "share": dict(self.share)}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> "StateRoles":
+        return cls(index=int(doc["index"]), start_index=int(doc["start_index"]), end_index=int(doc["end_index"]),
+                   roles={a: dict(r) for a, r in doc["roles"].items()}, dominant=dict(doc["dominant"]),
+                   share={k: float(v) for k, v in doc["share"].items()})
