@@ -50,7 +50,12 @@ What the paper leaves open, and what is done here
 - **Roles per state** (:func:`state_roles`). An arm is *active* in a variable over a state when
   it dominates on at least ``min_share`` (default ½) of the state's samples and more than any
   other arm; the others are then *passive*. Otherwise every arm is *independent* (the paper's
-  uncoordinated phases: each arm is encoded on its own).
+  uncoordinated phases: each arm is encoded on its own). The state's *leader* is the one arm
+  active in some variable and passive in none. A reaction force mirrors the active force
+  (``F_P ≈ −F_A``), so both arms' force criteria are about equal and force is usually
+  independent; the leader is then the arm that dominates in position (the one that moves
+  consistently while the other holds still), and the other arm is the passive one whose force
+  and stiffness are encoded on the leader's force (:mod:`lfdpipe.models.coupling`).
 
 The variance criteria do not see the demonstrator's hand configuration (the glove of the paper's
 setup); that information is not in lfdpipe's recordings.
@@ -294,7 +299,7 @@ def _span(state: State | tuple[int, int]) -> tuple[int, int]:
 
 def state_roles(dom: Dominance, states: Sequence[State] | Sequence[tuple[int, int]],
                 min_share: float | None = None) -> tuple[StateRoles, ...]:
-    """Each arm's role per state and variable: ``"active"``, ``"passive"`` or ``"independent"``.
+    """Each arm's role per state and variable (``"active"``, ``"passive"`` or ``"independent"``), and the leader.
 
     Parameters
     ----------
@@ -329,7 +334,9 @@ def state_roles(dom: Dominance, states: Sequence[State] | Sequence[tuple[int, in
                 dominant[var] = None
                 for arm in dom.arms:
                     roles[arm][var] = "independent"
-        out.append(StateRoles(index=k, start_index=a, end_index=b, roles=roles, dominant=dominant, share=share))
+        leaders = [arm for arm in dom.arms if "active" in roles[arm].values() and "passive" not in roles[arm].values()]
+        out.append(StateRoles(index=k, start_index=a, end_index=b, roles=roles, dominant=dominant, share=share,
+                              leader=leaders[0] if len(leaders) == 1 else None))
     return tuple(out)
 
 

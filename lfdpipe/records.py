@@ -727,7 +727,10 @@ class StateRoles:
     ``"passive"`` (another arm, while one is active), ``"independent"`` (no arm dominates: each arm
     is encoded on its own). ``dominant[variable]`` names the active arm or is None; ``share[variable]``
     is the share of the state's samples on which that arm dominates (of the most dominant arm when
-    none qualifies), in [0, 1].
+    none qualifies), in [0, 1]. ``leader`` is the state's active arm overall: the one arm that is
+    active in some variable and passive in none (None when no arm is, e.g. one arm leads in
+    position and the other in force, or no arm dominates anything); the other arms are then the
+    passive ones whose force and stiffness follow the leader's force.
     """
 
     index: int
@@ -736,14 +739,15 @@ class StateRoles:
     roles: Mapping[str, Mapping[str, str]]
     dominant: Mapping[str, str | None]
     share: Mapping[str, float]
+    leader: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"index": self.index, "start_index": self.start_index, "end_index": self.end_index,
                 "roles": {a: dict(r) for a, r in self.roles.items()}, "dominant": dict(self.dominant),
-                "share": dict(self.share)}
+                "share": dict(self.share), "leader": self.leader}
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any]) -> "StateRoles":
         return cls(index=int(doc["index"]), start_index=int(doc["start_index"]), end_index=int(doc["end_index"]),
                    roles={a: dict(r) for a, r in doc["roles"].items()}, dominant=dict(doc["dominant"]),
-                   share={k: float(v) for k, v in doc["share"].items()})
+                   share={k: float(v) for k, v in doc["share"].items()}, leader=doc.get("leader"))

@@ -205,9 +205,51 @@ def test_state_roles_active_passive_independent(press_vs_random):
     assert roles[0].roles["left"]["force"] == roles[0].roles["right"]["force"] == "independent"
     assert 0.5 <= roles[1].share["force"] <= 1.0
     assert state_roles(dom, [(150, 300)], min_share=0.95)[0].dominant["force"] is None
+    assert [r.leader for r in roles] == [None, "left", None]
     assert StateRoles.from_dict(json.loads(json.dumps(roles[1].to_dict()))) == roles[1]
     with pytest.raises(ValueError, match="not inside"):
         state_roles(dom, [(300, 500)])
+
+
+def stirring_demos(n=6, seed=0):
+    """Two arms around a bowl placed differently per demo, on one clock: during STIR the active arm
+    stirs (a circle of 5 cm in the bowl frame, the same in every demo, and a circling force); the
+    passive arm holds its place at the bowl and senses the reaction, F_P = −F_A (+ noise)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(T) / RATE
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    stir = ((t > STIR[0]) & (t < STIR[1])).astype(float)[:, None]
+    phase = 2 * np.pi * (t - STIR[0]) / 0.8
+    circle = np.column_stack([np.cos(phase), np.sin(phase), 0 * t])
+    active, passive = [], []
+    for i in range(n):
+        bowl = rng.normal(0, 0.2, 3)
+        track = {"bowl": ObjectTrack(pos=np.tile(bowl, (T, 1)), quat=q)}
+        pos_a = bowl + np.array([0.0, 0.0, 0.1]) + 0.05 * stir * circle + rng.normal(0, 1e-4, (T, 3))
+        f_a = stir * (4.0 * circle + np.array([0.0, 0.0, -3.0])) + rng.normal(0, 0.05, (T, 3))
+        pos_p = bowl + np.array([0.25, 0.0, 0.0]) + rng.normal(0, 1e-4, (T, 3))
+        f_p = -f_a + rng.normal(0, 0.05, (T, 3))
+        active.append(Demo(demo_id=f"d{i}", t=t, ee_pos=pos_a, ee_quat=q, ee_force=f_a, ee_torque=None, objects=track))
+        passive.append(Demo(demo_id=f"d{i}", t=t, ee_pos=pos_p, ee_quat=q, ee_force=f_p, ee_torque=None,
+                            objects=track))
+    cfg = CriteriaConfig(variables=("position", "force"))
+    return compute_criteria(DemoSet(tuple(active)), cfg), compute_criteria(DemoSet(tuple(passive)), cfg)
+
+
+STIR = (1.0, 3.0)
+
+
+def test_stirring_the_moving_arm_leads_and_the_mirrored_reaction_force_is_shared():
+    active, passive = stirring_demos()
+    dom = arm_dominance({"passive": passive, "active": active})
+    inner = (dom.t > STIR[0] + 0.3) & (dom.t < STIR[1] - 0.3)
+    assert (dom.series("position")[inner] == 1).mean() > 0.95   # the stirring arm dominates in position
+    assert not (dom.series("position") == 0).any()            # the still arm never does
+    assert (dom.series("force") == NO_ARM).all()              # a reaction mirrors the force: no dominance
+    roles = state_roles(dom, [(0, 100), (100, 300), (300, 400)])
+    assert [r.leader for r in roles] == [None, "active", None]
+    assert roles[1].roles == {"passive": {"position": "passive", "force": "independent"},
+                              "active": {"position": "active", "force": "independent"}}
 
 
 def test_parquet_and_json_round_trips(tmp_path, press_vs_random):

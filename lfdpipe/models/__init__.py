@@ -9,13 +9,15 @@
   orientation follows position (Shukla & Billard 2012; Pais et al. Alg. 2).
 * :mod:`lfdpipe.models.profile` — :class:`~lfdpipe.models.profile.GMRProfile`, y(x) by GMR:
   the force and stiffness profiles.
+* :mod:`lfdpipe.models.coupling` — :class:`~lfdpipe.models.coupling.PassiveCoupling`, the
+  passive arm's force and stiffness given the active arm's force (Pais & Billard 2014).
 
 scikit-learn is imported by the submodules only, so importing this package stays cheap.
 """
 
 from __future__ import annotations
 
-__all__ = ["CDS", "GMRProfile", "SEDS", "StabilityError", "StabilityReport", "fit_gmm"]
+__all__ = ["CDS", "GMRProfile", "PassiveCoupling", "SEDS", "StabilityError", "StabilityReport", "fit_gmm"]
 
 
 def __getattr__(name: str):
@@ -25,6 +27,9 @@ def __getattr__(name: str):
     if name == "GMRProfile":
         from lfdpipe.models.profile import GMRProfile
         return GMRProfile
+    if name == "PassiveCoupling":
+        from lfdpipe.models.coupling import PassiveCoupling
+        return PassiveCoupling
     if name in ("SEDS", "StabilityError", "StabilityReport"):
         from lfdpipe.models import seds
         return getattr(seds, name)
