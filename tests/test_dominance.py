@@ -287,6 +287,6 @@ def test_dominance_figure_renders_both_variables_with_bands_and_roles(tmp_path, 
     assert len(axes) == 4                                    # per variable: scores, then the band
     assert [line.get_label() for line in axes[2].get_lines()[:2]] == ["left", "right"]
     assert len(axes[3].patches) >= 1 and len(axes[1].patches) == 0   # force band has left's span; position none
-    assert "l:A r:P" in [t.get_text() for t in axes[2].texts]
+    assert "left: A right: P" in [t.get_text() for t in axes[2].texts]
     path = save_figure(fig, tmp_path / "dominance.png")
     assert path.stat().st_size > 10_000

@@ -65,6 +65,7 @@ COUPLING_SCHEMA = "lfdpipe.models.coupling/1"
 DEFAULT_MAX_COMPONENTS = 6
 SAMPLES_PER_COMPONENT_PER_DIM = 4       # K ≤ n / (4 D), as GMRProfile
 BIC_TIE = 1e-9
+MAX_SAMPLES = 4000                      # fit on at most this many samples (evenly strided), as GMRProfile
 FORCE_INPUTS = [f"F_A_{a}" for a in AXES]
 FORCE_OUTPUTS = [f"F_P_{a}" for a in AXES]
 STIFFNESS_OUTPUTS = [f"K_P_{a}" for a in AXES]
@@ -137,7 +138,8 @@ def bic(X: np.ndarray, priors: np.ndarray, means: np.ndarray, covariances: np.nd
 
 def fit_mixture(x: np.ndarray, y: np.ndarray, inputs: Sequence[str], outputs: Sequence[str], *,
                 max_components: int = DEFAULT_MAX_COMPONENTS, random_state: int = 0,
-                reg_covar: float = 1e-4, n_init: int = 2, min_scale: float = 1e-4) -> Mixture:
+                reg_covar: float = 1e-4, n_init: int = 2, min_scale: float = 1e-4,
+                max_samples: int = MAX_SAMPLES) -> Mixture:
     """A GMM over (x, y), K chosen by BIC in 1 … ``max_components`` (see the module docstring).
 
     Parameters
@@ -146,7 +148,7 @@ def fit_mixture(x: np.ndarray, y: np.ndarray, inputs: Sequence[str], outputs: Se
     y : ndarray, shape (n, O)
     inputs, outputs : names of the columns of x and y
     max_components : int
-        The largest K tried (further capped at n / (4 (I + O))).
+        The largest K tried (further capped at n / (4 (I + O)), n after the striding).
     random_state : int
         Seed of every EM run (the same seed for every K).
     reg_covar, n_init, min_scale
@@ -155,6 +157,9 @@ def fit_mixture(x: np.ndarray, y: np.ndarray, inputs: Sequence[str], outputs: Se
         inflates the conditional covariance by about ``reg_covar`` × (var(y) + A var(x) Aᵀ): the
         default 1e-4 (GMRProfile uses 1e-3) keeps that below 1 % of a coupling's spread, since
         here Cov[F_P | F_A] is an output, not only a by-product.
+    max_samples : int
+        Fit (and score the BIC) on at most this many samples, evenly strided (as
+        :class:`~lfdpipe.models.profile.GMRProfile`): it bounds the EM time of the K sweep.
     """
     x = np.atleast_2d(np.asarray(x, dtype=float))
     y = np.atleast_2d(np.asarray(y, dtype=float))
@@ -164,6 +169,7 @@ def fit_mixture(x: np.ndarray, y: np.ndarray, inputs: Sequence[str], outputs: Se
         raise ValueError(f"expected {len(inputs)} input and {len(outputs)} output columns, got {x.shape[1]}, "
                          f"{y.shape[1]}")
     J = np.hstack([x, y])
+    J = J[::max(1, int(np.ceil(J.shape[0] / max_samples)))]
     if not np.all(np.isfinite(J)):
         raise ValueError("the coupling samples contain NaN or infinite values")
     k_max = min(int(max_components), J.shape[0] // (SAMPLES_PER_COMPONENT_PER_DIM * J.shape[1]))

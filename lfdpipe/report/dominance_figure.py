@@ -57,7 +57,7 @@ def plot_dominance(dom: Dominance, roles: Sequence[StateRoles] | None = None) ->
         for r in roles or ():
             for a in (ax, band):
                 a.axvline(t[r.start_index], color="k", lw=0.8, ls="--")
-            text = " ".join(f"{arm[0]}:{ROLE_LETTERS[r.roles[arm][var]]}" for arm in dom.arms)
+            text = " ".join(f"{arm}: {ROLE_LETTERS[r.roles[arm][var]]}" for arm in dom.arms)
             ax.text(t[r.start_index] + 0.5 * (r.end_index - r.start_index) * dt, 0.93, text, ha="center",
                     va="top", fontsize=8)
         if v == 0:

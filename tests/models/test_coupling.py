@@ -82,7 +82,7 @@ def test_json_round_trip_is_exact(linear_model):
         PassiveCoupling.from_dict({**linear_model.to_dict(), "schema": "other/1"})
 
 
-def test_seeded_fit_is_reproducible_and_the_seed_matters_only_through_em():
+def test_seeded_fit_is_reproducible():
     rng = np.random.default_rng(4)
     fa = rng.uniform(-10.0, 10.0, (800, 3))
     fp = piecewise(fa) + rng.normal(0.0, NOISE_N, fa.shape)
@@ -90,6 +90,15 @@ def test_seeded_fit_is_reproducible_and_the_seed_matters_only_through_em():
     a = fit_coupling(fa, fp, kp, "bowl", random_state=7)
     b = fit_coupling(fa, fp, kp, "bowl", random_state=7)
     assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())
+
+
+def test_samples_beyond_max_samples_are_strided():
+    rng = np.random.default_rng(6)
+    fa, fp, _ = linear_case(rng, 3000)
+    mix = fit_mixture(fa, fp, ["a", "b", "c"], ["d", "e", "f"], max_components=2, max_samples=40)
+    assert set(mix.bic) == {1}                                  # 40 samples of D = 6: one component
+    strided = fit_mixture(fa[::75], fp[::75], ["a", "b", "c"], ["d", "e", "f"], max_components=2)
+    np.testing.assert_array_equal(mix.means, strided.means)
 
 
 def test_k_is_capped_by_the_samples_and_bic_matches_its_formula():
