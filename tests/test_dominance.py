@@ -130,13 +130,14 @@ def test_equal_evidence_is_symmetric_coordination_so_neither_arm_dominates():
 
 
 def test_one_scale_for_both_arms_a_weak_consistent_press_does_not_match_a_strong_one():
-    strong, weak = arm_criteria("press", seed=1), arm_criteria("press", seed=3, amplitude=1.0)
+    strong, weak = arm_criteria("press", seed=1), arm_criteria("press", seed=3, amplitude=4.0)
     # each arm's own normalisation makes the two presses look alike ...
     pressing = ((strong.t > 1.7) & (strong.t < 2.0)) | ((strong.t > 2.5) & (strong.t < 2.8))
     own = [c.series("criterion", "bowl", "force", "z")[pressing].mean() for c in (strong, weak)]
     assert abs(own[0] - own[1]) < 0.15
-    # ... the shared scale does not: the strong arm dominates
+    # ... the shared scale does not: both presses are evidence, the strong arm's is stronger and dominates
     dom = arm_dominance({"weak": weak, "strong": strong})
+    assert np.isfinite(dom.score[:, 1, pressing]).all() and (dom.score[0, 1, pressing] > 0).all()
     inner = (dom.t > 1.8) & (dom.t < 2.7)
     assert (dom.series("force")[inner] == 1).all() and not (dom.series("force") == 0).any()
 
@@ -166,14 +167,17 @@ def test_vote_ties_are_none_and_short_runs_are_dropped():
                                   [0, 0, NO_ARM, 0, 0, 0, NO_ARM])
 
 
-def test_frame_choice_best_frame_or_the_labelled_frame(press_vs_random):
-    left, right = press_vs_random
+def test_frame_choice_best_frame_or_the_labelled_frame():
+    left, right = stirring_demos()                                   # the stirring is consistent in the bowl only
     crits = {"left": left, "right": right}
-    best = arm_scores(crits, "force")
-    per_frame = [arm_scores(crits, "force", frames=(f,)) for f in left.frames]
+    best = arm_scores(crits, "position")
+    per_frame = [arm_scores(crits, "position", frames=(f,)) for f in left.frames]
+    assert np.nanmax(np.abs(per_frame[0] - per_frame[1])) > 0.5    # base and bowl differ (the bowl moves)
     np.testing.assert_array_equal(np.fmax(*per_frame), best)
-    labelled = arm_scores(crits, "force", frame_labels={"left": np.full(T, 1), "right": np.full(T, 1)})
-    np.testing.assert_array_equal(labelled, per_frame[1])
+    label = (np.arange(T) % 2)                                       # alternate base / bowl
+    labelled = arm_scores(crits, "position", frame_labels={"left": label, "right": 1 - label})
+    np.testing.assert_array_equal(labelled[0], np.where(label == 0, per_frame[0][0], per_frame[1][0]))
+    np.testing.assert_array_equal(labelled[1], np.where(label == 1, per_frame[0][1], per_frame[1][1]))
     with pytest.raises(ValueError, match="not a frame of arm"):
         arm_scores(crits, "force", frames=("grater",))
 
