@@ -35,7 +35,7 @@ What the paper leaves open, and what is done here
   changes within a demonstration more than it differs across them, the T-RO postulate of a
   constraint); below it, or without evidence, the arm's score is floored to ``min_score``. The
   margin is the best floored score minus the runner-up's (≥ 0). An arm dominates at a sample
-  when the margin exceeds ``min_margin`` (default 0.1, a tenth of the criterion's range): near-
+  when the margin exceeds ``min_margin`` (default 0.1 in criterion units, a twentieth of its range [−1, 1]): near-
   equal evidence is symmetric coordination, and both arms at the floor (neither holds a
   constraint in that variable) is none. Exact ties are therefore none, never "the first arm",
   so swapping the arms swaps the answer exactly.
