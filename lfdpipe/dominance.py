@@ -35,9 +35,9 @@ What the paper leaves open, and what is done here
   changes within a demonstration more than it differs across them, the T-RO postulate of a
   constraint); below it, or without evidence, the arm's score is floored to ``min_score``. The
   margin is the best floored score minus the runner-up's (≥ 0). An arm dominates at a sample
-  when the margin exceeds ``min_margin`` (default 0.1 in criterion units, a twentieth of its range [−1, 1]): near-
-  equal evidence is symmetric coordination, and both arms at the floor (neither holds a
-  constraint in that variable) is none. Exact ties are therefore none, never "the first arm",
+  when the margin exceeds ``min_margin`` (default 0.1 in criterion units, a twentieth of its
+  range [−1, 1]): near-equal evidence is symmetric coordination, and both arms at the floor
+  (neither holds a constraint in that variable) is none. Exact ties are therefore none, never "the first arm",
   so swapping the arms swaps the answer exactly.
 - **Against flicker.** The per-sample decisions (``Dominance.raw``) are voted over a centred
   window of ``vote_window_s`` (default 3ω, as the segmenter's variable vote ω2,
