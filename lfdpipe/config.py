@@ -36,7 +36,7 @@ from lfdpipe.errors import ConfigError
 from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_COVARIANCE_PRIORS,  # noqa: F401
                              BPHMM_EMISSIONS, CHANGEPOINT_COSTS,
                              CRITERIA_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
-                             check_groups, contract_fields, group_fields)
+                             check_groups, contract_fields, group_fields, multiarm_contract_fields)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 # Names an object may not take: they would collide with end-effector columns or frame names.
@@ -269,14 +269,19 @@ class EeConfig(Section):
         if self.torque is None:
             object.__setattr__(self, "torque", self.force)
         if self.torque and not self.force:
-            raise ConfigError(None, "ingest.ee: torque = true needs force = true (torque-only recordings are"
+            raise ConfigError(None, f"{self.table}: torque = true needs force = true (torque-only recordings are"
                                     " not supported; set torque = false for a position-only recording)")
 
     @classmethod
     def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
         if values["torque"] and not values["force"]:
-            sec.fail("ingest.ee.torque: torque = true needs force = true (torque-only recordings are not"
+            sec.fail(f"{sec.key('torque')}: torque = true needs force = true (torque-only recordings are not"
                      " supported; for a position-only recording set force = false and leave torque out)")
+
+    @property
+    def table(self) -> str:
+        """The dotted name of this table in a pipeline file (``ingest.ee``), for messages."""
+        return "ingest.ee"
 
     @property
     def variable_groups(self) -> tuple[str, ...]:
@@ -289,6 +294,30 @@ def _object_name(value: str, where: str) -> str | None:
         return (f"{where}: object names must be lower-case letters, digits and '_'"
                 f" and not one of {sorted(_RESERVED_OBJECT_NAMES)}, got {value!r}")
     return None
+
+
+def _arm_name(value: str, where: str) -> str | None:
+    if not _NAME_RE.match(value) or value in _RESERVED_OBJECT_NAMES:
+        return (f"{where}: arm names must be lower-case letters, digits and '_'"
+                f" and not one of {sorted(_RESERVED_OBJECT_NAMES)}, got {value!r}")
+    return None
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArmConfig(EeConfig):
+    """``[ingest.arms.<name>]``: one arm of a multi-arm recording, with the keys of ``[ingest.ee]`` (its
+    pose, tool centre point and wrench sources, and its variable groups; the fields' ``doc`` metadata).
+
+    The arm's contract columns are ``<name>_ee_pos_x`` ... (``docs/data-contract.md``, "Several arms").
+    """
+
+    name: str = key(doc="the arm's name: the table's name (a prefix of its columns, e.g. `right_ee_pos_x`)",
+                    table_key=True, checks=(_arm_name,))
+
+    @property
+    def table(self) -> str:
+        """The dotted name of this table in a pipeline file (``ingest.arms.<name>``), for messages."""
+        return f"ingest.arms.{self.name}"
 
 
 @dataclass(frozen=True)
@@ -343,6 +372,8 @@ class IngestConfig(Section):
     lowpass_order: int = key(4, "Butterworth order of that filter (applied forwards and backwards: zero phase)",
                              checks=(rule(lambda v: 1 <= v <= 10, "an integer from 1 to 10"),))
     ee: EeConfig = key(doc="the end effector: pose and wrench sources, variable groups", factory=EeConfig)
+    arms: tuple[ArmConfig, ...] = key(
+        (), "one table per arm of a multi-arm (e.g. bimanual) recording, kept in file order")
     objects: tuple[ObjectConfig, ...] = key((), "one table per tracked object, kept in file order")
     csv: CsvConfig = key(doc="CSV exports, one file per demonstration", factory=CsvConfig)
 
@@ -350,21 +381,67 @@ class IngestConfig(Section):
     def object_names(self) -> tuple[str, ...]:
         return tuple(o.name for o in self.objects)
 
+    @property
+    def arm_names(self) -> tuple[str, ...]:
+        """The arms of a multi-arm pipeline (``[ingest.arms.<name>]``), in file order; empty for one arm."""
+        return tuple(a.name for a in self.arms)
+
+    @property
+    def multi_arm(self) -> bool:
+        """Whether the recordings have several arms (``[ingest.arms]``) instead of one end effector."""
+        return bool(self.arms)
+
+    def arm(self, name: str) -> ArmConfig:
+        """The ``[ingest.arms.<name>]`` table; ``KeyError`` for an unknown arm."""
+        for a in self.arms:
+            if a.name == name:
+                return a
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """As :meth:`Section.to_dict`, with ``arms`` left out of a single-arm section and ``ee`` (unused) out of a
+        multi-arm one: single-arm artifacts and stage hashes stay as they were before arms existed."""
+        out = super().to_dict()
+        del out["ee" if self.arms else "arms"]
+        return out
+
     @classmethod
     def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
         object_names = tuple(o.name for o in values["objects"])
-        columns, groups = values["csv"].columns, values["ee"].variable_groups
-        valid_fields = contract_fields(object_names)[1:]
+        arms = values["arms"]
+        if "arms" in sec.table:
+            if "ee" in sec.table:
+                sec.fail("[ingest.ee] and [ingest.arms] are both given: a recording has one end effector"
+                         " ([ingest.ee]) or several arms ([ingest.arms.<name>], at least 2), not both")
+            if len(arms) < 2:
+                sec.fail(f"[ingest.arms] expected at least 2 arms, got {len(arms)}"
+                         f" ({', '.join(repr(a.name) for a in arms) or 'none'}); one arm is [ingest.ee]")
+            arm_names = tuple(a.name for a in arms)
+            for obj in object_names:
+                if obj in arm_names:
+                    sec.fail(f"[ingest.objects.{obj}] has the name of arm [ingest.arms.{obj}] (an arm is a frame of"
+                             f" the other arms' views; give the object or the arm another name)")
+                clash = next((a for a in arm_names if obj == f"{a}_ee" or obj.startswith(f"{a}_ee_")), None)
+                if clash is not None:
+                    sec.fail(f"[ingest.objects.{obj}]: object names may not begin with '{clash}_ee' (the columns"
+                             f" and streams of arm [ingest.arms.{clash}]); give the object another name")
+        columns = values["csv"].columns
+        valid_fields = (multiarm_contract_fields([a.name for a in arms], object_names)[1:] if arms
+                        else contract_fields(object_names)[1:])
+        expected = ("<arm>_ee_pos_x..z, <arm>_ee_quat_w..z, <arm>_ee_force_x..z, <arm>_ee_torque_x..z for arms"
+                    f" {[a.name for a in arms]}" if arms else
+                    "ee_pos_x..z, ee_quat_w..z, ee_force_x..z, ee_torque_x..z")
         for k in columns:
             if k not in valid_fields:
-                sec.fail(f"[ingest.csv.columns] unknown contract field '{k}' (expected ee_pos_x..z, ee_quat_w..z,"
-                         f" ee_force_x..z, ee_torque_x..z or <object>_pos/quat_* for objects"
-                         f" {list(object_names)})" + _did_you_mean(k, valid_fields))
-        for group in ("force", "torque"):
-            mapped = [k for k in group_fields(group) if k in columns]
-            if mapped and group not in groups:
-                sec.fail(f"[ingest.csv.columns] {mapped[0]} is mapped, but [ingest.ee] {group} = false"
-                         f" (remove the mapping, or set {group} = true if the recordings have {group})")
+                sec.fail(f"[ingest.csv.columns] unknown contract field '{k}' (expected {expected}"
+                         f" or <object>_pos/quat_* for objects {list(object_names)})" + _did_you_mean(k, valid_fields))
+        for ee in arms or (values["ee"],):
+            prefix = f"{ee.name}_" if arms else ""
+            for group in ("force", "torque"):
+                mapped = [prefix + k for k in group_fields(group) if prefix + k in columns]
+                if mapped and group not in ee.variable_groups:
+                    sec.fail(f"[ingest.csv.columns] {mapped[0]} is mapped, but [{ee.table}] {group} = false"
+                             f" (remove the mapping, or set {group} = true if the recordings have {group})")
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,13 @@ The EE pose is always required. Force and torque are the optional
 also has a step-by-step guide to position-only recordings. An MCAP ingest without a
 `wrench_topic` and without `force = false` is an error that says to declare `force = false`
 for a rig without a force sensor.""",
+    "ingest.arms.<name>": """\
+A multi-arm (e.g. bimanual) recording: one table per arm, with the keys of `[ingest.ee]`, read
+the same way for each arm. Arm names are lower-case identifiers, not `ee`, `base` or `t`, and not
+an object's name; an object may not be named `<arm>_ee` or `<arm>_ee_…`. At least 2 arms, and
+not together with `[ingest.ee]`. The arms' columns are `<arm>_ee_pos_x` … (also the keys of
+`[ingest.csv.columns]`); see [data-contract.md](data-contract.md#several-arms). The stages after
+ingest do not read multi-arm datasets yet.""",
     "ingest.csv": """\
 MCAP topics and the CSV mapping can sit side by side in one file. Each recording is read
 according to its suffix.""",

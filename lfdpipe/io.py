@@ -19,9 +19,9 @@ import numpy as np
 
 from lfdpipe.errors import InputError
 from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig
-from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, FRAMES_SCHEMA, SEGMENT_METHODS,
-                             SEGMENTS_SCHEMA, SEGMENTS_SCHEMAS_READ, Alignment,
-                             Criteria, Demo, DemoSet, Segmentation, State)
+from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, DEMO_SCHEMAS_READ, FRAMES_SCHEMA,
+                             MULTIARM_DEMO_SCHEMA, SEGMENT_METHODS, SEGMENTS_SCHEMA, SEGMENTS_SCHEMAS_READ, Alignment,
+                             Criteria, Demo, DemoSet, MultiArmDemo, MultiArmDemoSet, Segmentation, State)
 
 if TYPE_CHECKING:
     from lfdpipe.frames import FramesTable
@@ -146,49 +146,115 @@ def read_parquet(path: str | Path, missing_hint: str = "") -> tuple[dict[str, np
     return cols, meta
 
 
-def save_demo(path: str | Path, demo: Demo) -> Path:
-    """Write one demo as ``<path>`` (Parquet, contract columns, metadata under ``lfdpipe``)."""
+def save_demo(path: str | Path, demo: Demo | MultiArmDemo) -> Path:
+    """Write one demo as ``<path>`` (Parquet, contract columns, metadata under ``lfdpipe``).
+
+    A :class:`Demo` is written with schema ``lfdpipe.demo/1``; a :class:`MultiArmDemo` with
+    ``lfdpipe.demo/2``, its arm-prefixed columns, ``arms`` (in order) and ``variable_groups`` per arm.
+    """
     meta = dict(demo.meta)
-    meta["schema"] = DEMO_SCHEMA
     meta["demo_id"] = demo.demo_id
     meta["objects"] = list(demo.object_names)
-    meta["variable_groups"] = list(demo.variable_groups)
+    if isinstance(demo, MultiArmDemo):
+        meta["schema"] = MULTIARM_DEMO_SCHEMA
+        meta["arms"] = list(demo.arm_names)
+        meta["variable_groups"] = {arm: list(groups) for arm, groups in demo.variable_groups.items()}
+    else:
+        meta["schema"] = DEMO_SCHEMA
+        meta["variable_groups"] = list(demo.variable_groups)
     return write_parquet(path, demo.columns(), meta)
 
 
-def load_demo(path: str | Path) -> Demo:
-    """Read one demo written by :func:`save_demo`; contract violations name the file.
-
-    The variable groups come from the metadata (``variable_groups``); a file without that key
-    (written before the groups were optional) is read with the groups its columns hold.
-    """
-    path = Path(path)
-    cols, meta = read_parquet(path)
-    if meta.get("schema") != DEMO_SCHEMA:
-        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {DEMO_SCHEMA!r}")
+def _demo_from_file(path: Path, cols: dict[str, np.ndarray], meta: dict[str, Any]) -> Demo | MultiArmDemo:
+    schema = meta.get("schema")
+    if schema not in DEMO_SCHEMAS_READ:
+        raise InputError(path, f"metadata schema is {schema!r}, expected one of {list(DEMO_SCHEMAS_READ)}")
     try:
-        return Demo.from_columns(meta["demo_id"], cols, meta.get("objects", []), meta,
-                                 groups=meta.get("variable_groups"))
+        if schema == DEMO_SCHEMA:
+            return Demo.from_columns(meta["demo_id"], cols, meta.get("objects", []), meta,
+                                     groups=meta.get("variable_groups"))
+        arms, groups = meta.get("arms"), meta.get("variable_groups")
+        if not isinstance(arms, list) or not all(isinstance(a, str) for a in arms):
+            raise InputError(path, f"metadata arms: expected the list of arm names of a {schema} file, got {arms!r}")
+        if groups is not None and not isinstance(groups, dict):
+            raise InputError(path, f"metadata variable_groups: expected {{arm: [groups]}} in a {schema} file,"
+                                   f" got {groups!r}")
+        return MultiArmDemo.from_columns(meta["demo_id"], cols, arms, meta.get("objects", []), meta, groups=groups)
     except InputError as exc:
         raise InputError(path, exc.message) from None
 
 
-def save_demoset(folder: str | Path, demos: DemoSet) -> list[Path]:
+def _multiarm_refused(path: Path, meta: Mapping[str, Any], stage: str | None) -> InputError:
+    who = f"`lfdpipe {stage}`" if stage else "this reader"
+    arms = ", ".join(map(str, meta.get("arms") or []))
+    return InputError(path, f"a multi-arm demonstration (arms {arms}; {MULTIARM_DEMO_SCHEMA}): multi-arm recordings"
+                            f" are ingested, but {who} does not support them yet")
+
+
+def load_demo(path: str | Path, stage: str | None = None) -> Demo:
+    """Read one single-arm demo written by :func:`save_demo`; contract violations name the file.
+
+    The variable groups come from the metadata (``variable_groups``); a file without that key
+    (written before the groups were optional) is read with the groups its columns hold. A multi-arm
+    file is refused (one line naming ``stage``, the command reading it); read it with :func:`load_any_demo`.
+    """
+    path = Path(path)
+    cols, meta = read_parquet(path)
+    if meta.get("schema") == MULTIARM_DEMO_SCHEMA:
+        raise _multiarm_refused(path, meta, stage)
+    demo = _demo_from_file(path, cols, meta)
+    assert isinstance(demo, Demo)
+    return demo
+
+
+def load_any_demo(path: str | Path) -> Demo | MultiArmDemo:
+    """Read one demo written by :func:`save_demo`, single-arm (``lfdpipe.demo/1``) or multi-arm (``/2``)."""
+    path = Path(path)
+    cols, meta = read_parquet(path)
+    return _demo_from_file(path, cols, meta)
+
+
+def save_demoset(folder: str | Path, demos: DemoSet | MultiArmDemoSet) -> list[Path]:
     """Write every demo as ``<folder>/<demo_id>.parquet``."""
     folder = Path(folder)
     return [save_demo(folder / f"{d.demo_id}.parquet", d) for d in demos]
 
 
-def load_demoset(folder: str | Path) -> DemoSet:
-    """Read every ``*.parquet`` demo in ``folder`` (sorted by demo id)."""
-    folder = Path(folder)
+def _dataset_paths(folder: Path) -> list[Path]:
     if not folder.is_dir():
         raise InputError(folder, "dataset folder not found (run `lfdpipe ingest`, or `lfdpipe align` for"
                                  " the aligned one, first)")
     paths = sorted(folder.glob("*.parquet"))
     if not paths:
         raise InputError(folder, "no *.parquet demonstrations in the dataset folder")
-    return DemoSet(tuple(load_demo(p) for p in paths), source=str(folder))
+    return paths
+
+
+def load_dataset(folder: str | Path) -> DemoSet | MultiArmDemoSet:
+    """Read every ``*.parquet`` demo in ``folder`` (sorted by demo id): a :class:`DemoSet` of single-arm
+    files, or a :class:`MultiArmDemoSet` of multi-arm ones. A folder holding both kinds is an
+    :class:`InputError` naming one file of each."""
+    folder = Path(folder)
+    demos = [load_any_demo(p) for p in _dataset_paths(folder)]
+    multi = [d for d in demos if isinstance(d, MultiArmDemo)]
+    if multi and len(multi) < len(demos):
+        single = next(d for d in demos if not isinstance(d, MultiArmDemo))
+        raise InputError(folder, f"mixes single-arm and multi-arm demonstrations ({single.demo_id}.parquet has one"
+                                 f" end effector, {multi[0].demo_id}.parquet arms {', '.join(multi[0].arm_names)});"
+                                 f" a dataset is one or the other (re-run `lfdpipe ingest`)")
+    if multi:
+        return MultiArmDemoSet(tuple(multi), source=str(folder))
+    return DemoSet(tuple(demos), source=str(folder))  # type: ignore[arg-type]
+
+
+def load_demoset(folder: str | Path, stage: str | None = None) -> DemoSet:
+    """Read every ``*.parquet`` single-arm demo in ``folder`` (sorted by demo id).
+
+    ``stage`` is the command reading them (``"align"``): a multi-arm file is refused with one line saying that
+    ``lfdpipe <stage>`` does not support multi-arm recordings yet (read those with :func:`load_dataset`).
+    """
+    folder = Path(folder)
+    return DemoSet(tuple(load_demo(p, stage) for p in _dataset_paths(folder)), source=str(folder))
 
 
 # ---------------------------------------------------------------------------

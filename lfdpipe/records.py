@@ -35,9 +35,11 @@ them) and the stage modules (which import the config) share one definition witho
 
 from __future__ import annotations
 
+import functools
+import re
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Iterator, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -100,12 +102,36 @@ def contract_fields(object_names: tuple[str, ...] | list[str],
     cols = ["t"]
     for group in check_groups(groups):
         cols += group_fields(group)
-    for name in object_names:
-        cols += [f"{name}_pos_{a}" for a in AXES]
-        cols += [f"{name}_quat_{c}" for c in QUAT_COMPONENTS]
-    return cols
+    return cols + object_fields(object_names)
+
+
+def object_fields(object_names: tuple[str, ...] | list[str]) -> list[str]:
+    """The columns of tracked objects: ``<name>_pos_x`` ... ``<name>_quat_z`` per object, in order."""
+    return [f"{name}_{part}_{c}" for name in object_names
+            for part, comps in (("pos", AXES), ("quat", QUAT_COMPONENTS)) for c in comps]
+
+def arm_group_fields(arm: str, group: str) -> list[str]:
+    """The columns of one variable group of one arm of a multi-arm demo: ``<arm>_`` + :func:`group_fields`."""
+    return [f"{arm}_{c}" for c in group_fields(group)]
+
+
+def multiarm_contract_fields(arm_names: tuple[str, ...] | list[str], object_names: tuple[str, ...] | list[str],
+                             groups: Mapping[str, tuple[str, ...] | list[str]] | None = None) -> list[str]:
+    """Column names of a multi-arm demonstration, in canonical order: ``t``, then per arm (in ``arm_names``
+    order) its groups' columns (``<arm>_ee_pos_x`` ... ``<arm>_ee_torque_z``), then the objects' columns.
+
+    ``groups`` maps an arm to its variable groups (all of :data:`VARIABLE_GROUPS` for an arm it leaves out).
+    """
+    cols = ["t"]
+    for arm in arm_names:
+        for group in check_groups((groups or {}).get(arm, VARIABLE_GROUPS)):
+            cols += arm_group_fields(arm, group)
+    return cols + object_fields(object_names)
+
 
 DEMO_SCHEMA = "lfdpipe.demo/1"
+MULTIARM_DEMO_SCHEMA = "lfdpipe.demo/2"       # a multi-arm demo (arm-prefixed columns, metadata ``arms``)
+DEMO_SCHEMAS_READ = (DEMO_SCHEMA, MULTIARM_DEMO_SCHEMA)
 ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
 FRAMES_SCHEMA = "lfdpipe.frames/1"
 CRITERIA_SCHEMA = "lfdpipe.criteria/1"
@@ -134,6 +160,102 @@ def _check_quat(name: str, demo_id: str, quat: np.ndarray) -> None:
         i = int(norm_err.argmax())
         raise InputError(demo_id, f"field {name}: quaternion at sample {i} has norm "
                                   f"{np.linalg.norm(quat[i]):.9f}, expected 1")
+
+
+def _checked_clock(did: Any, t: Any) -> np.ndarray:
+    """The validated clock ``t`` of a demo (non-empty id, >= 2 samples, strictly increasing from 0 s)."""
+    if not isinstance(did, str) or not did:
+        raise InputError(None, f"demo_id: expected a non-empty string, got {did!r}")
+    t = _as_array("t", did, t, None, None)
+    n = t.shape[0]
+    if n < 2:
+        raise InputError(did, f"field t: expected at least 2 samples, got {n}")
+    dt = np.diff(t)
+    if not np.all(dt > 0):
+        raise InputError(did, "field t: expected strictly increasing times")
+    if abs(t[0]) > 1e-9:
+        raise InputError(did, f"field t: expected the first sample at 0 s, got {t[0]!r}")
+    return t
+
+
+def _checked_ee(prefix: str, did: str, n: int, pos: Any, quat: Any, force: Any,
+                torque: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """One end effector's validated arrays; errors name the fields ``<prefix>_pos`` ... (``ee_pos`` for a Demo)."""
+    if torque is not None and force is None:
+        raise InputError(did, f"field {prefix}_torque: given without {prefix}_force (torque needs force;"
+                              " torque-only recordings are not supported)")
+    out = [None if value is None and name in ("force", "torque") else _as_array(f"{prefix}_{name}", did, value, width, n)
+           for name, value, width in (("pos", pos, 3), ("quat", quat, 4), ("force", force, 3), ("torque", torque, 3))]
+    _check_quat(f"{prefix}_quat", did, out[1])
+    return out[0], out[1], out[2], out[3]
+
+
+def _checked_objects(did: str, n: int, objects: Mapping[str, "ObjectTrack"]) -> Mapping[str, "ObjectTrack"]:
+    checked = {}
+    for obj_name, track in objects.items():
+        pos = _as_array(f"{obj_name}_pos", did, track.pos, 3, n)
+        quat = _as_array(f"{obj_name}_quat", did, track.quat, 4, n)
+        _check_quat(f"{obj_name}_quat", did, quat)
+        checked[obj_name] = ObjectTrack(pos=pos, quat=quat)
+    return MappingProxyType(checked)
+
+
+def _object_columns(objects: Mapping[str, "ObjectTrack"]) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for name, track in objects.items():
+        for j, c in enumerate(AXES):
+            out[f"{name}_pos_{c}"] = track.pos[:, j]
+        for j, c in enumerate(QUAT_COMPONENTS):
+            out[f"{name}_quat_{c}"] = track.quat[:, j]
+    return out
+
+
+def _ee_columns(prefix: str, pos: np.ndarray, quat: np.ndarray, force: np.ndarray | None,
+                torque: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The columns ``<prefix>_pos_x`` ... of one end effector's groups present (``prefix`` ``ee`` or ``<arm>_ee``)."""
+    out: dict[str, np.ndarray] = {}
+    for name, arr, comps in (("pos", pos, AXES), ("quat", quat, QUAT_COMPONENTS), ("force", force, AXES),
+                             ("torque", torque, AXES)):
+        if arr is None:
+            continue
+        for j, c in enumerate(comps):
+            out[f"{prefix}_{name}_{c}"] = arr[:, j]
+    return out
+
+
+def _groups_from_columns(did: str, columns: Mapping[str, np.ndarray], groups: Any,
+                         fields: Callable[[str], list[str]], where: str) -> tuple[str, ...]:
+    """The variable groups of one end effector's columns: ``groups`` checked against them, or inferred (None).
+
+    ``fields(group)`` are the group's columns; ``where`` names the metadata entry in errors.
+    """
+    if groups is None:
+        groups = ["pose"] + [g for g in VARIABLE_GROUPS[1:] if any(c in columns for c in fields(g))]
+    else:
+        for g in VARIABLE_GROUPS[1:]:
+            extra = [c for c in fields(g) if c in columns]
+            if g not in groups and extra:
+                raise InputError(did, f"column '{extra[0]}' of variable group '{g}' is present, but the"
+                                      f" metadata's {where} {list(groups)} leave the group out")
+    try:
+        return check_groups(tuple(groups))
+    except ValueError as exc:
+        raise InputError(did, str(exc)) from None
+
+
+def _require_columns(did: str, columns: Mapping[str, np.ndarray], wanted: list[str],
+                     fields: Callable[[str], list[str]]) -> None:
+    """InputError naming the first of ``wanted`` missing from ``columns`` (and its group's rule)."""
+    for col in wanted:
+        if col not in columns:
+            group = next((g for g in VARIABLE_GROUPS if col in fields(g)), None)
+            what = (f" (variable group '{group}' is all of {', '.join(fields(group))} or none of them)"
+                    if group in ("force", "torque") else "")
+            raise InputError(did, f"missing column '{col}' of the demonstration data contract{what}")
+
+
+def _stack(columns: Mapping[str, np.ndarray], prefix: str, comps: tuple[str, ...]) -> np.ndarray:
+    return np.column_stack([np.asarray(columns[f"{prefix}_{c}"], dtype=np.float64) for c in comps])
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,33 +315,14 @@ class Demo:
 
     def __post_init__(self) -> None:
         did = self.demo_id
-        if not isinstance(did, str) or not did:
-            raise InputError(None, f"demo_id: expected a non-empty string, got {did!r}")
-        t = _as_array("t", did, self.t, None, None)
+        t = _checked_clock(did, self.t)
         n = t.shape[0]
-        if n < 2:
-            raise InputError(did, f"field t: expected at least 2 samples, got {n}")
-        dt = np.diff(t)
-        if not np.all(dt > 0):
-            raise InputError(did, "field t: expected strictly increasing times")
-        if abs(t[0]) > 1e-9:
-            raise InputError(did, f"field t: expected the first sample at 0 s, got {t[0]!r}")
         set_ = object.__setattr__
         set_(self, "t", t)
-        if self.ee_torque is not None and self.ee_force is None:
-            raise InputError(did, "field ee_torque: given without ee_force (torque needs force;"
-                                  " torque-only recordings are not supported)")
-        for name, width in (("ee_pos", 3), ("ee_quat", 4), ("ee_force", 3), ("ee_torque", 3)):
-            if getattr(self, name) is not None or name in ("ee_pos", "ee_quat"):
-                set_(self, name, _as_array(name, did, getattr(self, name), width, n))
-        _check_quat("ee_quat", did, self.ee_quat)
-        objects = {}
-        for obj_name, track in self.objects.items():
-            pos = _as_array(f"{obj_name}_pos", did, track.pos, 3, n)
-            quat = _as_array(f"{obj_name}_quat", did, track.quat, 4, n)
-            _check_quat(f"{obj_name}_quat", did, quat)
-            objects[obj_name] = ObjectTrack(pos=pos, quat=quat)
-        set_(self, "objects", MappingProxyType(objects))
+        pos, quat, force, torque = _checked_ee("ee", did, n, self.ee_pos, self.ee_quat, self.ee_force, self.ee_torque)
+        for name, value in (("ee_pos", pos), ("ee_quat", quat), ("ee_force", force), ("ee_torque", torque)):
+            set_(self, name, value)
+        set_(self, "objects", _checked_objects(did, n, self.objects))
         set_(self, "meta", MappingProxyType(dict(self.meta)))
 
     @property
@@ -257,23 +360,8 @@ class Demo:
 
     def columns(self) -> dict[str, np.ndarray]:
         """The contract columns of the groups present, in canonical order, as 1-D arrays."""
-        out: dict[str, np.ndarray] = {"t": self.t}
-        for prefix, arr, comps in (
-            ("ee_pos", self.ee_pos, AXES),
-            ("ee_quat", self.ee_quat, QUAT_COMPONENTS),
-            ("ee_force", self.ee_force, AXES),
-            ("ee_torque", self.ee_torque, AXES),
-        ):
-            if arr is None:
-                continue
-            for j, c in enumerate(comps):
-                out[f"{prefix}_{c}"] = arr[:, j]
-        for name, track in self.objects.items():
-            for j, c in enumerate(AXES):
-                out[f"{name}_pos_{c}"] = track.pos[:, j]
-            for j, c in enumerate(QUAT_COMPONENTS):
-                out[f"{name}_quat_{c}"] = track.quat[:, j]
-        return out
+        return {"t": self.t, **_ee_columns("ee", self.ee_pos, self.ee_quat, self.ee_force, self.ee_torque),
+                **_object_columns(self.objects)}
 
     @classmethod
     def from_columns(cls, demo_id: str, columns: Mapping[str, np.ndarray],
@@ -289,40 +377,23 @@ class Demo:
         Raises :class:`InputError` naming the first missing column, a column of a group that
         ``groups`` says is absent, or a torque group without force.
         """
-        if groups is None:
-            groups = ["pose"] + [g for g in VARIABLE_GROUPS[1:] if any(c in columns for c in group_fields(g))]
-        else:
-            for g in VARIABLE_GROUPS[1:]:
-                extra = [c for c in group_fields(g) if c in columns]
-                if g not in groups and extra:
-                    raise InputError(demo_id, f"column '{extra[0]}' of variable group '{g}' is present, but the"
-                                              f" metadata's variable_groups {list(groups)} leave the group out")
-        try:
-            groups = check_groups(tuple(groups))
-        except ValueError as exc:
-            raise InputError(demo_id, str(exc)) from None
-        for col in contract_fields(tuple(object_names), groups):
-            if col not in columns:
-                group = next((g for g in VARIABLE_GROUPS if col in group_fields(g)), None)
-                what = (f" (variable group '{group}' is all of {', '.join(group_fields(group))} or none of them)"
-                        if group in ("force", "torque") else "")
-                raise InputError(demo_id, f"missing column '{col}' of the demonstration data contract{what}")
-
-        def stack(prefix: str, comps: tuple[str, ...]) -> np.ndarray:
-            return np.column_stack([np.asarray(columns[f"{prefix}_{c}"], dtype=np.float64) for c in comps])
-
+        groups = _groups_from_columns(demo_id, columns, groups, group_fields, "variable_groups")
+        _require_columns(demo_id, columns, contract_fields(tuple(object_names), groups), group_fields)
         return cls(
             demo_id=demo_id,
             t=np.asarray(columns["t"], dtype=np.float64),
-            ee_pos=stack("ee_pos", AXES),
-            ee_quat=stack("ee_quat", QUAT_COMPONENTS),
-            ee_force=stack("ee_force", AXES) if "force" in groups else None,
-            ee_torque=stack("ee_torque", AXES) if "torque" in groups else None,
-            objects={name: ObjectTrack(pos=stack(f"{name}_pos", AXES),
-                                       quat=stack(f"{name}_quat", QUAT_COMPONENTS))
-                     for name in object_names},
+            ee_pos=_stack(columns, "ee_pos", AXES),
+            ee_quat=_stack(columns, "ee_quat", QUAT_COMPONENTS),
+            ee_force=_stack(columns, "ee_force", AXES) if "force" in groups else None,
+            ee_torque=_stack(columns, "ee_torque", AXES) if "torque" in groups else None,
+            objects=_objects_from_columns(columns, object_names),
             meta=dict(meta or {}),
         )
+
+
+def _objects_from_columns(columns: Mapping[str, np.ndarray], object_names: Any) -> dict[str, "ObjectTrack"]:
+    return {name: ObjectTrack(pos=_stack(columns, f"{name}_pos", AXES), quat=_stack(columns, f"{name}_quat", QUAT_COMPONENTS))
+            for name in object_names}
 
 
 @dataclass(frozen=True, eq=False)
@@ -395,6 +466,260 @@ class DemoSet:
     @property
     def has_torque(self) -> bool:
         return self.demos[0].has_torque
+
+
+# Metadata keys whose value in a multi-arm demo is per arm (``{arm: value}``) and, in a single-arm view
+# (:meth:`MultiArmDemo.arm`), that arm's value: the tool centre point and the frame the wrench was recorded in.
+PER_ARM_META = ("tcp", "wrench_frame_recorded")
+_RESERVED_ARM_NAMES = ("ee", "base", "t")
+
+
+@dataclass(frozen=True, eq=False)
+class ArmTrack:
+    """One arm's end effector over a multi-arm demonstration (the arrays of a :class:`Demo`'s EE).
+
+    Attributes
+    ----------
+    pos : ndarray, shape (n, 3)
+        End-effector position, metres, base frame.
+    quat : ndarray, shape (n, 4)
+        End-effector orientation ``(w, x, y, z)``, base frame.
+    force : ndarray, shape (n, 3), or None
+        Force at the end effector, newtons, base frame; None when the arm has no force sensor.
+    torque : ndarray, shape (n, 3), or None
+        Torque about the sensor origin, newton-metres, base frame; None without torque. Needs ``force``.
+
+    The arrays are validated (shapes, finiteness, unit quaternions, torque needs force) by the
+    :class:`MultiArmDemo` that holds the track, with errors naming ``<arm>_ee_pos`` etc.
+    """
+
+    pos: np.ndarray
+    quat: np.ndarray
+    force: np.ndarray | None = None
+    torque: np.ndarray | None = None
+
+    @property
+    def has_force(self) -> bool:
+        return self.force is not None
+
+    @property
+    def has_torque(self) -> bool:
+        return self.torque is not None
+
+    @property
+    def variable_groups(self) -> tuple[str, ...]:
+        """This arm's variable groups, in canonical order (see :attr:`Demo.variable_groups`)."""
+        return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, self.has_force, self.has_torque)) if on)
+
+
+@dataclass(frozen=True, eq=False)
+class MultiArmDemo:
+    """One demonstration of a multi-arm (e.g. bimanual) task on a uniform clock.
+
+    Attributes
+    ----------
+    demo_id : str
+        The recording's file stem; unique within a dataset.
+    t : ndarray, shape (n,)
+        Seconds from the first sample, uniform spacing ``1 / rate_hz``.
+    arms : Mapping[str, ArmTrack]
+        Every arm's end effector by arm name, in configuration order (``[ingest.arms.<name>]``); at least 2.
+        Each arm has its own variable groups (one may have a force sensor, the other not).
+    objects : Mapping[str, ObjectTrack]
+        Tracked objects shared by the arms, by name, in configuration order.
+    meta : Mapping[str, Any]
+        Provenance, as for :class:`Demo`; the keys of :data:`PER_ARM_META` hold ``{arm: value}``.
+
+    Arm names are lower-case identifiers, not ``ee``/``base``/``t``, and not an object's name; the on-disk
+    columns are ``<arm>_ee_pos_x`` ... (:meth:`columns`). The stages work on one arm at a time through
+    :meth:`arm`, a :class:`Demo` view.
+    """
+
+    demo_id: str
+    t: np.ndarray
+    arms: Mapping[str, ArmTrack]
+    objects: Mapping[str, ObjectTrack] = field(default_factory=dict)
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        did = self.demo_id
+        t = _checked_clock(did, self.t)
+        n = t.shape[0]
+        set_ = object.__setattr__
+        set_(self, "t", t)
+        if len(self.arms) < 2:
+            raise InputError(did, f"arms: expected at least 2 arms (one arm is a Demo), got {list(self.arms)}")
+        arms = {}
+        for name, track in self.arms.items():
+            if not isinstance(name, str) or not re.match(r"^[a-z][a-z0-9_]*$", name) or name in _RESERVED_ARM_NAMES:
+                raise InputError(did, f"arms: arm names must be lower-case letters, digits and '_' and not one of"
+                                      f" {list(_RESERVED_ARM_NAMES)}, got {name!r}")
+            if name in self.objects:
+                raise InputError(did, f"arms: arm {name!r} has the name of a tracked object")
+            arms[name] = ArmTrack(*_checked_ee(f"{name}_ee", did, n, track.pos, track.quat, track.force, track.torque))
+        set_(self, "arms", MappingProxyType(arms))
+        set_(self, "objects", _checked_objects(did, n, self.objects))
+        set_(self, "meta", MappingProxyType(dict(self.meta)))
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate, Hz (from the median sample spacing)."""
+        return float(1.0 / np.median(np.diff(self.t)))
+
+    @property
+    def arm_names(self) -> tuple[str, ...]:
+        return tuple(self.arms)
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(self.objects)
+
+    @property
+    def variable_groups(self) -> Mapping[str, tuple[str, ...]]:
+        """Per arm, its variable groups, e.g. ``{"right": ("pose", "force"), "left": ("pose",)}``."""
+        return MappingProxyType({name: track.variable_groups for name, track in self.arms.items()})
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The contract columns (:func:`multiarm_contract_fields`), as 1-D arrays: ``t``, every arm's groups
+        present (``<arm>_ee_pos_x`` ... ``<arm>_ee_torque_z``), then the objects'."""
+        out: dict[str, np.ndarray] = {"t": self.t}
+        for name, tr in self.arms.items():
+            out.update(_ee_columns(f"{name}_ee", tr.pos, tr.quat, tr.force, tr.torque))
+        out.update(_object_columns(self.objects))
+        return out
+
+    @classmethod
+    def from_columns(cls, demo_id: str, columns: Mapping[str, np.ndarray],
+                     arm_names: tuple[str, ...] | list[str], object_names: tuple[str, ...] | list[str],
+                     meta: Mapping[str, Any] | None = None,
+                     groups: Mapping[str, tuple[str, ...] | list[str]] | None = None) -> "MultiArmDemo":
+        """Build a demo from its contract columns (the inverse of :meth:`columns`).
+
+        ``groups`` maps each arm to the variable groups its columns must hold (the file's metadata); an
+        arm it leaves out (or ``None``) has its groups inferred from the columns, as in
+        :meth:`Demo.from_columns`. Raises :class:`InputError` naming the first missing column, a column
+        of a group the metadata leaves out, or a torque group without force.
+        """
+        _require_columns(demo_id, columns, ["t"], group_fields)
+        arms = {}
+        for arm in arm_names:
+            fields = functools.partial(arm_group_fields, arm)
+            arm_groups = _groups_from_columns(demo_id, columns, (groups or {}).get(arm), fields,
+                                              f"variable_groups of arm {arm!r}")
+            _require_columns(demo_id, columns, [c for g in arm_groups for c in fields(g)], fields)
+            p = f"{arm}_ee"
+            arms[arm] = ArmTrack(pos=_stack(columns, f"{p}_pos", AXES), quat=_stack(columns, f"{p}_quat", QUAT_COMPONENTS),
+                                 force=_stack(columns, f"{p}_force", AXES) if "force" in arm_groups else None,
+                                 torque=_stack(columns, f"{p}_torque", AXES) if "torque" in arm_groups else None)
+        _require_columns(demo_id, columns, object_fields(object_names), group_fields)
+        return cls(demo_id=demo_id, t=np.asarray(columns["t"], dtype=np.float64), arms=arms,
+                   objects=_objects_from_columns(columns, object_names), meta=dict(meta or {}))
+
+    def arm(self, name: str, with_other_arms: bool = True) -> Demo:
+        """A single-arm view of this demonstration: arm ``name`` as the end effector.
+
+        The view has the shared objects and, with ``with_other_arms``, every other arm's end-effector pose
+        as an object track named after that arm (after the shared objects, in arm order), so that a
+        constraint relative to the other hand can be found when no object is tracked. Its meta is this
+        demo's, with ``arm`` (the arm's name), ``other_arms`` (the arms added as objects) and the keys of
+        :data:`PER_ARM_META` resolved to the arm's value. The arrays are shared, not copied.
+
+        Raises ``KeyError`` naming the known arms for an unknown ``name``.
+        """
+        if name not in self.arms:
+            raise KeyError(f"no arm {name!r} (arms: {', '.join(self.arms)})")
+        track = self.arms[name]
+        others = [a for a in self.arms if a != name] if with_other_arms else []
+        objects = {**self.objects, **{a: ObjectTrack(pos=self.arms[a].pos, quat=self.arms[a].quat) for a in others}}
+        meta = dict(self.meta)
+        for k in PER_ARM_META:
+            if isinstance(meta.get(k), Mapping):
+                meta[k] = meta[k].get(name)
+        meta.update(arm=name, other_arms=others)
+        return Demo(demo_id=self.demo_id, t=self.t, ee_pos=track.pos, ee_quat=track.quat, ee_force=track.force,
+                    ee_torque=track.torque, objects=objects, meta=meta)
+
+
+@dataclass(frozen=True, eq=False)
+class MultiArmDemoSet:
+    """The multi-arm demonstrations of one task: same arms (in the same order), same objects, same rate,
+    same variable groups per arm, unique ids; kept sorted by ``demo_id`` (as :class:`DemoSet`)."""
+
+    demos: tuple[MultiArmDemo, ...]
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        where = self.source
+        demos = tuple(sorted(self.demos, key=lambda d: d.demo_id))
+        if not demos:
+            raise InputError(where, "dataset is empty (expected at least one demonstration)")
+        ids = [d.demo_id for d in demos]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise InputError(where, f"demo_id {dup[0]!r} appears more than once")
+        first = demos[0]
+        for d in demos[1:]:
+            if d.arm_names != first.arm_names:
+                raise InputError(where, f"demo {d.demo_id!r} has arms {list(d.arm_names)}, but {first.demo_id!r}"
+                                        f" has {list(first.arm_names)}")
+            if set(d.object_names) != set(first.object_names):
+                raise InputError(where, f"demo {d.demo_id!r} tracks objects {list(d.object_names)}, "
+                                        f"but {first.demo_id!r} tracks {list(first.object_names)}")
+            for arm in first.arm_names:
+                if d.variable_groups[arm] != first.variable_groups[arm]:
+                    raise InputError(where, f"demo {d.demo_id!r} has variable groups {list(d.variable_groups[arm])}"
+                                            f" for arm {arm!r}, but {first.demo_id!r} has"
+                                            f" {list(first.variable_groups[arm])} (every demo of a dataset must have"
+                                            f" the same; see [ingest.arms.{arm}] force/torque)")
+            if abs(d.rate_hz - first.rate_hz) > 1e-6 * first.rate_hz:
+                raise InputError(where, f"demo {d.demo_id!r} is sampled at {d.rate_hz:.6g} Hz, "
+                                        f"but {first.demo_id!r} at {first.rate_hz:.6g} Hz")
+        object.__setattr__(self, "demos", demos)
+
+    def __len__(self) -> int:
+        return len(self.demos)
+
+    def __iter__(self) -> Iterator[MultiArmDemo]:
+        return iter(self.demos)
+
+    def __getitem__(self, demo_id: str) -> MultiArmDemo:
+        for d in self.demos:
+            if d.demo_id == demo_id:
+                return d
+        raise KeyError(demo_id)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(d.demo_id for d in self.demos)
+
+    @property
+    def arm_names(self) -> tuple[str, ...]:
+        return self.demos[0].arm_names
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return self.demos[0].object_names
+
+    @property
+    def rate_hz(self) -> float:
+        return self.demos[0].rate_hz
+
+    @property
+    def variable_groups(self) -> Mapping[str, tuple[str, ...]]:
+        """Per arm, the variable groups every demo has for it."""
+        return self.demos[0].variable_groups
+
+    def arm(self, name: str, with_other_arms: bool = True) -> DemoSet:
+        """Every demo's single-arm view (:meth:`MultiArmDemo.arm`) as a :class:`DemoSet`."""
+        return DemoSet(tuple(d.arm(name, with_other_arms) for d in self.demos), source=self.source)
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,7 +32,7 @@ TABLES = _tables()
 
 def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
-        "PipelinePaths", "IngestConfig", "EeConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
+        "PipelinePaths", "IngestConfig", "EeConfig", "ArmConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "FitConfig",
         "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig"}
 
@@ -105,7 +105,7 @@ def test_to_dict_from_dict_round_trip_every_section(path):
         assert type(section).from_dict(plain) == section, name
 
 
-@pytest.mark.parametrize("cls", [c for c in TABLES if c not in (config.PipelinePaths, config.ObjectConfig)],
+@pytest.mark.parametrize("cls", [c for c in TABLES if c not in (config.PipelinePaths, config.ObjectConfig, config.ArmConfig)],
                          ids=lambda c: c.__name__)
 def test_from_dict_of_an_older_artifact_takes_the_defaults(cls):
     assert cls.from_dict({}) == cls()

@@ -1,7 +1,8 @@
 """Ingest stage: recordings (MCAP, CSV) → a dataset of contract Parquet demos.
 
 Functional core: :func:`ingest_file` reads one recording and returns a
-:class:`~lfdpipe.records.Demo`. :func:`ingest_files` runs it over a batch in
+:class:`~lfdpipe.records.Demo` (a :class:`~lfdpipe.records.MultiArmDemo` for a pipeline with
+``[ingest.arms.<name>]``). :func:`ingest_files` runs it over a batch in
 parallel processes, each worker writing its own demo atomically, so one bad
 file never loses the others' results; it returns an :class:`IngestReport`.
 :func:`run_ingest` is the stage: it finds the pipeline's recordings and ingests them.
@@ -23,7 +24,7 @@ from typing import Any, Callable, Iterable
 from lfdpipe import __version__
 from lfdpipe.config import IngestConfig
 from lfdpipe.errors import ConfigError, InputError
-from lfdpipe.records import Demo
+from lfdpipe.records import Demo, MultiArmDemo
 
 log = logging.getLogger(__name__)
 
@@ -36,8 +37,9 @@ WRENCH_HINT = ("; if the recordings have no force/torque sensor, declare them po
 
 
 def ingest_file(path: str | Path, cfg: IngestConfig, recover: bool = False,
-                demo_id: str | None = None) -> Demo:
-    """Read one recording and put it on the uniform clock.
+                demo_id: str | None = None) -> Demo | MultiArmDemo:
+    """Read one recording and put it on the uniform clock: a :class:`Demo`, or a :class:`MultiArmDemo` when the
+    pipeline has several arms (``[ingest.arms.<name>]``, ``cfg.arms``).
 
     Parameters
     ----------
@@ -167,13 +169,19 @@ def discover(inputs: Iterable[str | Path], include: Iterable[str] = (),
 
 def check_config_for(paths: list[Path], cfg: IngestConfig, config_path: str | Path | None) -> None:
     """Config keys every input of the batch needs; a ConfigError names the pipeline file."""
+    from lfdpipe.ingest.streams import end_effectors
+
     if any(p.suffix.lower() == ".mcap" for p in paths):
-        missing = [k for k, v in (("ingest.ee.pose_topic", cfg.ee.pose_topic),
-                                  ("ingest.ee.wrench_topic", cfg.ee.wrench_topic if cfg.ee.force else ""))
-                   if v is None]
+        missing, hint = [], ""
+        for arm in end_effectors(cfg):
+            ee = arm.cfg
+            missing += [k for k, v in ((f"{ee.table}.pose_topic", ee.pose_topic),
+                                       (f"{ee.table}.wrench_topic", ee.wrench_topic if ee.force else ""))
+                        if v is None]
+            if not hint and f"{ee.table}.wrench_topic" in missing:
+                hint = WRENCH_HINT.replace("[ingest.ee]", f"[{ee.table}]")
         missing += [f"ingest.objects.{o.name}.topic" for o in cfg.objects if o.topic is None]
         if missing:
-            hint = WRENCH_HINT if "ingest.ee.wrench_topic" in missing else ""
             raise ConfigError(config_path, f"{', '.join(missing)} not set (needed for MCAP recordings){hint}")
 
 

@@ -26,9 +26,10 @@ import numpy as np
 from lfdpipe import __version__
 from lfdpipe.config import IngestConfig
 from lfdpipe.errors import InputError
-from lfdpipe.records import Demo, ObjectTrack
+from lfdpipe.records import ArmTrack, Demo, MultiArmDemo, ObjectTrack
 from lfdpipe.rotations import rotate_into_base
-from lfdpipe.ingest.streams import RawRecording, RawStream, StreamRejected, clean, resample_stream
+from lfdpipe.ingest.streams import (EndEffector, RawRecording, RawStream, StreamRejected, clean, end_effectors,
+                                    resample_stream)
 
 log = logging.getLogger(__name__)
 
@@ -42,13 +43,15 @@ def make_grid(pose_t: np.ndarray, rate_hz: float) -> np.ndarray:
     return t0 + np.arange(n) / rate_hz
 
 
-def constant_group_warnings(recording: RawRecording, cfg: IngestConfig) -> list[str]:
-    """Warnings for a force or torque that is constant (or all zero) over the whole recording.
+def constant_group_warnings(recording: RawRecording, cfg: IngestConfig, arm: EndEffector | None = None) -> list[str]:
+    """Warnings for a force or torque of one end effector (``arm``; the ``[ingest.ee]`` one by default) that
+    is constant (or all zero) over the whole recording.
 
     See the module docstring for the rule. One message, naming the file and what to set: about
     the force if it is constant (whatever the torque), else about the torque if that is.
     """
-    stream: RawStream | None = recording.streams.get("ee_wrench")
+    arm = arm or EndEffector(None, cfg.ee)
+    stream: RawStream | None = recording.streams.get(arm.wrench_role)
     if stream is None or stream.values.size == 0:
         return []
     values = stream.values[np.isfinite(stream.values).all(axis=1)]
@@ -56,7 +59,7 @@ def constant_group_warnings(recording: RawRecording, cfg: IngestConfig) -> list[
         return []
     out = []
     groups = [("force", "N", values[:, :3])]
-    if cfg.ee.torque and values.shape[1] >= 6:
+    if arm.cfg.torque and values.shape[1] >= 6:
         groups.append(("torque", "N·m", values[:, 3:6]))
     for group, unit, x in groups:
         ptp = x.max(axis=0) - x.min(axis=0)
@@ -68,10 +71,10 @@ def constant_group_warnings(recording: RawRecording, cfg: IngestConfig) -> list[
             what = (f"is constant over all {x.shape[0]} samples ({', '.join(f'{v:.6g}' for v in x[0])} {unit};"
                     f" per-axis peak-to-peak <= {CONSTANT_FLOOR:g} {unit})")
         if group == "force":
-            todo = ("if the rig has no force sensor, set [ingest.ee] force = false to ingest the recording"
+            todo = (f"if the rig has no force sensor, set [{arm.table}] force = false to ingest the recording"
                     " position-only; else check the sensor and its export")
         else:
-            todo = ("if the sensor measures no torque (a 3-axis load cell), set [ingest.ee] torque = false"
+            todo = (f"if the sensor measures no torque (a 3-axis load cell), set [{arm.table}] torque = false"
                     " to ingest the recording force-only; else check the sensor and its export")
         out.append(f"{recording.path}: {group} ({stream.origin}) {what}: the recording holds no {group}"
                    f" information; {todo}")
@@ -79,19 +82,59 @@ def constant_group_warnings(recording: RawRecording, cfg: IngestConfig) -> list[
     return out
 
 
+def clock(recording: RawRecording, cfg: IngestConfig) -> np.ndarray:
+    """The demo's uniform clock on the recording's times, s: the span of the (cleaned) EE pose stream, or for
+    several arms the span all arms' pose streams share (the latest first sample to the earliest last one)."""
+    path = recording.path
+    spans = []
+    for arm in end_effectors(cfg):
+        pose = recording.streams[arm.pose_role]
+        pose_t = clean(pose.t, pose.values).t
+        if pose_t.size < 2 or pose_t[-1] - pose_t[0] < 1.0 / cfg.rate_hz:
+            raise InputError(path, f"{pose.origin}: EE pose stream spans {pose_t.size} finite sample(s),"
+                                   f" expected at least 2 samples {1.0 / cfg.rate_hz:g} s apart")
+        spans.append((arm, pose.origin, float(pose_t[0]), float(pose_t[-1])))
+    t0, t1 = max(s[2] for s in spans), min(s[3] for s in spans)
+    if t1 - t0 < 1.0 / cfg.rate_hz:
+        shown = ", ".join(f"{origin} {a:.3f}–{b:.3f} s" for _arm, origin, a, b in spans)
+        raise InputError(path, f"the arms' EE pose streams share {max(t1 - t0, 0.0):.3f} s ({shown}), expected at"
+                               f" least 2 common samples {1.0 / cfg.rate_hz:g} s apart")
+    return make_grid(np.array([t0, t1]), cfg.rate_hz)
+
+
+def _wrench(arm: EndEffector, resampled: dict[str, np.ndarray]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """One end effector's (force (n, 3) N, torque (n, 3) N·m) in the base frame on the clock; None for an absent
+    group (never zero-filled). A wrench recorded in the EE frame is rotated with the resampled EE orientation."""
+    if not arm.cfg.force:
+        return None, None
+    wrench, quat = resampled[arm.wrench_role], resampled[arm.pose_role][:, 3:]
+    force = wrench[:, :3]
+    torque = wrench[:, 3:6] if arm.cfg.torque else None
+    if arm.cfg.wrench_frame == "ee":
+        force = rotate_into_base(quat, force)
+        torque = None if torque is None else rotate_into_base(quat, torque)
+    return force, torque
+
+
 def build_demo(recording: RawRecording, cfg: IngestConfig, demo_id: str,
-               source_meta: dict[str, Any]) -> Demo:
+               source_meta: dict[str, Any]) -> Demo | MultiArmDemo:
     """Resample every stream of ``recording`` and assemble the demo.
 
     Parameters
     ----------
     recording : RawRecording
         Must hold streams ``ee_pose``, ``ee_wrench`` (only with ``cfg.ee.force``) and one per
-        configured object.
+        configured object; for a multi-arm pipeline (``cfg.arms``) ``<arm>_ee_pose`` and, with the
+        arm's force, ``<arm>_ee_wrench`` per arm instead of the first two.
     cfg : IngestConfig
     demo_id : str
     source_meta : dict
         Source description (path, sha256, size) for the demo's metadata.
+
+    Returns
+    -------
+    Demo, or MultiArmDemo for a multi-arm pipeline
+        In a multi-arm demo's meta, ``wrench_frame_recorded`` (and ``tcp``, when read) are ``{arm: value}``.
 
     Raises
     ------
@@ -100,18 +143,16 @@ def build_demo(recording: RawRecording, cfg: IngestConfig, demo_id: str,
         longer than ``max_gap_s``, or a recording shorter than two samples.
     """
     path = recording.path
-    pose = recording.streams["ee_pose"]
-    pose_t = clean(pose.t, pose.values).t
-    if pose_t.size < 2 or pose_t[-1] - pose_t[0] < 1.0 / cfg.rate_hz:
-        raise InputError(path, f"{pose.origin}: EE pose stream spans {pose_t.size} finite sample(s),"
-                               f" expected at least 2 samples {1.0 / cfg.rate_hz:g} s apart")
-    grid = make_grid(pose_t, cfg.rate_hz)
+    arms = end_effectors(cfg)
+    grid = clock(recording, cfg)
 
-    for message in constant_group_warnings(recording, cfg) if cfg.ee.force else ():
-        log.warning("%s", message)
+    for arm in arms:
+        for message in constant_group_warnings(recording, cfg, arm) if arm.cfg.force else ():
+            log.warning("%s", message)
     resampled: dict[str, np.ndarray] = {}
     stats: dict[str, Any] = {}
-    for role in ["ee_pose", *(["ee_wrench"] if cfg.ee.force else []), *cfg.object_names]:
+    roles = [r for arm in arms for r in [arm.pose_role, *([arm.wrench_role] if arm.cfg.force else [])]]
+    for role in [*roles, *cfg.object_names]:
         stream = recording.streams[role]
         try:
             values, st = resample_stream(stream, grid, cfg.max_gap_s, cfg.rate_hz,
@@ -121,16 +162,7 @@ def build_demo(recording: RawRecording, cfg: IngestConfig, demo_id: str,
         resampled[role] = values
         stats[role] = st.to_dict()
 
-    ee = resampled["ee_pose"]
-    force = torque = None  # absent variable groups stay None (never zero-filled)
-    if cfg.ee.force:
-        wrench = resampled["ee_wrench"]
-        force = wrench[:, :3]
-        torque = wrench[:, 3:6] if cfg.ee.torque else None
-        if cfg.ee.wrench_frame == "ee":
-            force = rotate_into_base(ee[:, 3:], force)
-            torque = None if torque is None else rotate_into_base(ee[:, 3:], torque)
-
+    frames = {arm.name: arm.cfg.wrench_frame if arm.cfg.force else None for arm in arms}
     meta = {
         "lfdpipe_version": __version__,
         "source": {**source_meta, "format": recording.format},
@@ -139,20 +171,18 @@ def build_demo(recording: RawRecording, cfg: IngestConfig, demo_id: str,
         "n_steps": int(grid.size),
         "streams": stats,
         "gaps_filled": int(sum(s["gaps_filled"] for s in stats.values())),
-        "wrench_frame_recorded": cfg.ee.wrench_frame if cfg.ee.force else None,
+        "wrench_frame_recorded": frames if cfg.arms else frames[None],
         "partial": recording.partial,
         "notes": list(recording.notes),
         "ingest_config": cfg.to_dict(),
         **recording.extra_meta,
     }
-    return Demo(
-        demo_id=demo_id,
-        t=np.arange(grid.size) / cfg.rate_hz,
-        ee_pos=ee[:, :3],
-        ee_quat=ee[:, 3:],
-        ee_force=force,
-        ee_torque=torque,
-        objects={name: ObjectTrack(pos=resampled[name][:, :3], quat=resampled[name][:, 3:])
-                 for name in cfg.object_names},
-        meta=meta,
-    )
+    t = np.arange(grid.size) / cfg.rate_hz
+    objects = {name: ObjectTrack(pos=resampled[name][:, :3], quat=resampled[name][:, 3:]) for name in cfg.object_names}
+    tracks = {arm.name: ArmTrack(resampled[arm.pose_role][:, :3], resampled[arm.pose_role][:, 3:], *_wrench(arm, resampled))
+              for arm in arms}
+    if cfg.arms:
+        return MultiArmDemo(demo_id=demo_id, t=t, arms=tracks, objects=objects, meta=meta)
+    ee = tracks[None]
+    return Demo(demo_id=demo_id, t=t, ee_pos=ee.pos, ee_quat=ee.quat, ee_force=ee.force, ee_torque=ee.torque,
+                objects=objects, meta=meta)

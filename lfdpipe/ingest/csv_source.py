@@ -3,7 +3,8 @@
 ``[ingest.csv]`` maps each contract field to a column (a field not mapped is
 looked up under its own name) and gives unit multipliers. The force columns are
 read only with ``[ingest.ee] force = true``, the torque columns only with
-``torque = true``. All streams share the
+``torque = true``. A multi-arm recording (``[ingest.arms.<name>]``) has the arm-prefixed
+fields ``<arm>_ee_pos_x`` ... per arm, each arm with its own ``force`` / ``torque``. All streams share the
 time column; quaternion columns are mapped one by one, so any component order
 in the file works.
 """
@@ -16,7 +17,7 @@ import numpy as np
 
 from lfdpipe.config import AXES, QUAT_COMPONENTS, IngestConfig
 from lfdpipe.errors import InputError
-from lfdpipe.ingest.streams import RawRecording, RawStream
+from lfdpipe.ingest.streams import EndEffector, RawRecording, RawStream, end_effectors
 
 
 def _fields(prefix: str, comps: tuple[str, ...]) -> list[str]:
@@ -58,20 +59,21 @@ def read_csv(path: Path, cfg: IngestConfig) -> RawRecording:
                                    f" in data row {bad[0] + 1}")
         return values * scale
 
-    def field_column(field: str, scale: float) -> np.ndarray:
+    def field_column(field: str, scale: float, arm: EndEffector | None = None) -> np.ndarray:
         key = (f"mapped by ingest.csv.columns.{field}" if field in csv.columns
                else f"contract field {field}; map it with ingest.csv.columns.{field}")
-        group = field[3:-2] if field.startswith(("ee_force_", "ee_torque_")) else None
-        if group and not any(csv.columns.get(f, f) in df.columns for f in _fields(f"ee_{group}", AXES)):
+        ee = "" if arm is None else f"{arm.prefix}ee"
+        group = next((g for g in ("force", "torque") if arm is not None and field.startswith(f"{ee}_{g}_")), None)
+        if group and not any(csv.columns.get(f, f) in df.columns for f in _fields(f"{ee}_{group}", AXES)):
             # none of the group's columns: a recording without that sensor (a partial group is just an error)
-            key += (", or declare a position-only recording with [ingest.ee] force = false" if group == "force"
-                    else ", or declare a force-only recording with [ingest.ee] torque = false")
+            key += (f", or declare a position-only recording with [{arm.table}] force = false" if group == "force"
+                    else f", or declare a force-only recording with [{arm.table}] torque = false")
         return column(csv.columns.get(field, field), scale, key)
 
     t = column(csv.time_column, csv.time_scale, "ingest.csv.time_column")
 
-    def block(prefix: str, comps: tuple[str, ...], scale: float) -> np.ndarray:
-        return np.column_stack([field_column(f, scale) for f in _fields(prefix, comps)])
+    def block(prefix: str, comps: tuple[str, ...], scale: float, arm: EndEffector | None = None) -> np.ndarray:
+        return np.column_stack([field_column(f, scale, arm) for f in _fields(prefix, comps)])
 
     def pose(prefix: str) -> np.ndarray:
         return np.column_stack([block(f"{prefix}_pos", AXES, csv.position_scale),
@@ -84,12 +86,15 @@ def read_csv(path: Path, cfg: IngestConfig) -> RawRecording:
 
     epoch = float(np.nanmin(t)) if np.isfinite(t).any() else 0.0
     rel = t - epoch
-    streams = {"ee_pose": RawStream("ee_pose", origin(["ee_pos", "ee_quat"]), "csv", rel, pose("ee"))}
-    if cfg.ee.force:  # the optional groups: force, and torque with it ([ingest.ee] force / torque)
-        wrench = ["ee_force", "ee_torque"] if cfg.ee.torque else ["ee_force"]
-        scales = {"ee_force": csv.force_scale, "ee_torque": csv.torque_scale}
-        streams["ee_wrench"] = RawStream("ee_wrench", origin(wrench), "csv", rel,
-                                         np.column_stack([block(p, AXES, scales[p]) for p in wrench]))
+    streams = {}
+    for arm in end_effectors(cfg):
+        ee = f"{arm.prefix}ee"  # the columns: ee_pos_x ... (one arm), <arm>_ee_pos_x ... (several)
+        streams[arm.pose_role] = RawStream(arm.pose_role, origin([f"{ee}_pos", f"{ee}_quat"]), "csv", rel, pose(ee))
+        if arm.cfg.force:  # the optional groups: force, and torque with it ([ingest.ee] force / torque)
+            wrench = [f"{ee}_force", f"{ee}_torque"] if arm.cfg.torque else [f"{ee}_force"]
+            scales = {f"{ee}_force": csv.force_scale, f"{ee}_torque": csv.torque_scale}
+            streams[arm.wrench_role] = RawStream(arm.wrench_role, origin(wrench), "csv", rel,
+                                                 np.column_stack([block(p, AXES, scales[p], arm) for p in wrench]))
     for name in cfg.object_names:
         streams[name] = RawStream(name, origin([f"{name}_pos", f"{name}_quat"]), "csv", rel, pose(name))
     return RawRecording(path=path, format="csv", epoch_s=epoch, streams=streams)

@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from lfdpipe.config import IngestConfig
+from lfdpipe.config import EeConfig, IngestConfig
 from lfdpipe.errors import InputError
-from lfdpipe.ingest.streams import RawRecording, RawStream
+from lfdpipe.ingest.streams import EndEffector, RawRecording, RawStream, end_effectors
 from lfdpipe.ros2.names import POSE_STAMPED, TF_MESSAGE, TRANSFORM_STAMPED, WRENCH_STAMPED
 from lfdpipe.ros2.scan import TopicData, decode_topic, scan_mcap
 from lfdpipe.rotations import xyzw_to_wxyz
@@ -34,7 +34,8 @@ def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: s
     if data.encoding not in ("cdr", "json"):
         raise InputError(path, f"topic {data.topic!r} has message encoding {data.encoding!r},"
                                f" expected 'cdr' (ROS 2) or 'json'")
-    frame_key = "ingest.ee.tcp_frame" if role_key == "ingest.ee.tcp_topic" else f"{role_key.rsplit('.', 1)[0]}.child_frame"
+    table, _, topic_key = role_key.rpartition(".")
+    frame_key = f"{table}.tcp_frame" if topic_key == "tcp_topic" else f"{table}.child_frame"
     if data.schema_name == TF_MESSAGE and child_frame is None:
         raise InputError(path, f"topic {data.topic!r} carries tf2_msgs/msg/TFMessage: set"
                                f" {frame_key} to pick the transforms")
@@ -65,8 +66,9 @@ def _decode(path: Path, data: TopicData, child_frame: str | None, time_source: s
     return stamps, values
 
 
-def _static_tcp(path: Path, cfg: IngestConfig, decoded) -> dict[str, Any]:
-    """The tool centre point of ``ingest.ee.tcp_topic``: one static transform from the end effector.
+def _static_tcp(path: Path, ee: EeConfig, decoded) -> dict[str, Any]:
+    """The tool centre point of ``<table>.tcp_topic`` (``ingest.ee`` or ``ingest.arms.<name>``): one static
+    transform from that end effector.
 
     Returns ``{"offset_m": [x, y, z], "quat_wxyz": [...], "origin": "<topic>[<child>]"}``, the
     translation in m in the end-effector frame. Refused when it changes during the recording (a
@@ -75,11 +77,30 @@ def _static_tcp(path: Path, cfg: IngestConfig, decoded) -> dict[str, Any]:
     _stamps, values, _data = decoded
     spread = float(np.max(np.ptp(values, axis=0)))
     if spread > 1e-6:
-        raise InputError(path, f"topic {cfg.ee.tcp_topic!r} (ingest.ee.tcp_topic): the tool transform changes"
+        raise InputError(path, f"topic {ee.tcp_topic!r} ({ee.table}.tcp_topic): the tool transform changes"
                                f" during the recording (by {spread:.3g}), expected a static transform")
-    origin = cfg.ee.tcp_topic if cfg.ee.tcp_frame is None else f"{cfg.ee.tcp_topic}[{cfg.ee.tcp_frame}]"
+    origin = ee.tcp_topic if ee.tcp_frame is None else f"{ee.tcp_topic}[{ee.tcp_frame}]"
     return {"offset_m": [float(v) for v in values[0, :3]], "quat_wxyz": [float(v) for v in values[0, 3:]],
             "origin": origin}
+
+
+Role = tuple[str, str, "str | None", str, tuple[str, ...]]  # (role, topic, child frame, config key, allowed types)
+
+
+def _arm_roles(path: Path, arm: EndEffector) -> list[Role]:
+    """The pose and (with force) wrench roles of one end effector; InputError for a topic key not set."""
+    from lfdpipe.ingest import WRENCH_HINT
+
+    ee, key = arm.cfg, arm.table
+    if ee.pose_topic is None:
+        raise InputError(path, f"{key}.pose_topic is not set (needed for MCAP recordings)")
+    if ee.force and ee.wrench_topic is None:
+        raise InputError(path, f"{key}.wrench_topic is not set (needed for MCAP recordings with force)"
+                               + WRENCH_HINT.replace("[ingest.ee]", f"[{key}]"))
+    roles: list[Role] = [(arm.pose_role, ee.pose_topic, None, f"{key}.pose_topic", EE_POSE_TYPES)]
+    if ee.force:  # position-only recordings (force = false): the wrench topic is not read
+        roles.append((arm.wrench_role, ee.wrench_topic, None, f"{key}.wrench_topic", WRENCH_TYPES))
+    return roles
 
 
 def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecording:
@@ -100,46 +121,45 @@ def read_mcap(path: Path, cfg: IngestConfig, recover: bool = False) -> RawRecord
     """
     from lfdpipe.ingest import WRENCH_HINT
 
-    roles: list[tuple[str, str, str | None, str, tuple[str, ...]]] = []
-    if cfg.ee.pose_topic is None:
-        raise InputError(path, "ingest.ee.pose_topic is not set (needed for MCAP recordings)")
-    if cfg.ee.force and cfg.ee.wrench_topic is None:
-        raise InputError(path, "ingest.ee.wrench_topic is not set (needed for MCAP recordings with force)"
-                               + WRENCH_HINT)
-    roles.append(("ee_pose", cfg.ee.pose_topic, None, "ingest.ee.pose_topic", EE_POSE_TYPES))
-    if cfg.ee.force:  # position-only recordings (force = false): the wrench topic is not read
-        roles.append(("ee_wrench", cfg.ee.wrench_topic, None, "ingest.ee.wrench_topic", WRENCH_TYPES))
+    arms = end_effectors(cfg)
+    roles: list[Role] = [r for arm in arms for r in _arm_roles(path, arm)]
     for obj in cfg.objects:
         if obj.topic is None:
             raise InputError(path,
                              f"ingest.objects.{obj.name}.topic is not set (needed for MCAP recordings)")
         roles.append((obj.name, obj.topic, obj.child_frame, f"ingest.objects.{obj.name}.topic", OBJECT_TYPES))
-    if cfg.ee.tcp_topic is not None:
-        roles.append(("tcp", cfg.ee.tcp_topic, cfg.ee.tcp_frame, "ingest.ee.tcp_topic", TCP_TYPES))
+    # the tool centre points: static transforms, kept apart from the streams (their roles are by arm index)
+    tcps: list[tuple[EndEffector, Role]] = [(arm, (str(k), arm.cfg.tcp_topic, arm.cfg.tcp_frame,
+                                                   f"{arm.table}.tcp_topic", TCP_TYPES))
+                                            for k, arm in enumerate(arms) if arm.cfg.tcp_topic is not None]
 
-    scan = scan_mcap(path, {r[1] for r in roles})
-    decoded: dict[str, tuple[np.ndarray, np.ndarray, TopicData]] = {}
-    for role, topic, child, key, allowed in roles:
+    scan = scan_mcap(path, {r[1] for r in roles} | {r[1] for _arm, r in tcps})
+
+    def decoded_topic(role: Role, wrench: bool) -> tuple[np.ndarray, np.ndarray, TopicData]:
+        _role, topic, child, key, allowed = role
         data = scan.topics.get(topic)
         if data is None or not data.payloads:
             present = ", ".join(f"{t} ({ty or '?'})" for t, ty in sorted(scan.types.items())) or "none"
             state = "has no messages" if topic in scan.types else "not found"
             where = "" if scan.complete else f" before the file breaks off ({scan.stop_reason})"
-            hint = WRENCH_HINT if role == "ee_wrench" else ""
+            hint = WRENCH_HINT.replace("[ingest.ee]", f"[{key.rpartition('.')[0]}]") if wrench else ""
             raise InputError(path, f"topic {topic!r} ({key}) {state}{where}; topics present: {present}{hint}")
         stamps, values = _decode(path, data, child, cfg.time_source, key, allowed)
-        decoded[role] = (stamps, values, data)
+        return stamps, values, data
+
+    wrench_roles = {arm.wrench_role for arm in arms}
+    decoded = {role[0]: decoded_topic(role, role[0] in wrench_roles) for role in roles}
+    tcp = {arm.name: _static_tcp(path, arm.cfg, decoded_topic(role, False)) for arm, role in tcps}
 
     extra: dict[str, Any] = {}
-    if "tcp" in decoded:
-        extra["tcp"] = _static_tcp(path, cfg, decoded.pop("tcp"))
-        roles = [r for r in roles if r[0] != "tcp"]
+    if tcp:  # one arm: its transform; several: {arm: transform} for the arms that have one
+        extra["tcp"] = tcp[None] if None in tcp else tcp
 
-    pose_stamps = decoded["ee_pose"][0]
-    epoch_ns = int(pose_stamps.min())
+    first_ns = [int(decoded[arm.pose_role][0].min()) for arm in arms]
+    epoch_ns = min(first_ns)
     notes: list[str] = []
     if not scan.complete:
-        span = (int(pose_stamps.max()) - epoch_ns) / 1e9
+        span = (min(int(decoded[arm.pose_role][0].max()) for arm in arms) - max(first_ns)) / 1e9
         if not recover:
             raise InputError(path, f"{scan.stop_kind} MCAP ({scan.stop_reason}): {span:.1f} s of complete chunks"
                                    f" are recoverable; rerun with --recover to ingest them")

@@ -37,10 +37,45 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Slerp
 
+from lfdpipe.config import EeConfig, IngestConfig
 from lfdpipe.rotations import normalize, rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
 GAP_FACTOR = 1.5
 LOWPASS_TRIGGER = 1.05
+
+
+@dataclass(frozen=True)
+class EndEffector:
+    """One end effector an ingest reads: the one of ``[ingest.ee]`` (``name`` None) or an arm of
+    ``[ingest.arms.<name>]``. Its streams' roles and its contract columns carry :attr:`prefix`."""
+
+    name: str | None
+    cfg: EeConfig
+
+    @property
+    def prefix(self) -> str:
+        """``""`` for ``[ingest.ee]``, ``"<arm>_"`` for an arm: the roles are ``<prefix>ee_pose`` ..."""
+        return "" if self.name is None else f"{self.name}_"
+
+    @property
+    def pose_role(self) -> str:
+        return f"{self.prefix}ee_pose"
+
+    @property
+    def wrench_role(self) -> str:
+        return f"{self.prefix}ee_wrench"
+
+    @property
+    def table(self) -> str:
+        """The pipeline-file table, ``ingest.ee`` or ``ingest.arms.<name>``."""
+        return self.cfg.table
+
+
+def end_effectors(cfg: IngestConfig) -> tuple[EndEffector, ...]:
+    """The end effectors of a pipeline's recordings: every ``[ingest.arms.<name>]`` in file order, else ``[ingest.ee]``."""
+    if cfg.arms:
+        return tuple(EndEffector(arm.name, arm) for arm in cfg.arms)
+    return (EndEffector(None, cfg.ee),)
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +85,8 @@ class RawStream:
     Attributes
     ----------
     role : str
-        ``"ee_pose"``, ``"ee_wrench"`` or an object name.
+        ``"ee_pose"``, ``"ee_wrench"`` (``"<arm>_ee_pose"``, ``"<arm>_ee_wrench"`` for an arm of a multi-arm
+        recording) or an object name.
     origin : str
         Where it came from (a topic, or CSV columns), for reports.
     msg_type : str
