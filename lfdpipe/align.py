@@ -450,7 +450,7 @@ def run_align(cfg, demos_dir: Path | None = None, out: Path | None = None, progr
 
     progress = progress or SILENT
     src = demos_dir or cfg.pipeline.demos
-    dataset = load_demoset(src)
+    dataset = load_demoset(src, stage="align")
     progress.start("align (DTW)", dtw_count(len(dataset), cfg.align.reference))
     alignment = align_demos(dataset, cfg.align, progress=progress.advance)
     out_dir = out or cfg.pipeline.aligned

@@ -275,6 +275,6 @@ def run_criteria(cfg) -> Criteria:
     """The ``criteria`` stage: ``<work>/aligned/`` → ``<work>/criteria.parquet`` (with provenance)."""
     from lfdpipe.io import load_demoset, provenance, save_criteria
 
-    crit = compute_criteria(load_demoset(cfg.pipeline.aligned), cfg.criteria)
+    crit = compute_criteria(load_demoset(cfg.pipeline.aligned, stage="criteria"), cfg.criteria)
     save_criteria(cfg.pipeline.criteria_table, crit, provenance(cfg, cfg.criteria.to_dict(), cfg.pipeline.aligned))
     return crit

@@ -479,8 +479,8 @@ def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str,
 
     paths = cfg.pipeline
     segments = load_segments(paths.segments)
-    demos = load_demoset(paths.demos)
-    aligned = load_demoset(paths.aligned)
+    demos = load_demoset(paths.demos, stage="fit")
+    aligned = load_demoset(paths.aligned, stage="fit")
     crit = load_criteria(paths.criteria_table)
     inputs = {shown_path(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
     kwargs = {"task": paths.name, "frame_sources": {o.name: o.topic or o.name for o in cfg.ingest.objects},

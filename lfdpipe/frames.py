@@ -194,6 +194,6 @@ def run_frames(cfg) -> Path:
     """The ``frames`` stage: ``<work>/aligned/`` → ``<work>/frames.parquet`` (with provenance)."""
     from lfdpipe.io import load_demoset, provenance, save_frames_table
 
-    aligned = load_demoset(cfg.pipeline.aligned)
+    aligned = load_demoset(cfg.pipeline.aligned, stage="frames")
     return save_frames_table(cfg.pipeline.frames_table, aligned, provenance(cfg, {}, cfg.pipeline.aligned),
                              tool=cfg.criteria.tool_frame)

@@ -564,7 +564,7 @@ def run_segment(cfg) -> Segmentation:
     else:
         from lfdpipe.segmenters.demos import label_demos
 
-        sequences, labelling = label_demos(load_demoset(cfg.pipeline.demos), cfg.segment)
+        sequences, labelling = label_demos(load_demoset(cfg.pipeline.demos, stage="segment"), cfg.segment)
         seg = segment_from_labels(crit, cfg.segment, alignment, sequences, labelling.n_states)
     seg = replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
     write_json(cfg.pipeline.segments,

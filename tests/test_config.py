@@ -81,3 +81,68 @@ def test_contract_fields_order():
     assert cols[4:8] == ["ee_quat_w", "ee_quat_x", "ee_quat_y", "ee_quat_z"]
     assert cols[-4:] == ["grater_quat_w", "grater_quat_x", "grater_quat_y", "grater_quat_z"]
     assert len(cols) == 1 + 13 + 7
+
+
+ARMS = """
+[ingest.arms.right]
+pose_topic = "/lwr_right/ee_pose"
+wrench_topic = "/lwr_right/ee_wrench"
+tcp_topic = "/tf_static"
+tcp_frame = "right_tcp"
+[ingest.arms.left]
+pose_topic = "/lwr_left/ee_pose"
+force = false
+[ingest.objects.bowl]
+topic = "/optitrack/bowl"
+"""
+
+
+def test_arms_parse_in_file_order_with_the_keys_of_ingest_ee(tmp_path):
+    from lfdpipe.config import ArmConfig, EeConfig, IngestConfig
+
+    ing = parse_config(PIPELINE + ARMS, Path("p.toml"), base_dir=tmp_path).ingest
+    assert ing.arm_names == ("right", "left") and ing.multi_arm and ing.object_names == ("bowl",)
+    right, left = ing.arms
+    assert isinstance(right, ArmConfig) and isinstance(right, EeConfig)
+    assert right.tcp_frame == "right_tcp" and right.variable_groups == ("pose", "force", "torque")
+    assert left.variable_groups == ("pose",) and ing.arm("left") is left
+    assert {f.name for f in config_keys(ArmConfig)} == {f.name for f in config_keys(EeConfig)}
+    plain = ing.to_dict()  # what the artifacts' metadata holds: the arms, not the unused [ingest.ee]
+    assert "ee" not in plain and list(plain["arms"]) == ["right", "left"]
+    assert IngestConfig.from_dict(plain) == ing
+    single = parse_config(PIPELINE + MCAP_INGEST, Path("p.toml"), base_dir=tmp_path).ingest
+    assert single.arm_names == () and not single.multi_arm
+    assert "arms" not in single.to_dict() and "ee" in single.to_dict()  # single-arm artifacts as before
+
+
+def config_keys(cls):
+    from lfdpipe.config import keys
+
+    return keys(cls)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (ARMS + "[ingest.ee]\npose_topic = '/x'\n",
+     r"p.toml: \[ingest.ee\] and \[ingest.arms\] are both given: a recording has one end effector"),
+    ("[ingest.arms.right]\npose_topic = '/x'\n",
+     r"p.toml: \[ingest.arms\] expected at least 2 arms, got 1 \('right'\); one arm is \[ingest.ee\]$"),
+    (ARMS + "[ingest.objects.left]\ntopic = '/y'\n", r"\[ingest.objects.left\] has the name of arm \[ingest.arms.left\]"),
+    (ARMS + "[ingest.objects.right_ee]\ntopic = '/y'\n", r"\[ingest.objects.right_ee\]: object names may not begin"
+                                                         r" with 'right_ee'"),
+    (ARMS + "[ingest.arms.ee]\npose_topic = '/y'\n", r"\[ingest.arms.ee\]: arm names must be lower-case letters,"
+                                                     r" digits and '_' and not one of \['base', 'ee', 't'\], got 'ee'"),
+    (ARMS + "[ingest.arms.Third]\n", r"\[ingest.arms.Third\]: arm names must be lower-case"),
+    (ARMS + "[ingest.arms.third]\nwrench_topc = '/w'\n",
+     r"\[ingest.arms.third\] unknown key 'wrench_topc' .*did you mean 'wrench_topic'\?"),
+    (ARMS + "[ingest.arms.third]\nforce = false\ntorque = true\n",
+     r"ingest.arms.third.torque: torque = true needs force = true"),
+    (ARMS + "[ingest.csv.columns]\nleft_ee_force_x = 'f'\n",
+     r"\[ingest.csv.columns\] left_ee_force_x is mapped, but \[ingest.arms.left\] force = false"),
+    (ARMS + "[ingest.csv.columns]\nee_pos_x = 'x'\n",
+     r"\[ingest.csv.columns\] unknown contract field 'ee_pos_x' \(expected <arm>_ee_pos_x..z.* for arms"
+     r" \['right', 'left'\]"),
+])
+def test_arm_errors_are_one_line_naming_the_key(tmp_path, extra, message):
+    with pytest.raises(ConfigError, match=message) as exc:
+        parse_config(PIPELINE + extra, Path("p.toml"), base_dir=tmp_path)
+    assert "\n" not in str(exc.value)

@@ -87,3 +87,123 @@ def test_atomic_write_leaves_no_temp_files(tmp_path):
     save_demo(tmp_path / "d.parquet", make_demo())
     save_demo(tmp_path / "d.parquet", make_demo(seed=3))
     assert [p.name for p in tmp_path.iterdir()] == ["d.parquet"]
+
+
+# ---------------------------------------------------------------------------
+# Several arms
+
+
+def make_multiarm(demo_id="stir_00", n=40, rate=100.0, seed=0, left_force=False, objects=("bowl",)):
+    from lfdpipe.records import ArmTrack, MultiArmDemo
+
+    rng = np.random.default_rng(seed)
+    quat = rotation_about_z(np.linspace(0, 1, n))
+    right = ArmTrack(pos=rng.normal(size=(n, 3)), quat=quat, force=rng.normal(size=(n, 3)),
+                     torque=rng.normal(size=(n, 3)))
+    left = ArmTrack(pos=rng.normal(size=(n, 3)), quat=quat[::-1].copy(),
+                    force=rng.normal(size=(n, 3)) if left_force else None)
+    return MultiArmDemo(demo_id=demo_id, t=np.arange(n) / rate, arms={"right": right, "left": left},
+                        objects={o: ObjectTrack(pos=rng.normal(size=(n, 3)), quat=quat) for o in objects},
+                        meta={"tcp": {"right": {"offset_m": [0, 0, 0.15]}, "left": {"offset_m": [0, 0, 0.1]}},
+                              "wrench_frame_recorded": {"right": "base", "left": None}, "rate_hz": rate})
+
+
+def test_multiarm_demo_columns_are_arm_prefixed_and_round_trip(tmp_path):
+    from lfdpipe.io import load_any_demo
+    from lfdpipe.records import MultiArmDemo, multiarm_contract_fields
+
+    demo = make_multiarm()
+    assert dict(demo.variable_groups) == {"right": ("pose", "force", "torque"), "left": ("pose",)}
+    cols = demo.columns()
+    assert list(cols) == multiarm_contract_fields(("right", "left"), ("bowl",), demo.variable_groups)
+    assert list(cols)[:8] == ["t", "right_ee_pos_x", "right_ee_pos_y", "right_ee_pos_z", "right_ee_quat_w",
+                              "right_ee_quat_x", "right_ee_quat_y", "right_ee_quat_z"]
+    assert "left_ee_force_x" not in cols and list(cols)[-7] == "bowl_pos_x"
+    again = MultiArmDemo.from_columns("stir_00", cols, ("right", "left"), ("bowl",))  # groups inferred
+    assert dict(again.variable_groups) == dict(demo.variable_groups)
+    path = save_demo(tmp_path / "stir_00.parquet", demo)
+    back = load_any_demo(path)
+    assert back.arm_names == ("right", "left") and back.meta["tcp"] == demo.meta["tcp"]
+    for arm in ("right", "left"):
+        for name in ("pos", "quat", "force", "torque"):
+            a, b = getattr(back.arms[arm], name), getattr(demo.arms[arm], name)
+            assert (a is None and b is None) or np.array_equal(a, b)
+    with pytest.raises(InputError, match=r"stir_00.parquet: a multi-arm demonstration \(arms right, left;"
+                                         r" lfdpipe.demo/2\): multi-arm recordings are ingested, but `lfdpipe fit`"):
+        load_demo(path, stage="fit")
+
+
+def test_the_single_arm_view_has_the_other_arm_as_an_object():
+    demo = make_multiarm(left_force=True)
+    view = demo.arm("right")
+    assert isinstance(view, Demo) and view.demo_id == "stir_00"
+    assert view.object_names == ("bowl", "left") and view.variable_groups == ("pose", "force", "torque")
+    np.testing.assert_array_equal(view.ee_pos, demo.arms["right"].pos)
+    np.testing.assert_array_equal(view.ee_force, demo.arms["right"].force)
+    np.testing.assert_array_equal(view.objects["left"].pos, demo.arms["left"].pos)
+    np.testing.assert_array_equal(view.objects["left"].quat, demo.arms["left"].quat)
+    np.testing.assert_array_equal(view.objects["bowl"].pos, demo.objects["bowl"].pos)
+    assert view.meta["arm"] == "right" and view.meta["other_arms"] == ["left"]
+    assert view.meta["tcp"] == {"offset_m": [0, 0, 0.15]} and view.meta["wrench_frame_recorded"] == "base"
+    left = demo.arm("left", with_other_arms=False)
+    assert left.object_names == ("bowl",) and left.variable_groups == ("pose", "force")
+    assert left.meta["tcp"] == {"offset_m": [0, 0, 0.1]} and left.meta["other_arms"] == []
+    with pytest.raises(KeyError, match="no arm 'middle' \\(arms: right, left\\)"):
+        demo.arm("middle")
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda kw: kw["arms"].pop("left"), r"arms: expected at least 2 arms"),
+    (lambda kw: kw["arms"].update(left=kw["arms"]["left"].__class__(np.zeros((40, 2)), kw["arms"]["left"].quat)),
+     r"field left_ee_pos: expected shape \(n, 3\)"),
+    (lambda kw: kw["arms"].update(left=kw["arms"]["left"].__class__(kw["arms"]["left"].pos, 2 * kw["arms"]["left"].quat)),
+     r"field left_ee_quat: quaternion at sample 0 has norm"),
+    (lambda kw: kw["arms"].update(left=kw["arms"]["left"].__class__(kw["arms"]["left"].pos, kw["arms"]["left"].quat,
+                                                                    None, np.zeros((40, 3)))),
+     r"field left_ee_torque: given without left_ee_force"),
+    (lambda kw: kw["arms"].update(bowl=kw["arms"]["left"]), r"arms: arm 'bowl' has the name of a tracked object"),
+    (lambda kw: kw["arms"].update(ee=kw["arms"]["left"]), r"arm names must be lower-case .* got 'ee'"),
+])
+def test_multiarm_validation_names_the_arm_field(change, message):
+    from lfdpipe.records import MultiArmDemo
+
+    d = make_multiarm()
+    kw = {"demo_id": d.demo_id, "t": d.t, "arms": dict(d.arms), "objects": dict(d.objects)}
+    change(kw)
+    with pytest.raises(InputError, match=message):
+        MultiArmDemo(**kw)
+
+
+def test_multiarm_from_columns_names_the_missing_arm_column():
+    from lfdpipe.records import MultiArmDemo
+
+    cols = make_multiarm().columns()
+    del cols["right_ee_force_y"]
+    with pytest.raises(InputError, match=r"missing column 'right_ee_force_y' .*variable group 'force' is all of"
+                                         r" right_ee_force_x, right_ee_force_y, right_ee_force_z or none"):
+        MultiArmDemo.from_columns("d", cols, ("right", "left"), ("bowl",))
+    with pytest.raises(InputError, match=r"column 'right_ee_torque_x' of variable group 'torque' is present, but the"
+                                         r" metadata's variable_groups of arm 'right' \['pose', 'force'\]"):
+        MultiArmDemo.from_columns("d", make_multiarm().columns(), ("right", "left"), ("bowl",),
+                                  groups={"right": ["pose", "force"], "left": ["pose"]})
+
+
+def test_multiarm_demoset_checks_arms_groups_and_gives_single_arm_sets():
+    from lfdpipe.records import MultiArmDemo, MultiArmDemoSet
+
+    a, b = make_multiarm("a"), make_multiarm("b", seed=1, n=55)
+    ds = MultiArmDemoSet((b, a), source="demos")
+    assert ds.ids == ("a", "b") and ds.arm_names == ("right", "left") and ds.object_names == ("bowl",)
+    right = ds.arm("right")
+    assert isinstance(right, DemoSet) and right.ids == ("a", "b") and right.object_names == ("bowl", "left")
+    assert right.variable_groups == ("pose", "force", "torque")
+    with pytest.raises(InputError, match=r"demo 'b' has variable groups \['pose', 'force'\] for arm 'left', but 'a'"
+                                         r" has \['pose'\] .*\[ingest.arms.left\] force/torque"):
+        MultiArmDemoSet((a, make_multiarm("b", left_force=True)))
+    swapped = MultiArmDemo("b", b.t, {"left": b.arms["left"], "right": b.arms["right"]}, b.objects)
+    with pytest.raises(InputError, match=r"demo 'b' has arms \['left', 'right'\], but 'a' has \['right', 'left'\]"):
+        MultiArmDemoSet((a, swapped))
+    with pytest.raises(InputError, match=r"demo_id 'a' appears more than once"):
+        MultiArmDemoSet((a, make_multiarm("a", seed=2)))
+    with pytest.raises(InputError, match=r"tracks objects"):
+        MultiArmDemoSet((a, make_multiarm("b", objects=())))

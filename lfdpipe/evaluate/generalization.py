@@ -1007,7 +1007,7 @@ def run_evaluate_generalization(cfg, n: int | None = None, seed: int | None = No
             rows, reports, summary = run(pool)
     wall = time.perf_counter() - wall
     try:
-        training = training_graters(load_demoset(cfg.pipeline.demos))
+        training = training_graters(load_demoset(cfg.pipeline.demos, stage="evaluate generalization"))
     except Exception:  # the figure's grey crosses only
         training = []
     provenance = {"spec": shown_path(spec_path), "spec_behaviour_sha256": spec_sha(spec), "seed": seed, "n": n,

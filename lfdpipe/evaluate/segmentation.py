@@ -238,7 +238,7 @@ def run_evaluate_segmentation(cfg, tolerance_s: float | None = None) -> tuple[Se
 
     ecfg = cfg.evaluate if tolerance_s is None else replace(cfg.evaluate, tolerance_s=tolerance_s)
     seg = load_segments(cfg.pipeline.segments)
-    demos = load_demoset(cfg.pipeline.demos)
+    demos = load_demoset(cfg.pipeline.demos, stage="evaluate segmentation")
     inputs = {d.demo_id: (d.t, true_labels(d, ecfg), list(seg.demo_boundaries_s[d.demo_id]))
               for d in demos if d.demo_id in seg.demo_boundaries_s}
     ev = evaluate(inputs, ecfg.tolerance_s)

@@ -88,7 +88,7 @@ def compare(cfg, methods: Sequence[str] = SEGMENT_METHODS, progress=None) -> lis
     unknown = [m for m in methods if m not in SEGMENT_METHODS]
     if unknown or not methods:
         raise ConfigError(None, f"--methods: expected some of {', '.join(SEGMENT_METHODS)}, got {list(methods)}")
-    demos = load_demoset(cfg.pipeline.demos)
+    demos = load_demoset(cfg.pipeline.demos, stage="evaluate segmenters")
     have = cfg.pipeline.criteria_table.exists() and cfg.pipeline.alignment_table.exists()
     alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table) if have else None
     crit = load_criteria(cfg.pipeline.criteria_table) if have else None

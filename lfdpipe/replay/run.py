@@ -343,7 +343,7 @@ def run_baseline_replay(cfg, demo_ids: list[str], mode: str, compensate: bool = 
         recording = cfg.pipeline.raw / f"{demo_id}.mcap"
         if not recording.exists():
             raise InputError(recording, f"--demo {demo_id}: no such recording (the setup of a {mode} replay)")
-        demo = load_demo(cfg.pipeline.demos / f"{demo_id}.parquet")
+        demo = load_demo(cfg.pipeline.demos / f"{demo_id}.parquet", stage="replay")
         scenario, loss = recorded_setup(recording)
         report = run_baseline(demo, scenario, mode, compensate, loss)
         name = f"{demo_id}_{mode}" + ("" if compensate else "_uncompensated")

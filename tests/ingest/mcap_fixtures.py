@@ -81,3 +81,87 @@ def write_recording(path: Path, duration=3.0, encoding="cdr", wrench_hz=1000.0, 
                 w.write_transform("/tf", stamp, [0.2, -0.3, 0.0], [0, 0, np.sin(0.25), np.cos(0.25)],
                                   "world", "bowl", log_time_ns=log)
     return path
+
+
+# The two-arm world's topic contract (the simulated bimanual world writes exactly these): per arm A in
+# (right, left) /lwr_A/ee_pose (PoseStamped, base frame) and /lwr_A/ee_wrench (WrenchStamped, base
+# frame); /tf_static (TFMessage) with child frames right_tcp and left_tcp (parents right_ee, left_ee);
+# /optitrack/bowl (PoseStamped).
+BIMANUAL_INGEST = """
+    [ingest]
+    rate_hz = 100
+    max_gap_s = 0.5
+
+    [ingest.arms.right]
+    pose_topic = "/lwr_right/ee_pose"
+    wrench_topic = "/lwr_right/ee_wrench"
+    tcp_topic = "/tf_static"
+    tcp_frame = "right_tcp"
+    wrench_frame = "base"
+
+    [ingest.arms.left]
+    pose_topic = "/lwr_left/ee_pose"
+    wrench_topic = "/lwr_left/ee_wrench"
+    tcp_topic = "/tf_static"
+    tcp_frame = "left_tcp"
+    wrench_frame = "base"
+
+    [ingest.objects.bowl]
+    topic = "/optitrack/bowl"
+"""
+BOWL_POS = np.array([0.5, 0.0, 0.1])
+TCP_OFFSETS = {"right": [0.0, 0.0, 0.15], "left": [0.0, 0.0, 0.10]}
+LEFT_START_S = 0.105  # the left arm's first pose sample (s after the right arm's): the shared span starts here
+
+
+def right_arm(t):
+    """The stirring hand: pos (n,3) m on a 5 cm circle above the bowl, quat (n,4) about z at 0.5 rad/s,
+    force (n,3) N (1 Hz on z), torque (n,3) N·m (1 Hz on x), base frame."""
+    w = 2 * np.pi * 0.5 * t
+    pos = np.column_stack([BOWL_POS[0] + 0.05 * np.cos(w), BOWL_POS[1] + 0.05 * np.sin(w), 0.15 + 0.01 * t])
+    force = np.column_stack([0 * t, 0 * t, -2.0 + 0.5 * np.sin(2 * np.pi * t)])
+    torque = np.column_stack([0.1 * np.sin(2 * np.pi * t), 0 * t, 0 * t])
+    return pos, rotation_about_z(0.5 * t), force, torque
+
+
+def left_arm(t):
+    """The holding hand: pos (n,3) m drifting linearly along y, a constant quat (n,4), a force (n,3) N rising
+    linearly on x and a torque (n,3) N·m rising on z, base frame (linear: interpolation is exact)."""
+    pos = np.column_stack([0.4 + 0 * t, 0.3 + 0.01 * t, 0.2 + 0 * t])
+    force = np.column_stack([1.0 + 0.2 * t, 0 * t, 0 * t])
+    torque = np.column_stack([0 * t, 0 * t, 0.05 * t])
+    return pos, rotation_about_z(0.3 + 0 * t), force, torque
+
+
+def write_bimanual_recording(path: Path, duration=3.0, skip=(), right_wrench_hz=500.0, tcp_frames=None):
+    """Write one two-arm demonstration on the topic contract above (CDR): the right arm's pose at 100 Hz from
+    0 s and its wrench at ``right_wrench_hz``; the left arm's pose and wrench at 100 Hz from
+    :data:`LEFT_START_S`; one ``/tf_static`` message with both tool transforms (:data:`TCP_OFFSETS`, or the
+    child frames ``tcp_frames`` {arm: frame}); the bowl at 120 Hz. ``skip``: topics not written."""
+    frames = {"right": "right_tcp", "left": "left_tcp", **(tcp_frames or {})}
+    msgs = []
+    t_r = np.arange(0, duration + 1e-9, 0.01)
+    t_l = LEFT_START_S + np.arange(0, duration - LEFT_START_S + 0.005 + 1e-9, 0.01)
+    for arm, times, signals in (("right", t_r, right_arm), ("left", t_l, left_arm)):
+        pos, quat, _f, _tau = signals(times)
+        msgs += [(ti, f"/lwr_{arm}/ee_pose", "pose", (pos[i], wxyz_to_xyzw(quat[i]))) for i, ti in enumerate(times)]
+    t_rw = np.arange(0, duration + 1e-9, 1 / right_wrench_hz)
+    for arm, times, signals in (("right", t_rw, right_arm), ("left", t_l, left_arm)):
+        _p, _q, force, torque = signals(times)
+        msgs += [(ti, f"/lwr_{arm}/ee_wrench", "wrench", (force[i], torque[i])) for i, ti in enumerate(times)]
+    msgs += [(ti, "/optitrack/bowl", "pose", (BOWL_POS, [0.0, 0.0, 0.0, 1.0]))
+             for ti in np.arange(0, duration + 1e-9, 1 / 120)]
+    msgs.append((0.0, "/tf_static", "tf", [(TCP_OFFSETS[a], [0, 0, 0, 1], f"{a}_ee", frames[a]) for a in ("right", "left")]))
+    msgs.sort(key=lambda m: m[0])
+    with Ros2McapWriter(path) as w:
+        for ti, topic, kind, payload in msgs:
+            if topic in skip:
+                continue
+            stamp = EPOCH_NS + int(round(ti * 1e9))
+            if kind == "pose":
+                w.write_pose(topic, stamp, payload[0], payload[1], frame_id="base")
+            elif kind == "wrench":
+                w.write_wrench(topic, stamp, payload[0], payload[1], frame_id="base")
+            else:
+                w.write_tf(topic, stamp, payload)
+    return path
