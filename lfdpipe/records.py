@@ -26,6 +26,14 @@ The on-disk form of a :class:`Demo` is one Parquet file whose columns are
 group are simply not there), with the groups in the file metadata (``variable_groups``;
 see ``docs/data-contract.md``).
 
+Several arms
+------------
+A recording of a multi-arm (e.g. bimanual) task is a :class:`MultiArmDemo`: one :class:`ArmTrack` per arm
+(``[ingest.arms.<name>]``, in configuration order, each with its own variable groups) and the shared
+objects; on disk its columns are arm-prefixed (``<arm>_ee_pos_x`` ..., :func:`multiarm_contract_fields`)
+and its schema is ``lfdpipe.demo/2``. :meth:`MultiArmDemo.arm` is the single-arm :class:`Demo` view the
+stages work on (the other arms as objects). :class:`Demo` and :class:`DemoSet` are unchanged.
+
 Vocabularies
 ------------
 The closed sets of names that a pipeline file may use and a stage acts on (DTW features, criteria

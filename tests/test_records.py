@@ -143,6 +143,8 @@ def test_the_single_arm_view_has_the_other_arm_as_an_object():
     np.testing.assert_array_equal(view.objects["left"].pos, demo.arms["left"].pos)
     np.testing.assert_array_equal(view.objects["left"].quat, demo.arms["left"].quat)
     np.testing.assert_array_equal(view.objects["bowl"].pos, demo.objects["bowl"].pos)
+    assert np.shares_memory(view.ee_pos, demo.arms["right"].pos)  # a view: nothing copied
+    assert np.shares_memory(view.objects["left"].quat, demo.arms["left"].quat)
     assert view.meta["arm"] == "right" and view.meta["other_arms"] == ["left"]
     assert view.meta["tcp"] == {"offset_m": [0, 0, 0.15]} and view.meta["wrench_frame_recorded"] == "base"
     left = demo.arm("left", with_other_arms=False)

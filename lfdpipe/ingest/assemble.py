@@ -1,4 +1,6 @@
-"""Put a :class:`RawRecording` on one uniform clock and build the contract :class:`Demo`.
+"""Put a :class:`RawRecording` on one uniform clock and build the contract :class:`Demo` (or, for a
+pipeline with several arms, the :class:`MultiArmDemo`; every arm goes through the same code, and the
+clock spans what all arms' pose streams share).
 
 The clock is the EE pose stream's span: from its first to its last (cleaned)
 sample, every ``1 / rate_hz`` seconds; ``t = 0`` is the first pose sample.

@@ -207,3 +207,16 @@ def test_a_folder_mixing_single_and_multi_arm_demos_is_refused(tmp_path):
     assert "\n" not in str(exc.value)
     assert "mixes single-arm and multi-arm demonstrations (one.parquet has one end effector, two.parquet arms" \
            " right, left)" in str(exc.value)
+
+
+def test_a_multi_arm_mcap_batch_needs_every_arms_topics(tmp_path):
+    (tmp_path / "raw").mkdir()
+    write_bimanual_recording(tmp_path / "raw" / "stir.mcap")
+    text = BIMANUAL_INGEST.replace('pose_topic = "/lwr_left/ee_pose"\n', "").replace(
+        'wrench_topic = "/lwr_right/ee_wrench"\n', "")
+    pipeline = write_pipeline(tmp_path, text)
+    result = CliRunner().invoke(app, ["ingest", "--config", str(pipeline), "--jobs", "1"])
+    assert result.exit_code == 1
+    assert result.output.strip() == (f"Error: {pipeline}: ingest.arms.right.wrench_topic, ingest.arms.left.pose_topic"
+                                     " not set (needed for MCAP recordings); if the recordings have no force/torque"
+                                     " sensor, declare them position-only with [ingest.arms.right] force = false")
