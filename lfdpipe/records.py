@@ -564,6 +564,9 @@ class MultiArmDemo:
                                       f" {list(_RESERVED_ARM_NAMES)}, got {name!r}")
             if name in self.objects:
                 raise InputError(did, f"arms: arm {name!r} has the name of a tracked object")
+            clash = next((o for o in self.objects if o == f"{name}_ee" or o.startswith(f"{name}_ee_")), None)
+            if clash is not None:
+                raise InputError(did, f"objects: object {clash!r} would collide with the columns of arm {name!r}")
             arms[name] = ArmTrack(*_checked_ee(f"{name}_ee", did, n, track.pos, track.quat, track.force, track.torque))
         set_(self, "arms", MappingProxyType(arms))
         set_(self, "objects", _checked_objects(did, n, self.objects))

@@ -165,6 +165,8 @@ def test_the_single_arm_view_has_the_other_arm_as_an_object():
      r"field left_ee_torque: given without left_ee_force"),
     (lambda kw: kw["arms"].update(bowl=kw["arms"]["left"]), r"arms: arm 'bowl' has the name of a tracked object"),
     (lambda kw: kw["arms"].update(ee=kw["arms"]["left"]), r"arm names must be lower-case .* got 'ee'"),
+    (lambda kw: kw["objects"].update(left_ee=kw["objects"]["bowl"]),
+     r"objects: object 'left_ee' would collide with the columns of arm 'left'"),
 ])
 def test_multiarm_validation_names_the_arm_field(change, message):
     from lfdpipe.records import MultiArmDemo
