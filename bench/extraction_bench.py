@@ -382,13 +382,33 @@ def child_stage(config: str, command: str, calls: int) -> dict:
     from lfdpipe.stages import STAGES, entry_point
 
     stage = next(s for s in STAGES if s.command == command)
-    times, cpus = [], []
-    for _ in range(calls):
+    times, cpus, loaded = [], [], []
+    for k in range(calls):
+        before = set(sys.modules)
         start, cpu0 = time.perf_counter(), cpu()
         entry_point(stage)(load_config(config))
         times.append(time.perf_counter() - start)
         cpus.append(cpu() - cpu0)
-    return {"cli_import_s": cli_import, "calls_s": times, "calls_cpu_s": cpus}
+        if k == 0:  # the modules the first call imported, in load order
+            loaded = [name for name in sys.modules if name not in before]
+    return {"cli_import_s": cli_import, "calls_s": times, "calls_cpu_s": cpus, "first_call_modules": loaded}
+
+
+def child_imports(modules: list[str]) -> dict:
+    """Seconds to import ``modules`` (in this order) in a fresh process that has imported ``lfdpipe.cli``:
+    the import part of a stage's first call (its other part is compilation and first use)."""
+    import importlib
+
+    import lfdpipe.cli  # noqa: F401
+
+    start = time.perf_counter()
+    for name in modules:
+        if name not in sys.modules:
+            try:
+                importlib.import_module(name)
+            except Exception:  # e.g. a module made at run time, or one that only imports as a submodule
+                pass
+    return {"imports_s": time.perf_counter() - start}
 
 
 def child_startup(backend: str) -> dict:
@@ -467,7 +487,12 @@ def measure_stages(pipeline: Path, raw: Path, runs: int = STAGE_RUNS) -> dict:
                 spec = {"kind": "stage", "config": str(cfg), "command": command, "calls": STAGE_CALLS}
                 children.append(json.loads(run_process([py, "-m", "bench.extraction_bench", "--child",
                                                         json.dumps(spec)])["stdout"].strip().splitlines()[-1]))
-            out["stages"].append({"command": command, "cli": cli, "children": children})
+            imports = [json.loads(run_process([py, "-m", "bench.extraction_bench", "--child", json.dumps(
+                {"kind": "imports", "modules": children[0]["first_call_modules"]})])["stdout"].strip().splitlines()[-1])
+                for _ in range(runs)]
+            for c in children:
+                c.pop("first_call_modules", None)
+            out["stages"].append({"command": command, "cli": cli, "children": children, "imports": imports})
             print(f"  {command}: CLI " + ", ".join(f"{r['wall']:.2f}" for r in cli) + " s; calls "
                   + "; ".join(", ".join(f"{t:.2f}" for t in c["calls_s"]) for c in children) + " s",
                   file=sys.stderr, flush=True)
@@ -528,17 +553,19 @@ def stage_section(st: dict) -> str:
         wall, cpu = min(c["wall"] for c in r["cli"]), min(c["cpu"] for c in r["cli"])
         warm, warm_cpu = min(min(c["calls_s"][1:]) for c in kids), min(min(c["calls_cpu_s"][1:]) for c in kids)
         first = min(c["calls_s"][0] - min(c["calls_s"][1:]) for c in kids)
+        imports = min(i["imports_s"] for i in r["imports"]) if r.get("imports") else None
         for k, v in (("wall", wall), ("work", warm), ("cpu", cpu), ("work_cpu", warm_cpu)):
             totals[k] += v
         rows.append([f"`{r['command']}`", f"{wall:.2f}", f"{warm:.2f}", f"**{wall - warm:.2f}**", f"{cpu:.2f}",
                      f"{warm_cpu:.2f}", f"**{cpu - warm_cpu:.2f}**", f"{shell:.2f}", f"{first:.2f}",
+                     "–" if imports is None else f"{imports:.2f}",
                      " / ".join(f"{c['wall']:.1f}" for c in r["cli"]), f"{max(c['others'] for c in r['cli']):.1f}"])
     rows.append(["**sum**", f"**{totals['wall']:.2f}**", f"**{totals['work']:.2f}**",
                  f"**{totals['wall'] - totals['work']:.2f}**", f"**{totals['cpu']:.2f}**", f"**{totals['work_cpu']:.2f}**",
-                 f"**{totals['cpu'] - totals['work_cpu']:.2f}**", "", "", "", ""])
+                 f"**{totals['cpu'] - totals['work_cpu']:.2f}**", "", "", "", "", ""])
     t_stage = table(["stage", "wall (s)", "work (s)", "start-up (s)", "CPU (s)", "work CPU (s)", "start-up CPU (s)",
                      "interpreter + `import lfdpipe.cli` (s)", "first call − warm call (s)",
-                     "wall, each process (s)", "others' CPU (cores, worst)"], rows)
+                     "of which imports (s)", "wall, each process (s)", "others' CPU (cores, worst)"], rows)
     brows = []
     for b in st["backends"]:
         runs = b["runs"][1:] if "cache" in b["backend"] else b["runs"]
@@ -562,7 +589,10 @@ def stage_section(st: dict) -> str:
          f"command line. The same in CPU seconds (the process and the worker processes it waited for), which the "
          f"machine's other load disturbs less. Parts of the start-up: the interpreter with `import lfdpipe.cli` "
          f"(the fastest of {len(st['shell'])} `python -c \"import lfdpipe.cli\"`), and the stage's first call "
-         f"minus its second (its lazy imports, numba compilation, first use of the code). `ingest` reads the recordings in worker processes (one per core), so its work "
+         f"minus its second (its lazy imports, numba compilation, first use of the code), of which imports: the "
+         f"modules that first call loaded, imported in the same order in a fresh process that has imported "
+         f"`lfdpipe.cli` (the fastest of {len(st['stages'][0].get('imports', [])) or '–'}). Import and compilation "
+         f"overhead of a stage = interpreter + `import lfdpipe.cli` + the first call's imports + its compilation. `ingest` reads the recordings in worker processes (one per core), so its work "
          f"includes starting and importing those. \"Others' CPU\": what the rest of the machine used "
          f"during the process (/proc/stat busy time minus the process's own CPU), in cores out of "
          f"{os.cpu_count()}; load average {lb[0]:.2f} / {lb[1]:.2f} / {lb[2]:.2f} (1 / 5 / 15 min) before "
@@ -802,7 +832,7 @@ def main() -> None:
         spec = json.loads(args.child)
         kind = spec.pop("kind")
         children = {"pipeline": child_pipeline, "reference": child_reference, "stage": child_stage,
-                    "startup": child_startup}
+                    "startup": child_startup, "imports": child_imports}
         print(json.dumps(children[kind](**spec)))
         return
 

@@ -63,9 +63,9 @@ barycenter (``reference = "dba"``) is still tslearn's, and pays that start-up.
 
 from __future__ import annotations
 
-from pathlib import Path
-
+import contextlib
 import logging
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -74,7 +74,7 @@ from lfdpipe.config import AlignConfig
 from lfdpipe.contact import ContactRule, contact_span
 from lfdpipe.errors import InputError
 from lfdpipe.frames import demo_in_frames, tool_view
-from lfdpipe.records import ALIGN_FEATURES, Alignment, Demo, DemoSet, ObjectTrack
+from lfdpipe.records import ALIGN_FEATURES, Alignment, ArmTrack, Demo, DemoSet, MultiArmDemo, MultiArmDemoSet, ObjectTrack
 from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, sign_continuous
 
 log = logging.getLogger(__name__)
@@ -242,9 +242,21 @@ def _dtw_pieces(ref: np.ndarray, ref_cuts: tuple[int, ...], other: np.ndarray, c
     return paths, float(np.sqrt(squared))
 
 
-def contact_anchors(demos: DemoSet, coarse_idx: list[np.ndarray], fraction: float
+def _contact_span(forces: list[np.ndarray], rate_hz: float, rule: ContactRule) -> tuple[int, int] | None:
+    """The first contact onset and the last release over the force arrays of a demo's arms (own samples):
+    the earliest onset and the latest release of any arm, or None when no arm is ever in contact."""
+    spans = [span for f in forces if (span := contact_span(f, rate_hz, rule)) is not None]
+    if not spans:
+        return None
+    return min(s[0] for s in spans), max(s[1] for s in spans)
+
+
+def contact_anchors(demos: DemoSet | MultiArmDemoSet, coarse_idx: list[np.ndarray], fraction: float
                     ) -> tuple[dict[str, tuple[int, int]], str]:
     """Each demo's first contact onset and last release, own samples; empty dict and why if unusable.
+
+    Several arms: the earliest onset and the latest release of any arm with a force sensor (the task's
+    contact span, e.g. from the passive arm's grasp to its release).
 
     The reason names every demo without a usable contact (the first 5, then how many more) and
     what to do about it.
@@ -254,7 +266,9 @@ def contact_anchors(demos: DemoSet, coarse_idx: list[np.ndarray], fraction: floa
     no_contact: list[str] = []
     at_edge: list[str] = []
     for d, cidx in zip(demos, coarse_idx):
-        span = contact_span(d.ee_force, demos.rate_hz, rule)
+        forces = ([d.ee_force] if isinstance(d, Demo)
+                  else [a.force for a in d.arms.values() if a.force is not None])
+        span = _contact_span(forces, demos.rate_hz, rule)
         if span is None:
             no_contact.append(d.demo_id)
             continue
@@ -320,28 +334,69 @@ def upsample_index_map(coarse: np.ndarray, coarse_ref_idx: np.ndarray, coarse_de
     return full
 
 
-def warp_demo(demo: Demo, index_map: np.ndarray, rate_hz: float) -> Demo:
-    """Resample ``demo`` at fractional sample indices ``index_map`` onto the clock ``k / rate_hz``."""
+def _resamplers(n_steps: int, index_map: np.ndarray):
+    """``(lin, quat)``: resample an (n, k) array linearly, or unit quaternions by slerp, at ``index_map``."""
     from scipy.spatial.transform import Slerp
 
-    src = np.arange(demo.n_steps, dtype=np.float64)
+    src = np.arange(n_steps, dtype=np.float64)
 
-    def lin(x: np.ndarray) -> np.ndarray:
+    def lin(x: np.ndarray | None) -> np.ndarray | None:
+        if x is None:
+            return None
         return np.column_stack([np.interp(index_map, src, x[:, j]) for j in range(x.shape[1])])
 
     def quat(q: np.ndarray) -> np.ndarray:
         return sign_continuous(rotation_to_wxyz(Slerp(src, rotation_from_wxyz(q))(index_map)))
 
+    return lin, quat
+
+
+def warp_demo(demo: Demo | MultiArmDemo, index_map: np.ndarray, rate_hz: float) -> Demo | MultiArmDemo:
+    """Resample ``demo`` at fractional sample indices ``index_map`` onto the clock ``k / rate_hz``
+    (every arm of a multi-arm demo along the same map)."""
+    lin, quat = _resamplers(demo.n_steps, index_map)
     meta = dict(demo.meta)
     meta["aligned"] = True
-    return Demo(
-        demo_id=demo.demo_id, t=np.arange(index_map.size) / rate_hz,
-        ee_pos=lin(demo.ee_pos), ee_quat=quat(demo.ee_quat),
-        ee_force=None if demo.ee_force is None else lin(demo.ee_force),
-        ee_torque=None if demo.ee_torque is None else lin(demo.ee_torque),
-        objects={n: ObjectTrack(pos=lin(o.pos), quat=quat(o.quat)) for n, o in demo.objects.items()},
-        meta=meta,
-    )
+    t = np.arange(index_map.size) / rate_hz
+    objects = {n: ObjectTrack(pos=lin(o.pos), quat=quat(o.quat)) for n, o in demo.objects.items()}
+    if isinstance(demo, MultiArmDemo):
+        arms = {n: ArmTrack(pos=lin(a.pos), quat=quat(a.quat), force=lin(a.force), torque=lin(a.torque))
+                for n, a in demo.arms.items()}
+        return MultiArmDemo(demo_id=demo.demo_id, t=t, arms=arms, objects=objects, meta=meta)
+    return Demo(demo_id=demo.demo_id, t=t, ee_pos=lin(demo.ee_pos), ee_quat=quat(demo.ee_quat),
+                ee_force=lin(demo.ee_force), ee_torque=lin(demo.ee_torque), objects=objects, meta=meta)
+
+
+def arm_views(demos: DemoSet | MultiArmDemoSet) -> list[DemoSet]:
+    """The single-arm data sets the DTW features come from: ``[demos]`` for one arm; for several, each
+    arm's view with the shared objects only (:meth:`MultiArmDemoSet.arm` without the other arms, whose
+    poses are each a view of their own already)."""
+    if isinstance(demos, MultiArmDemoSet):
+        return [demos.arm(name, with_other_arms=False) for name in demos.arm_names]
+    return [demos]
+
+
+def joint_features(demos: DemoSet | MultiArmDemoSet, features: tuple[str, ...]) -> list[list[np.ndarray]]:
+    """Per demo, the DTW feature groups of every arm side by side (:func:`demo_features` of each arm's
+    view, arm after arm), not yet scaled. Each arm keeps the features its variable groups allow
+    (:func:`available_features`): an arm without a force sensor contributes its positions only.
+
+    Raises
+    ------
+    InputError
+        When no arm has any of ``features``.
+    """
+    views = arm_views(demos)
+    if len(views) == 1:
+        return [demo_features(d, available_features(demos, features)) for d in demos]
+    kept = []
+    for view in views:
+        with contextlib.suppress(InputError):  # this arm has none of them: the others may
+            kept.append((view, available_features(view, features)))
+    if not kept:
+        raise InputError(demos.source, f"align.features: none of {list(features)} exists for any arm of this data"
+                                       f" (arms {list(demos.arm_names)}); use object_position, frame_position or position")
+    return [[g for view, feats in kept for g in demo_features(view.demos[k], feats)] for k in range(len(demos))]
 
 
 def _medoid(feats: list[np.ndarray], cuts: list[tuple[int, ...]], band: float, ids: tuple[str, ...],
@@ -359,13 +414,17 @@ def _medoid(feats: list[np.ndarray], cuts: list[tuple[int, ...]], band: float, i
     return best
 
 
-def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
+def align_demos(demos: DemoSet | MultiArmDemoSet, options: AlignConfig = AlignConfig(),
                 progress: Callable[[], None] | None = None) -> Alignment:
     """Align every demo onto a reference with DTW (see module docstring).
 
+    Several arms: one warping per demonstration for all its arms, from the features of every arm side
+    by side (:func:`joint_features`) and the contact span of any arm (:func:`contact_anchors`), so that
+    the arms' criteria share one clock (what the arm dominance compares, :mod:`lfdpipe.dominance`).
+
     Parameters
     ----------
-    demos : DemoSet
+    demos : DemoSet or MultiArmDemoSet
         At least two demonstrations on a common rate.
     options : AlignConfig
     progress : callable, optional
@@ -380,8 +439,7 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
         raise InputError(demos.source, f"alignment needs at least 2 demonstrations, got {len(demos)}")
     rate = demos.rate_hz
     factor = max(1, int(round(rate / options.dtw_rate_hz)))
-    features = available_features(demos, options.features)
-    feats_full = scale_groups([demo_features(d, features) for d in demos])
+    feats_full = scale_groups(joint_features(demos, options.features))
     coarse_idx = []
     for d in demos:
         idx = np.arange(0, d.n_steps, factor)
@@ -389,7 +447,8 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
     feats = [decimate(f, factor) for f in feats_full]
 
     anchors: dict[str, tuple[int, int]] = {}
-    if options.anchors == "contact" and not demos.has_force:
+    has_force = any(view.has_force for view in arm_views(demos))
+    if options.anchors == "contact" and not has_force:
         log.info("align: no contact anchors: the data has no force (position-only), so no contact"
                  " information; one DTW over every whole demo")
     elif options.anchors == "contact" and options.reference != "dba":
@@ -430,7 +489,8 @@ def align_demos(demos: DemoSet, options: AlignConfig = AlignConfig(),
             progress()
         maps[d.demo_id] = m
         aligned.append(warp_demo(d, m, rate))
-    return Alignment(aligned=DemoSet(tuple(aligned), source=demos.source), index_maps=maps,
+    kind = MultiArmDemoSet if isinstance(demos, MultiArmDemoSet) else DemoSet
+    return Alignment(aligned=kind(tuple(aligned), source=demos.source), index_maps=maps,
                      reference=ref_name, distances=dists, options=options, rate_hz=rate, anchors=anchors)
 
 
@@ -445,12 +505,12 @@ def run_align(cfg, demos_dir: Path | None = None, out: Path | None = None, progr
     ``demos_dir`` and ``out`` override the pipeline's folders (the table then goes beside ``out``).
     Returns the alignment and the aligned folder.
     """
-    from lfdpipe.io import load_demoset, provenance, save_alignment
+    from lfdpipe.io import load_dataset, provenance, save_alignment
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
     src = demos_dir or cfg.pipeline.demos
-    dataset = load_demoset(src, stage="align")
+    dataset = load_dataset(src)
     progress.start("align (DTW)", dtw_count(len(dataset), cfg.align.reference))
     alignment = align_demos(dataset, cfg.align, progress=progress.advance)
     out_dir = out or cfg.pipeline.aligned

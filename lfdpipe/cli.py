@@ -118,20 +118,27 @@ def _rich_progress():
 
 
 class _Bars:
-    """:class:`lfdpipe.progress.Progress` on rich bars (stderr; none with --quiet); a context manager."""
+    """:class:`lfdpipe.progress.Progress` on rich bars (stderr; none with --quiet); a context manager.
+
+    The live display starts with the first bar: a stage that fails before any work (bad input) leaves
+    its one error line alone, without the blank line a stopped empty display writes."""
 
     def __init__(self) -> None:
         self._progress = _rich_progress()
         self._task = None
+        self._live = False
 
     def __enter__(self) -> "_Bars":
-        self._progress.__enter__()
         return self
 
     def __exit__(self, *exc) -> None:
-        self._progress.__exit__(*exc)
+        if self._live:
+            self._progress.__exit__(*exc)
 
     def start(self, description: str, total: int) -> None:
+        if not self._live:
+            self._progress.__enter__()
+            self._live = True
         self._task = self._progress.add_task(description, total=total)
 
     def advance(self, n: int = 1) -> None:
@@ -211,8 +218,14 @@ def criteria(config: Path = CONFIG_OPTION) -> None:
     from lfdpipe.criteria import run_criteria
 
     cfg = load_config(config)
-    crit = run_criteria(cfg)
-    _info(f"criteria for frames {', '.join(crit.frames)} × {', '.join(crit.variables)} → {cfg.pipeline.criteria_table}")
+    result = run_criteria(cfg)
+    if not isinstance(result, dict):
+        result = {None: result}
+    for arm, crit in result.items():
+        _info(f"{'' if arm is None else f'arm {arm}: '}criteria for frames {', '.join(crit.frames)} × "
+              f"{', '.join(crit.variables)}" + (f" → {cfg.pipeline.criteria_table}" if arm is None else ""))
+    if None not in result:
+        _info(f"→ {cfg.pipeline.criteria_table}")
 
 
 @app.command()
@@ -223,11 +236,28 @@ def segment(config: Path = CONFIG_OPTION) -> None:
     from lfdpipe.segment import run_segment
 
     cfg = load_config(config)
-    seg = run_segment(cfg)
-    for s in seg.states:
-        axes = " ".join(f"{a}:{v[0].upper()}" for a, v in s.variables.items())
-        _info(f"state {s.index}: {s.start:7.2f}–{s.end:7.2f} s  frame {s.frame:<10} {axes}")
+    result = run_segment(cfg)
+    for arm, seg in (result.items() if isinstance(result, dict) else [(None, result)]):
+        for s in seg.states:
+            axes = " ".join(f"{a}:{v[0].upper()}" for a, v in s.variables.items())
+            _info(f"{'' if arm is None else f'arm {arm}: '}state {s.index}: {s.start:7.2f}–{s.end:7.2f} s  "
+                  f"frame {s.frame:<10} {axes}")
     _info(f"→ {cfg.pipeline.segments}")
+
+
+@app.command()
+@user_errors
+def dominance(config: Path = CONFIG_OPTION) -> None:
+    """Several arms: which arm dominates in position and force, per sample and joint state (HRI'14) → dominance.parquet."""
+    from lfdpipe.config import load_config
+    from lfdpipe.dominance import run_dominance
+
+    cfg = load_config(config)
+    dom, roles = run_dominance(cfg)
+    for r in roles:
+        shown = ", ".join(f"{v} {r.dominant[v] or 'none'}" for v in dom.variables)
+        _info(f"joint state {r.index}: {dom.t[r.start_index]:7.2f} s  dominant: {shown}; leader {r.leader or 'none'}")
+    _info(f"→ {cfg.pipeline.dominance_table}, {cfg.pipeline.reports / 'dominance.md'}")
 
 
 @app.command()

@@ -35,7 +35,7 @@ from lfdpipe.errors import ConfigError
 # from the config (``from lfdpipe.config import AXES``).
 from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_COVARIANCE_PRIORS,  # noqa: F401
                              BPHMM_EMISSIONS, CHANGEPOINT_COSTS,
-                             CRITERIA_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
+                             CRITERIA_VARIABLES, DOMINANCE_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
                              check_groups, contract_fields, group_fields, multiarm_contract_fields)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -226,6 +226,12 @@ class PipelinePaths(Section):
     def segments(self) -> Path:
         """States and per-demo segmentation points, ``<work>/segments.json``."""
         return self.work / "segments.json"
+
+    @property
+    def dominance_table(self) -> Path:
+        """Which arm dominates, per sample and variable, and the arms' roles per joint state (several arms),
+        ``<work>/dominance.parquet``."""
+        return self.work / "dominance.parquet"
 
     @property
     def figures(self) -> Path:
@@ -574,6 +580,28 @@ class SegmentConfig(Section):
 
 
 @dataclass(frozen=True)
+class DominanceConfig(Section):
+    """The ``[dominance]`` section: which arm dominates, per time step and variable, in a task of several arms
+    (:mod:`lfdpipe.dominance`, docs/bimanual.md; keys: the fields' ``doc`` metadata)."""
+
+    variables: tuple[str, ...] = key(DOMINANCE_VARIABLES, "the variables dominance is decided for; those an arm "
+                                                          "lacks (force without a sensor) are dropped",
+                                     choices=DOMINANCE_VARIABLES, item="variable")
+    frames: tuple[str, ...] = key((), "the frames whose criteria count (each a frame of every arm, e.g. a shared "
+                                      "object); empty: every frame of each arm, the best one counting")
+    min_score: float = key(0.0, "floor of an arm's score (criterion units, in [−1, 1]): below it the arm holds no "
+                                "constraint in that variable")
+    min_margin: float = key(0.1, "least lead over the other arm's score for a dominance (criterion units); nearer "
+                                 "is symmetric coordination (none)", checks=(rule(lambda v: v >= 0, "a number >= 0"),))
+    vote_window_s: float | None = key(None, "width of the majority vote over the per-sample decisions; absent or "
+                                            "`\"auto\"`: 3ω", unit="s", auto=True)
+    min_duration_s: float | None = key(None, "shortest dominance run kept; absent or `\"auto\"`: ω", unit="s",
+                                       auto=True)
+    min_share: float = key(0.5, "share of a state's samples an arm must dominate to be active there",
+                           checks=(rule(lambda v: 0 < v <= 1, "a number in (0, 1]"),))
+
+
+@dataclass(frozen=True)
 class FitConfig(Section):
     """The ``[fit]`` section: the skill models and the FSM spec (see :mod:`lfdpipe.fit`; keys: the fields'
     ``doc`` metadata)."""
@@ -802,6 +830,7 @@ class PipelineConfig:
     align: AlignConfig = field(default_factory=lambda: AlignConfig())
     criteria: CriteriaConfig = field(default_factory=lambda: CriteriaConfig())
     segment: SegmentConfig = field(default_factory=lambda: SegmentConfig())
+    dominance: DominanceConfig = field(default_factory=lambda: DominanceConfig())
     evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
     fit: FitConfig = field(default_factory=lambda: FitConfig())
     replay: ReplayConfig = field(default_factory=lambda: ReplayConfig())

@@ -70,7 +70,7 @@ from lfdpipe.config import CriteriaConfig
 from lfdpipe.contact import force_excess
 from lfdpipe.frames import TOOL, demo_in_frames, frame_names, rigid_classes
 from lfdpipe.rotations import rotation_from_wxyz
-from lfdpipe.records import CRITERIA_VARIABLES, Criteria, DemoSet
+from lfdpipe.records import CRITERIA_VARIABLES, Criteria, DemoSet, MultiArmDemoSet
 
 log = logging.getLogger(__name__)
 
@@ -271,10 +271,24 @@ def sliding_share(demos: DemoSet, views: list[dict], frames: tuple[str, ...], wi
     return share
 
 
-def run_criteria(cfg) -> Criteria:
-    """The ``criteria`` stage: ``<work>/aligned/`` → ``<work>/criteria.parquet`` (with provenance)."""
-    from lfdpipe.io import load_demoset, provenance, save_criteria
+def arm_criteria(demos: MultiArmDemoSet, options: CriteriaConfig = CriteriaConfig()) -> dict[str, Criteria]:
+    """Per arm (in order), :func:`compute_criteria` of its view (:meth:`MultiArmDemoSet.arm`: that arm as the
+    end effector, the shared objects and every other arm's end effector as frames) on the aligned clock
+    all arms share (the HRI'14 paper's per-arm constraints)."""
+    return {arm: compute_criteria(demos.arm(arm), options) for arm in demos.arm_names}
 
-    crit = compute_criteria(load_demoset(cfg.pipeline.aligned, stage="criteria"), cfg.criteria)
-    save_criteria(cfg.pipeline.criteria_table, crit, provenance(cfg, cfg.criteria.to_dict(), cfg.pipeline.aligned))
+
+def run_criteria(cfg) -> Criteria | dict[str, Criteria]:
+    """The ``criteria`` stage: ``<work>/aligned/`` → ``<work>/criteria.parquet`` (with provenance); with
+    several arms, every arm's criteria in that one table (:func:`arm_criteria`, ``lfdpipe.io.save_arm_criteria``)."""
+    from lfdpipe.io import load_dataset, provenance, save_arm_criteria, save_criteria
+
+    demos = load_dataset(cfg.pipeline.aligned)
+    prov = provenance(cfg, cfg.criteria.to_dict(), cfg.pipeline.aligned)
+    if isinstance(demos, MultiArmDemoSet):
+        crits = arm_criteria(demos, cfg.criteria)
+        save_arm_criteria(cfg.pipeline.criteria_table, crits, prov)
+        return crits
+    crit = compute_criteria(demos, cfg.criteria)
+    save_criteria(cfg.pipeline.criteria_table, crit, prov)
     return crit

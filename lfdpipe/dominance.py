@@ -63,7 +63,7 @@ setup); that information is not in lfdpipe's recordings.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -71,50 +71,11 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 from lfdpipe import windows
-from lfdpipe.records import DOMINANCE_VARIABLES, NO_ARM, Criteria, Dominance, State, StateRoles
+from lfdpipe.config import DominanceConfig
+from lfdpipe.errors import InputError
+from lfdpipe.records import DOMINANCE_VARIABLES, NO_ARM, Criteria, Dominance, Segmentation, State, StateRoles
 
 TIE_TOL = 1e-9  # margins at or below this are ties (float noise of equal sums)
-
-
-@dataclass(frozen=True)
-class DominanceOptions:
-    """Settings of :func:`arm_dominance` (see the module docstring).
-
-    Attributes
-    ----------
-    variables : tuple of str
-        Among :data:`~lfdpipe.records.DOMINANCE_VARIABLES`; those some arm lacks are dropped.
-    frames : tuple of str
-        The frames whose criteria count (each must be a frame of every arm, e.g. the shared
-        object); empty: every frame of each arm.
-    min_score : float
-        Floor of an arm's score, dimensionless criterion units (default 0).
-    min_margin : float
-        Least margin for a dominance, criterion units (default 0.1).
-    vote_window_s : float or None
-        Width of the majority vote, s; None: 3ω (ω the criteria window).
-    min_duration_s : float or None
-        Shortest dominance run kept, s; None: ω.
-    min_share : float
-        Share of a state's samples an arm must dominate to be active there (default 0.5).
-    """
-
-    variables: tuple[str, ...] = DOMINANCE_VARIABLES
-    frames: tuple[str, ...] = ()
-    min_score: float = 0.0
-    min_margin: float = 0.1
-    vote_window_s: float | None = None
-    min_duration_s: float | None = None
-    min_share: float = 0.5
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "DominanceOptions":
-        known = {f for f in cls.__dataclass_fields__}
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items() if k in known})
 
 
 @dataclass(frozen=True)
@@ -234,7 +195,7 @@ def drop_short(labels: np.ndarray, min_len: int) -> np.ndarray:
     return out
 
 
-def resolve(criteria: Mapping[str, Criteria], options: DominanceOptions) -> _Resolved:
+def resolve(criteria: Mapping[str, Criteria], options: DominanceConfig) -> _Resolved:
     """The variables every arm has, and the vote window and minimum run in samples."""
     for v in options.variables:
         if v not in DOMINANCE_VARIABLES:
@@ -253,7 +214,7 @@ def resolve(criteria: Mapping[str, Criteria], options: DominanceOptions) -> _Res
                      samples(options.min_duration_s, windows.MIN_STATE_FACTOR))
 
 
-def arm_dominance(criteria: Mapping[str, Criteria], options: DominanceOptions = DominanceOptions(),
+def arm_dominance(criteria: Mapping[str, Criteria], options: DominanceConfig = DominanceConfig(),
                   frame_labels: Mapping[str, np.ndarray] | None = None) -> Dominance:
     """Which arm dominates each variable at each sample of the shared aligned clock.
 
@@ -262,7 +223,7 @@ def arm_dominance(criteria: Mapping[str, Criteria], options: DominanceOptions = 
     criteria : Mapping[str, Criteria]
         Arm name → that arm's criteria, all on one aligned clock (``t`` equal); at least two.
         The order of the mapping is the order of ``Dominance.arms``.
-    options : DominanceOptions
+    options : DominanceConfig
     frame_labels : Mapping[str, ndarray of int, shape (T,)], optional
         Per arm, the frame (index into its ``crit.frames``) whose criterion counts at each
         sample, e.g. its ``Segmentation.frame_label``; default: the best frame (module docstring).
@@ -357,3 +318,75 @@ def load_dominance(path: str | Path) -> Dominance:
         return Dominance.from_columns(cols, meta)
     except ValueError as exc:
         raise InputError(path, str(exc)) from None
+
+
+def joint_spans(segs: Mapping[str, Segmentation]) -> list[tuple[int, int, dict[str, int]]]:
+    """The joint states of several arms' segmentations on their shared clock: the spans between every state
+    boundary of any arm, ``(start_index, end_index, {arm: that arm's state index})`` (start inclusive, end
+    exclusive), in order. Within a joint state no arm changes state: the unit over which the arms'
+    coupling is read (the HRI'14 paper's Fig. 2 draws each arm's segments and their coupling)."""
+    arms = list(segs)
+    ends = {arm: [st.end_index for st in segs[arm].states] for arm in arms}
+    T = max(e[-1] for e in ends.values())
+    cuts = sorted({0, T, *(b for arm in arms for st in segs[arm].states for b in (st.start_index, st.end_index))})
+    out = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        owners = {arm: next(k for k, st in enumerate(segs[arm].states) if st.start_index <= a < st.end_index)
+                  for arm in arms if any(st.start_index <= a < st.end_index for st in segs[arm].states)}
+        if b > a and len(owners) == len(arms):
+            out.append((a, b, owners))
+    return out
+
+
+def roles_markdown(dom: Dominance, spans: Sequence[tuple[int, int, Mapping[str, int]]],
+                   roles: Sequence[StateRoles]) -> str:
+    """The per-joint-state table of ``reports/dominance.md``: the span (aligned seconds), each arm's state,
+    each arm's role per variable (A active, P passive, – independent), the dominant arm's share, the leader."""
+    letters = {"active": "A", "passive": "P", "independent": "–"}
+    head = (["joint state", "aligned span [s]"] + [f"{arm} state" for arm in dom.arms]
+            + [f"{arm} ({'/'.join(dom.variables)})" for arm in dom.arms]
+            + [f"dominant {v} (share)" for v in dom.variables] + ["leader"])
+    dt = float(dom.t[1] - dom.t[0]) if dom.t.size > 1 else 0.0
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k, ((a, b, owners), r) in enumerate(zip(spans, roles)):
+        cells = [str(k), f"{dom.t[a]:.2f}–{dom.t[a] + (b - a) * dt:.2f}"]
+        cells += [str(owners[arm]) for arm in dom.arms]
+        cells += ["/".join(letters[r.roles[arm][v]] for v in dom.variables) for arm in dom.arms]
+        cells += [f"{r.dominant[v] or 'none'} ({r.share[v]:.0%})" for v in dom.variables]
+        cells.append(r.leader or "none")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run_dominance(cfg) -> tuple[Dominance, tuple[StateRoles, ...]]:
+    """The ``dominance`` stage (several arms): the arms' criteria and segments → ``<work>/dominance.parquet``
+    (the per-sample dominance, and in its metadata the arms' roles per joint state, :func:`joint_spans`),
+    ``<reports>/dominance.md`` and ``<reports>/figures/dominance.png`` (the paper's Fig. 2)."""
+    from lfdpipe.io import atomic_write_bytes, load_arm_criteria, load_arm_segments, provenance, shown_path
+    from lfdpipe.report.dominance_figure import plot_dominance
+    from lfdpipe.report.figures import save_figure
+
+    paths = cfg.pipeline
+    crits = load_arm_criteria(paths.criteria_table)
+    segs = load_arm_segments(paths.segments)
+    if list(segs) != list(crits):
+        raise InputError(paths.segments, f"arms {list(segs)} differ from the criteria's {list(crits)}"
+                                         " (run `lfdpipe segment` again)")
+    dom = arm_dominance(crits, cfg.dominance)
+    spans = joint_spans(segs)
+    roles = state_roles(dom, [(a, b) for a, b, _ in spans], cfg.dominance.min_share)
+    prov = provenance(cfg, cfg.dominance.to_dict(), paths.criteria_table)
+    prov["joint_states"] = [{**r.to_dict(), "arm_states": dict(owners)} for r, (_, _, owners) in zip(roles, spans)]
+    save_dominance(paths.dominance_table, dom, prov)
+    figure = save_figure(plot_dominance(dom, roles), paths.figures / "dominance.png")
+    text = "\n\n".join([
+        f"# Arm dominance: {cfg.pipeline.name}",
+        (f"Which arm dominates, per aligned sample, in {' and '.join(dom.variables)} (Pais & Billard, HRI 2014; "
+         f"`lfdpipe dominance`, docs/bimanual.md), from the arms' criteria in `{shown_path(paths.criteria_table)}`, "
+         f"and each arm's role in every joint state (the spans where no arm changes state, from "
+         f"`{shown_path(paths.segments)}`): A active, P passive, – independent. The leader is the arm active "
+         f"in some variable and passive in none."),
+        roles_markdown(dom, spans, roles),
+        f"![dominance](figures/{figure.name})", ""])
+    atomic_write_bytes(paths.reports / "dominance.md", text.encode())
+    return dom, roles

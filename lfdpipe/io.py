@@ -19,7 +19,7 @@ import numpy as np
 
 from lfdpipe.errors import InputError
 from lfdpipe.config import AXES, QUAT_COMPONENTS, AlignConfig, CriteriaConfig, SegmentConfig
-from lfdpipe.records import (ALIGNMENT_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, DEMO_SCHEMAS_READ, FRAMES_SCHEMA,
+from lfdpipe.records import (ALIGNMENT_SCHEMA, ARM_CRITERIA_SCHEMA, ARM_SEGMENTS_SCHEMA, CRITERIA_SCHEMA, DEMO_SCHEMA, DEMO_SCHEMAS_READ, FRAMES_SCHEMA,
                              MULTIARM_DEMO_SCHEMA, SEGMENT_METHODS, SEGMENTS_SCHEMA, SEGMENTS_SCHEMAS_READ, Alignment,
                              Criteria, Demo, DemoSet, MultiArmDemo, MultiArmDemoSet, Segmentation, State)
 
@@ -295,7 +295,7 @@ def load_alignment(aligned_dir: str | Path, table_path: str | Path) -> Alignment
     cols, meta = read_parquet(table_path, " (run `lfdpipe align` first)")
     if meta.get("schema") != ALIGNMENT_SCHEMA:
         raise InputError(table_path, f"metadata schema is {meta.get('schema')!r}, expected {ALIGNMENT_SCHEMA!r}")
-    aligned = load_demoset(aligned_dir)
+    aligned = load_dataset(aligned_dir)
     ids = cols["demo_id"].astype(str)
     maps = {}
     for demo_id in aligned.ids:
@@ -370,11 +370,7 @@ def load_frames_table(path: str | Path) -> FramesTable:
                        variable_groups=tuple(meta.get("variable_groups", ())))
 
 
-def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any]) -> Path:
-    """The criteria as a long table: ``t, frame, variable, axis, var_trial, var_win,
-    var_trial_n, var_win_n, criterion, significant, sliding, force_eligible, ee_speed`` (variances
-    in unit² of the variable; ``sliding`` and ``force_eligible`` depend on frame and axis only,
-    ``ee_speed`` (m/s) on ``t`` only; the per-frame noise traces are in the metadata)."""
+def _criteria_columns(crit: Criteria) -> dict[str, np.ndarray]:
     F, V, A, T = crit.criterion.shape
     grid = np.indices((F, V, A, T)).reshape(4, -1)
     columns = {
@@ -389,25 +385,23 @@ def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any
     columns["sliding"] = np.broadcast_to(crit.sliding[:, None], (F, V, A, T)).reshape(-1)
     columns["force_eligible"] = np.broadcast_to(crit.force_eligible[:, None], (F, V, A, T)).reshape(-1)
     columns["ee_speed"] = np.broadcast_to(crit.speed, (F, V, A, T)).reshape(-1)
-    meta = {"schema": CRITERIA_SCHEMA, "frames": list(crit.frames), "variables": list(crit.variables),
+    return columns
+
+
+def _criteria_meta(crit: Criteria) -> dict[str, Any]:
+    return {"frames": list(crit.frames), "variables": list(crit.variables),
             "scale": dict(zip(crit.variables, crit.scale.tolist())),
             "noise_var": crit.noise_var.tolist(), "noise_trace": crit.noise_trace.tolist(), "window": crit.window,
             "rigid_to": {crit.frames[f]: crit.frames[r] for f, r in enumerate(crit.rigid_to)},
-            "options": crit.options.to_dict(), **provenance}
-    return write_parquet(path, columns, meta)
+            "options": crit.options.to_dict()}
 
 
-def load_criteria(path: str | Path) -> Criteria:
-    """Read what :func:`save_criteria` wrote."""
-    cols, meta = read_parquet(path, " (run `lfdpipe criteria` first)")
-    if meta.get("schema") != CRITERIA_SCHEMA:
-        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {CRITERIA_SCHEMA!r}")
+def _criteria_from(cols: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> Criteria:
     frames, variables = tuple(meta["frames"]), tuple(meta["variables"])
     F, V = len(frames), len(variables)
     T = cols["t"].size // (F * V * 3)
     cube = {name: cols[name].reshape(F, V, 3, T) for name in
             ("var_trial", "var_win", "var_trial_n", "var_win_n", "criterion", "significant")}
-    opts = meta["options"]
     sliding = cols["sliding"].reshape(F, V, 3, T)[:, 0]
     eligible = cols["force_eligible"].reshape(F, V, 3, T)[:, 0]
     return Criteria(t=cols["t"][:T].copy(), frames=frames, variables=variables,
@@ -417,8 +411,55 @@ def load_criteria(path: str | Path) -> Criteria:
                     noise_trace=np.array(meta["noise_trace"]) if "noise_trace" in meta else None,
                     speed=cols["ee_speed"][:T].copy() if "ee_speed" in cols else None,
                     rigid_to=tuple(frames.index(meta["rigid_to"][f]) for f in frames) if "rigid_to" in meta else None,
-                    options=CriteriaConfig.from_dict(opts),
+                    options=CriteriaConfig.from_dict(meta["options"]),
                     **cube)
+
+
+def save_criteria(path: str | Path, crit: Criteria, provenance: Mapping[str, Any]) -> Path:
+    """The criteria as a long table: ``t, frame, variable, axis, var_trial, var_win,
+    var_trial_n, var_win_n, criterion, significant, sliding, force_eligible, ee_speed`` (variances
+    in unit² of the variable; ``sliding`` and ``force_eligible`` depend on frame and axis only,
+    ``ee_speed`` (m/s) on ``t`` only; the per-frame noise traces are in the metadata)."""
+    return write_parquet(path, _criteria_columns(crit), {"schema": CRITERIA_SCHEMA, **_criteria_meta(crit), **provenance})
+
+
+def save_arm_criteria(path: str | Path, crits: Mapping[str, Criteria], provenance: Mapping[str, Any]) -> Path:
+    """Several arms' criteria in one table (schema :data:`~lfdpipe.records.ARM_CRITERIA_SCHEMA`): each arm's
+    rows of :func:`save_criteria`'s table after the other's, with an ``arm`` column first; the metadata
+    has ``arms`` (in order) and per arm (``per_arm``) what a single-arm file has at its top level (the arms
+    have their own frames: each its own base and tool, the shared objects and the other arms)."""
+    parts = {arm: _criteria_columns(crit) for arm, crit in crits.items()}
+    names = list(next(iter(parts.values())))
+    columns = {"arm": np.concatenate([np.full(part["t"].size, arm, dtype=object) for arm, part in parts.items()])}
+    columns.update({name: np.concatenate([part[name] for part in parts.values()]) for name in names})
+    meta = {"schema": ARM_CRITERIA_SCHEMA, "arms": list(crits),
+            "per_arm": {arm: _criteria_meta(crit) for arm, crit in crits.items()}, **provenance}
+    return write_parquet(path, columns, meta)
+
+
+def load_criteria(path: str | Path) -> Criteria:
+    """Read what :func:`save_criteria` wrote (a multi-arm file is refused: :func:`load_arm_criteria`)."""
+    cols, meta = read_parquet(path, " (run `lfdpipe criteria` first)")
+    if meta.get("schema") == ARM_CRITERIA_SCHEMA:
+        raise InputError(path, f"the criteria of several arms ({', '.join(meta.get('arms', []))}; {ARM_CRITERIA_SCHEMA}):"
+                               " this stage reads one arm's (a pipeline of several arms runs up to `lfdpipe dominance`)")
+    if meta.get("schema") != CRITERIA_SCHEMA:
+        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {CRITERIA_SCHEMA!r}")
+    return _criteria_from(cols, meta)
+
+
+def load_arm_criteria(path: str | Path) -> dict[str, Criteria]:
+    """Read what :func:`save_arm_criteria` wrote: per arm (in order) its :class:`Criteria`."""
+    cols, meta = read_parquet(path, " (run `lfdpipe criteria` first)")
+    if meta.get("schema") != ARM_CRITERIA_SCHEMA:
+        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {ARM_CRITERIA_SCHEMA!r}"
+                               " (the criteria of several arms)")
+    arm_col = cols["arm"].astype(str)
+    out = {}
+    for arm in meta["arms"]:
+        rows = arm_col == arm
+        out[arm] = _criteria_from({k: v[rows] for k, v in cols.items() if k != "arm"}, meta["per_arm"][arm])
+    return out
 
 
 def _expand_runs(runs: Any, names: tuple[str, ...], n: int, where: str, source: str | Path) -> np.ndarray:
@@ -508,11 +549,34 @@ def segmentation_from_document(doc: Any, source: str | Path = "segments.json") -
 
 
 def load_segments(path: str | Path) -> Segmentation:
-    """Read and check a ``segments.json`` (see :func:`segmentation_from_document`)."""
+    """Read and check a ``segments.json`` (see :func:`segmentation_from_document`); the segments of several
+    arms are refused (:func:`load_arm_segments`)."""
     path = Path(path)
     if not path.exists():
         raise InputError(path, "file not found (run `lfdpipe segment` first)")
-    return segmentation_from_document(read_json(path), path)
+    doc = read_json(path)
+    if isinstance(doc, Mapping) and doc.get("schema") == ARM_SEGMENTS_SCHEMA:
+        raise InputError(path, f"the segments of several arms ({', '.join(doc.get('arms', []))}; {ARM_SEGMENTS_SCHEMA}):"
+                               " this stage reads one arm's (a pipeline of several arms runs up to `lfdpipe dominance`)")
+    return segmentation_from_document(doc, path)
+
+
+def load_arm_segments(path: str | Path) -> dict[str, Segmentation]:
+    """Read and check the ``segments.json`` of several arms (schema :data:`~lfdpipe.records.ARM_SEGMENTS_SCHEMA`:
+    ``arms`` in order, ``per_arm.<arm>`` a single-arm document without its provenance, and the
+    ``provenance``): per arm its :class:`Segmentation`."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, "file not found (run `lfdpipe segment` first)")
+    doc = read_json(path)
+    if not isinstance(doc, Mapping) or doc.get("schema") != ARM_SEGMENTS_SCHEMA:
+        found = doc.get("schema") if isinstance(doc, Mapping) else None
+        raise InputError(path, f"schema is {found!r}, expected {ARM_SEGMENTS_SCHEMA!r} (the segments of several arms)")
+    arms, per_arm = doc.get("arms"), doc.get("per_arm")
+    if not isinstance(arms, list) or len(arms) < 2 or not isinstance(per_arm, Mapping) or set(per_arm) != set(arms):
+        raise InputError(path, "arms / per_arm: expected the list of arms and one segments document per arm")
+    return {arm: segmentation_from_document({**per_arm[arm], "provenance": doc.get("provenance")}, f"{path} [{arm}]")
+            for arm in arms}
 
 
 def provenance(cfg: Any, options: Mapping[str, Any], inputs: str | Path) -> dict[str, Any]:

@@ -143,7 +143,9 @@ DEMO_SCHEMAS_READ = (DEMO_SCHEMA, MULTIARM_DEMO_SCHEMA)
 ALIGNMENT_SCHEMA = "lfdpipe.alignment/1"
 FRAMES_SCHEMA = "lfdpipe.frames/1"
 CRITERIA_SCHEMA = "lfdpipe.criteria/1"
+ARM_CRITERIA_SCHEMA = "lfdpipe.arm-criteria/1"  # several arms' criteria in one table (lfdpipe.io.save_arm_criteria)
 SEGMENTS_SCHEMA = "lfdpipe.segments/2"
+ARM_SEGMENTS_SCHEMA = "lfdpipe.arm-segments/1"  # several arms' segments.json (lfdpipe.segment.arm_segments_document)
 SEGMENTS_SCHEMAS_READ = ("lfdpipe.segments/1", SEGMENTS_SCHEMA)  # /2 added method and the demos' sequences
 DOMINANCE_SCHEMA = "lfdpipe.dominance/1"
 DOMINANCE_VARIABLES = ("position", "force")  # the variables arm dominance is decided for (Pais & Billard 2014)
@@ -742,9 +744,10 @@ class Alignment:
 
     Attributes
     ----------
-    aligned : DemoSet
+    aligned : DemoSet or MultiArmDemoSet
         Every demo resampled onto the reference clock: all have ``n_steps == T``
-        and ``t = k / rate_hz``.
+        and ``t = k / rate_hz``. Several arms: every arm along its demo's one warping
+        (:meth:`arm` gives one arm's view).
     index_maps : Mapping[str, ndarray]
         Per demo id, shape (T,): the demo's own (fractional) sample index at each aligned sample.
     reference : str
@@ -758,7 +761,7 @@ class Alignment:
         across demos; empty when the alignment was not anchored.
     """
 
-    aligned: DemoSet
+    aligned: DemoSet | MultiArmDemoSet
     index_maps: Mapping[str, np.ndarray]
     reference: str
     distances: Mapping[str, float]
@@ -774,6 +777,24 @@ class Alignment:
         """Seconds on demo ``demo_id``'s own clock at (fractional) aligned sample(s)."""
         m = self.index_maps[demo_id]
         return np.interp(aligned_index, np.arange(m.size), m) / self.rate_hz
+
+    @property
+    def multi_arm(self) -> bool:
+        return isinstance(self.aligned, MultiArmDemoSet)
+
+    @property
+    def arm_names(self) -> tuple[str, ...]:
+        """The arms of a multi-arm alignment, in order; empty for one arm."""
+        return self.aligned.arm_names if self.multi_arm else ()
+
+    def arm(self, name: str, with_other_arms: bool = True) -> "Alignment":
+        """One arm's view of a multi-arm alignment: the same warping maps and reference, its aligned demos
+        :meth:`MultiArmDemoSet.arm` (``ValueError`` on a single-arm alignment, ``KeyError`` on an unknown arm)."""
+        if not self.multi_arm:
+            raise ValueError("a single-arm alignment has no arm views")
+        return Alignment(aligned=self.aligned.arm(name, with_other_arms), index_maps=self.index_maps,
+                         reference=self.reference, distances=self.distances, options=self.options,
+                         rate_hz=self.rate_hz, anchors=self.anchors)
 
 
 @dataclass(frozen=True, eq=False)
@@ -960,7 +981,7 @@ class Dominance:
         Per sample, the best arm's floored score minus the runner-up's, ≥ 0, same units as
         ``score`` (0 where all arms are at or below the floor).
     options : Mapping[str, Any]
-        The :class:`lfdpipe.dominance.DominanceOptions` used, as plain values.
+        The :class:`lfdpipe.config.DominanceConfig` used, as plain values.
     """
 
     t: np.ndarray

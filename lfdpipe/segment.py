@@ -89,7 +89,7 @@ from scipy.ndimage import uniform_filter1d
 from lfdpipe import windows
 from lfdpipe.config import AXES, SegmentConfig
 from lfdpipe.frames import TOOL
-from lfdpipe.records import SEGMENTS_SCHEMA, Alignment, Criteria, Segmentation, State
+from lfdpipe.records import ARM_SEGMENTS_SCHEMA, SEGMENTS_SCHEMA, Alignment, Criteria, Segmentation, State
 
 
 
@@ -548,25 +548,54 @@ def demo_boundaries(seg: Segmentation, alignment: Alignment) -> dict[str, list[f
             for demo_id in alignment.index_maps}
 
 
-def run_segment(cfg) -> Segmentation:
+def arm_segments_document(segs: Mapping[str, Segmentation], provenance: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``segments.json`` of several arms (schema ``lfdpipe.arm-segments/1``; read by
+    ``io.load_arm_segments``): ``arms`` in order, ``per_arm.<arm>`` that arm's :func:`segments_document`
+    without its provenance, and the ``provenance`` once."""
+    per_arm = {}
+    for arm, seg in segs.items():
+        doc = segments_document(seg, None, {})
+        doc.pop("provenance")
+        per_arm[arm] = doc
+    return {"schema": ARM_SEGMENTS_SCHEMA, "arms": list(segs), "per_arm": per_arm, "provenance": dict(provenance)}
+
+
+def _segment_one(crit: Criteria, options: SegmentConfig, alignment: Alignment, demos) -> Segmentation:
+    """One arm's (or the one end effector's) segmentation with its demos' boundaries; ``demos()`` gives its
+    recordings (read only by the methods other than ``variance``)."""
+    if options.method == "variance":
+        seg = segment(crit, options, alignment)
+    else:
+        from lfdpipe.segmenters.demos import label_demos
+
+        sequences, labelling = label_demos(demos(), options)
+        seg = segment_from_labels(crit, options, alignment, sequences, labelling.n_states)
+    return replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
+
+
+def run_segment(cfg) -> Segmentation | dict[str, Segmentation]:
     """The ``segment`` stage: criteria and alignment (and, for the methods other than ``variance``, the
     demos) → ``<work>/segments.json`` (with provenance).
 
     The one path that segments with the warping maps (so ``min_state_s`` holds in every demo's own
-    seconds) and stores every demo's boundaries.
+    seconds) and stores every demo's boundaries. Several arms: every arm is segmented on its own, from
+    its criteria and its view of the demos on the clock they share (:func:`arm_segments_document`).
     """
-    from lfdpipe.io import load_alignment, load_criteria, load_demoset, provenance, write_json
+    from lfdpipe.io import (load_alignment, load_arm_criteria, load_criteria, load_dataset, load_demoset,
+                            provenance, write_json)
 
+    if cfg.ingest.multi_arm:
+        crits = load_arm_criteria(cfg.pipeline.criteria_table)
+        alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
+        segs = {arm: _segment_one(crits[arm], cfg.segment, alignment.arm(arm),
+                                  lambda arm=arm: load_dataset(cfg.pipeline.demos).arm(arm))
+                for arm in alignment.arm_names}
+        write_json(cfg.pipeline.segments, arm_segments_document(
+            segs, provenance(cfg, cfg.segment.to_dict(), cfg.pipeline.criteria_table)))
+        return segs
     crit = load_criteria(cfg.pipeline.criteria_table)
     alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
-    if cfg.segment.method == "variance":
-        seg = segment(crit, cfg.segment, alignment)
-    else:
-        from lfdpipe.segmenters.demos import label_demos
-
-        sequences, labelling = label_demos(load_demoset(cfg.pipeline.demos, stage="segment"), cfg.segment)
-        seg = segment_from_labels(crit, cfg.segment, alignment, sequences, labelling.n_states)
-    seg = replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
+    seg = _segment_one(crit, cfg.segment, alignment, lambda: load_demoset(cfg.pipeline.demos, stage="segment"))
     write_json(cfg.pipeline.segments,
                segments_document(seg, None, provenance(cfg, seg.options.to_dict(), cfg.pipeline.criteria_table)))
     return seg

@@ -89,6 +89,21 @@ def _replays(cfg) -> bool:
     return cfg.replay.setups is not None
 
 
+def _several_arms(cfg) -> bool:
+    """Whether a pipeline's recordings hold several arms (``[ingest.arms.<name>]``): the dominance stage."""
+    return cfg.ingest.multi_arm
+
+
+def _one_arm(cfg) -> bool:
+    """The stages that read one end effector's artifacts (the frames table, the figures, the segmentation's
+    evaluation, fit and what runs its spec): a pipeline of several arms runs up to ``dominance``."""
+    return not cfg.ingest.multi_arm
+
+
+def _one_arm_replays(cfg) -> bool:
+    return _one_arm(cfg) and _replays(cfg)
+
+
 def _generator(name: str) -> Callable[[Any], bool]:
     return lambda cfg: cfg.source.generator == name
 
@@ -108,36 +123,42 @@ STAGES: tuple[Stage, ...] = (
     Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos,),
           lambda p: (p.alignment_table, p.aligned)),
     Stage("frames", "criteria", "lfdpipe.frames:run_frames", (IO,), lambda p: (p.alignment_table, p.aligned),
-          lambda p: (p.frames_table,)),
+          lambda p: (p.frames_table,), applies=_one_arm),
     Stage("criteria", "criteria", "lfdpipe.criteria:run_criteria", (IO,), lambda p: (p.alignment_table, p.aligned),
           lambda p: (p.criteria_table,)),
     Stage("segment", "segment", "lfdpipe.segment:run_segment", SEGMENTERS + (IO,),
           lambda p: (p.criteria_table, p.alignment_table, p.demos), lambda p: (p.segments,)),
+    Stage("dominance", "dominance", "lfdpipe.dominance:run_dominance", (IO, "lfdpipe.report.dominance_figure",
+                                                                       "lfdpipe.report.figures"),
+          lambda p: (p.criteria_table, p.segments),
+          lambda p: (p.dominance_table, p.reports / "dominance.md", p.figures / "dominance.png"),
+          applies=_several_arms),
     Stage("evaluate segmentation", "evaluate", "lfdpipe.evaluate.segmentation:run_evaluate_segmentation",
           ("lfdpipe.evaluate.labels", IO), lambda p: (p.segments, p.demos),
-          lambda p: (p.reports / "segmentation.md", p.reports / "segmentation.csv")),
+          lambda p: (p.reports / "segmentation.md", p.reports / "segmentation.csv"), applies=_one_arm),
     Stage("figures", None, "lfdpipe.report.figures:run_figures", (IO,),
           lambda p: (p.segments, p.frames_table, p.criteria_table),
-          lambda p: (p.figures / "decisions.png", p.figures / "aligned_frames.png", p.figures / "criteria.png")),
+          lambda p: (p.figures / "decisions.png", p.figures / "aligned_frames.png", p.figures / "criteria.png"),
+          applies=_one_arm),
     Stage("fit", "fit", "lfdpipe.fit:run_fit", ("lfdpipe.fsm.validate", IO),
           lambda p: (p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos),
           lambda p: (p.fsm, p.reports / "fsm.md"),
-          then=("fsm validate {output}",)),
+          then=("fsm validate {output}",), applies=_one_arm),
     Stage("replay", "replay", "lfdpipe.replay.run:run_replay_stage", (IO,), lambda p: (p.fsm,),
-          lambda p: (p.reports / "replay.md", p.reports / "replay"), applies=_replays),
+          lambda p: (p.reports / "replay.md", p.reports / "replay"), applies=_one_arm_replays),
     Stage("evaluate table2", "evaluate.table2", "lfdpipe.evaluate.table2:run_evaluate_table2", (IO,),
           lambda p: (p.fsm,), lambda p: (p.reports / "table2.md", p.reports / "table2.csv", p.reports / "table2.json"),
-          applies=_replays),
+          applies=_one_arm_replays),
     Stage("evaluate generalization", "evaluate.generalization",
           "lfdpipe.evaluate.generalization:run_evaluate_generalization", ("lfdpipe.fit", IO),
           lambda p: (p.fsm, p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos),
           lambda p: (p.reports / "generalization.md", p.reports / "generalization.csv",
-                     p.reports / "generalization.json"), applies=_replays, reads=("fit",)),
+                     p.reports / "generalization.json"), applies=_one_arm_replays, reads=("fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
           lambda p: (p.fsm, p.raw, p.reports / "segmentation.md", p.reports / "replay.md", p.reports / "table2.md",
                      p.reports / "generalization.md", p.reports / "full" / "table2.md",
                      p.reports / "full" / "generalization.md"),
-          lambda p: (p.reports / "report.md",)),
+          lambda p: (p.reports / "report.md",), applies=_one_arm),
 )
 
 

@@ -34,7 +34,7 @@ def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ArmConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "FitConfig",
-        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig"}
+        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)
@@ -62,12 +62,13 @@ def test_allowed_values_are_the_stages_vocabularies():
     assert meta["IngestConfig", "time_source"] is records.TIME_SOURCES
     assert meta["EeConfig", "wrench_frame"] is records.WRENCH_FRAMES
     assert meta["FitConfig", "objective"] is records.SEDS_OBJECTIVES
+    assert meta["DominanceConfig", "variables"] is records.DOMINANCE_VARIABLES
     # The data contract's names are records' (config re-exports them for the stages).
     assert config.contract_fields is records.contract_fields and config.AXES is records.AXES
 
 
 def test_known_sections_follow_the_pipeline_config():
-    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "evaluate", "fit", "replay")
+    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "replay")
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=lambda p: p.name)

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lfdpipe.config import CriteriaConfig
+from lfdpipe.config import CriteriaConfig, DominanceConfig
 from lfdpipe.criteria import compute_criteria
-from lfdpipe.dominance import (DominanceOptions, arm_dominance, arm_scores, decide, drop_short, load_dominance,
+from lfdpipe.dominance import (arm_dominance, arm_scores, decide, drop_short, load_dominance,
                                save_dominance, state_roles, vote)
 from lfdpipe.records import NO_ARM, Criteria, Demo, DemoSet, Dominance, ObjectTrack, StateRoles
 
@@ -108,7 +108,7 @@ def test_swap_symmetry_property(seed, T, min_margin, min_score, vote_s, min_s):
     a, b = random_criteria(rng, T), random_criteria(rng, T)
     if rng.random() < 0.3:   # identical arms: every sample is a tie
         b = a
-    opts = DominanceOptions(min_margin=min_margin, min_score=min_score, vote_window_s=vote_s, min_duration_s=min_s)
+    opts = DominanceConfig(min_margin=min_margin, min_score=min_score, vote_window_s=vote_s, min_duration_s=min_s)
     ab = arm_dominance({"a": a, "b": b}, opts)
     ba = arm_dominance({"b": b, "a": a}, opts)
     swap = np.array([NO_ARM, 1, 0])
@@ -194,7 +194,7 @@ def test_inputs_are_checked(press_vs_random):
     with pytest.raises(ValueError, match="not on one aligned clock"):
         arm_dominance({"left": left, "right": short})
     with pytest.raises(ValueError, match="dominance variable"):
-        arm_dominance({"left": left, "right": right}, DominanceOptions(variables=("speed",)))
+        arm_dominance({"left": left, "right": right}, DominanceConfig(variables=("speed",)))
     pos_only = compute_criteria(arm_demos("press", seed=5), CriteriaConfig(variables=("position",)))
     assert arm_dominance({"left": left, "right": pos_only}).variables == ("position",)
 
@@ -267,7 +267,7 @@ def test_parquet_and_json_round_trips(tmp_path, press_vs_random):
         assert dict(other.options) == dict(dom.options)
         for name in ("t", "score", "raw", "dominant", "margin"):
             np.testing.assert_array_equal(getattr(other, name), getattr(dom, name))
-    assert DominanceOptions.from_dict(dict(dom.options)) == DominanceOptions()
+    assert DominanceConfig.from_dict(dict(dom.options)) == DominanceConfig()
 
 
 def test_record_checks_shapes_and_indices():

@@ -27,9 +27,11 @@ def test_the_section_splits_each_stage_into_start_up_and_work():
           "load_after": (1.5, 1.0, 1.0), "shell": [{"wall": 0.35}, {"wall": 0.3}],
           "stages": [{"command": "align", "cli": [run, dict(run, wall=2.5)],
                       "children": [{"calls_s": [1.9, 1.2], "calls_cpu_s": [1.7, 1.1]},
-                                   {"calls_s": [2.0, 1.3], "calls_cpu_s": [1.6, 1.0]}]}],
+                                   {"calls_s": [2.0, 1.3], "calls_cpu_s": [1.6, 1.0]}],
+                      "imports": [{"imports_s": 0.45}, {"imports_s": 0.4}]}],
           "backends": [{"backend": "dtaidistance", "runs": [{"import_s": 0.1, "first_s": 0.01, "second_s": 1e-4}]}]}
     text = stage_section(st)
     # wall 2.0 (fastest process), work 1.2 (fastest warm call), start-up 0.8; CPU 1.8 − 1.0
-    assert "| `align` | 2.00 | 1.20 | **0.80** | 1.80 | 1.00 | **0.80** | 0.30 | 0.70 | 2.0 / 2.5 | 0.3 |" in text
+    # first call − warm 0.70, of which imports 0.40 (the fastest import process)
+    assert "| `align` | 2.00 | 1.20 | **0.80** | 1.80 | 1.00 | **0.80** | 0.30 | 0.70 | 0.40 | 2.0 / 2.5 | 0.3 |" in text
     assert "| dtaidistance | 0.10 | 0.010 | 0.10 | **0.11** |" in text

@@ -186,12 +186,13 @@ def test_downstream_stages_refuse_a_multi_arm_dataset_in_one_line(tmp_path):
     pipeline = write_pipeline(tmp_path, ingest)  # the fixture's [ingest], folders under tmp_path
     runner = CliRunner()
     assert runner.invoke(app, ["ingest", str(FIXTURE / "raw"), "--config", str(pipeline), "--jobs", "1"]).exit_code == 0
-    result = runner.invoke(app, ["align", "--config", str(pipeline)])
+    assert runner.invoke(app, ["align", "--config", str(pipeline)]).exit_code == 0  # align takes several arms
+    result = runner.invoke(app, ["frames", "--config", str(pipeline)])
     assert result.exit_code == 1
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in result.output
-    assert lines[0].startswith(f"Error: {demos}") and lines[0].endswith(
-        "multi-arm recordings are ingested, but `lfdpipe align` does not support them yet")
+    assert lines[0].startswith(f"Error: {demos.parent / 'aligned'}") and lines[0].endswith(
+        "multi-arm recordings are ingested, but `lfdpipe frames` does not support them yet")
     with pytest.raises(InputError, match="but `lfdpipe segment` does not support them yet"):
         load_demoset(demos, stage="segment")
 
