@@ -771,7 +771,12 @@ def fit(
     cfg = load_config(config)
     with _Bars() as bars:
         spec, report, path = run_fit(cfg, out, progress=bars)
-    _info(f"fitted {len(spec.states)} states in {sum(report.seconds.values()):.1f} s → {path}")
+    if isinstance(report, dict):  # several arms
+        arms = ", ".join(f"{a.name} {len(a.skill.states)}" for a in spec.arms)
+        seconds = sum(sum(r.seconds.values()) for r in report.values())
+        _info(f"fitted arms {arms} states and {len(spec.couplings)} couplings in {seconds:.1f} s → {path}")
+    else:
+        _info(f"fitted {len(spec.states)} states in {sum(report.seconds.values()):.1f} s → {path}")
 
 
 fsm_app = typer.Typer(help="Check and read FSM specs (fsm.json).", no_args_is_help=True)
@@ -790,7 +795,13 @@ def fsm_validate(file: Path = typer.Argument(..., help="An fsm.json.")) -> None:
         _err(f"Error: {file}: {line}")
     if problems:
         raise typer.Exit(1)
-    _info(f"{file}: valid {spec.schema} spec, {len(spec.states)} states")
+    from lfdpipe.fsm.spec import ArmsSpec
+
+    if isinstance(spec, ArmsSpec):
+        states = ", ".join(f"{a.name} {len(a.skill.states)}" for a in spec.arms)
+        _info(f"{file}: valid {spec.schema} spec, arms {states} states, {len(spec.couplings)} couplings")
+    else:
+        _info(f"{file}: valid {spec.schema} spec, {len(spec.states)} states")
 
 
 @fsm_app.command("show")

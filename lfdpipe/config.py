@@ -588,7 +588,7 @@ class DominanceConfig(Section):
                                                           "lacks (force without a sensor) are dropped",
                                      choices=DOMINANCE_VARIABLES, item="variable")
     frames: tuple[str, ...] = key((), "the frames whose criteria count (each a frame of every arm, e.g. a shared "
-                                      "object); empty: every frame of each arm, the best one counting")
+                                      "object); empty: the frames every arm has (base and the shared objects, not the frames named after an arm), the best one counting")
     min_score: float = key(0.0, "floor of an arm's score (criterion units, in [−1, 1]): below it the arm holds no "
                                 "constraint in that variable")
     min_margin: float = key(0.1, "least lead over the other arm's score for a dominance (criterion units); nearer "

@@ -26,7 +26,9 @@ What the paper leaves open, and what is done here
   change under a rotation of the frame, and the two arms' base frames are rotated against each
   other: a per-axis maximum would favour the arm whose force happens to line up with its axes.
 - **Which frame counts.** By default the best frame: an arm's score is the largest ``c`` over
-  the frames considered (``options.frames``, default every frame of the arm) in which the
+  the frames considered (``options.frames``; default :func:`common_frames`, the frames every arm
+  has: base and the shared objects, not the frames named after another arm, where the motion is
+  relative and both arms score alike) in which the
   variable changes beyond noise (the trace test of :func:`lfdpipe.segment.frame_significant`,
   with the arm's own noise); NaN where it changes in none (no evidence). ``frame_labels``
   (per arm, a frame index per sample, e.g. its ``Segmentation.frame_label``) restricts each arm
@@ -127,15 +129,31 @@ def vector_criterion(crit: Criteria, variable: str, scale: float) -> tuple[np.nd
     return c, sig
 
 
+def common_frames(criteria: Mapping[str, Criteria]) -> tuple[str, ...]:
+    """The frames every arm's criteria have (in the first arm's order): ``base`` and the shared objects.
+
+    Not the frames an arm's view names after another arm (:meth:`lfdpipe.records.MultiArmDemo.arm`): in
+    them the motion is relative, and the relative motion of the holding arm in the stirring arm's frame is
+    as consistent as that of the stirring arm in the holding arm's, so both arms would score alike
+    (measured: 0.37 each on the stirring case of ``tests/test_fit_arms.py``, no dominance at all). Nor
+    ``tool``, each arm's own axes.
+    """
+    arms = list(criteria)
+    first = criteria[arms[0]].frames
+    return tuple(f for f in first if f not in arms and f != "tool" and all(f in c.frames for c in criteria.values()))
+
+
 def arm_scores(criteria: Mapping[str, Criteria], variable: str, frames: Sequence[str] = (),
                frame_labels: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
     """Each arm's evidence for ``variable`` per sample, shape (A, T), in [−1, 1]; NaN: none.
 
     The best :func:`vector_criterion` (on :func:`shared_scale`) over the frames considered where
-    it is significant: ``frames`` (names each arm has; empty: all the arm's frames), or, with
-    ``frame_labels[arm]`` (T,) (frame indices into that arm's ``crit.frames``), the labelled frame.
+    it is significant: ``frames`` (names each arm has; empty: :func:`common_frames`, the frames every
+    arm has), or, with ``frame_labels[arm]`` (T,) (frame indices into that arm's ``crit.frames``), the
+    labelled frame.
     """
     scale = shared_scale(criteria, variable)
+    frames = tuple(frames) or common_frames(criteria)
     out = []
     for arm, crit in criteria.items():
         c, sig = vector_criterion(crit, variable, scale)

@@ -489,7 +489,8 @@ def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str,
 
 
 def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
-    """The ``fit`` stage: segments.json, criteria, demos and aligned demos → ``<processed>/fsm.json``.
+    """The ``fit`` stage: segments.json, criteria, demos and aligned demos → ``<processed>/fsm.json``
+    (several arms: :func:`lfdpipe.fit_arms.run_fit_arms`, an ``lfdpipe.fsm/3`` spec).
 
     The spec is checked (``fsm.validate.semantic_problems``) before it is written: a fit that
     cannot be executed is refused with the first problems. At the pipeline's own location (no
@@ -501,6 +502,10 @@ def run_fit(cfg, out=None, progress=None) -> tuple[S.FsmSpec, FitReport, Path]:
     from lfdpipe.io import atomic_write_bytes, write_json
     from lfdpipe.progress import SILENT
 
+    if cfg.ingest.multi_arm:  # several arms: lfdpipe.fsm/3
+        from lfdpipe.fit_arms import run_fit_arms
+
+        return run_fit_arms(cfg, out, progress)
     progress = progress or SILENT
     paths = cfg.pipeline
     demos, segments, aligned, crit, kwargs = fit_inputs(cfg)

@@ -96,7 +96,7 @@ def _several_arms(cfg) -> bool:
 
 def _one_arm(cfg) -> bool:
     """The stages that read one end effector's artifacts (the frames table, the figures, the segmentation's
-    evaluation, fit and what runs its spec): a pipeline of several arms runs up to ``dominance``."""
+    evaluation, and what runs a spec): a pipeline of several arms runs up to ``fit``."""
     return not cfg.ingest.multi_arm
 
 
@@ -140,10 +140,10 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.segments, p.frames_table, p.criteria_table),
           lambda p: (p.figures / "decisions.png", p.figures / "aligned_frames.png", p.figures / "criteria.png"),
           applies=_one_arm),
-    Stage("fit", "fit", "lfdpipe.fit:run_fit", ("lfdpipe.fsm.validate", IO),
-          lambda p: (p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos),
+    Stage("fit", "fit", "lfdpipe.fit:run_fit", ("lfdpipe.fsm.validate", "lfdpipe.fit_arms", IO),
+          lambda p: (p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos, p.dominance_table),
           lambda p: (p.fsm, p.reports / "fsm.md"),
-          then=("fsm validate {output}",), applies=_one_arm),
+          then=("fsm validate {output}",), reads=("dominance",)),
     Stage("replay", "replay", "lfdpipe.replay.run:run_replay_stage", (IO,), lambda p: (p.fsm,),
           lambda p: (p.reports / "replay.md", p.reports / "replay"), applies=_one_arm_replays),
     Stage("evaluate table2", "evaluate.table2", "lfdpipe.evaluate.table2:run_evaluate_table2", (IO,),

@@ -29,6 +29,19 @@ def test_shipped_schema_is_the_generated_one():
     jsonschema.Draft202012Validator.check_schema(shipped())
 
 
+def test_the_shipped_schema_of_several_arms_is_the_generated_one_and_every_field_is_described():
+    from lfdpipe.fsm.spec import ARMS_SCHEMA
+
+    assert shipped(ARMS_SCHEMA) == generate(ARMS_SCHEMA), \
+        "regenerate: python -m lfdpipe.fsm.schema --arms > lfdpipe/fsm/fsm-arms.schema.json"
+    schema = shipped(ARMS_SCHEMA)
+    jsonschema.Draft202012Validator.check_schema(schema)
+    assert schema["properties"]["schema"] == {"const": ARMS_SCHEMA, "description": schema["properties"]["schema"]["description"]}
+    for name, definition in [("ArmsSpec", schema), *schema["$defs"].items()]:
+        for field, prop in definition["properties"].items():
+            assert prop.get("description"), f"{name}.{field}"
+
+
 def test_every_field_has_a_description():
     schema = generate()
     for name, definition in [("FsmSpec", schema), *schema["$defs"].items()]:

@@ -12,7 +12,8 @@ from lfdpipe.cli import app
 from lfdpipe.config import AlignConfig, load_config
 from lfdpipe.contact import ContactRule
 from lfdpipe.errors import InputError
-from lfdpipe.io import load_arm_criteria, load_arm_segments, load_criteria, load_segments, read_parquet
+from lfdpipe.fsm.validate import validate_document
+from lfdpipe.io import load_arm_criteria, load_arm_segments, load_criteria, load_segments, read_json, read_parquet
 from lfdpipe.records import ArmTrack, DemoSet, MultiArmDemo, MultiArmDemoSet, ObjectTrack
 from lfdpipe.stages import stages_of
 
@@ -81,9 +82,9 @@ def fixture_run(tmp_path_factory):
     return load_config(pipeline), result
 
 
-def test_a_two_arm_pipeline_runs_up_to_the_arm_dominance(fixture_run):
+def test_a_two_arm_pipeline_runs_up_to_the_spec_of_both_arms(fixture_run):
     cfg, _ = fixture_run
-    assert [s.command for s in stages_of(cfg)] == ["ingest", "align", "criteria", "segment", "dominance"]
+    assert [s.command for s in stages_of(cfg)] == ["ingest", "align", "criteria", "segment", "dominance", "fit"]
     crits = load_arm_criteria(cfg.pipeline.criteria_table)
     assert list(crits) == ["right", "left"]
     assert crits["right"].variables == ("position", "force") and crits["left"].variables == ("position",)
@@ -97,6 +98,10 @@ def test_a_two_arm_pipeline_runs_up_to_the_arm_dominance(fixture_run):
     _, meta = read_parquet(cfg.pipeline.dominance_table)
     assert [s["leader"] for s in meta["joint_states"]] == ["right"] * len(meta["joint_states"])
     assert (cfg.pipeline.figures / "dominance.png").stat().st_size > 10_000
+    spec, problems = validate_document(read_json(cfg.pipeline.fsm))
+    assert problems == [] and spec.schema == "lfdpipe.fsm/3" and [a.name for a in spec.arms] == ["right", "left"]
+    assert spec.couplings == []  # the left arm has no force sensor: nothing to couple
+    assert "## Arm right:" in (cfg.pipeline.reports / "fsm.md").read_text()
 
 
 def test_the_one_arm_readers_refuse_the_artifacts_of_several_arms_in_one_line(fixture_run):
@@ -105,7 +110,7 @@ def test_the_one_arm_readers_refuse_the_artifacts_of_several_arms_in_one_line(fi
         load_criteria(cfg.pipeline.criteria_table)
     with pytest.raises(InputError, match=r"the segments of several arms \(right, left; .*runs up to `lfdpipe dominance`"):
         load_segments(cfg.pipeline.segments)
-    result = CliRunner().invoke(app, ["fit", "--config", str(cfg.path)])
+    result = CliRunner().invoke(app, ["evaluate", "segmentation", "--config", str(cfg.path)])
     assert result.exit_code == 1 and "Traceback" not in result.output
     assert result.output.count("\n") == 1 and result.output.startswith(f"Error: {cfg.pipeline.segments}: the segments")
 
@@ -113,4 +118,4 @@ def test_the_one_arm_readers_refuse_the_artifacts_of_several_arms_in_one_line(fi
 def test_a_second_run_of_the_two_arm_pipeline_is_up_to_date(fixture_run):
     cfg, _ = fixture_run
     result = CliRunner().invoke(app, ["run", str(cfg.path)])
-    assert result.exit_code == 0 and "everything is up to date (5 stages checked" in result.output
+    assert result.exit_code == 0 and "everything is up to date (6 stages checked" in result.output

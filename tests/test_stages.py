@@ -49,8 +49,11 @@ def test_every_input_is_an_earlier_stages_output_or_the_recordings():
         ours = {p for s in stages_of(cfg) for p in s.outputs(cfg.pipeline)}
         for stage in stages_of(cfg):
             for p in stage.inputs(cfg.pipeline):
-                # the report shows what there is: the full protocol's reports, a stage this pipeline lacks
-                optional = stage.command == "report" and (p.parent.name == "full" or p not in ours)
+                # the report shows what there is: the full protocol's reports, a stage this pipeline lacks;
+                # fit reads the dominance where the pipeline has several arms (absent: a stable state)
+                lacking = {q for s in STAGES if s not in stages_of(cfg) for q in s.outputs(cfg.pipeline)}
+                optional = (stage.command == "report" and (p.parent.name == "full" or p not in ours)) or (
+                    stage.command == "fit" and p == cfg.pipeline.dominance_table and p in lacking)
                 assert p == cfg.pipeline.raw or p in produced or optional, (name, stage.command, p)
             produced |= set(stage.outputs(cfg.pipeline))
         generators = [s.command for s in stages_of(cfg) if s.generates]

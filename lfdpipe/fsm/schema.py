@@ -1,8 +1,11 @@
-"""The JSON Schema of ``fsm.json``, generated from the spec dataclasses.
+"""The JSON Schemas of ``fsm.json``, generated from the spec dataclasses.
 
-The generated schema is shipped as ``lfdpipe/fsm/fsm.schema.json`` (a test checks that the
-shipped file is what :func:`generate` gives, so the two cannot drift apart). Regenerate it
-with ``python -m lfdpipe.fsm.schema > lfdpipe/fsm/fsm.schema.json``. Every dataclass becomes a
+One arm (``lfdpipe.fsm/2``, :class:`~lfdpipe.fsm.spec.FsmSpec`) is shipped as
+``lfdpipe/fsm/fsm.schema.json``, several arms (``lfdpipe.fsm/3``, :class:`~lfdpipe.fsm.spec.ArmsSpec`)
+as ``lfdpipe/fsm/fsm-arms.schema.json``; a test checks that the shipped files are what
+:func:`generate` gives, so they cannot drift apart. Regenerate them with
+``python -m lfdpipe.fsm.schema > lfdpipe/fsm/fsm.schema.json`` and
+``python -m lfdpipe.fsm.schema --arms > lfdpipe/fsm/fsm-arms.schema.json``. Every dataclass becomes a
 ``$defs`` entry; fields carry their descriptions (with units) and are all required; no
 other properties are allowed.
 """
@@ -17,7 +20,7 @@ from functools import cache
 from importlib import resources
 from typing import Any, Literal
 
-from lfdpipe.fsm.spec import FSM_SCHEMA, FsmSpec
+from lfdpipe.fsm.spec import ARMS_SCHEMA, FSM_SCHEMA, ArmsSpec, FsmSpec
 
 SCHEMA_URI = "https://json-schema.org/draft/2020-12/schema"
 
@@ -58,23 +61,32 @@ def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
     raise TypeError(f"no JSON Schema for {kind!r}")  # pragma: no cover - a spec definition error
 
 
-def generate() -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of :class:`~lfdpipe.fsm.spec.FsmSpec`."""
+#: The shipped schema file of each spec version.
+SCHEMA_FILES = {FSM_SCHEMA: "fsm.schema.json", ARMS_SCHEMA: "fsm-arms.schema.json"}
+
+
+def generate(version: str = FSM_SCHEMA) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of :class:`~lfdpipe.fsm.spec.FsmSpec` (``version`` ``lfdpipe.fsm/2``)
+    or of :class:`~lfdpipe.fsm.spec.ArmsSpec` (``lfdpipe.fsm/3``)."""
+    kind = {FSM_SCHEMA: FsmSpec, ARMS_SCHEMA: ArmsSpec}[version]
     defs: dict[str, Any] = {}
-    _type_schema(FsmSpec, defs)
-    top = defs.pop("FsmSpec")
-    return {"$schema": SCHEMA_URI, "$id": f"urn:{FSM_SCHEMA}", "title": "lfdpipe FSM spec", **top,
-            "$defs": defs}
+    _type_schema(kind, defs)
+    top = defs.pop(kind.__name__)
+    title = "lfdpipe FSM spec" + (" of several arms" if kind is ArmsSpec else "")
+    return {"$schema": SCHEMA_URI, "$id": f"urn:{version}", "title": title, **top, "$defs": defs}
 
 
 @cache
-def shipped() -> dict[str, Any]:
-    """The schema file shipped in the package."""
-    return json.loads(resources.files("lfdpipe.fsm").joinpath("fsm.schema.json").read_text(encoding="utf-8"))
+def shipped(version: str = FSM_SCHEMA) -> dict[str, Any]:
+    """The schema file shipped in the package for ``version``."""
+    return json.loads(resources.files("lfdpipe.fsm").joinpath(SCHEMA_FILES[version]).read_text(encoding="utf-8"))
 
 
 def main() -> None:
-    print(json.dumps(generate(), indent=2, ensure_ascii=False))
+    import sys
+
+    version = ARMS_SCHEMA if "--arms" in sys.argv[1:] else FSM_SCHEMA
+    print(json.dumps(generate(version), indent=2, ensure_ascii=False))
 
 
 if __name__ == "__main__":

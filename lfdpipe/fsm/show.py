@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from lfdpipe.config import AXES
-from lfdpipe.fsm.spec import FsmSpec
+from lfdpipe.fsm.spec import ArmsSpec, FsmSpec
 
 
 # Variable of interest per axis: x position, **F** force; τ torque and v velocity (executed as position axes).
@@ -25,12 +25,15 @@ def _cell(text: str) -> str:
     return " ".join(str(text).split()).replace("|", "\\|")
 
 
-def states_table(spec: FsmSpec) -> str:
-    """Markdown: one row per state (constraints, encoding, exit), then one row per leg.
+def states_table(spec: FsmSpec | ArmsSpec) -> str:
+    """Markdown: one row per state (constraints, encoding, exit), then one row per leg; for a spec of several
+    arms, each arm's tables under its own heading, then the couplings.
 
     Every value of a row is the row's own: the legs table takes each leg's frame, motion model
     (with its fallback, if any), tolerance and settle speed from that leg.
     """
+    if isinstance(spec, ArmsSpec):
+        return arms_table(spec)
     lines = [f"# {spec.task}: {len(spec.states)} states", "",
              f"Schema `{spec.schema}`, frames {', '.join(f.name for f in spec.frames)}, "
              f"{spec.rate_hz:g} Hz; written by lfdpipe {spec.provenance.lfdpipe_version} from "
@@ -61,4 +64,24 @@ def states_table(spec: FsmSpec) -> str:
                          f"{' (free twist)' if leg.free_twist else ''} | {_cell(_motion(leg))} | "
                          f"({', '.join(f'{v * 1000:.0f}' for v in leg.tolerance_m)}) mm, {leg.tolerance_rad:.2f} rad | "
                          f"{leg.settle_speed * 1000:.1f} mm/s |")
+    return "\n".join(lines) + "\n"
+
+
+def arms_table(spec: ArmsSpec) -> str:
+    """Markdown of a spec of several arms: each arm's :func:`states_table` (headings one level down), then one
+    row per coupling of a passive arm's state to an active arm's force."""
+    lines = [f"# {spec.task}: {len(spec.arms)} arms", "",
+             f"Schema `{spec.schema}`; arms {', '.join(f'{a.name} ({len(a.skill.states)} states)' for a in spec.arms)}; "
+             f"written by lfdpipe {spec.provenance.lfdpipe_version} from `{spec.provenance.pipeline}`.", ""]
+    for arm in spec.arms:
+        table = states_table(arm.skill).replace(f"# {arm.skill.task}:", f"## Arm {arm.name}:", 1)
+        lines += [table.rstrip("\n"), ""]
+    lines += ["## Couplings of the passive arm (HRI'14: its force and stiffness follow the active arm's force)", ""]
+    if not spec.couplings:
+        lines += ["None: no state of an arm was passive while another led.", ""]
+        return "\n".join(lines)
+    lines += ["| passive arm | its state | active arm | frame | F_P GMR | λ_P GMR |", "|---|---|---|---|---|---|"]
+    for c in spec.couplings:
+        lines.append(f"| {c.passive} | ψ{c.state + 1} | {c.active} | {c.frame} | K={len(c.force.priors)} | "
+                     f"K={len(c.stiffness.priors)} |")
     return "\n".join(lines) + "\n"

@@ -291,6 +291,70 @@ class FsmSpec:
         return build(cls, data, "$")
 
 
+ARMS_SCHEMA = "lfdpipe.fsm/3"
+#: The spec versions a reader accepts: one arm (``FsmSpec``, version 2) and several (``ArmsSpec``, version 3).
+SCHEMAS_READ = (FSM_SCHEMA, ARMS_SCHEMA)
+
+
+@dataclass(frozen=True)
+class PassiveCoupling:
+    """The passive arm's force and stiffness in one of its states, as GMR of the active arm's sensed force
+    (Pais & Billard, HRI 2014): F_P = E[F_P | F_A], λ_P = E[λ_P | F_A]. While the passive arm is in
+    ``state`` (and the active arm runs), these replace that state's own force profiles and λ model."""
+
+    active: str = doc("The active arm (its name among `arms`), whose sensed force is the input.")
+    passive: str = doc("The passive arm, whose commanded force and stiffness this sets.")
+    state: int = doc("The passive arm's state index the coupling holds in.", minimum=0)
+    frame: str = doc("Frame of both forces: one of the passive arm's frames that the active arm's force is "
+                     "also expressed in ('base' or a shared object).")
+    force: Gmm = doc("inputs [F_A_x, F_A_y, F_A_z] (N, the force sensed on the active arm's end effector), outputs "
+                     "[F_P_x, F_P_y, F_P_z] (N, the force the passive arm applies: minus what its sensor reads), frame.")
+    stiffness: Gmm = doc("inputs [F_A_x, F_A_y, F_A_z] (N), outputs [K_P_x, K_P_y, K_P_z]: the passive arm's stiffness "
+                         "factor λ per axis of the frame (eq. 6), which its state's `stiffness.map` turns into N/m.")
+
+
+@dataclass(frozen=True)
+class ArmSkill:
+    """One arm's skill: a complete single-arm spec (it runs alone on a one-arm robot)."""
+
+    name: str = doc("The arm's name in the pipeline file ([ingest.arms.<name>]); its frames name the other arms.")
+    skill: FsmSpec = doc("The arm's spec (schema lfdpipe.fsm/2); the other arms' end effectors are object frames "
+                         "of it, their pose read from the other arm.")
+
+
+@dataclass(frozen=True)
+class ArmsSpec:
+    """A learned skill of several arms: one state machine per arm, run at once, and the couplings of a passive
+    arm's force and stiffness to an active arm's force."""
+
+    schema: Literal["lfdpipe.fsm/3"] = doc("Spec version (3: several arms; a single-arm skill is version 2).")
+    task: str = doc("Task name.")
+    arms: list[ArmSkill] = doc("Every arm's skill, in the pipeline's arm order.", minItems=2)
+    couplings: list[PassiveCoupling] = doc("Per passive arm state, its coupling to the active arm (may be empty).")
+    provenance: Provenance = doc("What produced the spec.")
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "fsm") -> ArmsSpec:
+        """Build the spec from parsed JSON; ``ValueError`` names the path of a malformed field."""
+        return build(cls, data, "$")
+
+    def arm(self, name: str) -> FsmSpec:
+        """The skill of arm ``name`` (``KeyError`` naming the arms otherwise)."""
+        for a in self.arms:
+            if a.name == name:
+                return a.skill
+        raise KeyError(f"no arm {name!r} (arms: {', '.join(a.name for a in self.arms)})")
+
+
+def spec_from_dict(data: Any) -> FsmSpec | ArmsSpec:
+    """The typed spec of a parsed ``fsm.json`` of either version (:data:`SCHEMAS_READ`), by its ``schema``."""
+    kind = ArmsSpec if isinstance(data, dict) and data.get("schema") == ARMS_SCHEMA else FsmSpec
+    return kind.from_dict(data)
+
+
 def build(kind: Any, value: Any, path: str) -> Any:
     """Typed construction of ``kind`` (a dataclass or a typing hint) from JSON ``value``."""
     origin = typing.get_origin(kind)

@@ -21,12 +21,14 @@ from lfdpipe.fsm import spec as S
 
 
 def schema_problems(data: Any) -> list[str]:
-    """Violations of the shipped JSON Schema, as ``"$.path: message"`` (at most 20)."""
+    """Violations of the shipped JSON Schema of the document's version (``lfdpipe.fsm/3`` for several arms,
+    else ``lfdpipe.fsm/2``), as ``"$.path: message"`` (at most 20)."""
     import jsonschema
 
     from lfdpipe.fsm.schema import shipped
 
-    validator = jsonschema.Draft202012Validator(shipped())
+    version = S.ARMS_SCHEMA if isinstance(data, dict) and data.get("schema") == S.ARMS_SCHEMA else S.FSM_SCHEMA
+    validator = jsonschema.Draft202012Validator(shipped(version))
     problems = []
     for err in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path)))[:20]:
         path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
@@ -142,10 +144,42 @@ def semantic_problems(spec: S.FsmSpec) -> list[str]:
     return out
 
 
-def validate_document(data: Any) -> tuple[S.FsmSpec | None, list[str]]:
-    """Schema first; if it passes, the typed spec and its semantic problems."""
+def arms_problems(spec: S.ArmsSpec) -> list[str]:
+    """What the schema cannot check in a spec of several arms: every arm's skill as :func:`semantic_problems`
+    (paths ``$.arms[i].skill…``), unique arm names, and per coupling: known and distinct arms, a state of the
+    passive arm, a frame of it, 3 → 3 GMMs whose inputs are the active arm's force."""
+    out = []
+    names = [a.name for a in spec.arms]
+    if len(set(names)) != len(names):
+        out.append(f"$.arms: arm names repeat: {names}")
+    for i, arm in enumerate(spec.arms):
+        out += [f"$.arms[{i}].skill{p[1:]}" for p in semantic_problems(arm.skill)]
+        if arm.skill.task != spec.task:
+            out.append(f"$.arms[{i}].skill.task: {arm.skill.task!r} differs from the task {spec.task!r}")
+    for j, c in enumerate(spec.couplings):
+        p = f"$.couplings[{j}]"
+        if c.active not in names or c.passive not in names or c.active == c.passive:
+            out.append(f"{p}: expected two different arms of {names}, got active {c.active!r}, passive {c.passive!r}")
+            continue
+        passive = spec.arm(c.passive)
+        if not 0 <= c.state < len(passive.states):
+            out.append(f"{p}.state: {c.state} is not a state of arm {c.passive!r} ({len(passive.states)} states)")
+        if c.frame not in [f.name for f in passive.frames]:
+            out.append(f"{p}.frame: {c.frame!r} is not a frame of arm {c.passive!r}")
+        for name, g in (("force", c.force), ("stiffness", c.stiffness)):
+            out += _gmm_problems(g, f"{p}.{name}", 3, 3)
+            if not all(x.startswith("F_A_") for x in g.inputs):
+                out.append(f"{p}.{name}.inputs: expected the active arm's force F_A_x, F_A_y, F_A_z, got {g.inputs}")
+    keys = [(c.passive, c.state) for c in spec.couplings]
+    if len(set(keys)) != len(keys):
+        out.append("$.couplings: two couplings for one state of a passive arm")
+    return out
+
+
+def validate_document(data: Any) -> tuple[S.FsmSpec | S.ArmsSpec | None, list[str]]:
+    """Schema first (of the document's version); if it passes, the typed spec and its semantic problems."""
     problems = schema_problems(data)
     if problems:
         return None, problems
-    spec = S.FsmSpec.from_dict(data)
-    return spec, semantic_problems(spec)
+    spec = S.spec_from_dict(data)
+    return spec, (arms_problems(spec) if isinstance(spec, S.ArmsSpec) else semantic_problems(spec))

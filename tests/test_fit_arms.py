@@ -1,0 +1,101 @@
+"""The skill of several arms: every arm's spec, and the passive arm's force coupled to the active arm's force
+(lfdpipe.fsm/3), from align through criteria, segment and dominance on a synthetic stirring task."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from lfdpipe.align import align_demos
+from lfdpipe.config import AlignConfig, CriteriaConfig, DominanceConfig, FitConfig, SegmentConfig
+from lfdpipe.criteria import arm_criteria
+from lfdpipe.dominance import arm_dominance
+from lfdpipe.fit_arms import fit_arms
+from lfdpipe.fsm.show import states_table
+from lfdpipe.fsm.spec import ARMS_SCHEMA, ArmsSpec, spec_from_dict
+from lfdpipe.fsm.validate import validate_document
+from lfdpipe.models.coupling import Mixture
+from lfdpipe.records import ArmTrack, MultiArmDemoSet, MultiArmDemo, ObjectTrack
+from lfdpipe.segment import demo_boundaries, segment
+
+RATE, T, STIR = 100.0, 500, (0.5, 4.5)
+
+
+def stirring(n=6, seed=0) -> MultiArmDemoSet:
+    """The right arm stirs a 5 cm circle in the bowl (the same in every demo, the bowl placed differently) and
+    presses on the wall with a circling force; the left arm holds the bowl still and senses the reaction
+    (−F_A + noise), so the force it applies is F_P = F_A."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(T) / RATE
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    stir = np.clip(np.minimum(t - STIR[0], STIR[1] - t) / 0.3, 0.0, 1.0)[:, None]   # ramps in and out
+    phase = 2 * np.pi * (t - STIR[0]) / 1.0
+    circle = np.column_stack([np.cos(phase), np.sin(phase), 0 * t])
+    demos = []
+    for i in range(n):
+        bowl = np.array([0.6, 0.0, 0.1]) + rng.normal(0, 0.1, 3)
+        f_a = stir * (4.0 * circle + np.array([0.0, 0.0, -3.0])) + rng.normal(0, 0.05, (T, 3))
+        right = ArmTrack(pos=bowl + np.array([0.0, 0.0, 0.1]) + 0.05 * stir * circle + rng.normal(0, 1e-4, (T, 3)),
+                         quat=q, force=f_a)
+        left = ArmTrack(pos=bowl + np.array([0.0, 0.25, 0.05]) + rng.normal(0, 1e-4, (T, 3)), quat=q,
+                        force=-f_a + rng.normal(0, 0.05, (T, 3)))
+        demos.append(MultiArmDemo(demo_id=f"d{i}", t=t, arms={"right": right, "left": left},
+                                  objects={"bowl": ObjectTrack(pos=np.tile(bowl, (T, 1)), quat=q)}))
+    return MultiArmDemoSet(tuple(demos))
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    demos = stirring()
+    alignment = align_demos(demos, AlignConfig(anchors="none"))
+    crits = arm_criteria(alignment.aligned, CriteriaConfig(variables=("position", "force")))
+    segs = {}
+    for arm in demos.arm_names:
+        seg = segment(crits[arm], SegmentConfig(), alignment.arm(arm))
+        segs[arm] = dataclasses.replace(seg, demo_boundaries_s=demo_boundaries(seg, alignment))
+    dom = arm_dominance(crits, DominanceConfig())
+    spec, reports = fit_arms(demos, segs, alignment.aligned, crits, dom, FitConfig(), task="stirring",
+                             frame_sources={"bowl": "/optitrack/bowl", "right": "/lwr_right/ee_pose",
+                                            "left": "/lwr_left/ee_pose"})
+    return demos, alignment, segs, spec
+
+
+def test_every_arm_has_its_own_skill_and_the_held_arm_follows_the_stirring_arms_force(fitted):
+    demos, alignment, segs, spec = fitted
+    assert spec.schema == ARMS_SCHEMA and [a.name for a in spec.arms] == ["right", "left"]
+    assert [f.name for f in spec.arm("right").frames] == ["base", "bowl", "left"]
+    assert {f.name: f.source for f in spec.arm("left").frames}["right"] == "/lwr_right/ee_pose"
+    couplings = [c for c in spec.couplings if c.passive == "left"]
+    assert couplings and all(c.active == "right" for c in couplings)
+    assert not [c for c in spec.couplings if c.passive == "right"]           # the stirring arm leads: never passive
+    c = max(couplings, key=lambda c: segs["left"].states[c.state].end_index - segs["left"].states[c.state].start_index)
+    st = segs["left"].states[c.state]
+    assert st.start_index <= int(2.5 * RATE) < st.end_index                 # the state holding the bowl mid-stir
+    # the passive arm applies what the active arm senses (F_P = F_A): GMR reproduces it on the stirring samples
+    force = Mixture.from_dict(dataclasses.asdict(c.force))
+    view = alignment.aligned.arm("right")
+    fa = np.concatenate([d.ee_force[int(1.0 * RATE):int(4.0 * RATE)] for d in view])
+    assert c.frame in ("bowl", "base")
+    err = force.predict(fa) - fa
+    assert np.sqrt((err ** 2).mean()) < 0.3                                  # N, against a 4 N circling force
+
+
+def test_the_spec_of_several_arms_is_valid_round_trips_and_shows(fitted):
+    *_, spec = fitted
+    doc = json.loads(json.dumps(spec.to_dict()))
+    checked, problems = validate_document(doc)
+    assert problems == [] and isinstance(checked, ArmsSpec)
+    assert spec_from_dict(doc).to_dict() == spec.to_dict()
+    table = states_table(spec)
+    assert "## Arm right:" in table and "## Arm left:" in table and "| left | ψ" in table
+    broken = json.loads(json.dumps(doc))
+    broken["couplings"][0]["state"] = 99
+    broken["couplings"][0]["frame"] = "nowhere"
+    _, problems = validate_document(broken)
+    assert any("couplings[0].state: 99 is not a state of arm 'left'" in p for p in problems)
+    assert any("couplings[0].frame: 'nowhere' is not a frame of arm 'left'" in p for p in problems)
+    broken = json.loads(json.dumps(doc))
+    broken["arms"][1]["skill"]["states"][0]["index"] = 5
+    _, problems = validate_document(broken)
+    assert any(p.startswith("$.arms[1].skill.states[0].index") for p in problems)
