@@ -211,10 +211,16 @@ class HybridImpedanceController:
     gains : ImpedanceGains
     posture : array_like, shape (7,), optional
         Null-space target, rad; ``None`` for the first state seen.
+    joints : (qpos addresses, dof addresses), optional
+        The arm's joints in a model with more degrees of freedom (e.g. two arms and a free bowl): the
+        law then works on these columns of the site Jacobian, ``qpos``, ``qvel`` and ``qfrc_bias``
+        only and returns one torque per joint (both integer sequences of equal length, hinge
+        joints). ``None``: the model is the arm (``nq == nv == 7``, the grating world).
     """
 
     def __init__(self, model: mujoco.MjModel, site: str = "vegetable_tip",
-                 gains: ImpedanceGains | None = None, posture: np.ndarray | None = None):
+                 gains: ImpedanceGains | None = None, posture: np.ndarray | None = None,
+                 joints: tuple[np.ndarray, np.ndarray] | None = None):
         self.model = model
         self.site = site
         self.site_id = model.site(site).id
@@ -222,7 +228,17 @@ class HybridImpedanceController:
         self._k = np.asarray(self.gains.stiffness)
         self._d = np.asarray(self.gains.damping)
         self._posture_on = self.gains.posture_stiffness > 0.0 or self.gains.posture_damping > 0.0
-        nv = model.nv
+        if joints is None:
+            self._qadr = self._dofs = None
+            nv = model.nv
+        else:
+            self._qadr = np.asarray(joints[0], dtype=int).copy()
+            self._dofs = np.asarray(joints[1], dtype=int).copy()
+            if self._qadr.shape != self._dofs.shape or self._dofs.ndim != 1 or not self._dofs.size:
+                raise ValueError(f"HybridImpedanceController.joints: expected two equal-length index arrays, "
+                                 f"got shapes {self._qadr.shape} and {self._dofs.shape}")
+            nv = self._dofs.size
+            self._full_jac = np.zeros((6, model.nv))  # mj_jacSite's output; the arm's columns go to _jac
         # tau = u @ H + qfrc_bias, one product: u = [wrench (6); q_0 - q (nv); qdot (nv)] and
         # H = [J; K_q Nᵀ; -D_q Nᵀ] (mj_jacSite writes the Jacobian into rows 0-5 in place; the
         # null-space rows are refreshed with N)
@@ -256,8 +272,8 @@ class HybridImpedanceController:
         Computes the site Jacobian (kept for :meth:`torques` in the same step).
         """
         jac = self._jac
-        mujoco.mj_jacSite(self.model, data, jac[:3], jac[3:], self.site_id)
-        twist = jac @ data.qvel
+        qvel = self._jacobian(data)
+        twist = jac @ qvel
         mujoco.mju_mat2Quat(self._quat, data.site_xmat[self.site_id])
         return data.site_xpos[self.site_id].copy(), self._quat.copy(), twist[:3], twist[3:]
 
@@ -284,8 +300,7 @@ class HybridImpedanceController:
         g = self.gains
         sid = self.site_id
         jac = self._jac
-        mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, sid)
-        qvel = data.qvel
+        qvel = self._jacobian(data)
         vx, vy, vz, wx, wy, wz = (jac @ qvel).tolist()  # site twist
         px, py, pz = data.site_xpos[sid].tolist()
         xmat = data.site_xmat[sid]
@@ -331,17 +346,30 @@ class HybridImpedanceController:
         u = self._u
         u[:6] = wrench
         if self._posture_on:
+            qpos = data.qpos if self._qadr is None else data.qpos[self._qadr]
             if self.posture is None:
-                self.posture = data.qpos.copy()
-            nv = self.model.nv
+                self.posture = qpos.copy()
+            nv = self._eye.shape[0]
             if self._count % g.posture_every == 0:
                 null_t = (self._eye - jac.T @ np.linalg.solve(jac @ jac.T + self._reg, jac)).T
                 self._H[6:6 + nv] = g.posture_stiffness * null_t
                 self._H[6 + nv:] = -g.posture_damping * null_t
             self._count += 1
-            np.subtract(self.posture, data.qpos, out=u[6:6 + nv])
+            np.subtract(self.posture, qpos, out=u[6:6 + nv])
             u[6 + nv:] = qvel
-        return u @ self._H + data.qfrc_bias
+        if self._dofs is None:
+            return u @ self._H + data.qfrc_bias
+        return u @ self._H + data.qfrc_bias[self._dofs]
+
+    def _jacobian(self, data: mujoco.MjData) -> np.ndarray:
+        """Fill the site Jacobian (rows 0-5 of ``_H``, the arm's columns) and return the arm's ``qvel``."""
+        if self._dofs is None:
+            mujoco.mj_jacSite(self.model, data, self._jacp, self._jacr, self.site_id)
+            return data.qvel
+        full = self._full_jac
+        mujoco.mj_jacSite(self.model, data, full[:3], full[3:], self.site_id)
+        np.take(full, self._dofs, axis=1, out=self._jac)
+        return data.qvel[self._dofs]
 
 
 def _floats(a) -> list:

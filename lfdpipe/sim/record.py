@@ -96,7 +96,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -116,12 +116,14 @@ from lfdpipe.sim.trace import PassEvent, RunMetrics, SimTrace
 
 __all__ = [
     "RECORDER_VERSION",
+    "ArmTopics",
     "ExtraStream",
     "GroundTruth",
     "RecordError",
     "RigConfig",
     "RigConfigError",
     "read_ground_truth",
+    "record_arms_mcap",
     "record_mcap",
 ]
 
@@ -494,6 +496,58 @@ class ExtraStream:
     write: Callable[[Any, int, int], None]
 
 
+@dataclass(frozen=True)
+class ArmTopics:
+    """Topics and frames of one arm's streams in a multi-arm recording (:func:`record_arms_mcap`).
+
+    Parameters
+    ----------
+    name : str
+        The arm's name (e.g. ``"right"``), the key of its entry in ``/lfd/recording``.
+    pose_topic : str
+        Its EE pose (``geometry_msgs/msg/PoseStamped``, ``RigConfig.frame_id``).
+    wrench_topic : str or None
+        Its wrist wrench (``geometry_msgs/msg/WrenchStamped``); ``None``: no F/T sensor (no draws).
+    joint_topic : str or None
+        Its joint states (``sensor_msgs/msg/JointState``); ``None``: none.
+    ee_frame : str
+        Its end-effector frame: the parent of its tool transform on ``RigConfig.tcp_topic``, and the
+        wrench's ``frame_id`` when ``RigConfig.wrench_frame`` is ``"ee"``.
+    tcp_frame : str
+        The child frame of its tool transform.
+    joint_names : tuple of str
+        ``JointState.name``.
+    """
+
+    name: str
+    pose_topic: str
+    wrench_topic: str | None
+    joint_topic: str | None
+    ee_frame: str
+    tcp_frame: str
+    joint_names: tuple[str, ...] = _JOINT_NAMES
+
+    def __post_init__(self) -> None:
+        for field_name in ("name", "ee_frame", "tcp_frame"):
+            v = getattr(self, field_name)
+            if not isinstance(v, str) or not v or "\0" in v:
+                raise RigConfigError(f"ArmTopics.{field_name}: expected a non-empty name, got {v!r}")
+        for field_name in ("pose_topic", "wrench_topic", "joint_topic"):
+            v = getattr(self, field_name)
+            if v is None and field_name != "pose_topic":
+                continue
+            if not isinstance(v, str) or not v.startswith("/") or len(v) < 2:
+                raise RigConfigError(f"ArmTopics.{field_name}: expected a topic name starting with '/', got {v!r}")
+        object.__setattr__(self, "joint_names", tuple(self.joint_names))
+
+
+def _rig_arm(rig: RigConfig) -> ArmTopics:
+    """The one arm of a single-arm rig."""
+    return ArmTopics(name="ee", pose_topic=rig.ee_pose_topic, wrench_topic=rig.wrench_topic,
+                     joint_topic=rig.joint_topic, ee_frame="ee", tcp_frame=rig.tcp_frame,
+                     joint_names=rig.joint_names)
+
+
 def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generator, *,
                 rig: RigConfig = RigConfig(), epoch_ns: int, extra: Sequence[ExtraStream] = ()) -> Path:
     """Write one demonstration as a ROS 2 MCAP file, the way the lab rig would log it.
@@ -534,56 +588,81 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
     are written in log-time order (ties: ground truth first, then by stream);
     the same inputs and generator state give the same bytes.
     """
-    from lfdpipe.ros2.writer import Ros2McapWriter
-
     path = Path(path)
+    epoch_ns = _epoch(epoch_ns, path)
+    _check_trace(trace, rig, path)
+    return _record(path, [(_rig_arm(rig), trace)], rng, rig, epoch_ns, extra, multi=False)
+
+
+def record_arms_mcap(path: str | os.PathLike, arms: Sequence[tuple[ArmTopics, SimTrace]],
+                     rng: np.random.Generator, *, rig: RigConfig = RigConfig(), epoch_ns: int,
+                     extra: Sequence[ExtraStream] = ()) -> Path:
+    """Write a demonstration of several arms as one ROS 2 MCAP file (the rig model of :func:`record_mcap`).
+
+    Every arm gets its own EE pose, wrench and joint-state streams (``ArmTopics``; rates, noise and an
+    own F/T bias from ``rig``), and its tool transform ``ee_frame`` → ``tcp_frame`` goes into the one
+    ``/tf_static`` message (``rig.tcp_topic``). The shared parts — clock ``t``, objects, phase,
+    passes, vegetable, scenario, metrics — are taken from the first arm's trace; all traces must have
+    the same ``t``. ``rig.ee_pose_topic``, ``wrench_topic``, ``joint_topic``, ``tcp_frame`` and
+    ``joint_names`` are not used. ``/lfd/recording`` holds the F/T bias per arm name
+    (``wrench_bias``) and the arms' topics (``arms``).
+
+    Draw order: for each arm in order its F/T bias, pose, wrench and joint draws, then the objects.
+    Same inputs and generator state → same bytes.
+
+    Raises
+    ------
+    RecordError
+        No arm, duplicate arm names or topics, differing clocks, or what :func:`record_mcap` rejects.
+    """
+    path = Path(path)
+    epoch_ns = _epoch(epoch_ns, path)
+    if not arms:
+        raise RecordError(path, "record_arms_mcap: no arm")
+    names = [a.name for a, _t in arms]
+    if len(set(names)) != len(names):
+        raise RecordError(path, f"record_arms_mcap: duplicate arm names {names}")
+    topics = [tp for a, _t in arms for tp in (a.pose_topic, a.wrench_topic, a.joint_topic) if tp is not None]
+    shared = {rig.phase_topic, rig.passes_topic, rig.vegetable_topic, rig.metrics_topic, rig.scenario_topic,
+              rig.recording_topic, rig.tcp_topic, *dict(rig.object_topics).values()}
+    if len(set(topics)) != len(topics) or shared & set(topics):
+        raise RecordError(path, f"record_arms_mcap: the arms' topics {topics} repeat or clash with the rig's")
+    first = arms[0][1]
+    _check_trace(first, replace(rig, joint_topic=None), path)
+    for arm, trace in arms:
+        if trace.t.shape != first.t.shape or not np.array_equal(trace.t, first.t):
+            raise RecordError(path, f"arm {arm.name!r}: its trace.t differs from arm {arms[0][0].name!r}'s")
+        if arm.joint_topic is not None:
+            if trace.joint_pos is None:
+                raise RecordError(path, f"arm {arm.name!r}: the trace has no joint states but joint_topic is set")
+            if trace.joint_pos.shape[1] != len(arm.joint_names):
+                raise RecordError(path, f"arm {arm.name!r}: trace.joint_pos has {trace.joint_pos.shape[1]} columns"
+                                        f" but joint_names has {len(arm.joint_names)}")
+    return _record(path, list(arms), rng, rig, epoch_ns, extra, multi=True)
+
+
+def _epoch(epoch_ns: Any, path: Path) -> int:
     if isinstance(epoch_ns, bool) or not isinstance(epoch_ns, (int, np.integer)):
         raise RecordError(path, f"epoch_ns: expected an integer number of nanoseconds, got {epoch_ns!r}")
-    epoch_ns = int(epoch_ns)
-    _check_trace(trace, rig, path)
+    return int(epoch_ns)
+
+
+def _record(path: Path, arms: list[tuple[ArmTopics, SimTrace]], rng: np.random.Generator, rig: RigConfig,
+            epoch_ns: int, extra: Sequence[ExtraStream], multi: bool) -> Path:
+    """The recorder behind :func:`record_mcap` (one arm, ``multi=False``) and :func:`record_arms_mcap`."""
+    from lfdpipe.ros2.writer import Ros2McapWriter
+
+    trace = arms[0][1]
     t_src = np.asarray(trace.t, dtype=float)
     t0, t1 = float(t_src[0]), float(t_src[-1])
 
-    # Draw order is part of the determinism contract: bias, pose, wrench, joints, objects; a stream
-    # the rig lacks (no wrench_topic / joint_topic) draws nothing.
-    has_wrench = rig.wrench_topic is not None
-    if has_wrench:
-        bias_f = rng.normal(0.0, rig.force_bias_n, 3)
-        bias_t = rng.normal(0.0, rig.torque_bias_nm, 3)
-
+    # Draw order is part of the determinism contract: per arm bias, pose, wrench, joints; then objects; a
+    # stream the rig lacks (no wrench_topic / joint_topic) draws nothing.
     streams: list[tuple[str, np.ndarray, np.ndarray, list]] = []  # (kind, stamps, logs, rows)
-
-    # EE pose
-    t_p = _sample_times(t0, t1, rig.pose_hz, rig.jitter, rng)
-    s_p = _stamps(epoch_ns, t_p)
-    pos = _interp(t_src, trace.ee_pos, t_p)
-    quat = sign_continuous(rotation_to_wxyz(_slerp(t_src, trace.ee_quat, t_p)))
-    l_p = s_p + _latency(rng, t_p.size, rig)
-    streams.append(("ee_pose", s_p, l_p, np.column_stack([pos, wxyz_to_xyzw(quat)]).tolist()))
-
-    # F/T
-    if has_wrench:
-        t_w = _sample_times(t0, t1, rig.wrench_hz, rig.jitter, rng)
-        s_w = _stamps(epoch_ns, t_w)
-        l_w = s_w + _latency(rng, t_w.size, rig)
-        force = _interp(t_src, trace.ee_force, t_w)
-        torque = _interp(t_src, trace.ee_torque, t_w)
-        if rig.wrench_frame == "ee":
-            rot = _slerp(t_src, trace.ee_quat, t_w)
-            force, torque = rot.inv().apply(force), rot.inv().apply(torque)
-        force = force + bias_f + rng.normal(0.0, rig.force_noise_n, force.shape)
-        torque = torque + bias_t + rng.normal(0.0, rig.torque_noise_nm, torque.shape)
-        streams.append(("ee_wrench", s_w, l_w, np.column_stack([force, torque]).tolist()))
-
-    # joint states
-    if rig.joint_topic is not None:
-        t_j = _sample_times(t0, t1, rig.joint_hz, rig.jitter, rng)
-        s_j = _stamps(epoch_ns, t_j)
-        l_j = s_j + _latency(rng, t_j.size, rig)
-        q = _interp(t_src, trace.joint_pos, t_j).tolist()
-        qd = _interp(t_src, trace.joint_vel, t_j).tolist()
-        tau = _interp(t_src, trace.joint_torque, t_j).tolist()
-        streams.append(("joints", s_j, l_j, list(zip(q, qd, tau))))
+    biases: dict[str, dict[str, Any]] = {}
+    pose_times: list[np.ndarray] = []  # the pose sample times of each arm, s
+    for k, (arm, arm_trace) in enumerate(arms):
+        streams += _arm_streams(k, arm, arm_trace, t_src, t0, t1, rng, rig, epoch_ns, biases, pose_times)
 
     # motion capture
     dropouts: dict[str, list[tuple[float, float]]] = {}
@@ -606,8 +685,8 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
         streams.append((f"object:{name}", s_m[keep], (s_m + latency)[keep], rows))
 
     # ground truth (no latency: log time = simulation time on the stamp clock; or with each pose)
-    if rig.phase_with_pose:
-        t_ph, s_ph, l_ph = t_p, s_p, l_p
+    if rig.phase_with_pose:  # the labels go with the (first) arm's pose messages
+        t_ph, (_kind, s_ph, l_ph, _rows) = pose_times[0], streams[0]
     else:
         n_phase = math.floor((t1 - t0) * rig.phase_hz + 1e-9) + 1
         t_ph = t0 + np.arange(n_phase) / rig.phase_hz
@@ -637,12 +716,14 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
         "t0_s": t0,
         "duration_s": t1 - t0,
         "rig": rig.to_dict(),
-        "wrench_bias": ({"force_n": bias_f, "torque_nm": bias_t, "frame": rig.wrench_frame} if has_wrench
-                        else None),
+        "wrench_bias": (biases if multi else biases.get(arms[0][0].name)),
         "mocap_dropouts_s": {k: [list(g) for g in v] for k, v in dropouts.items()},
         "trace_rate_hz": trace.rate_hz,
     }
-    wrench_frame = rig.frame_id if rig.wrench_frame == "base" else "ee"
+    if multi:
+        recording["arms"] = {a.name: _plain(asdict(a)) for a, _t in arms}
+    tools = [(tr.tcp_offset_m, (0.0, 0.0, 0.0, 1.0), a.ee_frame, a.tcp_frame) for a, tr in arms
+             if tr.tcp_offset_m is not None]
 
     with atomic_path(path) as tmp:
         with Ros2McapWriter(tmp, compression=rig.compression) as w:
@@ -651,23 +732,26 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
             w.write_string(rig.scenario_topic, start_ns, _dumps(trace.scenario))
             if trace.vegetable is not None:
                 w.write_string(rig.vegetable_topic, start_ns, _dumps(trace.vegetable))
-            if trace.tcp_offset_m is not None and rig.tcp_topic is not None:
-                w.write_tf(rig.tcp_topic, start_ns, [(trace.tcp_offset_m, (0.0, 0.0, 0.0, 1.0), "ee", rig.tcp_frame)],
-                           log_time_ns=start_ns)
+            if tools and rig.tcp_topic is not None:
+                w.write_tf(rig.tcp_topic, start_ns, tools, log_time_ns=start_ns)
             for k in order.tolist():
                 kind, stamps, logs_k, rows = streams[which[k]]
                 i = within[k]
                 stamp, log_ns = int(stamps[i]), int(logs_k[i])
-                if kind == "ee_pose":
-                    row = rows[i]
-                    w.write_pose(rig.ee_pose_topic, stamp, row[:3], row[3:], rig.frame_id, log_ns)
-                elif kind == "ee_wrench":
-                    row = rows[i]
-                    w.write_wrench(rig.wrench_topic, stamp, row[:3], row[3:], wrench_frame, log_ns)
-                elif kind == "joints":
-                    qi, qdi, taui = rows[i]
-                    w.write_joint_state(rig.joint_topic, stamp, rig.joint_names, qi, qdi, taui,
-                                        log_time_ns=log_ns)
+                if kind.startswith("arm:"):
+                    _, a, what = kind.split(":")
+                    arm = arms[int(a)][0]
+                    if what == "ee_pose":
+                        row = rows[i]
+                        w.write_pose(arm.pose_topic, stamp, row[:3], row[3:], rig.frame_id, log_ns)
+                    elif what == "ee_wrench":
+                        row = rows[i]
+                        frame = rig.frame_id if rig.wrench_frame == "base" else arm.ee_frame
+                        w.write_wrench(arm.wrench_topic, stamp, row[:3], row[3:], frame, log_ns)
+                    else:
+                        qi, qdi, taui = rows[i]
+                        w.write_joint_state(arm.joint_topic, stamp, arm.joint_names, qi, qdi, taui,
+                                            log_time_ns=log_ns)
                 elif kind == "phase":
                     w.write_string(rig.phase_topic, log_ns, rows[i])
                 elif kind == "passes":
@@ -684,6 +768,54 @@ def record_mcap(path: str | os.PathLike, trace: SimTrace, rng: np.random.Generat
             if trace.metrics is not None:
                 w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
     return path
+
+
+def _arm_streams(k: int, arm: ArmTopics, trace: SimTrace, t_src: np.ndarray, t0: float, t1: float,
+                 rng: np.random.Generator, rig: RigConfig, epoch_ns: int,
+                 biases: dict[str, dict[str, Any]],
+                 pose_times: list[np.ndarray]) -> list[tuple[str, np.ndarray, np.ndarray, list]]:
+    """Arm ``k``'s pose, wrench and joint-state streams (draws: bias, pose, wrench, joints), its pose stream
+    first; its F/T bias goes into ``biases[arm.name]``, its pose sample times are appended to ``pose_times``."""
+    has_wrench = arm.wrench_topic is not None
+    if has_wrench:
+        bias_f = rng.normal(0.0, rig.force_bias_n, 3)
+        bias_t = rng.normal(0.0, rig.torque_bias_nm, 3)
+        biases[arm.name] = {"force_n": bias_f, "torque_nm": bias_t, "frame": rig.wrench_frame}
+    streams: list[tuple[str, np.ndarray, np.ndarray, list]] = []
+
+    # EE pose
+    t_p = _sample_times(t0, t1, rig.pose_hz, rig.jitter, rng)
+    s_p = _stamps(epoch_ns, t_p)
+    pos = _interp(t_src, trace.ee_pos, t_p)
+    quat = sign_continuous(rotation_to_wxyz(_slerp(t_src, trace.ee_quat, t_p)))
+    l_p = s_p + _latency(rng, t_p.size, rig)
+    pose_times.append(t_p)
+    streams.append((f"arm:{k}:ee_pose", s_p, l_p, np.column_stack([pos, wxyz_to_xyzw(quat)]).tolist()))
+
+    # F/T
+    if has_wrench:
+        t_w = _sample_times(t0, t1, rig.wrench_hz, rig.jitter, rng)
+        s_w = _stamps(epoch_ns, t_w)
+        l_w = s_w + _latency(rng, t_w.size, rig)
+        force = _interp(t_src, trace.ee_force, t_w)
+        torque = _interp(t_src, trace.ee_torque, t_w)
+        if rig.wrench_frame == "ee":
+            rot = _slerp(t_src, trace.ee_quat, t_w)
+            force, torque = rot.inv().apply(force), rot.inv().apply(torque)
+        force = force + bias_f + rng.normal(0.0, rig.force_noise_n, force.shape)
+        torque = torque + bias_t + rng.normal(0.0, rig.torque_noise_nm, torque.shape)
+        streams.append((f"arm:{k}:ee_wrench", s_w, l_w, np.column_stack([force, torque]).tolist()))
+
+    # joint states
+    if arm.joint_topic is not None:
+        t_j = _sample_times(t0, t1, rig.joint_hz, rig.jitter, rng)
+        s_j = _stamps(epoch_ns, t_j)
+        l_j = s_j + _latency(rng, t_j.size, rig)
+        q = _interp(t_src, trace.joint_pos, t_j).tolist()
+        qd = _interp(t_src, trace.joint_vel, t_j).tolist()
+        tau = _interp(t_src, trace.joint_torque, t_j).tolist()
+        streams.append((f"arm:{k}:joints", s_j, l_j, list(zip(q, qd, tau))))
+    return streams
 
 
 # ---------------------------------------------------------------------------
