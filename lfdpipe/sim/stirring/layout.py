@@ -54,7 +54,7 @@ class StirringScenario:
         angular bins of the coverage map).
     grasp_heading : float
         Heading (base frame, about z, from the bowl's axis) of the rim point the passive arm grasps,
-        rad; it must face the passive arm's side (within 75 deg of +y for the left arm, -y for the right).
+        rad; it must face the passive arm's side (within 90 deg of +y for the left arm, -y for the right).
     q_right, q_left : tuple of 7 float
         Start joint angles of each arm, rad.
     """
@@ -86,9 +86,9 @@ class StirringScenario:
             set_(self, name, float(v))
         facing = math.pi / 2 if self.passive == "left" else -math.pi / 2
         off = (self.grasp_heading - facing + math.pi) % (2 * math.pi) - math.pi
-        if abs(off) > math.radians(75):
+        if abs(off) > math.radians(90):
             raise ScenarioError(f"StirringScenario.grasp_heading={self.grasp_heading:.4g} rad is "
-                                f"{math.degrees(off):.0f} deg from the {self.passive} arm's side (max 75 deg)")
+                                f"{math.degrees(off):.0f} deg from the {self.passive} arm's side (max 90 deg)")
         set_(self, "q_right", _joints(self.q_right, "q_right"))
         set_(self, "q_left", _joints(self.q_left, "q_left"))
 
