@@ -19,6 +19,9 @@ teacher, variability, demos
     The demonstrator, the seeded draw of setups, and ``lfdpipe simulate demos``.
 trace, record, render
     The ground truth of a run, its recording as ROS 2 MCAP, and pictures and videos.
+stirring
+    The two-arm stirring world (Pais & Billard, HRI'14): its own scene, process model, teacher,
+    setups and recordings, on the pieces above (docs/stirring-world.md).
 """
 
 from lfdpipe.sim.kinematics import IKResult, site_jacobian, site_pose, solve_ik
