@@ -16,7 +16,8 @@ from lfdpipe.sim.scene import ARM_JOINTS, JOINT_LIMITS, ScenarioError
 __all__ = ["BOWL_X_RANGE", "BOWL_Y_RANGE", "SIDES", "StirringScenario", "other_side"]
 
 SIDES: tuple[str, str] = ("right", "left")
-#: Where the bowl's underside centre may be, m (both arms reach every point of it; see variability).
+#: Where the bowl's underside centre may be, m (whether both arms reach their task poses for a given
+#: bowl, grasp and start is checked per draw by :func:`lfdpipe.sim.stirring.variability.reachable`).
 BOWL_X_RANGE: tuple[float, float] = (0.40, 0.52)
 BOWL_Y_RANGE: tuple[float, float] = (-0.06, 0.06)
 

@@ -63,6 +63,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
 from lfdpipe.sim.scene import ARM_JOINTS, TOOL_LENGTH
 from lfdpipe.sim.stirring.layout import SIDES, StirringScenario
 
@@ -274,17 +275,10 @@ def activate_grasp(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     b1, b2 = int(eq.obj1id[0]), int(eq.obj2id[0])
     # eq_data of a weld: anchor (3, body2 frame), relpose pos (3), quat (4), torquescale (1): the
     # pose of body2 in body1's frame
-    p1, p2 = data.xpos[b1], data.xpos[b2]
-    q1, q2 = data.xquat[b1], data.xquat[b2]
-    inv1 = np.empty(4)
-    mujoco.mju_negQuat(inv1, q1)
-    rel_pos = np.empty(3)
-    mujoco.mju_rotVecQuat(rel_pos, p2 - p1, inv1)
-    rel_quat = np.empty(4)
-    mujoco.mju_mulQuat(rel_quat, inv1, q2)
+    inv1 = rotation_from_wxyz(data.xquat[b1]).inv()
     model.eq_data[eq.id, 0:3] = 0.0
-    model.eq_data[eq.id, 3:6] = rel_pos
-    model.eq_data[eq.id, 6:10] = rel_quat
+    model.eq_data[eq.id, 3:6] = inv1.apply(data.xpos[b2] - data.xpos[b1])
+    model.eq_data[eq.id, 6:10] = rotation_to_wxyz(inv1 * rotation_from_wxyz(data.xquat[b2]))
     data.eq_active[eq.id] = 1
 
 

@@ -38,9 +38,12 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
 from lfdpipe.sim.controller import CartesianCommand, HybridImpedanceController, ImpedanceGains
 from lfdpipe.sim.stirring.scene import (
+    ARM_Y,
     BOWL_HEIGHT,
     BOWL_INNER_RADIUS,
     BOWL_WALL,
@@ -170,14 +173,11 @@ def grasp_pose(bowl_pos: np.ndarray, bowl_rot: np.ndarray, heading: float,
     radial = radial - (radial @ axis) * axis
     radial /= np.linalg.norm(radial)
     point = bowl_pos + (BOWL_INNER_RADIUS + BOWL_WALL / 2) * radial + (BOWL_HEIGHT - GRASP_DEPTH) * axis
-    near = np.empty(9)
-    mujoco.mju_quat2Mat(near, near_quat)
-    x = radial if near.reshape(3, 3)[:, 0] @ radial >= 0 else -radial
+    near_x = rotation_from_wxyz(np.asarray(near_quat, dtype=float)).as_matrix()[:, 0]
+    x = radial if near_x @ radial >= 0 else -radial
     z = -axis
     mat = np.column_stack([x, np.cross(z, x), z])
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, mat.ravel())
-    return point, quat
+    return point, rotation_to_wxyz(Rotation.from_matrix(mat))
 
 
 @dataclass(frozen=True)
@@ -227,6 +227,9 @@ class StirTeacher:
     params : StirTeacherParams
     rng : numpy.random.Generator
         Tremor and height-drift phase draws.
+    gains : ImpedanceGains, optional
+        Both arms' gains (default ``ImpedanceGains()``); the passive arm's rotational stiffness is
+        ``params.hold_rot_stiffness``, its translational stiffness ``params.hold_stiffness``.
 
     Attributes
     ----------
@@ -245,12 +248,13 @@ class StirTeacher:
         self.active, self.passive = sc.active, sc.passive
         a_arm, p_arm = world.arms[self.active], world.arms[self.passive]
         m = world.model
+        gains = ImpedanceGains() if gains is None else gains
         self.ctl = {
             "active": HybridImpedanceController(m, f"{self.active}_spoon_tip", gains,
                                                 joints=(a_arm.qpos, a_arm.dof)),
             "passive": HybridImpedanceController(
-                m, f"{self.passive}_grip", gains if gains is not None else ImpedanceGains(
-                    rot_stiffness=params.hold_rot_stiffness), joints=(p_arm.qpos, p_arm.dof)),
+                m, f"{self.passive}_grip", dataclasses.replace(gains, rot_stiffness=params.hold_rot_stiffness),
+                joints=(p_arm.qpos, p_arm.dof)),
         }
         self._site = {"active": a_arm.tcp, "passive": p_arm.tcp}
         self.tremor = {"active": _Tremor.draw(rng, params.tremor_m, params.tremor_fast_m),
@@ -263,8 +267,8 @@ class StirTeacher:
         self.cmd = {role: CartesianCommand(pos=p.copy(), quat=q.copy()) for role, (p, q) in self.start.items()}
         self.ref_quat = _quat_mul(_align(_tool_z(self.start["active"][1]), -_EZ), self.start["active"][1])
         bowl_pos, bowl_rot = world.bowl_pose()
-        self.theta0 = math.atan2(-bowl_pos[1] + (0.3 if self.active == "left" else -0.3),
-                                 -bowl_pos[0]) + math.pi  # start on the far side of the bowl from the arm
+        base_y = ARM_Y if self.active == "left" else -ARM_Y
+        self.theta0 = math.atan2(base_y - bowl_pos[1], -bowl_pos[0]) + math.pi  # the bowl's far side from the arm
         self.theta = self.theta0
         self.omega = 0.0
         self.total_angle = 2 * math.pi * params.n_rounds + math.pi / 6
