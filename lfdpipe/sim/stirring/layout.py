@@ -57,15 +57,16 @@ class StirringScenario:
         Heading (base frame, about z, from the bowl's axis) of the rim point the passive arm grasps,
         rad; it must face the passive arm's side (within 90 deg of +y for the left arm, -y for the right).
     q_right, q_left : tuple of 7 float
-        Start joint angles of each arm, rad.
+        Start joint angles of each arm, rad; default the grating world's ``home`` (elbow up, tool down,
+        the flange 0.53 m in front of the arm's base: the two tools start 0.6 m apart).
     """
 
     active: str = "right"
     bowl_position: tuple[float, float, float] = (0.46, 0.0, 0.0)
     bowl_yaw: float = 0.0
     grasp_heading: float = math.pi / 2
-    q_right: tuple[float, ...] = (0.58, -0.35, 0.0, 1.22, 0.0, -1.57, 0.0)
-    q_left: tuple[float, ...] = (-0.58, -0.35, 0.0, 1.22, 0.0, -1.57, 0.0)
+    q_right: tuple[float, ...] = (0.0, -0.349066, 0.0, 1.221730, 0.0, -1.570796, 0.0)
+    q_left: tuple[float, ...] = (0.0, -0.349066, 0.0, 1.221730, 0.0, -1.570796, 0.0)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__

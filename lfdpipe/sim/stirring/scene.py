@@ -143,11 +143,16 @@ def _arm_spec(role: str) -> mujoco.MjSpec:
                        rgba=[0.8, 0.8, 0.85, 1.0])
         spoon.add_site(name="spoon_tip", pos=[0.0, 0.0, SPOON_LENGTH - SPOON_RADIUS], size=[0.004, 0, 0])
     elif role == "passive":
+        # a hand on the rim, seen from the bowl: the finger outside the wall (tool +x, which the teacher
+        # turns outwards), the thumb pad on the rim's top; nothing inside the bowl, where the spoon sweeps
         grip = tool.add_body(name="gripper", pos=[0.0, 0.0, TOOL_LENGTH])
-        for k, x in enumerate((-0.012, 0.012)):
-            grip.add_geom(name=f"finger_{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
-                          pos=[x, 0.0, GRIP_DEPTH / 2 + 0.01], size=[0.004, 0.012, GRIP_DEPTH / 2 + 0.01],
-                          mass=0.1, contype=0, conaffinity=0, rgba=[0.3, 0.3, 0.3, 1.0])
+        reach = GRIP_DEPTH + 0.005  # the finger ends just past the grasp point (the tilt would take it inside)
+        grip.add_geom(name="finger", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[0.012, 0.0, reach / 2],
+                      size=[0.003, 0.012, reach / 2], mass=0.1, contype=0, conaffinity=0,
+                      rgba=[0.3, 0.3, 0.3, 1.0])
+        pad = GRIP_DEPTH - 0.014  # the pad ends on the rim's top
+        grip.add_geom(name="thumb", type=mujoco.mjtGeom.mjGEOM_BOX, pos=[0.003, 0.0, pad / 2],
+                      size=[0.006, 0.012, pad / 2], mass=0.1, contype=0, conaffinity=0, rgba=[0.3, 0.3, 0.3, 1.0])
         grip.add_site(name="grip", pos=[0.0, 0.0, GRIP_DEPTH], size=[0.006, 0, 0])
     else:
         raise ValueError(f"role must be 'active' or 'passive', got {role!r}")

@@ -40,7 +40,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+from lfdpipe.rotations import rotation_to_wxyz
 from lfdpipe.sim.controller import CartesianCommand, HybridImpedanceController, ImpedanceGains
 from lfdpipe.sim.stirring.scene import (
     ARM_Y,
@@ -56,11 +56,13 @@ from lfdpipe.sim.teacher import _align, _arc, _min_jerk, _quat_mul, _slerp, _too
 from lfdpipe.sim.trace import SimTrace
 from lfdpipe.sim.world import TRACE_HZ, SimulationError
 
-__all__ = ["GRASP_DEPTH", "StirTeacher", "StirTeacherParams", "grasp_pose", "run_stir_teacher", "stir_quat"]
+__all__ = ["GRASP_DEPTH", "GRIP_TILT_DEG", "StirTeacher", "StirTeacherParams", "grasp_pose", "run_stir_teacher", "stir_quat"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
 #: The grasp point is this far below the rim, on the wall's mid-surface, m.
 GRASP_DEPTH: float = 0.012
+#: Tilt of the gripper's tool axis from the bowl's axis, its flange outwards, degrees.
+GRIP_TILT_DEG: float = 30.0
 _DIP_INSET = 0.025  # the dip ends this far inside the wall contact radius, m
 _REACH, _STIR, _RETRACT = (STIR_PHASES.index(p) for p in ("reach", "stir", "retract"))
 
@@ -160,22 +162,24 @@ def stir_quat(ref: np.ndarray, radial: np.ndarray, tilt: float) -> np.ndarray:
     return _quat_mul(_align(_tool_z(ref), target), ref)
 
 
-def grasp_pose(bowl_pos: np.ndarray, bowl_rot: np.ndarray, heading: float,
-               near_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def grasp_pose(bowl_pos: np.ndarray, bowl_rot: np.ndarray, heading: float) -> tuple[np.ndarray, np.ndarray]:
     """Grasp point (3,) and gripper orientation (4,) on the rim at base-frame ``heading``.
 
-    The point is on the wall's mid-surface ``GRASP_DEPTH`` below the rim; the tool z axis points along
-    the bowl's axis downwards and the fingers (tool x) straddle the wall (radial), the sign of x chosen
-    closest to ``near_quat``'s.
+    The point is on the wall's mid-surface ``GRASP_DEPTH`` below the rim. The gripper comes from above
+    and outside: its tool z axis (flange to grasp point) points down the bowl's axis tilted by
+    ``GRIP_TILT_DEG`` towards the axis, so the wrist stays outside the rim, clear of the stirring arm;
+    tool x points outwards (radial, orthogonal to tool z), which puts the gripper's finger outside the
+    wall and its thumb pad on the rim.
     """
     radial = np.array([math.cos(heading), math.sin(heading), 0.0])
     axis = bowl_rot[:, 2]
     radial = radial - (radial @ axis) * axis
     radial /= np.linalg.norm(radial)
     point = bowl_pos + (BOWL_INNER_RADIUS + BOWL_WALL / 2) * radial + (BOWL_HEIGHT - GRASP_DEPTH) * axis
-    near_x = rotation_from_wxyz(np.asarray(near_quat, dtype=float)).as_matrix()[:, 0]
-    x = radial if near_x @ radial >= 0 else -radial
-    z = -axis
+    tilt = math.radians(GRIP_TILT_DEG)
+    z = -(math.cos(tilt) * axis + math.sin(tilt) * radial)
+    x = radial - (radial @ z) * z
+    x /= np.linalg.norm(x)
     mat = np.column_stack([x, np.cross(z, x), z])
     return point, rotation_to_wxyz(Rotation.from_matrix(mat))
 
@@ -287,7 +291,7 @@ class StirTeacher:
         self._enter("active", "reach", 0.0, move=_Move(0.0, params.tempo * params.reach_time_s, tip, above,
                                                       q, q_stir, lift=0.05))
         grip, gq = self.start["passive"]
-        point, quat = grasp_pose(bowl_pos, bowl_rot, sc.grasp_heading, gq)
+        point, quat = grasp_pose(bowl_pos, bowl_rot, sc.grasp_heading)
         self._grasp_target = (point, quat)
         self._enter("passive", "reach", 0.0, move=_Move(0.0, params.tempo * params.passive_reach_time_s, grip,
                                                        point + 0.06 * _EZ, gq, quat, lift=0.05))

@@ -31,15 +31,17 @@ import numpy as np
 from lfdpipe.sim.kinematics import solve_ik
 from lfdpipe.sim.scene import JOINT_LIMITS
 from lfdpipe.sim.stirring.layout import BOWL_X_RANGE, BOWL_Y_RANGE, SIDES, StirringScenario
-from lfdpipe.sim.stirring.scene import ARM_Y, BOWL_INNER_RADIUS, SPOON_RADIUS, build_arm_model
+from lfdpipe.sim.stirring.scene import BOWL_INNER_RADIUS, SPOON_RADIUS, build_arm_model
 from lfdpipe.sim.stirring.teacher import StirTeacherParams, grasp_pose, stir_quat
 from lfdpipe.sim.teacher import _align, _quat_mul, _tool_z
 from lfdpipe.sim.variability import SetupError
 
-__all__ = ["START_HOME", "START_JITTER", "active_side", "draw_stirring_setup", "reachable"]
+__all__ = ["GRASP_SPREAD_DEG", "START_HOME", "START_JITTER", "active_side", "draw_stirring_setup", "reachable"]
 
 START_HOME: tuple[float, ...] = (0.0, -0.349066, 0.0, 1.221730, 0.0, -1.570796, 0.0)
 START_JITTER: tuple[float, ...] = (0.15, 0.10, 0.15, 0.10, 0.15, 0.10, 0.3)
+#: The grasp point's heading: the passive arm's side of the bowl (+y for the left arm) +- this, degrees.
+GRASP_SPREAD_DEG: float = 25.0
 _MAX_TRIES = 50
 _LIMIT_MARGIN = 0.1  # rad
 
@@ -104,7 +106,7 @@ def reachable(scenario: StirringScenario, params: StirTeacherParams) -> bool:
     m_p = build_arm_model(passive, "passive")
     site_p = f"{passive}_grip"
     q_p = scenario.q_init(passive)
-    point, quat = grasp_pose(bowl, rot, scenario.grasp_heading, _site_quat(m_p, q_p, site_p))
+    point, quat = grasp_pose(bowl, rot, scenario.grasp_heading)
     return (_ik_ok(m_p, site_p, point + np.array([0.0, 0.0, 0.06]), quat, q_p) is not None
             and _ik_ok(m_p, site_p, point, quat, q_p) is not None)
 
@@ -123,9 +125,8 @@ def draw_stirring_setup(rng: np.random.Generator, index: int, n: int) -> tuple[S
     for _ in range(_MAX_TRIES):
         x, y = float(rng.uniform(*BOWL_X_RANGE)), float(rng.uniform(*BOWL_Y_RANGE))
         yaw = float(rng.uniform(0.0, 2 * math.pi))
-        base_y = ARM_Y if passive == "left" else -ARM_Y
-        towards = math.atan2(base_y - y, -x)
-        heading = towards + math.radians(float(rng.uniform(-25.0, 25.0)))
+        side = math.pi / 2 if passive == "left" else -math.pi / 2  # the passive arm's side of the bowl
+        heading = side + math.radians(float(rng.uniform(-GRASP_SPREAD_DEG, GRASP_SPREAD_DEG)))
         starts = {side: home + rng.uniform(-1.0, 1.0, 7) * np.asarray(START_JITTER) for side in SIDES}
         params = _draw_params(rng)
         scenario = StirringScenario(active=active, bowl_position=(x, y, 0.0), bowl_yaw=yaw, grasp_heading=heading,

@@ -80,3 +80,34 @@ def test_a_short_stir_keeps_contact_covers_the_wall_and_holds_the_bowl():
     assert [s for _t, role, s in teacher.events if role == "passive"][:4] == ["reach", "descend", "settle", "hold"]
     phases = tr_a.phase
     assert phases[0] == 0 and phases[-1] == 2 and np.all(np.diff(phases) >= 0)
+
+
+def test_the_arms_stay_clear_of_each_other_and_of_the_bowl():
+    """Arm-arm and arm-bowl collisions are not simulated: the layout and the teacher keep them apart."""
+    import mujoco
+
+    from lfdpipe.sim.stirring.teacher import StirTeacher
+    from lfdpipe.sim.stirring.world import StirringWorld
+
+    world = StirringWorld(StirringScenario(active="left", grasp_heading=-1.3))
+    teacher = StirTeacher(world, StirTeacherParams(n_rounds=1, round_time_s=2.2, tempo=0.85, back_time_s=1.2),
+                          np.random.default_rng(8))
+    m = world.model
+    names = [m.geom(g).name for g in range(m.ngeom)]
+    right = [g for g, n in enumerate(names) if n.startswith("right_")]
+    left = [g for g, n in enumerate(names) if n.startswith("left_")]
+    bowl = [g for g, n in enumerate(names) if n.startswith("bowl_")]
+    links = [g for g in right + left if not any(k in names[g] for k in ("spoon", "finger", "thumb"))]
+    fromto = np.zeros(6)
+    closest_arms = closest_bowl = 1.0
+    k = 0
+    while not teacher.done:
+        world.step(teacher)
+        k += 1
+        if k % 100 == 0:
+            d = world.data
+            closest_arms = min([closest_arms] + [mujoco.mj_geomDistance(m, d, a, b, 0.1, fromto)
+                                                 for a in right for b in left])
+            closest_bowl = min([closest_bowl] + [mujoco.mj_geomDistance(m, d, a, b, 0.1, fromto)
+                                                 for a in links for b in bowl])
+    assert closest_arms > 0.0 and closest_bowl > 0.005

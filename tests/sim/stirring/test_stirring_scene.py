@@ -62,7 +62,7 @@ def _held_bowl(grasp: bool, push_n: float) -> float:
     # the left gripper on the rim, found by IK on the arm alone
     m_arm = build_arm_model("left", "passive")
     rot = np.eye(3)
-    point, quat = grasp_pose(np.asarray(sc.bowl_position), rot, sc.grasp_heading, np.array([0.0, 1.0, 0.0, 0.0]))
+    point, quat = grasp_pose(np.asarray(sc.bowl_position), rot, sc.grasp_heading)
     ik = solve_ik(m_arm, "left_grip", point, quat, np.asarray(sc.q_left))
     assert ik.converged
     d.qpos[arms["left"].qpos] = ik.qpos
