@@ -22,7 +22,9 @@ radians, kilograms, newtons; quaternions ``(w, x, y, z)``.
     Centre of the spoon's tip sphere, on the tool axis ``SPOON_LENGTH - SPOON_RADIUS`` beyond the
     holder; it is ``SPOON_RADIUS`` from the wall when the spoon touches it.
 ``<side>_grip`` (passive arm)
-    Grasp point between the gripper's fingers, ``GRIP_DEPTH`` beyond the holder on the tool axis.
+    The gripper's grasp point, ``GRIP_DEPTH`` beyond the holder on the tool axis; the gripper (visual
+    only) is a finger that ends outside the bowl's wall and a thumb pad on the rim's top when the
+    teacher holds the grasp point on the wall's mid-surface with tool x pointing outwards.
 
 Bowl
 ----

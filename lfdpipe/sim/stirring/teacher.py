@@ -3,8 +3,9 @@
 One arm is *active* (it stirs with the spoon), the other *passive* (it holds the bowl). Phases, as the
 paper's taxonomy has them:
 
-0. **reach** — the passive arm moves (minimum-jerk, arched) above the rim point it will grasp, comes
-   down onto it and grasps (the ``grasp`` weld is switched on); meanwhile the active arm moves above
+0. **reach** — the passive arm moves (minimum-jerk, arched) above the rim point it will grasp (on its
+   own side of the bowl, its tool axis tilted ``GRIP_TILT_DEG`` with the flange outwards so that its
+   wrist stays outside the rim), comes down onto it and grasps (the ``grasp`` weld is switched on); meanwhile the active arm moves above
    the bowl with the spoon tilted towards the bowl's axis, dips the spoon to the stirring height 2.5 cm
    inside the wall, waits for the grasp, and moves the tip radially outwards at ``approach_speed``
    until the wall pushes back with ``touch_force_n``.

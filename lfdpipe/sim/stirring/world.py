@@ -16,8 +16,8 @@ Wrist wrench (``ee_force`` / ``ee_torque`` of each arm's trace): the arm's wrist
 removed, i.e. what a wrist sensor tared with the tool mounted reports, rotated into the base frame,
 torque about the ``ee`` site: the force the environment (bowl wall, or the grasped bowl through the
 weld) exerts on the tool. The tool's inertial forces while it accelerates stay in it, as on a real
-rig; the grating world's trace omits them (it sums contact forces) — at stirring speeds they are
-below 0.1 N.
+rig; the grating world's trace omits them (it sums contact forces). In free motion the readings stay
+below 1.5 N (docs/stirring-world.md).
 
 Frames and units: base (= world) frame, m, rad, N, N m, s; quaternions ``(w, x, y, z)``, their sign
 kept continuous along the trace.
