@@ -15,7 +15,7 @@ PIPELINE ?= pipelines/grating.toml
 TASK ?= grating
 REPORTS := reports/$(TASK)
 
-.PHONY: help venv run evaluate-full kinematic wiping test test-slow lint docs bench clean
+.PHONY: help venv run evaluate-full kinematic wiping stirring test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -50,6 +50,10 @@ wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper st
 	$(LFDPIPE) run pipelines/wiping.toml
 	$(LFDPIPE) run pipelines/wiping_tool.toml
 
+stirring: $(INSTALLED) ## Two arms (HRI'14): simulated stirring demonstrations, right arm then left arm active → per-arm constraints → dominance → spec of both arms
+	$(LFDPIPE) run pipelines/stirring.toml
+	$(LFDPIPE) run pipelines/stirring_left.toml
+
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"
 
@@ -63,10 +67,11 @@ docs: $(INSTALLED) ## Regenerate docs/cli.md (the commands' --help) and docs/pip
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
-bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation, LASA, fit, robustness, replay, batch, segmenters); reports under reports/bench/
+bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation (grating, stirring), LASA, fit, robustness, replay, batch, segmenters); reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
+	$(BIN)/python -m bench.stirring_bench --out reports/bench/stirring.md
 	$(BIN)/python -m bench.lasa_bench --out reports/bench/lasa.md
 	$(BIN)/python -m bench.fit_bench --out reports/bench/fit.md
 	$(BIN)/python -m bench.robustness_bench --out reports/bench/robustness.md

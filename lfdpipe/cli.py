@@ -840,7 +840,7 @@ def simulate_demos(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes. Default: all cores."),
 ) -> None:
-    """Teacher demonstrations in the MuJoCo grating world, recorded as ROS 2 MCAP (ground truth on /lfd/*)."""
+    """Teacher demonstrations in the MuJoCo world of [source] world (grating; stirring: two arms), as ROS 2 MCAP (ground truth on /lfd/*)."""
     from lfdpipe.config import load_config
     from lfdpipe.sim.demos import run_simulate_stage
 
@@ -848,6 +848,11 @@ def simulate_demos(
     out_dir = out or cfg.pipeline.raw
     with _Bars() as bars:
         results = run_simulate_stage(cfg, n, seed, out_dir, jobs, progress=bars)
+    if cfg.source.world == "stirring":
+        active = ", ".join(f"{side} {sum(r.active_arm == side for r in results)}" for side in ("right", "left"))
+        rounds = sum(r.metrics.get("rounds_completed", 0) for r in results)
+        _info(f"wrote {len(results)} stirring demonstrations to {out_dir} (active arm: {active}; {rounds} rounds)")
+        return
     total = sum(r.n_passes for r in results)
     ok = sum(r.successful_passes for r in results)
     _info(f"wrote {len(results)} demonstrations to {out_dir}: {ok} of {total} passes successful"

@@ -597,6 +597,10 @@ class DominanceConfig(Section):
                                             "`\"auto\"`: 3ω", unit="s", auto=True)
     min_duration_s: float | None = key(None, "shortest dominance run kept; absent or `\"auto\"`: ω", unit="s",
                                        auto=True)
+    activity: bool = key(True, "where the criteria decide no position dominance, the one arm that moves relative "
+                               "to the task (its position changes beyond noise in a shared object's frame; base "
+                               "without objects) while the other holds still dominates: the paper's passive arm, "
+                               "whose motion is insignificant (docs/bimanual.md)")
     min_share: float = key(0.5, "share of a state's samples an arm must dominate to be active there",
                            checks=(rule(lambda v: 0 < v <= 1, "a number in (0, 1]"),))
 
@@ -763,6 +767,8 @@ def _setup_indices(value: str, where: str) -> str | None:
 #: (``lfdpipe simulate demos``) or the kinematic generator (``lfdpipe synthetic demos``).
 GENERATORS = ("simulate", "synthetic", "primitives")
 SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
+#: The MuJoCo worlds ``[source] generator = "simulate"`` records in (``[source] world``).
+SIMULATED_WORLDS = ("grating", "stirring")
 #: How a rotated instance of the primitives benchmark carries the tool (``[source] orientation``, lfdpipe.primitives).
 PRIMITIVE_ORIENTATIONS = ("continuous", "rigid")
 
@@ -779,6 +785,14 @@ class SourceConfig(Section):
                                       "categories, `lfdpipe synthetic primitives`, [primitives.md](primitives.md)); absent: "
                                       "recordings only",
                                 checks=(rule(lambda v: v in GENERATORS, "'simulate', 'synthetic' or 'primitives'"),))
+    world: str = key("grating", "the simulated world of `generator = \"simulate\"`: `\"grating\"` (one arm, "
+                                "[grating-world.md](grating-world.md)) or `\"stirring\"` (two arms stirring in a held "
+                                "bowl, [stirring-world.md](stirring-world.md); the pipeline's `[ingest.arms]` read its "
+                                "topics)", choices=SIMULATED_WORLDS)
+    active_arm: str = key("protocol", "who stirs (`world = \"stirring\"`): `\"protocol\"` the paper's (the right arm "
+                                      "in the first half of the demonstrations, the left in the second), or "
+                                      "`\"right\"` / `\"left\"` in every demonstration (one role's data set, what "
+                                      "the learning stages need)", choices=("protocol", "right", "left"))
     n: int = key(18, "demonstrations written (`--n`)", checks=(at_least(1),))
     seed: int = key(0, "seed of the demonstrations (`--seed`); the same seed writes the same bytes",
                     checks=(at_least(0),))

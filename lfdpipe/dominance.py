@@ -41,6 +41,15 @@ What the paper leaves open, and what is done here
   range [−1, 1]): near-equal evidence is symmetric coordination, and both arms at the floor
   (neither holds a constraint in that variable) is none. Exact ties are therefore none, never "the first arm",
   so swapping the arms swaps the answer exactly.
+- **The arm that moves** (``activity``, on by default; position only). Where the criteria decide
+  nothing, the one arm whose position changes beyond noise relative to the task (:func:`moving`:
+  in a shared object's frame, base without objects) dominates while the other holds still: the
+  paper's passive arm, "whose motion is insignificant". The criteria alone miss it on a periodic
+  motion done a different number of times per demonstration (stirring 2-4 rounds): aligned, the
+  demos' phases differ, so the stirring arm's position varies across demos as much as within a
+  window (criterion ≈ 0), and the reaction force mirrors the active force, so force decides
+  nothing either (measured on the simulated stirring world: no dominance anywhere without it; the
+  stirring arm over the whole stir with it). Swapping the arms still swaps the answer.
 - **Against flicker.** The per-sample decisions (``Dominance.raw``) are voted over a centred
   window of ``vote_window_s`` (default 3ω, as the segmenter's variable vote ω2,
   :data:`lfdpipe.windows.VARIABLE_FACTOR`) with the labels none / arm 0 / arm 1 …, a tie of
@@ -140,7 +149,7 @@ def common_frames(criteria: Mapping[str, Criteria]) -> tuple[str, ...]:
     """
     arms = list(criteria)
     first = criteria[arms[0]].frames
-    return tuple(f for f in first if f not in arms and f != "tool" and all(f in c.frames for c in criteria.values()))
+    return tuple(f for f in first if f not in arms and all(f in c.frames for c in criteria.values()))
 
 
 def arm_scores(criteria: Mapping[str, Criteria], variable: str, frames: Sequence[str] = (),
@@ -259,6 +268,8 @@ def arm_dominance(criteria: Mapping[str, Criteria], options: DominanceConfig = D
     for v in res.variables:
         s = arm_scores(criteria, v, options.frames, frame_labels)
         raw, margin = decide(s, options.min_score, options.min_margin)
+        if v == "position" and options.activity:
+            raw = the_only_mover(raw, moving(criteria))
         scores.append(s)
         raws.append(raw)
         margins.append(margin)
@@ -267,6 +278,32 @@ def arm_dominance(criteria: Mapping[str, Criteria], options: DominanceConfig = D
                      raw=np.stack(raws), dominant=np.stack(doms), margin=np.stack(margins),
                      options={**options.to_dict(), "vote_window": res.vote_window,
                               "min_duration": res.min_duration})
+
+
+def object_frames(criteria: Mapping[str, Criteria]) -> tuple[str, ...]:
+    """The frames an arm's motion *relative to the task* is read in: the shared objects (:func:`common_frames`
+    without ``base`` and ``tool``), or ``base`` when no object is tracked."""
+    shared = tuple(f for f in common_frames(criteria) if f not in ("base", "tool"))
+    return shared or ("base",)
+
+
+def moving(criteria: Mapping[str, Criteria]) -> np.ndarray:
+    """Per arm and sample, whether its position changes beyond noise relative to the task (A, T) bool: the
+    3-vector ``var_win`` of its position exceeds ``κ · noise_trace`` (its criteria's significance test) in
+    some :func:`object_frames` frame."""
+    frames = object_frames(criteria)
+    out = []
+    for crit in criteria.values():
+        _, sig = vector_criterion(crit, "position", 1.0)
+        out.append(sig[[crit.frames.index(f) for f in frames]].any(axis=0))
+    return np.stack(out)
+
+
+def the_only_mover(raw: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """``raw`` (T,) with every undecided sample (``NO_ARM``) given to the one arm that moves there, if exactly
+    one does (``moves``, (A, T) bool): the paper's passive arm, whose "motion is insignificant"."""
+    only = moves.sum(axis=0) == 1
+    return np.where((raw == NO_ARM) & only, moves.argmax(axis=0), raw)
 
 
 def _span(state: State | tuple[int, int]) -> tuple[int, int]:

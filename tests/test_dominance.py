@@ -294,3 +294,36 @@ def test_dominance_figure_renders_both_variables_with_bands_and_roles(tmp_path, 
     assert "left: A right: P" in [t.get_text() for t in axes[2].texts]
     path = save_figure(fig, tmp_path / "dominance.png")
     assert path.stat().st_size > 10_000
+
+
+def test_the_only_arm_that_moves_relative_to_the_bowl_dominates_where_the_criteria_decide_nothing():
+    """Stirring whose phase differs in every demo (another number of rounds, another start): the stirring arm's
+    position is no constraint by the criterion (as inconsistent across demos as within them), and the
+    reaction force is shared; but only the stirring arm moves relative to the bowl: with ``activity`` it
+    dominates in position over the stirring, without it nothing is decided."""
+    rng = np.random.default_rng(4)
+    t = np.arange(T) / RATE
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
+    stir = ((t > STIR[0]) & (t < STIR[1])).astype(float)[:, None]
+    active, passive = [], []
+    for i in range(6):
+        bowl = rng.normal(0, 0.2, 3)
+        phase = 2 * np.pi * (t - STIR[0]) / rng.uniform(0.6, 1.1) + rng.uniform(0, 2 * np.pi)
+        circle = np.column_stack([np.cos(phase), np.sin(phase), 0 * t])
+        track = {"bowl": ObjectTrack(pos=np.tile(bowl, (T, 1)), quat=q)}
+        f_a = stir * 4.0 * circle + rng.normal(0, 0.05, (T, 3))
+        active.append(Demo(demo_id=f"d{i}", t=t, ee_pos=bowl + 0.05 * stir * circle + rng.normal(0, 1e-4, (T, 3)),
+                           ee_quat=q, ee_force=f_a, ee_torque=None, objects=track))
+        passive.append(Demo(demo_id=f"d{i}", t=t, ee_pos=bowl + np.array([0.25, 0.0, 0.0]) + rng.normal(0, 1e-4, (T, 3)),
+                            ee_quat=q, ee_force=-f_a + rng.normal(0, 0.05, (T, 3)), ee_torque=None, objects=track))
+    cfg = CriteriaConfig(variables=("position", "force"))
+    crits = {"passive": compute_criteria(DemoSet(tuple(passive)), cfg), "active": compute_criteria(DemoSet(tuple(active)), cfg)}
+    inner = (t > STIR[0] + 0.3) & (t < STIR[1] - 0.3)
+    plain = arm_dominance(crits, DominanceConfig(activity=False))
+    assert (plain.series("position")[inner] == NO_ARM).mean() > 0.9            # the criteria alone: no decision
+    dom = arm_dominance(crits, DominanceConfig())
+    assert (dom.series("position")[inner] == 1).mean() > 0.9                  # the mover dominates
+    assert not (dom.series("position") == 0).any()                            # the still arm never does
+    swapped = arm_dominance({"active": crits["active"], "passive": crits["passive"]}, DominanceConfig())
+    np.testing.assert_array_equal(swapped.series("position"), np.where(dom.series("position") == 1, 0,
+                                                                       dom.series("position")))

@@ -147,12 +147,19 @@ def run_simulate_stage(cfg, n: int | None = None, seed: int | None = None, out=N
                        progress=None) -> list[DemoResult]:
     """The ``simulate demos`` stage (``[source] generator = "simulate"``): ``n`` teacher demonstrations
     (default ``[source] n``, ``seed``) into ``out`` (default ``[pipeline] raw``), one process per core by
-    default; ``progress`` counts the demonstrations."""
+    default; ``progress`` counts the demonstrations. ``[source] world = "stirring"``: the two-arm world's
+    (:func:`lfdpipe.sim.stirring.demos.simulate_stirring_demos`, ``[source] active_arm``)."""
     from lfdpipe.parallel import default_jobs
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
     n = cfg.source.n if n is None else n
+    if cfg.source.world == "stirring":
+        from lfdpipe.sim.stirring.demos import check_stirring_topics, simulate_stirring_demos
+
+        check_stirring_topics(cfg.ingest, cfg.path)
+        return simulate_stirring_demos(n, cfg.source.seed if seed is None else seed, out or cfg.pipeline.raw,
+                                       jobs=jobs or default_jobs(n), progress=progress, active=cfg.source.active_arm)
     progress.start("simulate", n)
     return simulate_demos(cfg.ingest, n=n, seed=cfg.source.seed if seed is None else seed,
                           out_dir=out or cfg.pipeline.raw, jobs=jobs or default_jobs(n),

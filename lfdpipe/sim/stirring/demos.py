@@ -46,7 +46,7 @@ class StirringDemoResult:
 
 
 def record_stirring_demo(index: int, n: int, seed_seq: np.random.SeedSequence, out_dir: Path,
-                         width: int) -> StirringDemoResult:
+                         width: int, active: str = "protocol") -> StirringDemoResult:
     """Draw setup ``index`` of ``n``, run the teacher and record it (a worker; deterministic in ``seed_seq``)."""
     import time
 
@@ -56,7 +56,7 @@ def record_stirring_demo(index: int, n: int, seed_seq: np.random.SeedSequence, o
 
     start = time.perf_counter()
     rng = np.random.default_rng(seed_seq)
-    scenario, params = draw_stirring_setup(rng, index, n)
+    scenario, params = draw_stirring_setup(rng, index, n, active)
     traces, _teacher = run_stir_teacher(scenario, params, rng)
     path = Path(out_dir) / f"demo_{index:0{width}d}.mcap"
     record_stirring_mcap(path, traces, scenario.active, rng, epoch_ns=EPOCH_NS + index * 1_000_000_000_000)
@@ -67,7 +67,7 @@ def record_stirring_demo(index: int, n: int, seed_seq: np.random.SeedSequence, o
 
 
 def simulate_stirring_demos(n: int, seed: int, out_dir: str | Path, jobs: int = 1,
-                            progress=None) -> list[StirringDemoResult]:
+                            progress=None, active: str = "protocol") -> list[StirringDemoResult]:
     """Record ``n`` stirring demonstrations into ``out_dir`` (``demo_000.mcap`` …) and a summary JSON.
 
     Parameters
@@ -82,6 +82,9 @@ def simulate_stirring_demos(n: int, seed: int, out_dir: str | Path, jobs: int = 
         Worker processes (1: in this process); the bytes do not depend on it.
     progress : lfdpipe.progress.Progress, optional
         Counts the demonstrations (``start("simulate", n)``, ``advance()``).
+    active : {"protocol", "right", "left"}
+        Who stirs (:func:`lfdpipe.sim.stirring.variability.active_side`): the paper's protocol, or one arm
+        in every demonstration.
 
     Returns
     -------
@@ -103,18 +106,45 @@ def simulate_stirring_demos(n: int, seed: int, out_dir: str | Path, jobs: int = 
     results: dict[int, StirringDemoResult] = {}
     if jobs <= 1:
         for i, child in enumerate(children):
-            results[i] = record_stirring_demo(i, n, child, out_dir, width)
+            results[i] = record_stirring_demo(i, n, child, out_dir, width, active)
             progress.advance()
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(record_stirring_demo, i, n, c, out_dir, width) for i, c in enumerate(children)]
+            futures = [pool.submit(record_stirring_demo, i, n, c, out_dir, width, active)
+                       for i, c in enumerate(children)]
             for fut in as_completed(futures):
                 r = fut.result()
                 results[r.index] = r
                 progress.advance()
     ordered = [results[i] for i in range(n)]
     write_json(out_dir / "simulation_report.json", {
-        "schema": "lfdpipe.stirring_simulation_report/1", "seed": seed, "n": n,
+        "schema": "lfdpipe.stirring_simulation_report/1", "seed": seed, "n": n, "active": active,
         "generator_version": STIRRING_GENERATOR_VERSION,
         "demos": [json.loads(json.dumps({k: v for k, v in r.__dict__.items() if k != "wall_s"})) for r in ordered]})
     return ordered
+
+
+def check_stirring_topics(ingest, source=None) -> None:
+    """Refuse a pipeline whose ``[ingest]`` would not read what the stirring world records
+    (:data:`~lfdpipe.sim.stirring.recording.STIRRING_ARMS`, the bowl on ``/optitrack/bowl``): one
+    :class:`~lfdpipe.errors.ConfigError` naming the first key that differs and the topic it must be."""
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.sim.stirring.recording import STIRRING_ARMS, STIRRING_RIG
+
+    if tuple(ingest.arm_names) != tuple(STIRRING_ARMS):
+        raise ConfigError(source, f"[ingest.arms]: the stirring world records the arms {list(STIRRING_ARMS)}, "
+                                  f"got {list(ingest.arm_names) or 'none (an [ingest.ee] pipeline)'}")
+    for name, topics in STIRRING_ARMS.items():
+        arm = ingest.arm(name)
+        for key, want in (("pose_topic", topics.pose_topic), ("wrench_topic", topics.wrench_topic),
+                          ("tcp_frame", topics.tcp_frame), ("wrench_frame", "base")):
+            if getattr(arm, key) != want:
+                raise ConfigError(source, f"ingest.arms.{name}.{key}: the stirring world records {want!r}, "
+                                          f"got {getattr(arm, key)!r}")
+        if not arm.force:
+            raise ConfigError(source, f"ingest.arms.{name}.force: the stirring world records every arm's wrench")
+    objects = dict(STIRRING_RIG.object_topics)
+    for obj in ingest.objects:
+        if obj.name not in objects or obj.topic != objects[obj.name]:
+            raise ConfigError(source, f"ingest.objects.{obj.name}: the stirring world tracks only "
+                                      f"{', '.join(f'{k} on {v!r}' for k, v in objects.items())}")

@@ -4,7 +4,8 @@
 
 * the **role assignment** is not drawn: demo ``index`` of a run of ``n`` has the right arm active for
   the first half (``index < ceil(n / 2)``) and the left arm for the second half — the paper's protocol
-  (phase 1 right active, phase 2 left active, N = 6 demonstrations each for n = 12);
+  (phase 1 right active, phase 2 left active, N = 6 demonstrations each for n = 12) — or, with
+  ``active = "right"`` or ``"left"``, that arm in every demonstration (one phase: one role's data set);
 * the **bowl**: underside centre uniform in ``BOWL_X_RANGE`` x ``BOWL_Y_RANGE`` (0.40-0.52 m,
   +-6 cm), yaw uniform in [0, 2 pi); the **grasp**: the rim point facing the passive arm's base, +-25
   deg;
@@ -36,7 +37,7 @@ from lfdpipe.sim.stirring.teacher import StirTeacherParams, grasp_pose, stir_qua
 from lfdpipe.sim.teacher import _align, _quat_mul, _tool_z
 from lfdpipe.sim.variability import SetupError
 
-__all__ = ["GRASP_SPREAD_DEG", "START_HOME", "START_JITTER", "active_side", "draw_stirring_setup", "reachable"]
+__all__ = ["ACTIVE_ARMS", "GRASP_SPREAD_DEG", "START_HOME", "START_JITTER", "active_side", "draw_stirring_setup", "reachable"]
 
 START_HOME: tuple[float, ...] = (0.0, -0.349066, 0.0, 1.221730, 0.0, -1.570796, 0.0)
 START_JITTER: tuple[float, ...] = (0.15, 0.10, 0.15, 0.10, 0.15, 0.10, 0.3)
@@ -46,10 +47,20 @@ _MAX_TRIES = 50
 _LIMIT_MARGIN = 0.1  # rad
 
 
-def active_side(index: int, n: int) -> str:
-    """The paper's protocol: ``"right"`` for the first half of a run of ``n`` (``index < ceil(n/2)``)."""
+#: Who stirs (``[source] active_arm``): the paper's protocol (right for the first half of a run, then left),
+#: or one arm in every demonstration (one phase of the protocol: the data set of one role).
+ACTIVE_ARMS = ("protocol", "right", "left")
+
+
+def active_side(index: int, n: int, active: str = "protocol") -> str:
+    """The active arm of demo ``index`` of a run of ``n``: with ``active = "protocol"`` the paper's protocol,
+    ``"right"`` for the first half (``index < ceil(n/2)``) and ``"left"`` after; else ``active`` itself."""
     if not (isinstance(n, int) and n >= 1 and 0 <= index < n):
         raise ValueError(f"active_side: need 0 <= index < n, got index={index!r}, n={n!r}")
+    if active not in ACTIVE_ARMS:
+        raise ValueError(f"active_side: active must be one of {list(ACTIVE_ARMS)}, got {active!r}")
+    if active != "protocol":
+        return active
     return "right" if index < (n + 1) // 2 else "left"
 
 
@@ -111,15 +122,17 @@ def reachable(scenario: StirringScenario, params: StirTeacherParams) -> bool:
             and _ik_ok(m_p, site_p, point, quat, q_p) is not None)
 
 
-def draw_stirring_setup(rng: np.random.Generator, index: int, n: int) -> tuple[StirringScenario, StirTeacherParams]:
-    """The scenario and teacher of demo ``index`` of a run of ``n`` (see the module docstring).
+def draw_stirring_setup(rng: np.random.Generator, index: int, n: int,
+                        active: str = "protocol") -> tuple[StirringScenario, StirTeacherParams]:
+    """The scenario and teacher of demo ``index`` of a run of ``n`` (see the module docstring); ``active``:
+    who stirs (:func:`active_side`).
 
     Raises
     ------
     SetupError
         No reachable setup within ``_MAX_TRIES`` draws.
     """
-    active = active_side(index, n)
+    active = active_side(index, n, active)
     passive = SIDES[1 - SIDES.index(active)]
     home = np.asarray(START_HOME)
     for _ in range(_MAX_TRIES):
