@@ -409,8 +409,40 @@ def _objects_from_columns(columns: Mapping[str, np.ndarray], object_names: Any) 
             for name in object_names}
 
 
+class _DemoCollection:
+    """What a data set of demonstrations offers whatever its kind (:class:`DemoSet`, :class:`MultiArmDemoSet`):
+    ``len``, iteration and lookup by ``demo_id`` over ``demos`` (sorted by id), and the properties every demo
+    shares."""
+
+    demos: tuple
+
+    def __len__(self) -> int:
+        return len(self.demos)
+
+    def __iter__(self) -> Iterator:
+        return iter(self.demos)
+
+    def __getitem__(self, demo_id: str):
+        for d in self.demos:
+            if d.demo_id == demo_id:
+                return d
+        raise KeyError(demo_id)
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(d.demo_id for d in self.demos)
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return self.demos[0].object_names
+
+    @property
+    def rate_hz(self) -> float:
+        return self.demos[0].rate_hz
+
+
 @dataclass(frozen=True, eq=False)
-class DemoSet:
+class DemoSet(_DemoCollection):
     """The demonstrations of one task: same objects, same rate, same variable groups, unique ids.
 
     Demos are kept sorted by ``demo_id`` so that every stage sees them in the same order.
@@ -443,29 +475,6 @@ class DemoSet:
                                         f"but {demos[0].demo_id!r} at {rate:.6g} Hz")
         object.__setattr__(self, "demos", demos)
 
-    def __len__(self) -> int:
-        return len(self.demos)
-
-    def __iter__(self) -> Iterator[Demo]:
-        return iter(self.demos)
-
-    def __getitem__(self, demo_id: str) -> Demo:
-        for d in self.demos:
-            if d.demo_id == demo_id:
-                return d
-        raise KeyError(demo_id)
-
-    @property
-    def ids(self) -> tuple[str, ...]:
-        return tuple(d.demo_id for d in self.demos)
-
-    @property
-    def object_names(self) -> tuple[str, ...]:
-        return self.demos[0].object_names
-
-    @property
-    def rate_hz(self) -> float:
-        return self.demos[0].rate_hz
 
     @property
     def variable_groups(self) -> tuple[str, ...]:
@@ -665,7 +674,7 @@ class MultiArmDemo:
 
 
 @dataclass(frozen=True, eq=False)
-class MultiArmDemoSet:
+class MultiArmDemoSet(_DemoCollection):
     """The multi-arm demonstrations of one task: same arms (in the same order), same objects, same rate,
     same variable groups per arm, unique ids; kept sorted by ``demo_id`` (as :class:`DemoSet`)."""
 
@@ -700,33 +709,9 @@ class MultiArmDemoSet:
                                         f"but {first.demo_id!r} at {first.rate_hz:.6g} Hz")
         object.__setattr__(self, "demos", demos)
 
-    def __len__(self) -> int:
-        return len(self.demos)
-
-    def __iter__(self) -> Iterator[MultiArmDemo]:
-        return iter(self.demos)
-
-    def __getitem__(self, demo_id: str) -> MultiArmDemo:
-        for d in self.demos:
-            if d.demo_id == demo_id:
-                return d
-        raise KeyError(demo_id)
-
-    @property
-    def ids(self) -> tuple[str, ...]:
-        return tuple(d.demo_id for d in self.demos)
-
     @property
     def arm_names(self) -> tuple[str, ...]:
         return self.demos[0].arm_names
-
-    @property
-    def object_names(self) -> tuple[str, ...]:
-        return self.demos[0].object_names
-
-    @property
-    def rate_hz(self) -> float:
-        return self.demos[0].rate_hz
 
     @property
     def variable_groups(self) -> Mapping[str, tuple[str, ...]]:
