@@ -48,11 +48,16 @@ class Observation:
     ee_quat : ndarray, shape (4,), (w, x, y, z)
     objects : mapping name → (position (3,) m, quaternion (4,))
         The pose of every object frame the spec names.
+    forces : mapping arm name → ndarray, shape (3,), N
+        The force *sensed* on another arm's end effector (what its wrist sensor reads: the force the
+        environment exerts on its tool), base frame: the input of a coupling (:class:`ArmCoupling`)
+        whose active arm that is. Empty for a single arm.
     """
 
     ee_pos: np.ndarray
     ee_quat: np.ndarray
     objects: Mapping[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    forces: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,26 @@ class _Leg:
     tolerance: tuple            # per axis, m
 
 
+@dataclass(frozen=True)
+class ArmCoupling:
+    """A passive-arm state's coupling (:class:`~lfdpipe.fsm.spec.PassiveCoupling`) as the runtime evaluates it.
+
+    At a step in ``state``, with ``R_c`` the coupling frame's rotation (columns: its axes in base) and
+    ``F_A`` the force sensed on arm ``active`` (base, N): ``F_P = R_c E[F_P | R_cᵀ F_A]`` (base, N, the force
+    the passive arm applies) and ``λ_P = E[λ_P | R_cᵀ F_A]`` (per axis of the coupling frame).
+    """
+
+    state: int
+    active: str
+    frame: str
+    force: GmrEvaluator      # F_A (3,) N → F_P (3,) N, coupling frame
+    stiffness: GmrEvaluator  # F_A (3,) N → λ_P (3,), coupling frame
+
+    @classmethod
+    def from_spec(cls, c: S.PassiveCoupling) -> ArmCoupling:
+        return cls(int(c.state), c.active, c.frame, _evaluator(c.force), _evaluator(c.stiffness))
+
+
 def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
     coupling = _evaluator(leg.motion.coupling)
     q_star = quat_normalized(leg.attractor.quaternion)
@@ -155,6 +180,15 @@ class SkillRunner:
         How far the desired position may run ahead of the measured one, m.
     max_lead_rad : float
         How far the desired orientation may run ahead of the measured one, rad.
+    couplings : sequence of PassiveCoupling, optional
+        This arm's couplings to an active arm (those of an :class:`~lfdpipe.fsm.spec.ArmsSpec` whose
+        ``passive`` is this arm; at most one per state). While the machine is in a coupled state, the
+        command's force is ``E[F_P | F_A]`` of the active arm's force in ``Observation.forces`` (its
+        components along the state's force axes, on a force-controlled leg) and its stiffness factor is
+        ``E[λ_P | F_A]`` mapped by the state's ``stiffness.map``, in place of the state's own force
+        profiles and λ model. The factor per coupling axis becomes one per axis of the state's frame
+        through the squared direction cosines (``factor_i = Σ_j M_ij² factor_j``, ``M = R_fᵀ R_c``: the
+        diagonal of the stiffness matrix rotated into the state's frame; ``M = I`` when the frames agree).
 
     The desired position is integrated on the leg's position DS from its own previous value
     (started at the measured position when a leg begins), so the impedance spring builds up
@@ -165,8 +199,16 @@ class SkillRunner:
     measured pose.
     """
 
-    def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05, max_lead_rad: float = 0.3):
+    def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05, max_lead_rad: float = 0.3,
+                 couplings=()):
         self.spec = spec
+        self.couplings: dict[int, ArmCoupling] = {}
+        for c in couplings:
+            if not 0 <= int(c.state) < len(spec.states):
+                raise ValueError(f"coupling of state {c.state}: the spec has {len(spec.states)} states")
+            if int(c.state) in self.couplings:
+                raise ValueError(f"two couplings of state {c.state}")
+            self.couplings[int(c.state)] = ArmCoupling.from_spec(c)
         self.dt = float(dt)
         self.max_lead_m = float(max_lead_m)
         self.max_lead_rad = float(max_lead_rad)
@@ -265,9 +307,13 @@ class SkillRunner:
         if leg.spec.force_control:
             for axis, profile in self._force[self.state]:
                 force[axis] = float(profile(x_arr)[0])
-        lam = self._stiffness[self.state](x_arr)
         mp = st.stiffness.map
-        factor = np.minimum(np.maximum(mp.offset + mp.gain * lam, mp.min), mp.max)
+        coupling = self.couplings.get(self.state)
+        if coupling is None:
+            lam = self._stiffness[self.state](x_arr)
+            factor = np.minimum(np.maximum(mp.offset + mp.gain * lam, mp.min), mp.max)
+        else:
+            force, factor = self._coupled(coupling, obs, frame, leg, mp)
         # along a force axis the DS's velocity is no reference: damping towards it would fight the force
         vel_task = [0.0 if h is not None else v for v, h in zip(xd_dot, held)]
         pos = matrix_apply(frame, xd)
@@ -289,6 +335,25 @@ class SkillRunner:
         elif self.time_in_state >= st.exit.timeout_s:
             self._exit("timeout")
         return cmd
+
+    def _coupled(self, c: ArmCoupling, obs: Observation, frame, leg: _Leg, mp) -> tuple[np.ndarray, np.ndarray]:
+        """The coupled state's force (N, state frame, on its force axes) and stiffness factor (per state axis)."""
+        if c.active not in obs.forces:
+            raise KeyError(f"observation has no sensed force of arm {c.active!r} (the coupling of state {self.state})")
+        rc = quat_to_matrix(self._frame_pose(c.frame, obs)[1])  # the coupling frame's rotation, by rows
+        f_a = matrix_apply_transposed(rc, np.asarray(obs.forces[c.active], dtype=float).tolist())
+        f_a_arr = np.array(f_a)
+        f_p = matrix_apply(rc, c.force(f_a_arr).tolist())  # base
+        force = np.zeros(3)
+        if leg.spec.force_control:
+            f_task = matrix_apply_transposed(frame, f_p)
+            for i, on in enumerate(leg.force_axes.tolist()):
+                if on:
+                    force[i] = f_task[i]
+        lam = c.stiffness(f_a_arr)
+        f_c = np.minimum(np.maximum(mp.offset + mp.gain * lam, mp.min), mp.max)
+        m = np.asarray(frame, dtype=float).T @ np.asarray(rc, dtype=float)  # R_fᵀ R_c
+        return force, (m * m) @ f_c
 
     def restart_motion(self) -> None:
         """Restart the current leg's desired pose from the measured one at the next step.

@@ -134,6 +134,18 @@ class SpecExecutor:
         the poses are executed as learned.
     tracker : lfdpipe.replay.tracking.Tracker, optional
         The object tracker with its dropouts; ``None``: every object is always seen.
+    ee_site : str
+        The flange site the spec was learned on (``"ee"``; ``"<side>_ee"`` in the stirring world).
+    frame_sites : mapping frame name → site name, optional
+        Where each object frame's pose is read; default ``<name>_frame`` for every object frame.
+    joints : (qpos addresses, dof addresses), optional
+        The arm's joints in a model with more degrees of freedom (``HybridImpedanceController``).
+    couplings : sequence of PassiveCoupling, optional
+        This arm's couplings to another arm (:class:`~lfdpipe.fsm.runtime.SkillRunner`).
+
+    Subclasses for another world override :meth:`contact_force` and :meth:`touching` (what the wrist
+    sensor reads), :meth:`grasping` (a grasp closes every force axis's contact) and
+    :meth:`next_command` (the runtime's command, e.g. replaced by a baseline).
 
     Attributes
     ----------
@@ -144,7 +156,8 @@ class SpecExecutor:
     """
 
     def __init__(self, spec: S.FsmSpec, world, params: ExecutorParams = ExecutorParams(),
-                 rng: np.random.Generator | None = None, tcp_offset_m=None, tracker=None):
+                 rng: np.random.Generator | None = None, tcp_offset_m=None, tracker=None, *,
+                 ee_site: str = "ee", frame_sites=None, joints=None, couplings=()):
         self.spec = spec
         self.tracker = tracker
         #: mounted tool centre point minus the demonstrations' mean, m, end-effector frame
@@ -160,7 +173,8 @@ class SpecExecutor:
         self.every = max(1, int(round(1.0 / (params.control_hz * self.dt * self.law_every))))
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.law_dt = self.dt * self.law_every
-        self.runner = SkillRunner(spec, self.law_dt * self.every, params.max_lead_m, params.max_lead_rad)
+        self.runner = SkillRunner(spec, self.law_dt * self.every, params.max_lead_m, params.max_lead_rad,
+                                  couplings=couplings)
         self._tau = np.zeros(world.model.nu)
         self._phase = 0
         self._calls = 0
@@ -168,11 +182,13 @@ class SpecExecutor:
         self._steps = 0
         rot = float(spec.states[0].stiffness.rotational)
         self.law = HybridImpedanceController(
-            world.model, site="ee", gains=ImpedanceGains(
+            world.model, site=ee_site, gains=ImpedanceGains(
                 stiffness=(1.0, 1.0, 1.0), damping=(params.damping,) * 3, rot_stiffness=rot,
-                rot_damping=2.0 * math.sqrt(rot * 0.05), force_kp=params.force_kp, force_ki=params.force_ki))
-        self._ee = world.model.site("ee").id
-        self._sites = {f.name: world.model.site(f"{f.name}_frame").id for f in spec.frames
+                rot_damping=2.0 * math.sqrt(rot * 0.05), force_kp=params.force_kp, force_ki=params.force_ki),
+            joints=joints)
+        self._ee = world.model.site(ee_site).id
+        sites = {} if frame_sites is None else dict(frame_sites)
+        self._sites = {f.name: world.model.site(sites.get(f.name, f"{f.name}_frame")).id for f in spec.frames
                        if f.kind == "object"}
         self._quat = np.empty(4)
         self._contact = np.zeros(3, dtype=bool)
@@ -229,9 +245,25 @@ class SpecExecutor:
         """The runtime's last :class:`~lfdpipe.fsm.runtime.Command` (``None`` before the first step)."""
         return self._rc
 
+    def contact_force(self, world) -> np.ndarray:
+        """The environment's force on the tool, base, N, without noise (the grating world: its contacts)."""
+        return world.contacts.force_on_tool
+
+    def touching(self, world) -> bool:
+        """Whether the tool touches anything (the force law's integral runs only then)."""
+        return bool(world.in_contact)
+
+    def grasping(self, world) -> bool:
+        """Whether the tool holds its object (a closed grasp): every force axis is then in contact."""
+        return False
+
+    def next_command(self, world, obs: Observation):
+        """The runtime's command for this tick (``SkillRunner.command``; a subclass may replace it)."""
+        return self.runner.command(obs)
+
     def measured_force(self, world) -> np.ndarray:
         """The force the tool applies to its environment as the F/T sensor reads it (base, N, with noise)."""
-        return -(world.contacts.force_on_tool + self.rng.normal(0.0, self.params.ft_noise_n, 3))
+        return -(self.contact_force(world) + self.rng.normal(0.0, self.params.ft_noise_n, 3))
 
     def stop(self, world, reason: str) -> None:
         """End the run now: outcome ``stopped`` with ``reason`` (the open state visit ends here)."""
@@ -298,13 +330,13 @@ class SpecExecutor:
         data = world.data
         if self.done:  # hold still where the run ended
             self.cmd.vel = np.zeros(3)
-            return self.law.torques(data, self.cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt), 2
+            return self.law.torques(data, self.cmd, self.contact_force(world), self.touching(world), self.law_dt), 2
         state_before = self.runner.state
         if not self.log.states or self.log.states[-1].index != state_before:
             self.log.states.append(StateLog(state_before, self.spec.states[state_before].name, world.time))
         applied = self.measured_force(world).tolist()
         if self._rc is None or self._steps % self.every == 0:  # a runtime tick: the full observation
-            self._rc = self.runner.command(self.observe(world))
+            self._rc = self.next_command(world, self.observe(world))
             self._on_command(self._rc)
         else:  # between runtime ticks the desired position moves on with the desired velocity
             dt = self.law_dt
@@ -332,11 +364,16 @@ class SpecExecutor:
             force = [0.0, 0.0, 0.0]
             closed = [False, False, False]
             now = world.time
+            held = self.grasping(world)
             for i in force_idx:
                 want = self._want[i]
                 direction = 1.0 if want >= 0 else -1.0
                 along = direction * f_task[i]
-                if not contact[i] and along > p.contact_force_n:
+                if held:  # the grasp is the contact
+                    if not contact[i]:
+                        contact[i] = True
+                        self.log.contacts += 1
+                elif not contact[i] and along > p.contact_force_n:
                     contact[i] = True
                     self.log.contacts += 1
                 elif contact[i]:
@@ -375,7 +412,7 @@ class SpecExecutor:
             cmd.pos = cmd.pos - self._set_point_shift
         cmd.quat = rc.quat
         cmd.stiffness_factor = self._k
-        tau = self.law.torques(data, cmd, world.contacts.force_on_tool, world.in_contact, self.law_dt)
+        tau = self.law.torques(data, cmd, self.contact_force(world), self.touching(world), self.law_dt)
         # safety
         measured = math.sqrt(applied[0] * applied[0] + applied[1] * applied[1] + applied[2] * applied[2])
         self.log.peak_force_n = max(self.log.peak_force_n, measured)

@@ -1,0 +1,343 @@
+"""A skill of several arms (``lfdpipe.fsm/3``, :class:`~lfdpipe.fsm.spec.ArmsSpec`) on both arms of the stirring world.
+
+:class:`ArmsExecutor` is a :class:`~lfdpipe.sim.stirring.world.StirringController`: it runs one
+:class:`ArmExecutor` per arm at once — a :class:`~lfdpipe.replay.executor.SpecExecutor` (the single-arm
+Alg. 3 with the hybrid impedance law ``τ = Jᵀ·RF·(λK(x − x_d) + F)``, its contact logic and safety
+checks) on that arm's joints and flange. What each arm reads is what a lab's executor reads:
+
+- its own flange pose (site ``<side>_ee``, the pose the spec was learned on) and its wrist F/T (the
+  world's load-compensated wrist force, :attr:`StirringWorld.sensed`, with white noise of
+  ``ft_noise_n`` per axis);
+- the tracked bowl (site ``bowl_frame``) for the frame ``bowl``, and the other arm's flange pose
+  (site ``<other>_ee``, its pose topic) for the frame named after that arm;
+- the other arm's sensed wrist force (``Observation.forces``), the input of a coupling.
+
+**The coupling** (``couplings`` of the spec): while the passive arm is in a coupled state, its runtime
+(:class:`~lfdpipe.fsm.runtime.SkillRunner`) commands ``E[F_P | F_A]`` of the active arm's force measured
+at this runtime tick (100 Hz), expressed in the coupling frame, on the state's force axes, and the
+stiffness factor ``E[λ_P | F_A]`` mapped by the state's ``stiffness.map``, in place of the state's own
+force profiles and λ model. While the grasp is closed, the passive arm's force axes count as in contact
+(the grasp is the contact; no approach along them).
+
+**The grasp** (as the teacher makes it: the weld ``grasp`` switched on at the current relative pose,
+:func:`~lfdpipe.sim.stirring.scene.activate_grasp`): the gripper closes once its grasp point (site
+``<passive>_grip``, the tool calibration) has stayed within ``grasp_tolerance_m`` of the rim's grasp
+circle for ``grasp_settle_s`` — the circle of the wall's mid-surface ``GRASP_DEPTH`` below the rim, in
+the tracked bowl's frame (the bowl's geometry is the lab's CAD) — at any time before the passive arm
+leaves its last coupled state; it opens when the passive arm leaves that state. A grasp never made is
+recorded (``grasped = False``), not forced.
+
+**Phase** given to the world (its process model counts coverage and bowl motion in ``stir``): ``reach``
+until the passive arm enters its first coupled state, ``stir`` while it is in a coupled state (the
+span in which the demonstrations held the bowl while the other arm worked), ``retract`` after.
+
+**Modes** (the passive arm in its coupled states; everything else as the spec says):
+
+- ``"coupled"``: the spec, with the coupling above;
+- ``"stiff_hold"``: the passive arm holds the flange pose it had when it entered the state with a stiff
+  isotropic impedance ``stiff_hold_n_per_m``, no force;
+- ``"fixed_impedance"``: it holds that pose with the constant impedance of the state's mean λ
+  (``lambda_mean`` through ``stiffness.map`` times ``stiffness.base``, per axis of the state's frame),
+  no force.
+
+In both baselines the state machine still runs (its exits, the timeout), only the command changes.
+
+Units: m, s, N, rad; frames: base (= world); quaternions ``(w, x, y, z)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from lfdpipe.fsm import spec as S
+from lfdpipe.fsm.runtime import Observation
+from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
+
+__all__ = ["ARMS_MODES", "ArmExecutor", "ArmsExecutor", "ArmsParams", "replay_arms", "run_budget_s"]
+
+ARMS_MODES: tuple[str, ...] = ("coupled", "stiff_hold", "fixed_impedance")
+_PHASES = {"reach": 0, "stir": 1, "retract": 2}  # lfdpipe.sim.stirring.world.STIR_PHASES
+
+
+@dataclass(frozen=True)
+class ArmsParams:
+    """Parameters of :class:`ArmsExecutor` (none specific to a setup).
+
+    Attributes
+    ----------
+    executor : ExecutorParams
+        Every arm's single-arm executor parameters (rates, F/T noise, force loop, safety).
+    grasp_tolerance_m : float
+        The gripper closes when its grasp point is this close to the rim's grasp circle, m.
+    grasp_settle_s : float
+        ... and has stayed that close this long, s (the teacher settles 0.15 s before closing).
+    stiff_hold_n_per_m : float
+        Translational stiffness of the ``stiff_hold`` baseline, N/m (isotropic; a position hold stiffer
+        than any impedance the spec commands, ``stiffness.base`` × ``map.max`` = 1500 N/m on the
+        stirring specs, and than the demonstrators' 600–1400 N/m).
+    extra_time_s : float
+        Simulated time allowed beyond the longest arm's sum of state timeouts, s.
+    """
+
+    executor: ExecutorParams = ExecutorParams()
+    grasp_tolerance_m: float = 0.02
+    grasp_settle_s: float = 0.15
+    stiff_hold_n_per_m: float = 4000.0
+    extra_time_s: float = 5.0
+
+
+class ArmExecutor(SpecExecutor):
+    """One arm of :class:`ArmsExecutor`: a :class:`SpecExecutor` on ``side``'s joints, flange and wrist sensor.
+
+    Parameters
+    ----------
+    spec : FsmSpec
+        The arm's skill (frames ``base``, ``bowl`` and the other arm's name).
+    world : StirringWorld
+    side : {"right", "left"}
+    params : ArmsParams
+    rng : numpy.random.Generator
+        Its F/T noise (own and the other arm's reading).
+    couplings : sequence of PassiveCoupling
+        Its couplings (``passive == side``); run only in mode ``"coupled"``.
+    mode : str
+        One of :data:`ARMS_MODES`.
+    """
+
+    def __init__(self, spec: S.FsmSpec, world, side: str, params: ArmsParams, rng: np.random.Generator,
+                 couplings=(), mode: str = "coupled"):
+        from lfdpipe.sim.stirring.layout import other_side
+
+        if mode not in ARMS_MODES:
+            raise ValueError(f"mode must be one of {list(ARMS_MODES)}, got {mode!r}")
+        arm = world.arms[side]
+        self.side, self.other = side, other_side(side)
+        self.mode = mode
+        self.coupled_states = frozenset(int(c.state) for c in couplings)
+        sites = {"bowl": "bowl_frame", self.other: f"{self.other}_ee"}
+        super().__init__(spec, world, params.executor, rng, ee_site=f"{side}_ee", frame_sites=sites,
+                         joints=(arm.qpos, arm.dof), couplings=couplings if mode == "coupled" else ())
+        self.arms_params = params
+        self.grasped = False
+        self._baseline_hold: tuple[int, np.ndarray, np.ndarray] | None = None  # (state, flange pos, quat) of a baseline hold
+
+    def contact_force(self, world) -> np.ndarray:
+        """The wrist sensor's force: the environment's force on the tool (load-compensated), base, N."""
+        return world.sensed[self.side][:3]
+
+    def touching(self, world) -> bool:
+        f = self.contact_force(world)
+        return self.grasped or math.sqrt(float(f @ f)) > self.params.contact_force_n
+
+    def grasping(self, world) -> bool:
+        return self.grasped
+
+    def observe(self, world) -> Observation:
+        """:meth:`SpecExecutor.observe` plus the other arm's sensed wrist force (base, N, with noise)."""
+        obs = super().observe(world)
+        sensed = world.sensed[self.other][:3] + self.rng.normal(0.0, self.params.ft_noise_n, 3)
+        return dataclasses.replace(obs, forces={self.other: sensed})
+
+    def next_command(self, world, obs: Observation):
+        rc = self.runner.command(obs)
+        if self.mode == "coupled" or rc.state not in self.coupled_states:
+            self._baseline_hold = None
+            return rc
+        if self._baseline_hold is None or self._baseline_hold[0] != rc.state:  # the pose where the state began
+            self._baseline_hold = (rc.state, np.asarray(obs.ee_pos, dtype=float).copy(), np.asarray(obs.ee_quat, float).copy())
+        st = self.spec.states[rc.state]
+        if self.mode == "stiff_hold":
+            factor = np.ones(3)
+            stiffness = np.full(3, self.arms_params.stiff_hold_n_per_m)
+        else:  # fixed_impedance: the state's mean λ
+            lam = np.array([st.lambda_mean.x, st.lambda_mean.y, st.lambda_mean.z])
+            mp = st.stiffness.map
+            factor = np.minimum(np.maximum(mp.offset + mp.gain * lam, mp.min), mp.max)
+            stiffness = np.asarray(st.stiffness.base, dtype=float) * factor
+        return dataclasses.replace(rc, pos=self._baseline_hold[1].copy(), vel=np.zeros(3), quat=self._baseline_hold[2].copy(),
+                                   stiffness=stiffness, stiffness_factor=factor, force=np.zeros(3),
+                                   force_axes=np.zeros(3, dtype=bool))
+
+
+def run_budget_s(spec: S.ArmsSpec, extra_s: float) -> float:
+    """Simulated time a run may take: the longest arm's sum of state timeouts plus ``extra_s``, s."""
+    return max(sum(st.exit.timeout_s for st in a.skill.states) for a in spec.arms) + extra_s
+
+
+@dataclass
+class GraspLog:
+    """When the gripper closed and opened (s; ``None``: never) and how far from the rim it closed (m)."""
+
+    closed_at: float | None = None
+    opened_at: float | None = None
+    distance_m: float | None = None
+
+
+class ArmsExecutor:
+    """Every arm's skill at once on a :class:`~lfdpipe.sim.stirring.world.StirringWorld` (module docstring).
+
+    Parameters
+    ----------
+    spec : ArmsSpec
+        Arms named ``right`` and ``left``; its couplings name the passive arm, which must be the world's
+        (the arm carrying the gripper).
+    world : StirringWorld
+        At its start state.
+    mode : str
+        One of :data:`ARMS_MODES`.
+    params : ArmsParams
+    rng : numpy.random.Generator
+        The F/T noise (one child generator per arm).
+
+    Attributes
+    ----------
+    arms : dict of str to ArmExecutor
+    done : bool
+        Every arm's run ended (completed or stopped).
+    grasp : GraspLog
+    """
+
+    def __init__(self, spec: S.ArmsSpec, world, mode: str = "coupled", params: ArmsParams = ArmsParams(),
+                 rng: np.random.Generator | None = None):
+        from lfdpipe.sim.stirring.layout import SIDES
+
+        names = sorted(a.name for a in spec.arms)
+        if names != sorted(SIDES):
+            raise ValueError(f"the stirring world has the arms {list(SIDES)}; the spec has {names}")
+        passive = {c.passive for c in spec.couplings}
+        if not spec.couplings:
+            raise ValueError("the spec has no coupling: no arm holds the bowl")
+        if passive != {world.scenario.passive}:
+            raise ValueError(f"the spec's passive arm {sorted(passive)} is not the world's ({world.scenario.passive}, "
+                             f"the arm with the gripper)")
+        rng = rng if rng is not None else np.random.default_rng(0)
+        self.world, self.mode, self.params = world, mode, params
+        self.passive = world.scenario.passive
+        self.arms: dict[str, ArmExecutor] = {}
+        for side, child in zip(SIDES, rng.spawn(len(SIDES))):
+            couplings = [c for c in spec.couplings if c.passive == side]
+            self.arms[side] = ArmExecutor(spec.arm(side), world, side, params, child, couplings, mode)
+        p = self.arms[self.passive]
+        self._coupled = p.coupled_states
+        self._last_coupled = max(self._coupled)
+        self._grip = world.model.site(f"{self.passive}_grip").id
+        self._near_since: float | None = None
+        self.grasp = GraspLog()
+        self.phase = _PHASES["reach"]
+        self.done = False
+
+    # ------------------------------------------------------------------ the grasp
+    def rim_distance(self) -> float:
+        """Distance of the gripper's grasp point from the rim's grasp circle, in the tracked bowl's frame, m."""
+        from lfdpipe.sim.stirring.scene import BOWL_HEIGHT, BOWL_INNER_RADIUS, BOWL_WALL
+        from lfdpipe.sim.stirring.teacher import GRASP_DEPTH
+
+        d = self.world.data
+        pos, rot = self.world.bowl_pose()
+        local = rot.T @ (d.site_xpos[self._grip] - pos)
+        radial = math.hypot(local[0], local[1]) - (BOWL_INNER_RADIUS + BOWL_WALL / 2)
+        return math.hypot(radial, local[2] - (BOWL_HEIGHT - GRASP_DEPTH))
+
+    def _update_grasp(self, t: float) -> None:
+        from lfdpipe.sim.stirring.scene import activate_grasp, release_grasp
+
+        p = self.arms[self.passive]
+        state = p.runner.state
+        past = p.runner.done or state > self._last_coupled
+        if p.grasped:
+            if past:
+                release_grasp(self.world.model, self.world.data)
+                p.grasped = False
+                self.grasp.opened_at = t
+            return
+        if past or self.grasp.closed_at is not None:  # one grasp per run
+            return
+        dist = self.rim_distance()
+        if dist > self.params.grasp_tolerance_m:
+            self._near_since = None
+            return
+        if self._near_since is None:
+            self._near_since = t
+        if t - self._near_since >= self.params.grasp_settle_s:
+            activate_grasp(self.world.model, self.world.data)
+            p.grasped = True
+            self.grasp.closed_at, self.grasp.distance_m = t, dist
+
+    # ------------------------------------------------------------------ one step
+    def __call__(self, world) -> tuple[dict[str, np.ndarray], int]:
+        self._update_grasp(world.time)
+        taus = {side: ex(world)[0] for side, ex in self.arms.items()}
+        p = self.arms[self.passive].runner
+        if p.done or (p.state > self._last_coupled):
+            self.phase = _PHASES["retract"]
+        elif p.state in self._coupled:
+            self.phase = _PHASES["stir"]
+        self.done = all(ex.done for ex in self.arms.values())
+        return taus, self.phase
+
+
+def _arm_report(ex: ArmExecutor) -> dict[str, Any]:
+    return {"outcome": ex.outcome, "reason": ex.reason, "states_visited": len(ex.log.states),
+            "timeouts": sum(1 for _, how in ex.runner.history if how == "timeout"),
+            "states": [{"name": s.name, "index": s.index, "t_enter": s.t_enter, "t_exit": s.t_exit, "exit": s.exit}
+                       for s in ex.log.states],
+            "peak_force_n": ex.log.peak_force_n}
+
+
+def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode: str = "coupled",
+                params: ArmsParams = ArmsParams()) -> dict[str, Any]:
+    """Run ``spec`` on both arms of the stirring world of ``scenario``; the process metrics and what each arm did.
+
+    Parameters
+    ----------
+    spec : ArmsSpec or its JSON document
+    scenario : StirringScenario
+        The setup (bowl pose, grasp side, start joints); only the world is built from it, the executor
+        reads the tracked bowl.
+    seed : int
+        Seeds the F/T noise.
+    mode : str
+        One of :data:`ARMS_MODES`.
+
+    Returns
+    -------
+    dict
+        ``mode``; ``completed`` (every arm's state machine finished, no stop, no simulation error);
+        ``error`` (a :class:`~lfdpipe.sim.world.SimulationError`'s message, else ``""``); the world's
+        :class:`~lfdpipe.sim.stirring.process.StirringMetrics` fields (coverage, rounds, bowl displacement
+        m and rotation deg, peak forces N, ...); ``peak_force_active_n`` / ``peak_force_passive_n``;
+        ``grasped``, ``grasp_closed_s``, ``grasp_distance_m``; ``duration_s`` simulated and ``wall_s``;
+        ``arms``: per side its outcome, reason, states and timeouts.
+    """
+    from lfdpipe.sim.stirring.world import StirringWorld
+    from lfdpipe.sim.world import SimulationError
+
+    if not isinstance(spec, S.ArmsSpec):
+        spec = S.ArmsSpec.from_dict(spec)
+    start = time.perf_counter()
+    world = StirringWorld(scenario)
+    ex = ArmsExecutor(spec, world, mode, params, np.random.default_rng(seed))
+    error = ""
+    try:
+        world.run(ex, max_time=run_budget_s(spec, params.extra_time_s))
+    except SimulationError as exc:  # an exploding or endless run is a failed run, never a crash
+        error = str(exc).split("; scenario")[0]
+    m = world.metrics().to_dict()
+    active = scenario.active
+    out: dict[str, Any] = {"mode": mode, "completed": not error and all(a.outcome == "completed" for a in ex.arms.values()),
+                           "error": error}
+    out.update(m)
+    out.update({"peak_force_active_n": m[f"peak_force_{active}_n"],
+                "peak_force_passive_n": m[f"peak_force_{scenario.passive}_n"],
+                "grasped": ex.grasp.closed_at is not None, "grasp_closed_s": ex.grasp.closed_at,
+                "grasp_opened_s": ex.grasp.opened_at, "grasp_distance_m": ex.grasp.distance_m,
+                "duration_s": world.time, "wall_s": time.perf_counter() - start,
+                "arms": {side: _arm_report(a) for side, a in ex.arms.items()}})
+    return out
+
