@@ -758,6 +758,38 @@ def evaluate_generalization(
           f" {paths['figure']}")
 
 
+@evaluate_app.command("bimanual")
+@user_errors
+def evaluate_bimanual(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Unseen stirring setups (20)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the setup draws (1015; not the"
+                                                                   " demonstrations' [source] seed)."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run (lfdpipe.fsm/3). Default: <processed>/fsm.json."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes over the setup × mode"
+                                                                         " runs. Default: one per core."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the reports. Default: the pipeline's"
+                                                                  " reports."),
+) -> None:
+    """A skill of several arms on both arms of the stirring world, unseen setups, against a stiff position
+    hold and a fixed impedance of the passive arm → <reports>/bimanual.md, .csv, .json (docs/bimanual.md)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.bimanual import run_evaluate_bimanual
+
+    cfg = load_config(config)
+    command = " ".join(["lfdpipe evaluate bimanual --config", str(config)]
+                       + ([f"--n {n}"] if n is not None else []) + ([f"--seed {seed}"] if seed is not None else []))
+    with _Bars() as bars:
+        result, paths = run_evaluate_bimanual(cfg, n, seed, jobs, spec, out, progress=bars, command=command)
+    for mode, s in result["summary"].items():
+        _info(f"{mode}: completed {100 * s['completed']['mean']:.0f} %, grasped {100 * s['grasped']['mean']:.0f} %,"
+              f" coverage {s['coverage']['mean']:.3f}, bowl {s['bowl_displacement_mm']['mean']:.1f} mm /"
+              f" {s['bowl_rotation_deg']['mean']:.1f} deg, passive peak {s['peak_force_passive_n']['mean']:.1f} N")
+    prov = result["provenance"]
+    _info(f"{len(result['rows'])} runs, {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s) → {paths['md']},"
+          f" {paths['csv'].name}, {paths['json'].name}")
+
+
 @app.command()
 @user_errors
 def fit(

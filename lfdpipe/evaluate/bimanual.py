@@ -1,0 +1,217 @@
+"""``lfdpipe evaluate bimanual``: a skill of several arms on unseen stirring setups, against two baselines.
+
+Setups: ``n`` draws of the stirring world's own :func:`~lfdpipe.sim.stirring.variability.draw_stirring_setup`
+(setup ``i`` from the ``i``-th child of ``numpy.random.SeedSequence(seed)``, active arm the pipeline's
+``[source] active_arm``), on a ``seed`` other than the pipeline's ``[source] seed`` (the demonstrations'),
+so no setup is one a demonstration used. Only the scenario (bowl pose, grasp side, start joints) of a
+draw is used; its teacher parameters are not.
+
+Every setup runs in every mode of :data:`~lfdpipe.replay.arms.ARMS_MODES` (``coupled``, ``stiff_hold``,
+``fixed_impedance``; :func:`~lfdpipe.replay.arms.replay_arms`), the F/T noise seeded by the setup's index.
+Runs are spread over worker processes (:func:`lfdpipe.parallel.run_all`); the results do not depend on
+their number.
+
+Writes ``<reports>/bimanual.md`` (mean ± SD per mode), ``bimanual.csv`` (one row per setup and mode) and
+``bimanual.json`` (rows, summary, provenance).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from lfdpipe.replay.arms import ARMS_MODES
+
+DEFAULT_N = 20
+DEFAULT_SEED = 1015
+
+#: Per-run columns of the CSV (and of the summary, where numeric): name, unit / meaning.
+COLUMNS: dict[str, str] = {
+    "setup": "setup index",
+    "mode": "coupled | stiff_hold | fixed_impedance",
+    "completed": "every arm's state machine finished (1/0)",
+    "grasped": "the passive gripper closed on the rim (1/0)",
+    "coverage": "share of the wall's 144 cells swept with ≥ 1 N",
+    "angular_coverage": "share of the 36 angular bins swept",
+    "rounds": "rounds stirred (signed)",
+    "bowl_displacement_mm": "largest horizontal bowl displacement during stir, mm",
+    "bowl_rotation_deg": "largest bowl rotation during stir, deg",
+    "peak_force_passive_n": "largest wrist force of the passive arm, N",
+    "peak_force_active_n": "largest wrist force of the active arm, N",
+    "peak_wall_force_n": "largest spoon-wall normal force, N",
+    "stir_duration_s": "time in the passive arm's coupled state, s",
+    "duration_s": "simulated time of the run, s",
+    "error": "simulation error, if any",
+}
+_SUMMARY = ("completed", "grasped", "coverage", "angular_coverage", "rounds", "bowl_displacement_mm",
+            "bowl_rotation_deg", "peak_force_passive_n", "peak_force_active_n", "peak_wall_force_n",
+            "stir_duration_s")
+
+
+def draw_setups(n: int, seed: int, active: str) -> list:
+    """``n`` stirring scenarios (module docstring), in index order."""
+    from lfdpipe.sim.stirring.variability import draw_stirring_setup
+
+    out = []
+    for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        scenario, _teacher = draw_stirring_setup(np.random.default_rng(ss), i, n, active)
+        out.append(scenario)
+    return out
+
+
+def run_one(spec_doc: Mapping[str, Any], scenario, setup: int, mode: str) -> dict[str, Any]:
+    """One setup in one mode (a worker): :func:`replay_arms` flattened to a row."""
+    from lfdpipe.replay.arms import replay_arms
+
+    r = replay_arms(spec_doc, scenario, setup, mode)
+    row = {"setup": setup, "mode": mode, "completed": int(r["completed"]), "grasped": int(r["grasped"])}
+    for k in ("coverage", "angular_coverage", "rounds", "bowl_rotation_deg", "peak_force_passive_n",
+              "peak_force_active_n", "peak_wall_force_n", "stir_duration_s", "duration_s"):
+        row[k] = float(r[k])
+    row["bowl_displacement_mm"] = 1000.0 * float(r["bowl_displacement_m"])
+    row["error"] = r["error"]
+    row["arms"] = {side: {k: a[k] for k in ("outcome", "reason", "timeouts", "states_visited")}
+                   for side, a in r["arms"].items()}
+    row["wall_s"] = r["wall_s"]
+    return row
+
+
+def summarise(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per mode: ``n`` and, per numeric column, ``mean`` and ``sd`` (sample SD, ddof 1; 0 for one run)."""
+    out: dict[str, dict[str, Any]] = {}
+    for mode in ARMS_MODES:
+        sel = [r for r in rows if r["mode"] == mode]
+        if not sel:
+            continue
+        s: dict[str, Any] = {"n": len(sel)}
+        for k in _SUMMARY:
+            v = np.array([float(r[k]) for r in sel])
+            s[k] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0}
+        out[mode] = s
+    return out
+
+
+def _ms(s: Mapping[str, float], fmt: str, scale: float = 1.0) -> str:
+    return f"{s['mean'] * scale:{fmt}} ± {s['sd'] * scale:{fmt}}"
+
+
+def to_markdown(summary: Mapping[str, Mapping[str, Any]], rows: Sequence[Mapping[str, Any]],
+                prov: Mapping[str, Any]) -> str:
+    """The report: the mean ± SD table per mode, then one line per run."""
+    lines = [f"# Bimanual replay: {prov['task']}", "",
+             f"`{prov['command']}`: {prov['n']} unseen setups (draw_stirring_setup, seed {prov['seed']}, active "
+             f"arm {prov['active_arm']}) × {len(summary)} modes; spec `{prov['spec']}` (sha256 "
+             f"{prov['spec_sha256'][:12]}); {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s).", "",
+             "Mean ± SD over the setups (docs/bimanual.md, \"Replaying both arms\").", "",
+             "| mode | completed | grasped | coverage | rounds | bowl displacement (mm) | bowl rotation (deg) "
+             "| peak passive force (N) | peak active force (N) | stir (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for mode, s in summary.items():
+        lines.append(f"| {mode} | {_ms(s['completed'], '.0%')} | {_ms(s['grasped'], '.0%')} | "
+                     f"{_ms(s['coverage'], '.3f')} | {_ms(s['rounds'], '.2f')} | "
+                     f"{_ms(s['bowl_displacement_mm'], '.1f')} | {_ms(s['bowl_rotation_deg'], '.1f')} | "
+                     f"{_ms(s['peak_force_passive_n'], '.1f')} | {_ms(s['peak_force_active_n'], '.1f')} | "
+                     f"{_ms(s['stir_duration_s'], '.2f')} |")
+    lines += ["", "## Runs", "",
+              "| setup | mode | completed | grasped | coverage | disp. (mm) | rot. (deg) | passive F (N) | "
+              "active F (N) | active arm | passive arm |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        arms = r.get("arms", {})
+        act = arms.get(prov["active_arm"], {})
+        pas = next((a for side, a in arms.items() if side != prov["active_arm"]), {})
+
+        def how(a):
+            return (f"{a.get('outcome', '?')}" + (f" ({a['reason']})" if a.get("outcome") == "stopped" else "")
+                    + (f", {a['timeouts']} timeout(s)" if a.get("timeouts") else ""))
+
+        lines.append(f"| {r['setup']} | {r['mode']} | {r['completed']} | {r['grasped']} | {r['coverage']:.3f} | "
+                     f"{r['bowl_displacement_mm']:.1f} | {r['bowl_rotation_deg']:.1f} | "
+                     f"{r['peak_force_passive_n']:.1f} | {r['peak_force_active_n']:.1f} | {how(act)} | "
+                     f"{how(pas)}{'; error: ' + r['error'] if r['error'] else ''} |")
+    return "\n".join(lines) + "\n"
+
+
+def rows_to_csv(rows: Sequence[Mapping[str, Any]]) -> str:
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(COLUMNS), extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    return buf.getvalue()
+
+
+def evaluate_bimanual(spec_doc: Mapping[str, Any], scenarios: Sequence, modes: Sequence[str] = ARMS_MODES,
+                      jobs: int = 1, progress=None) -> list[dict[str, Any]]:
+    """Every scenario in every mode; rows in (setup, mode) order."""
+    from lfdpipe.parallel import run_all
+
+    calls = [(spec_doc, sc, i, m) for i, sc in enumerate(scenarios) for m in modes]
+    return run_all(run_one, calls, label="bimanual", jobs=jobs, progress=progress)
+
+
+def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jobs: int | None = None,
+                          spec_path: Path | None = None, out: Path | None = None, progress=None,
+                          command: str = "lfdpipe evaluate bimanual") -> tuple[dict[str, Any], dict[str, Path]]:
+    """The evaluation of a pipeline of several arms on the stirring world (module docstring).
+
+    Returns the result document (``rows``, ``summary``, ``provenance``) and the written paths by kind.
+    """
+    from lfdpipe.errors import ConfigError, InputError
+    from lfdpipe.fsm import spec as S
+    from lfdpipe.fsm.validate import validate_document
+    from lfdpipe.io import atomic_write_bytes, read_json, shown_path, write_json
+    from lfdpipe.parallel import default_jobs
+
+    if cfg.source.world != "stirring":
+        raise ConfigError(cfg.path, f"[source] world = {cfg.source.world!r}: evaluate bimanual runs the stirring "
+                                    f"world's two arms (world = \"stirring\")")
+    if cfg.source.active_arm not in ("right", "left"):
+        raise ConfigError(cfg.path, f"[source] active_arm = {cfg.source.active_arm!r}: the evaluation needs the one "
+                                    f"arm that stirs (\"right\" or \"left\"), as the spec was learned")
+    n = DEFAULT_N if n is None else int(n)
+    seed = DEFAULT_SEED if seed is None else int(seed)
+    if seed == cfg.source.seed:
+        raise ConfigError(cfg.path, f"--seed {seed} is the demonstrations' [source] seed: the setups would be theirs")
+    path = Path(spec_path) if spec_path is not None else cfg.pipeline.fsm
+    doc = read_json(path)
+    spec, problems = validate_document(doc)
+    if problems or spec is None:
+        raise InputError(path, "not a valid spec: " + "; ".join(problems[:3]) + " (see `lfdpipe fsm validate`)")
+    if not isinstance(spec, S.ArmsSpec):
+        raise InputError(path, "a spec of one arm (lfdpipe.fsm/2): evaluate bimanual needs one of several arms")
+    start = time.perf_counter()
+    scenarios = draw_setups(n, seed, cfg.source.active_arm)
+    jobs = jobs or default_jobs(n * len(ARMS_MODES))
+    rows = evaluate_bimanual(doc, scenarios, ARMS_MODES, jobs, progress)
+    summary = summarise(rows)
+    prov = {"task": cfg.pipeline.name, "command": command, "n": n, "seed": seed, "active_arm": cfg.source.active_arm,
+            "spec": shown_path(path), "spec_sha256": S.behaviour_sha256(doc), "jobs": jobs,
+            "wall_s": time.perf_counter() - start, "modes": list(ARMS_MODES),
+            "columns": COLUMNS}
+    result = {"schema": "lfdpipe.evaluate-bimanual/1", "summary": summary, "rows": rows, "provenance": prov,
+              "setups": [s.__dict__ for s in scenarios]}
+    reports = Path(out) if out is not None else cfg.pipeline.reports
+    reports.mkdir(parents=True, exist_ok=True)
+    paths = {"md": reports / "bimanual.md", "csv": reports / "bimanual.csv", "json": reports / "bimanual.json"}
+    atomic_write_bytes(paths["md"], to_markdown(summary, rows, prov).encode())
+    atomic_write_bytes(paths["csv"], rows_to_csv(rows).encode())
+    write_json(paths["json"], _finite(result))
+    return result, paths
+
+
+def _finite(x):
+    """NaN/inf → None for strict JSON."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x

@@ -1,0 +1,135 @@
+"""Replaying a skill of several arms: the coupling at run time, the two-arm executor, the baselines, the evaluation."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from lfdpipe.fsm import spec as S
+from lfdpipe.fsm.runtime import Observation, SkillRunner
+
+GOLDEN = Path(__file__).resolve().parent / "golden"
+
+
+def _linear_gmm(inputs, outputs, A, b, in_sd=5.0, noise=1e-3) -> S.Gmm:
+    """One Gaussian whose conditional mean is exactly ``A x + b`` (x ~ N(0, in_sd² I))."""
+    A = np.asarray(A, float)
+    S_in = in_sd**2 * np.eye(3)
+    cov = np.block([[S_in, S_in @ A.T], [A @ S_in, A @ S_in @ A.T + noise * np.eye(3)]])
+    mean = np.concatenate([np.zeros(3), np.asarray(b, float)])
+    return S.Gmm(inputs=inputs, outputs=outputs, priors=[1.0], means=[mean.tolist()], covariances=[cov.tolist()])
+
+
+@pytest.fixture
+def grating_spec():
+    return S.FsmSpec.from_dict(json.loads((GOLDEN / "fsm_grating_seed11.json").read_text()))
+
+
+@pytest.fixture(scope="module")
+def stirring_spec():
+    """The ArmsSpec `make stirring` fitted (phase 1: the right arm stirs, the left holds the bowl)."""
+    return S.ArmsSpec.from_dict(json.loads((GOLDEN / "fsm_stirring_right.json").read_text()))
+
+
+def test_a_coupled_state_commands_the_gmr_of_the_measured_active_force(grating_spec):
+    """A known linear coupling F_P = A F_A (in the bowl's frame, the state's frame is the grater's, both
+    rotated): the command's force on the state's force axis is exactly that, turned into the state's frame,
+    and the stiffness factor the mapped λ_P = B F_A + c, turned into the state's frame; the state's own
+    force profile and λ model are not used."""
+    spec = grating_spec
+    k = next(st.index for st in spec.states if st.force)  # the passes state (force on z, frame grater)
+    rng = np.random.default_rng(3)
+    A = rng.normal(0.0, 0.7, (3, 3))
+    B, c = rng.normal(0.0, 0.05, (3, 3)), np.array([0.2, -0.4, 0.9])
+    coupling = S.PassiveCoupling(active="other", passive="me", state=k, frame="bowl",
+                                 force=_linear_gmm(["F_A_x", "F_A_y", "F_A_z"], ["F_P_x", "F_P_y", "F_P_z"], A, [0, 0, 0]),
+                                 stiffness=_linear_gmm(["F_A_x", "F_A_y", "F_A_z"], ["K_P_x", "K_P_y", "K_P_z"], B, c))
+    q_g = Rotation.from_euler("xyz", [0.2, -0.1, 0.7])
+    q_b = Rotation.from_euler("xyz", [-0.3, 0.25, 2.0])
+    wxyz = lambda r: np.roll(r.as_quat(), 1)  # noqa: E731
+    objects = {"grater": (np.array([0.5, 0.0, 0.1]), wxyz(q_g)), "bowl": (np.array([0.4, 0.2, 0.0]), wxyz(q_b))}
+    f_a = np.array([3.0, -4.0, 1.5])  # sensed on the active arm, base
+    obs = Observation(ee_pos=np.array([0.52, 0.01, 0.14]), ee_quat=np.array([0.0, 1.0, 0.0, 0.0]), objects=objects,
+                      forces={"other": f_a})
+    coupled, plain = (SkillRunner(spec, 0.01, couplings=cs) for cs in ([coupling], []))
+    for r in (coupled, plain):
+        r.state = k
+    cmd, own = coupled.command(obs), plain.command(obs)
+    R_g, R_b = q_g.as_matrix(), q_b.as_matrix()
+    f_p_base = R_b @ (A @ (R_b.T @ f_a))
+    want_force = np.where(cmd.force_axes, R_g.T @ f_p_base, 0.0)
+    assert cmd.force_axes.tolist() == [False, False, True]
+    np.testing.assert_allclose(cmd.force, want_force, rtol=1e-9, atol=1e-9)
+    assert abs(cmd.force[2] - own.force[2]) > 0.1  # not the state's own profile
+    mp = spec.states[k].stiffness.map
+    lam = B @ (R_b.T @ f_a) + c
+    factor_b = np.clip(mp.offset + mp.gain * lam, mp.min, mp.max)
+    M = R_g.T @ R_b
+    np.testing.assert_allclose(cmd.stiffness_factor, (M * M) @ factor_b, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(cmd.stiffness, np.asarray(spec.states[k].stiffness.base) * cmd.stiffness_factor)
+    # the motion is the spec's either way
+    np.testing.assert_allclose(cmd.pos, own.pos)
+    blind = SkillRunner(spec, 0.01, couplings=[coupling])
+    blind.state = k
+    with pytest.raises(KeyError, match="sensed force of arm 'other'"):
+        blind.command(Observation(ee_pos=obs.ee_pos, ee_quat=obs.ee_quat, objects=objects))
+
+
+def _setup(index: int):
+    from lfdpipe.evaluate.bimanual import draw_setups
+
+    return draw_setups(index + 1, 1015, "right")[index]
+
+
+def test_both_arms_run_the_spec_on_an_unseen_setup_the_gripper_closes_on_the_rim_and_the_coupling_runs(stirring_spec):
+    """Setup 2 of the evaluation's draws: the passive arm's reach ends at the rim, the gripper closes
+    there (weld on), its coupled state runs with the grasp as contact, both machines finish, no MuJoCo
+    warning (a warning raises in the world, reported as ``error``)."""
+    from lfdpipe.replay.arms import replay_arms
+
+    r = replay_arms(stirring_spec, _setup(2), seed=0, mode="coupled")
+    assert r["error"] == ""
+    assert r["grasped"] and r["grasp_distance_m"] < 0.02 and r["grasp_opened_s"] > r["grasp_closed_s"]
+    assert r["completed"], r["arms"]
+    left = r["arms"]["left"]["states"]
+    assert [s["name"] for s in left] == ["contact" if i == 1 else "reach" for i in range(3)]
+    assert left[1]["t_enter"] <= r["grasp_opened_s"] <= left[1]["t_exit"] + 0.01  # opened as it left the state
+    assert r["stir_duration_s"] == pytest.approx(left[1]["t_exit"] - left[1]["t_enter"], abs=0.01)
+    assert r["peak_force_passive_n"] > 3.0  # it holds the 0.5 kg bowl
+
+
+def test_the_spec_of_one_arm_or_the_wrong_passive_arm_is_refused(stirring_spec):
+    import dataclasses
+
+    from lfdpipe.replay.arms import ArmsExecutor
+    from lfdpipe.sim.stirring.world import StirringWorld
+
+    world = StirringWorld(dataclasses.replace(_setup(0), active="left", grasp_heading=-_setup(0).grasp_heading))
+    with pytest.raises(ValueError, match="passive arm"):
+        ArmsExecutor(stirring_spec, world)
+    with pytest.raises(ValueError, match="mode"):
+        ArmsExecutor(stirring_spec, StirringWorld(_setup(0)), mode="rigid")
+
+
+@pytest.mark.slow
+def test_the_three_modes_produce_their_metrics_and_the_report(stirring_spec, tmp_path):
+    """One setup in every mode (the baselines hold the entry pose: no force on the passive arm's axes),
+    then the report's three files."""
+    from lfdpipe.evaluate.bimanual import COLUMNS, run_one, rows_to_csv, summarise, to_markdown
+    from lfdpipe.replay.arms import ARMS_MODES
+
+    doc = stirring_spec.to_dict()
+    rows = [run_one(doc, _setup(2), 2, m) for m in ARMS_MODES]
+    for row in rows:
+        assert set(COLUMNS) <= set(row) and row["error"] == ""
+        assert 0.0 <= row["coverage"] <= 1.0 and row["bowl_displacement_mm"] >= 0 and row["peak_force_passive_n"] > 0
+    assert len({round(r["peak_force_passive_n"], 6) for r in rows}) == 3  # three different passive arms
+    summary = summarise(rows)
+    assert list(summary) == list(ARMS_MODES) and summary["coupled"]["n"] == 1
+    prov = {"task": "stirring", "command": "test", "n": 1, "seed": 1015, "active_arm": "right", "spec": "golden",
+            "spec_sha256": S.behaviour_sha256(doc), "jobs": 1, "wall_s": 0.0}
+    md = to_markdown(summary, rows, prov)
+    assert "| coupled |" in md and "| stiff_hold |" in md and "| fixed_impedance |" in md
+    assert rows_to_csv(rows).count("\n") == 4
