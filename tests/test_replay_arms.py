@@ -96,7 +96,8 @@ def test_both_arms_run_the_spec_on_an_unseen_setup_the_gripper_closes_on_the_rim
     left = r["arms"]["left"]["states"]
     assert [s["name"] for s in left] == ["contact" if i == 1 else "reach" for i in range(3)]
     assert left[1]["t_enter"] <= r["grasp_opened_s"] <= left[1]["t_exit"] + 0.01  # opened as it left the state
-    assert r["stir_duration_s"] == pytest.approx(left[1]["t_exit"] - left[1]["t_enter"], abs=0.01)
+    assert r["hold_s"] == pytest.approx(left[1]["t_exit"] - left[1]["t_enter"], abs=1e-9)
+    assert r["stir_duration_s"] == pytest.approx(r["duration_s"] - left[1]["t_enter"], abs=0.01)  # to the end
     assert r["peak_force_passive_n"] > 3.0  # it holds the 0.5 kg bowl
 
 

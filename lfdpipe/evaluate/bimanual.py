@@ -43,13 +43,14 @@ COLUMNS: dict[str, str] = {
     "peak_force_passive_n": "largest wrist force of the passive arm, N",
     "peak_force_active_n": "largest wrist force of the active arm, N",
     "peak_wall_force_n": "largest spoon-wall normal force, N",
-    "stir_duration_s": "time in the passive arm's coupled state, s",
+    "hold_s": "time the passive arm spent in its coupled state, s",
+    "stir_duration_s": "the metrics' window: from the passive arm's coupled state to the run's end, s",
     "duration_s": "simulated time of the run, s",
     "error": "simulation error, if any",
 }
 _SUMMARY = ("completed", "grasped", "coverage", "angular_coverage", "rounds", "bowl_displacement_mm",
             "bowl_rotation_deg", "peak_force_passive_n", "peak_force_active_n", "peak_wall_force_n",
-            "stir_duration_s")
+            "hold_s", "stir_duration_s")
 
 
 def draw_setups(n: int, seed: int, active: str) -> list:
@@ -70,7 +71,7 @@ def run_one(spec_doc: Mapping[str, Any], scenario, setup: int, mode: str) -> dic
     r = replay_arms(spec_doc, scenario, setup, mode)
     row = {"setup": setup, "mode": mode, "completed": int(r["completed"]), "grasped": int(r["grasped"])}
     for k in ("coverage", "angular_coverage", "rounds", "bowl_rotation_deg", "peak_force_passive_n",
-              "peak_force_active_n", "peak_wall_force_n", "stir_duration_s", "duration_s"):
+              "peak_force_active_n", "peak_wall_force_n", "hold_s", "stir_duration_s", "duration_s"):
         row[k] = float(r[k])
     row["bowl_displacement_mm"] = 1000.0 * float(r["bowl_displacement_m"])
     row["error"] = r["error"]
@@ -108,14 +109,14 @@ def to_markdown(summary: Mapping[str, Mapping[str, Any]], rows: Sequence[Mapping
              f"{prov['spec_sha256'][:12]}); {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s).", "",
              "Mean ± SD over the setups (docs/bimanual.md, \"Replaying both arms\").", "",
              "| mode | completed | grasped | coverage | rounds | bowl displacement (mm) | bowl rotation (deg) "
-             "| peak passive force (N) | peak active force (N) | stir (s) |",
+             "| peak passive force (N) | peak active force (N) | passive hold (s) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for mode, s in summary.items():
         lines.append(f"| {mode} | {_ms(s['completed'], '.0%')} | {_ms(s['grasped'], '.0%')} | "
                      f"{_ms(s['coverage'], '.3f')} | {_ms(s['rounds'], '.2f')} | "
                      f"{_ms(s['bowl_displacement_mm'], '.1f')} | {_ms(s['bowl_rotation_deg'], '.1f')} | "
                      f"{_ms(s['peak_force_passive_n'], '.1f')} | {_ms(s['peak_force_active_n'], '.1f')} | "
-                     f"{_ms(s['stir_duration_s'], '.2f')} |")
+                     f"{_ms(s['hold_s'], '.2f')} |")
     lines += ["", "## Runs", "",
               "| setup | mode | completed | grasped | coverage | disp. (mm) | rot. (deg) | passive F (N) | "
               "active F (N) | active arm | passive arm |", "|---|---|---|---|---|---|---|---|---|---|---|"]

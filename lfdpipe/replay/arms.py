@@ -27,9 +27,13 @@ the tracked bowl's frame (the bowl's geometry is the lab's CAD) — at any time 
 leaves its last coupled state; it opens when the passive arm leaves that state. A grasp never made is
 recorded (``grasped = False``), not forced.
 
-**Phase** given to the world (its process model counts coverage and bowl motion in ``stir``): ``reach``
-until the passive arm enters its first coupled state, ``stir`` while it is in a coupled state (the
-span in which the demonstrations held the bowl while the other arm worked), ``retract`` after.
+**Phase** given to the world (its process model counts coverage and bowl motion in ``stir``, relative to
+the bowl's pose when ``stir`` begins): ``reach`` until the passive arm enters its first coupled state (where
+the demonstrations began to hold the bowl while the other arm worked), ``stir`` from then to the end of the
+run. The window is the same kind in every mode: the time the passive arm spends in its coupled state is
+the state machine's (its exit), which differs between the modes, so a window ending with that state
+would compare different spans; what the spoon does to the bowl after the passive arm let go counts too.
+``retract`` is not used.
 
 **Modes** (the passive arm in its coupled states; everything else as the spec says):
 
@@ -62,7 +66,7 @@ from lfdpipe.replay.executor import ExecutorParams, SpecExecutor
 __all__ = ["ARMS_MODES", "ArmExecutor", "ArmsExecutor", "ArmsParams", "replay_arms", "run_budget_s"]
 
 ARMS_MODES: tuple[str, ...] = ("coupled", "stiff_hold", "fixed_impedance")
-_PHASES = {"reach": 0, "stir": 1, "retract": 2}  # lfdpipe.sim.stirring.world.STIR_PHASES
+_PHASES = {"reach": 0, "stir": 1}  # indices into lfdpipe.sim.stirring.world.STIR_PHASES
 
 
 @dataclass(frozen=True)
@@ -274,9 +278,7 @@ class ArmsExecutor:
         self._update_grasp(world.time)
         taus = {side: ex(world)[0] for side, ex in self.arms.items()}
         p = self.arms[self.passive].runner
-        if p.done or (p.state > self._last_coupled):
-            self.phase = _PHASES["retract"]
-        elif p.state in self._coupled:
+        if p.done or p.state in self._coupled or p.state > self._last_coupled:
             self.phase = _PHASES["stir"]
         self.done = all(ex.done for ex in self.arms.values())
         return taus, self.phase
@@ -312,7 +314,8 @@ def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode:
         ``error`` (a :class:`~lfdpipe.sim.world.SimulationError`'s message, else ``""``); the world's
         :class:`~lfdpipe.sim.stirring.process.StirringMetrics` fields (coverage, rounds, bowl displacement
         m and rotation deg, peak forces N, ...); ``peak_force_active_n`` / ``peak_force_passive_n``;
-        ``grasped``, ``grasp_closed_s``, ``grasp_distance_m``; ``duration_s`` simulated and ``wall_s``;
+        ``hold_s`` (the passive arm's time in its coupled states, s); ``grasped``, ``grasp_closed_s``,
+        ``grasp_opened_s``, ``grasp_distance_m``; ``duration_s`` simulated and ``wall_s``;
         ``arms``: per side its outcome, reason, states and timeouts.
     """
     from lfdpipe.sim.stirring.world import StirringWorld
@@ -335,6 +338,9 @@ def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode:
     out.update(m)
     out.update({"peak_force_active_n": m[f"peak_force_{active}_n"],
                 "peak_force_passive_n": m[f"peak_force_{scenario.passive}_n"],
+                "hold_s": sum((st.t_exit if st.t_exit is not None else world.time) - st.t_enter
+                              for st in ex.arms[scenario.passive].log.states
+                              if st.index in ex.arms[scenario.passive].coupled_states),
                 "grasped": ex.grasp.closed_at is not None, "grasp_closed_s": ex.grasp.closed_at,
                 "grasp_opened_s": ex.grasp.opened_at, "grasp_distance_m": ex.grasp.distance_m,
                 "duration_s": world.time, "wall_s": time.perf_counter() - start,
