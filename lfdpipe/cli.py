@@ -762,9 +762,11 @@ def evaluate_generalization(
 @user_errors
 def evaluate_bimanual(
     config: Path = CONFIG_OPTION,
-    n: Optional[int] = typer.Option(None, "--n", min=1, help="Unseen stirring setups (20)."),
-    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the setup draws (1015; not the"
-                                                                   " demonstrations' [source] seed)."),
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Unseen stirring setups. Default: [evaluate.bimanual]"
+                                                             " n (20)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the setup draws, not the demonstrations'"
+                                                                   " [source] seed. Default: [evaluate.bimanual]"
+                                                                   " seed (1015)."),
     spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run (lfdpipe.fsm/3). Default: <processed>/fsm.json."),
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="Worker processes over the setup × mode"
                                                                          " runs. Default: one per core."),

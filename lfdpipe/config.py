@@ -723,6 +723,17 @@ class GeneralizationConfig(Section):
 
 
 @dataclass(frozen=True)
+class BimanualConfig(Section):
+    """The ``[evaluate.bimanual]`` section: ``lfdpipe evaluate bimanual`` (docs/bimanual.md, "Replaying both arms")."""
+
+    n: int = key(20, "unseen stirring setups drawn (each run in the modes `coupled`, `stiff_hold`, "
+                     "`fixed_impedance`)", checks=(at_least(1),))
+    seed: int = key(1015, "seed of the setup draws (setup i from the i-th child of `SeedSequence(seed)`, the "
+                          "stirring world's `draw_stirring_setup`); it must differ from `[source] seed`, the "
+                          "demonstrations'", checks=(at_least(0),))
+
+
+@dataclass(frozen=True)
 class EvaluateConfig(Section):
     """The ``[evaluate]`` section: ground truth for ``lfdpipe evaluate segmentation`` (keys: the fields'
     ``doc`` metadata)."""
@@ -737,6 +748,8 @@ class EvaluateConfig(Section):
     table2: Table2Config = key(doc="`lfdpipe evaluate table2`: the paper's Table II protocol", factory=Table2Config)
     generalization: GeneralizationConfig = key(doc="`lfdpipe evaluate generalization`: unseen layouts and the "
                                                    "ablations", factory=GeneralizationConfig)
+    bimanual: BimanualConfig = key(doc="`lfdpipe evaluate bimanual`: a spec of several arms on both arms of the "
+                                       "stirring world, against two baselines", factory=BimanualConfig)
 
 
 def parse_setups(text: str) -> list[int]:

@@ -104,6 +104,13 @@ def _one_arm_replays(cfg) -> bool:
     return _one_arm(cfg) and _replays(cfg)
 
 
+def _stirring_replays(cfg) -> bool:
+    """A pipeline of several arms on the stirring world with one arm stirring (``[source] active_arm``): its
+    spec runs on both arms of that world (``evaluate bimanual``)."""
+    return (cfg.ingest.multi_arm and cfg.source.generator == "simulate" and cfg.source.world == "stirring"
+            and cfg.source.active_arm in ("right", "left"))
+
+
 def _generator(name: str) -> Callable[[Any], bool]:
     return lambda cfg: cfg.source.generator == name
 
@@ -144,6 +151,10 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos, p.dominance_table),
           lambda p: (p.fsm, p.reports / "fsm.md"),
           then=("fsm validate {output}",), reads=("dominance",)),
+    Stage("evaluate bimanual", "evaluate.bimanual", "lfdpipe.evaluate.bimanual:run_evaluate_bimanual", (IO,),
+          lambda p: (p.fsm,),
+          lambda p: (p.reports / "bimanual.md", p.reports / "bimanual.csv", p.reports / "bimanual.json"),
+          applies=_stirring_replays, reads=("source",)),
     Stage("replay", "replay", "lfdpipe.replay.run:run_replay_stage", (IO,), lambda p: (p.fsm,),
           lambda p: (p.reports / "replay.md", p.reports / "replay"), applies=_one_arm_replays),
     Stage("evaluate table2", "evaluate.table2", "lfdpipe.evaluate.table2:run_evaluate_table2", (IO,),

@@ -1,6 +1,6 @@
 """``lfdpipe evaluate bimanual``: a skill of several arms on unseen stirring setups, against two baselines.
 
-Setups: ``n`` draws of the stirring world's own :func:`~lfdpipe.sim.stirring.variability.draw_stirring_setup`
+Setups (``[evaluate.bimanual]`` ``n``, ``seed``): ``n`` draws of the stirring world's own :func:`~lfdpipe.sim.stirring.variability.draw_stirring_setup`
 (setup ``i`` from the ``i``-th child of ``numpy.random.SeedSequence(seed)``, active arm the pipeline's
 ``[source] active_arm``), on a ``seed`` other than the pipeline's ``[source] seed`` (the demonstrations'),
 so no setup is one a demonstration used. Only the scenario (bowl pose, grasp side, start joints) of a
@@ -25,9 +25,6 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from lfdpipe.replay.arms import ARMS_MODES
-
-DEFAULT_N = 20
-DEFAULT_SEED = 1015
 
 #: Per-run columns of the CSV (and of the summary, where numeric): name, unit / meaning.
 COLUMNS: dict[str, str] = {
@@ -176,8 +173,8 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
     if cfg.source.active_arm not in ("right", "left"):
         raise ConfigError(cfg.path, f"[source] active_arm = {cfg.source.active_arm!r}: the evaluation needs the one "
                                     f"arm that stirs (\"right\" or \"left\"), as the spec was learned")
-    n = DEFAULT_N if n is None else int(n)
-    seed = DEFAULT_SEED if seed is None else int(seed)
+    n = cfg.evaluate.bimanual.n if n is None else int(n)
+    seed = cfg.evaluate.bimanual.seed if seed is None else int(seed)
     if seed == cfg.source.seed:
         raise ConfigError(cfg.path, f"--seed {seed} is the demonstrations' [source] seed: the setups would be theirs")
     path = Path(spec_path) if spec_path is not None else cfg.pipeline.fsm

@@ -21,7 +21,7 @@ def test_the_stirring_pipelines_are_the_papers_two_phases_and_read_what_the_worl
     assert (right.source.world, right.source.active_arm, left.source.active_arm) == ("stirring", "right", "left")
     assert right.ingest.arm_names == left.ingest.arm_names == ("right", "left")
     assert [s.command for s in stages_of(right)] == ["simulate demos", "ingest", "align", "criteria", "segment",
-                                                     "dominance", "fit"]
+                                                     "dominance", "fit", "evaluate bimanual"]
     check_stirring_topics(right.ingest)   # no error: the pipeline reads the world's topics
     check_stirring_topics(left.ingest)
 
@@ -47,7 +47,8 @@ def test_the_stirring_chain_recovers_the_active_arm_and_couples_the_holding_arm_
     path = tmp_path / "stirring.toml"
     path.write_text(f'[pipeline]\nextends = "{REPO / "pipelines" / "stirring.toml"}"\nraw = "{tmp_path / "raw"}"\n'
                     f'work = "{tmp_path / "work"}"\nprocessed = "{tmp_path / "processed"}"\n'
-                    f'reports = "{tmp_path / "reports"}"\n[source]\nn = 4\nactive_arm = "left"\n')
+                    f'reports = "{tmp_path / "reports"}"\n[source]\nn = 4\nactive_arm = "left"\n'
+                    '[evaluate.bimanual]\nn = 1\n')
     result = CliRunner().invoke(app, ["--quiet", "run", str(path)])
     assert result.exit_code == 0, result.output
     cfg = load_config(path)
