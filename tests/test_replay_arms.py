@@ -114,6 +114,19 @@ def test_the_spec_of_one_arm_or_the_wrong_passive_arm_is_refused(stirring_spec):
         ArmsExecutor(stirring_spec, StirringWorld(_setup(0)), mode="rigid")
 
 
+def test_the_evaluation_refuses_a_spec_the_world_cannot_run(stirring_spec):
+    import dataclasses
+
+    from lfdpipe.errors import InputError
+    from lfdpipe.evaluate.bimanual import check_runnable
+
+    check_runnable(stirring_spec, "right")
+    with pytest.raises(InputError, match="passive arm is \\['left'\\]"):
+        check_runnable(stirring_spec, "left")
+    with pytest.raises(InputError, match="no coupling"):
+        check_runnable(dataclasses.replace(stirring_spec, couplings=[]), "right")
+
+
 @pytest.mark.slow
 def test_the_three_modes_produce_their_metrics_and_the_report(stirring_spec, tmp_path):
     """One setup in every mode (the baselines hold the entry pose: no force on the passive arm's axes),

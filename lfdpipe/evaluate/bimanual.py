@@ -154,6 +154,25 @@ def evaluate_bimanual(spec_doc: Mapping[str, Any], scenarios: Sequence, modes: S
     return run_all(run_one, calls, label="bimanual", jobs=jobs, progress=progress)
 
 
+def check_runnable(spec, active: str, source=None) -> None:
+    """Refuse (:class:`~lfdpipe.errors.InputError`) a spec the stirring world's two arms cannot run with ``active``
+    stirring: arms other than ``right`` and ``left``, no coupling (no arm holds the bowl), or a passive arm other
+    than the one with the gripper."""
+    from lfdpipe.errors import InputError
+    from lfdpipe.sim.stirring.layout import SIDES, other_side
+
+    names = sorted(a.name for a in spec.arms)
+    if names != sorted(SIDES):
+        raise InputError(source, f"the spec's arms are {names}; the stirring world has {list(SIDES)}")
+    if not spec.couplings:
+        raise InputError(source, "the spec has no coupling (the fit found no passive arm state): no arm would hold "
+                                 "the bowl, and the baselines replace a coupled state")
+    passive = sorted({c.passive for c in spec.couplings})
+    if passive != [other_side(active)]:
+        raise InputError(source, f"the spec's passive arm is {passive}; with [source] active_arm = {active!r} the "
+                                 f"{other_side(active)} arm holds the bowl")
+
+
 def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jobs: int | None = None,
                           spec_path: Path | None = None, out: Path | None = None, progress=None,
                           command: str = "lfdpipe evaluate bimanual") -> tuple[dict[str, Any], dict[str, Path]]:
@@ -184,6 +203,7 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
         raise InputError(path, "not a valid spec: " + "; ".join(problems[:3]) + " (see `lfdpipe fsm validate`)")
     if not isinstance(spec, S.ArmsSpec):
         raise InputError(path, "a spec of one arm (lfdpipe.fsm/2): evaluate bimanual needs one of several arms")
+    check_runnable(spec, cfg.source.active_arm, path)
     start = time.perf_counter()
     scenarios = draw_setups(n, seed, cfg.source.active_arm)
     jobs = jobs or default_jobs(n * len(ARMS_MODES))
