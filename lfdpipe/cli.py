@@ -780,7 +780,8 @@ def evaluate_bimanual(
 
     cfg = load_config(config)
     command = " ".join(["lfdpipe evaluate bimanual --config", str(config)]
-                       + ([f"--n {n}"] if n is not None else []) + ([f"--seed {seed}"] if seed is not None else []))
+                       + ([f"--n {n}"] if n is not None else []) + ([f"--seed {seed}"] if seed is not None else [])
+                       + ([f"--spec {spec}"] if spec is not None else []) + ([f"--out {out}"] if out is not None else []))
     with _Bars() as bars:
         result, paths = run_evaluate_bimanual(cfg, n, seed, jobs, spec, out, progress=bars, command=command)
     for mode, s in result["summary"].items():
