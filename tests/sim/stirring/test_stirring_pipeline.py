@@ -58,3 +58,5 @@ def test_the_stirring_chain_recovers_the_active_arm_and_couples_the_holding_arm_
     assert spec["schema"] == "lfdpipe.fsm/3" and [a["name"] for a in spec["arms"]] == ["right", "left"]
     assert spec["couplings"] and {(c["active"], c["passive"]) for c in spec["couplings"]} == {("left", "right")}
     assert "| left |" in (cfg.pipeline.reports / "dominance.md").read_text()
+    bimanual = (cfg.pipeline.reports / "bimanual.md").read_text()  # the spec ran on both arms, in the 3 modes
+    assert all(f"| {mode} |" in bimanual for mode in ("coupled", "stiff_hold", "fixed_impedance"))
