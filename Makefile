@@ -72,6 +72,7 @@ bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation (grating, stir
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
 	$(BIN)/python -m bench.stirring_bench --out reports/bench/stirring.md
+	$(BIN)/python -m bench.dominance_bench --out reports/bench/dominance.md
 	$(BIN)/python -m bench.lasa_bench --out reports/bench/lasa.md
 	$(BIN)/python -m bench.fit_bench --out reports/bench/fit.md
 	$(BIN)/python -m bench.robustness_bench --out reports/bench/robustness.md

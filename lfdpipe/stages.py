@@ -96,7 +96,7 @@ def _several_arms(cfg) -> bool:
 
 def _one_arm(cfg) -> bool:
     """The stages that read one end effector's artifacts (the frames table, the figures, the segmentation's
-    evaluation, and what runs a spec): a pipeline of several arms runs up to ``fit``."""
+    evaluation, and what runs a spec): a pipeline of several arms runs up to `fit` and the report."""
     return not cfg.ingest.multi_arm
 
 
@@ -155,10 +155,11 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.reports / "generalization.md", p.reports / "generalization.csv",
                      p.reports / "generalization.json"), applies=_one_arm_replays, reads=("fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
-          lambda p: (p.fsm, p.raw, p.reports / "segmentation.md", p.reports / "replay.md", p.reports / "table2.md",
+          lambda p: (p.fsm, p.raw, p.reports / "segmentation.md", p.reports / "dominance.md", p.reports / "replay.md",
+                     p.reports / "table2.md",
                      p.reports / "generalization.md", p.reports / "full" / "table2.md",
                      p.reports / "full" / "generalization.md"),
-          lambda p: (p.reports / "report.md",), applies=_one_arm),
+          lambda p: (p.reports / "report.md",)),
 )
 
 

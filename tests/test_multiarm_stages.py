@@ -84,7 +84,7 @@ def fixture_run(tmp_path_factory):
 
 def test_a_two_arm_pipeline_runs_up_to_the_spec_of_both_arms(fixture_run):
     cfg, _ = fixture_run
-    assert [s.command for s in stages_of(cfg)] == ["ingest", "align", "criteria", "segment", "dominance", "fit"]
+    assert [s.command for s in stages_of(cfg)] == ["ingest", "align", "criteria", "segment", "dominance", "fit", "report"]
     crits = load_arm_criteria(cfg.pipeline.criteria_table)
     assert list(crits) == ["right", "left"]
     assert crits["right"].variables == ("position", "force") and crits["left"].variables == ("position",)
@@ -102,6 +102,8 @@ def test_a_two_arm_pipeline_runs_up_to_the_spec_of_both_arms(fixture_run):
     assert problems == [] and spec.schema == "lfdpipe.fsm/3" and [a.name for a in spec.arms] == ["right", "left"]
     assert spec.couplings == []  # the left arm has no force sensor: nothing to couple
     assert "## Arm right:" in (cfg.pipeline.reports / "fsm.md").read_text()
+    report = (cfg.pipeline.reports / "report.md").read_text()
+    assert "### Arm left:" in report and "## Arm dominance" in report and "figures/dominance.png" in report
 
 
 def test_the_one_arm_readers_refuse_the_artifacts_of_several_arms_in_one_line(fixture_run):
@@ -118,4 +120,4 @@ def test_the_one_arm_readers_refuse_the_artifacts_of_several_arms_in_one_line(fi
 def test_a_second_run_of_the_two_arm_pipeline_is_up_to_date(fixture_run):
     cfg, _ = fixture_run
     result = CliRunner().invoke(app, ["run", str(cfg.path)])
-    assert result.exit_code == 0 and "everything is up to date (6 stages checked" in result.output
+    assert result.exit_code == 0 and "everything is up to date (7 stages checked" in result.output

@@ -255,8 +255,9 @@ def run_baseline(demo, scenario, mode: str, compensate: bool = True, demo_loss=N
     return report
 
 
-def load_spec(path) -> S.FsmSpec:
-    """A spec checked by ``fsm validate`` (schema and semantics) before any simulation step."""
+def load_spec(path) -> S.FsmSpec | S.ArmsSpec:
+    """A spec checked by ``fsm validate`` (schema and semantics) before any simulation step (one arm:
+    ``FsmSpec``; several: ``ArmsSpec``)."""
     from lfdpipe.errors import InputError
     from lfdpipe.fsm.validate import validate_document
     from lfdpipe.io import read_json

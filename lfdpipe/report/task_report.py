@@ -65,6 +65,8 @@ def data_section(cfg) -> list[str]:
         return out
     rep = json.loads(sim.read_text(encoding="utf-8"))
     demos = rep["demos"]
+    if rep.get("schema") == "lfdpipe.stirring_simulation_report/1":
+        return out + stirring_data(rep)
     by_type: dict[str, list[dict]] = {}
     for d in demos:
         by_type.setdefault(d["vegetable"]["type"], []).append(d)
@@ -89,6 +91,30 @@ def data_section(cfg) -> list[str]:
                 f"{yaw.min():.0f}–{yaw.max():.0f}°; bowl x {b[:, 0].min():.2f}–{b[:, 0].max():.2f}, y "
                 f"{b[:, 1].min():.2f}–{b[:, 1].max():.2f}."]
     return out + [""]
+
+
+def stirring_data(rep: dict) -> list[str]:
+    """The stirring world's demonstrations (its ``simulation_report.json``): who stirred, and the teacher's
+    outcome by the process model (docs/stirring-world.md), mean ± SD over the demonstrations."""
+    demos = rep["demos"]
+    arms = {d["active_arm"] for d in demos}
+    m = [d["metrics"] for d in demos]
+    rows = [("wall coverage", [x["coverage"] for x in m], 1.0), ("rounds completed", [x["rounds_completed"] for x in m], 1.0),
+            ("bowl displacement during the stir (mm)", [x["bowl_displacement_m"] for x in m], 1000.0),
+            ("bowl rotation during the stir (°)", [x["bowl_rotation_deg"] for x in m], 1.0),
+            ("mean wall force (N)", [x["mean_wall_force_n"] for x in m], 1.0),
+            ("stir duration (s)", [x["stir_duration_s"] for x in m], 1.0)]
+    out = [f"{len(demos)} teacher demonstrations in the two-arm stirring world (`simulate demos --seed {rep['seed']}`, "
+           f"`[source] active_arm = \"{rep.get('active', 'protocol')}\"`): the {' and the '.join(sorted(arms))} arm "
+           "stirs, the other holds the bowl. By the process model:", "", "| quantity | mean ± SD |", "|---|---|"]
+    out += [f"| {name} | {_mean_sd(np.asarray(v, dtype=float) * scale)} |" for name, v, scale in rows]
+    return out + [""]
+
+
+def dominance_section(cfg) -> list[str]:
+    """Several arms: ``dominance.md`` (each arm's role per joint state, and its figure)."""
+    path = cfg.pipeline.reports / "dominance.md"
+    return _included(path, "Arm dominance", "Not run (`lfdpipe dominance`).")
 
 
 def _layouts(raw: Path, demos: list[dict]) -> list[dict[str, Any]]:
@@ -117,7 +143,7 @@ def constraints_section(cfg) -> list[str]:
     out = ["## The extracted constraints", ""]
     if cfg.pipeline.fsm.exists():
         table = states_table(load_spec(cfg.pipeline.fsm))
-        out += [_body(table, demote=False)]
+        out += [_body(table, demote=cfg.ingest.multi_arm)]
     else:
         out += ["No spec yet (`lfdpipe fit`).", ""]
     seg = reports / "segmentation.md"
@@ -213,6 +239,12 @@ def build_report(cfg, sheet: Path | None = None) -> str:
            "every number below comes from those artifacts.", ""]
     out += data_section(cfg)
     out += constraints_section(cfg)
+    if cfg.ingest.multi_arm:
+        out += dominance_section(cfg)
+        out += _included(reports / "bimanual.md", "Both arms on the simulated robots",
+                         "Not run yet: the replay of both arms and its evaluation against a stiff and a "
+                         "fixed-impedance holding arm come next (docs/bimanual.md).")
+        return "\n".join(out).rstrip() + "\n"
     out += replay_section(cfg, sheet)
     out += _included(reports / "table2.md", "Table II: the paper's protocol",
                      "Not run (`lfdpipe evaluate table2`).")
