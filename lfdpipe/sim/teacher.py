@@ -49,6 +49,7 @@ from lfdpipe.sim.controller import (
 )
 from lfdpipe.sim.process import MATERIALS
 from lfdpipe.sim.scene import BOWL_RADIUS, GRATER_HALF_WIDTH, GRATER_X_EXTENT, Scenario
+from lfdpipe.sim.paths import lifted_arc, min_jerk, quat_mul, shortest_arc, slerp, tool_z
 from lfdpipe.sim.trace import SimTrace
 from lfdpipe.sim.world import TRACE_HZ, GratingWorld, SimulationError
 
@@ -185,66 +186,6 @@ class TeacherParams:
 
 # --------------------------------------------------------------- helpers --
 
-def _min_jerk(s: float) -> tuple[float, float]:
-    """Minimum-jerk profile and its derivative at normalised time s in [0, 1]."""
-    if s <= 0.0:
-        return 0.0, 0.0
-    if s >= 1.0:
-        return 1.0, 0.0
-    return s**3 * (10 - 15 * s + 6 * s * s), 30 * s * s * (1 - s) ** 2
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = np.empty(4)
-    mujoco.mju_mulQuat(out, a, b)
-    return out
-
-
-def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Shortest-arc quaternion rotating unit vector ``a`` onto ``b``."""
-    c = float(a @ b)
-    if c < -1.0 + 1e-9:
-        perp = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(perp) < 1e-6:
-            perp = np.cross(a, [0.0, 1.0, 0.0])
-        perp /= np.linalg.norm(perp)
-        return np.array([0.0, *perp])
-    q = np.array([1.0 + c, *np.cross(a, b)])
-    return q / np.linalg.norm(q)
-
-
-def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
-    dot = float(q0 @ q1)
-    if dot < 0.0:
-        q1, dot = -q1, -dot
-    if dot > 0.9995:
-        q = q0 + s * (q1 - q0)
-        return q / np.linalg.norm(q)
-    theta = math.acos(dot)
-    return (math.sin((1 - s) * theta) * q0 + math.sin(s * theta) * q1) / math.sin(theta)
-
-
-def _arc(a: np.ndarray, b: np.ndarray, lift: float, s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Point and derivative (d/ds) of the cubic Bezier ``a, a + lift z, b + lift z, b``.
-
-    The curve leaves ``a`` and arrives at ``b`` vertically; its horizontal
-    progress is ``3 s^2 - 2 s^3`` and its height above the straight line
-    ``3 lift s (1 - s)`` (0.75 ``lift`` at the middle).
-    """
-    up = np.array([0.0, 0.0, lift])
-    c, d = a + up, b + up
-    u = 1.0 - s
-    pos = u**3 * a + 3 * u * u * s * c + 3 * u * s * s * d + s**3 * b
-    der = 3 * u * u * (c - a) + 6 * u * s * (d - c) + 3 * s * s * (b - d)
-    return pos, der
-
-
-def _tool_z(quat: np.ndarray) -> np.ndarray:
-    mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, quat)
-    return mat.reshape(3, 3)[:, 2]
-
-
 @dataclass(frozen=True)
 class _Realised:
     """Per-run draws of the teacher (recorded in the trace for provenance)."""
@@ -323,7 +264,7 @@ class Teacher:
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, world.data.site_xmat[self.ctl.site_id])
         self.start_pos, self.start_quat = tip, quat
-        self.grate_quat = _quat_mul(_align(_tool_z(quat), -self.normal), quat)
+        self.grate_quat = quat_mul(shortest_arc(tool_z(quat), -self.normal), quat)
         self.cmd = CartesianCommand(frame=rot.copy(), quat=quat.copy(), pos=tip.copy())
         self.done = False
         self.phase = 0
@@ -387,7 +328,7 @@ class Teacher:
         lo, hi = GRATER_X_EXTENT
         lift = self.params.reach_arch_m / 0.75
         while lift < 0.4:
-            pts = np.array([_arc(a, b, lift, x)[0] for x in s])
+            pts = np.array([lifted_arc(a, b, lift, x)[0] for x in s])
             g = (pts - self.origin) @ self.frame  # grater-frame coordinates
             over_grater = ((g[:, 0] > lo - _CLEAR_MARGIN) & (g[:, 0] < hi + _CLEAR_MARGIN)
                            & (np.abs(g[:, 1]) < GRATER_HALF_WIDTH + _CLEAR_MARGIN))
@@ -417,17 +358,17 @@ class Teacher:
         if stage == "reach":
             a, b, lift = self._seg["a"], self._seg["b"], self._seg["lift"]
             dur = p.reach_time_s * tempo
-            s, ds = _min_jerk(el / dur)
-            cmd.pos, dpos = _arc(a, b, lift, s)
+            s, ds = min_jerk(el / dur)
+            cmd.pos, dpos = lifted_arc(a, b, lift, s)
             cmd.vel = dpos * ds / dur
-            cmd.quat = _slerp(self.start_quat, self.grate_quat, s)
+            cmd.quat = slerp(self.start_quat, self.grate_quat, s)
             if el >= dur:
                 self._enter("approach", t, a=b)
         elif stage == "approach":
             a = self._seg["a"]
             b = self._top(0, p.hover_height_m)
             dur = p.approach_time_s * tempo
-            s, ds = _min_jerk(el / dur)
+            s, ds = min_jerk(el / dur)
             cmd.pos, cmd.vel = a + s * (b - a), ds * (b - a) / dur
             cmd.quat = self.grate_quat
             if el >= dur + 0.1 * tempo:
@@ -437,7 +378,7 @@ class Teacher:
             a = self._seg["a"]
             b = self._top(self.pass_index, 0.01)
             dur = self._seg["dur"]
-            s, ds = _min_jerk(el / dur)
+            s, ds = min_jerk(el / dur)
             cmd.pos, cmd.vel = a + s * (b - a), ds * (b - a) / dur
             cmd.quat = self.grate_quat
             if el >= dur:
@@ -473,7 +414,7 @@ class Teacher:
                 self._enter("lift", t, h0=self._height(tip), f0=self._force(t))
         elif stage == "lift":
             dur = p.lift_time_s * tempo
-            s, ds = _min_jerk(el / dur)
+            s, ds = min_jerk(el / dur)
             h0 = self._seg["h0"]
             h = h0 + s * (p.lift_height_m - h0)
             y = self.realised.lateral_m[self.pass_index]
@@ -487,13 +428,13 @@ class Teacher:
                     self._enter("return", t)
                 else:
                     self.phase = 2
-                    trash_quat = _quat_mul(_align(_tool_z(self.grate_quat),
+                    trash_quat = quat_mul(shortest_arc(tool_z(self.grate_quat),
                                                   np.array([0.0, 0.0, -1.0])), self.grate_quat)
                     a = self.grater_point(p.stroke_end_x, y, p.lift_height_m)
                     self._enter("retreat", t, a=a, q1=trash_quat)
         elif stage == "return":
             dur = p.return_time_s * tempo
-            s, ds = _min_jerk(el / dur)
+            s, ds = min_jerk(el / dur)
             i = self.pass_index
             a = self.grater_point(p.stroke_end_x, self.realised.lateral_m[i], p.lift_height_m)
             b = self._top(i + 1, p.lift_height_m)
@@ -506,7 +447,7 @@ class Teacher:
             a = self._seg["a"]
             b = a + p.retreat_m * self.normal
             dur = p.retreat_time_s * tempo
-            s, ds = _min_jerk(el / dur)
+            s, ds = min_jerk(el / dur)
             cmd.pos, cmd.vel = a + s * (b - a), ds * (b - a) / dur
             cmd.quat = self.grate_quat
             if el >= dur:
@@ -515,11 +456,11 @@ class Teacher:
         elif stage == "trash":
             a, b, lift = self._seg["a"], self.bowl_target, self._seg["lift"]
             dur = p.trash_time_s * tempo
-            s, ds = _min_jerk(el / dur)
+            s, ds = min_jerk(el / dur)
             cmd.frame = np.eye(3)
-            cmd.pos, dpos = _arc(a, b, lift, s)
+            cmd.pos, dpos = lifted_arc(a, b, lift, s)
             cmd.vel = dpos * ds / dur
-            cmd.quat = _slerp(self._seg["q0"], self._seg["q1"], s)
+            cmd.quat = slerp(self._seg["q0"], self._seg["q1"], s)
             if el >= dur:
                 tip, vel = self._tip()
                 near = np.linalg.norm(tip - b) < _SETTLE_DIST and np.linalg.norm(vel) < _SETTLE_SPEED

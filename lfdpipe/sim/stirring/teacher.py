@@ -53,7 +53,7 @@ from lfdpipe.sim.stirring.scene import (
     release_grasp,
 )
 from lfdpipe.sim.stirring.world import STIR_PHASES, StirringWorld
-from lfdpipe.sim.teacher import _align, _arc, _min_jerk, _quat_mul, _slerp, _tool_z
+from lfdpipe.sim.paths import lifted_arc, min_jerk, quat_mul, shortest_arc, slerp, tool_z
 from lfdpipe.sim.trace import SimTrace
 from lfdpipe.sim.world import TRACE_HZ, SimulationError
 
@@ -160,7 +160,7 @@ def stir_quat(ref: np.ndarray, radial: np.ndarray, tilt: float) -> np.ndarray:
     """Spoon orientation at a point of the circle: ``ref`` (tool z down) swung so that the tool z axis
     (flange to tip) is ``sin(tilt) radial - cos(tilt) z``, (w, x, y, z)."""
     target = math.sin(tilt) * radial - math.cos(tilt) * _EZ
-    return _quat_mul(_align(_tool_z(ref), target), ref)
+    return quat_mul(shortest_arc(tool_z(ref), target), ref)
 
 
 def grasp_pose(bowl_pos: np.ndarray, bowl_rot: np.ndarray, heading: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,12 +214,12 @@ class _Move:
         self.a, self.b, self.qa, self.qb, self.lift = a.copy(), b.copy(), qa.copy(), qb.copy(), lift
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-        s, ds = _min_jerk((t - self.t0) / self.duration)
+        s, ds = min_jerk((t - self.t0) / self.duration)
         if self.lift > 0:
-            pos, der = _arc(self.a, self.b, self.lift, s)
+            pos, der = lifted_arc(self.a, self.b, self.lift, s)
         else:
             pos, der = self.a + s * (self.b - self.a), self.b - self.a
-        return pos, der * ds / self.duration, _slerp(self.qa, self.qb, s), t - self.t0 >= self.duration
+        return pos, der * ds / self.duration, slerp(self.qa, self.qb, s), t - self.t0 >= self.duration
 
 
 class StirTeacher:
@@ -270,7 +270,7 @@ class StirTeacher:
         self.tilt = math.radians(params.tilt_deg)
         self.start = {role: self._pose(role) for role in ("active", "passive")}
         self.cmd = {role: CartesianCommand(pos=p.copy(), quat=q.copy()) for role, (p, q) in self.start.items()}
-        self.ref_quat = _quat_mul(_align(_tool_z(self.start["active"][1]), -_EZ), self.start["active"][1])
+        self.ref_quat = quat_mul(shortest_arc(tool_z(self.start["active"][1]), -_EZ), self.start["active"][1])
         bowl_pos, bowl_rot = world.bowl_pose()
         base_y = ARM_Y if self.active == "left" else -ARM_Y
         self.theta0 = math.atan2(base_y - bowl_pos[1], -bowl_pos[0]) + math.pi  # the bowl's far side from the arm

@@ -34,7 +34,7 @@ from lfdpipe.sim.scene import JOINT_LIMITS
 from lfdpipe.sim.stirring.layout import BOWL_X_RANGE, BOWL_Y_RANGE, SIDES, StirringScenario
 from lfdpipe.sim.stirring.scene import BOWL_INNER_RADIUS, SPOON_RADIUS, build_arm_model
 from lfdpipe.sim.stirring.teacher import StirTeacherParams, grasp_pose, stir_quat
-from lfdpipe.sim.teacher import _align, _quat_mul, _tool_z
+from lfdpipe.sim.paths import quat_mul, shortest_arc, tool_z
 from lfdpipe.sim.variability import SetupError
 
 __all__ = ["ACTIVE_ARMS", "GRASP_SPREAD_DEG", "START_HOME", "START_JITTER", "active_side", "draw_stirring_setup", "reachable"]
@@ -103,7 +103,7 @@ def reachable(scenario: StirringScenario, params: StirTeacherParams) -> bool:
     site_a = f"{active}_spoon_tip"
     q = scenario.q_init(active)
     start_quat = _site_quat(m_a, q, site_a)
-    ref = _quat_mul(_align(_tool_z(start_quat), np.array([0.0, 0.0, -1.0])), start_quat)
+    ref = quat_mul(shortest_arc(tool_z(start_quat), np.array([0.0, 0.0, -1.0])), start_quat)
     tilt = math.radians(params.tilt_deg)
     for height in (params.stir_height_m - params.height_drift_m, params.stir_height_m + params.height_drift_m):
         for k in range(8):
