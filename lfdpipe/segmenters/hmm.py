@@ -72,20 +72,25 @@ def fit_labels(series: Sequence[np.ndarray], *, seed: int = 0, n_states: int | N
     candidates = [int(n_states)] if n_states is not None else list(range(1, int(max_states) + 1))
     seeds = np.random.SeedSequence(seed).generate_state(len(candidates) * max(int(n_init), 1))
     best, bics = None, {}
-    logging.getLogger("hmmlearn").setLevel(logging.ERROR)  # "model is not converging" on every restart
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for i, K in enumerate(candidates):
-            if K > X.shape[0] // 2:
-                break
-            runs = [_fit_one(X, lengths, K, covariance_type, n_iter, stickiness, int(s))
-                    for s in seeds[i * n_init:(i + 1) * n_init]]
-            model, _ = max(runs, key=lambda r: r[1])
-            if model is None:
-                continue
-            bics[K] = float(model.bic(X, lengths))
-            if best is None or bics[K] < bics[best[0]]:
-                best = (K, model)
+    hmm_log = logging.getLogger("hmmlearn")
+    level = hmm_log.level
+    hmm_log.setLevel(logging.ERROR)  # "model is not converging" on every restart; restored after the fits
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for i, K in enumerate(candidates):
+                if K > X.shape[0] // 2:
+                    break
+                runs = [_fit_one(X, lengths, K, covariance_type, n_iter, stickiness, int(s))
+                        for s in seeds[i * n_init:(i + 1) * n_init]]
+                model, _ = max(runs, key=lambda r: r[1])
+                if model is None:
+                    continue
+                bics[K] = float(model.bic(X, lengths))
+                if best is None or bics[K] < bics[best[0]]:
+                    best = (K, model)
+    finally:
+        hmm_log.setLevel(level)
     if best is None:
         raise ValueError("the Gaussian HMM failed on every restart (covariances not positive definite)")
     K, model = best
