@@ -21,7 +21,7 @@ def test_the_stirring_pipelines_are_the_papers_two_phases_and_read_what_the_worl
     assert (right.source.world, right.source.active_arm, left.source.active_arm) == ("stirring", "right", "left")
     assert right.ingest.arm_names == left.ingest.arm_names == ("right", "left")
     assert [s.command for s in stages_of(right)] == ["simulate demos", "ingest", "align", "criteria", "segment",
-                                                     "dominance", "fit", "evaluate bimanual"]
+                                                     "dominance", "fit", "evaluate bimanual", "report"]
     check_stirring_topics(right.ingest)   # no error: the pipeline reads the world's topics
     check_stirring_topics(left.ingest)
 
@@ -60,3 +60,4 @@ def test_the_stirring_chain_recovers_the_active_arm_and_couples_the_holding_arm_
     assert "| left |" in (cfg.pipeline.reports / "dominance.md").read_text()
     bimanual = (cfg.pipeline.reports / "bimanual.md").read_text()  # the spec ran on both arms, in the 3 modes
     assert all(f"| {mode} |" in bimanual for mode in ("coupled", "stiff_hold", "fixed_impedance"))
+    assert "| stiff_hold |" in (cfg.pipeline.reports / "report.md").read_text()  # and the task's report shows it
