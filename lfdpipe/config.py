@@ -491,6 +491,9 @@ class SegmentConfig(Section):
     regroup_min_s: float = key(0.5, "with regroup: a segment shorter than this joins the one before it", unit="s",
                                checks=(POSITIVE,))
     regroup_max_groups: int = key(8, "with regroup: the most labels", checks=(at_least(1),))
+    regroup_reg_covar: float = key(0.01, "with regroup: the variance floor of the segments' mixture, in units of the "
+                                         "descriptors' variance over all segments (a group is never tighter than "
+                                         "this; 0.01: a tenth of an SD)", checks=(POSITIVE,))
     bphmm: BphmmConfig = key(doc="`method = \"bphmm\"`", factory=BphmmConfig)
     hmm: HmmConfig = key(doc="`method = \"hmm\"`", factory=HmmConfig)
     changepoint: ChangepointConfig = key(doc="`method = \"changepoint\"`", factory=ChangepointConfig)

@@ -37,12 +37,26 @@ class Labelling:
         None for methods without one.
     info : mapping
         Method-specific facts for reports (iterations, chains, seconds), plain JSON values.
+    cuts : tuple of ndarray or None
+        Per series, the method's own segment ends (sorted sample indices, the last = n_i) when
+        they are finer than the runs of ``labels`` (a change-point method cuts first and labels
+        after, so that two neighbouring segments may share a label and be one run); None: the
+        runs of ``labels`` are the segments. :func:`lfdpipe.segmenters.demos.regroup_invariant`
+        relabels these segments, not the runs.
     """
 
     labels: tuple[np.ndarray, ...]
     n_states: int
     score: float | None = None
     info: Mapping[str, Any] = field(default_factory=dict)
+    cuts: tuple[np.ndarray, ...] | None = None
+
+    def segments(self) -> tuple[np.ndarray, ...]:
+        """Per series, a segment index per sample (0, 1, … in time): ``cuts`` when given, else the runs."""
+        if self.cuts is None:
+            return tuple(np.cumsum(np.r_[0, np.diff(np.asarray(lab).reshape(-1)) != 0]) for lab in self.labels)
+        return tuple(np.repeat(np.arange(len(e)), np.diff(np.r_[0, np.asarray(e, dtype=int)]))
+                     for e in self.cuts)
 
 
 def runs(labels) -> list[tuple[int, int]]:

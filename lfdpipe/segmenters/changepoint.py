@@ -57,8 +57,14 @@ def _descriptor(seg: np.ndarray) -> np.ndarray:
     return np.concatenate([seg.mean(axis=0), seg.std(axis=0)])
 
 
-def cluster_segments(descriptors: np.ndarray, max_states: int, seed: int) -> np.ndarray:
-    """A label per segment: the BIC-best Gaussian mixture (diagonal) on the descriptors."""
+def cluster_segments(descriptors: np.ndarray, max_states: int, seed: int, reg_covar: float = 1e-3) -> np.ndarray:
+    """A label per segment: the BIC-best Gaussian mixture (diagonal) on the descriptors.
+
+    ``reg_covar`` is added to every component's variances (in the descriptors' units): the
+    resolution below which two segments are not told apart. Without such a floor a component
+    on one segment has a likelihood without bound, and BIC, whose penalty is finite, favours
+    as many components as there are outlying segments.
+    """
     from sklearn.mixture import GaussianMixture
 
     m = descriptors.shape[0]
@@ -66,7 +72,7 @@ def cluster_segments(descriptors: np.ndarray, max_states: int, seed: int) -> np.
         return np.zeros(1, dtype=int)
     best, best_bic = None, np.inf
     for K in range(1, min(int(max_states), m) + 1):
-        gmm = GaussianMixture(K, covariance_type="diag", reg_covar=1e-3, n_init=2, random_state=seed).fit(descriptors)
+        gmm = GaussianMixture(K, covariance_type="diag", reg_covar=reg_covar, n_init=2, random_state=seed).fit(descriptors)
         bic = gmm.bic(descriptors)
         if bic < best_bic - 1e-9:
             best, best_bic = gmm, bic
@@ -101,4 +107,5 @@ def fit_labels(series: Sequence[np.ndarray], *, seed: int = 0, cost: str = "norm
     labels, n = relabel_in_order(tuple(out))
     return Labelling(labels=labels, n_states=n, score=None,
                      info={"method": "changepoint", "cost": cost, "segments": len(spans),
-                           "seconds": round(time.perf_counter() - start, 3)})
+                           "seconds": round(time.perf_counter() - start, 3)},
+                     cuts=tuple(np.asarray(e, dtype=int) for e in ends))

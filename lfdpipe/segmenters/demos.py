@@ -43,6 +43,7 @@ def label_demos(demos: DemoSet, options) -> tuple[dict[str, tuple[np.ndarray, np
     if options.regroup == "invariant":
         labelling = regroup_invariant(demos, [t for t, _ in series.values()], labelling,
                                       min_segment_s=options.regroup_min_s, max_groups=options.regroup_max_groups,
+                                      reg_covar=options.regroup_reg_covar,
                                       seed=options.seed)
     return ({d: (t, lab) for (d, (t, _)), lab in zip(series.items(), labelling.labels)}, labelling)
 
@@ -63,25 +64,28 @@ def absorb_short(labels: np.ndarray, min_len: int) -> np.ndarray:
 
 
 def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labelling, *, min_segment_s: float = 0.5,
-                      max_groups: int = 8, seed: int = 0) -> Labelling:
+                      max_groups: int = 8, reg_covar: float = 1e-2, seed: int = 0) -> Labelling:
     """Transform-invariant clustering of a segmenter's segments (the chapter's next step; docs/segmenters.md).
 
     A segmenter fed with poses cuts well but labels a primitive performed at another position or
-    orientation as another primitive. Here its cuts are kept and its labels replaced: runs shorter
-    than ``min_segment_s`` join their predecessor, every remaining run of every demo (its samples
+    orientation as another primitive. Here its cuts are kept and its labels replaced: its segments
+    (:meth:`Labelling.segments`: a change-point method's own cuts, so that two neighbouring
+    segments it labelled alike are still two; else the runs of its labels) shorter than
+    ``min_segment_s`` join their predecessor, every remaining segment of every demo (its samples
     at the demo's own rate) is described by :func:`lfdpipe.segmenters.invariant.segment_descriptor`
     (shape of the arc-length-resampled path and spread of the orientations: invariant to rigid
     transforms and time scaling), and a diagonal Gaussian mixture on all descriptors, its size by
     BIC in 1 … ``max_groups`` (:func:`lfdpipe.segmenters.changepoint.cluster_segments`), gives each
     run its label. The descriptors are standardised over the runs first (the six numbers have
-    different units).
+    different units); ``reg_covar`` is the mixture's variance floor in those standardised units
+    (:func:`~lfdpipe.segmenters.changepoint.cluster_segments`).
     """
     from lfdpipe.segmenters import relabel_in_order
     from lfdpipe.segmenters.changepoint import cluster_segments
     from lfdpipe.segmenters.invariant import segment_descriptor
 
     spans, descriptors, out = [], [], []
-    for i, (demo, t, lab) in enumerate(zip(demos.demos, times, labelling.labels)):
+    for i, (demo, t, lab) in enumerate(zip(demos.demos, times, labelling.segments())):
         rate = 1.0 / float(t[1] - t[0]) if len(t) > 1 else 1.0
         lab = absorb_short(lab, max(1, int(round(min_segment_s * rate))))
         out.append(lab)
@@ -95,7 +99,7 @@ def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labell
     x = np.asarray(descriptors)
     sd = x.std(axis=0)
     x = (x - x.mean(axis=0)) / np.where(sd > 1e-12, sd, 1.0)
-    groups = cluster_segments(x, max_groups, seed)
+    groups = cluster_segments(x, max_groups, seed, reg_covar)
     for (i, a, b), g in zip(spans, groups):
         out[i][a:b] = g
     labels, n = relabel_in_order(tuple(out))

@@ -170,3 +170,57 @@ def test_invariant_regrouping_labels_rotated_instances_of_one_primitive_alike(or
     after = regroup_invariant(DemoSet(demos=tuple(demos)), times, before)
     assert after.info["labels_before_regroup"] == before.n_states and after.n_states == 5
     assert v_measure_score(np.concatenate(truth), np.concatenate(after.labels)) > 0.95
+
+
+def test_regrouping_relabels_a_change_point_methods_cuts_not_its_label_runs():
+    """Exp 3 (6 series of 6 PMCs) cut at the true boundaries, every two neighbouring segments one label (as a
+    change-point method's own clustering may): with the cuts in ``Labelling.cuts`` the regrouping
+    still sees every segment, so the merged PMCs come apart again; without them it cannot."""
+    from lfdpipe.primitives import generate_series
+    from lfdpipe.records import Demo, DemoSet
+    from lfdpipe.segmenters.demos import regroup_invariant
+
+    series = generate_series(3, 6, 4)
+    demos, times, labels, cuts, truth = [], [], [], [], []
+    for j, s in enumerate(series):
+        demos.append(Demo(demo_id=f"s{j}", t=s.t - s.t[0], ee_pos=s.pos, ee_quat=s.quat, ee_force=None, ee_torque=None))
+        every = np.arange(0, len(s.t), 10)
+        times.append(s.t[every] - s.t[0])
+        segment = np.cumsum(np.r_[0, np.diff(s.labels[every]) != 0])
+        labels.append(segment // 2 + 100 * j)  # segments 0-1, 2-3, 4-5: one label each
+        cuts.append(np.r_[np.flatnonzero(np.diff(segment)) + 1, len(every)])
+        truth.append(s.labels[every])
+    merged = Labelling(labels=tuple(labels), n_states=12)
+    assert [len(np.unique(c)) for c in merged.segments()] == [3] * 6  # the runs: 3 per series
+    with_cuts = Labelling(labels=tuple(labels), n_states=12, cuts=tuple(cuts))
+    assert [len(np.unique(c)) for c in with_cuts.segments()] == [6] * 6
+    truth = np.concatenate(truth)
+    v_runs = v_measure_score(truth, np.concatenate(regroup_invariant(DemoSet(demos=tuple(demos)), times,
+                                                                     merged).labels))
+    v_cuts = v_measure_score(truth, np.concatenate(regroup_invariant(DemoSet(demos=tuple(demos)), times,
+                                                                     with_cuts).labels))
+    assert v_cuts > 0.95 and v_runs < 0.8
+
+
+def test_change_point_labelling_carries_its_own_cuts(recurring):
+    (a, b), _ = recurring
+    out = changepoint.fit_labels([a, b], seed=0, min_size=10)
+    assert out.cuts is not None and [int(c[-1]) for c in out.cuts] == [len(a), len(b)]
+    for lab, seg in zip(out.labels, out.segments()):  # every label change is a cut
+        assert np.all(np.diff(seg)[np.diff(lab) != 0] == 1)
+
+
+def test_the_segment_mixtures_variance_floor_recovers_the_true_number_of_groups():
+    """3 groups of 6 segments (6-D descriptors, within-group SD a tenth of the centres' spread),
+    standardised as the regrouping does: with the floor of 0.01 (``regroup_reg_covar``) BIC picks
+    3 on every draw; with sklearn's 1e-3 a component on one or two outlying segments wins on some."""
+    ks = {}
+    for reg in (1e-3, 1e-2):
+        ks[reg] = []
+        for seed in range(10):
+            rng = np.random.default_rng(seed)
+            x = np.vstack([c + rng.normal(0, 0.3, (6, 6)) for c in rng.normal(0, 3, (3, 6))])
+            x = (x - x.mean(0)) / x.std(0)
+            ks[reg].append(len(np.unique(changepoint.cluster_segments(x, 8, 0, reg))))
+    assert ks[1e-2] == [3] * 10
+    assert max(ks[1e-3]) > 3
