@@ -11,7 +11,8 @@ Data sets (each made afresh in a temporary folder; the learning stages never rea
   grating** (``pipelines/grating.toml``, its 18 demos, seed 7) and the **real wiping recordings**
   (``pipelines/wiping.toml`` and ``wiping_tool.toml``, when ``../shared/datasets/wiping`` is there),
   with their pipelines' own ``[segment]`` options; the wiping recordings also with the body-frame
-  velocities and the force, regrouped, over the segmenters' seeds 0–4.
+  velocities and the force, regrouped (``regroup_descriptor`` ``"path"``, and ``"path+tool"``: the
+  tool is held the same way throughout), over the segmenters' seeds 0–4.
 
 Methods: ``variance`` (where the pipeline has criteria), ``bphmm`` (when installed), ``hmm``,
 ``changepoint``. Scores as ``lfdpipe evaluate segmenters`` (``lfdpipe/evaluate/segmenters.py``).
@@ -71,7 +72,7 @@ def _prepare(path: Path, until: str) -> None:
         raise RuntimeError(f"{path}: {result.output.strip().splitlines()[-1:]}")
 
 
-def _score(path: Path, methods: list[str], features=None, regroup=None, seed=None) -> dict[str, dict]:
+def _score(path: Path, methods: list[str], features=None, regroup=None, seed=None, **segment) -> dict[str, dict]:
     from lfdpipe.config import load_config
     from lfdpipe.evaluate.segmenters import compare
 
@@ -83,6 +84,7 @@ def _score(path: Path, methods: list[str], features=None, regroup=None, seed=Non
         seg = dataclasses.replace(seg, regroup=regroup)
     if seed is not None:
         seg = dataclasses.replace(seg, seed=seed)
+    seg = dataclasses.replace(seg, **segment)
     rows = compare(dataclasses.replace(cfg, segment=seg), methods)
     return {r.method: {**{k: r.scores.get(k, float("nan")) for k in KEYS}, "labels": r.n_labels,
                        "seconds": r.seconds, "error": r.error} for r in rows}
@@ -154,6 +156,11 @@ def bench_tasks(tmp: Path, seeds: list[int], methods: list[str], progress) -> li
         shared = [m for m in methods if m != "variance"]
         runs = [_score(path, shared, ("body_velocity", "force"), "invariant", seed) for seed in range(5)]
         rows += _rows("real wiping", "body velocity + force + regroup, segment seeds 0-4", runs)
+        # the same, the segments also described by their displacement in the tool's frame (the tool is
+        # held the same way throughout: an approach and a retreat are then told apart)
+        runs = [_score(path, shared, ("body_velocity", "force"), "invariant", seed, regroup_descriptor="path+tool")
+                for seed in range(5)]
+        rows += _rows("real wiping", "body velocity + force + regroup (path+tool), segment seeds 0-4", runs)
         progress("wiping, invariant view")
     return rows
 

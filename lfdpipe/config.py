@@ -490,10 +490,20 @@ class SegmentConfig(Section):
                                "own labels", choices=("none", "invariant"))
     regroup_min_s: float = key(0.5, "with regroup: a segment shorter than this joins the one before it", unit="s",
                                checks=(POSITIVE,))
+    regroup_absorb: str = key("before", "with regroup: which neighbour a segment shorter than regroup_min_s joins "
+                                        "(the first and last: their only one): `\"before\"`, the one before it; "
+                                        "`\"likelihood\"`, the one under whose diagonal Gaussian in the segmenter's "
+                                        "features its samples are likelier", choices=("before", "likelihood"))
     regroup_max_groups: int = key(8, "with regroup: the most labels", checks=(at_least(1),))
     regroup_reg_covar: float = key(0.01, "with regroup: the variance floor of the segments' mixture, in units of the "
                                          "descriptors' variance over all segments (a group is never tighter than "
                                          "this; 0.01: a tenth of an SD)", checks=(POSITIVE,))
+    regroup_descriptor: str = key("path", "with regroup: what describes a segment: `\"path\"`, the shape of its path "
+                                          "and the spread of its orientations (invariant to rigid transforms, time "
+                                          "scaling and the tool's mounting); `\"path+tool\"`, also its net "
+                                          "displacement in the tool's frame (tells an approach from a retreat; "
+                                          "assumes the tool is held the same way throughout)",
+                                  choices=("path", "path+tool"))
     bphmm: BphmmConfig = key(doc="`method = \"bphmm\"`", factory=BphmmConfig)
     hmm: HmmConfig = key(doc="`method = \"hmm\"`", factory=HmmConfig)
     changepoint: ChangepointConfig = key(doc="`method = \"changepoint\"`", factory=ChangepointConfig)

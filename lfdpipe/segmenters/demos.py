@@ -11,6 +11,9 @@ from lfdpipe.records import DemoSet
 from lfdpipe.segmenters import Labelling, runs
 from lfdpipe.segmenters.features import demo_series
 
+REGROUP_DESCRIPTORS = ("path", "path+tool")
+"""``[segment] regroup_descriptor`` choices (:func:`regroup_invariant`)."""
+
 
 def method_params(options) -> dict[str, Any]:
     """The keyword arguments of the method's ``fit_labels`` from ``[segment]`` (a SegmentConfig)."""
@@ -43,14 +46,22 @@ def label_demos(demos: DemoSet, options) -> tuple[dict[str, tuple[np.ndarray, np
     if options.regroup == "invariant":
         labelling = regroup_invariant(demos, [t for t, _ in series.values()], labelling,
                                       min_segment_s=options.regroup_min_s, max_groups=options.regroup_max_groups,
-                                      reg_covar=options.regroup_reg_covar,
-                                      seed=options.seed)
+                                      reg_covar=options.regroup_reg_covar, descriptor=options.regroup_descriptor,
+                                      series=[x for _, x in series.values()] if options.regroup_absorb == "likelihood"
+                                      else None, seed=options.seed)
     return ({d: (t, lab) for (d, (t, _)), lab in zip(series.items(), labelling.labels)}, labelling)
 
 
-def absorb_short(labels: np.ndarray, min_len: int) -> np.ndarray:
-    """Runs shorter than ``min_len`` samples take the label of the run before them (the first run: the
-    one after it), shortest first, until none is left or one run remains."""
+def absorb_short(labels: np.ndarray, min_len: int, x: np.ndarray | None = None, var_floor: float = 1e-2) -> np.ndarray:
+    """Runs shorter than ``min_len`` samples join a neighbouring run, shortest first, until none is
+    left or one run remains (a duration floor, as a semi-Markov model's minimum duration).
+
+    Which neighbour: the first run joins the one after it, the last the one before it; a run between
+    two joins, with ``x`` (the series the labels are of, shape (n, d), standardised), the neighbour
+    under whose diagonal Gaussian (the neighbour's own mean and variances, each at least
+    ``var_floor``) its samples have the higher likelihood: the one it resembles, as a segmenter
+    with a duration floor would have labelled it. Without ``x``, or on a tie, the one before it.
+    """
     labels = np.asarray(labels).copy()
     while True:
         spans = runs(labels)
@@ -60,11 +71,24 @@ def absorb_short(labels: np.ndarray, min_len: int) -> np.ndarray:
         a, b = spans[k]
         if b - a >= min_len:
             return labels
-        labels[a:b] = labels[spans[k - 1][0]] if k > 0 else labels[spans[k + 1][0]]
+        if k == 0:
+            into = 1
+        elif k == len(spans) - 1 or x is None:
+            into = k - 1
+        else:
+            into = max((k - 1, k + 1), key=lambda j: (_loglik(x[a:b], x[spans[j][0]:spans[j][1]], var_floor), -j))
+        labels[a:b] = labels[spans[into][0]]
+
+
+def _loglik(samples: np.ndarray, of: np.ndarray, var_floor: float) -> float:
+    """Log-likelihood of ``samples`` under the diagonal Gaussian of the samples ``of``."""
+    mean, var = of.mean(axis=0), np.maximum(of.var(axis=0), var_floor)
+    return float(-0.5 * np.sum((samples - mean) ** 2 / var + np.log(2 * np.pi * var)))
 
 
 def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labelling, *, min_segment_s: float = 0.5,
-                      max_groups: int = 8, reg_covar: float = 1e-2, seed: int = 0) -> Labelling:
+                      max_groups: int = 8, reg_covar: float = 1e-2, descriptor: str = "path",
+                      series: list[np.ndarray] | None = None, seed: int = 0) -> Labelling:
     """Transform-invariant clustering of a segmenter's segments (the chapter's next step; docs/segmenters.md).
 
     A segmenter fed with poses cuts well but labels a primitive performed at another position or
@@ -78,23 +102,34 @@ def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labell
     BIC in 1 … ``max_groups`` (:func:`lfdpipe.segmenters.changepoint.cluster_segments`), gives each
     run its label. The descriptors are standardised over the runs first (the six numbers have
     different units); ``reg_covar`` is the mixture's variance floor in those standardised units
-    (:func:`~lfdpipe.segmenters.changepoint.cluster_segments`).
+    (:func:`~lfdpipe.segmenters.changepoint.cluster_segments`). ``descriptor = "path+tool"`` appends
+    :func:`~lfdpipe.segmenters.invariant.tool_displacement` (3 numbers) to the six: for a task whose
+    tool is held the same way throughout, it separates an approach from a retreat.
     """
     from lfdpipe.segmenters import relabel_in_order
     from lfdpipe.segmenters.changepoint import cluster_segments
-    from lfdpipe.segmenters.invariant import segment_descriptor
+    from lfdpipe.segmenters.invariant import segment_descriptor, tool_displacement
+    from lfdpipe.segmenters.scaling import check_series, standardise
 
+    if descriptor not in REGROUP_DESCRIPTORS:
+        raise ValueError(f"descriptor={descriptor!r}; expected one of {', '.join(REGROUP_DESCRIPTORS)}")
+    x_std = standardise(check_series(series)) if series is not None else None
     spans, descriptors, out = [], [], []
     for i, (demo, t, lab) in enumerate(zip(demos.demos, times, labelling.segments())):
         rate = 1.0 / float(t[1] - t[0]) if len(t) > 1 else 1.0
-        lab = absorb_short(lab, max(1, int(round(min_segment_s * rate))))
+        lab = absorb_short(lab, max(1, int(round(min_segment_s * rate))), None if x_std is None else x_std[i],
+                           reg_covar)
         out.append(lab)
         dt = float(demo.t[1] - demo.t[0])
         for a, b in runs(lab):
             lo = int(np.searchsorted(demo.t, t[a] - 1e-9))
             hi = int(np.searchsorted(demo.t, t[b - 1] + 1e-9, side="right"))
             hi = max(hi, lo + 3)
-            descriptors.append(segment_descriptor(demo.ee_pos[lo:hi], demo.ee_quat[lo:hi], dt))
+            pos, quat = demo.ee_pos[lo:hi], demo.ee_quat[lo:hi]
+            parts = [segment_descriptor(pos, quat, dt)]
+            if descriptor == "path+tool":
+                parts.append(tool_displacement(pos, quat, dt))
+            descriptors.append(np.concatenate(parts))
             spans.append((i, a, b))
     x = np.asarray(descriptors)
     sd = x.std(axis=0)

@@ -28,7 +28,11 @@ sample period ``dt`` (s):
   rotations) and to the tool's mounting; :func:`spectral_distance` compares two covariance matrices of
   any size by their normalised spectra, the idea of the lab's later transform-invariant clustering of
   HMM emission covariances (two covariances are alike when their spectra are homothetic) in its
-  simplest form, not that method's own similarity.
+  simplest form, not that method's own similarity;
+- :func:`tool_displacement`, shape (3,): a segment's net displacement in the tool's frame per metre
+  of path, for tasks where the tool is held the same way in every instance (invariant to rigid
+  transforms of the whole scene, tool included, not to the tool's mounting): it tells an approach
+  from a retreat, which the shape of the path cannot.
 
 Derivatives are Savitzky–Golay (:func:`scipy.signal.savgol_filter`, ``mode="interp"``: the edges are
 fitted by the polynomial of the first and last window) with windows given in seconds, rounded to an
@@ -369,6 +373,40 @@ def segment_descriptor(pos: np.ndarray, quat: np.ndarray, dt: float, *, n_points
     rel = (rot[0].inv() * rot).as_rotvec()
     spread = covariance_spectrum(np.cov(rel.T, bias=True), normalize=False)
     return np.concatenate([shape, spread])
+
+
+def tool_displacement(pos: np.ndarray, quat: np.ndarray, dt: float, *, window_s: float = 0.1) -> np.ndarray:
+    """The segment's net displacement in the tool's frame at its start, per metre of path.
+
+    ``R_0ᵀ (p_end − p_0) / L`` with ``R_0`` the first orientation and ``L`` the length of the
+    smoothed path (Savitzky–Golay, quadratic, ``window_s``, as :func:`segment_descriptor`): a
+    vector of norm at most 1 (1 for a straight move, about 0 for a closed loop or a pause).
+    Invariant to any rigid transform of the whole motion, tool included, to time scaling and to
+    uniform spatial scaling; not to a change of how the tool is held (unlike
+    :func:`segment_descriptor`). It tells apart what the path's shape cannot: a straight approach
+    along the tool's axis from the retreat along it, a stroke from its return.
+
+    Parameters
+    ----------
+    pos : ndarray, shape (T, 3)
+        m, base frame.
+    quat : ndarray, shape (T, 4)
+        ``(w, x, y, z)``, base frame.
+    dt : float
+        Sample period, s.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        Dimensionless, tool frame at the first sample.
+    """
+    pos, quat = _check_series(pos, quat, dt)
+    w = int(round(window_s / dt)) | 1
+    smooth = savgol_filter(pos, w, 2, axis=0, mode="interp") if 3 <= w <= pos.shape[0] else pos
+    length = float(np.linalg.norm(np.diff(smooth, axis=0), axis=1).sum())
+    if not length > 1e-12:
+        return np.zeros(3)
+    return rotation_from_wxyz(quat[:1])[0].inv().apply(smooth[-1] - smooth[0]) / length
 
 
 def group_segments(descriptors: np.ndarray, n_groups: int) -> np.ndarray:

@@ -16,7 +16,7 @@ from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
 from lfdpipe.evaluate.segmentation import label_metrics
 from lfdpipe.segmenters.invariant import (body_velocities, covariance_spectrum, differential_invariants,
                                           group_segments, invariant_features, segment_descriptor, spectral_distance,
-                                          speed_scale)
+                                          speed_scale, tool_displacement)
 
 DT = 0.01
 SERIES = generate_series(3, 1, 21, orientation="rigid")[0]   # noisy, 6 instances, 17-20 s
@@ -149,6 +149,32 @@ def test_the_segment_descriptor_is_invariant_to_rigid_transforms_and_scaling_in_
     d2 = segment_descriptor(*rescaled(pos, quat, c, a, q_g, t_g), DT)
     assert d.shape == (6,)
     assert np.abs(d - d2).max() < 0.02
+
+
+@settings(max_examples=20, deadline=None)
+@given(q_g=unit_quat, t_g=translation, c=st.floats(0.6, 1.6), a=st.floats(0.5, 2.0),
+       pmc=st.sampled_from(sorted(BY_PMC)))
+def test_the_tool_displacement_is_invariant_to_moving_the_whole_scene_and_to_scaling(q_g, t_g, c, a, pmc):
+    pos, quat = BY_PMC[pmc]
+    d = tool_displacement(pos, quat, DT)
+    d2 = tool_displacement(*rescaled(pos, quat, c, a, q_g, t_g), DT)
+    assert d.shape == (3,) and np.linalg.norm(d) <= 1 + 1e-9
+    assert np.abs(d - d2).max() < 0.05  # the noise's share of the path length changes with the resampling
+
+
+def test_the_tool_displacement_tells_an_approach_from_its_retreat_and_is_zero_at_rest():
+    """A straight move along the tool's axis and the same move back: the path descriptor cannot
+    tell them apart (same line), the displacement in the tool's frame can (+1 and -1 along it)."""
+    u = np.linspace(0.0, 1.0, 200)[:, None]
+    tool = Rotation.from_rotvec([0.3, -0.2, 1.0])
+    axis = tool.apply([0.0, 0.0, 1.0])
+    quat = np.repeat(rotation_to_wxyz(tool)[None], 200, axis=0)
+    go = 0.2 * u * axis
+    back = go[::-1]
+    assert np.abs(segment_descriptor(go, quat, DT) - segment_descriptor(back, quat, DT)).max() < 1e-6
+    assert np.allclose(tool_displacement(go, quat, DT), [0, 0, 1], atol=1e-6)
+    assert np.allclose(tool_displacement(back, quat, DT), [0, 0, -1], atol=1e-6)
+    assert np.allclose(tool_displacement(np.zeros((200, 3)), quat, DT), 0)
 
 
 def test_the_segment_descriptor_tells_the_pmcs_apart():

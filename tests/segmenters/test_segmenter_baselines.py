@@ -150,6 +150,23 @@ def test_absorb_short_gives_a_short_run_to_its_predecessor():
     assert absorb_short(np.array([3, 3]), 10).tolist() == [3, 3]
 
 
+def test_absorb_short_by_likelihood_gives_a_short_run_to_the_neighbour_it_resembles():
+    """A 3-sample run between a run at 0 and a run at 4 (1-D, SD 0.5): its samples near 4 make it join
+    the run after it (``regroup_absorb = "likelihood"``), where ``"before"`` gives it to the one before;
+    at the ends a run has one neighbour either way."""
+    from lfdpipe.segmenters.demos import absorb_short
+
+    rng = np.random.default_rng(0)
+    x = np.r_[rng.normal(0, 0.5, 20), [3.8, 4.1, 3.9], rng.normal(4, 0.5, 20)][:, None]
+    labels = np.r_[[0] * 20, [1] * 3, [2] * 20]
+    assert absorb_short(labels, 5).tolist() == [0] * 23 + [2] * 20
+    assert absorb_short(labels, 5, x).tolist() == [0] * 20 + [2] * 23
+    x_near_before = np.r_[x[:20], [[0.1], [-0.2], [0.3]], x[23:]]
+    assert absorb_short(labels, 5, x_near_before).tolist() == [0] * 23 + [2] * 20
+    ends = np.r_[[7] * 2, [0] * 20, [9] * 2]
+    assert absorb_short(ends, 5, np.zeros((24, 1))).tolist() == [0] * 24
+
+
 @pytest.mark.parametrize("orientation", ["continuous", "rigid"])
 def test_invariant_regrouping_labels_rotated_instances_of_one_primitive_alike(orientation):
     """Exp 3 of the primitives benchmark cut at the true boundaries, every segment its own label: the
