@@ -69,6 +69,8 @@ _SD_HANDLE_HALF = 0.05
 _SD_SHAFT = (0.003, 0.05)  # radius, half-length
 _SD_MASSES = (0.06, 0.03)
 SCREWDRIVER_MASS: float = sum(_SD_MASSES)
+#: Torsional friction of the screwdriver's rubber grip, m (see ``_add_screwdriver``).
+GRIP_TORSION: float = 0.01
 #: The screwdriver's centre of mass on its axis, object frame z, m (-0.0333: the shaft pulls it down the handle).
 SCREWDRIVER_COM_Z: float = _SD_MASSES[1] * (-_SD_HANDLE_HALF - _SD_SHAFT[1]) / SCREWDRIVER_MASS
 
@@ -232,10 +234,17 @@ def _add_cup(body: mujoco.MjsBody) -> None:
 
 
 def _add_screwdriver(body: mujoco.MjsBody) -> None:
-    """Object frame: centre of the handle, z along the axis towards the handle's back (shaft along -z)."""
+    """Object frame: centre of the handle, z along the axis towards the handle's back (shaft along -z).
+
+    The handle is a rubber grip: priority 2 (its contact parameters win over the pads'; solref and
+    solimp are the pads'), condim 4 with
+    torsional friction ``GRIP_TORSION`` = 0.01 m (the pads' 0.002 m let the side grasp, three contacts
+    in one cross-section of a 14 mm handle, wobble 6 deg in 2 s; 0.01 m: about 1 deg).
+    """
     body.add_geom(name="screwdriver_handle", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                   size=[SCREWDRIVER_HANDLE_RADIUS, _SD_HANDLE_HALF, 0], mass=_SD_MASSES[0],
-                  rgba=[0.85, 0.2, 0.15, 1.0], **_OBJ)
+                  rgba=[0.85, 0.2, 0.15, 1.0], contype=1, conaffinity=2, condim=4, priority=2,
+                  friction=[1.0, GRIP_TORSION, 0.0001], solref=[0.01, 1.0], solimp=[0.9, 0.95, 0.001, 0.5, 2.0])
     r, h = _SD_SHAFT
     body.add_geom(name="screwdriver_shaft", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, h, 0],
                   pos=[0, 0, -_SD_HANDLE_HALF - h], mass=_SD_MASSES[1], rgba=[0.7, 0.7, 0.72, 1.0], **_OBJ)

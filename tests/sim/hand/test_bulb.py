@@ -65,3 +65,36 @@ def test_the_seat_stops_the_bulb():
     assert 0.99 * BULB_TURN + moved == pytest.approx(BULB_TURN, abs=5e-3)
     assert moved == pytest.approx(0.01 * BULB_TURN, abs=5e-3)
     assert math.isfinite(moved)
+
+
+def _turn_with_constant_stiffness(phi: float, k_rot: float = 0.057, target_deg: float = 60.0) -> float:
+    """Degrees the bulb turns when the controller's reference turns ``target_deg`` about the socket axis
+    over 1 s (then held 0.3 s), from progress ``phi``, with the paper's k_ry = 1e-3 N m/deg = 0.057 N m/rad
+    about the axis and no other object stiffness (Algorithm 1's parameters)."""
+    import mujoco
+
+    from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
+
+    w = HandWorld("bulb")
+    w.data.qpos[w.index.bulb_turn_qpos] = phi * BULB_TURN
+    mujoco.mj_forward(w.model, w.data)
+    gains = grasp_gains("bulb", k_trans=(0.0, 0.0, 0.0), d_trans=(1.0, 1.0, 1.0), k_rot=(0.0, 0.0, k_rot),
+                        d_rot=(0.0, 0.0, 0.004))
+    c = ObjectImpedanceController(w.model, w.index, gains)
+    w.close_grasp(c)
+    a0, q0 = w.bulb_angle, c.ref_quat.copy()
+    n = round(1.0 / w.dt)
+    target = math.radians(target_deg)
+    for i in range(n + round(0.3 / w.dt)):
+        th = target * min(1.0, (i + 1) / n)  # about world +z, the screwing direction
+        mujoco.mju_mulQuat(c.ref_quat, np.array([math.cos(th / 2), 0.0, 0.0, math.sin(th / 2)]), q0)
+        w.step(c)
+    assert w.contacts.in_contact[:3].all()
+    return math.degrees(w.bulb_angle - a0)
+
+
+def test_a_constant_stiffness_turns_the_bulb_early_and_stalls_late():
+    early = _turn_with_constant_stiffness(0.1)   # resisting 0.01 N m
+    late = _turn_with_constant_stiffness(0.97)   # resisting 0.075 N m
+    assert early > 45.0
+    assert late < 0.3 * early

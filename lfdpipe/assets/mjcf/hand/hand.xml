@@ -32,9 +32,10 @@
 
   Fingertip pads (the SynTouch sensors): spheres of radius PAD_RADIUS = 0.012 m, mass 0.005 kg,
   site <finger>_tip at their centre. Contact: condim 4 (sliding friction 1.0 in an elliptic cone set
-  in the world's option, plus torsional friction 0.01 m: a soft fingertip's contact patch resists
-  twisting; rolling friction is off: it stiffened the grasp beyond the controller's K, see
-  docs/hand-world.md), priority 1 (the pad's parameters win), solref 0.01 1, solimp 0.9 0.95 0.001
+  in the world's option, plus torsional friction 0.002 m: a soft fingertip's contact patch of a few
+  mm resists twisting; 0.01 m kept the fingers from turning the bulb, whose abduction spins the pads
+  about the contact normal; rolling friction is off: it stiffened the grasp beyond the controller's
+  K, see docs/hand-world.md), priority 1 (the pad's parameters win), solref 0.01 1, solimp 0.9 0.95 0.001
   0.5 2 (MuJoCo's default impedance, 10 ms time constant). The contact point and the contact force
   of a pad are read from MuJoCo's contacts (lfdpipe.sim.hand.scene.read_fingertips).
 
@@ -63,7 +64,7 @@
       </default>
       <default class="pad">
         <geom type="sphere" size="0.012" mass="0.005" contype="2" conaffinity="1" condim="4"
-              priority="1" friction="1.0 0.01 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001 0.5 2"
+              priority="1" friction="1.0 0.002 0.0001" solref="0.01 1" solimp="0.9 0.95 0.001 0.5 2"
               rgba="0.9 0.8 0.6 1"/>
       </default>
     </default>
