@@ -67,11 +67,12 @@ docs: $(INSTALLED) ## Regenerate docs/cli.md (the commands' --help) and docs/pip
 test-slow: $(INSTALLED) ## Slow tests only (CI runs them too)
 	$(BIN)/pytest -q -m slow; rc=$$?; [ $$rc -eq 5 ] && exit 0 || exit $$rc
 
-bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation (grating, stirring), LASA, fit, robustness, replay, batch, segmenters); reports under reports/bench/
+bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation (grating, stirring, hand), LASA, fit, robustness, replay, batch, segmenters); reports under reports/bench/
 	$(BIN)/python -m bench.ingest_bench --out reports/bench/ingest.md
 	$(BIN)/python -m bench.extraction_bench --out reports/bench/extraction.md
 	$(BIN)/python -m bench.sim_bench --out reports/bench/sim.md
 	$(BIN)/python -m bench.stirring_bench --out reports/bench/stirring.md
+	$(BIN)/python -m bench.hand_bench --out reports/bench/hand.md
 	$(BIN)/python -m bench.dominance_bench --out reports/bench/dominance.md
 	$(BIN)/python -m bench.lasa_bench --out reports/bench/lasa.md
 	$(BIN)/python -m bench.fit_bench --out reports/bench/fit.md

@@ -22,6 +22,10 @@ trace, record, render
 stirring
     The two-arm stirring world (Pais & Billard, HRI'14): its own scene, process model, teacher,
     setups and recordings, on the pieces above (docs/stirring-world.md).
+hand
+    The hand world (Li, Yin, Tahara & Billard, ICRA'14): an Allegro-like four-finger hand with a fixed
+    palm, the glass, cup, screwdriver and bulb, the object-level impedance controller and its stepping
+    loop (docs/hand-world.md).
 """
 
 from lfdpipe.sim.kinematics import IKResult, site_jacobian, site_pose, solve_ik
