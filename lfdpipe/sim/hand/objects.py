@@ -37,13 +37,17 @@ __all__ = [
     "GRASP_HEIGHT",
     "MASSES",
     "OBJECTS",
+    "GRIP_TORSION",
+    "SCREWDRIVER_COM_Z",
     "SCREWDRIVER_HANDLE_RADIUS",
     "SCREWDRIVER_MASS",
+    "SEAT_SOLREF",
     "THREAD_PITCH",
     "Grasp",
     "add_object",
     "bulb_depth",
     "bulb_resisting_torque",
+    "object_orientation",
 ]
 
 _OBJ = dict(contype=1, conaffinity=2, condim=3)

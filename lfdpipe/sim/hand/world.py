@@ -13,8 +13,9 @@ and the ring finger parked. Each :meth:`HandWorld.step`:
    of the previous step (``world.contacts``);
 4. the sample of this state is taken if due (every ``1 / (trace_hz · timestep)`` steps);
 5. ``mj_step2``; any MuJoCo warning raises :class:`~lfdpipe.sim.world.SimulationError`;
-6. the fingertip contacts of the state are read (:func:`~lfdpipe.sim.hand.scene.read_fingertips`); the
-   sample gets them.
+6. the fingertip contacts of the state are read (:func:`~lfdpipe.sim.hand.scene.read_fingertips`: the
+   contacts ``mj_step1`` found, with the forces ``mj_step2`` solved); the sample gets them. (Contact
+   points in the world are those of the state before the integration, like the sampled pose.)
 
 :meth:`HandWorld.close_grasp` closes the three fingers on the object by the grasp springs alone with
 gravity switched off (the object is being handed over), then calls the controller's ``set_grasp``
@@ -242,17 +243,18 @@ class HandWorld:
             r["qvel"].append(d.qvel[self._hand_v].copy())
             r["tau"].append(tau)
             r["bulb"].append(self.bulb_angle)
-            c = self.contacts  # of this state (read after the previous step)
+        mujoco.mj_step2(m, d)
+        if np.count_nonzero(self._warnings):
+            raise SimulationError(f"MuJoCo warning at t={self.time:.3f} s (step {self.step_count}): "
+                                  f"{warning_counts(d)}; object {self.object_name}")
+        # the contacts of the state sampled above: found by mj_step1's collision, forces from mj_step2
+        self.contacts = c = read_fingertips(m, d, self.index)
+        if sample:
             r["contact"].append(c.in_contact.copy())
             r["point"].append(c.point.copy())
             r["normal"].append(c.normal.copy())
             r["fn"].append(c.normal_force.copy())
             r["ft"].append(c.tangential_force.copy())
-        mujoco.mj_step2(m, d)
-        if np.count_nonzero(self._warnings):
-            raise SimulationError(f"MuJoCo warning at t={self.time:.3f} s (step {self.step_count}): "
-                                  f"{warning_counts(d)}; object {self.object_name}")
-        self.contacts = read_fingertips(m, d, self.index)
         self.step_count += 1
 
     def run(self, controller: HandController, duration: float) -> None:

@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
-from lfdpipe.sim.hand.objects import OBJECTS
+from lfdpipe.sim.hand.objects import GLASS_MASS, OBJECTS
 from lfdpipe.sim.hand.world import HandWorld
 
 #: Bounds on the object's motion over the 2 s hold after SetGrasp (measured 0.01–0.3 mm and
@@ -44,6 +44,10 @@ def test_the_hand_holds_the_glass_for_two_seconds():
     assert tr.object_pos.shape == (n, 3) and tr.object_quat.shape == (n, 4)
     assert tr.joint_pos.shape == (n, 16) and tr.tip_point.shape == (n, 4, 3)
     assert np.all(np.abs(tr.joint_torque) <= 0.7 + 1e-12)
+    # the fingertip sensors carry the glass: the forces on the pads sum to its weight, pointing down
+    on_pads = w.contacts.force[:3].sum(axis=0)
+    np.testing.assert_allclose(on_pads, [0.0, 0.0, -9.81 * GLASS_MASS], atol=0.03 * 9.81 * GLASS_MASS)
+    np.testing.assert_allclose(np.linalg.norm(tr.tip_normal[held, :3], axis=2), 1.0)
 
 
 @pytest.mark.parametrize("name", [o for o in OBJECTS if o != "glass"])
