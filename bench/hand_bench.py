@@ -11,7 +11,8 @@
 - **bulb**: the reference turned 60 deg about the socket axis over 1 s (then held 0.3 s) with the
   paper's k_ry = 0.057 N m/rad and no other object stiffness, from several task progresses phi.
 
-Run: ``python -m bench.hand_bench --out reports/bench/hand.md`` (default seeds 0-4).
+Run: ``python -m bench.hand_bench --out reports/bench/hand.md`` (default seeds 0-4); ``--figure
+docs/figures/hand-grasps.png`` also renders every object's grasp after 0.5 s of holding (``MUJOCO_GL=egl``).
 """
 
 from __future__ import annotations
@@ -101,12 +102,44 @@ def _turn(phi: float, k_rot: float = 0.057, target_deg: float = 60.0) -> tuple[f
     return math.degrees(w.bulb_angle - a0), ratio
 
 
+def render_grasps(path: str) -> None:
+    """One picture of every object held 0.5 s after SetGrasp, side by side (360 x 360 each)."""
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import mujoco
+    from PIL import Image
+
+    from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
+    from lfdpipe.sim.hand.objects import OBJECTS
+    from lfdpipe.sim.hand.world import HandWorld
+
+    imgs = []
+    for name in OBJECTS:
+        w = HandWorld(name)
+        c = ObjectImpedanceController(w.model, w.index, grasp_gains(name))
+        w.close_grasp(c)
+        w.run(c, 0.5)
+        r = mujoco.Renderer(w.model, 360, 360)
+        cam = mujoco.MjvCamera()
+        cam.lookat[:] = (0.0, 0.0, -0.11)
+        cam.distance, cam.azimuth, cam.elevation = 0.42, 150.0, -15.0
+        r.update_scene(w.data, cam)
+        imgs.append(r.render().copy())
+        r.close()
+    Image.fromarray(np.concatenate(imgs, axis=1)).save(path)
+    print(f"wrote {path}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--out", default="reports/bench/hand.md")
     ap.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--figure", default=None, help="also render the grasps to this PNG")
     args = ap.parse_args(argv)
-    from lfdpipe.sim.hand.objects import OBJECTS, bulb_resisting_torque, BULB_TURN
+    if args.figure:
+        render_grasps(args.figure)
+    from lfdpipe.sim.hand.objects import BULB_TURN, OBJECTS, bulb_resisting_torque
 
     rows = []
     for name in OBJECTS:
