@@ -126,6 +126,22 @@ def _continuous(quats: np.ndarray) -> np.ndarray:
     return out
 
 
+class _JointLine:
+    """Joint PD along a straight line from ``start`` to ``goal`` (4, 4) in ``n`` steps, then holding ``goal``."""
+
+    def __init__(self, index, start: np.ndarray, goal: np.ndarray, n: int, kp: float, kd: float):
+        self.index, self.start, self.goal, self.n, self.kp, self.kd = index, start, goal, n, kp, kd
+        self.k = 0
+
+    def __call__(self, world: HandWorld) -> np.ndarray:
+        s = min(1.0, (self.k + 1) / self.n)
+        self.k += 1
+        idx, d = self.index, world.data
+        target = self.start + s * (self.goal - self.start)
+        tau = self.kp * (target - d.qpos[idx.qpos]) - self.kd * d.qvel[idx.dof] + d.qfrc_bias[idx.dof]
+        return tau.ravel()
+
+
 class HandWorld:
     """The hand and one object being simulated, with the fingertip contacts and a trace.
 
@@ -173,6 +189,8 @@ class HandWorld:
         if self.ik_error > 1e-4:
             raise SimulationError(f"the {object_name} at offset {tuple(offset)}, yaw {yaw} rad is out of the "
                                   f"fingers' reach (IK error {self.ik_error * 1e3:.1f} mm)")
+        #: The initial-grasp posture (InitialGrasp() of Algorithm 1): joints (4, 4), rad, FINGERS order.
+        self.pregrasp_qpos = d.qpos[idx.qpos].copy()
         self._ctrl = idx.ctrl.ravel()
         self._turn_dof = idx.bulb_turn_dof
         self._turn_qpos = idx.bulb_turn_qpos
@@ -261,6 +279,31 @@ class HandWorld:
         """Step for ``duration`` seconds of simulated time."""
         for _ in range(round(duration / self.dt)):
             self.step(controller)
+
+    def open_to_pregrasp(self, duration: float = 0.3, *, opening: float = 0.3, kp: float = 1.0,
+                         kd: float = 0.02) -> None:
+        """Open the fingers and move them back to the initial-grasp posture (Algorithm 1's InitialGrasp()).
+
+        Two straight joint-space moves tracked by a joint PD (``kp`` N·m/rad, ``kd`` N·m·s/rad, plus the
+        fingers' gravity and Coriolis torque): first the thumb, index and middle uncurl their j2 and j3 by
+        ``opening`` rad (clipped to the ranges) in 0.1 s, lifting the pads off the object; then the
+        fingers go to :attr:`pregrasp_qpos` over ``duration`` seconds and hold it for 0.1 s. (Going back
+        directly drags the object with the pads: the bulb turned back 20 deg of a 58 deg turn.) The bulb
+        stays where its thread's friction holds it; a free object would fall (hold it first, e.g.
+        ``set_gravity(False)``).
+        """
+        from lfdpipe.sim.hand.scene import JOINT_LIMITS
+
+        idx = self.index
+        lo = np.array([lim[0] for lim in JOINT_LIMITS])
+        hi = np.array([lim[1] for lim in JOINT_LIMITS])
+        q_now = self.data.qpos[idx.qpos].copy()
+        q_open = q_now.copy()
+        q_open[:3, 2:] -= opening
+        q_open = np.clip(q_open, lo, hi)
+        for start, goal, seconds in ((q_now, q_open, 0.1), (q_open, self.pregrasp_qpos, duration)):
+            self.run(_JointLine(idx, start, goal, max(1, round(seconds / self.dt)), kp, kd), seconds)
+        self.run(_JointLine(idx, self.pregrasp_qpos, self.pregrasp_qpos, 1, kp, kd), 0.1)
 
     def close_grasp(self, controller, *, squeeze: float = 0.5, timeout: float = 0.5, settle: float = 0.15) -> None:
         """Close the thumb, index and middle on the object, then SetGrasp() and gravity on.

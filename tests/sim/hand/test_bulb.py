@@ -98,3 +98,30 @@ def test_a_constant_stiffness_turns_the_bulb_early_and_stalls_late():
     late = _turn_with_constant_stiffness(0.97)   # resisting 0.075 N m
     assert early > 45.0
     assert late < 0.3 * early
+
+
+def test_regrasping_turns_the_bulb_step_by_step():
+    """Algorithm 1's loop body twice: SetGrasp, turn the reference 60 deg, open, back to InitialGrasp()."""
+    import mujoco
+
+    from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
+
+    w = HandWorld("bulb")
+    c = ObjectImpedanceController(w.model, w.index, grasp_gains(
+        "bulb", k_trans=(0.0, 0.0, 0.0), d_trans=(1.0, 1.0, 1.0), k_rot=(0.0, 0.0, 0.057), d_rot=(0.0, 0.0, 0.004)))
+    turns = []
+    for _ in range(2):
+        w.close_grasp(c)
+        a0, q0 = w.bulb_angle, c.ref_quat.copy()
+        n = round(1.0 / w.dt)
+        for i in range(n + round(0.3 / w.dt)):
+            th = math.radians(60.0) * min(1.0, (i + 1) / n)
+            mujoco.mju_mulQuat(c.ref_quat, np.array([math.cos(th / 2), 0.0, 0.0, math.sin(th / 2)]), q0)
+            w.step(c)
+        a1 = w.bulb_angle
+        w.open_to_pregrasp()
+        assert not w.contacts.in_contact.any()
+        assert abs(w.bulb_angle - a1) < math.radians(1.0)  # opening leaves the bulb where it is
+        turns.append(math.degrees(w.bulb_angle - a0))
+        np.testing.assert_allclose(w.data.qpos[w.index.qpos], w.pregrasp_qpos, atol=0.02)
+    assert all(t > 45.0 for t in turns)
