@@ -788,8 +788,8 @@ def evaluate_bimanual(
         _info(f"{mode}: completed {100 * s['completed']['mean']:.0f} %, grasped {100 * s['grasped']['mean']:.0f} %,"
               f" coverage {s['coverage']['mean']:.3f}, bowl {s['bowl_displacement_mm']['mean']:.1f} mm /"
               f" {s['bowl_rotation_deg']['mean']:.1f} deg, passive peak {s['peak_force_passive_n']['mean']:.1f} N")
-    prov = result["provenance"]
-    _info(f"{len(result['rows'])} runs, {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s) → {paths['md']},"
+    timing = result["timing"]
+    _info(f"{len(result['rows'])} runs, {timing['wall_s']:.0f} s wall over {timing['jobs']} worker(s) → {paths['md']},"
           f" {paths['csv'].name}, {paths['json'].name}")
 
 

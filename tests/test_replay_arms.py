@@ -143,7 +143,7 @@ def test_the_three_modes_produce_their_metrics_and_the_report(stirring_spec, tmp
     summary = summarise(rows)
     assert list(summary) == list(ARMS_MODES) and summary["coupled"]["n"] == 1
     prov = {"task": "stirring", "command": "test", "n": 1, "seed": 1015, "active_arm": "right", "spec": "golden",
-            "spec_sha256": S.behaviour_sha256(doc), "jobs": 1, "wall_s": 0.0}
+            "spec_sha256": S.behaviour_sha256(doc)}
     md = to_markdown(summary, rows, prov)
     assert "| coupled |" in md and "| stiff_hold |" in md and "| fixed_impedance |" in md
     assert rows_to_csv(rows).count("\n") == 4

@@ -74,7 +74,6 @@ def run_one(spec_doc: Mapping[str, Any], scenario, setup: int, mode: str) -> dic
     row["error"] = r["error"]
     row["arms"] = {side: {k: a[k] for k in ("outcome", "reason", "timeouts", "states_visited")}
                    for side, a in r["arms"].items()}
-    row["wall_s"] = r["wall_s"]
     return row
 
 
@@ -103,7 +102,7 @@ def to_markdown(summary: Mapping[str, Mapping[str, Any]], rows: Sequence[Mapping
     lines = [f"# Bimanual replay: {prov['task']}", "",
              f"`{prov['command']}`: {prov['n']} unseen setups (draw_stirring_setup, seed {prov['seed']}, active "
              f"arm {prov['active_arm']}) × {len(summary)} modes; spec `{prov['spec']}` (sha256 "
-             f"{prov['spec_sha256'][:12]}); {prov['wall_s']:.0f} s wall over {prov['jobs']} worker(s).", "",
+             f"{prov['spec_sha256'][:12]}, its behaviour hash).", "",
              "Mean ± SD over the setups (docs/bimanual.md, \"Replaying both arms\").", "",
              "| mode | completed | grasped | coverage | rounds | bowl displacement (mm) | bowl rotation (deg) "
              "| peak passive force (N) | peak active force (N) | passive hold (s) |",
@@ -210,9 +209,9 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
     rows = evaluate_bimanual(doc, scenarios, ARMS_MODES, jobs, progress)
     summary = summarise(rows)
     prov = {"task": cfg.pipeline.name, "command": command, "n": n, "seed": seed, "active_arm": cfg.source.active_arm,
-            "spec": shown_path(path), "spec_sha256": S.behaviour_sha256(doc), "jobs": jobs,
-            "wall_s": time.perf_counter() - start, "modes": list(ARMS_MODES),
+            "spec": shown_path(path), "spec_sha256": S.behaviour_sha256(doc), "modes": list(ARMS_MODES),
             "columns": COLUMNS}
+    # the written reports hold no timings or worker counts: the same spec and seed give the same bytes
     result = {"schema": "lfdpipe.evaluate-bimanual/1", "summary": summary, "rows": rows, "provenance": prov,
               "setups": [s.__dict__ for s in scenarios]}
     reports = Path(out) if out is not None else cfg.pipeline.reports
@@ -221,7 +220,7 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
     atomic_write_bytes(paths["md"], to_markdown(summary, rows, prov).encode())
     atomic_write_bytes(paths["csv"], rows_to_csv(rows).encode())
     write_json(paths["json"], _finite(result))
-    return result, paths
+    return {**result, "timing": {"wall_s": time.perf_counter() - start, "jobs": jobs}}, paths
 
 
 def _finite(x):
