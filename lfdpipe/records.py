@@ -287,8 +287,33 @@ class ObjectTrack:
     quat: np.ndarray
 
 
+class _OnClock:
+    """What a demonstration of either kind (:class:`Demo`, :class:`MultiArmDemo`) offers about its clock
+    ``t`` (s, uniform, from 0) and its tracked ``objects``."""
+
+    t: np.ndarray
+    objects: Mapping[str, ObjectTrack]
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1])
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate, Hz (from the median sample spacing)."""
+        return float(1.0 / np.median(np.diff(self.t)))
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(self.objects)
+
+
 @dataclass(frozen=True, eq=False)
-class Demo:
+class Demo(_OnClock):
     """One demonstration on a uniform clock (the demonstration data contract).
 
     Attributes
@@ -338,22 +363,7 @@ class Demo:
         set_(self, "objects", _checked_objects(did, n, self.objects))
         set_(self, "meta", MappingProxyType(dict(self.meta)))
 
-    @property
-    def n_steps(self) -> int:
-        return int(self.t.shape[0])
 
-    @property
-    def duration_s(self) -> float:
-        return float(self.t[-1])
-
-    @property
-    def rate_hz(self) -> float:
-        """Sample rate, Hz (from the median sample spacing)."""
-        return float(1.0 / np.median(np.diff(self.t)))
-
-    @property
-    def object_names(self) -> tuple[str, ...]:
-        return tuple(self.objects)
 
     @property
     def has_force(self) -> bool:
@@ -535,7 +545,7 @@ class ArmTrack:
 
 
 @dataclass(frozen=True, eq=False)
-class MultiArmDemo:
+class MultiArmDemo(_OnClock):
     """One demonstration of a multi-arm (e.g. bimanual) task on a uniform clock.
 
     Attributes
@@ -586,26 +596,11 @@ class MultiArmDemo:
         set_(self, "objects", _checked_objects(did, n, self.objects))
         set_(self, "meta", MappingProxyType(dict(self.meta)))
 
-    @property
-    def n_steps(self) -> int:
-        return int(self.t.shape[0])
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.t[-1])
-
-    @property
-    def rate_hz(self) -> float:
-        """Sample rate, Hz (from the median sample spacing)."""
-        return float(1.0 / np.median(np.diff(self.t)))
 
     @property
     def arm_names(self) -> tuple[str, ...]:
         return tuple(self.arms)
 
-    @property
-    def object_names(self) -> tuple[str, ...]:
-        return tuple(self.objects)
 
     @property
     def variable_groups(self) -> Mapping[str, tuple[str, ...]]:

@@ -35,6 +35,7 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
+from lfdpipe.rotations import sign_continuous
 from lfdpipe.sim.hand.objects import bulb_resisting_torque
 from lfdpipe.sim.hand.scene import (
     FINGERS,
@@ -114,16 +115,6 @@ class HandTrace:
     joint_names: tuple[str, ...] = tuple(f"{f}_j{j}" for f in FINGERS for j in range(4))
     rate_hz: float = MOCAP_HZ
     info: dict[str, Any] = field(default_factory=dict)
-
-
-def _continuous(quats: np.ndarray) -> np.ndarray:
-    out = quats.copy()
-    if len(out) and out[0, 0] < 0:
-        out[0] = -out[0]
-    for k in range(1, len(out)):
-        if out[k] @ out[k - 1] < 0:
-            out[k] = -out[k]
-    return out
 
 
 class _JointLine:
@@ -346,7 +337,7 @@ class HandWorld:
         return HandTrace(
             t=np.arange(n) / self.trace_hz,
             object_pos=np.array(r["pos"], dtype=float).reshape(n, 3),
-            object_quat=_continuous(quat),
+            object_quat=sign_continuous(quat),
             joint_pos=np.array(r["qpos"], dtype=float).reshape(n, 16),
             joint_vel=np.array(r["qvel"], dtype=float).reshape(n, 16),
             joint_torque=np.array(r["tau"], dtype=float).reshape(n, 16),

@@ -33,6 +33,7 @@ from typing import Any, Protocol
 import mujoco
 import numpy as np
 
+from lfdpipe.rotations import sign_continuous
 from lfdpipe.sim.scene import TORQUE_LIMITS, warning_counts
 from lfdpipe.sim.stirring.layout import SIDES, StirringScenario
 from lfdpipe.sim.stirring.process import StirringMetrics, StirringProcess, WallContact, read_wall_contact
@@ -55,22 +56,11 @@ class StirringController(Protocol):
     def __call__(self, world: StirringWorld) -> tuple[Mapping[str, np.ndarray], int]: ...
 
 
-def _continuous(quats: np.ndarray) -> np.ndarray:
-    """Sign-continuous copy of quaternions (n, 4), the first with w >= 0."""
-    out = quats.copy()
-    if len(out) and out[0, 0] < 0:
-        out[0] = -out[0]
-    for k in range(1, len(out)):
-        if out[k] @ out[k - 1] < 0:
-            out[k] = -out[k]
-    return out
-
-
 def _mats_to_quats(mats: np.ndarray) -> np.ndarray:
     q = np.empty((len(mats), 4))
     for k, m in enumerate(mats):
         mujoco.mju_mat2Quat(q[k], m)
-    return _continuous(q)
+    return sign_continuous(q)
 
 
 class StirringWorld:
