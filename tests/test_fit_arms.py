@@ -99,3 +99,18 @@ def test_the_spec_of_several_arms_is_valid_round_trips_and_shows(fitted):
     broken["arms"][1]["skill"]["states"][0]["index"] = 5
     _, problems = validate_document(broken)
     assert any(p.startswith("$.arms[1].skill.states[0].index") for p in problems)
+
+
+def test_the_behaviour_hash_of_several_arms_ignores_every_provenance(fitted):
+    from lfdpipe.fsm.spec import behaviour_sha256
+
+    *_, spec = fitted
+    doc = json.loads(json.dumps(spec.to_dict()))
+    moved = json.loads(json.dumps(doc))
+    moved["provenance"]["pipeline"] = "elsewhere.toml"
+    moved["arms"][0]["skill"]["provenance"]["inputs"] = {"other/demo.parquet": "0" * 64}
+    assert behaviour_sha256(moved) == behaviour_sha256(doc) == behaviour_sha256(spec)
+    changed = json.loads(json.dumps(doc))
+    changed["couplings"][0]["frame"] = "base" if changed["couplings"][0]["frame"] != "base" else "bowl"
+    assert behaviour_sha256(changed) != behaviour_sha256(doc)
+    assert moved["arms"][0]["skill"]["provenance"]["inputs"] == {"other/demo.parquet": "0" * 64}  # not modified

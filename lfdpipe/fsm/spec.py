@@ -410,7 +410,7 @@ def behaviour_sha256(spec_or_doc: Any) -> str:
     """SHA-256 of a spec's canonical JSON **without its** ``provenance``: the identity of what a runtime executes.
 
     Two fits that produce the same states, transitions, frames and tool centre point have the
-    same behaviour hash, wherever their inputs lay (the provenance records local paths and the
+    same behaviour hash (a spec of several arms: without every arm's skill's provenance too), wherever their inputs lay (the provenance records local paths and the
     SHA-256 of local artifacts, so the file's own hash differs between checkouts). Evaluation
     results are keyed and reported by this hash. Canonical JSON: sorted keys, 2-space indent,
     trailing newline, no NaN (:func:`lfdpipe.io.dumps_json`); outside Python,
@@ -419,7 +419,12 @@ def behaviour_sha256(spec_or_doc: Any) -> str:
     import hashlib
     import json
 
-    doc = spec_or_doc.to_dict() if hasattr(spec_or_doc, "to_dict") else dict(spec_or_doc)
+    import copy
+
+    doc = spec_or_doc.to_dict() if hasattr(spec_or_doc, "to_dict") else copy.deepcopy(dict(spec_or_doc))
     doc.pop("provenance", None)
+    for arm in doc.get("arms", []) if doc.get("schema") == ARMS_SCHEMA else []:  # every arm's skill too
+        if isinstance(arm, dict) and isinstance(arm.get("skill"), dict):
+            arm["skill"].pop("provenance", None)
     text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
     return hashlib.sha256(text.encode()).hexdigest()
