@@ -50,7 +50,7 @@ wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper st
 	$(LFDPIPE) run pipelines/wiping.toml
 	$(LFDPIPE) run pipelines/wiping_tool.toml
 
-stirring: $(INSTALLED) ## Two arms (HRI'14): simulated stirring demonstrations, right arm then left arm active → per-arm constraints → dominance → spec of both arms
+stirring: $(INSTALLED) ## Two arms (HRI'14): simulated stirring demonstrations, right arm then left arm active → per-arm constraints → dominance → spec of both arms → replay of both arms and its baselines → report
 	$(LFDPIPE) run pipelines/stirring.toml
 	$(LFDPIPE) run pipelines/stirring_left.toml
 
