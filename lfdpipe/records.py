@@ -425,6 +425,28 @@ class _DemoCollection:
     shares."""
 
     demos: tuple
+    source: str | None
+
+    def _sorted_checked(self) -> tuple:
+        """``demos`` sorted by id, after the checks every kind shares: not empty, unique ids, the same
+        tracked objects and the same rate (:class:`InputError` naming the first demo that differs)."""
+        where = self.source
+        demos = tuple(sorted(self.demos, key=lambda d: d.demo_id))
+        if not demos:
+            raise InputError(where, "dataset is empty (expected at least one demonstration)")
+        ids = [d.demo_id for d in demos]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise InputError(where, f"demo_id {dup[0]!r} appears more than once")
+        first = demos[0]
+        for d in demos[1:]:
+            if set(d.object_names) != set(first.object_names):
+                raise InputError(where, f"demo {d.demo_id!r} tracks objects {list(d.object_names)}, "
+                                        f"but {first.demo_id!r} tracks {list(first.object_names)}")
+            if abs(d.rate_hz - first.rate_hz) > 1e-6 * first.rate_hz:
+                raise InputError(where, f"demo {d.demo_id!r} is sampled at {d.rate_hz:.6g} Hz, "
+                                        f"but {first.demo_id!r} at {first.rate_hz:.6g} Hz")
+        return demos
 
     def __len__(self) -> int:
         return len(self.demos)
@@ -462,27 +484,12 @@ class DemoSet(_DemoCollection):
     source: str | None = None
 
     def __post_init__(self) -> None:
-        where = self.source
-        demos = tuple(sorted(self.demos, key=lambda d: d.demo_id))
-        if not demos:
-            raise InputError(where, "dataset is empty (expected at least one demonstration)")
-        ids = [d.demo_id for d in demos]
-        dup = sorted({i for i in ids if ids.count(i) > 1})
-        if dup:
-            raise InputError(where, f"demo_id {dup[0]!r} appears more than once")
-        names = demos[0].object_names
-        rate = demos[0].rate_hz
+        demos = self._sorted_checked()
         for d in demos[1:]:
-            if set(d.object_names) != set(names):
-                raise InputError(where, f"demo {d.demo_id!r} tracks objects {list(d.object_names)}, "
-                                        f"but {demos[0].demo_id!r} tracks {list(names)}")
             if d.variable_groups != demos[0].variable_groups:
-                raise InputError(where, f"demo {d.demo_id!r} has variable groups {list(d.variable_groups)}, but"
-                                        f" {demos[0].demo_id!r} has {list(demos[0].variable_groups)} (every demo"
-                                        f" of a dataset must have the same; see [ingest.ee] force/torque)")
-            if abs(d.rate_hz - rate) > 1e-6 * rate:
-                raise InputError(where, f"demo {d.demo_id!r} is sampled at {d.rate_hz:.6g} Hz, "
-                                        f"but {demos[0].demo_id!r} at {rate:.6g} Hz")
+                raise InputError(self.source, f"demo {d.demo_id!r} has variable groups {list(d.variable_groups)}, "
+                                              f"but {demos[0].demo_id!r} has {list(demos[0].variable_groups)} (every "
+                                              f"demo of a dataset must have the same; see [ingest.ee] force/torque)")
         object.__setattr__(self, "demos", demos)
 
 
@@ -678,30 +685,18 @@ class MultiArmDemoSet(_DemoCollection):
 
     def __post_init__(self) -> None:
         where = self.source
-        demos = tuple(sorted(self.demos, key=lambda d: d.demo_id))
-        if not demos:
-            raise InputError(where, "dataset is empty (expected at least one demonstration)")
-        ids = [d.demo_id for d in demos]
-        dup = sorted({i for i in ids if ids.count(i) > 1})
-        if dup:
-            raise InputError(where, f"demo_id {dup[0]!r} appears more than once")
+        demos = self._sorted_checked()
         first = demos[0]
         for d in demos[1:]:
             if d.arm_names != first.arm_names:
                 raise InputError(where, f"demo {d.demo_id!r} has arms {list(d.arm_names)}, but {first.demo_id!r}"
                                         f" has {list(first.arm_names)}")
-            if set(d.object_names) != set(first.object_names):
-                raise InputError(where, f"demo {d.demo_id!r} tracks objects {list(d.object_names)}, "
-                                        f"but {first.demo_id!r} tracks {list(first.object_names)}")
             for arm in first.arm_names:
                 if d.variable_groups[arm] != first.variable_groups[arm]:
                     raise InputError(where, f"demo {d.demo_id!r} has variable groups {list(d.variable_groups[arm])}"
                                             f" for arm {arm!r}, but {first.demo_id!r} has"
                                             f" {list(first.variable_groups[arm])} (every demo of a dataset must have"
                                             f" the same; see [ingest.arms.{arm}] force/torque)")
-            if abs(d.rate_hz - first.rate_hz) > 1e-6 * first.rate_hz:
-                raise InputError(where, f"demo {d.demo_id!r} is sampled at {d.rate_hz:.6g} Hz, "
-                                        f"but {first.demo_id!r} at {first.rate_hz:.6g} Hz")
         object.__setattr__(self, "demos", demos)
 
     @property
