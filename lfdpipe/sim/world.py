@@ -63,6 +63,16 @@ __all__ = ["TRACE_HZ", "Controller", "GratingWorld", "SimulationError"]
 TRACE_HZ: float = 500.0
 
 
+def trace_decimation(trace_hz: float, timestep: float) -> int:
+    """Physics steps per trace sample, ``1 / (trace_hz · timestep)`` (trace_hz in Hz, timestep in s);
+    ``ValueError`` unless it is a positive integer (every world samples its trace on exact steps)."""
+    ratio = 1.0 / (trace_hz * timestep) if trace_hz > 0 else math.nan
+    if not (trace_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
+        raise ValueError(f"trace_hz={trace_hz} Hz: 1 / (trace_hz * timestep) must be a positive integer "
+                         f"(timestep {timestep} s)")
+    return round(ratio)
+
+
 class SimulationError(RuntimeError):
     """The simulation became invalid (MuJoCo warning) or a run did not finish."""
 
@@ -121,12 +131,8 @@ class GratingWorld:
         self.model.geom_friction[self.model.geom("grater_blade").id, 0] = self.material.friction
         self.data = make_data(self.model, scenario)
         self.dt = float(self.model.opt.timestep)
-        ratio = 1.0 / (trace_hz * self.dt) if trace_hz > 0 else math.nan
-        if not (trace_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
-            raise ValueError(f"trace_hz={trace_hz} Hz: 1 / (trace_hz * timestep) must be a "
-                             f"positive integer (timestep {self.dt} s)")
+        self._every = trace_decimation(trace_hz, self.dt)
         self.trace_hz = float(trace_hz)
-        self._every = round(ratio)
         self.process = GratingProcess(self.model, self.material, self.process_params,
                                       scenario.vegetable_length, scenario.vegetable_radius)
         self._ids = _ContactIds(self.model)

@@ -49,7 +49,7 @@ from lfdpipe.sim.hand.scene import (
     solve_finger_ik,
     warning_counts,
 )
-from lfdpipe.sim.world import SimulationError
+from lfdpipe.sim.world import SimulationError, trace_decimation
 
 __all__ = ["MOCAP_HZ", "PREGRASP_GAP", "HandController", "HandTrace", "HandWorld"]
 
@@ -164,12 +164,8 @@ class HandWorld:
         self.data = mujoco.MjData(m)
         self.index = hand_index(m)
         self.dt = float(m.opt.timestep)
-        ratio = 1.0 / (trace_hz * self.dt) if trace_hz > 0 else math.nan
-        if not (trace_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
-            raise ValueError(f"trace_hz={trace_hz} Hz: 1 / (trace_hz * timestep) must be a positive integer "
-                             f"(timestep {self.dt} s)")
+        self._every = trace_decimation(trace_hz, self.dt)
         self.trace_hz = float(trace_hz)
-        self._every = round(ratio)
         d, idx = self.data, self.index
         for k in range(3):
             d.qpos[idx.qpos[k]] = _IK_GUESS

@@ -39,7 +39,7 @@ from lfdpipe.sim.stirring.layout import SIDES, StirringScenario
 from lfdpipe.sim.stirring.process import StirringMetrics, StirringProcess, WallContact, read_wall_contact
 from lfdpipe.sim.stirring.scene import ArmIndex, arm_index, build_stirring_model, tcp_offset
 from lfdpipe.sim.trace import SimTrace
-from lfdpipe.sim.world import TRACE_HZ, SimulationError
+from lfdpipe.sim.world import SimulationError, TRACE_HZ, trace_decimation
 
 __all__ = ["STIR_PHASES", "StirringController", "StirringWorld"]
 
@@ -90,12 +90,8 @@ class StirringWorld:
         m = self.model
         self.data = mujoco.MjData(m)
         self.dt = float(m.opt.timestep)
-        ratio = 1.0 / (trace_hz * self.dt) if trace_hz > 0 else math.nan
-        if not (trace_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
-            raise ValueError(f"trace_hz={trace_hz} Hz: 1 / (trace_hz * timestep) must be a positive integer "
-                             f"(timestep {self.dt} s)")
+        self._every = trace_decimation(trace_hz, self.dt)
         self.trace_hz = float(trace_hz)
-        self._every = round(ratio)
         self.arms: dict[str, ArmIndex] = {s: arm_index(m, s, scenario.role(s)) for s in SIDES}
         for side, arm in self.arms.items():
             self.data.qpos[arm.qpos] = scenario.q_init(side)
