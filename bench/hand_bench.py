@@ -55,27 +55,10 @@ def _hold(name: str, seed: int) -> dict[str, float]:
 
 
 def _stiffness(k_trans, push_n: float = 0.3) -> np.ndarray:
-    import mujoco
+    """The realised stiffness per reference axis, N/m: the push over its static displacement."""
+    from lfdpipe.sim.hand.world import push_displacements
 
-    from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
-    from lfdpipe.sim.hand.world import HandWorld
-
-    w = HandWorld("glass")
-    c = ObjectImpedanceController(w.model, w.index, grasp_gains("glass", k_trans=k_trans))
-    w.close_grasp(c)
-    w.run(c, 0.2)
-    rr = np.empty(9)
-    mujoco.mju_quat2Mat(rr, c.ref_quat)
-    rr = rr.reshape(3, 3)
-    out = []
-    for ax in range(3):
-        v0 = c.state.origin.copy()
-        w.apply_object_wrench(force=push_n * rr[:, ax], point=c.ref_pos)
-        w.run(c, 0.4)
-        out.append(push_n / float((c.state.origin - v0) @ rr[:, ax]))
-        w.apply_object_wrench()
-        w.run(c, 0.4)
-    return np.array(out)
+    return push_n / push_displacements("glass", k_trans, push_n)
 
 
 def _turn(phi: float, k_rot: float = 0.057, target_deg: float = 60.0) -> tuple[float, float]:

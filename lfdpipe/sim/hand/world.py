@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 
 from lfdpipe.rotations import sign_continuous
+from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
 from lfdpipe.sim.hand.objects import bulb_resisting_torque
 from lfdpipe.sim.hand.scene import (
     FINGERS,
@@ -347,3 +348,32 @@ class HandWorld:
             rate_hz=self.trace_hz,
             info=dict(info or {}),
         )
+
+
+def push_displacements(object_name: str, k_trans, push_n: float = 0.3, settle_s: float = 0.2,
+                       hold_s: float = 0.4) -> np.ndarray:
+    """Static displacement of the virtual object frame under a push along each axis of the reference frame.
+
+    The hand grasps ``object_name`` with the object-level controller at translational stiffness ``k_trans``
+    (N/m per reference axis, :func:`~lfdpipe.sim.hand.controller.grasp_gains`), settles for ``settle_s``;
+    then per axis x, y, z a force of ``push_n`` N along it at the reference point for ``hold_s``, and as
+    long again released. Returns shape (3,), m, along each axis; ``push_n`` divided by it is the realised
+    stiffness.
+    """
+    w = HandWorld(object_name)
+    c = ObjectImpedanceController(w.model, w.index, grasp_gains(object_name, k_trans=k_trans))
+    w.close_grasp(c)
+    w.run(c, settle_s)
+    rr = np.empty(9)
+    mujoco.mju_quat2Mat(rr, c.ref_quat)
+    rr = rr.reshape(3, 3)
+    out = []
+    for ax in range(3):
+        v0 = c.state.origin.copy()
+        w.apply_object_wrench(force=push_n * rr[:, ax], point=c.ref_pos)
+        w.run(c, hold_s)
+        out.append(float((c.state.origin - v0) @ rr[:, ax]))
+        w.apply_object_wrench()
+        w.run(c, hold_s)
+    return np.array(out)
+

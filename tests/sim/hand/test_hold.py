@@ -1,14 +1,13 @@
 """The hand holds objects under gravity with the object-level impedance controller alone, and the
 controller's stiffness shapes how far a push moves the object."""
 
-import mujoco
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
 from lfdpipe.sim.hand.objects import GLASS_MASS, OBJECTS
-from lfdpipe.sim.hand.world import HandWorld
+from lfdpipe.sim.hand.world import HandWorld, push_displacements
 
 #: Bounds on the object's motion over the 2 s hold after SetGrasp (measured 0.01–0.3 mm and
 #: <= 1.3 deg over the objects, docs/hand-world.md).
@@ -57,32 +56,12 @@ def test_the_hand_holds_every_object(name):
     assert rot < HOLD_ROTATION_DEG
 
 
-def _push_displacements(k_trans, push_n: float = 0.3) -> np.ndarray:
-    """Static displacement (m) of the virtual frame under a push along each reference axis x, y, z."""
-    w = HandWorld("glass")
-    c = ObjectImpedanceController(w.model, w.index, grasp_gains("glass", k_trans=k_trans))
-    w.close_grasp(c)
-    w.run(c, 0.2)
-    rr = np.empty(9)
-    mujoco.mju_quat2Mat(rr, c.ref_quat)
-    rr = rr.reshape(3, 3)
-    out = []
-    for ax in range(3):
-        v0 = c.state.origin.copy()
-        w.apply_object_wrench(force=push_n * rr[:, ax], point=c.ref_pos)
-        w.run(c, 0.4)
-        out.append(float((c.state.origin - v0) @ rr[:, ax]))
-        w.apply_object_wrench()
-        w.run(c, 0.4)
-    return np.array(out)
-
-
 def test_a_push_moves_the_glass_less_along_the_stiffer_axis():
     # K = diag(100, 400, 300) N/m in the reference frame, then x and y swapped: measured realised
     # stiffness ~ (156, 416, 313) N/m (the grasp adds ~ 50 N/m), so a 0.3 N push moves the glass
     # ~ 2.7 times farther along the soft axis
-    soft_x = _push_displacements((100.0, 400.0, 300.0))
-    soft_y = _push_displacements((400.0, 100.0, 300.0))
+    soft_x = push_displacements("glass", (100.0, 400.0, 300.0))
+    soft_y = push_displacements("glass", (400.0, 100.0, 300.0))
     assert np.all(soft_x > 0) and np.all(soft_y > 0)
     assert soft_x[0] / soft_x[1] > 2.0
     assert soft_y[1] / soft_y[0] > 2.0
