@@ -36,7 +36,7 @@ from lfdpipe.errors import ConfigError
 from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_COVARIANCE_PRIORS,  # noqa: F401
                              BPHMM_EMISSIONS, CHANGEPOINT_COSTS,
                              CRITERIA_VARIABLES, DOMINANCE_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
-                             check_groups, contract_fields, group_fields, multiarm_contract_fields)
+                             check_groups, contract_fields, group_fields, multiarm_contract_fields, present_groups)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 # Names an object may not take: they would collide with end-effector columns or frame names.
@@ -292,7 +292,7 @@ class EeConfig(Section):
     @property
     def variable_groups(self) -> tuple[str, ...]:
         """The contract's variable groups these recordings carry, e.g. ``("pose", "force")``."""
-        return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, self.force, self.torque)) if on)
+        return present_groups(self.force, self.torque)
 
 
 def _object_name(value: str, where: str) -> str | None:

@@ -79,6 +79,12 @@ CHANGEPOINT_COSTS = ("normal", "l2", "rbf")  # segment.changepoint.cost
 SEDS_OBJECTIVES = ("likelihood", "mse")     # fit.objective (lfdpipe.models.seds)
 
 
+def present_groups(has_force: bool, has_torque: bool) -> tuple[str, ...]:
+    """The variable groups of an end effector with those sensors, in canonical order: ``("pose",)``,
+    ``("pose", "force")`` or ``("pose", "force", "torque")``."""
+    return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, has_force, has_torque)) if on)
+
+
 def check_groups(groups: tuple[str, ...] | list[str]) -> tuple[str, ...]:
     """Variable groups in canonical order; ``ValueError`` unless pose is among them and torque has force."""
     unknown = [g for g in groups if g not in VARIABLE_GROUPS]
@@ -363,8 +369,6 @@ class Demo(_OnClock):
         set_(self, "objects", _checked_objects(did, n, self.objects))
         set_(self, "meta", MappingProxyType(dict(self.meta)))
 
-
-
     @property
     def has_force(self) -> bool:
         """Whether the recording has the force group (``ee_force`` is an array, not None)."""
@@ -379,7 +383,7 @@ class Demo(_OnClock):
     def variable_groups(self) -> tuple[str, ...]:
         """The contract's variable groups present, in canonical order: ``("pose",)``,
         ``("pose", "force")`` or ``("pose", "force", "torque")``."""
-        return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, self.has_force, self.has_torque)) if on)
+        return present_groups(self.has_force, self.has_torque)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The contract columns of the groups present, in canonical order, as 1-D arrays."""
@@ -548,7 +552,7 @@ class ArmTrack:
     @property
     def variable_groups(self) -> tuple[str, ...]:
         """This arm's variable groups, in canonical order (see :attr:`Demo.variable_groups`)."""
-        return tuple(g for g, on in zip(VARIABLE_GROUPS, (True, self.has_force, self.has_torque)) if on)
+        return present_groups(self.has_force, self.has_torque)
 
 
 @dataclass(frozen=True, eq=False)
