@@ -376,17 +376,19 @@ def arm_views(demos: DemoSet | MultiArmDemoSet) -> list[DemoSet]:
     return [demos]
 
 
-def joint_features(demos: DemoSet | MultiArmDemoSet, features: tuple[str, ...]) -> list[list[np.ndarray]]:
+def joint_features(demos: DemoSet | MultiArmDemoSet, features: tuple[str, ...],
+                   views: list[DemoSet] | None = None) -> list[list[np.ndarray]]:
     """Per demo, the DTW feature groups of every arm side by side (:func:`demo_features` of each arm's
     view, arm after arm), not yet scaled. Each arm keeps the features its variable groups allow
     (:func:`available_features`): an arm without a force sensor contributes its positions only.
+    ``views``: :func:`arm_views` of ``demos``, when the caller has them already.
 
     Raises
     ------
     InputError
         When no arm has any of ``features``.
     """
-    views = arm_views(demos)
+    views = arm_views(demos) if views is None else views
     if len(views) == 1:
         return [demo_features(d, available_features(demos, features)) for d in demos]
     kept = []
@@ -439,7 +441,8 @@ def align_demos(demos: DemoSet | MultiArmDemoSet, options: AlignConfig = AlignCo
         raise InputError(demos.source, f"alignment needs at least 2 demonstrations, got {len(demos)}")
     rate = demos.rate_hz
     factor = max(1, int(round(rate / options.dtw_rate_hz)))
-    feats_full = scale_groups(joint_features(demos, options.features))
+    views = arm_views(demos)
+    feats_full = scale_groups(joint_features(demos, options.features, views))
     coarse_idx = []
     for d in demos:
         idx = np.arange(0, d.n_steps, factor)
@@ -447,7 +450,7 @@ def align_demos(demos: DemoSet | MultiArmDemoSet, options: AlignConfig = AlignCo
     feats = [decimate(f, factor) for f in feats_full]
 
     anchors: dict[str, tuple[int, int]] = {}
-    has_force = any(view.has_force for view in arm_views(demos))
+    has_force = any(view.has_force for view in views)
     if options.anchors == "contact" and not has_force:
         log.info("align: no contact anchors: the data has no force (position-only), so no contact"
                  " information; one DTW over every whole demo")

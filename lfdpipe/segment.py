@@ -80,6 +80,8 @@ Decisions, and where they differ from the letter of the paper
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping
 
@@ -587,8 +589,8 @@ def run_segment(cfg) -> Segmentation | dict[str, Segmentation]:
     if cfg.ingest.multi_arm:
         crits = load_arm_criteria(cfg.pipeline.criteria_table)
         alignment = load_alignment(cfg.pipeline.aligned, cfg.pipeline.alignment_table)
-        segs = {arm: _segment_one(crits[arm], cfg.segment, alignment.arm(arm),
-                                  lambda arm=arm: load_dataset(cfg.pipeline.demos).arm(arm))
+        demos = functools.cache(lambda: load_dataset(cfg.pipeline.demos))  # read once, only if a method needs it
+        segs = {arm: _segment_one(crits[arm], cfg.segment, alignment.arm(arm), lambda arm=arm: demos().arm(arm))
                 for arm in alignment.arm_names}
         write_json(cfg.pipeline.segments, arm_segments_document(
             segs, provenance(cfg, cfg.segment.to_dict(), cfg.pipeline.criteria_table)))
