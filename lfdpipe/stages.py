@@ -50,6 +50,11 @@ class Stage:
         ``cfg -> bool``: whether a pipeline has the stage (default: every pipeline).
     reads : tuple of str
         Other sections whose values the stage's results depend on.
+    optional : callable
+        ``paths -> tuple of Path``: the inputs that may be absent, because a stage that writes them is not
+        part of every pipeline (or not run by ``lfdpipe run``, as ``make evaluate-full``'s reports); an
+        absent input is a state like any other (its fingerprint is None). Every other input is the raw
+        folder or an output of an earlier stage of the pipeline.
     """
 
     command: str
@@ -61,6 +66,7 @@ class Stage:
     then: tuple[str, ...] = ()
     applies: Callable[[Any], bool] = lambda cfg: True
     reads: tuple[str, ...] = ()
+    optional: Callable[[PipelinePaths], tuple] = lambda p: ()
 
     @property
     def modules(self) -> tuple[str, ...]:
@@ -119,6 +125,14 @@ def _none(p: PipelinePaths) -> tuple:
     return ()
 
 
+def _reported(p: PipelinePaths) -> tuple:
+    """The stage reports the run's report shows when they are there (each stage applies to some pipelines;
+    ``full/`` is ``make evaluate-full``'s)."""
+    return (p.reports / "segmentation.md", p.reports / "dominance.md", p.reports / "bimanual.md",
+            p.reports / "replay.md", p.reports / "table2.md", p.reports / "generalization.md",
+            p.reports / "full" / "table2.md", p.reports / "full" / "generalization.md")
+
+
 STAGES: tuple[Stage, ...] = (
     Stage("simulate demos", "source", "lfdpipe.sim.demos:run_simulate_stage", (IO,), _none,
           lambda p: (p.raw,), applies=_generator("simulate"), reads=("ingest",)),
@@ -150,7 +164,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("fit", "fit", "lfdpipe.fit:run_fit", ("lfdpipe.fsm.validate", "lfdpipe.fit_arms", IO),
           lambda p: (p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos, p.dominance_table),
           lambda p: (p.fsm, p.reports / "fsm.md"),
-          then=("fsm validate {output}",), reads=("dominance",)),
+          then=("fsm validate {output}",), reads=("dominance",), optional=lambda p: (p.dominance_table,)),
     Stage("evaluate bimanual", "evaluate.bimanual", "lfdpipe.evaluate.bimanual:run_evaluate_bimanual", (IO,),
           lambda p: (p.fsm,),
           lambda p: (p.reports / "bimanual.md", p.reports / "bimanual.csv", p.reports / "bimanual.json"),
@@ -166,12 +180,7 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.reports / "generalization.md", p.reports / "generalization.csv",
                      p.reports / "generalization.json"), applies=_one_arm_replays, reads=("fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
-          lambda p: (p.fsm, p.raw, p.reports / "segmentation.md", p.reports / "dominance.md", p.reports / "bimanual.md",
-                     p.reports / "replay.md",
-                     p.reports / "table2.md",
-                     p.reports / "generalization.md", p.reports / "full" / "table2.md",
-                     p.reports / "full" / "generalization.md"),
-          lambda p: (p.reports / "report.md",)),
+          lambda p: (p.fsm, p.raw, *_reported(p)), lambda p: (p.reports / "report.md",), optional=lambda p: _reported(p)),
 )
 
 

@@ -43,22 +43,22 @@ def test_code_files_follow_imports_transitively_and_inside_functions():
 def test_every_input_is_an_earlier_stages_output_or_the_recordings():
     """The declared graph is closed: a stage reads the raw folder, what a stage before it writes, or
     the full protocol's reports (``make evaluate-full``, optional: an absent input is a state)."""
-    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml"):
+    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml"):
         cfg = load_config(REPO / "pipelines" / name)
         produced: set = set()
         ours = {p for s in stages_of(cfg) for p in s.outputs(cfg.pipeline)}
         for stage in stages_of(cfg):
             for p in stage.inputs(cfg.pipeline):
-                # the report shows what there is: the full protocol's reports, a stage this pipeline lacks;
+                # the report shows what there is (the full protocol's reports, a stage this pipeline lacks);
                 # fit reads the dominance where the pipeline has several arms (absent: a stable state)
-                lacking = {q for s in STAGES if s not in stages_of(cfg) for q in s.outputs(cfg.pipeline)}
-                optional = (stage.command == "report" and (p.parent.name == "full" or p not in ours)) or (
-                    stage.command == "fit" and p == cfg.pipeline.dominance_table and p in lacking)
+                optional = p in stage.optional(cfg.pipeline)
                 assert p == cfg.pipeline.raw or p in produced or optional, (name, stage.command, p)
+                if optional:  # written by a stage this pipeline lacks, or by no stage (make evaluate-full)
+                    assert p not in ours or p in produced, (name, stage.command, p)
             produced |= set(stage.outputs(cfg.pipeline))
         generators = [s.command for s in stages_of(cfg) if s.generates]
         assert generators == {"grating.toml": ["simulate demos"], "grating_kinematic.toml": ["synthetic demos"],
-                              "wiping.toml": []}[name]
+                              "wiping.toml": [], "stirring.toml": ["simulate demos"]}[name]
 
 
 #: The evaluation stages at their smallest: one trial of one round each, one layout, the spec alone.
