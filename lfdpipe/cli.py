@@ -946,6 +946,49 @@ def simulate_scenario(
         _info(f"wrote {path}")
 
 
+# --- the hand family (docs/object-impedance.md) ----------------------------------------------------------
+
+
+@simulate_app.command("hand")
+@user_errors
+def simulate_hand(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Demonstrations per object. Default: [hand] n (10)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed; the same seed writes the same bytes."
+                                                                   " Default: [hand] seed (0)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
+) -> None:
+    """The hand world's demonstrations of [hand] task (grasp: perturbed grasps and workspace sweeps) as ROS 2 MCAP (ground truth on /lfd/*)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.hand.simulate import run_simulate_hand
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        results = run_simulate_hand(cfg, n, seed, out, progress=bars)
+    _info(f"wrote {len(results)} {cfg.hand.task} recordings to {out or cfg.pipeline.raw}")
+
+
+hand_app = typer.Typer(help="The hand world's data layer (docs/object-impedance.md).", no_args_is_help=True)
+app.add_typer(hand_app, name="hand")
+
+
+@hand_app.command("ingest")
+@user_errors
+def hand_ingest(
+    config: Path = CONFIG_OPTION,
+    raw: Optional[Path] = typer.Option(None, "--raw", help="Folder of the recordings. Default: [pipeline] raw."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Dataset folder. Default: <work>/demos."),
+) -> None:
+    """Hand recordings (the sensor topics of [hand]) → one HandDemo Parquet file each (never the /lfd/* truth)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.hand.ingest import run_hand_ingest
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        paths = run_hand_ingest(cfg, raw, out, progress=bars)
+    _info(f"ingested {len(paths)} hand recordings into {out or cfg.pipeline.demos}")
+
+
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
                             no_args_is_help=True)
 app.add_typer(synthetic_app, name="synthetic")

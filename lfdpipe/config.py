@@ -794,7 +794,7 @@ def _setup_indices(value: str, where: str) -> str | None:
 GENERATORS = ("simulate", "synthetic", "primitives")
 SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
 #: The MuJoCo worlds ``[source] generator = "simulate"`` records in (``[source] world``).
-SIMULATED_WORLDS = ("grating", "stirring")
+SIMULATED_WORLDS = ("grating", "stirring", "hand")
 #: How a rotated instance of the primitives benchmark carries the tool (``[source] orientation``, lfdpipe.primitives).
 PRIMITIVE_ORIENTATIONS = ("continuous", "rigid")
 
@@ -814,7 +814,9 @@ class SourceConfig(Section):
     world: str = key("grating", "the simulated world of `generator = \"simulate\"`: `\"grating\"` (one arm, "
                                 "[grating-world.md](grating-world.md)) or `\"stirring\"` (two arms stirring in a held "
                                 "bowl, [stirring-world.md](stirring-world.md); the pipeline's `[ingest.arms]` read its "
-                                "topics)", choices=SIMULATED_WORLDS)
+                                "topics) or `\"hand\"` (a three-finger hand holding an object, "
+                                "[object-impedance.md](object-impedance.md); its `[hand]` section)",
+                 choices=SIMULATED_WORLDS)
     active_arm: str = key("protocol", "who stirs (`world = \"stirring\"`): `\"protocol\"` the paper's (the right arm "
                                       "in the first half of the demonstrations, the left in the second), or "
                                       "`\"right\"` / `\"left\"` in every demonstration (one role's data set, what "
@@ -856,6 +858,100 @@ class ReplayConfig(Section):
                     checks=(at_least(0),))
 
 
+# --- the hand family (docs/object-impedance.md): [hand] the data layer, [grasp] part (a) ------------------
+
+#: The hand world's objects (lfdpipe.sim.hand.objects.OBJECTS, without importing MuJoCo here).
+HAND_OBJECTS = ("glass", "cup", "screwdriver_side", "screwdriver_top", "bulb")
+#: The hand family's tasks (``[hand] task``): robust grasping (issue 16 a) and the bulb (issue 16 b).
+HAND_TASKS = ("grasp", "bulb")
+
+
+_NON_NEGATIVE = rule(lambda v: v >= 0, "a non-negative number")
+
+
+def _distinct(value: Any, where: str) -> str | None:
+    return None if len(set(value)) == len(value) else f"{where}: expected distinct names, got {list(value)!r}"
+
+
+def _topic(value: Any, where: str) -> str | None:
+    ok = isinstance(value, str) and value.startswith("/") and len(value) > 1
+    return None if ok else f"{where}: expected a topic name starting with '/', got {value!r}"
+
+
+@dataclass(frozen=True)
+class HandConfig(Section):
+    """The ``[hand]`` section: the hand family's demonstrations and their ingest (``world = "hand"``;
+    docs/object-impedance.md, the recording contract in docs/data-contract.md)."""
+
+    task: str = key("grasp", "what the demonstrations show: `\"grasp\"` (robust grasping under perturbation, the "
+                             "`[grasp]` section) or `\"bulb\"` (screwing a bulb in)", choices=HAND_TASKS)
+    objects: tuple[str, ...] = key(("glass", "cup", "screwdriver_side", "screwdriver_top"),
+                                   "the objects (grasps) demonstrated, each a recording name prefix", choices=HAND_OBJECTS,
+                                   item="object", checks=(_distinct,))
+    n: int = key(10, "demonstrations per object (`--n`)", checks=(at_least(1),))
+    seed: int = key(0, "seed of the demonstrations (`--seed`): object i, demonstration k draws from child (i, k) of "
+                       "`numpy.random.SeedSequence(seed)`; the same seed writes the same bytes", checks=(at_least(0),))
+    rate_hz: float = key(240.0, "the uniform clock of the ingested demos (the paper's OptiTrack rate)", unit="Hz",
+                         checks=(POSITIVE,))
+    max_gap_s: float = key(0.5, "longest object-tracking dropout that ingest interpolates; a longer one rejects the "
+                                "recording", unit="s", checks=(POSITIVE,))
+    object_topic: str = key("/optitrack/object", "the object pose (`geometry_msgs/msg/PoseStamped`)", checks=(_topic,))
+    joint_topic: str = key("/hand/joint_states", "the hand's joints (`sensor_msgs/msg/JointState`)", checks=(_topic,))
+    tip_prefix: str = key("/hand", "fingertip topics are `<tip_prefix>/<finger>/contact_force` (`WrenchStamped`), "
+                                   "`…/contact_point` and `…/contact_normal` (`Vector3Stamped`)", checks=(_topic,))
+    fingers: tuple[str, ...] = key(("thumb", "index", "middle"), "the fingertips read (the grasp's three)",
+                                   choices=("thumb", "index", "middle", "ring"), item="finger", checks=(_distinct,))
+
+    @classmethod
+    def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
+        objects, task = values["objects"], values["task"]
+        if task == "bulb" and tuple(objects) != ("bulb",):
+            sec.fail(f"hand.objects: task 'bulb' has the one object ['bulb'], got {list(objects)!r}")
+        if task == "grasp" and "bulb" in objects:
+            sec.fail("hand.objects: the bulb sits in its socket; task 'grasp' takes the glass, cup and screwdriver "
+                     f"grasps, got {list(objects)!r}")
+
+
+@dataclass(frozen=True)
+class GraspConfig(Section):
+    """The ``[grasp]`` section: robust grasping (issue 16 a): the demonstrator, eq. 9–10 and ``evaluate grasp``
+    (docs/object-impedance.md)."""
+
+    demo_s: float = key(8.0, "length of one perturbation demonstration after the grasp is set", unit="s",
+                        checks=(POSITIVE,))
+    perturb_force_n: float = key(0.3, "σ of the random perturbation force per axis", unit="N", checks=(POSITIVE,))
+    perturb_torque_nm: float = key(0.004, "σ of the random perturbation torque per axis", unit="N·m",
+                                   checks=(_NON_NEGATIVE,))
+    perturb_hold_s: float = key(0.02, "each random wrench is held this long, then a new one is drawn (a broadband "
+                                      "perturbation: much shorter than the grasp's natural period)", unit="s",
+                                checks=(POSITIVE,))
+    sweeps: int = key(2, "workspace sweeps per object (zero object stiffness, a moving push; eq. 10)",
+                      checks=(at_least(1),))
+    sweep_s: float = key(8.0, "length of one workspace sweep", unit="s", checks=(POSITIVE,))
+    sweep_m: float = key(0.012, "amplitude of the sweeping hand's path along each reference axis", unit="m",
+                         checks=(POSITIVE,))
+    sweep_deg: float = key(12.0, "amplitude of its rotation about each reference axis", unit="deg", checks=(POSITIVE,))
+    base_stiffness: float = key(300.0, "α of eq. 9: the learned translational stiffness has this mean eigenvalue "
+                                       "(the rotational one k d², d the grasp radius)", unit="N/m", checks=(POSITIVE,))
+    gmm_max_components: int = key(6, "the workspace GMM's component count is chosen by BIC in 1 … this",
+                                  checks=(at_least(1),))
+    coverage: float = key(0.9545, "share of the sweep samples inside the workspace: L_thresh is the (1 − coverage) "
+                                  "quantile of their log-likelihoods (the paper's 2 σ, 95.45 %)",
+                          checks=(rule(lambda v: 0 < v < 1, "a share in (0, 1)"),))
+    boundary_gain: float = key(3.0, "workspace-boundary stiffening: outside the workspace the stiffness is scaled up "
+                                    "by 1 + gain · min(1, (L_thresh − log p) / boundary_width)", checks=(_NON_NEGATIVE,))
+    boundary_width: float = key(4.0, "the log-likelihood drop below L_thresh over which the stiffening ramps to its "
+                                     "full value", checks=(POSITIVE,))
+    eval_n: int = key(50, "random perturbations per object and condition in `evaluate grasp` (`--n`)",
+                      checks=(at_least(1),))
+    eval_seed: int = key(16, "seed of the evaluation's perturbations (`--seed`)", checks=(at_least(0),))
+    eval_force_n: float = key(1.0, "magnitude of an evaluation perturbation (a constant force in a random "
+                                   "direction at a random point of the grasp)", unit="N", checks=(POSITIVE,))
+    eval_s: float = key(0.6, "how long an evaluation perturbation is held", unit="s", checks=(POSITIVE,))
+    drop_m: float = key(0.02, "an object farther than this from its reference (or a pad off it) counts as dropped",
+                        unit="m", checks=(POSITIVE,))
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """A parsed pipeline file: the folders and every stage's section (defaults where absent).
@@ -874,6 +970,8 @@ class PipelineConfig:
     evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
     fit: FitConfig = field(default_factory=lambda: FitConfig())
     replay: ReplayConfig = field(default_factory=lambda: ReplayConfig())
+    hand: HandConfig = field(default_factory=lambda: HandConfig())
+    grasp: GraspConfig = field(default_factory=lambda: GraspConfig())
 
 
 # The sections of a pipeline file, in order, and the dataclass of each.

@@ -121,6 +121,19 @@ def _generator(name: str) -> Callable[[Any], bool]:
     return lambda cfg: cfg.source.generator == name
 
 
+def _hand(cfg) -> bool:
+    """A pipeline of the hand world (``[source] world = "hand"``, docs/object-impedance.md)."""
+    return cfg.source.generator == "simulate" and cfg.source.world == "hand"
+
+
+def _hand_task(task: str) -> Callable[[Any], bool]:
+    return lambda cfg: _hand(cfg) and cfg.hand.task == task
+
+
+def _not_hand(cfg) -> bool:
+    return not _hand(cfg)
+
+
 def _none(p: PipelinePaths) -> tuple:
     return ()
 
@@ -135,12 +148,16 @@ def _reported(p: PipelinePaths) -> tuple:
 
 STAGES: tuple[Stage, ...] = (
     Stage("simulate demos", "source", "lfdpipe.sim.demos:run_simulate_stage", (IO,), _none,
-          lambda p: (p.raw,), applies=_generator("simulate"), reads=("ingest",)),
+          lambda p: (p.raw,), applies=lambda cfg: _generator("simulate")(cfg) and _not_hand(cfg), reads=("ingest",)),
+    Stage("simulate hand", "source", "lfdpipe.hand.simulate:run_simulate_hand", (IO,), _none,
+          lambda p: (p.raw,), applies=_hand, reads=("hand", "grasp")),
     Stage("synthetic demos", "source", "lfdpipe.synthetic:run_synthetic_stage", (IO,), _none,
           lambda p: (p.raw,), applies=_generator("synthetic"), reads=("ingest",)),
     Stage("synthetic primitives", "source", "lfdpipe.primitives:run_primitives_stage", (IO,), _none,
           lambda p: (p.raw,), applies=_generator("primitives"), reads=("ingest",)),
     Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (p.raw,), lambda p: (p.demos,)),
+    Stage("hand ingest", "hand", "lfdpipe.hand.ingest:run_hand_ingest", (IO,), lambda p: (p.raw,),
+          lambda p: (p.demos,), applies=_hand),
     Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos,),
           lambda p: (p.alignment_table, p.aligned)),
     Stage("frames", "criteria", "lfdpipe.frames:run_frames", (IO,), lambda p: (p.alignment_table, p.aligned),
@@ -261,10 +278,17 @@ def code_hash(*modules: str) -> str:
 PRIMITIVES_STAGES = ("synthetic primitives", "ingest")
 
 
+#: The stages of a hand-world pipeline (``[source] world = "hand"``): its own source, ingest, learning and
+#: evaluation stages (each with its ``applies``); the constraint-extraction chain reads an arm's end effector.
+HAND_STAGES = ("simulate hand", "hand ingest", "learn grasp", "evaluate grasp", "learn bulb", "evaluate bulb")
+
+
 def stages_of(cfg) -> tuple[Stage, ...]:
     """The stages a parsed pipeline file has (:attr:`Stage.applies`; for the primitives benchmark only
-    :data:`PRIMITIVES_STAGES`), in run order."""
+    :data:`PRIMITIVES_STAGES`, for the hand world only :data:`HAND_STAGES`), in run order."""
     chosen = tuple(s for s in STAGES if s.applies(cfg))
     if cfg.source.generator == "primitives":
         chosen = tuple(s for s in chosen if s.command in PRIMITIVES_STAGES)
+    if _hand(cfg):
+        chosen = tuple(s for s in chosen if s.command in HAND_STAGES)
     return chosen

@@ -34,7 +34,8 @@ def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ArmConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "BimanualConfig", "FitConfig",
-        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig"}
+        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig",
+        "HandConfig", "GraspConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)
@@ -68,7 +69,8 @@ def test_allowed_values_are_the_stages_vocabularies():
 
 
 def test_known_sections_follow_the_pipeline_config():
-    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "replay")
+    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "replay",
+                                     "hand", "grasp")
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=lambda p: p.name)

@@ -6,7 +6,7 @@ from typer.main import get_command
 
 from lfdpipe.cli import app
 from lfdpipe.config import load_config
-from lfdpipe.stages import STAGES, code_files, stages_of
+from lfdpipe.stages import HAND_STAGES, STAGES, code_files, stages_of
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -43,7 +43,7 @@ def test_code_files_follow_imports_transitively_and_inside_functions():
 def test_every_input_is_an_earlier_stages_output_or_the_recordings():
     """The declared graph is closed: a stage reads the raw folder, what a stage before it writes, or
     the full protocol's reports (``make evaluate-full``, optional: an absent input is a state)."""
-    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml"):
+    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml", "grasp.toml"):
         cfg = load_config(REPO / "pipelines" / name)
         produced: set = set()
         ours = {p for s in stages_of(cfg) for p in s.outputs(cfg.pipeline)}
@@ -58,7 +58,8 @@ def test_every_input_is_an_earlier_stages_output_or_the_recordings():
             produced |= set(stage.outputs(cfg.pipeline))
         generators = [s.command for s in stages_of(cfg) if s.generates]
         assert generators == {"grating.toml": ["simulate demos"], "grating_kinematic.toml": ["synthetic demos"],
-                              "wiping.toml": [], "stirring.toml": ["simulate demos"]}[name]
+                              "wiping.toml": [], "stirring.toml": ["simulate demos"],
+                              "grasp.toml": ["simulate hand"]}[name]
 
 
 #: The evaluation stages at their smallest: one trial of one round each, one layout, the spec alone.
@@ -90,7 +91,7 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     path = grating_pipeline(tmp_path)
     path.write_text(path.read_text().replace('setups = "0-4"', 'setups = "0"') + TINY_EVALUATION)
     cfg = load_config(path)
-    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates and s.command not in ("dominance", "evaluate bimanual")]  # all but a source and the stages of several arms
+    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates and s.command not in ("dominance", "evaluate bimanual", *HAND_STAGES)]  # all but a source, the stages of several arms and the hand's
     generate(GRATING_TASK, cfg.ingest, n=4, seed=3, out_dir=cfg.pipeline.raw)
     messages, done = [], {}
 

@@ -192,6 +192,11 @@ class HandWorld:
 
     # ----------------------------------------------------------------- state --
     @property
+    def trace_every(self) -> int:
+        """Steps per trace sample: a step is sampled when ``step_count % trace_every == 0``."""
+        return self._every
+
+    @property
     def time(self) -> float:
         """Time of the current state, s."""
         return self.step_count * self.dt
