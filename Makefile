@@ -15,7 +15,7 @@ PIPELINE ?= pipelines/grating.toml
 TASK ?= grating
 REPORTS := reports/$(TASK)
 
-.PHONY: help venv run evaluate-full kinematic wiping stirring test test-slow lint docs bench clean
+.PHONY: help venv run evaluate-full kinematic wiping stirring bulb test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -53,6 +53,9 @@ wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper st
 stirring: $(INSTALLED) ## Two arms (HRI'14): simulated stirring demonstrations, right arm then left arm active → per-arm constraints → dominance → spec of both arms → replay of both arms and its baselines → report
 	$(LFDPIPE) run pipelines/stirring.toml
 	$(LFDPIPE) run pipelines/stirring_left.toml
+
+bulb: $(INSTALLED) ## The hand screws a bulb in (Li et al. 2014, V-C): simulated demonstrations with a progress-dependent stiffness → K(φ) from windowed constrained least squares → Algorithm 1 vs constant stiffness → reports/bulb/report.md
+	$(LFDPIPE) run pipelines/bulb.toml
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"

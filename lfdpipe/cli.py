@@ -989,6 +989,50 @@ def hand_ingest(
     _info(f"ingested {len(paths)} hand recordings into {out or cfg.pipeline.demos}")
 
 
+# --- the bulb (issue 16 b; docs/object-impedance.md#the-bulb) ------------------------------------------------
+
+learn_app = typer.Typer(help="Learn a hand skill from the hand demos (docs/object-impedance.md).", no_args_is_help=True)
+app.add_typer(learn_app, name="learn")
+
+
+@learn_app.command("bulb")
+@user_errors
+def learn_bulb(config: Path = CONFIG_OPTION) -> None:
+    """Bulb demos → K(φ) and x_r from windowed least squares with eq. 14's constraints → <processed>/bulb.json (lfdpipe.bulb/1, validated) and <work>/bulb_windows.parquet."""
+    from lfdpipe.config import load_config
+    from lfdpipe.hand.bulb import run_learn_bulb
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        spec, paths = run_learn_bulb(cfg, progress=bars)
+    st = spec["stiffness"]
+    _info(f"K(φ) = {st['k_start']:.4f} N·m/rad up to φ = {st['phi_break']:.3f}, then to {st['k_end']:.4f} at φ = 1 "
+          f"({spec['learning']['windows']} windows); wrote {', '.join(str(p) for p in paths)}")
+
+
+@evaluate_app.command("bulb")
+@user_errors
+def evaluate_bulb(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Trials per strategy. Default: [bulb] eval_n (20)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the trials. Default: [bulb] eval_seed."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="A bulb spec. Default: <processed>/bulb.json."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] reports (and then "
+                                                                 "report.md too)."),
+) -> None:
+    """The learned bulb skill: recovery against the demonstrations' truth, and Algorithm 1 (learned K(φ) vs constant stiffness) on unseen starts → <reports>/bulb.{md,json}, bulb_trials.csv, figures/bulb_stiffness.png, report.md."""
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.bulb import run_evaluate_bulb
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        result, paths = run_evaluate_bulb(cfg, n, seed, spec, out, progress=bars)
+    for name, s in result["summary"].items():
+        _info(f"{name}: success {s['success']:.0%}, regrasps {s['regrasps']['mean']:.1f}, "
+              f"slips {s['slips']['mean']:.1f}")
+    _info(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
                             no_args_is_help=True)
 app.add_typer(synthetic_app, name="synthetic")

@@ -952,6 +952,56 @@ class GraspConfig(Section):
                         unit="m", checks=(POSITIVE,))
 
 
+# --- the bulb (issue 16 b; docs/object-impedance.md#the-bulb) ------------------------------------------------
+
+#: The constant-stiffness baselines of ``evaluate bulb`` (``[bulb] baselines``): the learned schedule's value
+#: before the break, its mean over φ in [0, 1], its maximum.
+BULB_BASELINES = ("start", "mean", "max")
+
+_SHARE = rule(lambda v: 0 < v < 1, "a number in (0, 1)")
+
+
+@dataclass(frozen=True)
+class BulbConfig(Section):
+    """The ``[bulb]`` section: screwing a bulb in (issue 16 b): the demonstrator's ground truth, eq. 11–14's
+    windowed learning, and ``evaluate bulb`` (Algorithm 1) (docs/object-impedance.md)."""
+
+    true_k_start: float = key(0.0573, "the demonstrator's ground-truth stiffness about the socket axis before the "
+                                      "break (each demonstration draws ±10 %; the paper's 1 N·mm/deg)", unit="N·m/rad",
+                              checks=(POSITIVE,))
+    true_k_end: float = key(0.2292, "its value at φ = 1 (±10 %; the paper's upper bound, 4 N·mm/deg)", unit="N·m/rad",
+                            checks=(POSITIVE,))
+    true_break: float = key(0.8, "the break point in task progress φ (±0.03 per demonstration; the paper's 0.8)",
+                            checks=(_SHARE,))
+    window_s: float = key(0.15, "window N_t of eq. 12–13", unit="s", checks=(POSITIVE,))
+    stride_s: float = key(0.025, "step between windows", unit="s", checks=(POSITIVE,))
+    k_lim: float = key(5.73, "eq. 14's bound on every element of K (the paper's 100 N·mm/deg)", unit="N·m/rad",
+                       checks=(POSITIVE,))
+    dx_lim_deg: float = key(60.0, "eq. 14's bound on |x_r − x| (the paper's 60 deg)", unit="deg", checks=(POSITIVE,))
+    damping: bool = key(False, "fit eq. 12's damping too (with ẋ_r = 0 in a window); false: eq. 13, the paper's "
+                               "\"damping usually ignored\"")
+    dxdot_lim: float | None = key(None, "eq. 14's bound on |ẋ_r − ẋ| (with `damping`): faster windows are left out",
+                                  unit="rad/s", checks=(POSITIVE,))
+    min_r2: float = key(0.9, "a window is kept when eq. 13 fits it with this R² (a window over a move of the "
+                              "reference does not fit a constant x_r)", checks=(_SHARE,))
+    min_excursion_deg: float = key(0.3, "a window whose virtual frame turns less is left out (K not identifiable)",
+                                   unit="deg", checks=(POSITIVE,))
+    eval_n: int = key(20, "trials per strategy in `evaluate bulb` (`--n`)", checks=(at_least(1),))
+    eval_seed: int = key(16, "seed of the trials' placements and starts (`--seed`); trial k draws from "
+                             "`default_rng([seed, k])`", checks=(at_least(0),))
+    eval_phi: float = key(0.7, "the progress the executor is told a trial starts at (the true start is within "
+                               "±0.03 of it): the first part of the turn, the same for every strategy, is skipped",
+                          checks=(_SHARE,))
+    squeeze: float = key(1.5, "the executor's grasp-spring force per pad at the first grasp", unit="N",
+                         checks=(POSITIVE,))
+    squeeze_step: float = key(0.25, "its increase after each slip (Algorithm 1's K_g + 2.5 N/m per regrasp)",
+                              unit="N", checks=(_NON_NEGATIVE,))
+    baselines: tuple[str, ...] = key(("start", "mean", "max"), "the constant-stiffness baselines run with the same "
+                                     "Algorithm 1: the learned value before the break, the learned mean over φ, the "
+                                     "learned maximum", choices=BULB_BASELINES, item="baseline", checks=(_distinct,))
+    max_cycles: int = key(12, "grasps per trial at most", checks=(at_least(1),))
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """A parsed pipeline file: the folders and every stage's section (defaults where absent).
@@ -972,6 +1022,7 @@ class PipelineConfig:
     replay: ReplayConfig = field(default_factory=lambda: ReplayConfig())
     hand: HandConfig = field(default_factory=lambda: HandConfig())
     grasp: GraspConfig = field(default_factory=lambda: GraspConfig())
+    bulb: BulbConfig = field(default_factory=lambda: BulbConfig())
 
 
 # The sections of a pipeline file, in order, and the dataclass of each.

@@ -95,13 +95,13 @@ class BulbLearnParams:
         Bins of φ of the tabulated curve.
     """
 
-    window_s: float = 0.1
-    stride_s: float = 0.05
+    window_s: float = 0.15
+    stride_s: float = 0.025
     k_lim: float = math.degrees(0.1)
     dx_lim_deg: float = 60.0
     dxdot_lim: float | None = None
     damping: bool = False
-    min_r2: float = 0.95
+    min_r2: float = 0.9
     min_excursion_deg: float = 0.3
     bins: int = 20
 
@@ -256,3 +256,59 @@ def load_bulb_spec(path) -> tuple[dict, StiffnessSchedule]:
     if problems:
         raise InputError(path, problems[0])
     return data, StiffnessSchedule.from_dict(data["stiffness"])
+
+
+# --------------------------------------------------------------------------------------------- stage --
+def spec_path(cfg):
+    """``<processed>/bulb.json``: the learned spec."""
+    return cfg.pipeline.processed / "bulb.json"
+
+
+def windows_path(cfg):
+    """``<work>/bulb_windows.parquet``: every kept window (the points of Fig. 12)."""
+    return cfg.pipeline.work / "bulb_windows.parquet"
+
+
+def learn_params(bulb) -> BulbLearnParams:
+    """The learning's parameters from ``[bulb]``."""
+    return BulbLearnParams(window_s=bulb.window_s, stride_s=bulb.stride_s, k_lim=bulb.k_lim,
+                           dx_lim_deg=bulb.dx_lim_deg, dxdot_lim=bulb.dxdot_lim, damping=bulb.damping,
+                           min_r2=bulb.min_r2, min_excursion_deg=bulb.min_excursion_deg)
+
+
+def run_learn_bulb(cfg, progress=None) -> tuple[dict, list]:
+    """The ``learn bulb`` stage: ``<work>/demos/*.parquet`` (hand demos) → ``<processed>/bulb.json`` (validated)
+    and ``<work>/bulb_windows.parquet``. Returns the spec and the paths written."""
+    from lfdpipe.errors import InputError
+    from lfdpipe.hand.bulb_features import bulb_series
+    from lfdpipe.hand.records import load_hand_demos
+    from lfdpipe.io import provenance, write_json, write_parquet
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    demos = [d for d in load_hand_demos(cfg.pipeline.demos) if d.object_name == "bulb"]
+    if not demos:
+        raise InputError(cfg.pipeline.demos, "no bulb demos here (object 'bulb'); run `lfdpipe simulate hand` with "
+                                             "[hand] task = \"bulb\"")
+    progress.start("bulb features", len(demos))
+    series = []
+    for d in demos:
+        series.append(bulb_series(d))
+        progress.advance()
+    params = learn_params(cfg.bulb)
+    prov = provenance(cfg, params.to_dict(), cfg.pipeline.demos)
+    try:
+        spec, table = learn_bulb(series, params, provenance=prov)
+    except ValueError as exc:
+        raise InputError(cfg.pipeline.demos, str(exc)) from None
+    problems = spec_problems(spec)
+    if problems:
+        raise InputError(cfg.pipeline.demos, "the learned bulb spec is not valid: " + "; ".join(problems[:3]))
+    ids = np.array([s.demo_id for s in series])
+    cols = {"demo_id": ids[table.demo], "sample": table.sample, "t": np.array([series[i].t[c] for i, c in
+                                                                               zip(table.demo, table.sample)]),
+            "phi": table.phi, "stiffness": table.stiffness, "damping": table.damping, "reference": table.reference,
+            "lead": table.lead, "r2": table.r2}
+    written = [write_json(spec_path(cfg), spec),
+               write_parquet(windows_path(cfg), cols, {"schema": "lfdpipe.bulb_windows/1", **prov})]
+    return spec, written

@@ -20,4 +20,8 @@ def run_simulate_hand(cfg, n: int | None = None, seed: int | None = None, out: P
         from lfdpipe.hand.grasp.demos import simulate_grasp_demos
 
         return simulate_grasp_demos(cfg.hand, cfg.grasp, out, n=n, seed=seed, progress=progress)
+    if cfg.hand.task == "bulb":
+        from lfdpipe.hand.bulb_demos import simulate_bulb_demos
+
+        return simulate_bulb_demos(cfg.hand, cfg.bulb, out, n=n, seed=seed, progress=progress)
     raise ConfigError(cfg.path, f"hand.task: no demonstrator for {cfg.hand.task!r} in this build")

@@ -6,16 +6,21 @@ grasp) with the object-level controller, whose rotational stiffness about the so
 step from a known ground-truth schedule of the bulb's true progress φ = angle / 2π
 (:class:`~lfdpipe.hand.impedance.StiffnessSchedule`: constant ``k_start`` up to ``phi_break``, then linear
 to ``k_end``; nominal the paper's 1 → 4 N·mm/deg, break 0.8). Human-like variability, all from the demo's
-seed (:func:`draw_bulb_demo`): the schedule's levels (±10 %) and break (±0.03), the damping (±20 %), the
+seed (:func:`draw_bulb_demo`): the schedule's levels (±10 %) and break (±0.03), the
 bulb's placement (±2 mm, ±10°) and start (φ0 in [0, 0.04]); per cycle the reference turn (60° ± 10 %),
 split into 3–5 sub-turns of random share, each a minimum-jerk rise of 40–60 ms then a hold of 0.20–0.30 s.
 The reference moves in sub-turns and holds still in between (its velocity is zero: the controller's
 ``ref_omega`` stays 0), which is what makes ``K`` and ``x_r`` identifiable apart in a window: while the
 reference holds, the bulb creeps towards it and the torque falls with the gap (``f = K (x_r − x) − D ẋ``).
 
-Other object stiffness is zero (``k_t = 0``, ``k_rx = k_ry = 0``, Algorithm 1's parameters), translational
-damping 1 N·s/m, rotational damping about the axis ``d_rot`` (0.004 N·m·s/rad nominal), the default
-3 N squeeze per pad.
+The stiffness is set at the start of every sub-turn from the progress the bulb will be at halfway through
+it (the progress then plus half the sub-turn: the demonstrator anticipates) and held through the sub-turn (a window must see one stiffness, as eq. 11 assumes: set at every step from the moving φ, the
+stiffness rose inside a window with the bulb's turn and the windowed fit read half the stiffness late in
+the task). Other object stiffness is zero (``k_t = 0``, ``k_rx = k_ry = 0``, Algorithm 1's parameters),
+translational damping 1 N·s/m, no rotational damping about the axis (the controller's angular velocity,
+fitted to the fingertips' material velocities, differs from the virtual frame's turn rate by about
+1 rad/s RMS as the pads roll on the glass, so a damping torque there is one the recorded motion cannot
+explain; eq. 13 drops the damping too), the default 3 N squeeze per pad.
 
 **The executor** (:func:`run_bulb_trial`) is Algorithm 1 with a strategy (:class:`BulbStrategy`):
 InitialGrasp (the world's start), then repeat: SetGrasp, stiffness ``K(φ̂)``, the reference turned by
@@ -24,8 +29,9 @@ the three pads) stops the turn, open and move back (InitialGrasp), until no prog
 see the bulb: its progress estimate φ̂ is odometry, the virtual frame's turn per grasp times the
 ``rolling_ratio`` learned from the demonstrations (the pads roll on the glass, so the frame turns less than
 the bulb), and, as the paper observed that a slip marks the break point, a slip raises φ̂ to at least
-``slip_phase`` and the squeeze by ``squeeze_step`` (Algorithm 1's ``K_g`` increase). The loop ends after
-two grasps in a row that turn the bulb less than ``stall_deg`` (seated, or stalled), or ``max_cycles``.
+``slip_phase`` and the squeeze by ``squeeze_step`` (Algorithm 1's ``K_g`` increase). The loop ends after a
+grasp that turns the bulb (by odometry) less than ``stall_deg`` (seated, or stalled), unless the grasp ended
+in a slip (then the next grasp, with the firmer squeeze, decides), or after ``max_cycles`` grasps.
 
 Frames and units: world = hand frame (z up, the socket axis), rad, N·m, N·m/rad, s.
 """
@@ -117,14 +123,14 @@ class BulbDemoSetup:
     max_cycles: int = 24
 
 
-def draw_bulb_demo(seed: int) -> BulbDemoSetup:
-    """The seeded conditions of one demonstration (module docstring)."""
-    rng = np.random.default_rng([seed, 0xB01B])
-    k0 = PAPER_K_START * rng.uniform(0.9, 1.1)
-    k1 = PAPER_K_END * rng.uniform(0.9, 1.1)
-    pb = 0.8 + rng.uniform(-0.03, 0.03)
-    return BulbDemoSetup(seed=int(seed), schedule=StiffnessSchedule(k0, k1, pb),
-                         damping=NOMINAL_DAMPING,
+def draw_bulb_demo(rng: np.random.Generator, seed: int = 0, schedule: StiffnessSchedule = NOMINAL_SCHEDULE,
+                   ) -> BulbDemoSetup:
+    """The conditions of one demonstration drawn from ``rng`` (module docstring); ``seed`` is recorded, and
+    the demonstration's own draws (sub-turns, timings) come from ``seed`` too (:func:`demonstrate_bulb`)."""
+    k0 = schedule.k_start * rng.uniform(0.9, 1.1)
+    k1 = schedule.k_end * rng.uniform(0.9, 1.1)
+    pb = float(np.clip(schedule.phi_break + rng.uniform(-0.03, 0.03), 0.05, 0.95))
+    return BulbDemoSetup(seed=int(seed), schedule=StiffnessSchedule(k0, k1, pb), damping=NOMINAL_DAMPING,
                          offset=tuple(float(v) for v in rng.uniform(-0.002, 0.002, 3)),
                          yaw=float(rng.uniform(-math.radians(10), math.radians(10))),
                          phi_start=float(rng.uniform(0.0, 0.04)))
@@ -146,9 +152,9 @@ class _Logged:
     def __getattr__(self, name):  # close_grasp's contact_points, start_closing, set_grasp
         return getattr(self.ctrl, name)
 
-    def set_stiffness(self, world: HandWorld) -> None:
-        """The schedule's stiffness at the bulb's current progress, held until the next call."""
-        k = self.schedule(world.bulb_angle / BULB_TURN)
+    def set_stiffness(self, world: HandWorld, ahead: float = 0.0) -> None:
+        """The schedule's stiffness at the bulb's progress plus ``ahead``, held until the next call."""
+        k = self.schedule(world.bulb_angle / BULB_TURN + ahead)
         self.ctrl.gains = self.ctrl.gains.with_(k_rot=(0.0, 0.0, float(k)))
 
     def __call__(self, world: HandWorld) -> np.ndarray:
@@ -160,17 +166,18 @@ class _Logged:
             mode = MODE_TURNING if c.manipulation else MODE_CLOSING
             self.rows.append((mode, c.gains.k_rot[2] if c.manipulation else 0.0,
                               yaw_of(rr.reshape(3, 3)) if c.manipulation else math.nan,
-                              float(c.state.torque[2]), yaw_of(c.state.rotation)))
+                              float(c.state.torque[2]), yaw_of(c.state.rotation), *c.ref_pos, *c.ref_quat))
         return tau
 
     def pad_free(self, world: HandWorld) -> None:
         """Rows for the samples taken while another controller moved the fingers (open, InitialGrasp)."""
         n = -(-world.step_count // self.every)
         while len(self.rows) < n:
-            self.rows.append((MODE_FREE, 0.0, math.nan, 0.0, math.nan))
+            last = self.rows[-1][5:] if self.rows else (0.0,) * 3 + (1.0, 0.0, 0.0, 0.0)
+            self.rows.append((MODE_FREE, 0.0, math.nan, 0.0, math.nan, *last))
 
 
-def demonstrate_bulb(setup: BulbDemoSetup) -> tuple[HandTrace, dict[str, np.ndarray]]:
+def demonstrate_bulb(setup: BulbDemoSetup, rng: np.random.Generator) -> tuple[HandTrace, dict[str, np.ndarray]]:
     """One demonstration (module docstring): the 240 Hz trace and its ground truth.
 
     Returns
@@ -182,9 +189,11 @@ def demonstrate_bulb(setup: BulbDemoSetup) -> tuple[HandTrace, dict[str, np.ndar
         ``resisting_torque`` (τ(φ), N·m), ``stiffness`` (the commanded K about the axis, N·m/rad, 0 unless
         turning), ``reference`` (the reference's heading x_r, rad, NaN unless turning), ``torque`` (the
         commanded object torque about the axis, N·m: the manipulating torque of eq. 11), ``frame_yaw`` (the
-        virtual frame's heading, rad, NaN while free).
+        virtual frame's heading, rad, NaN while free); ``ref_pos`` (n, 3) and ``ref_quat`` (n, 4), the
+        controller's reference (meaningful while turning).
+
+    The sub-turns and their timings are drawn from ``rng``.
     """
-    rng = np.random.default_rng([setup.seed, 0xDE30])
     w = HandWorld("bulb", offset=setup.offset, yaw=setup.yaw)
     w.data.qpos[w.index.bulb_turn_qpos] = setup.phi_start * BULB_TURN
     mujoco.mj_forward(w.model, w.data)
@@ -201,8 +210,8 @@ def demonstrate_bulb(setup: BulbDemoSetup) -> tuple[HandTrace, dict[str, np.ndar
         shares = rng.dirichlet(np.full(n_sub, 4.0))
         th = 0.0
         for share in shares:
-            log.set_stiffness(w)
             start, size = th, total * share
+            log.set_stiffness(w, ahead=0.5 * size / BULB_TURN)
             rise = round(rng.uniform(0.04, 0.06) / w.dt)
             hold = round(rng.uniform(0.20, 0.30) / w.dt)
             for i in range(rise + hold):
@@ -224,7 +233,8 @@ def demonstrate_bulb(setup: BulbDemoSetup) -> tuple[HandTrace, dict[str, np.ndar
     phi = np.clip(trace.bulb_angle / BULB_TURN, 0.0, 1.0)
     truth = {"mode": arr[:, 0].astype(np.int64), "phi": phi,
              "resisting_torque": np.asarray(bulb_resisting_torque(trace.bulb_angle), dtype=float),
-             "stiffness": arr[:, 1], "reference": arr[:, 2], "torque": arr[:, 3], "frame_yaw": arr[:, 4]}
+             "stiffness": arr[:, 1], "reference": arr[:, 2], "torque": arr[:, 3], "frame_yaw": arr[:, 4],
+             "ref_pos": arr[:, 5:8], "ref_quat": arr[:, 8:12]}
     return trace, truth
 
 
@@ -305,11 +315,12 @@ class BulbTrial:
     phi_known: float
 
 
-def draw_bulb_trial(seed: int, phi_known: float = 0.5, phi_jitter: float = 0.03) -> BulbTrial:
-    """A trial's placement (±3 mm, ±15°: wider than the demonstrations') and start (``phi_known`` ±
-    ``phi_jitter``, the executor is told ``phi_known``)."""
-    rng = np.random.default_rng([seed, 0x7E57])
-    return BulbTrial(seed=int(seed), offset=tuple(float(v) for v in rng.uniform(-0.003, 0.003, 3)),
+def draw_bulb_trial(seed: int, k: int, phi_known: float = 0.7, phi_jitter: float = 0.03) -> BulbTrial:
+    """Trial ``k`` of an evaluation seeded ``seed`` (``default_rng([seed, k])``): placement ±3 mm, ±15° (wider
+    than the demonstrations' ±2 mm, ±10°) and true start ``phi_known`` ± ``phi_jitter`` (the executor is
+    told ``phi_known``)."""
+    rng = np.random.default_rng([seed, k])
+    return BulbTrial(seed=int(k), offset=tuple(float(v) for v in rng.uniform(-0.003, 0.003, 3)),
                      yaw=float(rng.uniform(-math.radians(15), math.radians(15))),
                      phi_start=float(phi_known + rng.uniform(-phi_jitter, phi_jitter)), phi_known=float(phi_known))
 
@@ -430,7 +441,7 @@ def run_bulb_trial(strategy: BulbStrategy, trial: BulbTrial) -> BulbOutcome:
                 phi_hat = max(phi_hat, strategy.slip_phase)
         w.open_to_pregrasp()
         still = still + 1 if odo < stall else 0
-        if still >= 2:
+        if (still and not slipped) or still >= 2:  # no progress: seated or stalled (after a slip, one retry)
             break
     seated = w.bulb_angle >= BULB_TURN - SEATED_TOL
     return BulbOutcome(success=bool(seated and not lost), seated=bool(seated), lost_grasp=bool(lost),

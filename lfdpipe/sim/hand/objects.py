@@ -43,6 +43,8 @@ __all__ = [
     "SCREWDRIVER_MASS",
     "SEAT_SOLREF",
     "THREAD_PITCH",
+    "THREAD_SOLIMP",
+    "THREAD_SOLREF",
     "Grasp",
     "add_object",
     "bulb_depth",
@@ -89,6 +91,14 @@ BULB_ARMATURE: float = 1e-5
 #: constraint's stiffness with the effective inertia; with the default 20 ms the light bulb sank
 #: 0.12 rad into its seat under 0.1 N·m, with 2.5 ms about 2 mrad.
 SEAT_SOLREF: tuple[float, float] = (0.0025, 1.0)
+#: Solver reference and impedance of the thread's dry friction (``bulb_turn``'s ``frictionloss``): a hard
+#: friction (2 ms, impedance 0.9999). MuJoCo's friction loss is a soft constraint that, below its limit,
+#: acts as a viscous damper: with the defaults (20 ms, 0.9–0.95) the grasped bulb (its inertia coupled to the
+#: fingers through the pads) crept at up to 30°/s under half the resisting torque and reached the seat from
+#: φ = 0.97 under 0.03 N·m against 0.075–0.1 N·m; with these it creeps < 0.2° in 0.9 s under 0.057 N·m
+#: against 0.075 N·m, and slides at the limit above it.
+THREAD_SOLREF: tuple[float, float] = (0.002, 1.0)
+THREAD_SOLIMP: tuple[float, float, float, float, float] = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 #: Turn from engaged (0) to seated (the hinge's upper limit), rad: one full turn.
 BULB_TURN: float = 2.0 * math.pi
 #: Resisting torque of the thread while turning before the break point, N·m.
@@ -273,7 +283,8 @@ def _add_bulb(spec: mujoco.MjSpec, pos, quat) -> mujoco.MjsBody:
     bulb = socket.add_body(name="object", pos=[0, 0, 0])
     bulb.add_joint(name="bulb_turn", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
                    range=[0.0, BULB_TURN], damping=0.0, armature=BULB_ARMATURE,
-                   solref_limit=list(SEAT_SOLREF))
+                   solref_limit=list(SEAT_SOLREF), solref_friction=list(THREAD_SOLREF),
+                   solimp_friction=list(THREAD_SOLIMP))
     bulb.add_geom(name="bulb_glass", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[BULB_RADIUS, 0, 0],
                   mass=BULB_MASS * 0.6, rgba=[0.95, 0.95, 0.8, 0.7], **_OBJ)
     bulb.add_geom(name="bulb_neck", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.014, 0.01, 0],
