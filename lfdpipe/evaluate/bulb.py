@@ -131,7 +131,7 @@ def summarise_trials(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, A
 def _f(s: Mapping[str, float], fmt: str = ".3f", scale: float = 1.0) -> str:
     if not s or not s.get("n"):
         return "—"
-    return f"{s['mean'] * scale:{fmt}} ± {s['sd'] * scale:{fmt}}"
+    return f"{s['mean'] * scale:{fmt}} ± {s['sd'] * scale:{fmt.replace('+', '')}}"
 
 
 def to_markdown(result: Mapping[str, Any]) -> str:

@@ -41,14 +41,16 @@ def _rng(seed: int, k: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0].spawn(k + 1)[k])
 
 
-def simulate_bulb_demo(k: int, rng: np.random.Generator, bulb, path: Path, hand_seed: int) -> BulbDemoResult:
-    """Run and record demonstration ``k`` (module docstring) into ``path``."""
+def simulate_bulb_demo(k: int, rng: np.random.Generator, bulb, path: Path, hand_seed: int,
+                       setup=None) -> BulbDemoResult:
+    """Run and record demonstration ``k`` (module docstring) into ``path``; ``setup`` (a
+    :class:`~lfdpipe.sim.hand.bulb.BulbDemoSetup`) replaces the drawn conditions (tests: a short demonstration)."""
     from lfdpipe.hand.impedance import StiffnessSchedule
     from lfdpipe.sim.hand.bulb import demonstrate_bulb, draw_bulb_demo
     from lfdpipe.sim.hand.recording import HandTruth, record_hand_mcap
 
     nominal = StiffnessSchedule(bulb.true_k_start, bulb.true_k_end, bulb.true_break)
-    setup = draw_bulb_demo(rng, seed=k, schedule=nominal)
+    setup = draw_bulb_demo(rng, seed=k, schedule=nominal) if setup is None else setup
     trace, truth = demonstrate_bulb(setup, rng)
     n = len(trace.t)
     k_rot = np.zeros((n, 3))

@@ -15,6 +15,8 @@ __all__ = ["bulb_report"]
 
 def bulb_report(cfg, spec: dict, ingest: dict | None, evaluation_md: str) -> str:
     """The report's Markdown (module docstring)."""
+    from lfdpipe.io import shown_path
+
     st, ex, le = spec["stiffness"], spec["executor"], spec["learning"]
     demos = ingest["demos"] if ingest else []
     lines = [f"# {cfg.pipeline.name}: screwing a bulb in with a learned, progress-dependent stiffness", "",
@@ -23,13 +25,13 @@ def bulb_report(cfg, spec: dict, ingest: dict | None, evaluation_md: str) -> str
              "φ (windowed least squares with the constraints of eq. 13–14), executed by the paper's Algorithm 1 "
              "with slip detection (μ = 0.9). Method and choices: docs/object-impedance.md.", "",
              "## Data", "",
-             f"{len(demos)} simulated demonstrations (`{cfg.pipeline.raw}`), each from engaged to seated in grasp "
+             f"{len(demos)} simulated demonstrations (`{shown_path(cfg.pipeline.raw)}`), each from engaged to seated in grasp "
              f"cycles, with a ground-truth stiffness schedule constant to φ ≈ {cfg.bulb.true_break} then rising "
              f"linearly ({cfg.bulb.true_k_start:.4f} → {cfg.bulb.true_k_end:.4f} N·m/rad nominal, each "
              "demonstration ±10 % and ±0.03 in the break); ingested at "
              f"{cfg.hand.rate_hz:g} Hz ({sum(d['samples'] for d in demos)} samples).", "",
              "## The learned spec", "",
-             f"`{Path(cfg.pipeline.processed) / 'bulb.json'}` (`{spec['schema']}`): K(φ) = {st['k_start']:.4f} N·m/rad "
+             f"`{shown_path(Path(cfg.pipeline.processed) / 'bulb.json')}` (`{spec['schema']}`): K(φ) = {st['k_start']:.4f} N·m/rad "
              f"up to φ = {st['phi_break']:.3f}, then linear to {st['k_end']:.4f} N·m/rad at φ = 1; from "
              f"{le['windows']} windows of {le['window_s']} s (R² ≥ {le['min_r2']}, k_lim = {le['k_lim']} N·m/rad, "
              f"Δx_lim = {le['dx_lim_deg']}°). Executor: reference turn {math.degrees(ex['cycle_turn']):.1f}° per "

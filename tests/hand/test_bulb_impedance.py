@@ -138,7 +138,8 @@ def test_the_one_dimensional_solution_is_the_constrained_optimum(seed):
     best = _objective(x, f, w.stiffness[0, 0], w.reference[0])
     ks = np.linspace(0, k_lim, 201)
     xrs = np.linspace(x.max() - dx_lim, x.min() + dx_lim, 201)
-    grid = min(_objective(x, f, k, xr) for k in ks for xr in xrs)
+    res = f[None, None, :] - ks[:, None, None] * (xrs[None, :, None] - x[None, None, :])
+    grid = float(np.min(np.sum(res**2, axis=2)))
     assert best <= grid * (1 + 1e-6) + 1e-12
 
 
