@@ -8,7 +8,9 @@ demonstrator commanded at each turning sample, at that sample's true progress (R
 (b) the demonstration's ground-truth schedule on a grid of φ in [0, 1] (RMS relative error; includes the
 lag of a stiffness set at the start of each sub-turn); the break point's error in φ; and the window
 estimates against the commanded stiffness at their centres (median relative error, the solver's own
-accuracy). Mean ± SD over the demonstrations; the pooled schedule against the nominal one.
+accuracy), and their reference x_r against the controller's (the heading of ``/lfd/reference`` about the
+axis; median absolute error, deg). Mean ± SD over the demonstrations; the pooled schedule against the
+nominal one.
 
 **Trials** (:func:`lfdpipe.sim.hand.bulb.run_bulb_trial`): ``[bulb] eval_n`` seeded placements and starts no
 demonstration used (:func:`~lfdpipe.sim.hand.bulb.draw_bulb_trial`), each run with Algorithm 1 and the
@@ -78,15 +80,21 @@ def recovery(spec: Mapping[str, Any], truths: Mapping[str, Any], windows: Mappin
                "k_end_rel": float(pd["k_end"] / true.k_end - 1.0)}
         if windows is not None:
             sel = windows["demo_id"] == pd["demo_id"]
-            kc = k_cmd[np.minimum(windows["sample"][sel], len(k_cmd) - 1)]
+            idx = np.minimum(windows["sample"][sel], len(k_cmd) - 1)
+            kc = k_cmd[idx]
             ok = kc > 0
             row["window_rel_median"] = float(np.median(np.abs(windows["stiffness"][sel][ok] / kc[ok] - 1.0))) \
                 if ok.any() else float("nan")
+            q = tr.ref_quat[idx]  # (w, x, y, z): the heading of the reference frame's x axis about z
+            heading = np.arctan2(2 * (q[:, 1] * q[:, 2] + q[:, 0] * q[:, 3]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+            err = (windows["reference"][sel] - heading + np.pi) % (2 * np.pi) - np.pi
+            row["reference_error_deg"] = float(np.degrees(np.median(np.abs(err[ok])))) if ok.any() else float("nan")
         rows.append(row)
     nominal = next(iter(truths.values())).info.get("nominal_schedule") if truths else None
     pooled = StiffnessSchedule.from_dict(spec["stiffness"])
     out = {"rows": rows, "summary": {k: _ms(r[k] for r in rows) for k in (
-        "rms_rel_commanded", "rms_rel_schedule", "break_error", "k_start_rel", "k_end_rel", "window_rel_median")
+        "rms_rel_commanded", "rms_rel_schedule", "break_error", "k_start_rel", "k_end_rel", "window_rel_median",
+        "reference_error_deg")
         if rows and k in rows[0]}}
     out["summary"]["abs_break_error"] = _ms(abs(r["break_error"]) for r in rows)
     if nominal:
@@ -151,6 +159,9 @@ def to_markdown(result: Mapping[str, Any]) -> str:
              f"| k at φ = 1, relative error | {_f(rs['k_end_rel'], '+.3f')} |"]
     if "window_rel_median" in rs:
         lines.append(f"| windows: median relative error vs the commanded K | {_f(rs['window_rel_median'], '.4f')} |")
+    if "reference_error_deg" in rs:
+        lines.append(f"| windows: median error of x_r vs the commanded reference, deg | "
+                     f"{_f(rs['reference_error_deg'], '.2f')} |")
     if "pooled" in rec:
         p = rec["pooled"]
         lines += ["", f"Pooled schedule (the spec): k = {p['learned']['k_start']:.4f} → {p['learned']['k_end']:.4f} "

@@ -2,11 +2,11 @@
 
 **The demonstrator** (:func:`demonstrate_bulb`) stands in for the paper's human: it turns the bulb from
 engaged to seated in grasp cycles (Algorithm 1's loop body: SetGrasp, turn, open, back to the initial
-grasp) with the object-level controller, whose rotational stiffness about the socket axis it sets at every
-step from a known ground-truth schedule of the bulb's true progress φ = angle / 2π
+grasp) with the object-level controller, whose rotational stiffness about the socket axis it sets from a
+known ground-truth schedule of the bulb's true progress φ = angle / 2π
 (:class:`~lfdpipe.hand.impedance.StiffnessSchedule`: constant ``k_start`` up to ``phi_break``, then linear
-to ``k_end``; nominal the paper's 1 → 4 N·mm/deg, break 0.8). Human-like variability, all from the demo's
-seed (:func:`draw_bulb_demo`): the schedule's levels (±10 %) and break (±0.03), the
+to ``k_end``; nominal the paper's 1 → 4 N·mm/deg, break 0.8). Human-like variability, all from the demonstration's
+generator (:func:`draw_bulb_demo`, then :func:`demonstrate_bulb`): the schedule's levels (±10 %) and break (±0.03), the
 bulb's placement (±2 mm, ±10°) and start (φ0 in [0, 0.04]); per cycle the reference turn (60° ± 10 %),
 split into 3–5 sub-turns of random share, each a minimum-jerk rise of 40–60 ms then a hold of 0.20–0.30 s.
 The reference moves in sub-turns and holds still in between (its velocity is zero: the controller's
@@ -14,8 +14,8 @@ The reference moves in sub-turns and holds still in between (its velocity is zer
 reference holds, the bulb creeps towards it and the torque falls with the gap (``f = K (x_r − x) − D ẋ``).
 
 The stiffness is set at the start of every sub-turn from the progress the bulb will be at halfway through
-it (the progress then plus half the sub-turn: the demonstrator anticipates) and held through the sub-turn (a window must see one stiffness, as eq. 11 assumes: set at every step from the moving φ, the
-stiffness rose inside a window with the bulb's turn and the windowed fit read half the stiffness late in
+it (the progress then plus half the sub-turn: the demonstrator anticipates) and held through the sub-turn
+(a window must see one stiffness, as eq. 11 assumes: set at every step from the moving φ, the stiffness rose inside a window with the bulb's turn and the windowed fit read half the stiffness late in
 the task). Other object stiffness is zero (``k_t = 0``, ``k_rx = k_ry = 0``, Algorithm 1's parameters),
 translational damping 1 N·s/m, no rotational damping about the axis (the controller's angular velocity,
 fitted to the fingertips' material velocities, differs from the virtual frame's turn rate by about
@@ -51,7 +51,7 @@ from lfdpipe.sim.hand.objects import BULB_TURN, bulb_resisting_torque
 from lfdpipe.sim.hand.world import HandTrace, HandWorld
 from lfdpipe.sim.world import SimulationError, trace_decimation
 
-__all__ = ["BulbDemoSetup", "BulbOutcome", "BulbStrategy", "MODE_CLOSING", "MODE_FREE", "MODE_TURNING",
+__all__ = ["BulbDemoSetup", "BulbOutcome", "BulbStrategy", "BulbTrial", "MODE_CLOSING", "MODE_FREE", "MODE_TURNING",
            "NOMINAL_SCHEDULE", "PAPER_K_END", "PAPER_K_START", "demonstrate_bulb", "draw_bulb_demo",
            "draw_bulb_trial", "run_bulb_trial", "yaw_of"]
 
@@ -125,8 +125,9 @@ class BulbDemoSetup:
 
 def draw_bulb_demo(rng: np.random.Generator, seed: int = 0, schedule: StiffnessSchedule = NOMINAL_SCHEDULE,
                    ) -> BulbDemoSetup:
-    """The conditions of one demonstration drawn from ``rng`` (module docstring); ``seed`` is recorded, and
-    the demonstration's own draws (sub-turns, timings) come from ``seed`` too (:func:`demonstrate_bulb`)."""
+    """The conditions of one demonstration drawn from ``rng`` around ``schedule`` (module docstring); ``seed``
+    (the demonstration's index) is only recorded. :func:`demonstrate_bulb` then draws the sub-turns and their
+    timings from the same generator."""
     k0 = schedule.k_start * rng.uniform(0.9, 1.1)
     k1 = schedule.k_end * rng.uniform(0.9, 1.1)
     pb = float(np.clip(schedule.phi_break + rng.uniform(-0.03, 0.03), 0.05, 0.95))
