@@ -989,6 +989,56 @@ def hand_ingest(
     _info(f"ingested {len(paths)} hand recordings into {out or cfg.pipeline.demos}")
 
 
+learn_app = typer.Typer(help="Object-level impedance learned from the hand's demonstrations (docs/object-impedance.md).",
+                        no_args_is_help=True)
+app.add_typer(learn_app, name="learn")
+
+
+@learn_app.command("grasp")
+@user_errors
+def learn_grasp(
+    config: Path = CONFIG_OPTION,
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Spec file. Default: <processed>/grasp.json."),
+) -> None:
+    """Relative stiffness K = α Σ⁻¹ (eq. 9) and the workspace GMM (eq. 10) per object → grasp.json (lfdpipe.grasp/1, validated)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.hand.grasp.learn import run_learn_grasp
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        spec, path = run_learn_grasp(cfg, out, progress=bars)
+    for o in spec.objects:
+        kt = ", ".join(f"{v:.0f}" for v in o.stiffness.k_trans)
+        kr = ", ".join(f"{v:.3g}" for v in o.stiffness.k_rot)
+        _info(f"{o.object}: k_t {kt} N/m, k_r {kr} N·m/rad, workspace {o.workspace.n_components} components")
+    _info(f"→ {path}")
+
+
+@evaluate_app.command("grasp")
+@user_errors
+def evaluate_grasp(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Perturbations per object and condition. Default:"
+                                                             " [grasp] eval_n (50)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the perturbations. Default: [grasp]"
+                                                                   " eval_seed (16)."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run. Default: <processed>/grasp.json."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the report. Default: the pipeline's"
+                                                                  " reports."),
+) -> None:
+    """The grasp spec against the truth (eq. 9 recovery) and under random perturbations (learned vs isotropic stiffness, boundary stiffening on/off) → <reports>/report.md."""
+    from lfdpipe.config import load_config
+    from lfdpipe.hand.grasp.evaluate import run_evaluate_grasp
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        result, paths = run_evaluate_grasp(cfg, n, seed, spec, out, progress=bars)
+    for r in result["summary"]:
+        _info(f"{r['object']}, {r['stiffness']}, boundary {r['boundary']}: {r['displacement_mm_mean']:.1f} mm,"
+              f" {r['rotation_deg_mean']:.1f} deg, dropped {100 * r['drop_rate']:.0f} %")
+    _info(f"→ {paths['md']}")
+
+
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
                             no_args_is_help=True)
 app.add_typer(synthetic_app, name="synthetic")

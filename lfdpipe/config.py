@@ -913,24 +913,34 @@ class HandConfig(Section):
 
 
 @dataclass(frozen=True)
-class GraspConfig(Section):
-    """The ``[grasp]`` section: robust grasping (issue 16 a): the demonstrator, eq. 9–10 and ``evaluate grasp``
-    (docs/object-impedance.md)."""
+class GraspDemoConfig(Section):
+    """The ``[grasp.demo]`` section: the robust-grasping demonstrator (``simulate hand`` with task ``grasp``;
+    docs/object-impedance.md)."""
 
-    demo_s: float = key(8.0, "length of one perturbation demonstration after the grasp is set", unit="s",
+    demo_s: float = key(5.0, "length of one perturbation demonstration after the grasp is set and held at rest",
+                        unit="s",
                         checks=(POSITIVE,))
     perturb_force_n: float = key(0.3, "σ of the random perturbation force per axis", unit="N", checks=(POSITIVE,))
-    perturb_torque_nm: float = key(0.004, "σ of the random perturbation torque per axis", unit="N·m",
+    perturb_torque_nm: float = key(0.01, "σ of the random perturbation torque per axis", unit="N·m",
                                    checks=(_NON_NEGATIVE,))
     perturb_hold_s: float = key(0.02, "each random wrench is held this long, then a new one is drawn (a broadband "
                                       "perturbation: much shorter than the grasp's natural period)", unit="s",
                                 checks=(POSITIVE,))
-    sweeps: int = key(2, "workspace sweeps per object (zero object stiffness, a moving push; eq. 10)",
+    sweeps: int = key(2, "workspace sweeps per object (zero object stiffness, the demonstrator's hand drags the object "
+                                "around; eq. 10)",
                       checks=(at_least(1),))
     sweep_s: float = key(8.0, "length of one workspace sweep", unit="s", checks=(POSITIVE,))
     sweep_m: float = key(0.012, "amplitude of the sweeping hand's path along each reference axis", unit="m",
                          checks=(POSITIVE,))
     sweep_deg: float = key(12.0, "amplitude of its rotation about each reference axis", unit="deg", checks=(POSITIVE,))
+
+
+@dataclass(frozen=True)
+class GraspConfig(Section):
+    """The ``[grasp]`` section: robust grasping (issue 16 a): eq. 9–10 and ``evaluate grasp``; the demonstrator in
+    ``[grasp.demo]`` (docs/object-impedance.md)."""
+
+    demo: GraspDemoConfig = key(doc="the demonstrator (`simulate hand`)", factory=GraspDemoConfig)
     base_stiffness: float = key(300.0, "α of eq. 9: the learned translational stiffness has this mean eigenvalue "
                                        "(the rotational one k d², d the grasp radius)", unit="N/m", checks=(POSITIVE,))
     gmm_max_components: int = key(6, "the workspace GMM's component count is chosen by BIC in 1 … this",
@@ -938,16 +948,16 @@ class GraspConfig(Section):
     coverage: float = key(0.9545, "share of the sweep samples inside the workspace: L_thresh is the (1 − coverage) "
                                   "quantile of their log-likelihoods (the paper's 2 σ, 95.45 %)",
                           checks=(rule(lambda v: 0 < v < 1, "a share in (0, 1)"),))
-    boundary_gain: float = key(3.0, "workspace-boundary stiffening: outside the workspace the stiffness is scaled up "
+    boundary_gain: float = key(1.0, "workspace-boundary stiffening: outside the workspace the stiffness is scaled up "
                                     "by 1 + gain · min(1, (L_thresh − log p) / boundary_width)", checks=(_NON_NEGATIVE,))
     boundary_width: float = key(4.0, "the log-likelihood drop below L_thresh over which the stiffening ramps to its "
                                      "full value", checks=(POSITIVE,))
     eval_n: int = key(50, "random perturbations per object and condition in `evaluate grasp` (`--n`)",
                       checks=(at_least(1),))
     eval_seed: int = key(16, "seed of the evaluation's perturbations (`--seed`)", checks=(at_least(0),))
-    eval_force_n: float = key(1.0, "magnitude of an evaluation perturbation (a constant force in a random "
+    eval_force_n: float = key(3.0, "magnitude of an evaluation perturbation (a constant force in a random "
                                    "direction at a random point of the grasp)", unit="N", checks=(POSITIVE,))
-    eval_s: float = key(0.6, "how long an evaluation perturbation is held", unit="s", checks=(POSITIVE,))
+    eval_s: float = key(0.3, "how long an evaluation perturbation is held", unit="s", checks=(POSITIVE,))
     drop_m: float = key(0.02, "an object farther than this from its reference (or a pad off it) counts as dropped",
                         unit="m", checks=(POSITIVE,))
 

@@ -35,7 +35,7 @@ def test_the_tables_are_all_found():
         "PipelinePaths", "IngestConfig", "EeConfig", "ArmConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "BimanualConfig", "FitConfig",
         "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig",
-        "HandConfig", "GraspConfig"}
+        "HandConfig", "GraspConfig", "GraspDemoConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)

@@ -19,5 +19,5 @@ def run_simulate_hand(cfg, n: int | None = None, seed: int | None = None, out: P
     if cfg.hand.task == "grasp":
         from lfdpipe.hand.grasp.demos import simulate_grasp_demos
 
-        return simulate_grasp_demos(cfg.hand, cfg.grasp, out, n=n, seed=seed, progress=progress)
+        return simulate_grasp_demos(cfg.hand, cfg.grasp.demo, out, n=n, seed=seed, progress=progress)
     raise ConfigError(cfg.path, f"hand.task: no demonstrator for {cfg.hand.task!r} in this build")

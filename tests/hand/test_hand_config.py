@@ -35,6 +35,7 @@ def test_a_hand_pipeline_runs_only_the_hand_stages(tmp_path):
     ('[hand]\nobjects = ["glass", "glass"]\n', r"hand.objects: expected distinct names"),
     ('[hand]\nobject_topic = "optitrack"\n', r"hand.object_topic: expected a topic name starting with '/'"),
     ('[grasp]\ncoverage = 1.5\n', r"grasp.coverage: expected a share in \(0, 1\)"),
+    ('[grasp.demo]\nsweeps = 0\n', r"grasp.demo.sweeps: expected an integer >= 1"),
 ])
 def test_bad_hand_keys_are_one_line_errors(tmp_path, extra, message):
     with pytest.raises(ConfigError, match=message) as err:

@@ -128,3 +128,24 @@ def test_the_rig_and_the_ingest_agree_on_the_topics():
     rig, hand = HandRig(), HandConfig()
     assert (rig.object_topic, rig.joint_topic, rig.tip_prefix, rig.fingers, rig.mocap_hz) == (
         hand.object_topic, hand.joint_topic, hand.tip_prefix, hand.fingers, hand.rate_hz)
+
+
+def test_steps_run_without_the_logger_are_caught_up_as_no_truth(tmp_path):
+    w = HandWorld("glass")
+    c = ObjectImpedanceController(w.model, w.index, grasp_gains("glass"))
+    log = TruthLogger(c, series=lambda world: {"angle": 0.5})
+    w.close_grasp(log)
+    before = w.samples
+    w.run(c, 0.05)  # another controller (as open_to_pregrasp's joint moves): no logged truth
+    assert log.catch_up(w) == w.samples - before == 12
+    w.run(log, 0.05)
+    truth = log.truth({"object": "glass"})
+    trace = w.trace()
+    assert truth.k_trans.shape[0] == trace.t.size
+    gap = slice(before, before + 12)
+    assert np.isnan(truth.k_trans[gap]).all() and np.isnan(truth.series["angle"][gap]).all()
+    assert not np.isnan(truth.k_trans[before + 12:]).any()
+    back = read_hand_truth(record_hand_mcap(tmp_path / "glass-x-0.mcap", trace, truth, np.random.default_rng(0),
+                                            epoch_ns=EPOCH))
+    assert np.isnan(back.k_trans[gap]).all() and np.isnan(back.series["angle"][gap]).all()
+    assert np.allclose(back.k_trans[-1], truth.k_trans[-1])

@@ -6,7 +6,7 @@ Two kinds of recording per object (``<object>-<kind>-<k>.mcap``, :mod:`lfdpipe.s
     The paper's "grasped by a human demonstrator, perturbed by another person randomly". The hand closes on
     the object (placed with a seeded offset, uniform ±3 mm per axis, and yaw, ±10°), SetGrasp, then holds it
     with the object-level impedance controller at the object's ground-truth anisotropic stiffness
-    (:data:`TRUE_STIFFNESS`: diagonal in the reference frame) for ``REST_S`` at rest, then for ``[grasp]
+    (:data:`TRUE_STIFFNESS`: diagonal in the reference frame) for ``REST_S`` at rest, then for ``[grasp.demo]
     demo_s`` under random wrenches: a force N(0, ``perturb_force_n``² I) at the reference point (the virtual
     frame's origin at SetGrasp) and a torque N(0, ``perturb_torque_nm``² I), each held ``perturb_hold_s``,
     then a fresh one (a broadband perturbation: the hold is a fraction of the grasp's natural period, so
@@ -16,7 +16,7 @@ Two kinds of recording per object (``<object>-<kind>-<k>.mcap``, :mod:`lfdpipe.s
     The kinaesthetic workspace demonstration of eq. 10 (the paper's Fig. 3): object stiffness zero in every
     direction (damping and the grasp springs kept), the demonstrator's hand drags the object around: a
     spring-damper (``SWEEP_K`` N/m, ``SWEEP_D`` N·s/m; rotational ``SWEEP_K d²``) from the object-fixed
-    reference point to a target moving on a seeded Lissajous path of ``[grasp] sweep_m`` amplitude per axis
+    reference point to a target moving on a seeded Lissajous path of ``[grasp.demo] sweep_m`` amplitude per axis
     and ``sweep_deg`` about every axis.
 
 The recording starts at SetGrasp (``t = 0``). Ground truth: ``/lfd/stiffness`` (the commanded K), ``/lfd/reference``
@@ -122,7 +122,8 @@ def simulate_grasp_demo(object_name: str, kind: str, rng: np.random.Generator, g
     kind : {"perturb", "sweep"}
     rng : numpy.random.Generator
         The placement, the perturbations (or the sweep's phases), then the recorder's noise.
-    grasp : GraspConfig
+    grasp : GraspDemoConfig
+        ``[grasp.demo]``.
     path : Path
         The ``.mcap`` written.
     """
@@ -200,7 +201,7 @@ def simulate_grasp_demo(object_name: str, kind: str, rng: np.random.Generator, g
 
 def simulate_grasp_demos(hand, grasp, out_dir: Path, n: int | None = None, seed: int | None = None,
                          progress=None) -> list[DemoResult]:
-    """Every object of ``[hand] objects``: ``n`` perturbed grasps and ``[grasp] sweeps`` workspace sweeps.
+    """Every object of ``[hand] objects``: ``n`` perturbed grasps and ``[grasp.demo] sweeps`` workspace sweeps.
 
     Files ``<out_dir>/<object>-perturb-<k>.mcap`` and ``<object>-sweep-<k>.mcap`` (k from 000); one process
     (the machine's other sessions share its cores).

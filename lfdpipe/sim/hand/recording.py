@@ -237,6 +237,22 @@ class TruthLogger:
                     self._series.setdefault(k, []).append(np.asarray(v, dtype=float).copy())
         return tau
 
+    def catch_up(self, world) -> int:
+        """Append NaN rows (stiffness, reference, every series) until there is one per trace sample of ``world``.
+
+        For steps the world ran with another controller (e.g. :meth:`HandWorld.open_to_pregrasp`, a joint-space
+        move with no object-level impedance): the truth says "none" there. Returns the rows added.
+        """
+        r = self._rows
+        added = 0
+        while len(r["k_trans"]) < world.samples:
+            for k, w in (("k_trans", 3), ("k_rot", 3), ("ref_pos", 3), ("ref_quat", 4)):
+                r[k].append(np.full(w, np.nan))
+            for v in self._series.values():
+                v.append(np.full_like(v[-1], np.nan))
+            added += 1
+        return added
+
     def truth(self, info: Mapping[str, Any] | None = None) -> HandTruth:
         """The rows so far as a :class:`HandTruth`."""
         r = self._rows
@@ -403,8 +419,8 @@ def read_hand_truth(path: str | os.PathLike) -> HandTruthRecord:
         elif m.topic == "/lfd/stiffness":
             d = _json(path, m.topic, m.msg.data)
             try:
-                kt.append([float(v) for v in d["k_trans"]])
-                kr.append([float(v) for v in d["k_rot"]])
+                kt.append([np.nan if v is None else float(v) for v in d["k_trans"]])
+                kr.append([np.nan if v is None else float(v) for v in d["k_rot"]])
             except (KeyError, TypeError, ValueError):
                 raise InputError(path, f"topic '/lfd/stiffness': expected {{'k_trans': [3], 'k_rot': [3]}}, "
                                        f"got {m.msg.data[:80]!r}") from None

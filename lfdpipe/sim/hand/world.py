@@ -192,6 +192,11 @@ class HandWorld:
 
     # ----------------------------------------------------------------- state --
     @property
+    def samples(self) -> int:
+        """Trace samples taken so far (rows of :meth:`trace`)."""
+        return len(self._rows["pos"])
+
+    @property
     def trace_every(self) -> int:
         """Steps per trace sample: a step is sampled when ``step_count % trace_every == 0``."""
         return self._every
