@@ -1,7 +1,7 @@
 """The bulb demonstrations (issue 16 b) recorded as MCAP: ``bulb-screw-<k>.mcap``.
 
 Each runs :func:`lfdpipe.sim.hand.bulb.demonstrate_bulb` (the demonstrator: Fig. 12's ground-truth schedule
-``[bulb] true_*`` varied per demonstration, regrasp cycles, human-like variability) and records it with the
+``[bulb.demo] true_*`` varied per demonstration, regrasp cycles, human-like variability) and records it with the
 hand family's recorder (:func:`lfdpipe.sim.hand.recording.record_hand_mcap`), from the first sample (the
 fingers at the initial grasp) to the last (seated, fingers back). Ground truth: ``/lfd/stiffness`` (the
 commanded stiffness, ``k_rot`` about the reference frame's z = the socket axis; 0 while not turning),
@@ -41,7 +41,7 @@ def _rng(seed: int, k: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0].spawn(k + 1)[k])
 
 
-def simulate_bulb_demo(k: int, rng: np.random.Generator, bulb, path: Path, hand_seed: int,
+def simulate_bulb_demo(k: int, rng: np.random.Generator, demo, path: Path, hand_seed: int,
                        setup=None) -> BulbDemoResult:
     """Run and record demonstration ``k`` (module docstring) into ``path``; ``setup`` (a
     :class:`~lfdpipe.sim.hand.bulb.BulbDemoSetup`) replaces the drawn conditions (tests: a short demonstration)."""
@@ -49,7 +49,7 @@ def simulate_bulb_demo(k: int, rng: np.random.Generator, bulb, path: Path, hand_
     from lfdpipe.sim.hand.bulb import demonstrate_bulb, draw_bulb_demo
     from lfdpipe.sim.hand.recording import HandTruth, record_hand_mcap
 
-    nominal = StiffnessSchedule(bulb.true_k_start, bulb.true_k_end, bulb.true_break)
+    nominal = StiffnessSchedule(demo.true_k_start, demo.true_k_end, demo.true_break)
     setup = draw_bulb_demo(rng, seed=k, schedule=nominal) if setup is None else setup
     trace, truth = demonstrate_bulb(setup, rng)
     n = len(trace.t)
@@ -67,7 +67,7 @@ def simulate_bulb_demo(k: int, rng: np.random.Generator, bulb, path: Path, hand_
     return BulbDemoResult(path, k, bool(trace.info["seated"]))
 
 
-def simulate_bulb_demos(hand, bulb, out_dir: Path, n: int | None = None, seed: int | None = None,
+def simulate_bulb_demos(hand, demo, out_dir: Path, n: int | None = None, seed: int | None = None,
                         progress=None) -> list[BulbDemoResult]:
     """``n`` demonstrations (default ``[hand] n``) into ``<out_dir>/bulb-screw-<k>.mcap`` (k from 000), one process."""
     from lfdpipe.progress import SILENT
@@ -78,6 +78,6 @@ def simulate_bulb_demos(hand, bulb, out_dir: Path, n: int | None = None, seed: i
     progress.start("simulate bulb", n)
     out = []
     for k in range(n):
-        out.append(simulate_bulb_demo(k, _rng(seed, k), bulb, Path(out_dir) / f"bulb-screw-{k:03d}.mcap", seed))
+        out.append(simulate_bulb_demo(k, _rng(seed, k), demo, Path(out_dir) / f"bulb-screw-{k:03d}.mcap", seed))
         progress.advance()
     return out

@@ -26,8 +26,8 @@ def bulb_report(cfg, spec: dict, ingest: dict | None, evaluation_md: str) -> str
              "with slip detection (μ = 0.9). Method and choices: docs/object-impedance.md.", "",
              "## Data", "",
              f"{len(demos)} simulated demonstrations (`{shown_path(cfg.pipeline.raw)}`), each from engaged to seated in grasp "
-             f"cycles, with a ground-truth stiffness schedule constant to φ ≈ {cfg.bulb.true_break} then rising "
-             f"linearly ({cfg.bulb.true_k_start:.4f} → {cfg.bulb.true_k_end:.4f} N·m/rad nominal, each "
+             f"cycles, with a ground-truth stiffness schedule constant to φ ≈ {cfg.bulb.demo.true_break} then rising "
+             f"linearly ({cfg.bulb.demo.true_k_start:.4f} → {cfg.bulb.demo.true_k_end:.4f} N·m/rad nominal, each "
              "demonstration ±10 % and ±0.03 in the break); ingested at "
              f"{cfg.hand.rate_hz:g} Hz ({sum(d['samples'] for d in demos)} samples).", "",
              "## The learned spec", "",

@@ -24,7 +24,7 @@ def recorded(tmp_path_factory):
     path = tmp_path_factory.mktemp("bulb") / "bulb-screw-000.mcap"
     setup = BulbDemoSetup(seed=0, schedule=StiffnessSchedule(0.06, 0.22, 0.8), damping=0.0,
                           offset=(0.001, 0.0, -0.001), yaw=0.05, phi_start=0.72)
-    res = simulate_bulb_demo(0, np.random.default_rng(5), BulbConfig(), path, 0, setup=setup)
+    res = simulate_bulb_demo(0, np.random.default_rng(5), BulbConfig().demo, path, 0, setup=setup)
     hand = HandConfig(task="bulb", objects=("bulb",))
     return res, ingest_hand_file(path, hand), read_hand_truth(path), setup
 
