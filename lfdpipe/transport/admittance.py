@@ -10,7 +10,7 @@ solved for ``Ẍ`` and integrated (semi-implicit Euler: velocity first, then pos
 Stack-of-Tasks). ``M, B, K`` are diagonal, per DOF in the order x, y, z, φ_x, φ_y, φ_z
 (:data:`lfdpipe.transport.spec.AXES`). The x, y block is expressed in the walking frame: the frame rotated
 by the yaw ``φ_z`` about the vertical, so a forward damping differing from the lateral one turns with the
-robot. Orientations are the ZYX Euler angles of the grip, ``R = R_z(φ_z) R_y(φ_y) R_x(φ_x)``; torques about
+robot; so are the torques about x and y of ``f_ext``. Orientations are the ZYX Euler angles of the grip, ``R = R_z(φ_z) R_y(φ_y) R_x(φ_x)``; torques about
 the walking frame's axes act on ``φ_x, φ_y, φ_z`` directly (small roll and pitch, documented in
 ``docs/joint-transport.md``).
 """
@@ -100,7 +100,8 @@ class AdmittanceFrame:
         p = self.params
         e = _to_walking(self.x - x_d, yaw)
         de = _to_walking(self.v - v_d, yaw)
-        f = _to_walking(np.asarray(f_ext, dtype=float), yaw)
+        f = np.asarray(f_ext, dtype=float)
+        f = _to_walking(_to_walking(f, yaw)[[3, 4, 5, 0, 1, 2]], yaw)[[3, 4, 5, 0, 1, 2]]  # forces and torques
         acc_rel = (f - p.damping * de - p.stiffness * e) / p.mass
         self.a = np.asarray(a_d, dtype=float) + _to_world(acc_rel, yaw)
         self.v = self.v + dt * self.a

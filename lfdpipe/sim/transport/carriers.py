@@ -209,14 +209,17 @@ class RobotCarrier(_Impedance):
         The walking disturbance (the HRP-2 walks in place from the start, as in the paper's experiment).
     tracking_tau_s : float
         Time constant of the position tracking of the admittance output, s.
+    haptics : bool
+        False: the robot ignores its F/T sensor (the admittance and the reference see a zero wrench): a
+        stiff position-controlled robot, the vision-only baseline.
     """
 
     kind = "robot"
 
     def __init__(self, params: AdmittanceParams, reference: Reference, gait: Gait | None = Gait(),
-                 tracking_tau_s: float = 0.03, name: str = "robot"):
+                 tracking_tau_s: float = 0.03, name: str = "robot", haptics: bool = True):
         super().__init__(params, gait, tracking_tau_s)
-        self.reference, self.name = reference, name
+        self.reference, self.name, self.haptics = reference, name, bool(haptics)
 
     def start(self, pose: np.ndarray, wrench0: np.ndarray) -> None:
         self._start(pose, wrench0)
@@ -224,7 +227,7 @@ class RobotCarrier(_Impedance):
         self._f = np.zeros(6)
 
     def control(self, dt: float, obs: CarrierObservation) -> None:
-        f = obs.wrench - self.tare
+        f = obs.wrench - self.tare if self.haptics else np.zeros(6)
         self._f = to_walking(f, float(self.adm.x[5]))
         xd, vd, ad = self.reference.update(obs.t, dt, self._f, obs.camera, self.adm.x)
         self._move(dt, f, xd, vd, ad)
