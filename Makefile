@@ -15,7 +15,7 @@ PIPELINE ?= pipelines/grating.toml
 TASK ?= grating
 REPORTS := reports/$(TASK)
 
-.PHONY: help venv run evaluate-full kinematic wiping stirring test test-slow lint docs bench clean
+.PHONY: help venv run evaluate-full kinematic wiping stirring transport test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -53,6 +53,9 @@ wiping: $(INSTALLED) ## The chain on the real wiping recordings, as the paper st
 stirring: $(INSTALLED) ## Two arms (HRI'14): simulated stirring demonstrations, right arm then left arm active → per-arm constraints → dominance → spec of both arms → replay of both arms and its baselines → report
 	$(LFDPIPE) run pipelines/stirring.toml
 	$(LFDPIPE) run pipelines/stirring_left.toml
+
+transport: $(INSTALLED) ## Joint transport (Agravante et al., ICRA'14): simulated dyads → constant-velocity primitives → FSM with haptic cues → the robot (admittance + FSM + vision PD) over 50 random runs against the passive follower and vision only → reports/transport/report.md
+	$(LFDPIPE) run pipelines/transport.toml
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"

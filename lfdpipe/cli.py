@@ -793,6 +793,38 @@ def evaluate_bimanual(
           f" {paths['csv'].name}, {paths['json'].name}")
 
 
+@evaluate_app.command("transport")
+@user_errors
+def evaluate_transport(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Random runs, each in every mode. Default: "
+                                                             "[evaluate.transport] n (50)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the scenarios. Default: "
+                                                                   "[evaluate.transport] seed (1017)."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run (lfdpipe.transport/1). Default: "
+                                                             "[evaluate.transport] spec, else <processed>/transport.json."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the report. Default: the pipeline's"
+                                                                  " reports."),
+) -> None:
+    """The joint-transport skill (FSM + admittance + vision PD) over random runs, against the passive follower
+    and vision only, and equal collaboration → <reports>/report.md, runs.csv, summary.json, figures/
+    (docs/joint-transport.md)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.evaluate import run_evaluate_transport
+
+    cfg = load_config(config)
+    command = " ".join(["lfdpipe evaluate transport --config", str(config)]
+                       + ([f"--n {n}"] if n is not None else []) + ([f"--seed {seed}"] if seed is not None else [])
+                       + ([f"--spec {spec}"] if spec is not None else []) + ([f"--out {out}"] if out is not None else []))
+    with _Bars() as bars:
+        result, paths = run_evaluate_transport(cfg, n, seed, spec, out, progress=bars, command=command)
+    for mode, s in result["summary"].items():
+        _info(f"{mode}: ball kept {100 * s['ball_kept']['share']:.0f} %, RMS {s['ball_rms_m']['mean']:.3f} m, partner"
+              f" {s['partner_mean_n']['mean']:.1f} N mean / {s['partner_peak_n']['mean']:.1f} N peak, robot carries"
+              f" {100 * s['robot_weight_share']['mean']:.0f} %")
+    _info(f"{len(result['rows'])} runs → {paths['md']}, {paths['csv'].name}, {paths['json'].name}")
+
+
 @app.command()
 @user_errors
 def fit(

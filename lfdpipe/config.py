@@ -746,6 +746,42 @@ class BimanualConfig(Section):
                           "demonstrations'", checks=(at_least(0),))
 
 
+# --- joint transport (issue 17; docs/joint-transport.md) -------------------------------------------------
+
+
+def _range_rule(lo_ok: Callable[[float], bool], what: str) -> Check:
+    return rule(lambda v: len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+                and v[0] <= v[1] and all(lo_ok(x) for x in v), f"a range [low, high] of {what}")
+
+
+@dataclass(frozen=True)
+class TransportEvalConfig(Section):
+    """The ``[evaluate.transport]`` section: ``lfdpipe evaluate transport`` (docs/joint-transport.md)."""
+
+    n: int = key(50, "random runs (scenarios), each run in every mode", checks=(at_least(1),))
+    seed: int = key(1017, "seed of the scenarios (scenario i from child i of `SeedSequence(seed)`); it must differ "
+                          "from the demonstrations' seed", checks=(at_least(0),))
+    duration_s: float = key(12.0, "length of a run (it ends earlier when the ball falls)", unit="s",
+                            checks=(rule(lambda v: v >= 5, "at least 5 s"),))
+    spec: str | None = key(None, "the spec to run (`lfdpipe.transport/1`), relative to the working folder; absent: "
+                                 "`<processed>/transport.json`, the learned one")
+    pushes: int = key(2, "most pushes on the ball per run (0 … pushes, uniform)", checks=(at_least(0),))
+    push_speed_m_s: tuple[float, float] = key((0.1, 0.3), "range of a push's velocity change of the ball", unit="m/s",
+                                              checks=(_range_rule(lambda x: x > 0, "positive speeds"),))
+    ball_x_m: tuple[float, float] = key((-0.1, 0.35), "range of the ball's start x, table frame (x towards the "
+                                                      "partner; the camera does not see x < -0.45)", unit="m",
+                                        checks=(_range_rule(lambda x: abs(x) < 0.5, "x on the table"),))
+    ball_y_m: tuple[float, float] = key((-0.15, 0.15), "range of the ball's start y, table frame", unit="m",
+                                        checks=(_range_rule(lambda x: abs(x) < 0.25, "y on the table"),))
+    gait_scale: tuple[float, float] = key((0.5, 1.5), "range of the factor on the walking disturbance's amplitudes",
+                                          checks=(_range_rule(lambda x: x >= 0, "non-negative factors"),))
+    partner_goal_offset_m: float = key(0.12, "equal collaboration: distance of the partner's own ball goal from the "
+                                             "robot's (direction drawn per run)", unit="m",
+                                       checks=(rule(lambda v: v >= 0, "a non-negative number"),))
+    compliance: float = key(0.3, "`equal_compliant`: factor on the robot's z and φ_x stiffness and damping",
+                            checks=(rule(lambda v: 0 < v <= 1, "a number in (0, 1]"),))
+
+
 @dataclass(frozen=True)
 class EvaluateConfig(Section):
     """The ``[evaluate]`` section: ground truth for ``lfdpipe evaluate segmentation`` (keys: the fields'
@@ -763,6 +799,8 @@ class EvaluateConfig(Section):
                                                    "ablations", factory=GeneralizationConfig)
     bimanual: BimanualConfig = key(doc="`lfdpipe evaluate bimanual`: a spec of several arms on both arms of the "
                                        "stirring world, against two baselines", factory=BimanualConfig)
+    transport: TransportEvalConfig = key(doc="`lfdpipe evaluate transport`: the joint-transport skill over random "
+                                             "runs against two baselines", factory=TransportEvalConfig)
 
 
 def parse_setups(text: str) -> list[int]:

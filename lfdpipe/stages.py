@@ -181,6 +181,13 @@ STAGES: tuple[Stage, ...] = (
                      p.reports / "generalization.json"), applies=_one_arm_replays, reads=("fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
           lambda p: (p.fsm, p.raw, *_reported(p)), lambda p: (p.reports / "report.md",), optional=lambda p: _reported(p)),
+    # joint transport, the evaluation (docs/joint-transport.md): the learned transport spec on the robot, many runs
+    Stage("evaluate transport", "evaluate.transport", "lfdpipe.transport.evaluate:run_evaluate_transport",
+          ("lfdpipe.transport.report", IO), lambda p: (p.processed / "transport.json",),
+          lambda p: (p.reports / "report.md", p.reports / "runs.csv", p.reports / "summary.json",
+                     *(p.reports / "figures" / f for f in ("fig7_ball_path.png", "fig8_vision_dofs.png",
+                                                          "fig9_wrench.png"))),
+          applies=_generator("dyads")),
 )
 
 

@@ -19,12 +19,12 @@ def test_every_section_and_key_is_documented():
     for name in config.KNOWN_SECTIONS:
         assert f"## `[{name}]`" in text
     for sub in ("ingest.ee", "ingest.arms.<name>", "ingest.objects.<name>", "ingest.csv", "evaluate.table2", "evaluate.generalization",
-                "evaluate.bimanual"):
+                "evaluate.bimanual", "evaluate.transport"):
         assert f"### `[{sub}]`" in text
     for cls in (*config.SECTIONS.values(), config.EeConfig, config.ObjectConfig, config.CsvConfig,
-                config.Table2Config, config.GeneralizationConfig, config.BimanualConfig):
+                config.Table2Config, config.GeneralizationConfig, config.BimanualConfig, config.TransportEvalConfig):
         for f in config.keys(cls):
-            if f.name not in ("ee", "arms", "objects", "csv", "columns", "table2", "generalization", "bimanual", "bphmm", "hmm",
+            if f.name not in ("ee", "arms", "objects", "csv", "columns", "table2", "generalization", "bimanual", "transport", "bphmm", "hmm",
                                   "changepoint"):  # tables of their own
                 assert f"| `{f.name}` |" in text, f"{cls.__name__}.{f.name} has no row"
     assert "| `[ingest.csv.columns]` |" in text

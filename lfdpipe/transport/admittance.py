@@ -63,15 +63,12 @@ class AdmittanceParams:
         return AdmittanceParams(m, b, k)
 
 
-def _to_walking(v: np.ndarray, yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    out = v.copy()
-    out[0], out[1] = c * v[0] + s * v[1], -s * v[0] + c * v[1]
+def _rot(v: np.ndarray, c: float, s: float, pairs: tuple[int, ...]) -> np.ndarray:
+    """``v`` with each pair ``(j, j + 1)`` rotated by ``-yaw`` about z (``c, s = cos, sin yaw``): world → walking."""
+    out = np.array(v, dtype=float)
+    for j in pairs:
+        out[j], out[j + 1] = c * v[j] + s * v[j + 1], -s * v[j] + c * v[j + 1]
     return out
-
-
-def _to_world(v: np.ndarray, yaw: float) -> np.ndarray:
-    return _to_walking(v, -yaw)
 
 
 class AdmittanceFrame:
@@ -97,13 +94,13 @@ class AdmittanceFrame:
         Returns the new ``X`` (a view of the state; copy to keep).
         """
         yaw = float(self.x[5])
+        c, s = math.cos(yaw), math.sin(yaw)
         p = self.params
-        e = _to_walking(self.x - x_d, yaw)
-        de = _to_walking(self.v - v_d, yaw)
         f = np.asarray(f_ext, dtype=float)
-        f = _to_walking(_to_walking(f, yaw)[[3, 4, 5, 0, 1, 2]], yaw)[[3, 4, 5, 0, 1, 2]]  # forces and torques
-        acc_rel = (f - p.damping * de - p.stiffness * e) / p.mass
-        self.a = np.asarray(a_d, dtype=float) + _to_world(acc_rel, yaw)
+        fw = _rot(f, c, s, (0, 3))  # forces and torques about x, y into the walking frame
+        acc_rel = (fw - p.damping * _rot(self.v - v_d, c, s, (0,))
+                   - p.stiffness * _rot(self.x - x_d, c, s, (0,))) / p.mass
+        self.a = np.asarray(a_d, dtype=float) + _rot(acc_rel, c, -s, (0,))
         self.v = self.v + dt * self.a
         self.x = self.x + dt * self.v
         return self.x

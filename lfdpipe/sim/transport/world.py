@@ -99,7 +99,7 @@ class WorldConfig:
     ball: BallSpec = BallSpec()
     camera: CameraSpec = CameraSpec()
     coupling: CouplingSpec = CouplingSpec()
-    timestep_s: float = 0.002
+    timestep_s: float = 0.004
     settle_s: float = 0.5
     rate_hz: float = 100.0
 
@@ -220,7 +220,8 @@ class TransportWorld:
         self._next_capture = 0.0
         self.camera_log: list[CameraSample] = []
         self.t_fell: float | None = None
-        self._vel = np.zeros(6)
+        self._quat_prev: dict[str, np.ndarray] = {}
+        self._quat_prev_of: dict[str, np.ndarray] = {}
 
     # ---------------------------------------------------------------- state read-outs
     def _grip_pose(self, end: str) -> np.ndarray:
@@ -258,30 +259,29 @@ class TransportWorld:
         dt = m.opt.timestep
         total_f, total_t = np.zeros(3), np.zeros(3)
         com = d.xipos[self._table]
-        vel = np.zeros(6)
+        q_t = d.xquat[self._table]
+        r_t = d.xmat[self._table].reshape(3, 3)
+        vel, w_h, err, lever, rot_h = np.zeros(6), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(9)
         for e in ENDS:
             sid = self._site[e]
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
             w_end, v_end = vel[:3], vel[3:]
             hand, prev = self._hand[e], self._hand_prev[e]
-            q_h, q_p = euler_to_quat(hand), euler_to_quat(prev)
+            q_h = euler_to_quat(hand)
+            cached = e in self._quat_prev and np.array_equal(self._quat_prev_of[e], prev)
+            q_p = self._quat_prev[e] if cached else euler_to_quat(prev)  # last step's hand quaternion
+            self._quat_prev[e], self._quat_prev_of[e] = q_h, hand.copy()
             v_h = (hand[:3] - prev[:3]) / dt
-            w_h = np.zeros(3)
             mujoco.mju_subQuat(w_h, q_h, q_p)  # body-frame rotation from prev to now
-            rot_h = np.zeros(9)
             mujoco.mju_quat2Mat(rot_h, q_h)
-            w_h = rot_h.reshape(3, 3) @ (w_h / dt)
-            q_t = d.xquat[self._table]
-            err = np.zeros(3)
+            w_world = rot_h.reshape(3, 3) @ (w_h / dt)
             mujoco.mju_subQuat(err, q_h, q_t)  # in the table frame: q_t * quat(err) = q_h
-            err = d.xmat[self._table].reshape(3, 3) @ err
             p_end = d.site_xpos[sid]
             force = c.k_lin * (hand[:3] - p_end) + c.d_lin * (v_h - v_end)
-            torque = c.k_rot * err + c.d_rot * (w_h - w_end)
+            torque = c.k_rot * (r_t @ err) + c.d_rot * (w_world - w_end)
             self._wrench[e] = -np.concatenate([force, torque])
-            total_f += force
-            lever = np.zeros(3)
             mujoco.mju_cross(lever, p_end - com, force)
+            total_f += force
             total_t += torque + lever
         d.xfrc_applied[self._table, :3] = total_f
         d.xfrc_applied[self._table, 3:] = total_t
@@ -327,10 +327,10 @@ class TransportWorld:
             return False, np.full(3, np.nan)
         return True, self.ball_in_table() + noise
 
-    def observation(self, end: str) -> CarrierObservation:
+    def observation(self, end: str, ball_table: np.ndarray | None = None) -> CarrierObservation:
         return CarrierObservation(t=self.t, wrench=self._wrench[end].copy(),
                                   table_pos=self.table_pos, table_quat=self.table_quat, camera=self._camera,
-                                  ball_table=self.ball_in_table())
+                                  ball_table=self.ball_in_table() if ball_table is None else ball_table)
 
     def step(self) -> None:
         """One physics step: carriers' control (after the settling), coupling, ball pushes, camera, integrate."""
@@ -343,8 +343,9 @@ class TransportWorld:
             self._camera_step()
             for e in ENDS:
                 self._hand_prev[e] = self._hand[e].copy()
+            ball = self.ball_in_table()
             for e in ENDS:
-                self.carriers[e].control(dt, self.observation(e))
+                self.carriers[e].control(dt, self.observation(e, ball))
                 self._hand[e] = np.array(self.carriers[e].hand(), dtype=float)
         else:
             for e in ENDS:
