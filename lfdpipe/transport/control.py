@@ -20,7 +20,7 @@ Choices where the paper is open (``docs/joint-transport.md``):
   position-level PD. We implement that one, which eq. 9–10 are about: ``z_d = z_0 + K_p,x (x_d − x̂) −
   K_d,x ẋ̂`` and ``φ_x,d = K_p,y (y_d − ŷ) − K_d,y ẏ̂``, with ``Ẋ_d`` their finite difference between camera
   updates and ``Ẍ_d = 0`` (as the paper). ``x̂, ẋ̂`` are the value and slope of a least-squares line
-  through the last ``window`` (5) visible camera samples: the paper's two-point difference amplifies the
+  through the last ``window`` (9, 0.27 s) visible camera samples: the paper's two-point difference amplifies the
   3 mm camera noise to ≈ 0.13 m/s at 30 Hz. Commands are clipped to ``|z_d − z_0| ≤ 0.12 m`` and
   ``|φ_x,d| ≤ 0.2 rad``. While the ball is not visible, the last command is held.
 """
@@ -117,7 +117,7 @@ class VisionPd:
     ROLL_LIMIT_RAD = 0.2
 
     def __init__(self, kp_x: float, kd_x: float, kp_y: float, kd_y: float, goal: tuple[float, float], z0: float,
-                 window: int = 5):
+                 window: int = 9):
         self.kp_x, self.kd_x, self.kp_y, self.kd_y = kp_x, kd_x, kp_y, kd_y
         self.goal = (float(goal[0]), float(goal[1]))
         self.z0 = float(z0)
