@@ -69,8 +69,8 @@ class SegmentOptions:
     penalty_factor: float = 3.0
     min_duration_s: float = 0.4
     noise_floor: float = 2e-3
-    v_stop: tuple[float, float, float] = (0.05, 0.05, 0.05)
-    dv_tol: tuple[float, float, float] = (0.06, 0.06, 0.06)
+    v_stop: tuple[float, float, float] = (0.08, 0.08, 0.08)
+    dv_tol: tuple[float, float, float] = (0.1, 0.1, 0.1)
 
 
 # ---------------------------------------------------------------------------
