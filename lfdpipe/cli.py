@@ -946,6 +946,67 @@ def simulate_scenario(
         _info(f"wrote {path}")
 
 
+# --- joint transport, the learning half (docs/joint-transport.md): dyad runs → primitives → the transport FSM
+
+
+@simulate_app.command("dyads")
+@user_errors
+def simulate_dyads(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Number of runs. Default: [source] n (20)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed; the same seed writes the same bytes."
+                                                                   " Default: [source] seed (0)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
+) -> None:
+    """Two simulated people carry the table of the joint-transport world (a leader with its own plan, a follower answering its pulls), as ROS 2 MCAP (truth on /lfd/*)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.sim.transport.dyad import run_simulate_dyads_stage
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        paths = run_simulate_dyads_stage(cfg, n, seed, out, progress=bars)
+    _info(f"wrote {len(paths)} dyad runs to {out or cfg.pipeline.raw}")
+
+
+@app.command("segment-primitives")
+@user_errors
+def segment_primitives(config: Path = CONFIG_OPTION) -> None:
+    """The carried table's velocity cut into constant-velocity primitives, per run → <work>/primitives.parquet."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.pipeline import run_segment_primitives
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        out = run_segment_primitives(cfg, progress=bars)
+    _info(f"→ {out}")
+
+
+@app.command("fit-transport")
+@user_errors
+def fit_transport(config: Path = CONFIG_OPTION) -> None:
+    """The transport FSM (primitive states, haptic cues) from the primitives and the follower's wrench → <processed>/transport.json."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.pipeline import run_fit_transport
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        out = run_fit_transport(cfg, progress=bars)
+    _info(f"→ {out}, {cfg.pipeline.reports / 'transport_fsm.md'}")
+
+
+@evaluate_app.command("primitives")
+@user_errors
+def evaluate_primitives(config: Path = CONFIG_OPTION) -> None:
+    """Primitive boundaries and types against the dyad runs' truth, learned cues against the partner model → <reports>/primitives.md."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.pipeline import run_evaluate_primitives
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        out = run_evaluate_primitives(cfg, progress=bars)
+    _info(f"→ {out}")
+
+
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",
                             no_args_is_help=True)
 app.add_typer(synthetic_app, name="synthetic")

@@ -791,7 +791,7 @@ def _setup_indices(value: str, where: str) -> str | None:
 
 #: Where ``lfdpipe run`` gets demonstrations when the raw folder holds none: the MuJoCo world's teacher
 #: (``lfdpipe simulate demos``) or the kinematic generator (``lfdpipe synthetic demos``).
-GENERATORS = ("simulate", "synthetic", "primitives")
+GENERATORS = ("simulate", "synthetic", "primitives", "dyads")
 SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
 #: The MuJoCo worlds ``[source] generator = "simulate"`` records in (``[source] world``).
 SIMULATED_WORLDS = ("grating", "stirring")
@@ -808,9 +808,12 @@ class SourceConfig(Section):
     generator: str | None = key(None, "`\"simulate\"` (the MuJoCo grating world and its teacher, `lfdpipe simulate "
                                       "demos`), `\"synthetic\"` (the kinematic generator, `lfdpipe synthetic "
                                       "demos`) or `\"primitives\"` (the toy benchmark of primitive motion "
-                                      "categories, `lfdpipe synthetic primitives`, [primitives.md](primitives.md)); absent: "
-                                      "recordings only",
-                                checks=(rule(lambda v: v in GENERATORS, "'simulate', 'synthetic' or 'primitives'"),))
+                                      "categories, `lfdpipe synthetic primitives`, [primitives.md](primitives.md)) or "
+                                      "`\"dyads\"` (two simulated people carrying the table of the joint-transport "
+                                      "world, `lfdpipe simulate dyads`, [joint-transport.md](joint-transport.md)); "
+                                      "absent: recordings only",
+                                checks=(rule(lambda v: v in GENERATORS,
+                                             "'simulate', 'synthetic', 'primitives' or 'dyads'"),))
     world: str = key("grating", "the simulated world of `generator = \"simulate\"`: `\"grating\"` (one arm, "
                                 "[grating-world.md](grating-world.md)) or `\"stirring\"` (two arms stirring in a held "
                                 "bowl, [stirring-world.md](stirring-world.md); the pipeline's `[ingest.arms]` read its "
@@ -841,6 +844,102 @@ class SourceConfig(Section):
     def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
         if values["scale"] and values["exp"] == 1:
             sec.fail("source.scale: Exp 1 has invariant instances (no scaling); scale applies to exp = 2 or 3")
+
+
+# ---------------------------------------------------------------------------
+# Joint transport: the learning half (dyad demonstrations, primitives, the transport FSM; docs/joint-transport.md)
+
+
+def _n_numbers(n: int, unit: str, low: float | None = None, strict: bool = False) -> Check:
+    def ok(v: Any) -> bool:
+        return (isinstance(v, (list, tuple)) and len(v) == n
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+                and (low is None or all((x > low) if strict else (x >= low) for x in v)))
+    bound = "" if low is None else f" {'>' if strict else '>='} {low:g}"
+    return rule(ok, f"{n} numbers{bound} ({unit})")
+
+
+@dataclass(frozen=True)
+class DyadsConfig(Section):
+    """The ``[dyads]`` section: the runs of ``lfdpipe simulate dyads`` (``[source] generator = "dyads"``; their
+    number and seed are ``[source] n`` and ``seed``; :mod:`lfdpipe.sim.transport.dyad`)."""
+
+    duration_s: float = key(40.0, "length of one dyad run (the leader's plan fills it)", unit="s",
+                            checks=(rule(lambda v: v >= 10, "a number >= 10"),))
+
+
+@dataclass(frozen=True)
+class PrimitivesConfig(Section):
+    """The ``[primitives]`` section: ``lfdpipe segment primitives`` (:mod:`lfdpipe.transport.primitives`) and
+    ``lfdpipe evaluate primitives``."""
+
+    table: str = key("table", "the `[ingest.objects]` name of the carried table")
+    follower: str = key("rear", "the `[ingest.arms]` name of the follower, the carrier the robot replaces "
+                                "(its wrench gives the cues)")
+    window_s: float = key(0.25, "Savitzky–Golay window of the table's velocity", unit="s", checks=(POSITIVE,))
+    seg_rate_hz: float = key(10.0, "rate of the change-point search", unit="Hz", checks=(POSITIVE,))
+    penalty_factor: float = key(1.0, "multiplier of the BIC-like penalty 2d·log n (noise-variance units)",
+                                checks=(POSITIVE,))
+    min_duration_s: float = key(0.4, "shortest primitive", unit="s", checks=(POSITIVE,))
+    noise_floor: float = key(2e-3, "lowest noise SD of a velocity axis (m/s, m/s, rad/s)", checks=(POSITIVE,))
+    v_stop: tuple[float, float, float] = key((0.08, 0.1, 0.08), "speed below which an axis is stopped "
+                                             "(forward m/s, lateral m/s, turning rad/s)",
+                                             checks=(_n_numbers(3, "m/s, m/s, rad/s", 0.0, strict=True),))
+    dv_tol: tuple[float, float, float] = key((0.1, 0.12, 0.1), "velocity change over a primitive below which the "
+                                             "axis is constant (forward m/s, lateral m/s, turning rad/s)",
+                                             checks=(_n_numbers(3, "m/s, m/s, rad/s", 0.0, strict=True),))
+    tare_s: float = key(0.3, "the follower's wrench is tared by its mean over the first `tare_s` of a run",
+                        unit="s", checks=(POSITIVE,))
+    tolerance_s: float = key(0.5, "`evaluate primitives`: a detected boundary within this of a true one is a hit",
+                             unit="s", checks=(POSITIVE,))
+
+
+#: The wrench components a learned transport cue may threshold (``[transport_fit] components``).
+TRANSPORT_CUE_COMPONENTS = ("fx", "fy", "fz", "tx", "ty", "tz")
+
+
+@dataclass(frozen=True)
+class TransportFitConfig(Section):
+    """The ``[transport_fit]`` section: ``lfdpipe fit transport`` (:mod:`lfdpipe.transport.learn`): the haptic
+    cues learned from the follower's wrench, and the robot's admittance and vision gains copied into the spec
+    (design values, not learned)."""
+
+    pre_s: float = key(0.6, "a cue's window starts this long before the primitive boundary", unit="s",
+                       checks=(rule(lambda v: v >= 0, "a number >= 0"),))
+    post_s: float = key(2.0, "and ends this long after it", unit="s", checks=(POSITIVE,))
+    hold_s: float = key(0.15, "the cues' hold (a design value: the follower's threshold and latency are not "
+                              "separable in the recordings, docs/joint-transport.md)", unit="s",
+                        checks=(rule(lambda v: v >= 0, "a number >= 0"),))
+    quantile: float = key(0.5, "the threshold of a transition: this quantile of its occurrences' force `hold_s` "
+                               "before the follower's response", checks=(rule(lambda v: 0 <= v <= 1, "a number in [0, 1]"),))
+    min_count: int = key(3, "fewest occurrences (over all runs) of a primitive type or a transition kept in the FSM",
+                         checks=(at_least(1),))
+    components: tuple[str, ...] = key(("fx", "fy", "tz"), "the wrench components a cue may threshold",
+                                      choices=TRANSPORT_CUE_COMPONENTS, item="component")
+    admittance_mass: tuple[float, ...] = key((8.0, 8.0, 8.0, 0.8, 0.8, 0.8), "the spec's M of eq. 1 (x, y, z, φ_x, "
+                                             "φ_y, φ_z)", unit="kg, kg·m²", checks=(_n_numbers(6, "kg, kg·m²", 0.0,
+                                                                                            strict=True),))
+    admittance_damping: tuple[float, ...] = key((80.0, 80.0, 200.0, 8.0, 8.0, 8.0), "the spec's B",
+                                                unit="N·s/m, N·m·s/rad",
+                                                checks=(_n_numbers(6, "N·s/m, N·m·s/rad", 0.0, strict=True),))
+    admittance_stiffness: tuple[float, ...] = key((0.0, 0.0, 1500.0, 30.0, 0.0, 0.0), "the spec's K (0: the DOF "
+                                                  "follows the force)", unit="N/m, N·m/rad",
+                                                  checks=(_n_numbers(6, "N/m, N·m/rad", 0.0),))
+    kp_x: float = key(0.4, "vision PD K_p,x (eq. 11; eq. 10: > 0)", unit="m/m")
+    kd_x: float = key(0.3, "vision PD K_d,x (eq. 10: > 0)", unit="s")
+    kp_y: float = key(-0.3, "vision PD K_p,y (eq. 10: < 0)", unit="rad/m")
+    kd_y: float = key(-0.25, "vision PD K_d,y (eq. 10: < 0)", unit="rad·s/m")
+    goal_m: tuple[float, float] = key((0.15, 0.0), "the ball's goal in the table frame (the paper's 15 cm towards "
+                                      "the partner)", unit="m", checks=(_n_numbers(2, "m"),))
+
+    @classmethod
+    def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
+        from lfdpipe.transport.spec import eq10_violations
+
+        bad = eq10_violations(values["kp_x"], values["kd_x"], values["kp_y"], values["kd_y"])
+        if bad:
+            sec.fail(f"[{sec.name}] vision gains violate eq. 10 (the thin-beam closed loop would be unstable): "
+                     + "; ".join(bad))
 
 
 @dataclass(frozen=True)
@@ -874,6 +973,9 @@ class PipelineConfig:
     evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
     fit: FitConfig = field(default_factory=lambda: FitConfig())
     replay: ReplayConfig = field(default_factory=lambda: ReplayConfig())
+    dyads: DyadsConfig = field(default_factory=lambda: DyadsConfig())
+    primitives: PrimitivesConfig = field(default_factory=lambda: PrimitivesConfig())
+    transport_fit: TransportFitConfig = field(default_factory=lambda: TransportFitConfig())
 
 
 # The sections of a pipeline file, in order, and the dataclass of each.

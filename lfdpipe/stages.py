@@ -140,6 +140,8 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.raw,), applies=_generator("synthetic"), reads=("ingest",)),
     Stage("synthetic primitives", "source", "lfdpipe.primitives:run_primitives_stage", (IO,), _none,
           lambda p: (p.raw,), applies=_generator("primitives"), reads=("ingest",)),
+    Stage("simulate dyads", "source", "lfdpipe.sim.transport.dyad:run_simulate_dyads_stage", (IO,), _none,
+          lambda p: (p.raw,), applies=_generator("dyads"), reads=("dyads",)),
     Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (p.raw,), lambda p: (p.demos,)),
     Stage("align", "align", "lfdpipe.align:run_align", (IO,), lambda p: (p.demos,),
           lambda p: (p.alignment_table, p.aligned)),
@@ -179,6 +181,18 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.fsm, p.segments, p.criteria_table, p.alignment_table, p.aligned, p.demos),
           lambda p: (p.reports / "generalization.md", p.reports / "generalization.csv",
                      p.reports / "generalization.json"), applies=_one_arm_replays, reads=("fit",)),
+    # joint transport, the learning half (docs/joint-transport.md): dyad runs → primitives → the transport FSM
+    Stage("segment-primitives", "primitives", "lfdpipe.transport.pipeline:run_segment_primitives", (IO,),
+          lambda p: (p.demos,), lambda p: (p.work / "primitives.parquet",), applies=_generator("dyads")),
+    Stage("fit-transport", "transport_fit", "lfdpipe.transport.pipeline:run_fit_transport", (IO,),
+          lambda p: (p.work / "primitives.parquet", p.demos),
+          lambda p: (p.processed / "transport.json", p.reports / "transport_fsm.md", p.work / "transport_cues.json"),
+          applies=_generator("dyads"), reads=("primitives",)),
+    Stage("evaluate primitives", "primitives", "lfdpipe.transport.pipeline:run_evaluate_primitives", (IO,),
+          lambda p: (p.work / "primitives.parquet", p.processed / "transport.json", p.work / "transport_cues.json",
+                     p.demos, p.raw),
+          lambda p: (p.reports / "primitives.md", p.reports / "primitives.csv", p.reports / "primitive_cues.csv"),
+          applies=_generator("dyads"), reads=("transport_fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
           lambda p: (p.fsm, p.raw, *_reported(p)), lambda p: (p.reports / "report.md",), optional=lambda p: _reported(p)),
 )
@@ -259,12 +273,18 @@ def code_hash(*modules: str) -> str:
 #: :mod:`lfdpipe.primitives`): its series and their ingest. The constraint-extraction stages need a task
 #: (force, objects, one phase order), which the benchmark's toy series of shuffled motions are not.
 PRIMITIVES_STAGES = ("synthetic primitives", "ingest")
+#: The stages of a joint-transport pipeline (``[source] generator = "dyads"``, docs/joint-transport.md): the dyad
+#: runs, their ingest, and the learning half's stages; the constraint-extraction stages do not apply to a
+#: carried table.
+TRANSPORT_STAGES = ("simulate dyads", "ingest", "segment-primitives", "fit-transport", "evaluate primitives")
 
 
 def stages_of(cfg) -> tuple[Stage, ...]:
     """The stages a parsed pipeline file has (:attr:`Stage.applies`; for the primitives benchmark only
-    :data:`PRIMITIVES_STAGES`), in run order."""
+    :data:`PRIMITIVES_STAGES`, for the joint-transport dyads only :data:`TRANSPORT_STAGES`), in run order."""
     chosen = tuple(s for s in STAGES if s.applies(cfg))
     if cfg.source.generator == "primitives":
         chosen = tuple(s for s in chosen if s.command in PRIMITIVES_STAGES)
+    if cfg.source.generator == "dyads":
+        chosen = tuple(s for s in chosen if s.command in TRANSPORT_STAGES)
     return chosen

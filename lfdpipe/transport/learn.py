@@ -20,16 +20,21 @@ Decisions (docs/joint-transport.md, "Learning the primitives")
   in ``[t_b − pre_s, t_b + post_s]`` around the boundary ``t_b``, relative to its value at
   ``t_b − pre_s``, divided by the component's noise SD during held segments (away from
   boundaries). The component and sign with the largest median normalised extremum is the cue's.
-- **Response time** of one occurrence: the time of that extremum (the follower pulled hardest
-  just when it started to go along).
-- **Threshold and hold**: a follower that commits when the force has exceeded T for a latency L
-  responds at ``t_r = t_cross(T) + L``, so ``f(t_r − L)`` is the same at every occurrence
-  whatever the leader's ramp. L is the lag in ``[0, max_lag_s]`` at which the values
-  ``f_i(t_r,i − L)`` of all occurrences of that cue component and direction agree best
-  (smallest coefficient of variation, pooled over the transitions that share it: a partner has
-  one threshold per direction of pull); the threshold of a transition is the ``quantile`` of
-  its occurrences' ``f_i(t_r,i − L)`` (median by default), its ``hold_s`` = L. The hold and the
-  partner's reaction delay are not separable from the recordings; the learned hold is their sum.
+- **Response** of one occurrence (:func:`response`): the signed force up to its peak in the window,
+  cut into three least-squares lines: the baseline, the rise (the leader's pull reaching a follower
+  that has not yet gone along) and what follows the bend (the follower going along). The rise's start
+  is the onset, its end the response, its slope ``s``, its value at the onset ``f0``.
+- **Threshold and hold**: the follower's response time is observable, its decision is not: a
+  follower that commits once the force has exceeded T for a latency L (its hold plus its reaction)
+  responds ``L`` after the crossing, and T and L are confounded in one recording (a lower threshold
+  with a longer latency responds at the same moment). The robot's hold is therefore a design value
+  (``hold_s``, 0.15 s: long enough to ignore a jolt, short beside a person's reaction), and the
+  threshold of a transition is the ``quantile`` (median by default) over its occurrences of the
+  force ``hold_s`` before the follower's response: a robot with that cue switches when the human
+  follower did. With the follower's true latency L the learned threshold is ``T + s (L − hold_s)``
+  for a force rising at ``s``; ``evaluate primitives`` reports both and the timing of the cue against
+  the follower's switches. Occurrences without a clean rise fall back to half the median peak
+  excursion. A threshold is at least 3 noise SDs of the component.
 """
 
 from __future__ import annotations
@@ -49,17 +54,16 @@ WRENCH_COMPONENTS = ("fx", "fy", "fz", "tx", "ty", "tz")
 class CueOptions:
     """Parameters of the cue learning (module docstring). Times in s.
 
-    pre_s, post_s : window around a boundary. max_lag_s, lag_step_s : the latency grid.
+    pre_s, post_s : window around a boundary. hold_s : the cues' hold (a design value, see the module docstring).
     quantile : the threshold's statistic over occurrences. min_count : fewest occurrences of a type or
     transition kept. components : the wrench components a cue may use (planar cues by default).
     """
 
-    pre_s: float = 0.3
+    pre_s: float = 0.6
     post_s: float = 2.0
-    max_lag_s: float = 1.2
-    lag_step_s: float = 0.02
+    hold_s: float = 0.15
     quantile: float = 0.5
-    min_count: int = 2
+    min_count: int = 3
     components: tuple[str, ...] = ("fx", "fy", "tz")
 
 
@@ -78,7 +82,8 @@ class DemoPrimitives:
 class LearnedCue:
     """A learned cue with the evidence behind it (for the report).
 
-    thresholds_n : the occurrences' ``f_i(t_r,i − L)``; peaks : their extremum values; lag_s : L.
+    thresholds_n : the occurrences' force ``hold_s`` before the response; peaks : their peak values;
+    slopes : their rise slopes (N/s or N·m/s).
     """
 
     component: str
@@ -88,6 +93,7 @@ class LearnedCue:
     n: int
     thresholds_n: tuple[float, ...] = field(default=())
     peaks: tuple[float, ...] = field(default=())
+    slopes: tuple[float, ...] = field(default=())
 
 
 @dataclass(frozen=True)
@@ -236,32 +242,50 @@ def choose_component(extrema: Sequence[tuple[np.ndarray, np.ndarray]], sd: np.nd
     return best
 
 
-def response_trace(t: np.ndarray, wrench: np.ndarray, t_b: float, component: str, direction: str,
-                   opts: CueOptions) -> tuple[np.ndarray, np.ndarray, int] | None:
-    """The signed force (positive in the cue's direction, N) over the window of one occurrence, the
-    window's times, and the index (into the window) of its peak: the response time."""
-    idx = _window(t, t_b, opts.pre_s, opts.post_s)
-    if idx.size < 3:
+@dataclass(frozen=True)
+class Response:
+    """One occurrence of a cue: the signed force (positive in the cue's direction) around a boundary.
+
+    t, f : ndarray, shapes (m,), s and N (N·m): the window up to the force's peak. onset_s : where the force
+    starts rising (the leader's pull reaching the follower); response_s : where its rise bends (the
+    follower goes along); slope : the rise's slope, N/s (N·m/s); f0 : the fitted force at the onset.
+    """
+
+    t: np.ndarray
+    f: np.ndarray
+    onset_s: float
+    response_s: float
+    slope: float
+    f0: float
+
+
+def response(t: np.ndarray, wrench: np.ndarray, t_b: float, component: str, direction: str,
+             opts: CueOptions) -> Response | None:
+    """The :class:`Response` of one occurrence: in ``[t_b − pre_s, t_b + post_s]`` the signed force up to its
+    peak, cut into three least-squares lines (baseline, rise, after the bend; ruptures' exact ``Dynp`` with
+    the piecewise-linear cost of :mod:`lfdpipe.transport.primitives`); None when there is no rise (the peak
+    at the window's start or end, or a rise that does not rise)."""
+    import ruptures
+
+    from lfdpipe.transport.primitives import fit_line, piecewise_linear_cost
+
+    idx = np.flatnonzero((t >= t_b - opts.pre_s) & (t <= t_b + opts.post_s))
+    if idx.size < 12:
         return None
-    f = wrench[idx, WRENCH_COMPONENTS.index(component)] * (1.0 if direction == "positive" else -1.0)
-    return t[idx], f, int(np.argmax(f))
-
-
-def fit_latency(traces: Sequence[tuple[np.ndarray, np.ndarray, int]], opts: CueOptions) -> float:
-    """The lag L at which the occurrences' forces ``f_i(t_r,i − L)`` agree best (smallest coefficient of
-    variation; module docstring), on the grid ``0, lag_step_s, …, max_lag_s``; 0 for fewer than 3 traces."""
-    if len(traces) < 3:
-        return 0.0
-    best, best_cv = 0.0, np.inf
-    for lag in np.arange(0.0, opts.max_lag_s + 1e-9, opts.lag_step_s):
-        vals = np.array([np.interp(tt[k] - lag, tt, f) for tt, f, k in traces])
-        mean = vals.mean()
-        if mean <= 0:
-            continue
-        cv = vals.std() / mean
-        if cv < best_cv - 1e-12:
-            best, best_cv = float(lag), cv
-    return best
+    f_all = wrench[idx, WRENCH_COMPONENTS.index(component)] * (1.0 if direction == "positive" else -1.0)
+    k = int(np.argmax(f_all))
+    if k < 9 or k >= idx.size - 1:
+        return None
+    tt, f = t[idx[: k + 1]], f_all[: k + 1]
+    try:
+        b1, b2, _ = ruptures.Dynp(custom_cost=piecewise_linear_cost(), min_size=3, jump=1).fit(f).predict(n_bkps=2)
+    except Exception:  # too short for two breakpoints
+        return None
+    v0, v1 = fit_line(tt[b1:b2], f[b1:b2, None])
+    slope = float((v1[0] - v0[0]) / max(tt[b2 - 1] - tt[b1], 1e-9))
+    if slope <= 0:
+        return None
+    return Response(tt, f, float(tt[b1]), float(tt[b2]), slope, float(v0[0]))
 
 
 def learn_fsm(demos: Sequence[DemoPrimitives], opts: CueOptions = CueOptions()) -> LearnedFsm:
@@ -285,23 +309,29 @@ def learn_fsm(demos: Sequence[DemoPrimitives], opts: CueOptions = CueOptions()) 
         elif a not in ramp_next:
             ramp_next[a] = (b, count)
     # component and direction per cue transition, then one latency per (component, direction)
-    chosen, traces = {}, {}
+    chosen, responses = {}, {}
     for pair in cue_pairs:
         occ = occurrences[pair]
         ext = [occurrence_extrema(d.t, d.wrench, tb, opts)[:2] for d, tb in occ]
         chosen[pair] = choose_component(ext, sd, opts.components)
-        traces[pair] = [tr for d, tb in occ if (tr := response_trace(d.t, d.wrench, tb, *chosen[pair], opts))]
-    lags = {key: fit_latency([tr for p, trs in traces.items() if chosen[p] == key for tr in trs], opts)
-            for key in set(chosen.values())}
+        responses[pair] = [((d, tb), r) for d, tb in occ if (r := response(d.t, d.wrench, tb, *chosen[pair], opts))]
+    lag = opts.hold_s
+    responses = {pair: [r for _, r in rs] for pair, rs in responses.items()}
     transitions = []
     for pair, count in cue_pairs.items():
         comp, direction = chosen[pair]
-        lag = lags[(comp, direction)]
-        vals = np.array([np.interp(tt[k] - lag, tt, f) for tt, f, k in traces[pair]])
-        peaks = tuple(float(f[k]) for _, f, k in traces[pair])
-        threshold = float(np.quantile(vals, opts.quantile)) if vals.size else float("nan")
+        vals = np.array([np.interp(r.response_s - lag, r.t, r.f) for r in responses[pair]])
+        peaks = tuple(float(r.f.max()) for r in responses[pair])
+        if vals.size:
+            threshold = float(np.quantile(vals, opts.quantile))
+        else:  # no clean rise: half the median peak excursion of the occurrences
+            threshold = 0.5 * float(np.median([hi[WRENCH_COMPONENTS.index(comp)] if direction == "positive"
+                                               else -lo[WRENCH_COMPONENTS.index(comp)]
+                                               for hi, lo in (occurrence_extrema(d.t, d.wrench, tb, opts)[:2]
+                                                              for d, tb in occurrences[pair])]))
         threshold = max(threshold, 3 * float(sd[WRENCH_COMPONENTS.index(comp)]))  # never inside the noise
-        cue = LearnedCue(comp, direction, threshold, lag, len(vals), tuple(float(v) for v in vals), peaks)
+        cue = LearnedCue(comp, direction, threshold, lag, len(vals), tuple(float(v) for v in vals), peaks,
+                         tuple(float(r.slope) for r in responses[pair]))
         transitions.append(LearnedTransition(pair[0], pair[1], cue, count))
     for a, (b, count) in ramp_next.items():
         transitions.append(LearnedTransition(a, b, None, count))
@@ -312,3 +342,20 @@ def learn_fsm(demos: Sequence[DemoPrimitives], opts: CueOptions = CueOptions()) 
         initial = states[0].name
     return LearnedFsm(initial, tuple(states), tuple(transitions),
                       {c: float(v) for c, v in zip(WRENCH_COMPONENTS, sd)})
+
+
+def cue_fire_time(t: np.ndarray, f: np.ndarray, threshold: float, hold_s: float, t_from: float,
+                  t_to: float) -> float | None:
+    """When a cue fires on a signed force (positive in its direction; shape (n,), on the clock ``t`` s): the
+    first time in ``[t_from, t_to]`` at which ``f > threshold`` has held continuously for ``hold_s``; None if
+    it does not fire there."""
+    idx = np.flatnonzero((t >= t_from) & (t <= t_to))
+    since = None
+    for i in idx:
+        if f[i] > threshold:
+            since = t[i] if since is None else since
+            if t[i] - since >= hold_s - 1e-9:
+                return float(t[i])
+        else:
+            since = None
+    return None

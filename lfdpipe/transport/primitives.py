@@ -69,8 +69,8 @@ class SegmentOptions:
     penalty_factor: float = 3.0
     min_duration_s: float = 0.4
     noise_floor: float = 2e-3
-    v_stop: tuple[float, float, float] = (0.08, 0.08, 0.08)
-    dv_tol: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    v_stop: tuple[float, float, float] = (0.08, 0.1, 0.08)
+    dv_tol: tuple[float, float, float] = (0.1, 0.12, 0.1)
 
 
 # ---------------------------------------------------------------------------
@@ -342,3 +342,34 @@ def synthetic_phases(rng: np.random.Generator, n_phases: int = 6) -> list[Phase]
         v = np.asarray(moves[i]) * rng.uniform(0.8, 1.2)
         out.append(Phase(tuple(float(x) for x in v), float(rng.uniform(0.6, 1.2)), float(rng.uniform(1.5, 3.0))))
     return out
+
+
+def velocity_knots(t: np.ndarray, v: np.ndarray, tol: float = 1e-5, merge_s: float = 0.05) -> np.ndarray:
+    """Where a piecewise-linear velocity (shape (n, d), sampled at ``t`` s) changes slope: the times of the
+    samples whose second difference exceeds ``tol`` on any axis, those within ``merge_s`` of the previous
+    one merged into it (s)."""
+    v = np.asarray(v, dtype=float).reshape(len(t), -1)
+    if len(t) < 3:
+        return np.array([])
+    d2 = np.abs(np.diff(v, n=2, axis=0)).max(axis=1)
+    idx = np.flatnonzero(d2 > tol) + 1
+    out: list[float] = []
+    for k in idx:
+        if not out or t[k] - out[-1] > merge_s:
+            out.append(float(t[k]))
+    return np.array(out)
+
+
+def dyad_truth(t: np.ndarray, walked: Sequence[np.ndarray], opts: SegmentOptions = SegmentOptions()) -> np.ndarray:
+    """True primitive type per sample of a dyad run from its carriers' walked velocities (each shape (n, 3),
+    the table centre's velocity a carrier walks, heading frame): the pair's plan is their mean, its pieces
+    end where either carrier's velocity changes slope (:func:`velocity_knots`; a knot less than
+    ``opts.min_duration_s`` after the previous one, or before the end, is dropped: no segmenter resolves a
+    primitive shorter than that), and each piece is labelled by :func:`type_label` (:func:`truth_labels`)."""
+    mean = np.mean([np.asarray(w, float) for w in walked], axis=0)
+    knots = np.unique(np.concatenate([velocity_knots(t, w) for w in walked]))
+    kept: list[float] = []
+    for k in knots:  # pieces shorter than a primitive (opts.min_duration_s) belong to the piece before them
+        if k - (kept[-1] if kept else t[0]) >= opts.min_duration_s and t[-1] - k >= opts.min_duration_s:
+            kept.append(float(k))
+    return truth_labels(t, mean, kept, opts)

@@ -13,8 +13,8 @@ TransportWorld` are people (the impedance :data:`~lfdpipe.sim.transport.carriers
   ``fx``, ``fy``, ``tz`` has exceeded its threshold (either sign) for ``hold_s`` continuously, it waits
   its ``reaction_s`` and then ramps to the velocity the pair agreed on for the leader's current phase
   (what to do is the shared task, *when* comes from the forces), off by a drawn factor (±``mismatch``).
-  After a switch it ignores cues until its ramp has ended. A cue while the agreed velocity is the one it
-  already has is ignored.
+  After a switch it ignores cues until its ramp has ended (a force beyond a threshold counts from then
+  on). A cue while the agreed velocity is the one it already has is ignored.
 
 Both transport the centre's velocity to their grip (a grip at ``r_x`` along the table moves laterally
 by ``ω r_x`` in a turn), so the pair turns the table about its centre. Per-run variability
@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -36,7 +37,7 @@ from lfdpipe.transport.admittance import AdmittanceParams
 __all__ = ["DYAD_PHASES", "DyadPhase", "DyadPlan", "FollowerCarrier", "FollowerModel", "LeaderCarrier",
            "draw_dyad", "draw_follower", "draw_plan", "CUE_COMPONENTS", "FOLLOWER_IMPEDANCE"]
 
-#: The leader's phases (the ``phase`` status of the leader, ``/lfd/*`` of a recording).
+#: The leader's phases (the ``plan`` status of the leader, in ``/lfd/status`` of a recording).
 DYAD_PHASES = ("stand", "forward", "stop", "turn_left", "turn_right", "left", "right")
 #: The wrench components the follower watches, and their index in a 6-vector wrench.
 CUE_COMPONENTS = {"fx": 0, "fy": 1, "tz": 5}
@@ -49,11 +50,13 @@ FOLLOWER_IMPEDANCE = AdmittanceParams(mass=np.array([10.0, 10.0, 6.0, 0.5, 0.5, 
 
 @dataclass(frozen=True)
 class DyadPhase:
-    """From ``t_start`` s, the table centre's velocity ``(forward m/s, lateral m/s, turn rad/s)``, heading frame."""
+    """From ``t_start`` s, the table centre's velocity ``(forward m/s, lateral m/s, turn rad/s)``, heading frame,
+    reached with the accelerations ``accel`` (m/s², m/s², rad/s²; None: the plan's)."""
 
     name: str
     t_start: float
     velocity: tuple[float, float, float]
+    accel: tuple[float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,14 @@ def draw_plan(rng: np.random.Generator, duration_s: float) -> DyadPlan:
     """A random leader's plan over ``duration_s``: stand 1.5–3 s, then moves separated by stops of
     1.5–3 s — forward (0.3–0.6 m/s, 3–6 s; half the time a speed change of ±0.15–0.25 m/s midway),
     turn left/right (0.2–0.35 rad/s, 2.5–4 s), step left/right (0.15–0.3 m/s, 1.5–2.5 s) — drawn with
-    probabilities 0.5, 0.3, 0.2 while time is left (a move ends at least 3 s before the end)."""
+    probabilities 0.5, 0.3, 0.2 while time is left (a move ends at least 3 s before the end). The leader's
+    accelerations (0.4–0.7 m/s² forward, 0.3–0.5 m/s² lateral, 0.4–0.8 rad/s² turning) are the person's,
+    times a factor drawn in [0.6, 1.5] per phase: some pulls are brisk, some gentle."""
+    acc = np.array([rng.uniform(0.4, 0.7), rng.uniform(0.3, 0.5), rng.uniform(0.4, 0.8)])
+
+    def phase(name: str, t0: float, v) -> DyadPhase:  # a person pulls harder or softer from move to move
+        return DyadPhase(name, t0, tuple(float(x) for x in v), tuple(float(x) for x in acc * rng.uniform(0.6, 1.5)))
+
     phases = [DyadPhase("stand", 0.0, (0.0, 0.0, 0.0))]
     t = float(rng.uniform(1.5, 3.0))
     while t < duration_s - 6.0:
@@ -93,24 +103,23 @@ def draw_plan(rng: np.random.Generator, duration_s: float) -> DyadPlan:
         if kind == 0:
             v = float(rng.uniform(0.3, 0.6))
             d = float(rng.uniform(3.0, 6.0))
-            phases.append(DyadPhase("forward", t, (v, 0.0, 0.0)))
+            phases.append(phase("forward", t, (v, 0.0, 0.0)))
             if rng.random() < 0.5:
                 dv = float(rng.uniform(0.15, 0.25)) * (1 if v < 0.45 else -1)
-                phases.append(DyadPhase("forward", t + d / 2, (v + dv, 0.0, 0.0)))
+                phases.append(phase("forward", t + d / 2, (v + dv, 0.0, 0.0)))
                 d = d / 2 + float(rng.uniform(2.0, 3.0))
         elif kind == 1:
             w = float(rng.uniform(0.2, 0.35)) * (1 if rng.random() < 0.5 else -1)
             d = float(rng.uniform(2.5, 4.0))
-            phases.append(DyadPhase("turn_left" if w > 0 else "turn_right", t, (0.0, 0.0, w)))
+            phases.append(phase("turn_left" if w > 0 else "turn_right", t, (0.0, 0.0, w)))
         else:
             u = float(rng.uniform(0.15, 0.3)) * (1 if rng.random() < 0.5 else -1)
             d = float(rng.uniform(1.5, 2.5))
-            phases.append(DyadPhase("left" if u > 0 else "right", t, (0.0, u, 0.0)))
+            phases.append(phase("left" if u > 0 else "right", t, (0.0, u, 0.0)))
         t += d
-        phases.append(DyadPhase("stop", t, (0.0, 0.0, 0.0)))
+        phases.append(phase("stop", t, (0.0, 0.0, 0.0)))
         t += float(rng.uniform(1.5, 3.0))
-    acc = (float(rng.uniform(0.4, 0.7)), float(rng.uniform(0.3, 0.5)), float(rng.uniform(0.4, 0.8)))
-    return DyadPlan(tuple(phases), acc)
+    return DyadPlan(tuple(phases), tuple(float(x) for x in acc))
 
 
 @dataclass(frozen=True)
@@ -175,7 +184,8 @@ class _Walker(_Impedance):
 
 
 class LeaderCarrier(_Walker):
-    """The leading person (see the module docstring); status: ``phase`` and the walked velocity."""
+    """The leading person (see the module docstring); status: ``plan`` (the phase's name) and the walked
+    centre velocity ``v_fwd, v_lat, v_yaw``."""
 
     kind = "human"
 
@@ -190,10 +200,12 @@ class LeaderCarrier(_Walker):
 
     def control(self, dt: float, obs: CarrierObservation) -> None:
         self._phase = self.plan.at(obs.t)
+        self.accel = np.asarray(self._phase.accel if self._phase.accel is not None else self.plan.accel, float)
         self._walk(dt, obs, np.asarray(self._phase.velocity, float))
 
     def status(self) -> Mapping[str, float | str]:
-        return {"phase": self._phase.name, "v_fwd": float(self._vel[0]), "v_lat": float(self._vel[1]),
+        # "plan", not "phase": the recorder's /lfd/phase holds the world's own intention phases only
+        return {"plan": self._phase.name, "v_fwd": float(self._vel[0]), "v_lat": float(self._vel[1]),
                 "v_yaw": float(self._vel[2])}
 
 
@@ -229,7 +241,8 @@ class FollowerCarrier(_Walker):
         f = to_walking(obs.wrench - self.tare, float(self.adm.x[5]))
         agreed = np.asarray(self.plan.at(t).velocity, float)
         for comp, j in CUE_COMPONENTS.items():
-            beyond = abs(f[j]) > self.model.thresholds[comp]
+            # while its own ramp runs, the follower does not listen: a cue needs a crossing after it
+            beyond = abs(f[j]) > self.model.thresholds[comp] and t >= self._busy_until
             if not beyond:
                 self._above[comp] = None
             elif self._above[comp] is None:
@@ -266,13 +279,66 @@ def draw_follower(rng: np.random.Generator) -> FollowerModel:
     return FollowerModel(th, float(rng.uniform(0.1, 0.2)), float(rng.uniform(0.15, 0.35)), acc)
 
 
-def draw_dyad(seed: int, duration_s: float, table_length_m: float = 1.2):
-    """The two carriers of one dyad run, seeded: ``(rear follower, front leader, truth dict)``."""
-    rng = np.random.default_rng(seed)
+def draw_dyad(rng: np.random.Generator, duration_s: float, table_length_m: float = 1.2):
+    """The two carriers of one dyad run: ``(rear follower, front leader, truth dict)`` (the plan and the
+    follower model, plain JSON)."""
     plan = draw_plan(rng, duration_s)
     model = draw_follower(rng)
     half = table_length_m / 2
     follower = FollowerCarrier(model, plan, -half, np.random.default_rng(rng.integers(2**32)))
     leader = LeaderCarrier(plan, +half)
-    return follower, leader, {"plan": plan.to_dict(), "follower": model.to_dict(), "seed": seed,
-                              "duration_s": duration_s}
+    return follower, leader, {"dyad": {"plan": plan.to_dict(), "follower": model.to_dict(), "duration_s": duration_s}}
+
+
+#: Version of the bytes ``simulate dyads`` writes for a seed: bump on any change of the carriers or draws.
+DYAD_VERSION = "1"
+EPOCH_NS = 1_700_000_000_000_000_000
+
+
+def dyad_seeds(seed: int, n: int) -> list[np.random.SeedSequence]:
+    """The seed of every run ``0 … n-1`` of a batch with ``seed``."""
+    return np.random.SeedSequence(seed).spawn(n)
+
+
+def run_dyad(seed_seq: np.random.SeedSequence, duration_s: float):
+    """One dyad run: ``(trace, rng)`` — the :class:`~lfdpipe.sim.transport.world.TransportTrace` (its
+    ``scenario["dyad"]`` is the partner model's truth) and the generator, for the recorder's noise."""
+    from lfdpipe.sim.transport.world import TransportWorld
+
+    rng = np.random.default_rng(seed_seq)
+    follower, leader, truth = draw_dyad(rng, duration_s)
+    world = TransportWorld(follower, leader, rng=rng, scenario={"kind": "dyad", **truth})
+    return world.run(duration_s, stop_when_fallen=False), rng
+
+
+def record_dyad(index: int, seed_seq: np.random.SeedSequence, out_dir: Path, duration_s: float, width: int) -> Path:
+    """Run dyad ``index`` and record it as ``dyad_<index>.mcap`` (deterministic in ``seed_seq``)."""
+    from lfdpipe.sim.transport.recording import record_transport_mcap
+
+    trace, rng = run_dyad(seed_seq, duration_s)
+    path = Path(out_dir) / f"dyad_{index:0{width}d}.mcap"
+    return record_transport_mcap(path, trace, rng, epoch_ns=EPOCH_NS + index * 1_000_000_000_000)
+
+
+def simulate_dyads(n: int, seed: int, out_dir: str | Path, duration_s: float, progress=None) -> list[Path]:
+    """Record ``n`` dyad runs into ``out_dir`` (``dyad_00.mcap`` …), one after the other; ``progress``
+    counts the runs."""
+    from lfdpipe.progress import SILENT
+
+    progress = progress or SILENT
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    width = max(2, len(str(n - 1)))
+    progress.start("simulate dyads", n)
+    paths = []
+    for i, child in enumerate(dyad_seeds(seed, n)):
+        paths.append(record_dyad(i, child, out_dir, duration_s, width))
+        progress.advance()
+    return paths
+
+
+def run_simulate_dyads_stage(cfg, n: int | None = None, seed: int | None = None, out=None, progress=None) -> list[Path]:
+    """The ``simulate dyads`` stage (``[source] generator = "dyads"``): ``[source] n`` runs of
+    ``[dyads] duration_s`` with ``[source] seed`` into ``[pipeline] raw`` (options override)."""
+    return simulate_dyads(cfg.source.n if n is None else n, cfg.source.seed if seed is None else seed,
+                          out or cfg.pipeline.raw, cfg.dyads.duration_s, progress)
