@@ -43,7 +43,7 @@ def test_code_files_follow_imports_transitively_and_inside_functions():
 def test_every_input_is_an_earlier_stages_output_or_the_recordings():
     """The declared graph is closed: a stage reads the raw folder, what a stage before it writes, or
     the full protocol's reports (``make evaluate-full``, optional: an absent input is a state)."""
-    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml"):
+    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml", "transport.toml"):
         cfg = load_config(REPO / "pipelines" / name)
         produced: set = set()
         ours = {p for s in stages_of(cfg) for p in s.outputs(cfg.pipeline)}
@@ -58,7 +58,8 @@ def test_every_input_is_an_earlier_stages_output_or_the_recordings():
             produced |= set(stage.outputs(cfg.pipeline))
         generators = [s.command for s in stages_of(cfg) if s.generates]
         assert generators == {"grating.toml": ["simulate demos"], "grating_kinematic.toml": ["synthetic demos"],
-                              "wiping.toml": [], "stirring.toml": ["simulate demos"]}[name]
+                              "wiping.toml": [], "stirring.toml": ["simulate demos"],
+                              "transport.toml": ["simulate dyads"]}[name]
 
 
 #: The evaluation stages at their smallest: one trial of one round each, one layout, the spec alone.

@@ -261,31 +261,36 @@ class Response:
 
 def response(t: np.ndarray, wrench: np.ndarray, t_b: float, component: str, direction: str,
              opts: CueOptions) -> Response | None:
-    """The :class:`Response` of one occurrence: in ``[t_b − pre_s, t_b + post_s]`` the signed force up to its
-    peak, cut into three least-squares lines (baseline, rise, after the bend; ruptures' exact ``Dynp`` with
-    the piecewise-linear cost of :mod:`lfdpipe.transport.primitives`); None when there is no rise (the peak
-    at the window's start or end, or a rise that does not rise)."""
-    import ruptures
-
-    from lfdpipe.transport.primitives import fit_line, piecewise_linear_cost
+    """The :class:`Response` of one occurrence: the signed force in ``[t_b − pre_s, t_b + post_s]``, up to 0.5 s
+    past its peak, cut into lines (the primitives' piecewise-linear PELT, penalty in units of the force's noise
+    variance, shortest piece 50 ms); the steepest piece that starts before the peak is the rise, its end the
+    response. None when there is no rise (the peak at the window's start or end, or no rising piece)."""
+    from lfdpipe.transport.primitives import change_points, fit_line, noise_sd
 
     idx = np.flatnonzero((t >= t_b - opts.pre_s) & (t <= t_b + opts.post_s))
     if idx.size < 12:
         return None
     f_all = wrench[idx, WRENCH_COMPONENTS.index(component)] * (1.0 if direction == "positive" else -1.0)
     k = int(np.argmax(f_all))
-    if k < 9 or k >= idx.size - 1:
+    if k < 5 or k >= idx.size - 1:
         return None
-    tt, f = t[idx[: k + 1]], f_all[: k + 1]
-    try:
-        b1, b2, _ = ruptures.Dynp(custom_cost=piecewise_linear_cost(), min_size=3, jump=1).fit(f).predict(n_bkps=2)
-    except Exception:  # too short for two breakpoints
+    rate = 1.0 / float(np.median(np.diff(t)))
+    end = min(idx.size, k + int(0.5 * rate) + 1)
+    tt, f = t[idx[:end]], f_all[:end]
+    sd = float(noise_sd(f[:, None], rate, 1e-3)[0])
+    ends = change_points((f / sd)[:, None], 1.0, max(3, int(0.05 * rate)))
+    best = None
+    for a, b in zip([0, *ends[:-1]], ends):
+        if a > k:
+            break
+        v0, v1 = fit_line(tt[a:b], f[a:b, None])
+        slope = float((v1[0] - v0[0]) / max(tt[b - 1] - tt[a], 1e-9))
+        if slope > 0 and (best is None or slope > best[0]):
+            best = (slope, a, b, float(v0[0]))
+    if best is None:
         return None
-    v0, v1 = fit_line(tt[b1:b2], f[b1:b2, None])
-    slope = float((v1[0] - v0[0]) / max(tt[b2 - 1] - tt[b1], 1e-9))
-    if slope <= 0:
-        return None
-    return Response(tt, f, float(tt[b1]), float(tt[b2]), slope, float(v0[0]))
+    slope, a, b, f0 = best
+    return Response(tt, f, float(tt[a]), float(tt[min(b, len(tt) - 1)]), slope, f0)
 
 
 def learn_fsm(demos: Sequence[DemoPrimitives], opts: CueOptions = CueOptions()) -> LearnedFsm:

@@ -315,17 +315,21 @@ def profile(phases: Sequence[Phase], rate_hz: float, start=(0.0, 0.0, 0.0),
 def truth_labels(t: np.ndarray, vel: np.ndarray, knots_s: Sequence[float], opts: SegmentOptions = SegmentOptions()
                  ) -> np.ndarray:
     """True primitive type per sample of a piecewise-linear profile with the given knots (s): every
-    piece between knots labelled by :func:`type_label` of its end velocities (equal neighbours are one
-    primitive)."""
+    piece between knots labelled by :func:`type_label` of its end velocities, an axis ramping when it
+    changes by ``dv_tol`` in all or per second (a short piece of a slow ramp is still a ramp; equal
+    neighbours are one primitive)."""
     edges = [float(t[0]), *[k for k in knots_s if t[0] < k < t[-1]], float(t[-1]) + 1e-9]
     out = np.empty(len(t), dtype=object)
     for a, b in zip(edges[:-1], edges[1:]):
         m = (t >= a) & (t < b)
         if not m.any():
             continue
-        v0 = [np.interp(a, t, vel[:, i]) for i in range(3)]
-        v1 = [np.interp(min(b, t[-1]), t, vel[:, i]) for i in range(3)]
-        out[m] = type_label(v0, v1, opts)[1]
+        v0 = np.array([np.interp(a, t, vel[:, i]) for i in range(3)])
+        v1 = np.array([np.interp(min(b, t[-1]), t, vel[:, i]) for i in range(3)])
+        # a planned piece ramps when it changes by dv_tol per second or more, however short it is
+        dv = np.maximum(np.abs(v1 - v0) / max(min(b, t[-1]) - a, 1e-9), np.abs(v1 - v0))
+        tol = tuple(0.0 if d >= tol else np.inf for d, tol in zip(dv, opts.dv_tol))
+        out[m] = type_label(v0, v1, SegmentOptions(**{**opts.__dict__, "dv_tol": tol}))[1]
     return out
 
 
