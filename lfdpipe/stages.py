@@ -195,6 +195,13 @@ STAGES: tuple[Stage, ...] = (
           applies=_generator("dyads"), reads=("transport_fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
           lambda p: (p.fsm, p.raw, *_reported(p)), lambda p: (p.reports / "report.md",), optional=lambda p: _reported(p)),
+    # joint transport, the evaluation (docs/joint-transport.md): the learned transport spec on the robot, many runs
+    Stage("evaluate transport", "evaluate.transport", "lfdpipe.transport.evaluate:run_evaluate_transport",
+          ("lfdpipe.transport.report", IO), lambda p: (p.processed / "transport.json",),
+          lambda p: (p.reports / "report.md", p.reports / "runs.csv", p.reports / "summary.json",
+                     *(p.reports / "figures" / f for f in ("fig7_ball_path.png", "fig8_vision_dofs.png",
+                                                          "fig9_wrench.png"))),
+          applies=_generator("dyads")),
 )
 
 
@@ -274,9 +281,10 @@ def code_hash(*modules: str) -> str:
 #: (force, objects, one phase order), which the benchmark's toy series of shuffled motions are not.
 PRIMITIVES_STAGES = ("synthetic primitives", "ingest")
 #: The stages of a joint-transport pipeline (``[source] generator = "dyads"``, docs/joint-transport.md): the dyad
-#: runs, their ingest, and the learning half's stages; the constraint-extraction stages do not apply to a
-#: carried table.
-TRANSPORT_STAGES = ("simulate dyads", "ingest", "segment-primitives", "fit-transport", "evaluate primitives")
+#: runs, their ingest, the learning half's stages and the evaluation of the learned spec on the robot; the
+#: constraint-extraction stages do not apply to a carried table.
+TRANSPORT_STAGES = ("simulate dyads", "ingest", "segment-primitives", "fit-transport", "evaluate primitives",
+                    "evaluate transport")
 
 
 def stages_of(cfg) -> tuple[Stage, ...]:

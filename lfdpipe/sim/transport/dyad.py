@@ -176,11 +176,7 @@ class _Walker(_Impedance):
             ref[:2] = self.adm.x[:2] + lead * (limit / dist)
             vd[:2] = 0.0
         self._ref = ref
-        f = obs.wrench - self.tare
-        # AdmittanceFrame turns only the force into the walking frame; its roll and pitch need the torque
-        # about the walking axes too (with world axes, a turned table couples roll and pitch unstably)
-        f[3:5] = to_walking(f, yaw)[3:5]
-        self._move(dt, f, ref, vd, np.zeros(6))
+        self._move(dt, obs.wrench - self.tare, ref, vd, np.zeros(6))
 
 
 class LeaderCarrier(_Walker):
