@@ -761,7 +761,7 @@ class TransportEvalConfig(Section):
     n: int = key(50, "random runs (scenarios), each run in every mode", checks=(at_least(1),))
     seed: int = key(1017, "seed of the scenarios (scenario i from child i of `SeedSequence(seed)`); it must differ "
                           "from the demonstrations' seed", checks=(at_least(0),))
-    duration_s: float = key(12.0, "length of a run (it ends earlier when the ball falls)", unit="s",
+    duration_s: float = key(10.0, "length of a run (it ends earlier when the ball falls)", unit="s",
                             checks=(rule(lambda v: v >= 5, "at least 5 s"),))
     spec: str | None = key(None, "the spec to run (`lfdpipe.transport/1`), relative to the working folder; absent: "
                                  "`<processed>/transport.json`, the learned one")

@@ -21,7 +21,8 @@ the same partner, ball and disturbances:
 The partner never keeps the ball in the first three modes (the paper's partner was told to be "passive").
 
 Metrics per run (:func:`run_metrics`): ``ball_kept`` (the ball's centre never left the table top);
-``t_fell`` s; ``ball_rms_m``: RMS distance of the true ball to the robot's goal while on the table;
+``t_fell`` s; ``ball_rms_m``: RMS distance of the true ball to the robot's goal while on the table
+(``ball_rms_partner_goal_m``: to the partner's own goal, equal-collaboration modes only);
 ``partner_mean_n`` / ``partner_peak_n``: mean and peak norm of the interaction force at the partner's hand
 (tared: minus the settled carrying force); ``robot_weight_share``: the robot's mean vertical carrying force
 over the weight of table and ball; ``robot_fz_n`` and ``robot_tx_nm``: mean vertical force and roll torque at
@@ -46,7 +47,7 @@ __all__ = ["COLUMNS", "MODES", "Scenario", "draw_scenarios", "run_evaluate_trans
            "summarise"]
 
 MODES = ("vision_haptics", "passive_follower", "vision_only", "equal", "equal_compliant")
-COLUMNS = ("scenario", "mode", "ball_kept", "t_fell", "ball_rms_m", "partner_mean_n", "partner_peak_n",
+COLUMNS = ("scenario", "mode", "ball_kept", "t_fell", "ball_rms_m", "ball_rms_partner_goal_m", "partner_mean_n", "partner_peak_n",
            "robot_weight_share", "robot_fz_n", "robot_tx_nm", "travel_m", "plan_m", "progress", "fsm_transitions")
 STIFF_K = (3000.0, 3000.0, 3000.0, 150.0, 150.0, 150.0)
 STIFF_B = (600.0, 600.0, 600.0, 30.0, 30.0, 30.0)
@@ -133,8 +134,10 @@ def run_one(spec, scenario: Scenario, mode: str, duration_s: float, compliance: 
     return world.run(duration_s)
 
 
-def run_metrics(trace, goal: Sequence[float], plan_speed: np.ndarray | None = None) -> dict[str, Any]:
-    """The metrics of one run (module docstring). ``plan_speed`` (n,) m/s: the partner's planned speed."""
+def run_metrics(trace, goal: Sequence[float], plan_speed: np.ndarray | None = None,
+                partner_goal: Sequence[float] | None = None) -> dict[str, Any]:
+    """The metrics of one run (module docstring). ``plan_speed`` (n,) m/s: the partner's planned speed;
+    ``partner_goal`` (2,) m: the partner's own ball goal (equal collaboration), else None."""
     from lfdpipe.sim.transport.world import WorldConfig
 
     wc = WorldConfig()
@@ -151,8 +154,11 @@ def run_metrics(trace, goal: Sequence[float], plan_speed: np.ndarray | None = No
     travel = float(steps.sum())
     fsm = trace.status[rear].get("fsm_state")
     switches = int(np.sum(fsm[1:] != fsm[:-1])) if fsm is not None and fsm.size > 1 else 0
+    err_p = trace.ball_table[on, :2] - np.asarray(partner_goal, dtype=float) if partner_goal is not None else None
     return {"ball_kept": bool(trace.ball_kept), "t_fell": trace.t_fell,
             "ball_rms_m": float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if err.size else float("nan"),
+            "ball_rms_partner_goal_m": (float(np.sqrt(np.mean(np.sum(err_p ** 2, axis=1))))
+                                        if err_p is not None and err_p.size else float("nan")),
             "partner_mean_n": float(fmag.mean()), "partner_peak_n": float(fmag.max()),
             "robot_weight_share": float(robot_fz.mean() / weight), "robot_fz_n": float(robot_fz.mean()),
             "robot_tx_nm": float(trace.wrench_walking[rear][:, 3].mean()), "travel_m": travel, "plan_m": plan,
@@ -175,7 +181,8 @@ def evaluate(spec, scenarios: Sequence[Scenario], modes: Sequence[str], duration
         speeds = plan_speed(sc.intention, t_plan)
         for mode in modes:
             trace = run_one(spec, sc, mode, duration_s, compliance)
-            rows.append({"scenario": sc.index, "mode": mode, **run_metrics(trace, goal, speeds)})
+            own = sc.partner_goal if mode.startswith("equal") else None
+            rows.append({"scenario": sc.index, "mode": mode, **run_metrics(trace, goal, speeds, own)})
             if (sc.index, mode) in keep:
                 kept[(sc.index, mode)] = trace
             progress.advance()

@@ -146,13 +146,15 @@ def to_markdown(summary: Mapping[str, Any], rows: Sequence[dict], prov: Mapping[
              f"Goal of the robot: {list(spec.vision.goal_m)} m; in the equal-collaboration modes the partner keeps "
              f"the ball at their own goal {cfg['partner_goal_offset_m']:g} m away (drawn direction); "
              f"`equal_compliant` scales the robot's z and φ_x stiffness and damping by {cfg['compliance']:g}.", "",
-             "| mode | ball kept (95 % CI) | ball RMS to goal [m] | partner mean force [N] | partner peak force [N] "
+             "| mode | ball kept (95 % CI) | ball RMS to the robot's goal [m] | to the partner's goal [m] "
+             "| partner mean force [N] | partner peak force [N] "
              "| robot's weight share | robot F_z [N] | robot τ_x [N·m] | progress of the partner's plan |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for mode, s in summary.items():
         k = s["ball_kept"]
         lines.append(f"| {LABELS.get(mode, mode)} | {100 * k['share']:.0f} % ({100 * k['low']:.0f}–"
-                     f"{100 * k['high']:.0f} %) | {_ms(s['ball_rms_m'])} | {_ms(s['partner_mean_n'], 1)} | "
+                     f"{100 * k['high']:.0f} %) | {_ms(s['ball_rms_m'])} | {_ms(s['ball_rms_partner_goal_m'])} | "
+                     f"{_ms(s['partner_mean_n'], 1)} | "
                      f"{_ms(s['partner_peak_n'], 1)} | {_ms(s['robot_weight_share'], 2)} | {_ms(s['robot_fz_n'], 1)}"
                      f" | {_ms(s['robot_tx_nm'], 2)} | {_ms(s['progress'], 2)} |")
     lines += ["", "Mean ± SD over runs. Ball RMS: while the ball is on the table (a run ends when it falls). "
@@ -174,5 +176,10 @@ def to_markdown(summary: Mapping[str, Any], rows: Sequence[dict], prov: Mapping[
     lines += ["## Figures (scenario 0, one run of the distribution above)", "",
               f"![Fig. 7]({rel['fig7'].as_posix()})", "", f"![Fig. 8]({rel['fig8'].as_posix()})", "",
               f"![Fig. 9]({rel['fig9'].as_posix()})", "",
-              "Per-run values: `runs.csv`; the summary, scenarios and provenance: `summary.json`.", ""]
+              "Per-run values: `runs.csv`; the summary, scenarios and provenance: `summary.json`."]
+    learned = [name for name in ("transport_fsm.md", "primitives.md") if (reports / name).is_file()]
+    if learned:
+        lines += ["", "The learning half (the spec's origin): "
+                  + ", ".join(f"[{name}]({name})" for name in learned) + "."]
+    lines.append("")
     return "\n".join(lines)
