@@ -238,6 +238,11 @@ def run_evaluate_transport(cfg, n: int | None = None, seed: int | None = None, s
         ecfg = replace(ecfg, n=int(n))
     if seed is not None:
         ecfg = replace(ecfg, seed=int(seed))
+    if cfg.source.generator is not None and ecfg.seed == cfg.source.seed:
+        from lfdpipe.errors import ConfigError
+
+        raise ConfigError(cfg.path, f"[evaluate.transport] seed = {ecfg.seed} is the demonstrations' [source] seed: "
+                                    f"the evaluation's scenarios must be drawn independently of them")
     path = Path(spec_path) if spec_path is not None else (
         cfg.pipeline.processed / "transport.json" if ecfg.spec is None else Path(ecfg.spec))
     spec = load_spec(path)

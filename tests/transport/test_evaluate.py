@@ -53,3 +53,10 @@ def test_short_evaluation_writes_the_report(tmp_path):
         assert (reports / "figures" / name).stat().st_size > 10_000
     text = (reports / "report.md").read_text()
     assert "| vision + haptics (the paper's) |" in text and str(tmp_path) not in text.replace(str(cfg), "")
+
+
+def test_the_demonstrations_seed_is_refused(tmp_path):
+    cfg = write_pipeline(tmp_path, "[source]\ngenerator = \"simulate\"\nseed = 5\n\n[ingest]\nrate_hz = 100\n\n"
+                                   "[evaluate.transport]\nseed = 5\n", name="transport")
+    result = CliRunner().invoke(app, ["evaluate", "transport", "--config", str(cfg), "--spec", str(HAND_SPEC)])
+    assert result.exit_code == 1 and "is the demonstrations' [source] seed" in result.output
