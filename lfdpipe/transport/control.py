@@ -52,6 +52,7 @@ class PrimitiveFsm:
         self.spec = spec
         self.cue_tau_s = float(cue_tau_s)
         self._out = {s.name: [t for t in spec.transitions if t.source == s.name] for s in spec.states}
+        self._states = {s.name: s for s in spec.states}
         self.reset()
 
     def reset(self) -> None:
@@ -71,7 +72,7 @@ class PrimitiveFsm:
         alpha = 1.0 - math.exp(-dt / self.cue_tau_s) if self.cue_tau_s > 0 else 1.0
         self._filtered += alpha * (np.asarray(wrench, dtype=float) - self._filtered)
         self.t_in += dt
-        state = self.spec.state(self.state)
+        state = self._states[self.state]
         for k, tr in enumerate(self._out[self.state]):
             if tr.cue is None:
                 fire = state.duration_s is not None and self.t_in >= state.duration_s
@@ -85,7 +86,7 @@ class PrimitiveFsm:
                 self.transitions.append((t, self.state, tr.target))
                 self.state, self.t_in, self._held = tr.target, 0.0, {}
                 self._v_entry = self.v.copy()
-                state = self.spec.state(self.state)
+                state = self._states[self.state]
                 break
         target = np.array(state.velocity.as_tuple())
         if state.duration_s is not None and state.primitive in ("accelerate", "decelerate"):

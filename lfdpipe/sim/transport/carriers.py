@@ -175,20 +175,24 @@ class _Impedance:
         self.tare = np.array(wrench0, dtype=float)
         self._hand = np.array(pose, dtype=float)
         self._x0 = np.array(pose, dtype=float)
+        self._off0 = self.gait.offset(0.0) if self.gait is not None else None
+        self._alpha = None
         self.t = 0.0
 
     def _move(self, dt: float, f_world: np.ndarray, xd, vd, ad) -> None:
         x = self.adm.step(dt, f_world, xd, vd, ad)
         cmd = x.copy()
         if self.gait is not None:
-            off = self.gait.offset(self.t) - self.gait.offset(0.0)
+            off = self.gait.offset(self.t) - self._off0
             yaw = float(x[5])
             c, s = math.cos(yaw), math.sin(yaw)
             cmd[0] += c * off[0] - s * off[1]
             cmd[1] += s * off[0] + c * off[1]
             cmd[2:] += off[2:]
         if self.tau > 0:
-            self._hand += (cmd - self._hand) * (1.0 - math.exp(-dt / self.tau))
+            if self._alpha is None or self._alpha[0] != dt:
+                self._alpha = (dt, 1.0 - math.exp(-dt / self.tau))
+            self._hand += (cmd - self._hand) * self._alpha[1]
         else:
             self._hand = cmd
         self.t += dt

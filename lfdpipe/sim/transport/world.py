@@ -279,7 +279,8 @@ class TransportWorld:
             p_end = d.site_xpos[sid]
             force = c.k_lin * (hand[:3] - p_end) + c.d_lin * (v_h - v_end)
             torque = c.k_rot * (r_t @ err) + c.d_rot * (w_world - w_end)
-            self._wrench[e] = -np.concatenate([force, torque])
+            wrench = self._wrench[e] = np.empty(6)
+            wrench[:3], wrench[3:] = -force, -torque
             mujoco.mju_cross(lever, p_end - com, force)
             total_f += force
             total_t += torque + lever
@@ -327,9 +328,12 @@ class TransportWorld:
             return False, np.full(3, np.nan)
         return True, self.ball_in_table() + noise
 
-    def observation(self, end: str, ball_table: np.ndarray | None = None) -> CarrierObservation:
+    def observation(self, end: str, ball_table: np.ndarray | None = None, table_pos: np.ndarray | None = None,
+                    table_quat: np.ndarray | None = None) -> CarrierObservation:
         return CarrierObservation(t=self.t, wrench=self._wrench[end].copy(),
-                                  table_pos=self.table_pos, table_quat=self.table_quat, camera=self._camera,
+                                  table_pos=self.table_pos if table_pos is None else table_pos,
+                                  table_quat=self.table_quat if table_quat is None else table_quat,
+                                  camera=self._camera,
                                   ball_table=self.ball_in_table() if ball_table is None else ball_table)
 
     def step(self) -> None:
@@ -343,9 +347,9 @@ class TransportWorld:
             self._camera_step()
             for e in ENDS:
                 self._hand_prev[e] = self._hand[e].copy()
-            ball = self.ball_in_table()
+            ball, pos, quat = self.ball_in_table(), self.table_pos, self.table_quat
             for e in ENDS:
-                self.carriers[e].control(dt, self.observation(e, ball))
+                self.carriers[e].control(dt, self.observation(e, ball, pos, quat))
                 self._hand[e] = np.array(self.carriers[e].hand(), dtype=float)
         else:
             for e in ENDS:
