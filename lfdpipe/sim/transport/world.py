@@ -18,8 +18,8 @@ field of view, nearer than the minimum depth or off the table gives a sample wit
 
 Time: the world first settles 0.5 s with both hands held at their start poses (the table level, the ball
 at rest on it), then starts the carriers (``Carrier.start``, which tares their wrench) at ``t = 0``.
-Physics at ``timestep_s`` (2 ms); carriers are controlled every physics step; a :class:`TransportTrace` is
-sampled at ``rate_hz`` (100 Hz).
+Physics at ``timestep_s`` (4 ms; 2 ms gave the same evaluation figures); carriers are controlled every
+physics step; a :class:`TransportTrace` is sampled at ``rate_hz`` (100 Hz).
 """
 
 from __future__ import annotations
