@@ -326,7 +326,9 @@ def run_truth(demo, opts: SegmentOptions, follower: str = "rear") -> tuple[np.nd
         raise InputError(path, "/lfd/status: expected the walked velocities v_fwd, v_lat, v_yaw of both carriers")
     walked = [np.column_stack([np.interp(demo.t, t_abs, [s[e][f"v_{a}"] for s in gt.status]) for a in AXIS_NAMES])
               for e in ends]
-    truth = dyad_truth(demo.t, walked, opts)
+    stiffness = dyad.get("stiffness")
+    weights = [stiffness[e] for e in ends] if isinstance(stiffness, dict) and all(e in stiffness for e in ends) else None
+    truth = dyad_truth(demo.t, walked, opts, weights=weights)
     switches, last = [], None
     for s in gt.status:
         f = s.get(follower, {})
@@ -418,8 +420,9 @@ def run_evaluate_primitives(cfg, progress=None) -> Path:
                                                           "type_accuracy", "v_measure")}
     p = ev.pooled
     lines = [f"# Primitives of {cfg.pipeline.name}: {len(rows)} dyad runs", "",
-             f"Boundary tolerance ±{tol:g} s. The truth of a run is the pair's joint plan: the mean of the two "
-             "carriers' walked velocities, cut wherever either changes slope (docs/joint-transport.md). "
+             f"Boundary tolerance ±{tol:g} s. The truth of a run is the pair's joint plan: the two carriers' walked "
+             "velocities averaged with their stiffness as weights, ramping where it changes faster than 0.15 "
+             "m/s² (rad/s²), pieces shorter than a primitive merged (docs/joint-transport.md). "
              "Type accuracy: share of samples whose detected primitive type equals the true one.", "",
              "| metric | mean ± SD over runs | pooled |", "|---|---|---|"]
     for c, name in (("precision", "boundary precision"), ("recall", "boundary recall"), ("f_measure", "boundary F"),

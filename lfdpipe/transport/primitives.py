@@ -364,16 +364,37 @@ def velocity_knots(t: np.ndarray, v: np.ndarray, tol: float = 1e-5, merge_s: flo
     return np.array(out)
 
 
-def dyad_truth(t: np.ndarray, walked: Sequence[np.ndarray], opts: SegmentOptions = SegmentOptions()) -> np.ndarray:
+def dyad_truth(t: np.ndarray, walked: Sequence[np.ndarray], opts: SegmentOptions = SegmentOptions(),
+               accel_tol: float = 0.15, weights: Sequence[Sequence[float]] | None = None) -> np.ndarray:
     """True primitive type per sample of a dyad run from its carriers' walked velocities (each shape (n, 3),
-    the table centre's velocity a carrier walks, heading frame): the pair's plan is their mean, its pieces
-    end where either carrier's velocity changes slope (:func:`velocity_knots`; a knot less than
-    ``opts.min_duration_s`` after the previous one, or before the end, is dropped: no segmenter resolves a
-    primitive shorter than that), and each piece is labelled by :func:`type_label` (:func:`truth_labels`)."""
-    mean = np.mean([np.asarray(w, float) for w in walked], axis=0)
-    knots = np.unique(np.concatenate([velocity_knots(t, w) for w in walked]))
-    kept: list[float] = []
-    for k in knots:  # pieces shorter than a primitive (opts.min_duration_s) belong to the piece before them
-        if k - (kept[-1] if kept else t[0]) >= opts.min_duration_s and t[-1] - k >= opts.min_duration_s:
-            kept.append(float(k))
-    return truth_labels(t, mean, kept, opts)
+    the table centre's velocity a carrier walks, heading frame).
+
+    The pair's plan is their mean, weighted per axis by ``weights`` (one 3-vector per carrier: the
+    carriers' stiffness, as the table sits between two springs; None: equal). Per sample and axis it ramps where its rate of change exceeds
+    ``accel_tol`` (m/s², rad/s²) — ``accelerate`` when the speed grows, else ``decelerate`` — and is
+    otherwise ``constant`` at a speed of at least ``opts.v_stop``, else ``stop``; the labels are those of
+    :func:`type_label`. A run of one label shorter than ``opts.min_duration_s`` (no segmenter resolves it)
+    takes the label before it.
+    """
+    w = np.ones((len(walked), 3)) if weights is None else np.asarray(weights, float).reshape(len(walked), 3)
+    mean = sum(wi * np.asarray(v, float) for wi, v in zip(w, walked)) / w.sum(axis=0)
+    rate = np.gradient(mean, t, axis=0)
+    labels = []
+    for v, a in zip(mean, rate):
+        parts = []
+        for name, vi, ai, stop in zip(AXIS_NAMES, v, a, opts.v_stop):
+            if abs(ai) > accel_tol:
+                kind = "accelerate" if vi * ai > 0 or abs(vi) < 1e-9 else "decelerate"
+                sign = "+" if (vi if abs(vi) > 1e-9 else ai) >= 0 else "-"
+            elif abs(vi) >= stop:
+                kind, sign = "constant", "+" if vi >= 0 else "-"
+            else:
+                kind, sign = "stop", ""
+            parts.append(f"{name}{sign}:{kind}")
+        labels.append(" ".join(parts))
+    out = np.array(labels, dtype=object)
+    starts = [0, *(np.flatnonzero(out[1:] != out[:-1]) + 1).tolist(), len(out)]
+    for a, b in zip(starts[:-1], starts[1:]):
+        if a > 0 and t[b - 1] - t[a] < opts.min_duration_s:
+            out[a:b] = out[a - 1]
+    return out

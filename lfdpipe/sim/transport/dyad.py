@@ -283,7 +283,11 @@ def draw_dyad(rng: np.random.Generator, duration_s: float, table_length_m: float
     half = table_length_m / 2
     follower = FollowerCarrier(model, plan, -half, np.random.default_rng(rng.integers(2**32)))
     leader = LeaderCarrier(plan, +half)
-    return follower, leader, {"dyad": {"plan": plan.to_dict(), "follower": model.to_dict(), "duration_s": duration_s}}
+    # the carriers' stiffness in x, y, φ_z: the table sits between the two springs (the truth's weights)
+    stiffness = {"rear": [float(follower.params.stiffness[j]) for j in (0, 1, 5)],
+                 "front": [float(leader.params.stiffness[j]) for j in (0, 1, 5)]}
+    return follower, leader, {"dyad": {"plan": plan.to_dict(), "follower": model.to_dict(), "duration_s": duration_s,
+                                       "stiffness": stiffness}}
 
 
 #: Version of the bytes ``simulate dyads`` writes for a seed: bump on any change of the carriers or draws.
