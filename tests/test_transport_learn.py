@@ -163,3 +163,49 @@ def test_the_leader_plan_draw_is_seeded_and_alternates_moves_and_stops():
     names = [p.name for p in a.phases]
     assert names[0] == "stand" and names[-1] == "stop"
     assert all(n == "stop" for prev, n in zip(names, names[1:]) if prev in ("turn_left", "turn_right", "left", "right"))
+
+
+@pytest.mark.slow
+def test_the_learning_half_runs_from_dyad_runs_to_a_valid_spec(tmp_path):
+    """simulate dyads → ingest → segment-primitives → fit-transport → evaluate primitives on two short runs:
+    the same seed writes the same bytes, every stage writes its artifact, the spec loads (schema, eq. 10)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.ingest import run_ingest
+    from lfdpipe.io import sha256_file
+    from lfdpipe.sim.transport.dyad import run_simulate_dyads_stage, simulate_dyads
+    from lfdpipe.transport.pipeline import run_evaluate_primitives, run_fit_transport, run_segment_primitives
+    from lfdpipe.transport.spec import load_spec
+
+    pipeline = tmp_path / "t.toml"
+    pipeline.write_text(f"""
+[pipeline]
+extends = "{ROOT / 'pipelines' / 'transport.toml'}"
+name = "transport"
+raw = "{tmp_path / 'raw'}"
+work = "{tmp_path / 'work'}"
+processed = "{tmp_path / 'processed'}"
+reports = "{tmp_path / 'reports'}"
+
+[source]
+generator = "dyads"
+n = 2
+seed = 3
+
+[dyads]
+duration_s = 20.0
+
+[transport_fit]
+min_count = 1
+""")
+    cfg = load_config(pipeline)
+    paths = run_simulate_dyads_stage(cfg)
+    again = simulate_dyads(1, 3, tmp_path / "again", 20.0)
+    assert sha256_file(again[0]) == sha256_file(paths[0])
+    run_ingest(cfg)
+    run_segment_primitives(cfg)
+    spec = load_spec(run_fit_transport(cfg))
+    assert spec.initial == "stop" and len(spec.states) >= 3
+    assert any(t.cue is not None and t.cue.component == "fx" and t.cue.direction == "positive"
+               for t in spec.transitions if t.source == "stop")
+    report = run_evaluate_primitives(cfg).read_text()
+    assert "boundary F" in report and "Timing" in report

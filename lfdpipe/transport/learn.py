@@ -33,8 +33,9 @@ Decisions (docs/joint-transport.md, "Learning the primitives")
   force ``hold_s`` before the follower's response: a robot with that cue switches when the human
   follower did. With the follower's true latency L the learned threshold is ``T + s (L − hold_s)``
   for a force rising at ``s``; ``evaluate primitives`` reports both and the timing of the cue against
-  the follower's switches. Occurrences without a clean rise fall back to half the median peak
-  excursion. A threshold is at least 3 noise SDs of the component.
+  the follower's switches. A threshold is at least half the median peak excursion of its occurrences
+  (from the window's start) and at least 3 noise SDs of the component: a cue near the noise would fire
+  on it; a transition without a clean rise gets that floor.
 """
 
 from __future__ import annotations
@@ -327,14 +328,13 @@ def learn_fsm(demos: Sequence[DemoPrimitives], opts: CueOptions = CueOptions()) 
         comp, direction = chosen[pair]
         vals = np.array([np.interp(r.response_s - lag, r.t, r.f) for r in responses[pair]])
         peaks = tuple(float(r.f.max()) for r in responses[pair])
-        if vals.size:
-            threshold = float(np.quantile(vals, opts.quantile))
-        else:  # no clean rise: half the median peak excursion of the occurrences
-            threshold = 0.5 * float(np.median([hi[WRENCH_COMPONENTS.index(comp)] if direction == "positive"
-                                               else -lo[WRENCH_COMPONENTS.index(comp)]
-                                               for hi, lo in (occurrence_extrema(d.t, d.wrench, tb, opts)[:2]
-                                                              for d, tb in occurrences[pair])]))
-        threshold = max(threshold, 3 * float(sd[WRENCH_COMPONENTS.index(comp)]))  # never inside the noise
+        j = WRENCH_COMPONENTS.index(comp)
+        half_peak = 0.5 * float(np.median([hi[j] if direction == "positive" else -lo[j]
+                                           for hi, lo in (occurrence_extrema(d.t, d.wrench, tb, opts)[:2]
+                                                          for d, tb in occurrences[pair])]))
+        threshold = float(np.quantile(vals, opts.quantile)) if vals.size else half_peak
+        # never inside the noise, nor below half the pull the occurrences show (a cue at the noise would fire on it)
+        threshold = max(threshold, half_peak, 3 * float(sd[j]))
         cue = LearnedCue(comp, direction, threshold, lag, len(vals), tuple(float(v) for v in vals), peaks,
                          tuple(float(r.slope) for r in responses[pair]))
         transitions.append(LearnedTransition(pair[0], pair[1], cue, count))
