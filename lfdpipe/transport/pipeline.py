@@ -435,8 +435,10 @@ def run_evaluate_primitives(cfg, progress=None) -> Path:
     lines += ["", "## Learned haptic cues vs the follower model", "",
               "Truth: the follower of each run drew its thresholds, hold and reaction delay (the partner model, "
               "`/lfd/scenario`); *at its switches* is the follower's own force at the threshold crossings that made "
-              "it switch (`/lfd/status`). The learned hold is the latency from the crossing to the follower's "
-              "response, so it compares with hold + reaction.", "",
+              "it switch (`/lfd/status`). The learned hold is a design value (`[transport_fit] hold_s`): the "
+              "follower's threshold and latency are confounded in the recordings, so the learned threshold is "
+              "the force `hold_s` before the follower's response, above its threshold by the rise over the "
+              "rest of its latency (docs/joint-transport.md).", "",
               "| component | truth threshold (runs) | at its switches | learned transitions (threshold) | "
               "learned hold [s] | truth hold + reaction [s] |", "|---|---|---|---|---|---|"]
     cue_rows = []
