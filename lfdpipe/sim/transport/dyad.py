@@ -3,12 +3,13 @@
 Bussy et al. (2012; reference chapter 4) recorded two people carrying a beam and found its motion made
 of constant-velocity phases; the robot learns those primitives and when to switch between them from
 the haptic cues the leading partner gives. Here both carriers of :class:`~lfdpipe.sim.transport.world.
-TransportWorld` are people (the impedance :data:`~lfdpipe.sim.transport.carriers.HUMAN_IMPEDANCE`):
+TransportWorld` are people (docs/joint-transport.md, "Learning the primitives"):
 
-- the **leader** (front end) follows its own plan (:class:`DyadPlan`): the table centre's velocity —
+- the **leader** (front end, :data:`~lfdpipe.sim.transport.carriers.HUMAN_IMPEDANCE`) follows its own plan (:class:`DyadPlan`): the table centre's velocity —
   forward (m/s), lateral (m/s), turning (rad/s), in the table's heading frame — per phase (stand,
   forward, stop, turn, lateral), reached with limited accelerations (ramps);
-- the **follower** (rear end, where the robot stands in the evaluation) has no plan of its own timing.
+- the **follower** (rear end, where the robot stands in the evaluation; compliant in the plane,
+  :data:`FOLLOWER_IMPEDANCE`) has no plan of its own timing.
   It senses the tared wrench the table exerts on its hands in its walking frame; once one of
   ``fx``, ``fy``, ``tz`` has exceeded its threshold (either sign) for ``hold_s`` continuously, it waits
   its ``reaction_s`` and then ramps to the velocity the pair agreed on for the leader's current phase
@@ -16,7 +17,8 @@ TransportWorld` are people (the impedance :data:`~lfdpipe.sim.transport.carriers
   After a switch it ignores cues until its ramp has ended (a force beyond a threshold counts from then
   on). A cue while the agreed velocity is the one it already has is ignored.
 
-Both transport the centre's velocity to their grip (a grip at ``r_x`` along the table moves laterally
+Both give way (their reference drifts towards their hands, ``relax_s``: no lasting tug of war after a
+stop) and neither drags harder than ``max_force_n``. Both transport the centre's velocity to their grip (a grip at ``r_x`` along the table moves laterally
 by ``ω r_x`` in a turn), so the pair turns the table about its centre. Per-run variability
 (:func:`draw_dyad`): the plan (order, speeds, durations), each partner's accelerations, the follower's
 thresholds, hold and reaction delay; the draw is the partner model's truth and is recorded.
