@@ -15,7 +15,7 @@ PIPELINE ?= pipelines/grating.toml
 TASK ?= grating
 REPORTS := reports/$(TASK)
 
-.PHONY: help venv run evaluate-full kinematic wiping stirring grasp bulb test test-slow lint docs bench clean
+.PHONY: help venv run evaluate-full kinematic wiping stirring grasp bulb transport test test-slow lint docs bench clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -59,6 +59,9 @@ grasp: $(INSTALLED) ## Robust grasping (ICRA'14, issue 16 a): perturbed hand gra
 
 bulb: $(INSTALLED) ## The hand screws a bulb in (Li et al. 2014, V-C): simulated demonstrations with a progress-dependent stiffness → K(φ) from windowed constrained least squares → Algorithm 1 vs constant stiffness → reports/bulb/report.md
 	$(LFDPIPE) run pipelines/bulb.toml
+
+transport: $(INSTALLED) ## Joint transport (Agravante et al., ICRA'14): simulated dyads → constant-velocity primitives → FSM with haptic cues → the robot (admittance + FSM + vision PD) over 50 random runs against the passive follower and vision only → reports/transport/report.md
+	$(LFDPIPE) run pipelines/transport.toml
 
 test: $(INSTALLED) ## Fast test suite (everything not marked slow)
 	$(BIN)/pytest -q -m "not slow"

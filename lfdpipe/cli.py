@@ -793,6 +793,38 @@ def evaluate_bimanual(
           f" {paths['csv'].name}, {paths['json'].name}")
 
 
+@evaluate_app.command("transport")
+@user_errors
+def evaluate_transport(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Random runs, each in every mode. Default: "
+                                                             "[evaluate.transport] n (50)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the scenarios. Default: "
+                                                                   "[evaluate.transport] seed (1017)."),
+    spec: Optional[Path] = typer.Option(None, "--spec", help="Spec to run (lfdpipe.transport/1). Default: "
+                                                             "[evaluate.transport] spec, else <processed>/transport.json."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder of the report. Default: the pipeline's"
+                                                                  " reports."),
+) -> None:
+    """The joint-transport skill (FSM + admittance + vision PD) over random runs, against the passive follower
+    and vision only, and equal collaboration → <reports>/report.md, runs.csv, summary.json, figures/
+    (docs/joint-transport.md)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.evaluate import run_evaluate_transport
+
+    cfg = load_config(config)
+    command = " ".join(["lfdpipe evaluate transport --config", str(config)]
+                       + ([f"--n {n}"] if n is not None else []) + ([f"--seed {seed}"] if seed is not None else [])
+                       + ([f"--spec {spec}"] if spec is not None else []) + ([f"--out {out}"] if out is not None else []))
+    with _Bars() as bars:
+        result, paths = run_evaluate_transport(cfg, n, seed, spec, out, progress=bars, command=command)
+    for mode, s in result["summary"].items():
+        _info(f"{mode}: ball kept {100 * s['ball_kept']['share']:.0f} %, RMS {s['ball_rms_m']['mean']:.3f} m, partner"
+              f" {s['partner_mean_n']['mean']:.1f} N mean / {s['partner_peak_n']['mean']:.1f} N peak, robot carries"
+              f" {100 * s['robot_weight_share']['mean']:.0f} %")
+    _info(f"{len(result['rows'])} runs → {paths['md']}, {paths['csv'].name}, {paths['json'].name}")
+
+
 @app.command()
 @user_errors
 def fit(
@@ -1077,6 +1109,67 @@ def evaluate_bulb(
         _info(f"{name}: success {s['success']:.0%}, regrasps {s['regrasps']['mean']:.1f}, "
               f"slips {s['slips']['mean']:.1f}")
     _info(f"wrote {', '.join(str(p) for p in paths.values())}")
+
+
+# --- joint transport, the learning half (docs/joint-transport.md): dyad runs → primitives → the transport FSM
+
+
+@simulate_app.command("dyads")
+@user_errors
+def simulate_dyads(
+    config: Path = CONFIG_OPTION,
+    n: Optional[int] = typer.Option(None, "--n", min=1, help="Number of runs. Default: [source] n (20)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed; the same seed writes the same bytes."
+                                                                   " Default: [source] seed (0)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Folder. Default: [pipeline] raw."),
+) -> None:
+    """Two simulated people carry the table of the joint-transport world (a leader with its own plan, a follower answering its pulls), as ROS 2 MCAP (truth on /lfd/*)."""
+    from lfdpipe.config import load_config
+    from lfdpipe.sim.transport.dyad import run_simulate_dyads_stage
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        paths = run_simulate_dyads_stage(cfg, n, seed, out, progress=bars)
+    _info(f"wrote {len(paths)} dyad runs to {out or cfg.pipeline.raw}")
+
+
+@app.command("segment-primitives")
+@user_errors
+def segment_primitives(config: Path = CONFIG_OPTION) -> None:
+    """The carried table's velocity cut into constant-velocity primitives, per run → <work>/primitives.parquet."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.pipeline import run_segment_primitives
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        out = run_segment_primitives(cfg, progress=bars)
+    _info(f"→ {out}")
+
+
+@app.command("fit-transport")
+@user_errors
+def fit_transport(config: Path = CONFIG_OPTION) -> None:
+    """The transport FSM (primitive states, haptic cues) from the primitives and the follower's wrench → <processed>/transport.json."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.pipeline import run_fit_transport
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        out = run_fit_transport(cfg, progress=bars)
+    _info(f"→ {out}, {cfg.pipeline.reports / 'transport_fsm.md'}")
+
+
+@evaluate_app.command("primitives")
+@user_errors
+def evaluate_primitives(config: Path = CONFIG_OPTION) -> None:
+    """Primitive boundaries and types against the dyad runs' truth, learned cues against the partner model → <reports>/primitives.md."""
+    from lfdpipe.config import load_config
+    from lfdpipe.transport.pipeline import run_evaluate_primitives
+
+    cfg = load_config(config)
+    with _Bars() as bars:
+        out = run_evaluate_primitives(cfg, progress=bars)
+    _info(f"→ {out}")
 
 
 synthetic_app = typer.Typer(help="Seeded kinematic demonstrations recorded as MCAP (fast, physics-free).",

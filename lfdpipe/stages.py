@@ -155,6 +155,8 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.raw,), applies=_generator("synthetic"), reads=("ingest",)),
     Stage("synthetic primitives", "source", "lfdpipe.primitives:run_primitives_stage", (IO,), _none,
           lambda p: (p.raw,), applies=_generator("primitives"), reads=("ingest",)),
+    Stage("simulate dyads", "source", "lfdpipe.sim.transport.dyad:run_simulate_dyads_stage", (IO,), _none,
+          lambda p: (p.raw,), applies=_generator("dyads"), reads=("dyads",)),
     Stage("ingest", "ingest", "lfdpipe.ingest:run_ingest", (IO,), lambda p: (p.raw,), lambda p: (p.demos,)),
     Stage("hand ingest", "hand", "lfdpipe.hand.ingest:run_hand_ingest", (IO,), lambda p: (p.raw,),
           lambda p: (p.demos,), applies=_hand),
@@ -212,8 +214,27 @@ STAGES: tuple[Stage, ...] = (
           lambda p: (p.reports / "bulb.md", p.reports / "bulb.json", p.reports / "bulb_trials.csv",
                      p.figures / "bulb_stiffness.png", p.reports / "report.md"), applies=_hand_task("bulb"),
           reads=("hand",)),
+    # joint transport, the learning half (docs/joint-transport.md): dyad runs → primitives → the transport FSM
+    Stage("segment-primitives", "primitives", "lfdpipe.transport.pipeline:run_segment_primitives", (IO,),
+          lambda p: (p.demos,), lambda p: (p.work / "primitives.parquet",), applies=_generator("dyads")),
+    Stage("fit-transport", "transport_fit", "lfdpipe.transport.pipeline:run_fit_transport", (IO,),
+          lambda p: (p.work / "primitives.parquet", p.demos),
+          lambda p: (p.processed / "transport.json", p.reports / "transport_fsm.md", p.work / "transport_cues.json"),
+          applies=_generator("dyads"), reads=("primitives",)),
+    Stage("evaluate primitives", "primitives", "lfdpipe.transport.pipeline:run_evaluate_primitives", (IO,),
+          lambda p: (p.work / "primitives.parquet", p.processed / "transport.json", p.work / "transport_cues.json",
+                     p.demos, p.raw),
+          lambda p: (p.reports / "primitives.md", p.reports / "primitives.csv", p.reports / "primitive_cues.csv"),
+          applies=_generator("dyads"), reads=("transport_fit",)),
     Stage("report", None, "lfdpipe.report.task_report:run_report", ("lfdpipe.fsm.show", IO),
           lambda p: (p.fsm, p.raw, *_reported(p)), lambda p: (p.reports / "report.md",), optional=lambda p: _reported(p)),
+    # joint transport, the evaluation (docs/joint-transport.md): the learned transport spec on the robot, many runs
+    Stage("evaluate transport", "evaluate.transport", "lfdpipe.transport.evaluate:run_evaluate_transport",
+          ("lfdpipe.transport.report", IO), lambda p: (p.processed / "transport.json",),
+          lambda p: (p.reports / "report.md", p.reports / "runs.csv", p.reports / "summary.json",
+                     *(p.reports / "figures" / f for f in ("fig7_ball_path.png", "fig8_vision_dofs.png",
+                                                          "fig9_wrench.png"))),
+          applies=_generator("dyads")),
 )
 
 
@@ -292,6 +313,11 @@ def code_hash(*modules: str) -> str:
 #: :mod:`lfdpipe.primitives`): its series and their ingest. The constraint-extraction stages need a task
 #: (force, objects, one phase order), which the benchmark's toy series of shuffled motions are not.
 PRIMITIVES_STAGES = ("synthetic primitives", "ingest")
+#: The stages of a joint-transport pipeline (``[source] generator = "dyads"``, docs/joint-transport.md): the dyad
+#: runs, their ingest, the learning half's stages and the evaluation of the learned spec on the robot; the
+#: constraint-extraction stages do not apply to a carried table.
+TRANSPORT_STAGES = ("simulate dyads", "ingest", "segment-primitives", "fit-transport", "evaluate primitives",
+                    "evaluate transport")
 
 
 #: The stages of a hand-world pipeline (``[source] world = "hand"``): its own source, ingest, learning and
@@ -301,10 +327,13 @@ HAND_STAGES = ("simulate hand", "hand ingest", "learn grasp", "evaluate grasp", 
 
 def stages_of(cfg) -> tuple[Stage, ...]:
     """The stages a parsed pipeline file has (:attr:`Stage.applies`; for the primitives benchmark only
-    :data:`PRIMITIVES_STAGES`, for the hand world only :data:`HAND_STAGES`), in run order."""
+    :data:`PRIMITIVES_STAGES`, for the hand world only :data:`HAND_STAGES`, for the joint-transport dyads only
+    :data:`TRANSPORT_STAGES`), in run order."""
     chosen = tuple(s for s in STAGES if s.applies(cfg))
     if cfg.source.generator == "primitives":
         chosen = tuple(s for s in chosen if s.command in PRIMITIVES_STAGES)
     if _hand(cfg):
         chosen = tuple(s for s in chosen if s.command in HAND_STAGES)
+    if cfg.source.generator == "dyads":
+        chosen = tuple(s for s in chosen if s.command in TRANSPORT_STAGES)
     return chosen

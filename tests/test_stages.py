@@ -43,7 +43,8 @@ def test_code_files_follow_imports_transitively_and_inside_functions():
 def test_every_input_is_an_earlier_stages_output_or_the_recordings():
     """The declared graph is closed: a stage reads the raw folder, what a stage before it writes, or
     the full protocol's reports (``make evaluate-full``, optional: an absent input is a state)."""
-    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml", "grasp.toml"):
+    for name in ("grating.toml", "grating_kinematic.toml", "wiping.toml", "stirring.toml", "grasp.toml",
+                 "transport.toml"):
         cfg = load_config(REPO / "pipelines" / name)
         produced: set = set()
         ours = {p for s in stages_of(cfg) for p in s.outputs(cfg.pipeline)}
@@ -59,7 +60,7 @@ def test_every_input_is_an_earlier_stages_output_or_the_recordings():
         generators = [s.command for s in stages_of(cfg) if s.generates]
         assert generators == {"grating.toml": ["simulate demos"], "grating_kinematic.toml": ["synthetic demos"],
                               "wiping.toml": [], "stirring.toml": ["simulate demos"],
-                              "grasp.toml": ["simulate hand"]}[name]
+                              "grasp.toml": ["simulate hand"], "transport.toml": ["simulate dyads"]}[name]
 
 
 #: The evaluation stages at their smallest: one trial of one round each, one layout, the spec alone.
@@ -91,7 +92,7 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     path = grating_pipeline(tmp_path)
     path.write_text(path.read_text().replace('setups = "0-4"', 'setups = "0"') + TINY_EVALUATION)
     cfg = load_config(path)
-    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates and s.command not in ("dominance", "evaluate bimanual", *HAND_STAGES)]  # all but a source, the stages of several arms and the hand's
+    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates and s.command not in ("dominance", "evaluate bimanual", *HAND_STAGES, "evaluate transport", "segment-primitives", "fit-transport", "evaluate primitives")]  # all but a source, the stages of several arms, the hand's and the joint transport's
     generate(GRATING_TASK, cfg.ingest, n=4, seed=3, out_dir=cfg.pipeline.raw)
     messages, done = [], {}
 
