@@ -209,3 +209,14 @@ min_count = 1
                for t in spec.transitions if t.source == "stop")
     report = run_evaluate_primitives(cfg).read_text()
     assert "boundary F" in report and "Timing" in report
+
+
+def test_transport_fit_refuses_vision_gains_that_violate_eq10(tmp_path):
+    from lfdpipe.config import load_config
+    from lfdpipe.errors import ConfigError
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'[pipeline]\nextends = "{ROOT / "pipelines" / "transport.toml"}"\nname = "transport"\n'
+                   f'raw = "r"\nwork = "w"\nprocessed = "p"\nreports = "q"\n\n[transport_fit]\nkp_y = 0.5\n')
+    with pytest.raises(ConfigError, match=r"eq\. 10.*K_p,y must be < 0, got 0.5"):
+        load_config(bad)
