@@ -185,7 +185,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("segment-primitives", "primitives", "lfdpipe.transport.pipeline:run_segment_primitives", (IO,),
           lambda p: (p.demos,), lambda p: (p.work / "primitives.parquet",), applies=_generator("dyads")),
     Stage("fit-transport", "transport_fit", "lfdpipe.transport.pipeline:run_fit_transport", (IO,),
-          lambda p: (p.work / "primitives.parquet", p.demos),
+          lambda p: (p.work / "primitives.parquet", p.demos, p.raw),
           lambda p: (p.processed / "transport.json", p.reports / "transport_fsm.md", p.work / "transport_cues.json"),
           applies=_generator("dyads"), reads=("primitives",)),
     Stage("evaluate primitives", "primitives", "lfdpipe.transport.pipeline:run_evaluate_primitives", (IO,),

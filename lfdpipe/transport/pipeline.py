@@ -214,11 +214,13 @@ def to_spec(learned, cfg, provenance: Mapping[str, Any]):
 
 
 def _provenance_fields(cfg) -> dict[str, Any]:
-    """The spec's provenance: version, pipeline file, the SHA-256 of the primitives table and of every run."""
+    """The spec's provenance: version, pipeline file, the SHA-256 of the primitives table and of every recording
+    (the runs' MCAP files, not their ingested Parquet files, whose metadata holds absolute paths: the same
+    recordings give the same spec in any folder)."""
     from lfdpipe import __version__
     from lfdpipe.io import sha256_file, shown_path
 
-    files = [primitives_path(cfg.pipeline), *sorted(Path(cfg.pipeline.demos).glob("*.parquet"))]
+    files = [primitives_path(cfg.pipeline), *sorted(Path(cfg.pipeline.raw).glob("*.mcap"))]
     return {"lfdpipe_version": __version__, "pipeline": str(cfg.path),
             "inputs": {shown_path(f): sha256_file(f) for f in files}, "seed": 0,
             "options": {"primitives": cfg.primitives.to_dict(), "transport_fit": cfg.transport_fit.to_dict()}}
