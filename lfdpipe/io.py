@@ -85,6 +85,37 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write_bytes(path, dumps_json(obj).encode("utf-8"))
 
 
+def finite_json(x: Any) -> Any:
+    """``x`` with every non-finite float (NaN, ±inf) replaced by ``None``, for strict JSON (:func:`dumps_json`).
+
+    Recurses into dicts, lists and tuples (tuples become lists); numpy scalars become Python scalars.
+    """
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: finite_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite_json(v) for v in x]
+    return x
+
+
+def json_schema_problems(schema: Mapping[str, Any], doc: Any, limit: int = 20) -> list[str]:
+    """Violations of the JSON Schema ``schema`` (draft 2020-12) by ``doc``, as ``"$.path: message"``.
+
+    Sorted by JSON path, at most ``limit``; ``[]`` when ``doc`` is valid.
+    """
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(schema)
+    out = []
+    for err in sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))[:limit]:
+        path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
+        out.append(f"{path}: {err.message}")
+    return out
+
+
 def read_json(path: str | Path) -> Any:
     """Read a JSON file; a missing or malformed file is an :class:`InputError`."""
     path = Path(path)

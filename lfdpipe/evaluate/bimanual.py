@@ -17,7 +17,6 @@ Writes ``<reports>/bimanual.md`` (mean ± SD per mode), ``bimanual.csv`` (one ro
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -182,7 +181,7 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
     from lfdpipe.errors import ConfigError, InputError
     from lfdpipe.fsm import spec as S
     from lfdpipe.fsm.validate import validate_document
-    from lfdpipe.io import atomic_write_bytes, read_json, shown_path, write_json
+    from lfdpipe.io import atomic_write_bytes, finite_json, read_json, shown_path, write_json
     from lfdpipe.parallel import default_jobs
 
     if cfg.source.world != "stirring":
@@ -219,16 +218,6 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
     paths = {"md": reports / "bimanual.md", "csv": reports / "bimanual.csv", "json": reports / "bimanual.json"}
     atomic_write_bytes(paths["md"], to_markdown(summary, rows, prov).encode())
     atomic_write_bytes(paths["csv"], rows_to_csv(rows).encode())
-    write_json(paths["json"], _finite(result))
+    write_json(paths["json"], finite_json(result))
     return {**result, "timing": {"wall_s": time.perf_counter() - start, "jobs": jobs}}, paths
 
-
-def _finite(x):
-    """NaN/inf → None for strict JSON."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x

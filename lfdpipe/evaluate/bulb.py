@@ -27,7 +27,6 @@ demonstration's learned curve, the pooled one and the truth), and the run's repo
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -230,7 +229,7 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
     """The ``evaluate bulb`` stage (module docstring). Returns the result document and the written paths."""
     from lfdpipe.errors import InputError
     from lfdpipe.hand.bulb import load_bulb_spec, spec_path, windows_path
-    from lfdpipe.io import atomic_write_bytes, read_parquet, shown_path, write_json
+    from lfdpipe.io import atomic_write_bytes, finite_json, read_parquet, shown_path, write_json
     from lfdpipe.progress import SILENT
     from lfdpipe.report.figures import save_figure
     from lfdpipe.sim.hand.bulb import draw_bulb_trial, run_bulb_trial
@@ -271,7 +270,7 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
     paths = {"md": reports / "bulb.md", "json": reports / "bulb.json", "csv": reports / "bulb_trials.csv",
              "figure": reports / "figures" / "bulb_stiffness.png"}
     atomic_write_bytes(paths["md"], to_markdown(result).encode())
-    write_json(paths["json"], _finite(result))
+    write_json(paths["json"], finite_json(result))
     atomic_write_bytes(paths["csv"], _csv(rows).encode())
     save_figure(plot_stiffness(spec, wins, truths), paths["figure"])
     if out is None:  # the run's report, at the pipeline's own place
@@ -294,14 +293,3 @@ def _csv(rows: Sequence[Mapping[str, Any]]) -> str:
         out.append(",".join(f"{r[c]:.6g}" if isinstance(r[c], float) else str(r[c]) for c in cols))
     return "\n".join(out) + "\n"
 
-
-def _finite(x):
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.generic):
-        return _finite(x.item())
-    return x

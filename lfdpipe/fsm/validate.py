@@ -23,17 +23,11 @@ from lfdpipe.fsm import spec as S
 def schema_problems(data: Any) -> list[str]:
     """Violations of the shipped JSON Schema of the document's version (``lfdpipe.fsm/3`` for several arms,
     else ``lfdpipe.fsm/2``), as ``"$.path: message"`` (at most 20)."""
-    import jsonschema
-
     from lfdpipe.fsm.schema import shipped
+    from lfdpipe.io import json_schema_problems
 
     version = S.ARMS_SCHEMA if isinstance(data, dict) and data.get("schema") == S.ARMS_SCHEMA else S.FSM_SCHEMA
-    validator = jsonschema.Draft202012Validator(shipped(version))
-    problems = []
-    for err in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.absolute_path)))[:20]:
-        path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
-        problems.append(f"{path}: {err.message}")
-    return problems
+    return json_schema_problems(shipped(version), data, limit=20)
 
 
 def _gmm_problems(g: S.Gmm, path: str, n_in: int | None = None, n_out: int | None = None) -> list[str]:

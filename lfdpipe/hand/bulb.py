@@ -222,13 +222,9 @@ def shipped_schema() -> dict:
 def spec_problems(data: Any) -> list[str]:
     """Violations of the schema, then of what it cannot say (``k_end <= k_lim``, curve lengths), as
     ``"$.path: message"``."""
-    import jsonschema
+    from lfdpipe.io import json_schema_problems
 
-    v = jsonschema.Draft202012Validator(shipped_schema())
-    out = []
-    for err in sorted(v.iter_errors(data), key=lambda e: list(map(str, e.absolute_path)))[:20]:
-        path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
-        out.append(f"{path}: {err.message}")
+    out = json_schema_problems(shipped_schema(), data, limit=20)
     if out:
         return out
     c = data["curve"]

@@ -132,13 +132,9 @@ def schema() -> dict[str, Any]:
 
 
 def _problems(doc: Any) -> list[str]:
-    import jsonschema
+    from lfdpipe.io import json_schema_problems
 
-    validator = jsonschema.Draft202012Validator(schema())
-    out = []
-    for err in sorted(validator.iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))[:5]:
-        path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
-        out.append(f"{path}: {err.message}")
+    out = json_schema_problems(schema(), doc, limit=5)
     if out:
         return out
     for i, o in enumerate(doc["objects"]):  # what a schema cannot say
