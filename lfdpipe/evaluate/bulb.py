@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["recovery", "strategies_from_spec", "summarise_trials", "run_evaluate_bulb", "to_markdown"]
+__all__ = ["evaluation_provenance", "recovery", "strategies_from_spec", "summarise_trials", "run_evaluate_bulb",
+           "to_markdown"]
 
 _GRID = np.linspace(0.0, 1.0, 201)
 
@@ -224,12 +225,25 @@ def plot_stiffness(spec: Mapping[str, Any], windows: Mapping[str, np.ndarray], t
     return fig
 
 
+def evaluation_provenance(cfg, n: int, seed: int, spec_file: Path, strategies: Sequence) -> dict[str, Any]:
+    """What produced an ``evaluate bulb`` result: :func:`lfdpipe.io.provenance` (lfdpipe version, pipeline file,
+    options, the spec as ``input``), the options again at the top level (the tables read them), the strategies'
+    constants."""
+    from lfdpipe.io import provenance, shown_path
+
+    options = {"n": int(n), "seed": int(seed), "phi_known": cfg.bulb.eval_phi, "squeeze": cfg.bulb.squeeze,
+               "squeeze_step": cfg.bulb.squeeze_step}
+    return {**provenance(cfg, options, spec_file), **options, "task": cfg.pipeline.name,
+            "command": "lfdpipe evaluate bulb", "spec": shown_path(spec_file),
+            "strategies": [s.to_dict() for s in strategies]}
+
+
 def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_file: Path | None = None,
                       out: Path | None = None, progress=None) -> tuple[dict[str, Any], dict[str, Path]]:
     """The ``evaluate bulb`` stage (module docstring). Returns the result document and the written paths."""
     from lfdpipe.errors import InputError
     from lfdpipe.hand.bulb import load_bulb_spec, spec_path, windows_path
-    from lfdpipe.io import atomic_write_bytes, finite_json, read_parquet, shown_path, write_json
+    from lfdpipe.io import atomic_write_bytes, finite_json, read_parquet, write_json
     from lfdpipe.progress import SILENT
     from lfdpipe.report.figures import save_figure
     from lfdpipe.sim.hand.bulb import draw_bulb_trial, run_bulb_trial
@@ -261,9 +275,7 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
                          "cycles": o.cycles})
             progress.advance()
     summary = summarise_trials(rows)
-    prov = {"task": cfg.pipeline.name, "command": "lfdpipe evaluate bulb", "n": n, "seed": seed,
-            "phi_known": bulb.eval_phi, "squeeze": bulb.squeeze, "squeeze_step": bulb.squeeze_step,
-            "spec": shown_path(path), "strategies": [s.to_dict() for s in strategies]}
+    prov = evaluation_provenance(cfg, n, seed, path, strategies)
     result = {"schema": "lfdpipe.evaluate-bulb/1", "recovery": rec, "summary": summary, "rows": rows,
               "provenance": prov}
     reports = Path(out) if out is not None else cfg.pipeline.reports

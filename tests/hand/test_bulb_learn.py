@@ -93,3 +93,19 @@ def test_too_few_windows_is_an_error():
     still = BulbSeries("d", s.t, s.phi, np.zeros_like(s.x), s.f, s.bulb, s.segments, s.rate_hz)
     with pytest.raises(ValueError, match="windows passed"):
         learn_bulb([still])
+
+
+def test_the_evaluation_provenance_names_version_pipeline_and_spec(learned, monkeypatch, tmp_path):
+    from lfdpipe import __version__
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.bulb import evaluation_provenance, strategies_from_spec
+
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config(f"{__file__.rsplit('/tests/', 1)[0]}/pipelines/bulb.toml")
+    spec_file = tmp_path / "data" / "bulb.json"
+    prov = evaluation_provenance(cfg, 4, 7, spec_file, strategies_from_spec(learned[0], cfg.bulb))
+    assert prov["lfdpipe_version"] == __version__ and prov["pipeline"].endswith("pipelines/bulb.toml")
+    assert prov["input"] == prov["spec"] == "data/bulb.json"  # relative: the report reads the same everywhere
+    assert prov["options"]["n"] == prov["n"] == 4 and prov["options"]["seed"] == prov["seed"] == 7
+    assert [s["name"] for s in prov["strategies"]][0] == "learned K(φ)"
+    json.dumps(prov, allow_nan=False)
