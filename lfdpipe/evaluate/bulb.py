@@ -60,6 +60,7 @@ def recovery(spec: Mapping[str, Any], truths: Mapping[str, Any], windows: Mappin
         The ``bulb_windows.parquet`` columns (``demo_id``, ``sample``, ``stiffness``).
     """
     from lfdpipe.hand.impedance import StiffnessSchedule
+    from lfdpipe.rotations import rotation_from_wxyz
     from lfdpipe.sim.hand.objects import BULB_TURN
 
     rows = []
@@ -85,8 +86,8 @@ def recovery(spec: Mapping[str, Any], truths: Mapping[str, Any], windows: Mappin
             ok = kc > 0
             row["window_rel_median"] = float(np.median(np.abs(windows["stiffness"][sel][ok] / kc[ok] - 1.0))) \
                 if ok.any() else float("nan")
-            q = tr.ref_quat[idx]  # (w, x, y, z): the heading of the reference frame's x axis about z
-            heading = np.arctan2(2 * (q[:, 1] * q[:, 2] + q[:, 0] * q[:, 3]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+            rx = rotation_from_wxyz(tr.ref_quat[idx]).apply([1.0, 0.0, 0.0])  # the reference frame's x axis
+            heading = np.arctan2(rx[:, 1], rx[:, 0])  # its heading about world z, rad
             err = (windows["reference"][sel] - heading + np.pi) % (2 * np.pi) - np.pi
             row["reference_error_deg"] = float(np.degrees(np.median(np.abs(err[ok])))) if ok.any() else float("nan")
         rows.append(row)

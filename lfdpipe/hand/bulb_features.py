@@ -39,15 +39,17 @@ SOCKET_TURN: float = 2.0 * np.pi
 
 
 def twist_angle(quat: np.ndarray) -> np.ndarray:
-    """Rotation about world z of each orientation (its twist), unwrapped, rad.
+    """Rotation about world z of each orientation (its twist, :func:`lfdpipe.rotations.twist_about_z`), unwrapped,
+    rad.
 
     Parameters
     ----------
     quat : ndarray, shape (n, 4)
         (w, x, y, z).
     """
-    q = np.asarray(quat, dtype=float)
-    return np.unwrap(2.0 * np.arctan2(q[:, 3], q[:, 0]))
+    from lfdpipe.rotations import rotation_from_wxyz, twist_about_z
+
+    return np.unwrap(twist_about_z(rotation_from_wxyz(quat)))
 
 
 def grasp_segments(contact: np.ndarray, min_len: int) -> tuple[tuple[int, int], ...]:
