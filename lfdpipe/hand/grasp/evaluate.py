@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CONDITIONS", "DROP_CONTACT_S", "SETTLE_S", "TrialResult", "recovery", "run_evaluate_grasp", "robustness"]
+__all__ = ["CONDITIONS", "DROP_CONTACT_S", "SETTLE_S", "TrialResult", "mean_sd", "recovery", "run_evaluate_grasp", "robustness"]
 
 #: (stiffness, boundary stiffening) of every condition, in report order.
 CONDITIONS: tuple[tuple[str, str], ...] = (("learned", "on"), ("learned", "off"), ("isotropic", "on"),
@@ -270,7 +270,8 @@ def realised_stiffness(object_name: str, k_trans, k_rot, push_n: float = 0.3, ho
     return out
 
 
-def _mean_sd(values) -> tuple[float, float]:
+def mean_sd(values) -> tuple[float, float]:
+    """Mean and sample SD (ddof 1; 0 for one value) of ``values``, the family's mean ± SD."""
     v = np.asarray(list(values), dtype=float)
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
 
@@ -283,8 +284,8 @@ def summarise(trials: list[TrialResult]) -> list[dict[str, Any]]:
             ts = [t for t in trials if t.object == name and t.stiffness == stiff and t.boundary == bound]
             if not ts:
                 continue
-            dm, ds = _mean_sd(t.displacement_mm for t in ts)
-            rm, rs = _mean_sd(t.rotation_deg for t in ts)
+            dm, ds = mean_sd(t.displacement_mm for t in ts)
+            rm, rs = mean_sd(t.rotation_deg for t in ts)
             rows.append({"object": name, "stiffness": stiff, "boundary": bound, "n": len(ts),
                          "displacement_mm_mean": dm, "displacement_mm_sd": ds,
                          "displacement_mm_max": max(t.displacement_mm for t in ts),

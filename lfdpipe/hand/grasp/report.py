@@ -12,16 +12,13 @@ from typing import Any
 
 import numpy as np
 
+from lfdpipe.hand.grasp.evaluate import mean_sd
+
 __all__ = ["stiffness_figure", "robustness_figure", "write_report"]
 
 _AXES = ("tx", "ty", "tz", "rx", "ry", "rz")
 _LABEL = {"glass": "glass", "cup": "cup", "screwdriver_side": "screwdriver (side)",
           "screwdriver_top": "screwdriver (top)"}
-
-
-def _ms(values) -> tuple[float, float]:
-    v = np.asarray(list(values), dtype=float)
-    return float(v.mean()), (float(v.std(ddof=1)) if v.size > 1 else 0.0)
 
 
 def _fmt(m: float, s: float, digits: int = 2) -> str:
@@ -110,11 +107,11 @@ def _recovery_tables(spec, recovery: list[dict[str, Any]]) -> list[str]:
         for block in ("trans", "rot"):
             cells = []
             for a in "xyz":
-                m, s = _ms(r[f"{block}_ratio_{a}"] for r in rows)
+                m, s = mean_sd(r[f"{block}_ratio_{a}"] for r in rows)
                 cells.append(f"{_fmt(m, s)} ({rows[0][f'{block}_true_ratio_{a}']:.2f}; "
                              f"{rows[0][f'{block}_realised_ratio_{a}']:.2f})")
             order = np.mean([r[f"{block}_order_ok"] for r in rows])
-            angles = [_fmt(*_ms(r[f"{block}_angle_{k}_deg"] for r in rows), digits=1) for k in ("soft", "mid", "stiff")]
+            angles = [_fmt(*mean_sd(r[f"{block}_angle_{k}_deg"] for r in rows), digits=1) for k in ("soft", "mid", "stiff")]
             lines.append(f"| {_LABEL.get(o.object, o.object)} | {'translation' if block == 'trans' else 'rotation'} | "
                          + " | ".join(cells) + f" | {100 * order:.0f} % of {len(rows)} | " + " | ".join(angles) + " |")
     return lines
