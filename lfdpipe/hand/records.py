@@ -105,11 +105,11 @@ class HandDemo:
         return np.where(self.tip_contact[..., None], ft, 0.0)
 
     def friction_ratio(self) -> np.ndarray:
-        """``|f_t| / f_n`` per fingertip, shape (n, F) (NaN without contact or pressure): slip where it exceeds μ."""
-        fn = self.normal_force()
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.linalg.norm(self.tangential_force(), axis=2) / fn
-        return np.where(self.tip_contact & (fn > 0), r, np.nan)
+        """``|f_t| / f_n`` per fingertip, shape (n, F) (NaN without contact or pressure): slip where it exceeds μ
+        (:func:`lfdpipe.hand.slip.friction_ratio` of :meth:`tangential_force` and :meth:`normal_force`)."""
+        from lfdpipe.hand.slip import friction_ratio
+
+        return friction_ratio(self.tangential_force(), self.normal_force())
 
     def columns(self) -> dict[str, np.ndarray]:
         """The Parquet columns (module docstring)."""

@@ -48,3 +48,25 @@ def test_slipping_is_outside_the_cone(ft, fn, mu):
     t = np.array([ft])
     inside = np.linalg.norm(t) <= mu * fn
     assert bool(slipping(t, np.array([fn]), mu)[0]) == (not inside)
+
+
+def test_a_hand_demo_reads_its_friction_ratio_from_the_recorded_contacts():
+    """A recorded contact force tilted off the pad's normal: |f_t| / f_n from the demo's columns, NaN without
+    contact, and the cone test on it agrees with the slip test on the raw forces."""
+    from lfdpipe.hand.records import HandDemo
+
+    n, tilt = 4, np.array([0.2, 0.9, 1.5, 0.0])          # tan of the force's angle off the normal
+    normal = np.zeros((n, 3, 3))
+    normal[..., 2] = 1.0
+    force = np.zeros((n, 3, 3))
+    force[:, :, 2], force[:, 0, 0] = 2.0, 2.0 * tilt      # thumb tilted in x, the others pressing straight
+    contact = np.ones((n, 3), dtype=bool)
+    contact[3, 1] = False
+    z = np.zeros((n, 0))
+    demo = HandDemo("d", "bulb", np.arange(n) / 240.0, np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1)),
+                    np.zeros((n, 3, 3)), normal, force, contact, z, z, z, ("thumb", "index", "middle"), (), 240.0)
+    r = demo.friction_ratio()
+    assert np.allclose(r[:, 0], tilt) and np.allclose(r[:3, 1:], 0.0)
+    assert np.isnan(r[3, 1]) and r[3, 2] == 0.0
+    assert (np.nan_to_num(r, nan=0.0) > PAPER_MU).tolist() == slipping(demo.tangential_force(),
+                                                                       demo.normal_force()).tolist()
