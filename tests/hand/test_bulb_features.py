@@ -16,3 +16,11 @@ def test_twist_angle_recovers_a_multi_turn_heading_under_a_small_wobble():
     psi = twist_angle(q)
     assert np.allclose(psi - psi[0], tau - tau[0], atol=1e-3)
     assert abs(psi[0] - tau[0]) < 1e-3
+
+
+def test_the_learning_s_socket_turn_is_the_world_s():
+    """φ of the learning (``SOCKET_TURN``) and of the world and its truth (``BULB_TURN``) use one turn."""
+    from lfdpipe.hand.bulb_features import SOCKET_TURN
+    from lfdpipe.sim.hand.objects import BULB_TURN
+
+    assert SOCKET_TURN == BULB_TURN
