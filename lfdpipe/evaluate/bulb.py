@@ -243,8 +243,8 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
                       out: Path | None = None, progress=None) -> tuple[dict[str, Any], dict[str, Path]]:
     """The ``evaluate bulb`` stage (module docstring). Returns the result document and the written paths."""
     from lfdpipe.errors import InputError
-    from lfdpipe.hand.bulb import load_bulb_spec, spec_path, windows_path
-    from lfdpipe.io import atomic_write_bytes, finite_json, read_parquet, write_json
+    from lfdpipe.hand.bulb import load_bulb_spec, load_windows, spec_path, windows_path
+    from lfdpipe.io import atomic_write_bytes, finite_json, write_json
     from lfdpipe.progress import SILENT
     from lfdpipe.report.figures import save_figure
     from lfdpipe.sim.hand.bulb import draw_bulb_trial, run_bulb_trial
@@ -256,7 +256,7 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
     seed = bulb.eval_seed if seed is None else int(seed)
     path = Path(spec_file) if spec_file is not None else spec_path(cfg)
     spec, _ = load_bulb_spec(path)
-    wins, _ = read_parquet(windows_path(cfg), " (run `lfdpipe learn bulb` first)")
+    wins = load_windows(windows_path(cfg))
     raw = Path(cfg.pipeline.raw)
     files = sorted(raw.glob("bulb-*.mcap"))
     if not files:

@@ -32,8 +32,8 @@ import numpy as np
 
 from lfdpipe.hand.impedance import StiffnessSchedule, fit_schedule, windowed_fits
 
-__all__ = ["BULB_SCHEMA", "BulbLearnParams", "BulbSeries", "WindowTable", "learn_bulb", "load_bulb_spec",
-           "spec_problems", "shipped_schema"]
+__all__ = ["BULB_SCHEMA", "WINDOWS_SCHEMA", "BulbLearnParams", "BulbSeries", "WindowTable", "learn_bulb", "load_bulb_spec",
+           "load_windows", "spec_problems", "shipped_schema"]
 
 BULB_SCHEMA = "lfdpipe.bulb/1"
 _SCHEMA_FILE = "bulb.schema.json"
@@ -265,6 +265,30 @@ def windows_path(cfg):
     return cfg.pipeline.work / "bulb_windows.parquet"
 
 
+WINDOWS_SCHEMA = "lfdpipe.bulb_windows/1"
+_WINDOW_COLUMNS = ("demo_id", "sample", "t", "phi", "stiffness", "damping", "reference", "lead", "r2")
+
+
+def load_windows(path) -> dict[str, np.ndarray]:
+    """Read ``bulb_windows.parquet`` (:func:`run_learn_bulb`): its columns, checked.
+
+    Raises
+    ------
+    InputError
+        Missing file, another schema, or a missing column (named).
+    """
+    from lfdpipe.errors import InputError
+    from lfdpipe.io import read_parquet
+
+    cols, meta = read_parquet(path, " (run `lfdpipe learn bulb` first)")
+    if meta.get("schema") != WINDOWS_SCHEMA:
+        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {WINDOWS_SCHEMA!r}")
+    for c in _WINDOW_COLUMNS:
+        if c not in cols:
+            raise InputError(path, f"column {c!r}: missing (expected in a {WINDOWS_SCHEMA} file)")
+    return cols
+
+
 def learn_params(bulb) -> BulbLearnParams:
     """The learning's parameters from ``[bulb]``."""
     return BulbLearnParams(window_s=bulb.window_s, stride_s=bulb.stride_s, k_lim=bulb.k_lim,
@@ -306,5 +330,5 @@ def run_learn_bulb(cfg, progress=None) -> tuple[dict, list]:
             "phi": table.phi, "stiffness": table.stiffness, "damping": table.damping, "reference": table.reference,
             "lead": table.lead, "r2": table.r2}
     written = [write_json(spec_path(cfg), spec),
-               write_parquet(windows_path(cfg), cols, {"schema": "lfdpipe.bulb_windows/1", **prov})]
+               write_parquet(windows_path(cfg), cols, {"schema": WINDOWS_SCHEMA, **prov})]
     return spec, written

@@ -109,3 +109,23 @@ def test_the_evaluation_provenance_names_version_pipeline_and_spec(learned, monk
     assert prov["options"]["n"] == prov["n"] == 4 and prov["options"]["seed"] == prov["seed"] == 7
     assert [s["name"] for s in prov["strategies"]][0] == "learned K(φ)"
     json.dumps(prov, allow_nan=False)
+
+
+def test_the_windows_table_is_checked_when_read(tmp_path):
+    from lfdpipe.hand.bulb import WINDOWS_SCHEMA, load_windows
+    from lfdpipe.io import write_parquet
+
+    names = ("demo_id", "sample", "t", "phi", "stiffness", "damping", "reference", "lead", "r2")
+    cols = {k: (np.array(["d", "d"]) if k == "demo_id" else np.arange(2) if k == "sample" else np.ones(2))
+            for k in names}
+    p = tmp_path / "bulb_windows.parquet"
+    write_parquet(p, cols, {"schema": WINDOWS_SCHEMA})
+    assert set(load_windows(p)) == set(names)
+    write_parquet(p, {k: v for k, v in cols.items() if k != "reference"}, {"schema": WINDOWS_SCHEMA})
+    with pytest.raises(InputError, match=r"bulb_windows.parquet: column 'reference': missing"):
+        load_windows(p)
+    write_parquet(p, cols, {"schema": "lfdpipe.demo/2"})
+    with pytest.raises(InputError, match="metadata schema is 'lfdpipe.demo/2', expected 'lfdpipe.bulb_windows/1'"):
+        load_windows(p)
+    with pytest.raises(InputError, match="file not found .run `lfdpipe learn bulb` first"):
+        load_windows(tmp_path / "none.parquet")
