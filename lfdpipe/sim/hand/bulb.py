@@ -49,6 +49,7 @@ from lfdpipe.hand.slip import PAPER_MU, SlipDetector
 from lfdpipe.sim.hand.controller import ObjectImpedanceController, grasp_gains
 from lfdpipe.sim.hand.objects import BULB_TURN, bulb_resisting_torque
 from lfdpipe.sim.hand.world import HandTrace, HandWorld
+from lfdpipe.sim.paths import min_jerk
 from lfdpipe.sim.world import SimulationError, trace_decimation
 
 __all__ = ["BulbDemoSetup", "BulbOutcome", "BulbStrategy", "BulbTrial", "MODE_CLOSING", "MODE_FREE", "MODE_TURNING",
@@ -84,11 +85,6 @@ def yaw_of(rotation: np.ndarray) -> float:
 
 def _rz(th: float) -> np.ndarray:
     return np.array([math.cos(th / 2), 0.0, 0.0, math.sin(th / 2)])
-
-
-def _min_jerk(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
-    return s**3 * (10 - 15 * s + 6 * s * s)
 
 
 @dataclass(frozen=True)
@@ -216,7 +212,7 @@ def demonstrate_bulb(setup: BulbDemoSetup, rng: np.random.Generator) -> tuple[Ha
             rise = round(rng.uniform(0.04, 0.06) / w.dt)
             hold = round(rng.uniform(0.20, 0.30) / w.dt)
             for i in range(rise + hold):
-                th = start + size * _min_jerk((i + 1) / rise)
+                th = start + size * min_jerk((i + 1) / rise)[0]
                 mujoco.mju_mulQuat(c.ref_quat, _rz(th), q0)
                 w.step(log)
         seated = w.bulb_angle >= BULB_TURN - SEATED_TOL
