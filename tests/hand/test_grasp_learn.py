@@ -157,3 +157,23 @@ def test_the_spec_round_trips_and_an_invalid_one_is_refused_with_one_line(tmp_pa
     refused(lambda d: d["objects"][0].update(object="mug"), r"\$\.objects\[0\]\.object: 'mug' is not one of")
     with pytest.raises(InputError, match=r"missing.json: file not found"):
         load_grasp_spec(tmp_path / "missing.json")
+
+
+def test_the_learning_needs_no_simulator():
+    """eq. 9–10 from recorded contacts: the virtual frame (eq. 7–8) is pure numpy (lfdpipe.hand.frame), so the
+    learning imports no MuJoCo; the controller uses the same function."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from lfdpipe.hand.grasp.learn import relative_stiffness, sensed_reference\n"
+            "from lfdpipe.hand.frame import virtual_frame\n"
+            "o, r = virtual_frame(np.array([[0, 0, 0], [0.02, 0.03, 0], [0.04, 0, 0.0]]))\n"
+            "assert np.allclose(r[:, 0], [1, 0, 0]) and np.allclose(r[:, 2], [0, 0, -1])\n"
+            "assert 'mujoco' not in sys.modules, 'mujoco imported'\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    from lfdpipe.hand.frame import virtual_frame
+    from lfdpipe.sim.hand import controller
+
+    assert controller.virtual_frame is virtual_frame

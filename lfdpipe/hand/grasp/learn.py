@@ -6,7 +6,7 @@ never from the ground truth.
 The reference (sensed)
     A recording starts at SetGrasp and the grasp is held at rest for its first ``REST_S`` (the demonstrator's
     protocol, :data:`lfdpipe.hand.grasp.demos.REST_S`). Over that window: the mean contact point of each of
-    the three fingertips; their virtual frame (eq. 7–8, :func:`~lfdpipe.sim.hand.controller.virtual_frame`)
+    the three fingertips; their virtual frame (eq. 7–8, :func:`~lfdpipe.hand.frame.virtual_frame`)
     is the *reference frame* (origin p_r, axes R_r: the controller's reference at SetGrasp); the mean object
     pose is the rest pose x_r; ``d`` = the mean distance of the contact points from p_r.
 
@@ -83,7 +83,7 @@ class SensedReference:
 
 
 def _frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from lfdpipe.sim.hand.controller import virtual_frame
+    from lfdpipe.hand.frame import virtual_frame
 
     return virtual_frame(points)
 
