@@ -177,3 +177,17 @@ def test_the_learning_needs_no_simulator():
     from lfdpipe.sim.hand import controller
 
     assert controller.virtual_frame is virtual_frame
+
+
+def test_recovery_skips_a_demo_whose_id_names_no_kind(tmp_path):
+    """evaluate grasp's recovery takes only ``<object>-perturb-<k>`` demos; an id without the pattern is skipped
+    (it raised an IndexError), not read."""
+    from types import SimpleNamespace
+
+    from lfdpipe.hand.grasp.evaluate import recovery
+    from lfdpipe.hand.grasp.learn import demo_kind
+
+    demos = [SimpleNamespace(demo_id=i, object_name="glass") for i in ("glass", "glass-sweep-000", "x-y")]
+    assert [demo_kind(d) for d in demos] == ["", "sweep", ""]
+    assert demo_kind(SimpleNamespace(demo_id="cup-perturb-003")) == "perturb"
+    assert recovery(demos, tmp_path, ("glass",), None) == []

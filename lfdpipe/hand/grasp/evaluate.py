@@ -193,13 +193,13 @@ def _angle_errors(k_learned: np.ndarray, k_true: np.ndarray) -> np.ndarray:
 
 def recovery(demos, raw: Path, objects, grasp) -> list[dict[str, Any]]:
     """Eq. 9 per single demonstration against its recorded truth (module docstring): one row per demo."""
-    from lfdpipe.hand.grasp.learn import displacements, relative_stiffness, sensed_reference
+    from lfdpipe.hand.grasp.learn import demo_kind, displacements, relative_stiffness, sensed_reference
     from lfdpipe.sim.hand.recording import read_hand_truth
 
     rows = []
     realised: dict[str, np.ndarray] = {}
     for d in demos:
-        if d.object_name not in objects or d.demo_id.split("-")[1] != "perturb":
+        if d.object_name not in objects or demo_kind(d) != "perturb":
             continue
         ref = sensed_reference(d)
         s = relative_stiffness(displacements(d, ref), grasp.base_stiffness, ref.radius)

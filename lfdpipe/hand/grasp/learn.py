@@ -51,7 +51,7 @@ from lfdpipe.hand.records import HandDemo
 
 log = logging.getLogger(__name__)
 
-__all__ = ["REST_S", "SensedReference", "displacements", "fit_workspace", "learn_grasp", "relative_stiffness",
+__all__ = ["REST_S", "SensedReference", "demo_kind", "displacements", "fit_workspace", "learn_grasp", "relative_stiffness",
            "run_learn_grasp", "sensed_reference", "workspace_features"]
 
 #: The rest window at the start of every recording, s (the demonstrator's protocol).
@@ -213,7 +213,8 @@ def fit_workspace(features: np.ndarray, max_components: int, coverage: float, se
                      bic=bics, samples=int(x.shape[0]))
 
 
-def _kind(demo: HandDemo) -> str:
+def demo_kind(demo: HandDemo) -> str:
+    """The kind of a grasp demo from its id ``<object>-<kind>-<k>`` (``"perturb"``, ``"sweep"``), else ``""``."""
     parts = demo.demo_id.split("-")
     return parts[1] if len(parts) >= 3 else ""
 
@@ -229,8 +230,8 @@ def learn_grasp(demos: list[HandDemo], objects, grasp, provenance: dict) -> Gras
     out = []
     for name in objects:
         mine = [d for d in demos if d.object_name == name]
-        perturbed = [d for d in mine if _kind(d) == "perturb"]
-        sweeps = [d for d in mine if _kind(d) == "sweep"]
+        perturbed = [d for d in mine if demo_kind(d) == "perturb"]
+        sweeps = [d for d in mine if demo_kind(d) == "sweep"]
         if not perturbed or not sweeps:
             raise InputError(None, f"object {name!r}: {len(perturbed)} perturbed demonstration(s) and {len(sweeps)} "
                                    "sweep(s) among the demos; eq. 9 and 10 need at least one of each")
