@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from lfdpipe.hand.impedance import StiffnessSchedule, fit_schedule, windowed_fits
+from lfdpipe.hand.slip import PAPER_MU
 
 __all__ = ["BULB_SCHEMA", "WINDOWS_SCHEMA", "BulbLearnParams", "BulbSeries", "WindowTable", "learn_bulb", "load_bulb_spec",
            "load_windows", "spec_problems", "shipped_schema"]
@@ -203,7 +204,7 @@ def learn_bulb(demos: list[BulbSeries], params: BulbLearnParams = BulbLearnParam
             "cycle_turn": float(np.median(turns)) if turns else math.radians(60.0),
             "rolling_ratio": float(np.median(ratios)) if ratios else 1.0,
             "slip_phase": float(sch.phi_break),
-            "mu": 0.9,
+            "mu": PAPER_MU,  # the slip test of the executor (lfdpipe.hand.slip)
         },
         "learning": {**params.to_dict(), "demos": len(demos), "windows": int(len(rows))},
         "provenance": dict(provenance or {}),
