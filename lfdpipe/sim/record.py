@@ -122,9 +122,11 @@ __all__ = [
     "RecordError",
     "RigConfig",
     "RigConfigError",
+    "dumps_compact",
     "read_ground_truth",
     "record_arms_mcap",
     "record_mcap",
+    "to_plain",
 ]
 
 RECORDER_VERSION = 2
@@ -368,7 +370,7 @@ class RigConfig:
         for name, default in _LATER_FIELDS.items():
             if getattr(self, name) == default:
                 del d[name]
-        return _plain(d)
+        return to_plain(d)
 
 
 _LATER_FIELDS = {"object_frames": (), "phase_with_pose": False}  # to_dict omits them at these values
@@ -378,14 +380,14 @@ _LATER_FIELDS = {"object_frames": (), "phase_with_pose": False}  # to_dict omits
 # helpers
 
 
-def _plain(obj: Any) -> Any:
+def to_plain(obj: Any) -> Any:
     """JSON-able copy: numpy → Python, tuples → lists, non-finite floats → ``None``."""
     if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
+        return {str(k): to_plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [to_plain(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
+        return to_plain(obj.tolist())
     if isinstance(obj, (bool, np.bool_)):
         return bool(obj)
     if isinstance(obj, (int, np.integer)):
@@ -396,12 +398,13 @@ def _plain(obj: Any) -> Any:
     if obj is None or isinstance(obj, str):
         return obj
     if hasattr(obj, "to_dict"):
-        return _plain(obj.to_dict())
+        return to_plain(obj.to_dict())
     return str(obj)
 
 
-def _dumps(obj: Any) -> str:
-    return json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), ensure_ascii=False,
+def dumps_compact(obj: Any) -> str:
+    """Compact, key-sorted JSON text of :func:`to_plain` ``(obj)`` (the ``/lfd/*`` truth messages' payload)."""
+    return json.dumps(to_plain(obj), sort_keys=True, separators=(",", ":"), ensure_ascii=False,
                       allow_nan=False)
 
 
@@ -696,7 +699,7 @@ def _record(path: Path, arms: list[tuple[ArmTopics, SimTrace]], rng: np.random.G
     streams.append(("phase", s_ph, l_ph, labels))
     passes = sorted(trace.passes, key=lambda e: (e.t_end, e.index))
     s_pa = np.array([epoch_ns + round(min(max(e.t_end, t0), t1) * NS_PER_S) for e in passes], dtype=np.int64)
-    streams.append(("passes", s_pa, s_pa, [_dumps(e.to_dict()) for e in passes]))
+    streams.append(("passes", s_pa, s_pa, [dumps_compact(e.to_dict()) for e in passes]))
     for j, stream in enumerate(extra):
         s_x = _stamps(epoch_ns, np.asarray(stream.t, dtype=float))
         streams.append((f"extra:{j}", s_x, s_x, stream))
@@ -721,17 +724,17 @@ def _record(path: Path, arms: list[tuple[ArmTopics, SimTrace]], rng: np.random.G
         "trace_rate_hz": trace.rate_hz,
     }
     if multi:
-        recording["arms"] = {a.name: _plain(asdict(a)) for a, _t in arms}
+        recording["arms"] = {a.name: to_plain(asdict(a)) for a, _t in arms}
     tools = [(tr.tcp_offset_m, (0.0, 0.0, 0.0, 1.0), a.ee_frame, a.tcp_frame) for a, tr in arms
              if tr.tcp_offset_m is not None]
 
     with atomic_path(path) as tmp:
         with Ros2McapWriter(tmp, compression=rig.compression) as w:
             if rig.recording_topic is not None:
-                w.write_string(rig.recording_topic, start_ns, _dumps(recording))
-            w.write_string(rig.scenario_topic, start_ns, _dumps(trace.scenario))
+                w.write_string(rig.recording_topic, start_ns, dumps_compact(recording))
+            w.write_string(rig.scenario_topic, start_ns, dumps_compact(trace.scenario))
             if trace.vegetable is not None:
-                w.write_string(rig.vegetable_topic, start_ns, _dumps(trace.vegetable))
+                w.write_string(rig.vegetable_topic, start_ns, dumps_compact(trace.vegetable))
             if tools and rig.tcp_topic is not None:
                 w.write_tf(rig.tcp_topic, start_ns, tools, log_time_ns=start_ns)
             for k in order.tolist():
@@ -766,7 +769,7 @@ def _record(path: Path, arms: list[tuple[ArmTopics, SimTrace]], rng: np.random.G
                     else:
                         w.write_pose(objects[name], stamp, row[:3], row[3:], rig.frame_id, log_ns)
             if trace.metrics is not None:
-                w.write_string(rig.metrics_topic, end_ns, _dumps(trace.metrics.to_dict()))
+                w.write_string(rig.metrics_topic, end_ns, dumps_compact(trace.metrics.to_dict()))
     return path
 
 

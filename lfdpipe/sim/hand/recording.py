@@ -77,7 +77,7 @@ import numpy as np
 from lfdpipe.errors import InputError
 from lfdpipe.ros2.names import NS_PER_S
 from lfdpipe.rotations import wxyz_to_xyzw, xyzw_to_wxyz
-from lfdpipe.sim.record import ExtraStream, RecordError, RigConfig, _dumps, _plain, record_mcap
+from lfdpipe.sim.record import ExtraStream, RecordError, RigConfig, dumps_compact, to_plain, record_mcap
 from lfdpipe.sim.trace import SimTrace
 
 __all__ = ["HAND_RECORDER_VERSION", "HandRig", "HandTruth", "HandTruthRecord", "TruthLogger",
@@ -150,7 +150,7 @@ class HandRig:
                          object_topics=(("object", self.object_topic),), compression=self.compression)
 
     def to_dict(self) -> dict[str, Any]:
-        return _plain({k: getattr(self, k) for k in self.__dataclass_fields__})
+        return to_plain({k: getattr(self, k) for k in self.__dataclass_fields__})
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,7 +271,7 @@ def _sim_trace(trace, truth: HandTruth, phases: tuple[tuple[str, ...], np.ndarra
         objects={"object": (trace.object_pos, trace.object_quat)},
         phase=np.asarray(phase, dtype=int), phase_labels=tuple(labels),
         joint_pos=trace.joint_pos, joint_vel=trace.joint_vel, joint_torque=trace.joint_torque,
-        scenario=_plain(dict(truth.info)), rate_hz=float(trace.rate_hz))
+        scenario=to_plain(dict(truth.info)), rate_hz=float(trace.rate_hz))
 
 
 def record_hand_mcap(path: str | os.PathLike, trace, truth: HandTruth, rng: np.random.Generator, *,
@@ -328,7 +328,7 @@ def record_hand_mcap(path: str | os.PathLike, trace, truth: HandTruth, rng: np.r
     extra.append(ExtraStream(t, lambda w, i, s: w.write_pose("/lfd/reference", s, ref_pos[i], ref_xyzw[i], frame)))
     kt, kr = np.asarray(truth.k_trans, dtype=float), np.asarray(truth.k_rot, dtype=float)
     extra.append(ExtraStream(t, lambda w, i, s: w.write_string(
-        "/lfd/stiffness", s, _dumps({"k_trans": kt[i], "k_rot": kr[i]}))))
+        "/lfd/stiffness", s, dumps_compact({"k_trans": kt[i], "k_rot": kr[i]}))))
     for name in sorted(truth.series):
         values = np.asarray(truth.series[name], dtype=float)
         extra.append(ExtraStream(t, lambda w, i, s, v=values, topic=f"/lfd/series/{name}":
@@ -340,7 +340,7 @@ def record_hand_mcap(path: str | os.PathLike, trace, truth: HandTruth, rng: np.r
 def _series_json(value: np.ndarray) -> str:
     """A series value as JSON: a number or a list; NaN as ``null``."""
     v = np.asarray(value, dtype=float)
-    return json.dumps(_plain(v.tolist() if v.ndim else float(v)), separators=(",", ":"), allow_nan=False)
+    return json.dumps(to_plain(v.tolist() if v.ndim else float(v)), separators=(",", ":"), allow_nan=False)
 
 
 def _vector_stream(t: np.ndarray, topic: str, values: np.ndarray, frame: str, wrench: bool = False) -> ExtraStream:
