@@ -149,3 +149,16 @@ def test_steps_run_without_the_logger_are_caught_up_as_no_truth(tmp_path):
                                             epoch_ns=EPOCH))
     assert np.isnan(back.k_trans[gap]).all() and np.isnan(back.series["angle"][gap]).all()
     assert np.allclose(back.k_trans[-1], truth.k_trans[-1])
+
+
+@pytest.mark.parametrize("kw, field", [({"tip_force_noise_n": -0.1}, "tip_force_noise_n"),
+                                       ({"tip_point_noise_m": float("nan")}, "tip_point_noise_m"),
+                                       ({"mocap_hz": 0.0}, "mocap_hz"),
+                                       ({"fingers": ("thumb", "thumb", "index")}, "fingers"),
+                                       ({"tip_prefix": "hand/"}, "tip_prefix")])
+def test_a_bad_hand_rig_is_refused_naming_the_field(kw, field):
+    from lfdpipe.sim.record import RigConfigError
+
+    with pytest.raises(RigConfigError, match=rf"^HandRig\.{field}: expected"):
+        HandRig(**kw)
+    HandRig(tip_prefix="/allegro/tips", tip_force_noise_n=0.0)  # the valid neighbours pass

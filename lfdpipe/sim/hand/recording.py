@@ -65,6 +65,7 @@ then the recorder's draws; the same trace, truth, rig, ``epoch_ns`` and generato
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from collections.abc import Mapping, Sequence
@@ -77,7 +78,8 @@ import numpy as np
 from lfdpipe.errors import InputError
 from lfdpipe.ros2.names import NS_PER_S
 from lfdpipe.rotations import wxyz_to_xyzw, xyzw_to_wxyz
-from lfdpipe.sim.record import ExtraStream, RecordError, RigConfig, dumps_compact, to_plain, record_mcap
+from lfdpipe.sim.record import (ExtraStream, RecordError, RigConfig, RigConfigError, dumps_compact, record_mcap,
+                                to_plain)
 from lfdpipe.sim.trace import SimTrace
 
 __all__ = ["HAND_RECORDER_VERSION", "HandRig", "HandTruth", "HandTruthRecord", "TruthLogger",
@@ -116,6 +118,12 @@ class HandRig:
         σ of the fingertip force noise (N, every sample) and contact-point noise (m, in contact), per axis.
     compression : str
         MCAP chunk compression.
+
+    Raises
+    ------
+    RigConfigError
+        A negative noise, a rate <= 0, repeated fingertip names or a malformed ``tip_prefix`` (the rest is
+        checked by :class:`~lfdpipe.sim.record.RigConfig` when recording).
     """
 
     frame_id: str = "palm"
@@ -135,6 +143,21 @@ class HandRig:
     tip_force_noise_n: float = 0.01
     tip_point_noise_m: float = 0.0002
     compression: str = "zstd"
+
+    def __post_init__(self) -> None:
+        for name in ("tip_force_noise_n", "tip_point_noise_m", "mocap_pos_noise_m", "mocap_rot_noise_deg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise RigConfigError(f"HandRig.{name}: expected a finite number >= 0, got {v!r}")
+        for name in ("mocap_hz", "joint_hz", "palm_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise RigConfigError(f"HandRig.{name}: expected a rate > 0 Hz, got {v!r}")
+        if not self.fingers or len(set(self.fingers)) != len(self.fingers):
+            raise RigConfigError(f"HandRig.fingers: expected distinct fingertip names, got {self.fingers!r}")
+        if not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", self.tip_prefix):
+            raise RigConfigError(f"HandRig.tip_prefix: expected a ROS 2 topic prefix such as '/hand', "
+                                 f"got {self.tip_prefix!r}")
 
     def tip_topic(self, finger: str, what: str) -> str:
         """``<tip_prefix>/<finger>/contact_<what>``, ``what`` in force, point, normal."""
