@@ -27,14 +27,14 @@ demonstration's learned curve, the pooled one and the truth), and the run's repo
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["recovery", "strategies_from_spec", "summarise_trials", "run_evaluate_bulb", "to_markdown"]
+__all__ = ["evaluation_provenance", "recovery", "strategies_from_spec", "summarise_trials", "run_evaluate_bulb",
+           "to_markdown"]
 
 _GRID = np.linspace(0.0, 1.0, 201)
 
@@ -60,6 +60,7 @@ def recovery(spec: Mapping[str, Any], truths: Mapping[str, Any], windows: Mappin
         The ``bulb_windows.parquet`` columns (``demo_id``, ``sample``, ``stiffness``).
     """
     from lfdpipe.hand.impedance import StiffnessSchedule
+    from lfdpipe.rotations import rotation_from_wxyz
     from lfdpipe.sim.hand.objects import BULB_TURN
 
     rows = []
@@ -85,8 +86,8 @@ def recovery(spec: Mapping[str, Any], truths: Mapping[str, Any], windows: Mappin
             ok = kc > 0
             row["window_rel_median"] = float(np.median(np.abs(windows["stiffness"][sel][ok] / kc[ok] - 1.0))) \
                 if ok.any() else float("nan")
-            q = tr.ref_quat[idx]  # (w, x, y, z): the heading of the reference frame's x axis about z
-            heading = np.arctan2(2 * (q[:, 1] * q[:, 2] + q[:, 0] * q[:, 3]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+            rx = rotation_from_wxyz(tr.ref_quat[idx]).apply([1.0, 0.0, 0.0])  # the reference frame's x axis
+            heading = np.arctan2(rx[:, 1], rx[:, 0])  # its heading about world z, rad
             err = (windows["reference"][sel] - heading + np.pi) % (2 * np.pi) - np.pi
             row["reference_error_deg"] = float(np.degrees(np.median(np.abs(err[ok])))) if ok.any() else float("nan")
         rows.append(row)
@@ -225,12 +226,25 @@ def plot_stiffness(spec: Mapping[str, Any], windows: Mapping[str, np.ndarray], t
     return fig
 
 
+def evaluation_provenance(cfg, n: int, seed: int, spec_file: Path, strategies: Sequence) -> dict[str, Any]:
+    """What produced an ``evaluate bulb`` result: :func:`lfdpipe.io.provenance` (lfdpipe version, pipeline file,
+    options, the spec as ``input``), the options again at the top level (the tables read them), the strategies'
+    constants."""
+    from lfdpipe.io import provenance, shown_path
+
+    options = {"n": int(n), "seed": int(seed), "phi_known": cfg.bulb.eval_phi, "squeeze": cfg.bulb.squeeze,
+               "squeeze_step": cfg.bulb.squeeze_step}
+    return {**provenance(cfg, options, spec_file), **options, "task": cfg.pipeline.name,
+            "command": "lfdpipe evaluate bulb", "spec": shown_path(spec_file),
+            "strategies": [s.to_dict() for s in strategies]}
+
+
 def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_file: Path | None = None,
                       out: Path | None = None, progress=None) -> tuple[dict[str, Any], dict[str, Path]]:
     """The ``evaluate bulb`` stage (module docstring). Returns the result document and the written paths."""
     from lfdpipe.errors import InputError
-    from lfdpipe.hand.bulb import load_bulb_spec, spec_path, windows_path
-    from lfdpipe.io import atomic_write_bytes, read_parquet, shown_path, write_json
+    from lfdpipe.hand.bulb import load_bulb_spec, load_windows, spec_path, windows_path
+    from lfdpipe.io import atomic_write_bytes, finite_json, write_json
     from lfdpipe.progress import SILENT
     from lfdpipe.report.figures import save_figure
     from lfdpipe.sim.hand.bulb import draw_bulb_trial, run_bulb_trial
@@ -242,7 +256,7 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
     seed = bulb.eval_seed if seed is None else int(seed)
     path = Path(spec_file) if spec_file is not None else spec_path(cfg)
     spec, _ = load_bulb_spec(path)
-    wins, _ = read_parquet(windows_path(cfg), " (run `lfdpipe learn bulb` first)")
+    wins = load_windows(windows_path(cfg))
     raw = Path(cfg.pipeline.raw)
     files = sorted(raw.glob("bulb-*.mcap"))
     if not files:
@@ -262,16 +276,14 @@ def run_evaluate_bulb(cfg, n: int | None = None, seed: int | None = None, spec_f
                          "cycles": o.cycles})
             progress.advance()
     summary = summarise_trials(rows)
-    prov = {"task": cfg.pipeline.name, "command": "lfdpipe evaluate bulb", "n": n, "seed": seed,
-            "phi_known": bulb.eval_phi, "squeeze": bulb.squeeze, "squeeze_step": bulb.squeeze_step,
-            "spec": shown_path(path), "strategies": [s.to_dict() for s in strategies]}
+    prov = evaluation_provenance(cfg, n, seed, path, strategies)
     result = {"schema": "lfdpipe.evaluate-bulb/1", "recovery": rec, "summary": summary, "rows": rows,
               "provenance": prov}
     reports = Path(out) if out is not None else cfg.pipeline.reports
     paths = {"md": reports / "bulb.md", "json": reports / "bulb.json", "csv": reports / "bulb_trials.csv",
              "figure": reports / "figures" / "bulb_stiffness.png"}
     atomic_write_bytes(paths["md"], to_markdown(result).encode())
-    write_json(paths["json"], _finite(result))
+    write_json(paths["json"], finite_json(result))
     atomic_write_bytes(paths["csv"], _csv(rows).encode())
     save_figure(plot_stiffness(spec, wins, truths), paths["figure"])
     if out is None:  # the run's report, at the pipeline's own place
@@ -294,14 +306,3 @@ def _csv(rows: Sequence[Mapping[str, Any]]) -> str:
         out.append(",".join(f"{r[c]:.6g}" if isinstance(r[c], float) else str(r[c]) for c in cols))
     return "\n".join(out) + "\n"
 
-
-def _finite(x):
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.generic):
-        return _finite(x.item())
-    return x

@@ -31,9 +31,10 @@ from typing import Any
 import numpy as np
 
 from lfdpipe.hand.impedance import StiffnessSchedule, fit_schedule, windowed_fits
+from lfdpipe.hand.slip import PAPER_MU
 
-__all__ = ["BULB_SCHEMA", "BulbLearnParams", "BulbSeries", "WindowTable", "learn_bulb", "load_bulb_spec",
-           "spec_problems", "shipped_schema"]
+__all__ = ["BULB_SCHEMA", "WINDOWS_SCHEMA", "BulbLearnParams", "BulbSeries", "WindowTable", "learn_bulb", "load_bulb_spec",
+           "load_windows", "spec_problems", "shipped_schema"]
 
 BULB_SCHEMA = "lfdpipe.bulb/1"
 _SCHEMA_FILE = "bulb.schema.json"
@@ -203,7 +204,7 @@ def learn_bulb(demos: list[BulbSeries], params: BulbLearnParams = BulbLearnParam
             "cycle_turn": float(np.median(turns)) if turns else math.radians(60.0),
             "rolling_ratio": float(np.median(ratios)) if ratios else 1.0,
             "slip_phase": float(sch.phi_break),
-            "mu": 0.9,
+            "mu": PAPER_MU,  # the slip test of the executor (lfdpipe.hand.slip)
         },
         "learning": {**params.to_dict(), "demos": len(demos), "windows": int(len(rows))},
         "provenance": dict(provenance or {}),
@@ -222,13 +223,9 @@ def shipped_schema() -> dict:
 def spec_problems(data: Any) -> list[str]:
     """Violations of the schema, then of what it cannot say (``k_end <= k_lim``, curve lengths), as
     ``"$.path: message"``."""
-    import jsonschema
+    from lfdpipe.io import json_schema_problems
 
-    v = jsonschema.Draft202012Validator(shipped_schema())
-    out = []
-    for err in sorted(v.iter_errors(data), key=lambda e: list(map(str, e.absolute_path)))[:20]:
-        path = "$" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err.absolute_path)
-        out.append(f"{path}: {err.message}")
+    out = json_schema_problems(shipped_schema(), data, limit=20)
     if out:
         return out
     c = data["curve"]
@@ -267,6 +264,30 @@ def spec_path(cfg):
 def windows_path(cfg):
     """``<work>/bulb_windows.parquet``: every kept window (the points of Fig. 12)."""
     return cfg.pipeline.work / "bulb_windows.parquet"
+
+
+WINDOWS_SCHEMA = "lfdpipe.bulb_windows/1"
+_WINDOW_COLUMNS = ("demo_id", "sample", "t", "phi", "stiffness", "damping", "reference", "lead", "r2")
+
+
+def load_windows(path) -> dict[str, np.ndarray]:
+    """Read ``bulb_windows.parquet`` (:func:`run_learn_bulb`): its columns, checked.
+
+    Raises
+    ------
+    InputError
+        Missing file, another schema, or a missing column (named).
+    """
+    from lfdpipe.errors import InputError
+    from lfdpipe.io import read_parquet
+
+    cols, meta = read_parquet(path, " (run `lfdpipe learn bulb` first)")
+    if meta.get("schema") != WINDOWS_SCHEMA:
+        raise InputError(path, f"metadata schema is {meta.get('schema')!r}, expected {WINDOWS_SCHEMA!r}")
+    for c in _WINDOW_COLUMNS:
+        if c not in cols:
+            raise InputError(path, f"column {c!r}: missing (expected in a {WINDOWS_SCHEMA} file)")
+    return cols
 
 
 def learn_params(bulb) -> BulbLearnParams:
@@ -310,5 +331,5 @@ def run_learn_bulb(cfg, progress=None) -> tuple[dict, list]:
             "phi": table.phi, "stiffness": table.stiffness, "damping": table.damping, "reference": table.reference,
             "lead": table.lead, "r2": table.r2}
     written = [write_json(spec_path(cfg), spec),
-               write_parquet(windows_path(cfg), cols, {"schema": "lfdpipe.bulb_windows/1", **prov})]
+               write_parquet(windows_path(cfg), cols, {"schema": WINDOWS_SCHEMA, **prov})]
     return spec, written

@@ -93,3 +93,39 @@ def test_too_few_windows_is_an_error():
     still = BulbSeries("d", s.t, s.phi, np.zeros_like(s.x), s.f, s.bulb, s.segments, s.rate_hz)
     with pytest.raises(ValueError, match="windows passed"):
         learn_bulb([still])
+
+
+def test_the_evaluation_provenance_names_version_pipeline_and_spec(learned, monkeypatch, tmp_path):
+    from lfdpipe import __version__
+    from lfdpipe.config import load_config
+    from lfdpipe.evaluate.bulb import evaluation_provenance, strategies_from_spec
+
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config(f"{__file__.rsplit('/tests/', 1)[0]}/pipelines/bulb.toml")
+    spec_file = tmp_path / "data" / "bulb.json"
+    prov = evaluation_provenance(cfg, 4, 7, spec_file, strategies_from_spec(learned[0], cfg.bulb))
+    assert prov["lfdpipe_version"] == __version__ and prov["pipeline"].endswith("pipelines/bulb.toml")
+    assert prov["input"] == prov["spec"] == "data/bulb.json"  # relative: the report reads the same everywhere
+    assert prov["options"]["n"] == prov["n"] == 4 and prov["options"]["seed"] == prov["seed"] == 7
+    assert [s["name"] for s in prov["strategies"]][0] == "learned K(φ)"
+    json.dumps(prov, allow_nan=False)
+
+
+def test_the_windows_table_is_checked_when_read(tmp_path):
+    from lfdpipe.hand.bulb import WINDOWS_SCHEMA, load_windows
+    from lfdpipe.io import write_parquet
+
+    names = ("demo_id", "sample", "t", "phi", "stiffness", "damping", "reference", "lead", "r2")
+    cols = {k: (np.array(["d", "d"]) if k == "demo_id" else np.arange(2) if k == "sample" else np.ones(2))
+            for k in names}
+    p = tmp_path / "bulb_windows.parquet"
+    write_parquet(p, cols, {"schema": WINDOWS_SCHEMA})
+    assert set(load_windows(p)) == set(names)
+    write_parquet(p, {k: v for k, v in cols.items() if k != "reference"}, {"schema": WINDOWS_SCHEMA})
+    with pytest.raises(InputError, match=r"bulb_windows.parquet: column 'reference': missing"):
+        load_windows(p)
+    write_parquet(p, cols, {"schema": "lfdpipe.demo/2"})
+    with pytest.raises(InputError, match="metadata schema is 'lfdpipe.demo/2', expected 'lfdpipe.bulb_windows/1'"):
+        load_windows(p)
+    with pytest.raises(InputError, match="file not found .run `lfdpipe learn bulb` first"):
+        load_windows(tmp_path / "none.parquet")

@@ -65,6 +65,7 @@ then the recorder's draws; the same trace, truth, rig, ``epoch_ns`` and generato
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 from collections.abc import Mapping, Sequence
@@ -77,7 +78,8 @@ import numpy as np
 from lfdpipe.errors import InputError
 from lfdpipe.ros2.names import NS_PER_S
 from lfdpipe.rotations import wxyz_to_xyzw, xyzw_to_wxyz
-from lfdpipe.sim.record import ExtraStream, RecordError, RigConfig, _dumps, _plain, record_mcap
+from lfdpipe.sim.record import (ExtraStream, RecordError, RigConfig, RigConfigError, dumps_compact, record_mcap,
+                                to_plain)
 from lfdpipe.sim.trace import SimTrace
 
 __all__ = ["HAND_RECORDER_VERSION", "HandRig", "HandTruth", "HandTruthRecord", "TruthLogger",
@@ -116,6 +118,12 @@ class HandRig:
         σ of the fingertip force noise (N, every sample) and contact-point noise (m, in contact), per axis.
     compression : str
         MCAP chunk compression.
+
+    Raises
+    ------
+    RigConfigError
+        A negative noise, a rate <= 0, repeated fingertip names or a malformed ``tip_prefix`` (the rest is
+        checked by :class:`~lfdpipe.sim.record.RigConfig` when recording).
     """
 
     frame_id: str = "palm"
@@ -136,6 +144,21 @@ class HandRig:
     tip_point_noise_m: float = 0.0002
     compression: str = "zstd"
 
+    def __post_init__(self) -> None:
+        for name in ("tip_force_noise_n", "tip_point_noise_m", "mocap_pos_noise_m", "mocap_rot_noise_deg"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise RigConfigError(f"HandRig.{name}: expected a finite number >= 0, got {v!r}")
+        for name in ("mocap_hz", "joint_hz", "palm_hz"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise RigConfigError(f"HandRig.{name}: expected a rate > 0 Hz, got {v!r}")
+        if not self.fingers or len(set(self.fingers)) != len(self.fingers):
+            raise RigConfigError(f"HandRig.fingers: expected distinct fingertip names, got {self.fingers!r}")
+        if not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", self.tip_prefix):
+            raise RigConfigError(f"HandRig.tip_prefix: expected a ROS 2 topic prefix such as '/hand', "
+                                 f"got {self.tip_prefix!r}")
+
     def tip_topic(self, finger: str, what: str) -> str:
         """``<tip_prefix>/<finger>/contact_<what>``, ``what`` in force, point, normal."""
         return f"{self.tip_prefix}/{finger}/contact_{what}"
@@ -150,7 +173,7 @@ class HandRig:
                          object_topics=(("object", self.object_topic),), compression=self.compression)
 
     def to_dict(self) -> dict[str, Any]:
-        return _plain({k: getattr(self, k) for k in self.__dataclass_fields__})
+        return to_plain({k: getattr(self, k) for k in self.__dataclass_fields__})
 
 
 @dataclass(frozen=True, eq=False)
@@ -271,7 +294,7 @@ def _sim_trace(trace, truth: HandTruth, phases: tuple[tuple[str, ...], np.ndarra
         objects={"object": (trace.object_pos, trace.object_quat)},
         phase=np.asarray(phase, dtype=int), phase_labels=tuple(labels),
         joint_pos=trace.joint_pos, joint_vel=trace.joint_vel, joint_torque=trace.joint_torque,
-        scenario=_plain(dict(truth.info)), rate_hz=float(trace.rate_hz))
+        scenario=to_plain(dict(truth.info)), rate_hz=float(trace.rate_hz))
 
 
 def record_hand_mcap(path: str | os.PathLike, trace, truth: HandTruth, rng: np.random.Generator, *,
@@ -328,7 +351,7 @@ def record_hand_mcap(path: str | os.PathLike, trace, truth: HandTruth, rng: np.r
     extra.append(ExtraStream(t, lambda w, i, s: w.write_pose("/lfd/reference", s, ref_pos[i], ref_xyzw[i], frame)))
     kt, kr = np.asarray(truth.k_trans, dtype=float), np.asarray(truth.k_rot, dtype=float)
     extra.append(ExtraStream(t, lambda w, i, s: w.write_string(
-        "/lfd/stiffness", s, _dumps({"k_trans": kt[i], "k_rot": kr[i]}))))
+        "/lfd/stiffness", s, dumps_compact({"k_trans": kt[i], "k_rot": kr[i]}))))
     for name in sorted(truth.series):
         values = np.asarray(truth.series[name], dtype=float)
         extra.append(ExtraStream(t, lambda w, i, s, v=values, topic=f"/lfd/series/{name}":
@@ -340,7 +363,7 @@ def record_hand_mcap(path: str | os.PathLike, trace, truth: HandTruth, rng: np.r
 def _series_json(value: np.ndarray) -> str:
     """A series value as JSON: a number or a list; NaN as ``null``."""
     v = np.asarray(value, dtype=float)
-    return json.dumps(_plain(v.tolist() if v.ndim else float(v)), separators=(",", ":"), allow_nan=False)
+    return json.dumps(to_plain(v.tolist() if v.ndim else float(v)), separators=(",", ":"), allow_nan=False)
 
 
 def _vector_stream(t: np.ndarray, topic: str, values: np.ndarray, frame: str, wrench: bool = False) -> ExtraStream:
