@@ -660,6 +660,13 @@ class FitConfig(Section):
                                        "median peak speed")
     timeout_factor: float = key(2.0, "timeout = this × the state's longest demonstrated duration",
                                 checks=(POSITIVE,))
+    cycles: str = key("labels", "where a repeated-pass state comes from besides contact counting: `\"labels\"`, "
+                                "a stretch of segments whose shared labels repeat (a segmenter other than "
+                                "`variance`) becomes one state cycling the recurring label types (docs/segmenters.md, "
+                                "\"Cycles from recurring labels\"); `\"contacts\"`: contact counting only",
+                      choices=("labels", "contacts"))
+    cycle_min_repeats: int = key(3, "with cycles = \"labels\": the fewest repetitions of a label pattern that make a "
+                                    "cycle, in every demonstration", checks=(at_least(2),))
 
     @classmethod
     def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
@@ -792,7 +799,7 @@ def _setup_indices(value: str, where: str) -> str | None:
 #: Where ``lfdpipe run`` gets demonstrations when the raw folder holds none: the MuJoCo world's teacher
 #: (``lfdpipe simulate demos``) or the kinematic generator (``lfdpipe synthetic demos``).
 GENERATORS = ("simulate", "synthetic", "primitives")
-SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
+SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop", "peeling")
 #: The MuJoCo worlds ``[source] generator = "simulate"`` records in (``[source] world``).
 SIMULATED_WORLDS = ("grating", "stirring")
 #: How a rotated instance of the primitives benchmark carries the tool (``[source] orientation``, lfdpipe.primitives).

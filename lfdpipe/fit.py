@@ -351,6 +351,7 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
         raise InputError(demos.source, f"fitting needs at least 2 demonstrations, got {len(demos)}")
     report = FitReport()
     rate = demos.rate_hz
+    segments, label_cycle = _label_cycle(segments, demos, options)
     spans = _state_spans(segments, demos)
     tool = TOOL in crit.frames
     views = {d.demo_id: demo_in_frames(d, tool) for d in demos}
@@ -371,16 +372,31 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
         spans_k = {i: spans[i][k] for i in demos.ids}
         contacts = [[(max(s, a), min(e, b)) for s, e in contacts_all[i] if s < b and e > a]
                     for i, (a, b) in spans_k.items()]
-        repeated = bool(force_axes) and all(len(c) >= 2 for c in contacts)  # passes: see the module docstring
+        cyc = label_cycle if label_cycle is not None and label_cycle[0] == k else None
+        repeated = cyc is not None or (bool(force_axes) and all(len(c) >= 2 for c in contacts))  # passes
         single = "press" if force_axes else "reach"      # the leg of a state that is not repeated passes
         pieces: dict[str, list[_Piece]] = {"stroke": [], "return": []} if repeated else {single: []}
         contact_pos = []
+        force_control = {"stroke": True, "return": False, single: True}
+        if cyc is not None:
+            _, legs_of, force_control["return"] = cyc
+            contacts = [[] for _ in contacts]
         for (i, (a, b)), cs in zip(spans_k.items(), contacts):
             v = views[i][frame]
             def piece(s: int, e: int) -> _Piece:
                 return _Piece(v.pos[s:e], {f: w.quat[s:e] for f, w in views[i].items() if f != TOOL})
 
-            if repeated:
+            if cyc is not None:   # the legs are the recurring label types (lfdpipe.cycles)
+                for leg, s0, e0 in legs_of[i]:
+                    pieces[leg].append(piece(s0, e0))
+                    if leg == "stroke":
+                        contacts[list(spans_k).index(i)].append((s0, e0))
+                        if force_axes:
+                            touching = contact_mask(demos[i].ee_force[s0:e0], rate) if demos.has_force else None
+                            sel = slice(s0, e0) if touching is None or not touching.any() else \
+                                np.arange(s0, e0)[touching]
+                            contact_pos.append(np.column_stack([v.pos[sel], v.force[sel]]))
+            elif repeated:
                 pieces["stroke"] += [piece(s, e) for s, e in cs]
                 pieces["return"] += [piece(e0, s1) for (_, e0), (s1, _) in zip(cs[:-1], cs[1:])]
                 contact_pos += [np.column_stack([v.pos[s:e], v.force[s:e]]) for s, e in cs]
@@ -423,7 +439,7 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
             attractor = S.Pose(position=attractor.position, quaternion=np.round(cds.attractor_quat_, 12).tolist())
             legs.append(S.Leg(name=name, attractor=attractor, orientation_frame=oframe, free_twist=free_twist,
                               motion=motion_spec(cds),
-                              force_control=name != "return",
+                              force_control=force_control[name],
                               tolerance_m=np.round(tolerance_m, 6).tolist(),
                               tolerance_rad=round(max(options.tolerance_rad, tol_rad), 6),
                               settle_speed=round(options.settle_fraction * peak_speed([p.pos for p in ps], rate), 6),
@@ -470,6 +486,84 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
                                              inputs=dict(prov.get("inputs", {})), seed=options.seed,
                                              options=options.to_dict()))
     return spec, report
+
+
+def _label_cycle(segments: Segmentation, demos: DemoSet, options: FitConfig
+                 ) -> tuple[Segmentation, tuple[int, dict, bool] | None]:
+    """The segmentation with the states a shared-label cycle covers made one, and ``(k, legs, return
+    force control)`` (:func:`_cycle_legs`).
+
+    Only with ``[fit] cycles = "labels"`` and a segmentation with shared labels (``demo_sequences``);
+    otherwise, or when the labels do not recur in every demo alike (:func:`lfdpipe.cycles.shared_cycle`),
+    the segmentation unchanged and None (contact counting decides, as before).
+    """
+    from lfdpipe.cycles import merge_cycle_states, shared_cycle
+
+    if options.cycles != "labels" or not segments.demo_sequences:
+        return segments, None
+    durations = {d.demo_id: d.n_steps / demos.rate_hz for d in demos}
+    sequences = {d: segments.demo_sequences[d] for d in demos.ids if d in segments.demo_sequences}
+    if len(sequences) != len(durations):
+        return segments, None
+    cycle, why = shared_cycle(sequences, durations, min_repeats=options.cycle_min_repeats,
+                              same_labels=not demos.has_force)
+    if cycle is None:
+        log.info("fit: no cycle from the shared labels (%s): contact counting decides", why)
+        return segments, None
+    legs_of, return_force = _cycle_legs(cycle, demos, demos.rate_hz)
+    lacking = [d for d, legs in legs_of.items() if {name for name, _, _ in legs} != {"stroke", "return"}]
+    if lacking:
+        log.info("fit: demo %s's cycle lacks a stroke or a return leg: contact counting decides", lacking[0])
+        return segments, None
+    merged = merge_cycle_states(segments, cycle, durations, demos.rate_hz)
+    if merged is None:
+        log.info("fit: the shared labels' cycle does not cover consecutive states: contact counting decides")
+        return segments, None
+    log.info("fit: state %d cycles labels %s (%s repetitions per demo)", merged[1], list(cycle.pattern),
+             [c.repeats for c in cycle.demos.values()])
+    return merged[0], (merged[1], legs_of, return_force)
+
+
+def _cycle_legs(cycle, demos: DemoSet, rate: float) -> tuple[dict[str, list[tuple[str, int, int]]], bool]:
+    """Per demo, its cycle's legs ``(name, start, end)`` in samples of its own clock, and whether the
+    return leg is force-controlled.
+
+    A label of the pattern belongs to the ``stroke`` leg when at least half of its samples, over all
+    demos, are in contact (:func:`lfdpipe.contact.contact_mask`), else to ``return``; consecutive
+    runs of one leg are one leg instance. Without force, or when no label or every label is in
+    contact, the pattern's first label is the stroke and the others the return; the return leg is
+    force-controlled only when its labels are in contact too.
+    """
+    touching = {d.demo_id: contact_mask(d.ee_force, rate) if d.has_force else np.zeros(d.n_steps, bool)
+                for d in demos}
+    share = {}
+    labels = sorted({lab for c in cycle.demos.values() for _, _, lab in c.runs})
+    for label in labels:
+        hits = total = 0
+        for d, c in cycle.demos.items():
+            for a, b, lab in c.runs:
+                if lab == label:
+                    s0, e0 = int(round(a * rate)), int(round(b * rate))
+                    hits += int(touching[d][s0:e0].sum())
+                    total += max(e0 - s0, 0)
+        share[label] = hits / max(total, 1)
+    stroke = {lab for lab in labels if share[lab] >= 0.5}
+    return_force = False
+    if not stroke or len(stroke) == len(labels):
+        return_force = bool(stroke)
+        stroke = {cycle.pattern[0]}
+    out: dict[str, list[tuple[str, int, int]]] = {}
+    for d, c in cycle.demos.items():
+        legs: list[list] = []
+        for a, b, lab in c.runs:
+            name = "stroke" if lab in stroke else "return"
+            s0, e0 = int(round(a * rate)), min(int(round(b * rate)), demos[d].n_steps)
+            if legs and legs[-1][0] == name:
+                legs[-1][2] = e0
+            else:
+                legs.append([name, s0, e0])
+        out[d] = [tuple(x) for x in legs if x[2] > x[1]]
+    return out, return_force
 
 
 def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str, Any]]:

@@ -26,8 +26,9 @@ layout and parameters).
 The built-in tasks are in :data:`TASKS` (``lfdpipe synthetic demos --task``):
 ``grating`` (the paper's task), ``grating_fixed`` (the grater fixed to the robot
 base), ``polish_rack`` (polish a plate, then a short carry to a rack placed
-independently of it) and ``scoop`` (3–4 s demonstrations with a resting tool
-whose weight the wrist sensor reads).
+independently of it), ``scoop`` (3–4 s demonstrations with a resting tool
+whose weight the wrist sensor reads) and ``peeling`` (12–24 strokes and
+returns, each labelled as such: the recurring phases of a cycle).
 
 The MuJoCo grating world (:mod:`lfdpipe.sim`) is the physically faithful
 source; this module is the fast one for tests and quick runs.
@@ -89,6 +90,13 @@ class Press:
     (``return_s``; not after the last pass). Times are in seconds before the demo's
     tempo scales them; ``force_n`` (N) is scaled by the demo's force gain. The pass
     count is drawn from ``passes`` (inclusive range).
+
+    With a ``return_label`` the ground truth tells the stroke (descend and slide, labelled
+    ``label``) from the return (lift and back above the start; after the last pass the lift
+    alone), labelled ``return_label``: a cycle of two recurring phases. Then each pass also
+    varies as a person's would: its start moves by up to ``pass_jitter_m`` (m, uniform, along
+    the frame's x and y), its length by ±15 % and its force by ±15 %, and its return takes
+    ±20 % of ``return_s`` (drawn only for such a phase, so the other tasks draw as before).
     """
 
     label: str
@@ -104,6 +112,8 @@ class Press:
     descend_s: float = 0.4
     rise_s: float = 0.3
     return_s: float = 0.6
+    return_label: str | None = None
+    pass_jitter_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -155,7 +165,15 @@ class SyntheticTask:
     tempo: tuple[float, float] = (0.8, 1.25)
     tool_weight_n: float = 0.0
 
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The ground-truth phase labels: one per phase, then each ``Press.return_label`` (in phase order)."""
+        extra = tuple(p.return_label for p in self.phases if isinstance(p, Press) and p.return_label)
+        return tuple(p.label for p in self.phases) + extra
+
     def __post_init__(self) -> None:
+        if len(set(self.labels)) != len(self.labels):
+            raise ValueError(f"task {self.name!r}: phase labels must differ, got {self.labels}")
         for p in self.phases:
             if p.frame not in self.objects:
                 raise ValueError(f"phase {p.label!r} uses frame {p.frame!r}, not one of {list(self.objects)}")
@@ -227,8 +245,25 @@ SCOOP_TASK = SyntheticTask(
     tool_weight_n=4.0,
 )
 
+# Peeling a vegetable that the other hand holds (a static frame here): reach above it (3 s), then 12-24
+# strokes, each a short descent and a 7 cm slide along the vegetable's x pressing about 5 N (0.55 s), then a
+# lift and a return above the start (0.5 s) with no contact; each pass's start, length, force and timing
+# vary (Press.return_label); then retract 15 cm up (2.5 s). Ground truth: reach, stroke, retract, return.
+PEELING_TASK = SyntheticTask(
+    name="peeling",
+    objects={"vegetable": ObjectLayout(distances_m=(0.30, 0.40, 0.50), height_m=(-0.30, -0.25),
+                                       tilt_rad=(0.0, 0.3))},
+    phases=(
+        Reach("reach", "vegetable", (-0.04, 0.0, 0.02), duration_s=3.0),
+        Press("stroke", "vegetable", (-0.04, 0.0, 0.0), stroke_m=0.07, force_n=5.0, passes=(12, 24),
+              stroke_s=0.55, lift_m=0.02, friction=0.5, approach_s=0.3, descend_s=0.15, rise_s=0.15,
+              return_s=0.35, return_label="return", pass_jitter_m=0.005),
+        Reach("retract", "vegetable", (0.0, 0.0, 0.15), duration_s=2.5),
+    ),
+)
+
 TASKS: dict[str, SyntheticTask] = {t.name: t for t in (GRATING_TASK, GRATING_FIXED_TASK, POLISH_RACK_TASK,
-                                                       SCOOP_TASK)}
+                                                       SCOOP_TASK, PEELING_TASK)}
 """The built-in tasks by name (``lfdpipe synthetic demos --task NAME``)."""
 
 
@@ -313,6 +348,27 @@ def _tool_down_in(frame_quat: np.ndarray) -> np.ndarray:
     return rotation_to_wxyz(rotation_from_wxyz(frame_quat) * Rotation.from_euler("x", np.pi))
 
 
+def _cycled_passes(path: _Path, phase: Press, rng: np.random.Generator, n_passes: int, top: np.ndarray,
+                   hover: np.ndarray, normal: np.ndarray, cut: np.ndarray, force: float, tempo: float,
+                   k: int, k_return: int, rot: Rotation) -> None:
+    """The passes of a phase with a ``return_label`` (see :class:`Press`): stroke ``k``, return ``k_return``."""
+    for p_i in range(n_passes):
+        shift = rot.apply([*rng.uniform(-phase.pass_jitter_m, phase.pass_jitter_m, 2), 0.0])
+        length = phase.stroke_m * rng.uniform(0.85, 1.15)
+        f = force * rng.uniform(0.85, 1.15)
+
+        def pressing(s: np.ndarray, f=f, mu=phase.friction) -> np.ndarray:
+            ramp = np.clip(np.minimum(s, 1 - s) / 0.08, 0, 1)
+            return (f * ramp)[:, None] * (normal - mu * cut)
+
+        start = top + shift
+        path.move(start, None, phase.descend_s * tempo, k)
+        path.move(start + length * cut, None, phase.stroke_s * tempo * rng.uniform(0.85, 1.15), k, force=pressing)
+        path.move(start + length * cut + phase.lift_m * normal, None, phase.rise_s * tempo, k_return)
+        if p_i < n_passes - 1:
+            path.move(hover + shift, None, phase.return_s * tempo * rng.uniform(0.8, 1.2), k_return)
+
+
 def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: int) -> SimTrace:
     """Draw one demonstration of ``task`` (tempo, force, tremor, pass count, layout).
 
@@ -329,6 +385,7 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
     path = _Path(start, start_quat)
     params: dict = {"layout_index": layout_index, "tempo": tempo, "force_gain": force_gain, "phases": []}
 
+    labels = task.labels
     for k, phase in enumerate(task.phases):
         obj_pos, obj_quat = objects[phase.frame]
         rot = rotation_from_wxyz(obj_quat)
@@ -358,6 +415,12 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
             return (f * ramp)[:, None] * (normal - mu * cut)
 
         path.move(hover, tool, phase.approach_s * tempo, k)
+        if phase.return_label is not None:
+            _cycled_passes(path, phase, rng, n_passes, top, hover, normal, cut, force, tempo, k,
+                           labels.index(phase.return_label), rot)
+            params["phases"].append({"label": phase.label, "return_label": phase.return_label,
+                                     "passes": n_passes, "force_n": force})
+            continue
         for p_i in range(n_passes):
             path.move(top, None, phase.descend_s * tempo, k)
             path.move(top + phase.stroke_m * cut, None, phase.stroke_s * tempo * rng.uniform(0.9, 1.1), k,
@@ -379,7 +442,7 @@ def simulate_demo(task: SyntheticTask, rng: np.random.Generator, layout_index: i
     n = t.size
     frames = {name: (np.broadcast_to(p, (n, 3)), np.broadcast_to(q, (n, 4))) for name, (p, q) in objects.items()}
     return SimTrace(t=t, ee_pos=pos, ee_quat=quat, ee_force=force, ee_torque=np.zeros_like(force),
-                    objects=frames, phase=phase_idx, phase_labels=tuple(p.label for p in task.phases),
+                    objects=frames, phase=phase_idx, phase_labels=labels,
                     scenario=params, rate_hz=1.0 / _SIM_DT, tcp_offset_m=(0.0, 0.0, 0.0))
 
 
