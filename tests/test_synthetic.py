@@ -127,7 +127,7 @@ def variants(tmp_path_factory):
 
 
 def test_every_built_in_task_is_registered_with_a_pipeline_file():
-    assert set(TASKS) == {"grating", "grating_fixed", "polish_rack", "scoop"}
+    assert set(TASKS) == {"grating", "grating_fixed", "polish_rack", "scoop", "peeling"}
     assert TASKS["grating"] is GRATING_TASK
     for name, task in TASKS.items():
         pipeline = "grating_kinematic" if name == "grating" else name
@@ -250,3 +250,18 @@ def test_cli_writes_a_built_in_task(tmp_path):
     bad = CliRunner().invoke(app, ["synthetic", "demos", "--config", str(REPO / "pipelines" / "scoop.toml"),
                                    "--task", "wipe", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 1 and "grating_fixed, polish_rack, scoop" in bad.output
+
+
+def test_peeling_alternates_labelled_strokes_and_returns_with_force_only_in_the_strokes():
+    from lfdpipe.synthetic import PEELING_TASK, simulate_demo
+
+    for i, child in enumerate(np.random.SeedSequence(4).spawn(3)):
+        trace = simulate_demo(PEELING_TASK, np.random.default_rng(child), layout_index=i)
+        labels = [trace.phase_labels[k] for k in trace.phase]
+        runs = [lab for j, lab in enumerate(labels) if j == 0 or lab != labels[j - 1]]
+        n = trace.scenario["phases"][1]["passes"]
+        assert 12 <= n <= 24
+        assert runs == ["reach"] + ["stroke", "return"] * n + ["retract"]
+        force = np.linalg.norm(trace.ee_force, axis=1)
+        stroke = np.array([lab == "stroke" for lab in labels])
+        assert force[~stroke].max() < 1e-9 and force[stroke].max() > 3.0
