@@ -152,6 +152,7 @@ class DemoCycle:
 
     runs: tuple[tuple[float, float, int], ...]
     repeats: int
+    pattern: tuple[int, ...] = ()
 
     @property
     def start_s(self) -> float:
@@ -222,7 +223,7 @@ def shared_cycle(sequences: Mapping[str, Sequence[tuple[float, int]]], durations
         for a, b, lab in runs[1:]:
             closed[-1][1] = a
             closed.append([a, b, lab])
-        demos[demo_id] = DemoCycle(runs=tuple(tuple(x) for x in closed), repeats=c.repeats)
+        demos[demo_id] = DemoCycle(runs=tuple(tuple(x) for x in closed), repeats=c.repeats, pattern=c.pattern)
     return SharedCycle(pattern=pattern, demos=demos), ""
 
 

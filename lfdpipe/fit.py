@@ -510,11 +510,13 @@ def _label_cycle(segments: Segmentation, demos: DemoSet, options: FitConfig
     if cycle is None:
         log.info("fit: no cycle from the shared labels (%s): contact counting decides", why)
         return segments, None
-    legs_of, return_force = _cycle_legs(cycle, demos, demos.rate_hz)
-    lacking = [d for d, legs in legs_of.items() if {name for name, _, _ in legs} != {"stroke", "return"}]
-    if lacking:
-        log.info("fit: demo %s's cycle lacks a stroke or a return leg: contact counting decides", lacking[0])
-        return segments, None
+    legs_of, stroke, return_force = _cycle_legs(cycle, demos, demos.rate_hz)
+    for d, c in cycle.demos.items():  # one period: one stroke, then one return (cyclically)
+        legs = [lab in stroke for lab in c.pattern]
+        if sum(a != b for a, b in zip(legs, legs[1:] + legs[:1])) != 2:
+            log.info("fit: demo %s's cycle %s is not one stroke and one return per period: contact counting"
+                     " decides", d, list(c.pattern))
+            return segments, None
     merged = merge_cycle_states(segments, cycle, durations, demos.rate_hz)
     if merged is None:
         log.info("fit: the shared labels' cycle does not cover consecutive states: contact counting decides")
@@ -524,9 +526,9 @@ def _label_cycle(segments: Segmentation, demos: DemoSet, options: FitConfig
     return merged[0], (merged[1], legs_of, return_force)
 
 
-def _cycle_legs(cycle, demos: DemoSet, rate: float) -> tuple[dict[str, list[tuple[str, int, int]]], bool]:
-    """Per demo, its cycle's legs ``(name, start, end)`` in samples of its own clock, and whether the
-    return leg is force-controlled.
+def _cycle_legs(cycle, demos: DemoSet, rate: float) -> tuple[dict[str, list[tuple[str, int, int]]], set[int], bool]:
+    """Per demo, its cycle's legs ``(name, start, end)`` in samples of its own clock; the stroke's labels;
+    whether the return leg is force-controlled.
 
     A label of the pattern belongs to the ``stroke`` leg when at least half of its samples, over all
     demos, are in contact (:func:`lfdpipe.contact.contact_mask`), else to ``return``; consecutive
@@ -563,7 +565,7 @@ def _cycle_legs(cycle, demos: DemoSet, rate: float) -> tuple[dict[str, list[tupl
             else:
                 legs.append([name, s0, e0])
         out[d] = [tuple(x) for x in legs if x[2] > x[1]]
-    return out, return_force
+    return out, stroke, return_force
 
 
 def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str, Any]]:
