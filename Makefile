@@ -15,7 +15,7 @@ PIPELINE ?= pipelines/grating.toml
 TASK ?= grating
 REPORTS := reports/$(TASK)
 
-.PHONY: help venv run evaluate-full kinematic wiping stirring test test-slow lint docs bench clean
+.PHONY: help venv run evaluate-full kinematic wiping stirring test test-slow lint docs bench bench-cycles clean
 
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*## ' $(MAKEFILE_LIST) | \
@@ -80,6 +80,9 @@ bench: $(INSTALLED) ## Benchmarks (ingest, extraction, simulation (grating, stir
 	$(BIN)/python -m bench.replay_bench --out reports/bench/replay.md
 	$(BIN)/python -m bench.batch_bench --out reports/bench/batch.md
 	$(BIN)/python -m bench.segmenters_bench --out reports/bench/segmenters.md
+
+bench-cycles: $(INSTALLED) ## FSM cycles from recurring labels on the peeling task, 10 seeds (about 13 min) → reports/bench/cycles.md
+	$(BIN)/python -m bench.cycles_bench --out reports/bench/cycles.md
 
 clean: ## Remove generated data (data/raw, data/interim, data/processed; the manifests with them)
 	rm -rf data/raw data/interim data/processed

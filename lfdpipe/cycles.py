@@ -22,8 +22,10 @@ makes that stretch one state whose legs are the pattern's label types, cycled ``
 - **The best cycle** of a sequence covers the most runs; then fewer errors, a shorter period,
   an earlier start. Sequences without one have no cycle.
 - **Ends.** A segmenter often gives the approach before the cycle the label of a return (both
-  are free motions): the first and the last matched run are dropped while they last more than
-  ``end_factor`` (2) × the median duration of that label's runs inside the cycle.
+  are free motions), and a moment of the approach that of a stroke: a run within the first period
+  that lasts more than ``end_factor`` (2) × the median duration of that label's runs inside the
+  cycle is dropped with every run before it (likewise within the last period and after it), until
+  no such run is left.
 - **Across demos.** Every demo must show a cycle, over the same set of labels in the same cyclic
   order (the patterns are rotations of one another), else there is no cycle (demonstrations that
   disagree keep today's behaviour, and the reason is logged). The pattern is the most common one,
@@ -133,10 +135,17 @@ def find_cycle(labels: Sequence[int], durations: Sequence[float] | None = None, 
         def median_of(label: int) -> float:
             return float(np.median([d[j] for j in matched if r[j] == label]))
 
-        while len(matched) > 1 and d[matched[0]] > end_factor * median_of(r[matched[0]]):
-            matched = matched[1:]
-        while len(matched) > 1 and d[matched[-1]] > end_factor * median_of(r[matched[-1]]):
-            matched = matched[:-1]
+        p = len(pat)
+        trimmed = True
+        while trimmed and len(matched) > p:
+            trimmed = False
+            for side in (1, -1):  # the first period, then the last: an over-long run and all before (after) it
+                ends = matched[:p] if side == 1 else matched[::-1][:p]
+                long_ = [i for i, j in enumerate(ends) if d[j] > end_factor * median_of(r[j])]
+                if long_ and len(matched) > p:
+                    cut = long_[-1] + 1
+                    matched = matched[cut:] if side == 1 else matched[:len(matched) - cut]
+                    trimmed = True
         k = pat.index(r[matched[0]])
         pat = pat[k:] + pat[:k]
         counts = [sum(r[j] == v for j in matched) for v in pat]

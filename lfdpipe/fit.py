@@ -16,6 +16,16 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   (``Leg.force_control`` false): the return DS lifts the tool, where a force profile fitted in
   contact would keep pressing it onto the blade. Any other state has one leg over the whole
   state, whose attractor is the mean end point.
+- **Cycles from recurring labels** (``[fit] cycles = "labels"``, the default; docs/segmenters.md,
+  "Cycles from recurring labels"). When the segmentation has shared labels (a segmenter other than
+  ``variance``) and every demo repeats a pattern of them at least ``cycle_min_repeats`` times
+  (:mod:`lfdpipe.cycles`), the states that stretch covers become one repeated-pass state, its span in
+  each demo the demo's own cycle. Its legs are the recurring label types: the labels whose samples
+  are mostly in contact are the ``stroke``, the others the ``return`` (one of each per period, or
+  no label cycle), each leg instance a run of them; ``passes`` is the median of the demos' stroke
+  counts and the force profiles are fitted on the strokes' in-contact samples. Without shared
+  labels, or when they do not recur alike, contact counting decides as above (``cycles =
+  "contacts"``: always).
 - **Names** say what a state is from its variables and exit, never from the force reading (a
   tool whose weight reads as a steady force in free air is "in contact" everywhere):
 
@@ -24,7 +34,8 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   ========  ==================================  ======================  ==========
   reach     no force axis                       ``reach``               attractor
   contact   a force axis, not repeated passes   ``press``               attractor
-  passes    a force axis, repeated passes       ``stroke``, ``return``  passes
+  passes    a force axis, repeated passes,      ``stroke``, ``return``  passes
+            or a cycle of shared labels
   ========  ==================================  ======================  ==========
 
   The schema lists exactly these names, and ``fsm validate`` checks that they agree with the
