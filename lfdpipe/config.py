@@ -585,8 +585,12 @@ class SegmentConfig(Section):
                                           "and the spread of its orientations (invariant to rigid transforms, time "
                                           "scaling and the tool's mounting); `\"path+tool\"`, also its net "
                                           "displacement in the tool's frame (tells an approach from a retreat; "
-                                          "assumes the tool is held the same way throughout)",
-                                  choices=("path", "path+tool"))
+                                          "assumes the tool is held the same way throughout); "
+                                          "`\"path+tool+contact\"`, also the share of its samples in contact",
+                                  choices=("path", "path+tool", "path+tool+contact"))
+    regroup_rest_m: float = key(0.0, "with regroup: a segment along which the tool travels less than this (a rest) "
+                                     "joins a neighbour (the first: the next; any other: the one before); 0: off",
+                                unit="m", checks=(at_least(0),))
     bphmm: BphmmConfig = key(doc="`method = \"bphmm\"`", factory=BphmmConfig)
     hmm: HmmConfig = key(doc="`method = \"hmm\"`", factory=HmmConfig)
     changepoint: ChangepointConfig = key(doc="`method = \"changepoint\"`", factory=ChangepointConfig)

@@ -23,7 +23,9 @@ Per state, with every demo cut at its own boundaries and expressed in the state'
   each demo the demo's own cycle. Its legs are the recurring label types: the labels whose samples
   are mostly in contact are the ``stroke``, the others the ``return`` (one of each per period, or
   no label cycle), each leg instance a run of them; ``passes`` is the median of the demos' stroke
-  counts and the force profiles are fitted on the strokes' in-contact samples. Without shared
+  counts and the force profiles are fitted on the strokes' in-contact samples. With force data, at
+  least 80 % (``CYCLE_LEG_AGREEMENT``) of each demo's stroke instances must be mostly in contact and
+  of its returns mostly out of it (a label that splits a pass in two would double the count). Without shared
   labels, or when they do not recur alike, contact counting decides as above (``cycles =
   "contacts"``: always).
 - **Names** say what a state is from its variables and exit, never from the force reading (a
@@ -499,6 +501,11 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
     return spec, report
 
 
+CYCLE_LEG_AGREEMENT = 0.8
+"""With force data, a label cycle needs at least this share of each demo's stroke instances mostly in contact,
+and of its return instances mostly out of it (:func:`_label_cycle`)."""
+
+
 def _label_cycle(segments: Segmentation, demos: DemoSet, options: FitConfig
                  ) -> tuple[Segmentation, tuple[int, dict, bool] | None]:
     """The segmentation with the states a shared-label cycle covers made one, and ``(k, legs, return
@@ -528,6 +535,16 @@ def _label_cycle(segments: Segmentation, demos: DemoSet, options: FitConfig
             log.info("fit: demo %s's cycle %s is not one stroke and one return per period: contact counting"
                      " decides", d, list(c.pattern))
             return segments, None
+    if demos.has_force and not return_force:  # each leg instance must be what its leg is: in contact, or not
+        for d in demos:
+            touching = contact_mask(d.ee_force, demos.rate_hz)
+            for name in ("stroke", "return"):
+                shares = [touching[a:b].mean() >= 0.5 for n, a, b in legs_of[d.demo_id] if n == name]
+                agree = float(np.mean(shares)) if name == "stroke" else 1.0 - float(np.mean(shares))
+                if agree < CYCLE_LEG_AGREEMENT:
+                    log.info("fit: in demo %s only %.0f %% of the %s legs are %s contact: contact counting decides",
+                             d.demo_id, 100 * agree, name, "in" if name == "stroke" else "out of")
+                    return segments, None
     merged = merge_cycle_states(segments, cycle, durations, demos.rate_hz)
     if merged is None:
         log.info("fit: the shared labels' cycle does not cover consecutive states: contact counting decides")

@@ -179,3 +179,4 @@ def test_labels_that_do_not_recur_and_cycles_contacts_leave_fit_as_before(peelin
     flat = {d: ((0.0, 0),) for d in seqs}                   # one label per demo: nothing recurs
     assert _fit(peeling_inputs, flat).to_dict() == before
     assert _fit(peeling_inputs, seqs, cycles="contacts").to_dict()["states"] == before["states"]
+

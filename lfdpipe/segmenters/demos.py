@@ -11,7 +11,7 @@ from lfdpipe.records import DemoSet
 from lfdpipe.segmenters import Labelling, runs
 from lfdpipe.segmenters.features import demo_series
 
-REGROUP_DESCRIPTORS = ("path", "path+tool")
+REGROUP_DESCRIPTORS = ("path", "path+tool", "path+tool+contact")
 """``[segment] regroup_descriptor`` choices (:func:`regroup_invariant`)."""
 
 
@@ -48,7 +48,7 @@ def label_demos(demos: DemoSet, options) -> tuple[dict[str, tuple[np.ndarray, np
                                       min_segment_s=options.regroup_min_s, max_groups=options.regroup_max_groups,
                                       reg_covar=options.regroup_reg_covar, descriptor=options.regroup_descriptor,
                                       series=[x for _, x in series.values()] if options.regroup_absorb == "likelihood"
-                                      else None, seed=options.seed)
+                                      else None, seed=options.seed, rest_m=options.regroup_rest_m)
     return ({d: (t, lab) for (d, (t, _)), lab in zip(series.items(), labelling.labels)}, labelling)
 
 
@@ -80,6 +80,30 @@ def absorb_short(labels: np.ndarray, min_len: int, x: np.ndarray | None = None, 
         labels[a:b] = labels[spans[into][0]]
 
 
+def absorb_rest(labels: np.ndarray, travel_m: np.ndarray, min_travel_m: float) -> np.ndarray:
+    """Runs along which the tool travels less than ``min_travel_m`` (a rest) join a neighbour.
+
+    ``travel_m[k]`` is the path length, m, from sample k to k + 1 (shape (n − 1,)). The first run joins
+    the one after it, any other the one before it (a demonstration's pauses belong to the motion they
+    end or begin: the rest before the reach is part of the reach, the one after the retract part of
+    it); restful runs are taken first to last, until none is left or one run remains.
+    """
+    labels = np.asarray(labels).copy()
+    if min_travel_m <= 0:
+        return labels
+    while True:
+        spans = runs(labels)
+        if len(spans) <= 1:
+            return labels
+        rest = [k for k, (a, b) in enumerate(spans) if float(travel_m[a:max(a, b - 1)].sum()) < min_travel_m]
+        if not rest:
+            return labels
+        k = rest[0]
+        a, b = spans[k]
+        into = 1 if k == 0 else k - 1
+        labels[a:b] = labels[spans[into][0]]
+
+
 def _loglik(samples: np.ndarray, of: np.ndarray, var_floor: float) -> float:
     """Log-likelihood of ``samples`` under the diagonal Gaussian of the samples ``of``."""
     mean, var = of.mean(axis=0), np.maximum(of.var(axis=0), var_floor)
@@ -88,7 +112,7 @@ def _loglik(samples: np.ndarray, of: np.ndarray, var_floor: float) -> float:
 
 def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labelling, *, min_segment_s: float = 0.5,
                       max_groups: int = 8, reg_covar: float = 1e-2, descriptor: str = "path",
-                      series: list[np.ndarray] | None = None, seed: int = 0) -> Labelling:
+                      series: list[np.ndarray] | None = None, seed: int = 0, rest_m: float = 0.0) -> Labelling:
     """Transform-invariant clustering of a segmenter's segments (the chapter's next step; docs/segmenters.md).
 
     A segmenter fed with poses cuts well but labels a primitive performed at another position or
@@ -105,7 +129,12 @@ def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labell
     (:func:`~lfdpipe.segmenters.changepoint.cluster_segments`). ``descriptor = "path+tool"`` appends
     :func:`~lfdpipe.segmenters.invariant.tool_displacement` (3 numbers) to the six: for a task whose
     tool is held the same way throughout, it separates an approach from a retreat.
+    ``"path+tool+contact"`` appends the share of the segment's samples in contact
+    (:func:`lfdpipe.contact.contact_mask`, 0 without force): it tells a motion made pressing on a
+    surface from the same motion in free air. With ``rest_m`` > 0 a segment along which the tool
+    travels less than that (m) joins a neighbour first (:func:`absorb_rest`).
     """
+    from lfdpipe.contact import contact_mask
     from lfdpipe.segmenters import relabel_in_order
     from lfdpipe.segmenters.changepoint import cluster_segments
     from lfdpipe.segmenters.invariant import segment_descriptor, tool_displacement
@@ -117,18 +146,25 @@ def regroup_invariant(demos: DemoSet, times: list[np.ndarray], labelling: Labell
     spans, descriptors, out = [], [], []
     for i, (demo, t, lab) in enumerate(zip(demos.demos, times, labelling.segments())):
         rate = 1.0 / float(t[1] - t[0]) if len(t) > 1 else 1.0
+        if rest_m > 0:
+            pos_t = np.column_stack([np.interp(t, demo.t, demo.ee_pos[:, j]) for j in range(3)])
+            lab = absorb_rest(lab, np.linalg.norm(np.diff(pos_t, axis=0), axis=1), rest_m)
         lab = absorb_short(lab, max(1, int(round(min_segment_s * rate))), None if x_std is None else x_std[i],
                            reg_covar)
         out.append(lab)
         dt = float(demo.t[1] - demo.t[0])
+        touching = (contact_mask(demo.ee_force, 1.0 / dt) if demo.has_force else np.zeros(demo.n_steps, bool)) \
+            if descriptor == "path+tool+contact" else None
         for a, b in runs(lab):
             lo = int(np.searchsorted(demo.t, t[a] - 1e-9))
             hi = int(np.searchsorted(demo.t, t[b - 1] + 1e-9, side="right"))
             hi = max(hi, lo + 3)
             pos, quat = demo.ee_pos[lo:hi], demo.ee_quat[lo:hi]
             parts = [segment_descriptor(pos, quat, dt)]
-            if descriptor == "path+tool":
+            if descriptor in ("path+tool", "path+tool+contact"):
                 parts.append(tool_displacement(pos, quat, dt))
+            if touching is not None:
+                parts.append([float(touching[lo:hi].mean())])
             descriptors.append(np.concatenate(parts))
             spans.append((i, a, b))
     x = np.asarray(descriptors)
