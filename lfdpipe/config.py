@@ -585,8 +585,12 @@ class SegmentConfig(Section):
                                           "and the spread of its orientations (invariant to rigid transforms, time "
                                           "scaling and the tool's mounting); `\"path+tool\"`, also its net "
                                           "displacement in the tool's frame (tells an approach from a retreat; "
-                                          "assumes the tool is held the same way throughout)",
-                                  choices=("path", "path+tool"))
+                                          "assumes the tool is held the same way throughout); "
+                                          "`\"path+tool+contact\"`, also the share of its samples in contact",
+                                  choices=("path", "path+tool", "path+tool+contact"))
+    regroup_rest_m: float = key(0.0, "with regroup: a segment along which the tool travels less than this (a rest) "
+                                     "joins a neighbour (the first: the next; any other: the one before); 0: off",
+                                unit="m", checks=(at_least(0),))
     bphmm: BphmmConfig = key(doc="`method = \"bphmm\"`", factory=BphmmConfig)
     hmm: HmmConfig = key(doc="`method = \"hmm\"`", factory=HmmConfig)
     changepoint: ChangepointConfig = key(doc="`method = \"changepoint\"`", factory=ChangepointConfig)
@@ -660,6 +664,13 @@ class FitConfig(Section):
                                        "median peak speed")
     timeout_factor: float = key(2.0, "timeout = this × the state's longest demonstrated duration",
                                 checks=(POSITIVE,))
+    cycles: str = key("labels", "where a repeated-pass state comes from besides contact counting: `\"labels\"`, "
+                                "a stretch of segments whose shared labels repeat (a segmenter other than "
+                                "`variance`) becomes one state cycling the recurring label types (docs/segmenters.md, "
+                                "\"Cycles from recurring labels\"); `\"contacts\"`: contact counting only",
+                      choices=("labels", "contacts"))
+    cycle_min_repeats: int = key(3, "with cycles = \"labels\": the fewest repetitions of a label pattern that make a "
+                                    "cycle, in every demonstration", checks=(at_least(2),))
 
     @classmethod
     def _validate(cls, values: dict[str, Any], sec: _Section) -> None:
@@ -830,7 +841,7 @@ def _setup_indices(value: str, where: str) -> str | None:
 #: Where ``lfdpipe run`` gets demonstrations when the raw folder holds none: the MuJoCo world's teacher
 #: (``lfdpipe simulate demos``) or the kinematic generator (``lfdpipe synthetic demos``).
 GENERATORS = ("simulate", "synthetic", "primitives", "dyads")
-SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop")
+SYNTHETIC_TASKS = ("grating", "grating_fixed", "polish_rack", "scoop", "peeling")
 #: The MuJoCo worlds ``[source] generator = "simulate"`` records in (``[source] world``).
 SIMULATED_WORLDS = ("grating", "stirring", "hand")
 #: How a rotated instance of the primitives benchmark carries the tool (``[source] orientation``, lfdpipe.primitives).
