@@ -526,7 +526,8 @@ def replay(
     """Run the learned spec (amp) or a recorded demonstration (pos, imp) on the simulated arm → <reports>/replay/.
 
     Without --setup, --seed, --scenario and --record this is the pipeline's stage: the [replay] setups, then
-    the summary <reports>/replay.md."""
+    the summary <reports>/replay.md. A pipeline of several arms (amp only) runs both arms of the stirring
+    world on drawn setups (<run>_arms.json, .mcap; docs/bimanual.md)."""
     from lfdpipe.config import load_config
     from lfdpipe.errors import ConfigError
     from lfdpipe.replay.run import Setup, parse_setups, run_baseline_replay, run_replay, scenario_runs
@@ -534,6 +535,15 @@ def replay(
     cfg = load_config(config)
     if mode not in ("amp", "pos", "imp"):
         raise ConfigError(None, f"--mode: expected amp, pos or imp, got {mode!r}")
+    if cfg.ingest.multi_arm:  # several arms: both arms of the stirring world (docs/bimanual.md)
+        from lfdpipe.replay.run import run_arms_replay_command
+
+        with _Bars() as bars:
+            for path, r in run_arms_replay_command(cfg, mode, setups, seed, scenario, demo, spec, record, jobs, bars):
+                _info(f"{Path(path).stem}: completed {r['completed']}, grasped {r['grasped']}, coverage "
+                      f"{r['coverage']:.3f}, {r['rounds']:.2f} rounds, bowl moved {1000 * r['bowl_displacement_m']:.1f}"
+                      f" mm → {path}" + (f"; recorded → {r['recording']}" if r.get("recording") else ""))
+        return
     bad: list[LfdpipeError] = []
     if mode != "amp":
         given = [name for name, value in (("--setup", setups), ("--seed", seed), ("--scenario", scenario),

@@ -619,6 +619,29 @@ class DominanceConfig(Section):
 
 
 @dataclass(frozen=True)
+class CycleConfig(Section):
+    """The ``[cycle]`` section: a periodic state of an arm that presses steadily while circling about a shared
+    object's axis (stirring; :mod:`lfdpipe.fit_arms`, docs/bimanual.md "The stir"). A choice beyond both papers,
+    off by default; only pipelines of several arms read it."""
+
+    enabled: bool = key(False, "look for a stir in every arm: a steady, significant radial force (the steady "
+                               "criterion in the frame co-rotating with the tool point about the object's axis) "
+                               "while every demonstration circles the axis; found, it becomes a state of its own "
+                               "run by a limit cycle")
+    object: str = key("", "the shared object whose z axis the stir turns about; empty: the first object")
+    min_criterion: float = key(0.5, "least steady criterion of the radial force over the stir (in [−1, 1]: 1 − "
+                                    "spread / level)", checks=(rule(lambda v: -1 <= v < 1, "a number in [-1, 1)"),))
+    min_rounds: float = key(1.0, "least turns about the axis every demonstration must sweep over its stir",
+                            checks=(POSITIVE,))
+    entry_height_m: float = key(0.06, "the stir state begins at the tool point's last descent: the last sample "
+                                      "before the touch at least this far above the touch height (the cycle "
+                                      "brings the tool down to its height; the state before it only above it)",
+                                unit="m", checks=(at_least(0),))
+    k_radial: float = key(5.0, "radial convergence rate of the limit cycle", unit="1/s", checks=(POSITIVE,))
+    k_axial: float = key(5.0, "axial convergence rate of the limit cycle", unit="1/s", checks=(POSITIVE,))
+
+
+@dataclass(frozen=True)
 class FitConfig(Section):
     """The ``[fit]`` section: the skill models and the FSM spec (see :mod:`lfdpipe.fit`; keys: the fields'
     ``doc`` metadata)."""
@@ -873,6 +896,7 @@ class PipelineConfig:
     dominance: DominanceConfig = field(default_factory=lambda: DominanceConfig())
     evaluate: EvaluateConfig = field(default_factory=lambda: EvaluateConfig())
     fit: FitConfig = field(default_factory=lambda: FitConfig())
+    cycle: CycleConfig = field(default_factory=lambda: CycleConfig())
     replay: ReplayConfig = field(default_factory=lambda: ReplayConfig())
 
 

@@ -17,17 +17,201 @@ the clock they share, and the arm dominance (``lfdpipe dominance``). Output: an 
 - **The coupling frame** is the passive state's frame when the active arm's force can be expressed in it
   too (``base`` or a shared object), else ``base``: it may be the active arm itself, whose view has no
   frame of its own end effector.
+- **A stir** (``[cycle] enabled``, off by default; a choice beyond both papers, docs/bimanual.md "The stir"):
+  before the skills are fitted, every arm is searched for a span where the force its tool applies along the
+  radius of the shared object's axis, in the frame co-rotating with the tool point
+  (:func:`lfdpipe.models.cycle.corotating_frame`), is steady and significant across the aligned
+  demonstrations (:func:`~lfdpipe.models.cycle.steady_criterion` ≥ ``min_criterion``) while every
+  demonstration's tool point sweeps at least ``min_rounds`` turns about the axis, all in one direction
+  (:func:`find_stir`). Such a span becomes a state of its own (:func:`split_at_stir`: the state into it is
+  put in the object's frame, the states around it are cut at its ends), and the spec's ``cycles`` hold its
+  limit cycle (:class:`~lfdpipe.fsm.spec.LimitCycle`), which a runtime runs instead of the state's models.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from lfdpipe.config import FitConfig
+import numpy as np
+
+from lfdpipe.config import CycleConfig, FitConfig
 from lfdpipe.errors import InputError
 from lfdpipe.fit import FitReport, fit_skill
 from lfdpipe.fsm import spec as S
-from lfdpipe.records import Criteria, Dominance, MultiArmDemoSet, Segmentation
+from lfdpipe.records import Alignment, Criteria, Dominance, MultiArmDemoSet, Segmentation, State
+
+AXES3 = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class StirFit:
+    """A stir found in one arm (:func:`find_stir`).
+
+    Attributes
+    ----------
+    arm, frame : str
+        The arm and the object whose z axis the tool point circles.
+    span : (int, int)
+        The aligned samples where the steady criterion holds, end exclusive.
+    own_spans : dict of demo id → (int, int)
+        Each demonstration's stir on its own clock, samples, end exclusive: from the tool point's last descent to
+        the stir's height (the last sample at least ``entry_height_m`` above its height at the touch) to the end of
+        its tool's contact during the span.
+    cycle : dict
+        The :class:`~lfdpipe.fsm.spec.LimitCycle` fields but ``state`` and ``timeout_s``.
+    """
+
+    arm: str
+    frame: str
+    span: tuple[int, int]
+    own_spans: Mapping[str, tuple[int, int]]
+    cycle: Mapping[str, Any]
+
+
+def _tool_points(track, tcp: np.ndarray, obj) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tool point in the object's frame (n, 3) m, its angle θ (n,) rad about the object's z, and the force the
+    tool applies along the outward radius (n,) N (minus the sensed force, projected)."""
+    from lfdpipe.models.cycle import corotating_frame, cylindrical
+    from lfdpipe.rotations import rotation_from_wxyz
+
+    r_obj = rotation_from_wxyz(obj.quat)
+    tip = track.pos + rotation_from_wxyz(track.quat).apply(tcp)
+    local = r_obj.inv().apply(tip - obj.pos)
+    theta = cylindrical(local)[:, 1]
+    frames = corotating_frame(r_obj.as_matrix(), theta)                   # (n, 3, 3), columns e_r, e_t, e_z
+    radial = -np.einsum("nj,nj->n", frames[:, :, 0], np.asarray(track.force, dtype=float))
+    return local, theta, radial
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int] | None:
+    from lfdpipe.contact import contact_intervals
+
+    runs = contact_intervals(mask)
+    return max(runs, key=lambda r: (r[1] - r[0], -r[0])) if runs else None
+
+
+def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: int, options: CycleConfig,
+              significance: float = 9.0) -> StirFit | None:
+    """The stir of ``arm`` (module docstring), or ``None`` when it has none.
+
+    ``window`` is the criteria's ω in samples; ``significance`` their κ. The object is ``options.object`` (empty:
+    the first shared object). The tool point is the end effector moved by the recordings' tool centre point
+    (``meta["tcp"][arm]``; none: the flange). Own-clock spans: each demo's longest contact (lfdpipe.contact)
+    overlapping the aligned span mapped to its clock, begun earlier at the tool point's last descent (it enters
+    the object from above; :attr:`StirFit.own_spans`). Rounds, force and speed are measured over the contact.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from lfdpipe.contact import contact_intervals, contact_mask
+    from lfdpipe.models.cycle import corotating_frame, steady_criterion, swept_rounds
+    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+
+    aligned = alignment.aligned
+    objects = list(aligned.demos[0].objects)
+    name = options.object or (objects[0] if objects else "")
+    if name not in objects:
+        if options.object:
+            raise InputError(demos.source, f"[cycle] object = {options.object!r}: not an object of the recordings "
+                                           f"({objects})")
+        return None
+    if any(d.arms[arm].force is None for d in aligned.demos):
+        return None
+
+    def tcp_of(d) -> np.ndarray:
+        return np.asarray(((d.meta.get("tcp") or {}).get(arm) or {}).get("offset_m", [0.0, 0.0, 0.0]), dtype=float)
+
+    radial = np.stack([_tool_points(d.arms[arm], tcp_of(d), d.objects[name])[2] for d in aligned.demos])
+    crit, sig = steady_criterion(radial, window, significance)
+    span = _longest_run((crit >= options.min_criterion) & sig)
+    if span is None or span[1] - span[0] < window:
+        return None
+    rate = demos.rate_hz
+    own, rounds, forces, omegas, durations, pts, quats, entries = {}, [], [], [], [], [], [], []
+    for d in demos.demos:
+        track, obj = d.arms[arm], d.objects[name]
+        lo, hi = (float(alignment.demo_time(d.demo_id, i)) * rate for i in (span[0], span[1] - 1))
+        contacts = contact_intervals(contact_mask(track.force, rate))
+        overlap = [(min(e, hi) - max(s, lo), (s, e)) for s, e in contacts]
+        overlap = [o for o in overlap if o[0] > 0]
+        if not overlap:
+            return None
+        s, e = max(overlap)[1]
+        local, theta, f_r = _tool_points(track, tcp_of(d), obj)
+        above = np.flatnonzero(local[:s, 2] >= local[s, 2] + options.entry_height_m)
+        entry = int(above[-1]) + 1 if above.size else 0  # the tool point's last descent to the stir
+        n_rounds = swept_rounds(theta[s:e])
+        rounds.append(n_rounds)
+        forces.append(float(f_r[s:e].mean()))
+        omegas.append(float(np.median(np.gradient(np.unwrap(theta[s:e])) * rate)))
+        durations.append((e - s) / rate)
+        pts.append(local[s:e])
+        frames = corotating_frame(rotation_from_wxyz(obj.quat[s:e]).as_matrix(), theta[s:e])
+        quats.append(Rotation.from_matrix(frames).inv() * rotation_from_wxyz(track.quat[s:e]))
+        own[d.demo_id] = (entry, int(e))
+        entries.append(local[entry])
+    signs = {math.copysign(1.0, r) for r in rounds}
+    if len(signs) != 1 or min(abs(r) for r in rounds) < options.min_rounds:
+        return None
+    p = np.vstack(pts)
+    f_all = np.concatenate([radial[i, span[0]:span[1]] for i in range(radial.shape[0])])
+    q = rotation_to_wxyz(Rotation.concatenate(quats).mean())
+    cycle = {"arm": arm, "frame": name, "tcp_m": [round(float(v), 6) for v in tcp_of(demos.demos[0])],
+             "radius_m": round(float(np.hypot(p[:, 0], p[:, 1]).mean()), 6), "height_m": round(float(p[:, 2].mean()), 6),
+             "entry_radius_m": round(float(np.mean([math.hypot(q[0], q[1]) for q in entries])), 6),
+             "entry_height_m": round(float(np.mean([q[2] for q in entries])), 6),
+             "omega_rad_s": round(float(np.mean(omegas)), 6), "k_radial": float(options.k_radial),
+             "k_axial": float(options.k_axial), "quaternion": [round(float(v), 9) for v in q],
+             "force_n": round(float(np.mean(forces)), 6), "force_sd_n": round(float(f_all.std()), 6),
+             "rounds": round(float(np.mean(np.abs(rounds))), 6),
+             "criterion": round(float(crit[span[0]:span[1]].mean()), 6),
+             "demonstrated": {"rounds": [round(abs(r), 4) for r in rounds], "force_n": [round(f, 4) for f in forces],
+                              "omega_rad_s": [round(w, 4) for w in omegas], "duration_s": [round(x, 4) for x in durations]}}
+    return StirFit(arm=arm, frame=name, span=(int(span[0]), int(span[1])), own_spans=own, cycle=cycle)
+
+
+def split_at_stir(seg: Segmentation, stir: StirFit, rate_hz: float, t_aligned: np.ndarray) -> tuple[Segmentation, int]:
+    """``seg`` with the stir as a state of its own, and that state's index.
+
+    The states before the stir's aligned span are cut at its start, those after it begin at its end; the one
+    leading into it is put in the stir's object frame with position on every axis (it takes the tool to where the
+    stir begins, on the object wherever the object is), as is the stir state itself (its models are what a
+    runtime without cycles runs; one with them runs the limit cycle). λ of the stir state: that of the original
+    state covering the span's middle. Each demonstration's boundaries: its own stir span, the original boundaries
+    of the states kept (moved to lie outside the stir).
+    """
+    a, b = stir.span
+    pos = {x: "position" for x in AXES3}
+    middle = next(s for s in seg.states if s.start_index <= (a + b) // 2 < s.end_index)
+
+    def state(k: int, s0: int, s1: int, frame: str, variables, lam) -> State:
+        return State(index=k, start_index=int(s0), end_index=int(s1), start=float(t_aligned[s0]),
+                     end=float(t_aligned[s1 - 1]) if s1 - 1 < len(t_aligned) else float(t_aligned[-1]),
+                     frame=frame, variables=dict(variables), lam=dict(lam))
+
+    pre = [s for s in seg.states if s.start_index < a]
+    post = [s for s in seg.states if s.end_index > b]
+    states: list[State] = []
+    for i, s in enumerate(pre):
+        last = i == len(pre) - 1
+        states.append(state(len(states), s.start_index, min(s.end_index, a), stir.frame if last else s.frame,
+                            pos if last else s.variables, s.lam))
+    k_stir = len(states)
+    states.append(state(k_stir, a, b, stir.frame, pos, middle.lam))
+    for s in post:
+        states.append(state(len(states), max(s.start_index, b), s.end_index, s.frame, s.variables, s.lam))
+    bounds = {}
+    orig_index = {s.index: i for i, s in enumerate(seg.states)}
+    for demo_id, (s0, s1) in stir.own_spans.items():
+        old = list(seg.demo_boundaries_s.get(demo_id, ()))
+        t0, t1 = s0 / rate_hz, s1 / rate_hz
+        step = 1.0 / rate_hz
+        inner_pre = [min(old[orig_index[s.index] - 1], t0 - step * (len(pre) - j)) for j, s in enumerate(pre) if j > 0]
+        inner_post = [max(old[orig_index[s.index] - 1], t1 + step * (j + 1)) for j, s in enumerate(post) if j > 0]
+        bounds[demo_id] = tuple(inner_pre + ([t0] if pre else []) + [t1] * bool(post) + inner_post)
+    return dataclasses.replace(seg, states=tuple(states), demo_boundaries_s=bounds), k_stir
 
 
 def coupling_frame(state_frame: str, active: Criteria, passive: Criteria) -> str:
@@ -68,6 +252,7 @@ def fit_couplings(aligned: MultiArmDemoSet, segs: Mapping[str, Segmentation], cr
 def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: MultiArmDemoSet,
              crits: Mapping[str, Criteria], dom: Dominance, options: FitConfig = FitConfig(), *,
              min_share: float = 0.5, task: str = "task", frame_sources: Mapping[str, str] | None = None,
+             cycle: CycleConfig = CycleConfig(), alignment: Alignment | None = None,
              provenance: Mapping[str, Any] | None = None,
              progress: Callable[[str], None] | None = None) -> tuple[S.ArmsSpec, dict[str, FitReport]]:
     """Every arm's skill and the couplings (module docstring).
@@ -82,19 +267,40 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
         The arm dominance on the shared clock (``lfdpipe dominance``).
     frame_sources : mapping, optional
         Where a runtime reads each frame's pose: the objects' topics and the arms' pose topics.
+    cycle, alignment : CycleConfig, Alignment
+        With ``cycle.enabled``, every arm's stir (:func:`find_stir`, which needs the alignment's maps) becomes a
+        state of its own and a :class:`~lfdpipe.fsm.spec.LimitCycle` of the spec.
     """
     arms = list(demos.arm_names)
     if list(segs) != arms or list(crits) != arms or list(dom.arms) != arms:
         raise InputError(demos.source, f"the arms of the segments {list(segs)}, criteria {list(crits)} and dominance "
                                        f"{list(dom.arms)} differ from the demonstrations' {arms}: re-run from align")
+    stirs: dict[str, tuple[StirFit, int]] = {}
+    own_segs = dict(segs)
+    if cycle.enabled:
+        if alignment is None:
+            raise ValueError("fit_arms: [cycle] enabled needs the alignment (its warping maps)")
+        for arm in arms:
+            stir = find_stir(demos, alignment, arm, crits[arm].window, cycle, crits[arm].options.significance)
+            if stir is not None:
+                own_segs[arm], k = split_at_stir(segs[arm], stir, demos.rate_hz, crits[arm].t)
+                stirs[arm] = (stir, k)
     skills, reports = [], {}
     for arm in arms:
-        skill, reports[arm] = fit_skill(demos.arm(arm), segs[arm], aligned.arm(arm), crits[arm], options, task=task,
-                                        frame_sources=frame_sources, provenance=provenance, progress=progress)
+        skill, reports[arm] = fit_skill(demos.arm(arm), own_segs[arm], aligned.arm(arm), crits[arm], options,
+                                        task=task, frame_sources=frame_sources, provenance=provenance,
+                                        progress=progress)
         skills.append(S.ArmSkill(name=arm, skill=skill))
     couplings = fit_couplings(aligned, segs, crits, dom, min_share, options.seed)
+    cycles = []
+    for arm, (stir, k) in stirs.items():
+        skill = next(a.skill for a in skills if a.name == arm)
+        timeout = round(options.timeout_factor * max(skill.states[k].demonstrated.duration_s), 6)
+        cycles.append(S.LimitCycle(state=k, timeout_s=timeout, stiffness=[float(v) for v in options.base_stiffness],
+                                   **stir.cycle))
     prov = skills[0].skill.provenance
-    return S.ArmsSpec(schema=S.ARMS_SCHEMA, task=task, arms=skills, couplings=couplings, provenance=prov), reports
+    return S.ArmsSpec(schema=S.ARMS_SCHEMA, task=task, arms=skills, couplings=couplings, provenance=prov,
+                      cycles=cycles), reports
 
 
 def run_fit_arms(cfg, out=None, progress=None) -> tuple[S.ArmsSpec, dict[str, FitReport], Any]:
@@ -103,8 +309,8 @@ def run_fit_arms(cfg, out=None, progress=None) -> tuple[S.ArmsSpec, dict[str, Fi
     from lfdpipe.dominance import load_dominance
     from lfdpipe.fsm.show import states_table
     from lfdpipe.fsm.validate import arms_problems
-    from lfdpipe.io import (atomic_write_bytes, load_arm_criteria, load_arm_segments, load_dataset, sha256_file,
-                            shown_path, write_json)
+    from lfdpipe.io import (atomic_write_bytes, load_alignment, load_arm_criteria, load_arm_segments, load_dataset,
+                            sha256_file, shown_path, write_json)
     from lfdpipe.progress import SILENT
 
     progress = progress or SILENT
@@ -112,16 +318,19 @@ def run_fit_arms(cfg, out=None, progress=None) -> tuple[S.ArmsSpec, dict[str, Fi
     segs = load_arm_segments(paths.segments)
     crits = load_arm_criteria(paths.criteria_table)
     dom = load_dominance(paths.dominance_table)
-    demos, aligned = load_dataset(paths.demos), load_dataset(paths.aligned)
+    demos = load_dataset(paths.demos)
+    alignment = load_alignment(paths.aligned, paths.alignment_table) if cfg.cycle.enabled else None
+    aligned = alignment.aligned if alignment is not None else load_dataset(paths.aligned)
     if not isinstance(demos, MultiArmDemoSet) or not isinstance(aligned, MultiArmDemoSet):
         raise InputError(paths.demos, "expected the demonstrations of several arms (re-run ingest and align)")
     inputs = {shown_path(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, paths.dominance_table,
+                                                       *([paths.alignment_table] if cfg.cycle.enabled else []),
                                                        *sorted(paths.demos.glob("*.parquet"))]}
     sources = {o.name: o.topic or o.name for o in cfg.ingest.objects}
     sources.update({a.name: a.pose_topic or a.name for a in cfg.ingest.arms})
     progress.start("fit (arms)", sum(len(s.states) for s in segs.values()))
     spec, reports = fit_arms(demos, segs, aligned, crits, dom, cfg.fit, min_share=cfg.dominance.min_share,
-                             task=paths.name, frame_sources=sources,
+                             task=paths.name, frame_sources=sources, cycle=cfg.cycle, alignment=alignment,
                              provenance={"pipeline": str(cfg.path), "inputs": inputs},
                              progress=lambda label: progress.advance())
     problems = arms_problems(spec)

@@ -34,7 +34,7 @@ def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ArmConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "BimanualConfig", "FitConfig",
-        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig"}
+        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig", "CycleConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)

@@ -115,7 +115,6 @@ def test_the_spec_of_one_arm_or_the_wrong_passive_arm_is_refused(stirring_spec):
 
 
 def test_the_evaluation_refuses_a_spec_the_world_cannot_run(stirring_spec):
-    import dataclasses
 
     from lfdpipe.errors import InputError
     from lfdpipe.evaluate.bimanual import check_runnable
@@ -123,8 +122,27 @@ def test_the_evaluation_refuses_a_spec_the_world_cannot_run(stirring_spec):
     check_runnable(stirring_spec, "right")
     with pytest.raises(InputError, match="passive arm is \\['left'\\]"):
         check_runnable(stirring_spec, "left")
-    with pytest.raises(InputError, match="no coupling"):
-        check_runnable(dataclasses.replace(stirring_spec, couplings=[]), "right")
+
+
+
+def test_a_spec_without_coupling_is_evaluated_as_learned_in_one_mode(stirring_spec):
+    """No passive-arm state was found (demo seed 1 today): the spec is runnable, only `coupled` runs (the
+    baselines replace a coupled state and would equal it), and the report says why."""
+    import dataclasses
+
+    from lfdpipe.evaluate.bimanual import check_runnable, modes_for, to_markdown
+    from lfdpipe.replay.arms import ARMS_MODES, ArmsExecutor
+    from lfdpipe.sim.stirring.world import StirringWorld
+
+    bare = dataclasses.replace(stirring_spec, couplings=[])
+    check_runnable(bare, "right")
+    assert modes_for(bare) == ("coupled",) and modes_for(stirring_spec) == ARMS_MODES
+    ex = ArmsExecutor(bare, StirringWorld(_setup(0)))  # the grasp may close until the passive arm's last state
+    assert ex._last_coupled == len(bare.arm("left").states) - 1 and not ex.arms["left"].coupled_states
+    prov = {"task": "stirring", "command": "test", "n": 1, "seed": 1015, "active_arm": "right", "spec": "golden",
+            "spec_sha256": "0" * 64, "coupled": False, "cycles": []}
+    md = to_markdown({}, [], prov)
+    assert "no coupling" in md and "were not run" in md
 
 
 @pytest.mark.slow

@@ -104,6 +104,13 @@ def to_markdown(summary: Mapping[str, Mapping[str, Any]], rows: Sequence[Mapping
              f"arm {prov['active_arm']}) × {len(summary)} modes; spec `{prov['spec']}` (sha256 "
              f"{prov['spec_sha256'][:12]}, its behaviour hash).", "",
              "Mean ± SD over the setups (docs/bimanual.md, \"Replaying both arms\").", "",
+             *([] if prov.get("coupled", True) else [
+                 "**The passive arm has no coupling** (the fit found no passive-arm state): the spec ran as learned, "
+                 "every arm on its own state machine (`coupled` here is that), the gripper free to close until the "
+                 "passive arm's last state ends. The baselines replace a coupled state, so they would run the same "
+                 "and were not run.", ""]),
+             *([f"Periodic states (limit cycles, docs/bimanual.md \"The stir\"): {', '.join(prov['cycles'])}.", ""]
+               if prov.get("cycles") else []),
              "| mode | completed | grasped | coverage | rounds | bowl displacement (mm) | bowl rotation (deg) "
              "| peak passive force (N) | peak active force (N) | passive hold (s) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
@@ -153,21 +160,27 @@ def evaluate_bimanual(spec_doc: Mapping[str, Any], scenarios: Sequence, modes: S
     return run_all(run_one, calls, label="bimanual", jobs=jobs, progress=progress)
 
 
+def modes_for(spec) -> tuple[str, ...]:
+    """The modes a spec is evaluated in: all of :data:`ARMS_MODES`; only ``coupled`` when it has no coupling.
+
+    The baselines replace the passive arm's *coupled* states. Without one, ``stiff_hold`` and ``fixed_impedance``
+    would run exactly what ``coupled`` runs, the spec as learned (every arm's own state machine; the gripper may
+    close until the passive arm's last state ends), so only that is run, and the report says so."""
+    return ARMS_MODES if spec.couplings else ("coupled",)
+
+
 def check_runnable(spec, active: str, source=None) -> None:
     """Refuse (:class:`~lfdpipe.errors.InputError`) a spec the stirring world's two arms cannot run with ``active``
-    stirring: arms other than ``right`` and ``left``, no coupling (no arm holds the bowl), or a passive arm other
-    than the one with the gripper."""
+    stirring: arms other than ``right`` and ``left``, or a coupled passive arm other than the one with the gripper.
+    A spec without a coupling is runnable (:func:`modes_for`)."""
     from lfdpipe.errors import InputError
     from lfdpipe.sim.stirring.layout import SIDES, other_side
 
     names = sorted(a.name for a in spec.arms)
     if names != sorted(SIDES):
         raise InputError(source, f"the spec's arms are {names}; the stirring world has {list(SIDES)}")
-    if not spec.couplings:
-        raise InputError(source, "the spec has no coupling (the fit found no passive arm state): no arm would hold "
-                                 "the bowl, and the baselines replace a coupled state")
     passive = sorted({c.passive for c in spec.couplings})
-    if passive != [other_side(active)]:
+    if spec.couplings and passive != [other_side(active)]:
         raise InputError(source, f"the spec's passive arm is {passive}; with [source] active_arm = {active!r} the "
                                  f"{other_side(active)} arm holds the bowl")
 
@@ -205,11 +218,13 @@ def run_evaluate_bimanual(cfg, n: int | None = None, seed: int | None = None, jo
     check_runnable(spec, cfg.source.active_arm, path)
     start = time.perf_counter()
     scenarios = draw_setups(n, seed, cfg.source.active_arm)
-    jobs = jobs or default_jobs(n * len(ARMS_MODES))
-    rows = evaluate_bimanual(doc, scenarios, ARMS_MODES, jobs, progress)
+    modes = modes_for(spec)
+    jobs = jobs or default_jobs(n * len(modes))
+    rows = evaluate_bimanual(doc, scenarios, modes, jobs, progress)
     summary = summarise(rows)
     prov = {"task": cfg.pipeline.name, "command": command, "n": n, "seed": seed, "active_arm": cfg.source.active_arm,
-            "spec": shown_path(path), "spec_sha256": S.behaviour_sha256(doc), "modes": list(ARMS_MODES),
+            "spec": shown_path(path), "spec_sha256": S.behaviour_sha256(doc), "modes": list(modes),
+            "coupled": bool(spec.couplings), "cycles": [f"{c.arm} ψ{c.state + 1}" for c in spec.cycles],
             "columns": COLUMNS}
     # the written reports hold no timings or worker counts: the same spec and seed give the same bytes
     result = {"schema": "lfdpipe.evaluate-bimanual/1", "summary": summary, "rows": rows, "provenance": prov,

@@ -156,6 +156,19 @@ class ArmCoupling:
         return cls(int(c.state), c.active, c.frame, _evaluator(c.force), _evaluator(c.stiffness))
 
 
+@dataclass(frozen=True)
+class ArmCycle:
+    """A periodic state (:class:`~lfdpipe.fsm.spec.LimitCycle`) as the runtime evaluates it (:meth:`SkillRunner.command`)."""
+
+    spec: S.LimitCycle
+    tcp: tuple        # the tool point in the EE frame, m
+    q_rel: tuple      # EE orientation in the co-rotating frame (w, x, y, z)
+
+    @classmethod
+    def from_spec(cls, c: S.LimitCycle) -> ArmCycle:
+        return cls(c, tuple(float(v) for v in c.tcp_m), quat_normalized(c.quaternion))
+
+
 def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
     coupling = _evaluator(leg.motion.coupling)
     q_star = quat_normalized(leg.attractor.quaternion)
@@ -190,6 +203,11 @@ class SkillRunner:
         through the squared direction cosines (``factor_i = Σ_j M_ij² factor_j``, ``M = R_fᵀ R_c``: the
         diagonal of the stiffness matrix rotated into the state's frame; ``M = I`` when the frames agree).
 
+    cycles : sequence of LimitCycle, optional
+        This arm's periodic states (those of an :class:`~lfdpipe.fsm.spec.ArmsSpec` whose ``arm`` is this arm;
+        at most one per state). In such a state the limit cycle replaces the state's motion, force and exit
+        (:meth:`_cycle_command`).
+
     The desired position is integrated on the leg's position DS from its own previous value
     (started at the measured position when a leg begins), so the impedance spring builds up
     against friction and contact; the lead over the measured position is capped at
@@ -200,8 +218,17 @@ class SkillRunner:
     """
 
     def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05, max_lead_rad: float = 0.3,
-                 couplings=()):
+                 couplings=(), cycles=()):
         self.spec = spec
+        self.cycles: dict[int, ArmCycle] = {}
+        for c in cycles:
+            if not 0 <= int(c.state) < len(spec.states) or int(c.state) in self.cycles:
+                raise ValueError(f"cycle of state {c.state}: the spec has {len(spec.states)} states, one cycle each")
+            self.cycles[int(c.state)] = ArmCycle.from_spec(c)
+        self.swept_rad = 0.0          # angle the tool point swept about the cycle's axis in the current state
+        self._theta: float | None = None
+        self._cycle_phase: float | None = None  # θ_d of the current periodic state, rad
+        self._cycle_stage = 0  # of the current periodic state: 0 entry, 1 descent, 2 the press
         self.couplings: dict[int, ArmCoupling] = {}
         for c in couplings:
             if not 0 <= int(c.state) < len(spec.states):
@@ -248,6 +275,9 @@ class SkillRunner:
         if self.done:
             raise RuntimeError("the task is done")
         st = self.spec.states[self.state]
+        cyc = self.cycles.get(self.state)
+        if cyc is not None:
+            return self._cycle_command(cyc, st, obs)
         leg = self._legs[self.state][self.leg]
         p_f, q_f = self._frame_pose(st.frame, obs)
         q_o = q_f if leg.spec.orientation_frame == st.frame else self._frame_pose(leg.spec.orientation_frame, obs)[1]
@@ -336,6 +366,121 @@ class SkillRunner:
             self._exit("timeout")
         return cmd
 
+    def _cycle_command(self, c: ArmCycle, st: S.State, obs: Observation) -> Command:
+        """The command of a periodic state (:class:`~lfdpipe.fsm.spec.LimitCycle`).
+
+        The tool point ``p = x_EE + R_EE tcp`` in the object's frame, (r, θ, z) about its z axis. The desired
+        point runs on the cycle from its own previous value, in cylindrical coordinates: r_d += −k_r (r_d − r*) dt,
+        θ_d += ω dt, z_d += −k_z (z_d − z*) dt; when the state begins or the executor restarts the motion (before
+        the tool touches along the force axis) r_d and z_d start again from the measured point and θ_d holds
+        (the tool descends to the cycle's height and the executor searches the wall along the radius); its lead over the measured point capped at ``max_lead_m`` along
+        the circle and radially/axially. The task frame is the co-rotating frame at the measured θ (x radial
+        outwards: force ``force_n`` on a force axis; y tangential, z axial: impedance ``stiffness``). The desired
+        orientation is ``q_obj ⊗ Rz(θ_d) ⊗ q_rel``, its lead over the measured one capped at ``max_lead_rad``; the
+        EE set-point is the desired point moved back by the tool: ``x_d = p_d − R(q_d) tcp``. The state ends
+        when the measured θ has swept ``rounds`` turns in the cycle's direction, or by its timeout.
+        """
+        cs = c.spec
+        p_o, q_o = self._frame_pose(cs.frame, obs)
+        ro = quat_to_matrix(q_o)
+        q_ee = quat_normalized(obs.ee_quat)
+        off = matrix_apply(quat_to_matrix(q_ee), c.tcp)
+        tip = [float(e) + o for e, o in zip(np.asarray(obs.ee_pos, dtype=float).tolist(), off)]
+        lx, ly, lz = matrix_apply_transposed(ro, (tip[0] - p_o[0], tip[1] - p_o[1], tip[2] - p_o[2]))
+        r, th = math.hypot(lx, ly), math.atan2(ly, lx)
+        if self._theta is not None:
+            self.swept_rad += (th - self._theta + math.pi) % (2 * math.pi) - math.pi
+        self._theta = th
+        dt = self.dt
+        if self._cycle_phase is None:  # the state begins: the cycle's phase starts at the tool's angle
+            self._cycle_phase = th
+        if self._cycle_stage < 2:  # the entry (0) and the descent (1): position only, the phase held
+            return self._cycle_entry(c, st, obs, p_o, q_o, ro, q_ee, r, lz)
+        if self._xd is None:  # started, or restarted by the executor (no contact yet): r, z from the tool, the
+            rd, thd, zd = r, self._cycle_phase, lz  # phase held (it moves on only while the cycle runs)
+        else:
+            rd, thd, zd = self._xd
+            thd += cs.omega_rad_s * dt
+        rd += -cs.k_radial * (rd - cs.radius_m) * dt
+        zd += -cs.k_axial * (zd - cs.height_m) * dt
+        lead = self.max_lead_m
+        thd = th + max(-lead / max(r, 1e-3), min(lead / max(r, 1e-3), thd - th))
+        rd = r + max(-lead, min(lead, rd - r))
+        zd = lz + max(-lead, min(lead, zd - lz))
+        self._xd = [rd, thd, zd]
+        self._cycle_phase = thd
+        cos_d, sin_d = math.cos(thd), math.sin(thd)
+        tip_d = matrix_apply(ro, (rd * cos_d, rd * sin_d, zd))
+        # the desired orientation: the demonstrations' orientation in the frame co-rotating at θ_d
+        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, thd))), c.q_rel)
+        ahead = quat_multiply(quat_inverse(q_ee), q_d)
+        angle = quat_angle(ahead)
+        if angle > self.max_lead_rad:
+            q_d = quat_multiply(q_ee, rotvec_to_quat([v * self.max_lead_rad / angle for v in quat_to_rotvec(ahead)]))
+        back = matrix_apply(quat_to_matrix(q_d), c.tcp)
+        pos = [p_o[i] + tip_d[i] - back[i] for i in range(3)]
+        # the co-rotating task frame at the measured angle (rows: base components; columns: e_r, e_t, e_z)
+        e_r = matrix_apply(ro, (math.cos(th), math.sin(th), 0.0))
+        e_t = matrix_apply(ro, (-math.sin(th), math.cos(th), 0.0))
+        e_z = matrix_apply(ro, (0.0, 0.0, 1.0))
+        frame = np.column_stack([e_r, e_t, e_z])
+        # the cycle's velocity at the desired point (tangential r ω, axial), and the flange's from the turning tool
+        v_tan, v_ax = rd * cs.omega_rad_s, -cs.k_axial * (zd - cs.height_m)
+        w = [cs.omega_rad_s * v for v in e_z]
+        lever = [-v for v in back]                                         # flange minus tip, base
+        spin = [w[1] * lever[2] - w[2] * lever[1], w[2] * lever[0] - w[0] * lever[2], w[0] * lever[1] - w[1] * lever[0]]
+        vel = [v_tan * a + v_ax * b + s_ for a, b, s_ in zip(e_t, e_z, spin)]
+        v_task = list(matrix_apply_transposed(frame, vel))
+        v_task[0] = 0.0                                                    # no velocity reference on the force axis
+        force_axes = np.array([True, False, False])
+        cmd = Command(frame=frame, origin=np.array(p_o), pos=np.array(pos), vel=frame @ np.array(v_task),
+                      quat=np.array(q_d), stiffness=np.asarray(cs.stiffness, dtype=float), stiffness_factor=np.ones(3),
+                      force=np.array([cs.force_n, 0.0, 0.0]), force_axes=force_axes, state=self.state, leg=2, cycle=0)
+        self.time_in_state += dt
+        self.time_in_leg += dt
+        if self.swept_rad * math.copysign(1.0, cs.omega_rad_s) >= 2 * math.pi * cs.rounds:
+            self._exit("passes")
+        elif self.time_in_state >= cs.timeout_s:
+            self._exit("timeout")
+        return cmd
+
+    ENTRY_TOLERANCE_M = 0.01  # the entry point, and the cycle's height, count as reached within this
+
+    def _cycle_entry(self, c: ArmCycle, st: S.State, obs: Observation, p_o, q_o, ro, q_ee, r: float,
+                     lz: float) -> Command:
+        """The entry of a periodic state: the tool point to (``entry_radius_m``, θ_d, ``entry_height_m``), then
+        down to ``height_m``, by the cycle's first-order law on r and z from the measured point (its lead capped
+        at ``max_lead_m``), at the held phase θ_d, with the cycle's orientation; no force axis. Leg 0 and 1 of
+        the command (the executor searches the wall anew at leg 2, the press)."""
+        cs = c.spec
+        r_t, z_t = (cs.entry_radius_m, cs.entry_height_m) if self._cycle_stage == 0 else (cs.entry_radius_m, cs.height_m)
+        dt, lead, thd = self.dt, self.max_lead_m, self._cycle_phase
+        rd = r + max(-lead, min(lead, -cs.k_radial * (r - r_t) * 0.1))
+        zd = lz + max(-lead, min(lead, -cs.k_axial * (lz - z_t) * 0.1))
+        cos_d, sin_d = math.cos(thd), math.sin(thd)
+        tip_d = matrix_apply(ro, (rd * cos_d, rd * sin_d, zd))
+        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, thd))), c.q_rel)
+        ahead = quat_multiply(quat_inverse(q_ee), q_d)
+        angle = quat_angle(ahead)
+        if angle > self.max_lead_rad:
+            q_d = quat_multiply(q_ee, rotvec_to_quat([v * self.max_lead_rad / angle for v in quat_to_rotvec(ahead)]))
+        back = matrix_apply(quat_to_matrix(q_d), c.tcp)
+        pos = [p_o[i] + tip_d[i] - back[i] for i in range(3)]
+        e_r = matrix_apply(ro, (cos_d, sin_d, 0.0))
+        e_t = matrix_apply(ro, (-sin_d, cos_d, 0.0))
+        e_z = matrix_apply(ro, (0.0, 0.0, 1.0))
+        frame = np.column_stack([e_r, e_t, e_z])
+        cmd = Command(frame=frame, origin=np.array(p_o), pos=np.array(pos), vel=np.zeros(3), quat=np.array(q_d),
+                      stiffness=np.asarray(cs.stiffness, dtype=float), stiffness_factor=np.ones(3), force=np.zeros(3),
+                      force_axes=np.zeros(3, dtype=bool), state=self.state, leg=self._cycle_stage, cycle=0)
+        self.time_in_state += dt
+        if abs(r - r_t) < self.ENTRY_TOLERANCE_M and abs(lz - z_t) < self.ENTRY_TOLERANCE_M:
+            self._cycle_stage += 1
+            self._xd = None
+        if self.time_in_state >= cs.timeout_s:
+            self._exit("timeout")
+        return cmd
+
     def _coupled(self, c: ArmCoupling, obs: Observation, frame, leg: _Leg, mp) -> tuple[np.ndarray, np.ndarray]:
         """The coupled state's force (N, state frame, on its force axes) and stiffness factor (per state axis)."""
         if c.active not in obs.forces:
@@ -379,3 +524,4 @@ class SkillRunner:
         self.state = -1 if target is None else target
         self.leg, self.cycle, self.time_in_state, self.time_in_leg = 0, 0, 0.0, 0.0
         self._xd = self._rdes = None
+        self.swept_rad, self._theta, self._cycle_phase, self._cycle_stage = 0.0, None, None, 0

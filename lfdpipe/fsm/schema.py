@@ -6,7 +6,7 @@ as ``lfdpipe/fsm/fsm-arms.schema.json``; a test checks that the shipped files ar
 :func:`generate` gives, so they cannot drift apart. Regenerate them with
 ``python -m lfdpipe.fsm.schema > lfdpipe/fsm/fsm.schema.json`` and
 ``python -m lfdpipe.fsm.schema --arms > lfdpipe/fsm/fsm-arms.schema.json``. Every dataclass becomes a
-``$defs`` entry; fields carry their descriptions (with units) and are all required; no
+``$defs`` entry; fields carry their descriptions (with units) and are required unless they have a default; no
 other properties are allowed.
 """
 
@@ -37,7 +37,7 @@ def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
                 meta = dict(f.metadata)
                 props[f.name] = {**_type_schema(hints[f.name], defs), **meta}
             defs[name] = {"type": "object", "description": " ".join((kind.__doc__ or "").split()),
-                          "properties": props, "required": [f.name for f in dataclasses.fields(kind)],
+                          "properties": props, "required": [f.name for f in dataclasses.fields(kind) if _required(f)],
                           "additionalProperties": False}
         return {"$ref": f"#/$defs/{name}"}
     if kind is Any:
@@ -59,6 +59,11 @@ def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
     if kind in simple:
         return {"type": simple[kind]}
     raise TypeError(f"no JSON Schema for {kind!r}")  # pragma: no cover - a spec definition error
+
+
+def _required(f: dataclasses.Field) -> bool:
+    """A field is required unless it has a default (added later: older files may lack it)."""
+    return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
 
 
 #: The shipped schema file of each spec version.

@@ -314,6 +314,51 @@ class PassiveCoupling:
 
 
 @dataclass(frozen=True)
+class LimitCycle:
+    """A periodic state of one arm (a choice beyond both papers, docs/bimanual.md "The stir"): while the arm is in
+    ``state``, a limit cycle about the z axis of the object ``frame`` replaces that state's motion, force and exit.
+
+    The tool point ``p`` (the EE pose moved by ``tcp_m``) in the object's frame, in cylindrical coordinates
+    (r, θ, z): ṙ = −k_radial (r − radius_m), θ̇ = omega_rad_s, ż = −k_axial (z − height_m). The circle
+    r = radius_m, z = height_m is its limit cycle, attracting every start with r > 0 (exponentially in r and z)
+    for k_radial, k_axial > 0. The task frame co-rotates with the tool point: x radial (outwards), y tangential,
+    z the object's axis. x is force-controlled with ``force_n`` (applied outwards) once in contact; y and z are
+    impedance axes along the cycle's velocity; the EE keeps the orientation ``quaternion`` in the co-rotating
+    frame. Before the press, the tool point is taken (position only, the phase θ held) to the demonstrations' entry
+    (``entry_radius_m``, ``entry_height_m``), then down to ``height_m``. The state ends when the tool point has swept
+    ``rounds`` turns about the axis (or by ``timeout_s``)."""
+
+    arm: str = doc("The arm (its name among `arms`) whose state this is.")
+    state: int = doc("The arm's state index the cycle replaces.", minimum=0)
+    frame: str = doc("The object frame whose z axis the cycle turns about (one of the arm's frames).")
+    tcp_m: list[float] = doc("The tool point in the end-effector frame, m, shape (3,): the point that circles.",
+                             minItems=3, maxItems=3)
+    radius_m: float = doc("Radius of the cycle, m (the tool point's mean distance from the axis while stirring).",
+                          exclusiveMinimum=0)
+    height_m: float = doc("Height of the cycle along the object's z axis, m.")
+    entry_radius_m: float = doc("Where the state begins in the demonstrations (the tool point's last descent): its "
+                                "mean distance from the axis, m. A runtime first takes the tool point there, at "
+                                "`entry_height_m`, then down to `height_m`, then presses outwards.", minimum=0)
+    entry_height_m: float = doc("The tool point's mean height there, m (object frame).")
+    omega_rad_s: float = doc("Angular speed about the object's z axis, rad/s (positive: counter-clockwise seen "
+                             "from +z).")
+    k_radial: float = doc("Radial convergence rate, 1/s.", exclusiveMinimum=0)
+    k_axial: float = doc("Axial convergence rate, 1/s.", exclusiveMinimum=0)
+    quaternion: list[float] = doc("EE orientation (w, x, y, z) in the co-rotating frame (x radial, y tangential, "
+                                  "z the axis).", minItems=4, maxItems=4)
+    force_n: float = doc("Radial force the tool applies outwards (on the wall) while in contact, N.")
+    force_sd_n: float = doc("Its standard deviation over the demonstrations' stirring samples, N.", minimum=0)
+    stiffness: list[float] = doc("Impedance of the co-rotating axes, N/m, shape (3,) (the radial one is unused "
+                                 "in contact).", minItems=3, maxItems=3)
+    rounds: float = doc("Turns to sweep before the state ends (the demonstrations' mean).", exclusiveMinimum=0)
+    timeout_s: float = doc("The state ends anyway after this long, s.", exclusiveMinimum=0)
+    criterion: float = doc("Mean steady-force criterion of the radial force over the stir (docs/bimanual.md), "
+                           "in [−1, 1].")
+    demonstrated: dict[str, list[float]] = doc("Per demonstration, in demo order: 'rounds', 'force_n' (mean "
+                                               "radial force, N), 'omega_rad_s', 'duration_s'.")
+
+
+@dataclass(frozen=True)
 class ArmSkill:
     """One arm's skill: a complete single-arm spec (it runs alone on a one-arm robot)."""
 
@@ -332,6 +377,9 @@ class ArmsSpec:
     arms: list[ArmSkill] = doc("Every arm's skill, in the pipeline's arm order.", minItems=2)
     couplings: list[PassiveCoupling] = doc("Per passive arm state, its coupling to the active arm (may be empty).")
     provenance: Provenance = doc("What produced the spec.")
+    cycles: list[LimitCycle] = field(default_factory=list, metadata={
+        "description": "Periodic states: per arm state, a limit cycle that replaces its motion, force and exit "
+                       "(may be empty or absent: files written before it was added)."})
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -366,10 +414,12 @@ def build(kind: Any, value: Any, path: str) -> Any:
         unknown = sorted(set(value) - set(names))
         if unknown:
             raise ValueError(f"{path}: unknown field {unknown[0]!r}")
-        missing = [n for n in names if n not in value]
+        optional = {f.name for f in dataclasses.fields(kind)
+                    if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING}
+        missing = [n for n in names if n not in value and n not in optional]
         if missing:
             raise ValueError(f"{path}: missing field {missing[0]!r}")
-        return kind(**{n: build(hints[n], value[n], f"{path}.{n}") for n in names})
+        return kind(**{n: build(hints[n], value[n], f"{path}.{n}") for n in names if n in value})
     if kind is Any:
         return value
     if origin is Literal:
@@ -423,6 +473,8 @@ def behaviour_sha256(spec_or_doc: Any) -> str:
 
     doc = spec_or_doc.to_dict() if hasattr(spec_or_doc, "to_dict") else copy.deepcopy(dict(spec_or_doc))
     doc.pop("provenance", None)
+    if doc.get("cycles") == []:  # a spec of several arms without periodic states hashes as one written before them
+        doc.pop("cycles")
     for arm in doc.get("arms", []) if doc.get("schema") == ARMS_SCHEMA else []:  # every arm's skill too
         if isinstance(arm, dict) and isinstance(arm.get("skill"), dict):
             arm["skill"].pop("provenance", None)

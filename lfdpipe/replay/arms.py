@@ -24,13 +24,15 @@ force profiles and λ model. While the grasp is closed, the passive arm's force 
 ``<passive>_grip``, the tool calibration) has stayed within ``grasp_tolerance_m`` of the rim's grasp
 circle for ``grasp_settle_s`` — the circle of the wall's mid-surface ``GRASP_DEPTH`` below the rim, in
 the tracked bowl's frame (the bowl's geometry is the lab's CAD) — at any time before the passive arm
-leaves its last coupled state; it opens when the passive arm leaves that state. A grasp never made is
+leaves its last coupled state (a spec without a coupling: its last state); it opens when the passive arm
+leaves that state. A grasp never made is
 recorded (``grasped = False``), not forced.
 
 **Phase** given to the world (its process model counts coverage and bowl motion in ``stir``, relative to
 the bowl's pose when ``stir`` begins): ``reach`` until the passive arm enters its first coupled state (where
-the demonstrations began to hold the bowl while the other arm worked), ``stir`` from then to the end of the
-run. The window is the same kind in every mode: the time the passive arm spends in its coupled state is
+the demonstrations began to hold the bowl while the other arm worked) or the active arm enters its periodic
+state (a :class:`~lfdpipe.fsm.spec.LimitCycle`, the stir), whichever comes first (a spec without a coupling:
+the cycle, or the grasp's closing), ``stir`` from then to the end of the run. The window is the same kind in every mode: the time the passive arm spends in its coupled state is
 the state machine's (its exit), which differs between the modes, so a window ending with that state
 would compare different spans; what the spoon does to the bowl after the passive arm let go counts too.
 ``retract`` is not used.
@@ -110,12 +112,14 @@ class ArmExecutor(SpecExecutor):
         Its F/T noise (own and the other arm's reading).
     couplings : sequence of PassiveCoupling
         Its couplings (``passive == side``); run only in mode ``"coupled"``.
+    cycles : sequence of LimitCycle
+        Its periodic states (``arm == side``), in every mode.
     mode : str
         One of :data:`ARMS_MODES`.
     """
 
     def __init__(self, spec: S.FsmSpec, world, side: str, params: ArmsParams, rng: np.random.Generator,
-                 couplings=(), mode: str = "coupled"):
+                 couplings=(), mode: str = "coupled", cycles=()):
         from lfdpipe.sim.stirring.layout import other_side
 
         if mode not in ARMS_MODES:
@@ -126,7 +130,8 @@ class ArmExecutor(SpecExecutor):
         self.coupled_states = frozenset(int(c.state) for c in couplings)
         sites = {"bowl": "bowl_frame", self.other: f"{self.other}_ee"}
         super().__init__(spec, world, params.executor, rng, ee_site=f"{side}_ee", frame_sites=sites,
-                         joints=(arm.qpos, arm.dof), couplings=couplings if mode == "coupled" else ())
+                         joints=(arm.qpos, arm.dof), couplings=couplings if mode == "coupled" else (),
+                         cycles=cycles)
         self.arms_params = params
         self.grasped = False
         self._baseline_hold: tuple[int, np.ndarray, np.ndarray] | None = None  # (state, flange pos, quat) of a baseline hold
@@ -215,9 +220,7 @@ class ArmsExecutor:
         if names != sorted(SIDES):
             raise ValueError(f"the stirring world has the arms {list(SIDES)}; the spec has {names}")
         passive = {c.passive for c in spec.couplings}
-        if not spec.couplings:
-            raise ValueError("the spec has no coupling: no arm holds the bowl")
-        if passive != {world.scenario.passive}:
+        if spec.couplings and passive != {world.scenario.passive}:
             raise ValueError(f"the spec's passive arm {sorted(passive)} is not the world's ({world.scenario.passive}, "
                              f"the arm with the gripper)")
         rng = rng if rng is not None else np.random.default_rng(0)
@@ -226,10 +229,13 @@ class ArmsExecutor:
         self.arms: dict[str, ArmExecutor] = {}
         for side, child in zip(SIDES, rng.spawn(len(SIDES))):
             couplings = [c for c in spec.couplings if c.passive == side]
-            self.arms[side] = ArmExecutor(spec.arm(side), world, side, params, child, couplings, mode)
+            cycles = [c for c in getattr(spec, "cycles", ()) if c.arm == side]
+            self.arms[side] = ArmExecutor(spec.arm(side), world, side, params, child, couplings, mode, cycles)
         p = self.arms[self.passive]
         self._coupled = p.coupled_states
-        self._last_coupled = max(self._coupled)
+        # without a coupling the grasp may close until the passive arm's last state ends
+        self._last_coupled = max(self._coupled) if self._coupled else len(p.spec.states) - 1
+        self._cycle_states = self.arms[world.scenario.active].runner.cycles.keys()
         self._grip = world.model.site(f"{self.passive}_grip").id
         self._near_since: float | None = None
         self.grasp = GraspLog()
@@ -278,7 +284,9 @@ class ArmsExecutor:
         self._update_grasp(world.time)
         taus = {side: ex(world)[0] for side, ex in self.arms.items()}
         p = self.arms[self.passive].runner
-        if p.done or p.state in self._coupled or p.state > self._last_coupled:
+        a = self.arms[self.world.scenario.active].runner
+        if (p.done or p.state in self._coupled or (self._coupled and p.state > self._last_coupled)
+                or a.state in self._cycle_states or (not self._coupled and self.grasp.closed_at is not None)):
             self.phase = _PHASES["stir"]
         self.done = all(ex.done for ex in self.arms.values())
         return taus, self.phase
@@ -293,7 +301,7 @@ def _arm_report(ex: ArmExecutor) -> dict[str, Any]:
 
 
 def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode: str = "coupled",
-                params: ArmsParams = ArmsParams()) -> dict[str, Any]:
+                params: ArmsParams = ArmsParams(), record=None, info: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Run ``spec`` on both arms of the stirring world of ``scenario``; the process metrics and what each arm did.
 
     Parameters
@@ -306,6 +314,10 @@ def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode:
         Seeds the F/T noise.
     mode : str
         One of :data:`ARMS_MODES`.
+    record : path, optional
+        Also write the run as MCAP there, with the stirring world's topics (the demonstrations' recorder,
+        :func:`~lfdpipe.sim.stirring.recording.record_stirring_mcap`; ground truth on ``/lfd/*``, ``info`` in its
+        ``/lfd/scenario``, the rig's noise seeded by ``seed``); the result's ``recording`` names it.
 
     Returns
     -------
@@ -345,5 +357,12 @@ def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode:
                 "grasp_opened_s": ex.grasp.opened_at, "grasp_distance_m": ex.grasp.distance_m,
                 "duration_s": world.time, "wall_s": time.perf_counter() - start,
                 "arms": {side: _arm_report(a) for side, a in ex.arms.items()}})
+    if record is not None:
+        from lfdpipe.sim.stirring.demos import EPOCH_NS
+        from lfdpipe.sim.stirring.recording import record_stirring_mcap
+
+        traces = world.traces({"replay": {"mode": mode, "ft_noise_seed": seed, **dict(info or {})}})
+        out["recording"] = str(record_stirring_mcap(record, traces, active, np.random.default_rng(seed),
+                                                    epoch_ns=EPOCH_NS))
     return out
 

@@ -142,6 +142,10 @@ class SpecExecutor:
         The arm's joints in a model with more degrees of freedom (``HybridImpedanceController``).
     couplings : sequence of PassiveCoupling, optional
         This arm's couplings to another arm (:class:`~lfdpipe.fsm.runtime.SkillRunner`).
+    cycles : sequence of LimitCycle, optional
+        This arm's periodic states (:class:`~lfdpipe.fsm.runtime.SkillRunner`); their contact search starts
+        where the end effector is (their task frame turns with it), and their position axes follow the cycle's
+        own motion during it (it holds the cycle's phase and descends to its height) instead of holding.
 
     Subclasses for another world override :meth:`contact_force` and :meth:`touching` (what the wrist
     sensor reads), :meth:`grasping` (a grasp closes every force axis's contact) and
@@ -157,7 +161,7 @@ class SpecExecutor:
 
     def __init__(self, spec: S.FsmSpec, world, params: ExecutorParams = ExecutorParams(),
                  rng: np.random.Generator | None = None, tcp_offset_m=None, tracker=None, *,
-                 ee_site: str = "ee", frame_sites=None, joints=None, couplings=()):
+                 ee_site: str = "ee", frame_sites=None, joints=None, couplings=(), cycles=()):
         self.spec = spec
         self.tracker = tracker
         #: mounted tool centre point minus the demonstrations' mean, m, end-effector frame
@@ -174,7 +178,7 @@ class SpecExecutor:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.law_dt = self.dt * self.law_every
         self.runner = SkillRunner(spec, self.law_dt * self.every, params.max_lead_m, params.max_lead_rad,
-                                  couplings=couplings)
+                                  couplings=couplings, cycles=cycles)
         self._tau = np.zeros(world.model.nu)
         self._phase = 0
         self._calls = 0
@@ -280,6 +284,8 @@ class SpecExecutor:
         the end effector is. In the state's frame, so a moved object is followed.
         """
         here = rc.frame.T @ (ee_pos - rc.origin)
+        if rc.state in self.runner.cycles:  # a co-rotating frame: only where the tool is now means anything
+            return here
         st = self.spec.states[rc.state]
         if rc.leg > 0 or rc.cycle > 0:
             prev_state, prev_leg = st, st.legs[rc.leg - 1]
@@ -391,9 +397,10 @@ class SpecExecutor:
                     vel_task[i] = direction * p.approach_speed
             pos_task = list(matrix_apply_transposed(F, [a - o for a, o in zip(self._pos, origin)]))
             if not all(contact[i] for i in force_idx):  # no slide before the touch: the position axes hold
-                for i in range(3):
-                    if i not in force_idx:
-                        pos_task[i], vel_task[i] = self._hold[i], 0.0
+                if rc.state not in self.runner.cycles:  # (a periodic state's own motion holds its phase)
+                    for i in range(3):
+                        if i not in force_idx:
+                            pos_task[i], vel_task[i] = self._hold[i], 0.0
                 self.runner.restart_motion()
             elif not touched_before:
                 self.runner.restart_motion()

@@ -388,10 +388,12 @@ def run_replay_stage(cfg, jobs: int | None = None, progress=None,
     """The ``replay`` stage of the pipeline: the spec (default ``<processed>/fsm.json``) on the ``[replay]``
     setups, each run's report and recording in ``<reports>/replay/`` (``<run>_amp.json``, ``<run>_amp.mcap``),
     then ``<reports>/replay.md`` (:func:`replay_summary`). ``jobs`` defaults to one process per core (at
-    most one per run; ``$LFDPIPE_JOBS``)."""
+    most one per run; ``$LFDPIPE_JOBS``). A pipeline of several arms runs :func:`run_replay_arms_stage`."""
     from lfdpipe.io import atomic_path
     from lfdpipe.parallel import default_jobs
 
+    if cfg.ingest.multi_arm:  # several arms: the stirring world's replay of both arms
+        return run_replay_arms_stage(cfg, jobs, progress, spec_path)
     runs = [Setup(cfg.replay.seed, i) for i in parse_setups(cfg.replay.setups or "0")]
     jobs = jobs or default_jobs(len(runs))
     spec_path = spec_path or cfg.pipeline.fsm
@@ -401,3 +403,130 @@ def run_replay_stage(cfg, jobs: int | None = None, progress=None,
     with atomic_path(out) as tmp:
         tmp.write_text(replay_summary(results, spec_path, cfg.replay.seed, cfg.replay.setups or "0"), encoding="utf-8")
     return results, out
+
+
+# ---------------------------------------------------------------------------------------------- several arms
+ARMS_REPLAY_SCHEMA = "lfdpipe.replay-arms/1"
+
+
+def _replay_arms_one(spec_doc: dict, spec_path: str, seed: int, index: int, scenario, out_dir: str,
+                     record: str | None) -> tuple[str, dict[str, Any]]:
+    """A worker: one drawn stirring setup with the spec of several arms (mode ``coupled``), its report written."""
+    from lfdpipe.evaluate.bimanual import _finite
+    from lfdpipe.io import write_json
+    from lfdpipe.replay.arms import replay_arms
+
+    name = f"seed{seed:03d}_setup{index:03d}"
+    r = replay_arms(spec_doc, scenario, index, "coupled", record=record,
+                    info={"setup": {"seed": seed, "index": index}, "spec": spec_path})
+    r.pop("wall_s", None)
+    report = {"schema": ARMS_REPLAY_SCHEMA, "setup": {"seed": seed, "index": index}, "ft_noise_seed": index,
+              "spec": spec_path, "scene": asdict(scenario), **r}
+    path = write_json(Path(out_dir) / f"{name}_arms.json", _finite(report))
+    return str(path), report
+
+
+def run_replay_arms(cfg, indices: list[int], seed: int, spec_path=None, jobs: int = 1, progress=None,
+                    record=None) -> list[tuple[str, dict[str, Any]]]:
+    """``lfdpipe replay`` of a spec of several arms (``lfdpipe.fsm/3``) on the stirring world.
+
+    Setup ``i`` is :func:`lfdpipe.evaluate.bimanual.draw_setups` of ``seed`` (the ``i``-th child of
+    ``SeedSequence(seed)``, the pipeline's ``[source] active_arm``); the spec runs as learned (mode ``coupled``:
+    one impedance controller per arm, the passive arm's force set from the active arm's measured force at every
+    runtime tick, every periodic state by its limit cycle; :func:`lfdpipe.replay.arms.replay_arms`), F/T noise
+    seeded by ``i``. Reports ``<reports>/replay/seed<S>_setup<I>_arms.json`` (schema ``lfdpipe.replay-arms/1``:
+    the run's outcome per arm, states, the process metrics, the grasp); ``record`` (a ``.mcap`` for one run,
+    else a folder) also writes each run as MCAP with the stirring world's topics. Returns (path, report) per run.
+    """
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.evaluate.bimanual import check_runnable, draw_setups
+    from lfdpipe.io import read_json
+    from lfdpipe.parallel import run_all
+
+    if cfg.source.world != "stirring" or cfg.source.active_arm not in ("right", "left"):
+        raise ConfigError(cfg.path, "[source] world / active_arm: the replay of several arms runs the stirring world "
+                                    "with one arm stirring (world = \"stirring\", active_arm = \"right\" | \"left\")")
+    spec_path = Path(spec_path or cfg.pipeline.fsm)
+    spec = load_spec(spec_path)
+    if not isinstance(spec, S.ArmsSpec):
+        raise ConfigError(cfg.path, f"{spec_path}: a spec of one arm; this pipeline's recordings hold several arms")
+    check_runnable(spec, cfg.source.active_arm, spec_path)
+    scenarios = draw_setups(max(indices) + 1, seed, cfg.source.active_arm)
+    names = [Setup(seed, i) for i in indices]
+    records = recording_paths(record, names)
+    records = [None if r is None else r.replace("_amp.mcap", "_arms.mcap") for r in records]
+    out_dir = cfg.pipeline.reports / "replay"
+    doc = read_json(spec_path)
+    calls = [(doc, str(spec_path), seed, i, scenarios[i], str(out_dir), records[k]) for k, i in enumerate(indices)]
+    return run_all(_replay_arms_one, calls, label="replay (arms)", jobs=jobs, progress=progress)
+
+
+def arms_replay_summary(results: list[tuple[str, dict[str, Any]]], spec_path, seed: int, setups: str) -> str:
+    """Markdown: one row per run of a spec of several arms, then the process metrics as mean ± SD over the runs.
+    No timings, so the same runs give the same bytes."""
+    rows = ["| run | completed | grasped | coverage | rounds | bowl displacement (mm) | bowl rotation (deg) | "
+            "peak passive force (N) | peak active force (N) | arms |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for path, r in results:
+        arms = "; ".join(f"{side}: {a['outcome']}" + (f" ({a['reason']})" if a["outcome"] == "stopped" else "")
+                         for side, a in r["arms"].items())
+        rows.append(f"| {Path(path).stem.removesuffix('_arms')} | {int(r['completed'])} | {int(r['grasped'])} | "
+                    f"{r['coverage']:.3f} | {r['rounds']:.2f} | {1000 * r['bowl_displacement_m']:.1f} | "
+                    f"{r['bowl_rotation_deg']:.1f} | {r['peak_force_passive_n']:.1f} | {r['peak_force_active_n']:.1f} | "
+                    f"{arms} |")
+
+    def ms(key: str, scale: float = 1.0, fmt: str = ".3f") -> str:
+        v = np.array([float(r[key]) * scale for _, r in results])
+        sd = float(v.std(ddof=1)) if v.size > 1 else 0.0
+        return f"{v.mean():{fmt}} ± {sd:{fmt}}"
+
+    shown = Path(spec_path)
+    lines = [f"# Replay of the learned spec of several arms: {len(results)} unseen setups", "",
+             f"`lfdpipe replay` of `{shown}` on stirring setups {setups} of seed {seed} (the `[replay]` section; "
+             f"the spec as learned, mode `coupled`); one report and one recording per run in `replay/`. See "
+             f"docs/bimanual.md, \"Replaying both arms\".", "", *rows, "",
+             f"Coverage {ms('coverage')}, rounds {ms('rounds', fmt='.2f')}, bowl displacement "
+             f"{ms('bowl_displacement_m', 1000.0, '.1f')} mm, rotation {ms('bowl_rotation_deg', fmt='.1f')} deg "
+             f"(mean ± SD over the runs)."]
+    return "\n".join(lines) + "\n"
+
+
+def run_replay_arms_stage(cfg, jobs: int | None = None, progress=None,
+                          spec_path=None) -> tuple[list[tuple[str, dict[str, Any]]], Path]:
+    """The ``replay`` stage of a pipeline of several arms: the ``[replay]`` setups of the stirring world, each run's
+    report and recording in ``<reports>/replay/`` (``<run>_arms.json``, ``<run>_arms.mcap``), then
+    ``<reports>/replay.md`` (:func:`arms_replay_summary`)."""
+    from lfdpipe.io import atomic_path
+    from lfdpipe.parallel import default_jobs
+
+    indices = parse_setups(cfg.replay.setups or "0")
+    spec_path = spec_path or cfg.pipeline.fsm
+    results = run_replay_arms(cfg, indices, cfg.replay.seed, spec_path, jobs=jobs or default_jobs(len(indices)),
+                              progress=progress, record=cfg.pipeline.reports / "replay")
+    out = cfg.pipeline.reports / "replay.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    from lfdpipe.io import shown_path
+
+    with atomic_path(out) as tmp:
+        tmp.write_text(arms_replay_summary(results, shown_path(Path(spec_path)), cfg.replay.seed,
+                                           cfg.replay.setups or "0"), encoding="utf-8")
+    return results, out
+
+
+def run_arms_replay_command(cfg, mode: str, setups: str | None, seed: int | None, scenario, demo, spec_path,
+                            record, jobs: int | None, progress) -> list[tuple[str, dict[str, Any]]]:
+    """``lfdpipe replay`` on a pipeline of several arms: the stage without options, else the drawn ``--setup`` of
+    ``--seed`` (:func:`run_replay_arms`). Scenario files and the demonstration baselines are one-arm only."""
+    from lfdpipe.errors import ConfigError
+    from lfdpipe.parallel import default_jobs
+
+    if mode != "amp" or scenario is not None or demo:
+        raise ConfigError(None, "--mode pos|imp, --scenario and --demo: one arm only (a pipeline of several arms "
+                                "replays its spec on drawn stirring setups: --setup, --seed, --record)")
+    if setups is None and seed is None and record is None:
+        return run_replay_arms_stage(cfg, jobs, progress, spec_path)[0]
+    try:
+        indices = parse_setups((cfg.replay.setups or "0") if setups is None else setups)
+    except ValueError as exc:
+        raise ConfigError(None, f"--setup: {exc}") from None
+    return run_replay_arms(cfg, indices, cfg.replay.seed if seed is None else seed, spec_path,
+                           jobs=jobs or default_jobs(len(indices)), progress=progress, record=record)
