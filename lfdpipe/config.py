@@ -616,6 +616,11 @@ class DominanceConfig(Section):
                                "whose motion is insignificant (docs/bimanual.md)")
     min_share: float = key(0.5, "share of a state's samples an arm must dominate to be active there",
                            checks=(rule(lambda v: 0 < v <= 1, "a number in (0, 1]"),))
+    passive_frames: str = key("learned", "`fit`: the frames of a passive arm's states. `learned`: as the segmenter "
+                                         "chose them; `hold` (a choice beyond the paper, docs/bimanual.md): its "
+                                         "coupled states in base (it keeps the object in place in space), never in "
+                                         "another arm's frame",
+                              choices=("learned", "hold"))
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,8 @@ the clock they share, and the arm dominance (``lfdpipe dominance``). Output: an 
   (:func:`find_stir`). Such a span becomes a state of its own (:func:`split_at_stir`: the state into it is
   put in the object's frame, the states around it are cut at its ends), and the spec's ``cycles`` hold its
   limit cycle (:class:`~lfdpipe.fsm.spec.LimitCycle`), which a runtime runs instead of the state's models.
+  Its press waits for the other arm's first coupled state (``after_arm``, ``after_state``) when that state began
+  before the stir's span on the aligned clock (the demonstrators held the bowl before they pressed on it).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ class StirFit:
     own_spans : dict of demo id → (int, int)
         Each demonstration's stir on its own clock, samples, end exclusive: from the tool point's last descent to
         the stir's height (the last sample at least ``entry_height_m`` above its height at the touch) to the end of
-        its tool's contact during the span.
+        its tool's contact during the span (from the touch if the tool never was that high before it).
     cycle : dict
         The :class:`~lfdpipe.fsm.spec.LimitCycle` fields but ``state`` and ``timeout_s``.
     """
@@ -141,7 +143,7 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
         s, e = max(overlap)[1]
         local, theta, f_r = _tool_points(track, tcp_of(d), obj)
         above = np.flatnonzero(local[:s, 2] >= local[s, 2] + options.entry_height_m)
-        entry = int(above[-1]) + 1 if above.size else 0  # the tool point's last descent to the stir
+        entry = int(above[-1]) + 1 if above.size else int(s)  # the tool point's last descent (none: the touch)
         n_rounds = swept_rounds(theta[s:e])
         rounds.append(n_rounds)
         forces.append(float(f_r[s:e].mean()))
@@ -225,9 +227,19 @@ def _gmm(mixture) -> S.Gmm:
                  covariances=d["covariances"])
 
 
+def hold_frames(seg: Segmentation, coupled: set[int]) -> Segmentation:
+    """``seg`` of a passive arm with its coupled states (indices ``coupled``) in ``base`` (``[dominance]
+    passive_frames = "hold"``, a choice beyond the paper): while it holds the object it keeps it in place in
+    space. A frame named after another arm would make it follow that arm, the object's own frame would move with
+    what it holds (docs/bimanual.md)."""
+    return dataclasses.replace(seg, states=tuple(dataclasses.replace(s, frame="base") if s.index in coupled else s
+                                                 for s in seg.states))
+
+
 def fit_couplings(aligned: MultiArmDemoSet, segs: Mapping[str, Segmentation], crits: Mapping[str, Criteria],
-                  dom: Dominance, min_share: float, seed: int = 0) -> list[S.PassiveCoupling]:
-    """Every passive arm state's coupling to the state's leader (module docstring), in arm and state order."""
+                  dom: Dominance, min_share: float, seed: int = 0, frames_only: bool = False) -> list:
+    """Every passive arm state's coupling to the state's leader (module docstring), in arm and state order
+    (``frames_only``: only ``(passive, state)`` of each, nothing fitted)."""
     from lfdpipe.dominance import state_roles
     from lfdpipe.models.coupling import coupling_samples, fit_coupling
 
@@ -239,6 +251,9 @@ def fit_couplings(aligned: MultiArmDemoSet, segs: Mapping[str, Segmentation], cr
             if active is None or active == passive or "active" in roles.roles[passive].values():
                 continue
             if "force" not in crits[active].variables or "force" not in crits[passive].variables:
+                continue
+            if frames_only:
+                out.append((passive, st.index))
                 continue
             frame = coupling_frame(st.frame, crits[active], crits[passive])
             fa, fp, kp = coupling_samples(aligned.arm(active), aligned.arm(passive), crits[passive], frame,
@@ -252,7 +267,7 @@ def fit_couplings(aligned: MultiArmDemoSet, segs: Mapping[str, Segmentation], cr
 def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: MultiArmDemoSet,
              crits: Mapping[str, Criteria], dom: Dominance, options: FitConfig = FitConfig(), *,
              min_share: float = 0.5, task: str = "task", frame_sources: Mapping[str, str] | None = None,
-             cycle: CycleConfig = CycleConfig(), alignment: Alignment | None = None,
+             cycle: CycleConfig = CycleConfig(), alignment: Alignment | None = None, passive_frames: str = "learned",
              provenance: Mapping[str, Any] | None = None,
              progress: Callable[[str], None] | None = None) -> tuple[S.ArmsSpec, dict[str, FitReport]]:
     """Every arm's skill and the couplings (module docstring).
@@ -267,6 +282,8 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
         The arm dominance on the shared clock (``lfdpipe dominance``).
     frame_sources : mapping, optional
         Where a runtime reads each frame's pose: the objects' topics and the arms' pose topics.
+    passive_frames : {"learned", "hold"}
+        ``hold``: a passive arm's coupled states in ``base`` (:func:`hold_frames`; ``[dominance] passive_frames``).
     cycle, alignment : CycleConfig, Alignment
         With ``cycle.enabled``, every arm's stir (:func:`find_stir`, which needs the alignment's maps) becomes a
         state of its own and a :class:`~lfdpipe.fsm.spec.LimitCycle` of the spec.
@@ -285,18 +302,29 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
             if stir is not None:
                 own_segs[arm], k = split_at_stir(segs[arm], stir, demos.rate_hz, crits[arm].t)
                 stirs[arm] = (stir, k)
+    if passive_frames == "hold":
+        held: dict[str, set[int]] = {}
+        for arm, k in fit_couplings(aligned, own_segs, crits, dom, min_share, options.seed, frames_only=True):
+            held.setdefault(arm, set()).add(k)
+        for arm, states in held.items():
+            own_segs[arm] = hold_frames(own_segs[arm], states)
     skills, reports = [], {}
     for arm in arms:
         skill, reports[arm] = fit_skill(demos.arm(arm), own_segs[arm], aligned.arm(arm), crits[arm], options,
                                         task=task, frame_sources=frame_sources, provenance=provenance,
                                         progress=progress)
         skills.append(S.ArmSkill(name=arm, skill=skill))
-    couplings = fit_couplings(aligned, segs, crits, dom, min_share, options.seed)
+    couplings = fit_couplings(aligned, own_segs, crits, dom, min_share, options.seed)
     cycles = []
     for arm, (stir, k) in stirs.items():
         skill = next(a.skill for a in skills if a.name == arm)
         timeout = round(options.timeout_factor * max(skill.states[k].demonstrated.duration_s), 6)
+        # the press waits for the other arm's hold when every demonstration's hold began before it
+        holds = [c for c in couplings if c.passive != arm and c.active == arm
+                 and own_segs[c.passive].states[c.state].start_index <= stir.span[0]]
+        after = min(holds, key=lambda c: c.state) if holds else None
         cycles.append(S.LimitCycle(state=k, timeout_s=timeout, stiffness=[float(v) for v in options.base_stiffness],
+                                   after_arm=after.passive if after else "", after_state=after.state if after else 0,
                                    **stir.cycle))
     prov = skills[0].skill.provenance
     return S.ArmsSpec(schema=S.ARMS_SCHEMA, task=task, arms=skills, couplings=couplings, provenance=prov,
@@ -331,6 +359,7 @@ def run_fit_arms(cfg, out=None, progress=None) -> tuple[S.ArmsSpec, dict[str, Fi
     progress.start("fit (arms)", sum(len(s.states) for s in segs.values()))
     spec, reports = fit_arms(demos, segs, aligned, crits, dom, cfg.fit, min_share=cfg.dominance.min_share,
                              task=paths.name, frame_sources=sources, cycle=cfg.cycle, alignment=alignment,
+                             passive_frames=cfg.dominance.passive_frames,
                              provenance={"pipeline": str(cfg.path), "inputs": inputs},
                              progress=lambda label: progress.advance())
     problems = arms_problems(spec)

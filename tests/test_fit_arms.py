@@ -114,3 +114,32 @@ def test_the_behaviour_hash_of_several_arms_ignores_every_provenance(fitted):
     changed["couplings"][0]["frame"] = "base" if changed["couplings"][0]["frame"] != "base" else "bowl"
     assert behaviour_sha256(changed) != behaviour_sha256(doc)
     assert moved["arms"][0]["skill"]["provenance"]["inputs"] == {"other/demo.parquet": "0" * 64}  # not modified
+
+
+def test_the_stir_becomes_a_limit_cycle_state_of_the_stirring_arm_only(fitted):
+    """[cycle] enabled: the right arm's steady 4 N radial press while its tool circles the bowl 4 times is found
+    (the steady criterion of the radial force in the co-rotating frame), cut out as a state of its own in the
+    bowl's frame, with a limit cycle of the demonstrated radius, speed and rounds; the holding arm, which does not
+    circle, has none. With `passive_frames = "hold"` the holding arm's coupled states are in base, and the press
+    waits for the hold (the holding arm's coupled state began before the stir). Off (the
+    default), the spec has no cycles."""
+    from lfdpipe.config import CycleConfig
+
+    demos, alignment, segs, spec = fitted
+    assert spec.cycles == []
+    crits = arm_criteria(alignment.aligned, CriteriaConfig(variables=("position", "force")))
+    dom = arm_dominance(crits, DominanceConfig())
+    on, _ = fit_arms(demos, segs, alignment.aligned, crits, dom, FitConfig(), task="stirring",
+                     cycle=CycleConfig(enabled=True), alignment=alignment, passive_frames="hold")
+    (c,) = on.cycles
+    assert c.arm == "right" and c.frame == "bowl"
+    assert c.radius_m == pytest.approx(0.05, abs=0.003)
+    assert abs(c.force_n) == pytest.approx(4.0, abs=0.4)
+    assert c.omega_rad_s == pytest.approx(2 * np.pi, rel=0.05)
+    assert c.rounds == pytest.approx(4.0, abs=0.4) and c.criterion >= 0.5
+    st = on.arm("right").states[c.state]
+    assert st.frame == "bowl" and len(on.arm("right").states) >= 2
+    assert on.couplings and all(on.arm("left").states[k.state].frame == "base" for k in on.couplings)
+    assert c.after_arm == "left" and c.after_state in [k.state for k in on.couplings]
+    _, problems = validate_document(json.loads(json.dumps(on.to_dict())))
+    assert problems == []

@@ -36,6 +36,7 @@ from lfdpipe.rotations import (
 )
 
 SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
+CYCLE_LEAD_S = 0.1  # a periodic state's phase leads the tool by at most what the cycle travels in this long
 
 
 @dataclass(frozen=True)
@@ -229,6 +230,13 @@ class SkillRunner:
         self._theta: float | None = None
         self._cycle_phase: float | None = None  # θ_d of the current periodic state, rad
         self._cycle_stage = 0  # of the current periodic state: 0 entry, 1 descent, 2 the press
+        self._cycle_pressed = False  # the press has run (the tool touched) in the current periodic state
+        #: a periodic state's press may begin (its ``after_arm`` reached ``after_state``); set by a runtime of
+        #: several arms every tick, True for an arm alone
+        self.press_released = True
+        #: the current state may not end (its legs hold at their attractor, its timeout waits): set by a runtime
+        #: of several arms while another arm's periodic state needs this one (``after_arm``); False alone
+        self.exit_held = False
         self.couplings: dict[int, ArmCoupling] = {}
         for c in couplings:
             if not 0 <= int(c.state) < len(spec.states):
@@ -360,6 +368,8 @@ class SkillRunner:
         self.time_in_leg += dt
         settled = (self.time_in_leg >= SETTLE_AFTER_S
                    and math.sqrt(sum(v * v for v, h in zip(xdot, held) if h is None)) < leg.spec.settle_speed)
+        if self.exit_held:  # another arm needs this state to go on (a runtime of several arms sets it)
+            return cmd
         if reached or settled:
             self._next_leg(st)
         elif self.time_in_state >= st.exit.timeout_s:
@@ -373,12 +383,14 @@ class SkillRunner:
         point runs on the cycle from its own previous value, in cylindrical coordinates: r_d += −k_r (r_d − r*) dt,
         θ_d += ω dt, z_d += −k_z (z_d − z*) dt; when the state begins or the executor restarts the motion (before
         the tool touches along the force axis) r_d and z_d start again from the measured point and θ_d holds
-        (the tool descends to the cycle's height and the executor searches the wall along the radius); its lead over the measured point capped at ``max_lead_m`` along
-        the circle and radially/axially. The task frame is the co-rotating frame at the measured θ (x radial
+        (the tool descends to the cycle's height and the executor searches the wall along the radius), and once
+        the press has run the phase moves on through a lost contact; its lead over the measured point capped at ``max_lead_m`` along
+        the circle (and by what the cycle travels in ``CYCLE_LEAD_S``) and radially/axially. The task frame is the co-rotating frame at the measured θ (x radial
         outwards: force ``force_n`` on a force axis; y tangential, z axial: impedance ``stiffness``). The desired
-        orientation is ``q_obj ⊗ Rz(θ_d) ⊗ q_rel``, its lead over the measured one capped at ``max_lead_rad``; the
+        orientation is ``q_obj ⊗ Rz(θ) ⊗ q_rel`` (at the tool's angle), its lead over the measured one capped at ``max_lead_rad``; the
         EE set-point is the desired point moved back by the tool: ``x_d = p_d − R(q_d) tcp``. The state ends
-        when the measured θ has swept ``rounds`` turns in the cycle's direction, or by its timeout.
+        when the measured θ has swept ``rounds`` turns in the cycle's direction (counted where the tool point is at
+        least half the cycle's radius from the axis), or by its timeout.
         """
         cs = c.spec
         p_o, q_o = self._frame_pose(cs.frame, obs)
@@ -388,7 +400,7 @@ class SkillRunner:
         tip = [float(e) + o for e, o in zip(np.asarray(obs.ee_pos, dtype=float).tolist(), off)]
         lx, ly, lz = matrix_apply_transposed(ro, (tip[0] - p_o[0], tip[1] - p_o[1], tip[2] - p_o[2]))
         r, th = math.hypot(lx, ly), math.atan2(ly, lx)
-        if self._theta is not None:
+        if self._theta is not None and r > 0.5 * cs.radius_m:  # near the axis the angle means nothing
             self.swept_rad += (th - self._theta + math.pi) % (2 * math.pi) - math.pi
         self._theta = th
         dt = self.dt
@@ -396,23 +408,28 @@ class SkillRunner:
             self._cycle_phase = th
         if self._cycle_stage < 2:  # the entry (0) and the descent (1): position only, the phase held
             return self._cycle_entry(c, st, obs, p_o, q_o, ro, q_ee, r, lz)
-        if self._xd is None:  # started, or restarted by the executor (no contact yet): r, z from the tool, the
-            rd, thd, zd = r, self._cycle_phase, lz  # phase held (it moves on only while the cycle runs)
+        if self._xd is None:  # started, or restarted by the executor (no contact): r, z from the tool; the phase
+            rd, thd, zd = r, self._cycle_phase, lz  # holds until the first touch, then moves on through a lost one
+            if self._cycle_pressed:
+                thd += cs.omega_rad_s * dt
         else:
             rd, thd, zd = self._xd
             thd += cs.omega_rad_s * dt
+            self._cycle_pressed = True
         rd += -cs.k_radial * (rd - cs.radius_m) * dt
         zd += -cs.k_axial * (zd - cs.height_m) * dt
         lead = self.max_lead_m
-        thd = th + max(-lead / max(r, 1e-3), min(lead / max(r, 1e-3), thd - th))
+        ahead = min(lead, CYCLE_LEAD_S * abs(cs.omega_rad_s) * cs.radius_m) / max(r, 1e-3)  # rad
+        thd = th + max(-ahead, min(ahead, thd - th))
         rd = r + max(-lead, min(lead, rd - r))
         zd = lz + max(-lead, min(lead, zd - lz))
         self._xd = [rd, thd, zd]
         self._cycle_phase = thd
         cos_d, sin_d = math.cos(thd), math.sin(thd)
         tip_d = matrix_apply(ro, (rd * cos_d, rd * sin_d, zd))
-        # the desired orientation: the demonstrations' orientation in the frame co-rotating at θ_d
-        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, thd))), c.q_rel)
+        # the desired orientation: the demonstrations' orientation in the frame co-rotating at the tool's θ (at the
+        # phase θ_d the turn of a long tool would drag the tool point along by its orientation)
+        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, th))), c.q_rel)
         ahead = quat_multiply(quat_inverse(q_ee), q_d)
         angle = quat_angle(ahead)
         if angle > self.max_lead_rad:
@@ -474,7 +491,8 @@ class SkillRunner:
                       stiffness=np.asarray(cs.stiffness, dtype=float), stiffness_factor=np.ones(3), force=np.zeros(3),
                       force_axes=np.zeros(3, dtype=bool), state=self.state, leg=self._cycle_stage, cycle=0)
         self.time_in_state += dt
-        if abs(r - r_t) < self.ENTRY_TOLERANCE_M and abs(lz - z_t) < self.ENTRY_TOLERANCE_M:
+        if (abs(r - r_t) < self.ENTRY_TOLERANCE_M and abs(lz - z_t) < self.ENTRY_TOLERANCE_M
+                and (self._cycle_stage == 0 or self.press_released)):
             self._cycle_stage += 1
             self._xd = None
         if self.time_in_state >= cs.timeout_s:
@@ -525,3 +543,4 @@ class SkillRunner:
         self.leg, self.cycle, self.time_in_state, self.time_in_leg = 0, 0, 0.0, 0.0
         self._xd = self._rdes = None
         self.swept_rad, self._theta, self._cycle_phase, self._cycle_stage = 0.0, None, None, 0
+        self._cycle_pressed = False

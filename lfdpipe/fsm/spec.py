@@ -352,6 +352,10 @@ class LimitCycle:
                                  "in contact).", minItems=3, maxItems=3)
     rounds: float = doc("Turns to sweep before the state ends (the demonstrations' mean).", exclusiveMinimum=0)
     timeout_s: float = doc("The state ends anyway after this long, s.", exclusiveMinimum=0)
+    after_arm: str = doc("The press begins only once this arm has entered its state `after_state` (in every "
+                         "demonstration it had: e.g. the holding arm's coupled state, the bowl held), and that state "
+                         "does not end while the cycle runs; '' for none.")
+    after_state: int = doc("That arm's state index (0 when `after_arm` is '').", minimum=0)
     criterion: float = doc("Mean steady-force criterion of the radial force over the stir (docs/bimanual.md), "
                            "in [−1, 1].")
     demonstrated: dict[str, list[float]] = doc("Per demonstration, in demo order: 'rounds', 'force_n' (mean "

@@ -12,6 +12,8 @@ reported with its JSON path.
 
 from __future__ import annotations
 
+import math
+
 from typing import Any
 
 import numpy as np
@@ -173,6 +175,23 @@ def arms_problems(spec: S.ArmsSpec) -> list[str]:
     keys = [(c.passive, c.state) for c in spec.couplings]
     if len(set(keys)) != len(keys):
         out.append("$.couplings: two couplings for one state of a passive arm")
+    for j, c in enumerate(spec.cycles):
+        p = f"$.cycles[{j}]"
+        if c.arm not in names:
+            out.append(f"{p}.arm: {c.arm!r} is not one of the arms {names}")
+            continue
+        skill = spec.arm(c.arm)
+        if not 0 <= c.state < len(skill.states):
+            out.append(f"{p}.state: {c.state} is not a state of arm {c.arm!r} ({len(skill.states)} states)")
+        if c.frame not in [f.name for f in skill.frames if f.kind == "object"]:
+            out.append(f"{p}.frame: {c.frame!r} is not an object frame of arm {c.arm!r}")
+        if c.after_arm and (c.after_arm not in names or c.after_arm == c.arm
+                            or not 0 <= c.after_state < len(spec.arm(c.after_arm).states)):
+            out.append(f"{p}.after_arm: {c.after_arm!r} state {c.after_state} is not a state of another arm")
+        if abs(math.sqrt(sum(v * v for v in c.quaternion)) - 1.0) > 1e-6:
+            out.append(f"{p}.quaternion: not a unit quaternion")
+    if len({(c.arm, c.state) for c in spec.cycles}) != len(spec.cycles):
+        out.append("$.cycles: two cycles for one state of an arm")
     return out
 
 

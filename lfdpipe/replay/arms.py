@@ -37,6 +37,12 @@ the state machine's (its exit), which differs between the modes, so a window end
 would compare different spans; what the spoon does to the bowl after the passive arm let go counts too.
 ``retract`` is not used.
 
+**Periodic states** (the spec's ``cycles``, :class:`~lfdpipe.fsm.spec.LimitCycle`): the arm's runtime runs the
+limit cycle in that state. Its press begins only once the cycle's ``after_arm`` has entered ``after_state`` (the
+holding arm's coupled state: the demonstrators held the bowl before they pressed on it), and that state of the
+other arm does not end while the cycle runs (``SkillRunner.exit_held``: the hold lasts the stir, as in the
+demonstrations).
+
 **Modes** (the passive arm in its coupled states; everything else as the spec says):
 
 - ``"coupled"``: the spec, with the coupling above;
@@ -236,6 +242,7 @@ class ArmsExecutor:
         # without a coupling the grasp may close until the passive arm's last state ends
         self._last_coupled = max(self._coupled) if self._coupled else len(p.spec.states) - 1
         self._cycle_states = self.arms[world.scenario.active].runner.cycles.keys()
+        self._cycles = [c for c in getattr(spec, "cycles", ()) if c.after_arm in self.arms]
         self._grip = world.model.site(f"{self.passive}_grip").id
         self._near_since: float | None = None
         self.grasp = GraspLog()
@@ -282,6 +289,10 @@ class ArmsExecutor:
     # ------------------------------------------------------------------ one step
     def __call__(self, world) -> tuple[dict[str, np.ndarray], int]:
         self._update_grasp(world.time)
+        for c in self._cycles:  # a periodic state's press waits for the other arm's hold (LimitCycle.after_arm),
+            other, own = self.arms[c.after_arm].runner, self.arms[c.arm].runner  # which lasts while it runs
+            own.press_released = other.done or other.state >= c.after_state
+            other.exit_held = own.state == c.state and other.state == c.after_state
         taus = {side: ex(world)[0] for side, ex in self.arms.items()}
         p = self.arms[self.passive].runner
         a = self.arms[self.world.scenario.active].runner
