@@ -68,7 +68,7 @@ def test_allowed_values_are_the_stages_vocabularies():
 
 
 def test_known_sections_follow_the_pipeline_config():
-    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "replay")
+    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "cycle", "replay")
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=lambda p: p.name)

@@ -165,3 +165,41 @@ def test_the_three_modes_produce_their_metrics_and_the_report(stirring_spec, tmp
     md = to_markdown(summary, rows, prov)
     assert "| coupled |" in md and "| stiff_hold |" in md and "| fixed_impedance |" in md
     assert rows_to_csv(rows).count("\n") == 4
+
+
+@pytest.mark.slow
+def test_lfdpipe_replay_runs_a_spec_of_several_arms_with_a_report_a_recording_and_the_summary(tmp_path):
+    """The `replay` stage of a pipeline of several arms: one drawn setup, both arms, the report
+    (lfdpipe.replay-arms/1), an MCAP recording the multi-arm ingest contract can read (the stirring world's
+    topics), and replay.md."""
+    import dataclasses
+    import shutil
+
+    from lfdpipe.config import load_config
+    from lfdpipe.replay.run import ARMS_REPLAY_SCHEMA, run_replay_arms_stage
+    from lfdpipe.sim.stirring.recording import STIRRING_TOPICS, read_stirring_ground_truth
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "pipelines" / "stirring.toml")
+    paths = dataclasses.replace(cfg.pipeline, work=tmp_path / "work", processed=tmp_path / "processed",
+                                reports=tmp_path / "reports")
+    cfg = dataclasses.replace(cfg, pipeline=paths, replay=dataclasses.replace(cfg.replay, setups="0", seed=7))
+    paths.processed.mkdir(parents=True)
+    shutil.copy(GOLDEN / "fsm_stirring_right.json", paths.fsm)
+    results, summary = run_replay_arms_stage(cfg, jobs=1)
+    ((path, r),) = results
+    assert Path(path).name == "seed007_setup000_arms.json"
+    doc = json.loads(Path(path).read_text())
+    assert doc["schema"] == ARMS_REPLAY_SCHEMA and doc["setup"] == {"seed": 7, "index": 0}
+    assert set(doc["arms"]) == {"right", "left"} and doc["error"] == "" and 0.0 <= doc["coverage"] <= 1.0
+    rec = Path(r["recording"])
+    assert rec.name == "seed007_setup000_arms.mcap" and rec.stat().st_size > 0
+    truth = read_stirring_ground_truth(rec)
+    assert truth.active_arm == "right" and truth.metrics["coverage"] == pytest.approx(r["coverage"])
+    from mcap.reader import make_reader
+
+    with rec.open("rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert topics == set(STIRRING_TOPICS)
+    text = summary.read_text()
+    assert "| seed007_setup000 |" in text and "Coverage" in text and "wall" not in text

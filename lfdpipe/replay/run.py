@@ -457,7 +457,10 @@ def run_replay_arms(cfg, indices: list[int], seed: int, spec_path=None, jobs: in
     records = [None if r is None else r.replace("_amp.mcap", "_arms.mcap") for r in records]
     out_dir = cfg.pipeline.reports / "replay"
     doc = read_json(spec_path)
-    calls = [(doc, str(spec_path), seed, i, scenarios[i], str(out_dir), records[k]) for k, i in enumerate(indices)]
+    from lfdpipe.io import shown_path
+
+    calls = [(doc, shown_path(spec_path), seed, i, scenarios[i], str(out_dir), records[k])
+             for k, i in enumerate(indices)]
     return run_all(_replay_arms_one, calls, label="replay (arms)", jobs=jobs, progress=progress)
 
 
