@@ -244,6 +244,8 @@ def build_report(cfg, sheet: Path | None = None) -> str:
         out += _included(reports / "bimanual.md", "Both arms on the simulated robots",
                          "Not run (`lfdpipe evaluate bimanual`: the replay of both arms against a stiff and a "
                          "fixed-impedance holding arm, docs/bimanual.md).")
+        out += _included(reports / "replay.md", "The learned skill of both arms, replayed",
+                         "No replay (the pipeline has no `[replay]` setups, or `lfdpipe replay` has not run).")
         return "\n".join(out).rstrip() + "\n"
     out += replay_section(cfg, sheet)
     out += _included(reports / "table2.md", "Table II: the paper's protocol",
