@@ -34,7 +34,7 @@ def test_the_tables_are_all_found():
     assert {c.__name__ for c in TABLES} == {
         "PipelinePaths", "IngestConfig", "EeConfig", "ArmConfig", "ObjectConfig", "CsvConfig", "AlignConfig",
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "BimanualConfig", "TransportEvalConfig", "FitConfig",
-        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig",
+        "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig", "CycleConfig",
         "HandConfig", "GraspConfig", "GraspDemoConfig", "BulbConfig", "BulbDemoConfig",
         "DyadsConfig", "PrimitivesConfig", "TransportFitConfig"}
 
@@ -70,8 +70,8 @@ def test_allowed_values_are_the_stages_vocabularies():
 
 
 def test_known_sections_follow_the_pipeline_config():
-    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "replay",
-                                     "hand", "grasp", "bulb", "dyads", "primitives", "transport_fit")
+    assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "cycle",
+                                     "replay", "hand", "grasp", "bulb", "dyads", "primitives", "transport_fit")
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=lambda p: p.name)

@@ -115,7 +115,6 @@ def test_the_spec_of_one_arm_or_the_wrong_passive_arm_is_refused(stirring_spec):
 
 
 def test_the_evaluation_refuses_a_spec_the_world_cannot_run(stirring_spec):
-    import dataclasses
 
     from lfdpipe.errors import InputError
     from lfdpipe.evaluate.bimanual import check_runnable
@@ -123,8 +122,27 @@ def test_the_evaluation_refuses_a_spec_the_world_cannot_run(stirring_spec):
     check_runnable(stirring_spec, "right")
     with pytest.raises(InputError, match="passive arm is \\['left'\\]"):
         check_runnable(stirring_spec, "left")
-    with pytest.raises(InputError, match="no coupling"):
-        check_runnable(dataclasses.replace(stirring_spec, couplings=[]), "right")
+
+
+
+def test_a_spec_without_coupling_is_evaluated_as_learned_in_one_mode(stirring_spec):
+    """No passive-arm state was found (demo seed 1 today): the spec is runnable, only `coupled` runs (the
+    baselines replace a coupled state and would equal it), and the report says why."""
+    import dataclasses
+
+    from lfdpipe.evaluate.bimanual import check_runnable, modes_for, to_markdown
+    from lfdpipe.replay.arms import ARMS_MODES, ArmsExecutor
+    from lfdpipe.sim.stirring.world import StirringWorld
+
+    bare = dataclasses.replace(stirring_spec, couplings=[])
+    check_runnable(bare, "right")
+    assert modes_for(bare) == ("coupled",) and modes_for(stirring_spec) == ARMS_MODES
+    ex = ArmsExecutor(bare, StirringWorld(_setup(0)))  # the grasp may close until the passive arm's last state
+    assert ex._last_coupled == len(bare.arm("left").states) - 1 and not ex.arms["left"].coupled_states
+    prov = {"task": "stirring", "command": "test", "n": 1, "seed": 1015, "active_arm": "right", "spec": "golden",
+            "spec_sha256": "0" * 64, "coupled": False, "cycles": []}
+    md = to_markdown({}, [], prov)
+    assert "no coupling" in md and "were not run" in md
 
 
 @pytest.mark.slow
@@ -147,3 +165,41 @@ def test_the_three_modes_produce_their_metrics_and_the_report(stirring_spec, tmp
     md = to_markdown(summary, rows, prov)
     assert "| coupled |" in md and "| stiff_hold |" in md and "| fixed_impedance |" in md
     assert rows_to_csv(rows).count("\n") == 4
+
+
+@pytest.mark.slow
+def test_lfdpipe_replay_runs_a_spec_of_several_arms_with_a_report_a_recording_and_the_summary(tmp_path):
+    """The `replay` stage of a pipeline of several arms: one drawn setup, both arms, the report
+    (lfdpipe.replay-arms/1), an MCAP recording the multi-arm ingest contract can read (the stirring world's
+    topics), and replay.md."""
+    import dataclasses
+    import shutil
+
+    from lfdpipe.config import load_config
+    from lfdpipe.replay.run import ARMS_REPLAY_SCHEMA, run_replay_arms_stage
+    from lfdpipe.sim.stirring.recording import STIRRING_TOPICS, read_stirring_ground_truth
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "pipelines" / "stirring.toml")
+    paths = dataclasses.replace(cfg.pipeline, work=tmp_path / "work", processed=tmp_path / "processed",
+                                reports=tmp_path / "reports")
+    cfg = dataclasses.replace(cfg, pipeline=paths, replay=dataclasses.replace(cfg.replay, setups="0", seed=7))
+    paths.processed.mkdir(parents=True)
+    shutil.copy(GOLDEN / "fsm_stirring_right.json", paths.fsm)
+    results, summary = run_replay_arms_stage(cfg, jobs=1)
+    ((path, r),) = results
+    assert Path(path).name == "seed007_setup000_arms.json"
+    doc = json.loads(Path(path).read_text())
+    assert doc["schema"] == ARMS_REPLAY_SCHEMA and doc["setup"] == {"seed": 7, "index": 0}
+    assert set(doc["arms"]) == {"right", "left"} and doc["error"] == "" and 0.0 <= doc["coverage"] <= 1.0
+    rec = Path(r["recording"])
+    assert rec.name == "seed007_setup000_arms.mcap" and rec.stat().st_size > 0
+    truth = read_stirring_ground_truth(rec)
+    assert truth.active_arm == "right" and truth.metrics["coverage"] == pytest.approx(r["coverage"])
+    from mcap.reader import make_reader
+
+    with rec.open("rb") as f:
+        topics = {c.topic for c in make_reader(f).get_summary().channels.values()}
+    assert topics == set(STIRRING_TOPICS)
+    text = summary.read_text()
+    assert "| seed007_setup000 |" in text and "Coverage" in text and "wall" not in text
