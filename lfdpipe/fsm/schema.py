@@ -25,7 +25,15 @@ from lfdpipe.fsm.spec import ARMS_SCHEMA, FSM_SCHEMA, ArmsSpec, FsmSpec
 SCHEMA_URI = "https://json-schema.org/draft/2020-12/schema"
 
 
-def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
+def type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
+    """The JSON Schema of the type ``kind`` (a spec dataclass, ``Literal``, union, ``list``, ``dict``, scalar).
+
+    A dataclass is added to ``defs`` (by class name, once) as an object whose properties are its fields,
+    each with its ``dataclasses.field`` metadata (``description`` with units) merged in, all required and
+    no other properties; the returned schema is then a ``$ref`` to it. Raises ``TypeError`` for a type
+    without a JSON Schema (a spec definition error). Shared by every spec generated from dataclasses
+    (:mod:`lfdpipe.transport.schema` too).
+    """
     origin = typing.get_origin(kind)
     if dataclasses.is_dataclass(kind):
         name = kind.__name__
@@ -35,7 +43,7 @@ def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
             props = {}
             for f in dataclasses.fields(kind):
                 meta = dict(f.metadata)
-                props[f.name] = {**_type_schema(hints[f.name], defs), **meta}
+                props[f.name] = {**type_schema(hints[f.name], defs), **meta}
             defs[name] = {"type": "object", "description": " ".join((kind.__doc__ or "").split()),
                           "properties": props, "required": [f.name for f in dataclasses.fields(kind)],
                           "additionalProperties": False}
@@ -46,13 +54,13 @@ def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
         values = list(typing.get_args(kind))
         return {"const": values[0]} if len(values) == 1 else {"enum": values}
     if origin in (types.UnionType, typing.Union):
-        return {"anyOf": [_type_schema(a, defs) for a in typing.get_args(kind)]}
+        return {"anyOf": [type_schema(a, defs) for a in typing.get_args(kind)]}
     if origin is list:
         (item,) = typing.get_args(kind)
-        return {"type": "array", "items": _type_schema(item, defs)}
+        return {"type": "array", "items": type_schema(item, defs)}
     if origin is dict:
         _, item = typing.get_args(kind)
-        return {"type": "object", "additionalProperties": _type_schema(item, defs)}
+        return {"type": "object", "additionalProperties": type_schema(item, defs)}
     if kind is type(None):
         return {"type": "null"}
     simple = {float: "number", int: "integer", str: "string", bool: "boolean"}
@@ -65,15 +73,24 @@ def _type_schema(kind: Any, defs: dict[str, Any]) -> dict[str, Any]:
 SCHEMA_FILES = {FSM_SCHEMA: "fsm.schema.json", ARMS_SCHEMA: "fsm-arms.schema.json"}
 
 
+def dataclass_schema(kind: type, schema_id: str, title: str) -> dict[str, Any]:
+    """The JSON Schema document (draft 2020-12) of the spec dataclass ``kind``.
+
+    The top-level object is ``kind``'s own entry; every nested dataclass is a ``$defs`` entry;
+    ``$id`` is ``urn:<schema_id>`` (the spec's ``schema`` string, e.g. ``lfdpipe.fsm/2``).
+    """
+    defs: dict[str, Any] = {}
+    type_schema(kind, defs)
+    top = defs.pop(kind.__name__)
+    return {"$schema": SCHEMA_URI, "$id": f"urn:{schema_id}", "title": title, **top, "$defs": defs}
+
+
 def generate(version: str = FSM_SCHEMA) -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of :class:`~lfdpipe.fsm.spec.FsmSpec` (``version`` ``lfdpipe.fsm/2``)
     or of :class:`~lfdpipe.fsm.spec.ArmsSpec` (``lfdpipe.fsm/3``)."""
     kind = {FSM_SCHEMA: FsmSpec, ARMS_SCHEMA: ArmsSpec}[version]
-    defs: dict[str, Any] = {}
-    _type_schema(kind, defs)
-    top = defs.pop(kind.__name__)
     title = "lfdpipe FSM spec" + (" of several arms" if kind is ArmsSpec else "")
-    return {"$schema": SCHEMA_URI, "$id": f"urn:{version}", "title": title, **top, "$defs": defs}
+    return dataclass_schema(kind, version, title)
 
 
 @cache

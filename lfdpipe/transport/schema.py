@@ -2,7 +2,7 @@
 
 Shipped as ``lfdpipe/transport/transport.schema.json``; a test checks the shipped file is what
 :func:`generate` gives. Regenerate with ``python -m lfdpipe.transport.schema > lfdpipe/transport/transport.schema.json``.
-The generator is the FSM spec's (:mod:`lfdpipe.fsm.schema`): every dataclass a ``$defs`` entry, every field
+The generator is the FSM spec's (:func:`lfdpipe.fsm.schema.dataclass_schema`): every dataclass a ``$defs`` entry, every field
 required with its description (units), no other properties. The sign conditions of eq. 10 are not expressible
 per field in JSON Schema (they are, but a schema-only check would hide the reason): :func:`lfdpipe.transport.spec.load_spec`
 enforces them with a one-line reason.
@@ -15,7 +15,7 @@ from functools import cache
 from importlib import resources
 from typing import Any
 
-from lfdpipe.fsm.schema import SCHEMA_URI, _type_schema
+from lfdpipe.fsm.schema import dataclass_schema
 from lfdpipe.transport.spec import TRANSPORT_SCHEMA, TransportSpec
 
 SCHEMA_FILE = "transport.schema.json"
@@ -23,11 +23,7 @@ SCHEMA_FILE = "transport.schema.json"
 
 def generate() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of :class:`~lfdpipe.transport.spec.TransportSpec`."""
-    defs: dict[str, Any] = {}
-    _type_schema(TransportSpec, defs)
-    top = defs.pop(TransportSpec.__name__)
-    return {"$schema": SCHEMA_URI, "$id": f"urn:{TRANSPORT_SCHEMA}", "title": "lfdpipe joint-transport spec",
-            **top, "$defs": defs}
+    return dataclass_schema(TransportSpec, TRANSPORT_SCHEMA, "lfdpipe joint-transport spec")
 
 
 @cache
