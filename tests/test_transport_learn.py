@@ -111,13 +111,14 @@ def test_velocity_knots_and_the_dyad_truth():
 
 def test_the_fitted_spec_validates_against_its_schema():
     from lfdpipe.config import load_config
-    from lfdpipe.transport.pipeline import to_spec, validate_spec_document
+    from lfdpipe.transport.pipeline import to_spec
+    from lfdpipe.transport.spec import validate_document
 
     cfg = load_config(ROOT / "pipelines" / "transport.toml")
     fsm = learn_fsm([_demo(s)[0] for s in range(4)], CueOptions(hold_s=HOLD))
     prov = {"lfdpipe_version": "0", "pipeline": "p.toml", "inputs": {}, "seed": 0, "options": {}}
     spec = to_spec(fsm, cfg, prov)
-    validate_spec_document(spec.to_dict(), Path("transport.json"))
+    validate_document(spec.to_dict(), Path("transport.json"))
     assert {s.name for s in spec.states} == {s.name for s in fsm.states}
     assert state_name(_demo(0)[0].segments[0]) == "stop"
 

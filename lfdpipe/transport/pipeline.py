@@ -258,14 +258,14 @@ def run_fit_transport(cfg, progress=None) -> Path:
     from lfdpipe.io import atomic_write_bytes, write_json
     from lfdpipe.progress import SILENT
     from lfdpipe.transport.learn import learn_fsm
-    from lfdpipe.transport.spec import save_spec
+    from lfdpipe.transport.spec import save_spec, validate_document
 
     progress = progress or SILENT
     progress.start("fit transport", 1)
     inputs = learn_inputs(cfg)
     learned = learn_fsm(inputs, cue_options(cfg))
     spec = to_spec(learned, cfg, _provenance_fields(cfg))
-    validate_spec_document(spec.to_dict(), spec_path(cfg.pipeline))
+    validate_document(spec.to_dict(), spec_path(cfg.pipeline))
     out = save_spec(spec_path(cfg.pipeline), spec)
     write_json(cues_path(cfg.pipeline), {
         "schema": "lfdpipe.transport_cues/1", "hold_s": cfg.transport_fit.hold_s,
@@ -279,24 +279,6 @@ def run_fit_transport(cfg, progress=None) -> Path:
                                              f"states from {len(inputs)} runs").encode())
     progress.advance()
     return out
-
-
-def validate_spec_document(doc: Any, where: Path) -> None:
-    """The spec document against the shipped ``transport.schema.json``, then its semantic checks (eq. 10, states,
-    transitions); an :class:`InputError` names the first problem."""
-    import jsonschema
-
-    from lfdpipe.transport.schema import shipped
-    from lfdpipe.transport.spec import TransportSpec
-
-    errors = sorted(jsonschema.Draft202012Validator(shipped()).iter_errors(doc), key=lambda e: list(e.path))
-    if errors:
-        e = errors[0]
-        raise InputError(where, f"{'/'.join(map(str, e.path)) or '$'}: {e.message}")
-    try:
-        TransportSpec.from_dict(doc)
-    except (ValueError, TypeError) as exc:
-        raise InputError(where, str(exc)) from None
 
 
 # ---------------------------------------------------------------------------

@@ -220,6 +220,8 @@ def _problems(spec: TransportSpec) -> list[str]:
 def load_spec(path: str | Path) -> TransportSpec:
     """Read a ``transport.json``; a malformed or unsafe spec is one :class:`InputError` line naming the file.
 
+    Checked as :func:`validate_document`: the dataclass fields (with eq. 10), then the shipped JSON Schema.
+
     Raises
     ------
     InputError
@@ -232,10 +234,32 @@ def load_spec(path: str | Path) -> TransportSpec:
     if not isinstance(data, dict) or data.get("schema") != TRANSPORT_SCHEMA:
         got = data.get("schema") if isinstance(data, dict) else type(data).__name__
         raise InputError(path, f"schema: expected {TRANSPORT_SCHEMA!r}, got {got!r}")
+    return validate_document(data, path)
+
+
+def validate_document(doc: Any, where: str | Path) -> TransportSpec:
+    """The spec of the JSON document ``doc`` (read from, or to be written to, ``where``), checked twice: by
+    :meth:`TransportSpec.from_dict` (field types, states, transitions, eq. 10; its messages name the field and
+    the reason) and against the shipped ``transport.schema.json`` (the published contract).
+
+    Raises
+    ------
+    InputError
+        The first problem, one line: ``<where>: <field path>: <what was expected>``.
+    """
+    import jsonschema
+
+    from lfdpipe.transport.schema import shipped
+
     try:
-        return TransportSpec.from_dict(data)
+        spec = TransportSpec.from_dict(doc)
     except (ValueError, TypeError) as exc:
-        raise InputError(path, str(exc)) from None
+        raise InputError(where, str(exc)) from None
+    errors = sorted(jsonschema.Draft202012Validator(shipped()).iter_errors(doc), key=lambda e: list(e.path))
+    if errors:
+        e = errors[0]
+        raise InputError(where, f"{'/'.join(map(str, e.path)) or '$'}: {e.message}")
+    return spec
 
 
 def save_spec(path: str | Path, spec: TransportSpec) -> Path:

@@ -62,3 +62,13 @@ def test_malformed_spec_is_one_line_naming_the_file(tmp_path, edit, match):
     path.write_text(json.dumps(doc))
     with pytest.raises(InputError, match=match):
         load_spec(path)
+
+
+def test_load_spec_checks_the_shipped_schema(monkeypatch):
+    """load_spec holds a document to the shipped JSON Schema, not only to the dataclasses: a stricter shipped
+    schema (task at most 3 characters) refuses the fixture with the field's path."""
+    strict = json.loads(json.dumps(schema.generate()))
+    strict["properties"]["task"]["maxLength"] = 3
+    monkeypatch.setattr(schema, "shipped", lambda: strict)
+    with pytest.raises(InputError, match=r"hand_spec\.json: task: 'transport' is too long"):
+        load_spec(HAND_SPEC)
