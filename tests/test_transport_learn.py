@@ -221,3 +221,24 @@ def test_transport_fit_refuses_vision_gains_that_violate_eq10(tmp_path):
                    f'raw = "r"\nwork = "w"\nprocessed = "p"\nreports = "q"\n\n[transport_fit]\nkp_y = 0.5\n')
     with pytest.raises(ConfigError, match=r"eq\. 10.*K_p,y must be < 0, got 0.5"):
         load_config(bad)
+
+
+def test_follower_wrench_is_in_the_walking_frame_and_tared():
+    """A grip yawed +90° (walking forward = world +y): a world +y pull after the tare is +fx, a world +x pull is
+    −fy; z and the yaw torque are unchanged; the mean over the first tare_s is removed."""
+    from types import SimpleNamespace
+
+    from lfdpipe.transport.pipeline import follower_wrench
+
+    t = np.arange(0.0, 2.0, 0.01)
+    yaw = np.pi / 2
+    quat = np.tile([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)], (t.size, 1))  # (w, x, y, z)
+    force = np.tile([0.0, 0.0, -9.0], (t.size, 1))  # the carried weight, tared away
+    force[t >= 1.0] += [2.0, 5.0, 0.0]
+    torque = np.zeros((t.size, 3))
+    torque[t >= 1.0] = [0.0, 1.5, 0.7]
+    demo = SimpleNamespace(t=t, meta={}, arms={"rear": SimpleNamespace(force=force, torque=torque, quat=quat)})
+    w = follower_wrench(demo, "rear", tare_s=0.5)
+    assert w.shape == (t.size, 6)
+    np.testing.assert_allclose(w[t < 1.0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(w[-1], [5.0, -2.0, 0.0, 1.5, 0.0, 0.7], atol=1e-12)

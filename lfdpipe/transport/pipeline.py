@@ -64,12 +64,10 @@ def follower_wrench(demo, follower: str, tare_s: float) -> np.ndarray:
     if arm.force is None or arm.torque is None:
         raise InputError(demo.meta.get("source", {}).get("path"),
                          f"arm {follower!r} has no force/torque: the cues need the follower's wrench")
-    yaw = _yaw(arm.quat)
-    c, s = np.cos(yaw), np.sin(yaw)
-    w = np.column_stack([arm.force, arm.torque])
-    out = w.copy()
-    out[:, 0], out[:, 1] = c * w[:, 0] + s * w[:, 1], -s * w[:, 0] + c * w[:, 1]
-    out[:, 3], out[:, 4] = c * w[:, 3] + s * w[:, 4], -s * w[:, 3] + c * w[:, 4]
+    from scipy.spatial.transform import Rotation
+
+    world_to_walking = Rotation.from_euler("z", _yaw(arm.quat)[:, None]).inv()
+    out = np.column_stack([world_to_walking.apply(arm.force), world_to_walking.apply(arm.torque)])
     n0 = max(1, int(np.searchsorted(demo.t, tare_s)))
     return out - out[:n0].mean(axis=0)
 
