@@ -208,6 +208,11 @@ min_count = 1
     assert spec.initial == "stop" and len(spec.states) >= 3
     assert any(t.cue is not None and t.cue.component == "fx" and t.cue.direction == "positive"
                for t in spec.transitions if t.source == "stop")
+    from lfdpipe.io import read_json
+    from lfdpipe.transport.pipeline import cues_path
+
+    cues = read_json(cues_path(cfg.pipeline))
+    assert cues["provenance"]["inputs"] == spec.provenance.inputs and cues["provenance"]["options"]
     report = run_evaluate_primitives(cfg).read_text()
     assert "boundary F" in report and "Timing" in report
 

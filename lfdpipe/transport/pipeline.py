@@ -262,11 +262,12 @@ def run_fit_transport(cfg, progress=None) -> Path:
     progress.start("fit transport", 1)
     inputs = learn_inputs(cfg)
     learned = learn_fsm(inputs, cue_options(cfg))
-    spec = to_spec(learned, cfg, _provenance_fields(cfg))
+    prov = _provenance_fields(cfg)
+    spec = to_spec(learned, cfg, prov)
     validate_document(spec.to_dict(), spec_path(cfg.pipeline))
     out = save_spec(spec_path(cfg.pipeline), spec)
     write_json(cues_path(cfg.pipeline), {
-        "schema": "lfdpipe.transport_cues/1", "hold_s": cfg.transport_fit.hold_s,
+        "schema": "lfdpipe.transport_cues/1", "provenance": prov, "hold_s": cfg.transport_fit.hold_s,
         "cues": [{"source": t.source, "target": t.target, "component": t.cue.component, "direction": t.cue.direction,
                   "threshold": round(t.cue.threshold, 6), "at_commitment": [round(v, 6) for v in t.cue.thresholds_n],
                   "peaks": [round(v, 6) for v in t.cue.peaks], "slopes": [round(v, 6) for v in t.cue.slopes]}
