@@ -1021,7 +1021,7 @@ def hand_ingest(
     _info(f"ingested {len(paths)} hand recordings into {out or cfg.pipeline.demos}")
 
 
-learn_app = typer.Typer(help="Object-level impedance learned from the hand's demonstrations (docs/object-impedance.md).",
+learn_app = typer.Typer(help="Skills learned from demonstrations: the hand's object-level impedance (docs/object-impedance.md), the joint-transport FSM (docs/joint-transport.md).",
                         no_args_is_help=True)
 app.add_typer(learn_app, name="learn")
 
@@ -1146,16 +1146,16 @@ def segment_primitives(config: Path = CONFIG_OPTION) -> None:
     _info(f"→ {out}")
 
 
-@app.command("fit-transport")
+@learn_app.command("transport")
 @user_errors
-def fit_transport(config: Path = CONFIG_OPTION) -> None:
+def learn_transport(config: Path = CONFIG_OPTION) -> None:
     """The transport FSM (primitive states, haptic cues) from the primitives and the follower's wrench → <processed>/transport.json."""
     from lfdpipe.config import load_config
-    from lfdpipe.transport.pipeline import run_fit_transport
+    from lfdpipe.transport.pipeline import run_learn_transport
 
     cfg = load_config(config)
     with _Bars() as bars:
-        out = run_fit_transport(cfg, progress=bars)
+        out = run_learn_transport(cfg, progress=bars)
     _info(f"→ {out}, {cfg.pipeline.reports / 'transport_fsm.md'}")
 
 

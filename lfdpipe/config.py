@@ -909,8 +909,8 @@ class DyadsConfig(Section):
 
 
 @dataclass(frozen=True)
-class PrimitivesConfig(Section):
-    """The ``[primitives]`` section: ``lfdpipe segment primitives`` (:mod:`lfdpipe.transport.primitives`) and
+class TransportPrimitivesConfig(Section):
+    """The ``[transport_primitives]`` section: ``lfdpipe segment-primitives`` (:mod:`lfdpipe.transport.primitives`) and
     ``lfdpipe evaluate primitives``."""
 
     table: str = key("table", "the `[ingest.objects]` name of the carried table")
@@ -940,7 +940,7 @@ TRANSPORT_CUE_COMPONENTS = ("fx", "fy", "fz", "tx", "ty", "tz")
 
 @dataclass(frozen=True)
 class TransportFitConfig(Section):
-    """The ``[transport_fit]`` section: ``lfdpipe fit transport`` (:mod:`lfdpipe.transport.learn`): the haptic
+    """The ``[transport_fit]`` section: ``lfdpipe learn transport`` (:mod:`lfdpipe.transport.learn`): the haptic
     cues learned from the follower's wrench, and the robot's admittance and vision gains copied into the spec
     (design values, not learned)."""
 
@@ -1179,7 +1179,7 @@ class PipelineConfig:
     grasp: GraspConfig = field(default_factory=lambda: GraspConfig())
     bulb: BulbConfig = field(default_factory=lambda: BulbConfig())
     dyads: DyadsConfig = field(default_factory=lambda: DyadsConfig())
-    primitives: PrimitivesConfig = field(default_factory=lambda: PrimitivesConfig())
+    transport_primitives: TransportPrimitivesConfig = field(default_factory=lambda: TransportPrimitivesConfig())
     transport_fit: TransportFitConfig = field(default_factory=lambda: TransportFitConfig())
 
 

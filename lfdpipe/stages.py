@@ -215,13 +215,13 @@ STAGES: tuple[Stage, ...] = (
                      p.figures / "bulb_stiffness.png", p.reports / "report.md"), applies=_hand_task("bulb"),
           reads=("hand",)),
     # joint transport, the learning half (docs/joint-transport.md): dyad runs → primitives → the transport FSM
-    Stage("segment-primitives", "primitives", "lfdpipe.transport.pipeline:run_segment_primitives", (IO,),
+    Stage("segment-primitives", "transport_primitives", "lfdpipe.transport.pipeline:run_segment_primitives", (IO,),
           lambda p: (p.demos,), lambda p: (p.work / "primitives.parquet",), applies=_generator("dyads")),
-    Stage("fit-transport", "transport_fit", "lfdpipe.transport.pipeline:run_fit_transport", (IO,),
+    Stage("learn transport", "transport_fit", "lfdpipe.transport.pipeline:run_learn_transport", (IO,),
           lambda p: (p.work / "primitives.parquet", p.demos, p.raw),
           lambda p: (p.processed / "transport.json", p.reports / "transport_fsm.md", p.work / "transport_cues.json"),
-          applies=_generator("dyads"), reads=("primitives",)),
-    Stage("evaluate primitives", "primitives", "lfdpipe.transport.pipeline:run_evaluate_primitives", (IO,),
+          applies=_generator("dyads"), reads=("transport_primitives",)),
+    Stage("evaluate primitives", "transport_primitives", "lfdpipe.transport.pipeline:run_evaluate_primitives", (IO,),
           lambda p: (p.work / "primitives.parquet", p.processed / "transport.json", p.work / "transport_cues.json",
                      p.demos, p.raw),
           lambda p: (p.reports / "primitives.md", p.reports / "primitives.csv", p.reports / "primitive_cues.csv"),
@@ -316,7 +316,7 @@ PRIMITIVES_STAGES = ("synthetic primitives", "ingest")
 #: The stages of a joint-transport pipeline (``[source] generator = "dyads"``, docs/joint-transport.md): the dyad
 #: runs, their ingest, the learning half's stages and the evaluation of the learned spec on the robot; the
 #: constraint-extraction stages do not apply to a carried table.
-TRANSPORT_STAGES = ("simulate dyads", "ingest", "segment-primitives", "fit-transport", "evaluate primitives",
+TRANSPORT_STAGES = ("simulate dyads", "ingest", "segment-primitives", "learn transport", "evaluate primitives",
                     "evaluate transport")
 
 

@@ -36,7 +36,7 @@ def test_the_tables_are_all_found():
         "CriteriaConfig", "SegmentConfig", "EvaluateConfig", "Table2Config", "GeneralizationConfig", "BimanualConfig", "TransportEvalConfig", "FitConfig",
         "ReplayConfig", "SourceConfig", "BphmmConfig", "HmmConfig", "ChangepointConfig", "DominanceConfig",
         "HandConfig", "GraspConfig", "GraspDemoConfig", "BulbConfig", "BulbDemoConfig",
-        "DyadsConfig", "PrimitivesConfig", "TransportFitConfig"}
+        "DyadsConfig", "TransportPrimitivesConfig", "TransportFitConfig"}
 
 
 @pytest.mark.parametrize("cls", TABLES, ids=lambda c: c.__name__)
@@ -71,7 +71,7 @@ def test_allowed_values_are_the_stages_vocabularies():
 
 def test_known_sections_follow_the_pipeline_config():
     assert config.KNOWN_SECTIONS == ("pipeline", "ingest", "source", "align", "criteria", "segment", "dominance", "evaluate", "fit", "replay",
-                                     "hand", "grasp", "bulb", "dyads", "primitives", "transport_fit")
+                                     "hand", "grasp", "bulb", "dyads", "transport_primitives", "transport_fit")
 
 
 @pytest.mark.parametrize("path", PIPELINES, ids=lambda p: p.name)

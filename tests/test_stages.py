@@ -92,7 +92,7 @@ def test_the_entry_points_chain_the_pipeline_and_every_artifact_records_its_prov
     path = grating_pipeline(tmp_path)
     path.write_text(path.read_text().replace('setups = "0-4"', 'setups = "0"') + TINY_EVALUATION)
     cfg = load_config(path)
-    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates and s.command not in ("dominance", "evaluate bimanual", *HAND_STAGES, "evaluate transport", "segment-primitives", "fit-transport", "evaluate primitives")]  # all but a source, the stages of several arms, the hand's and the joint transport's
+    assert [s.command for s in stages_of(cfg)] == [s.command for s in STAGES if not s.generates and s.command not in ("dominance", "evaluate bimanual", *HAND_STAGES, "evaluate transport", "segment-primitives", "learn transport", "evaluate primitives")]  # all but a source, the stages of several arms, the hand's and the joint transport's
     generate(GRATING_TASK, cfg.ingest, n=4, seed=3, out_dir=cfg.pipeline.raw)
     messages, done = [], {}
 

@@ -168,13 +168,13 @@ def test_the_leader_plan_draw_is_seeded_and_alternates_moves_and_stops():
 
 @pytest.mark.slow
 def test_the_learning_half_runs_from_dyad_runs_to_a_valid_spec(tmp_path):
-    """simulate dyads → ingest → segment-primitives → fit-transport → evaluate primitives on two short runs:
+    """simulate dyads → ingest → segment-primitives → learn transport → evaluate primitives on two short runs:
     the same seed writes the same bytes, every stage writes its artifact, the spec loads (schema, eq. 10)."""
     from lfdpipe.config import load_config
     from lfdpipe.ingest import run_ingest
     from lfdpipe.io import sha256_file
     from lfdpipe.sim.transport.dyad import run_simulate_dyads_stage, simulate_dyads
-    from lfdpipe.transport.pipeline import run_evaluate_primitives, run_fit_transport, run_segment_primitives
+    from lfdpipe.transport.pipeline import run_evaluate_primitives, run_learn_transport, run_segment_primitives
     from lfdpipe.transport.spec import load_spec
 
     pipeline = tmp_path / "t.toml"
@@ -204,7 +204,7 @@ min_count = 1
     assert sha256_file(again[0]) == sha256_file(paths[0])
     run_ingest(cfg)
     run_segment_primitives(cfg)
-    spec = load_spec(run_fit_transport(cfg))
+    spec = load_spec(run_learn_transport(cfg))
     assert spec.initial == "stop" and len(spec.states) >= 3
     assert any(t.cue is not None and t.cue.component == "fx" and t.cue.direction == "positive"
                for t in spec.transitions if t.source == "stop")

@@ -1,9 +1,9 @@
 """The learning half's stages (docs/joint-transport.md, "Learning the primitives"): I/O around the pure
 functions of :mod:`lfdpipe.transport.primitives` and :mod:`lfdpipe.transport.learn`.
 
-- ``segment primitives``: the ingested dyad runs (``<work>/demos/``, several arms, the table an object)
+- ``segment-primitives``: the ingested dyad runs (``<work>/demos/``, several arms, the table an object)
   → ``<work>/primitives.parquet``, one row per primitive segment (:func:`save_primitives`).
-- ``fit transport``: segments + the follower's wrench → ``<processed>/transport.json`` (``lfdpipe.transport/1``,
+- ``learn transport``: segments + the follower's wrench → ``<processed>/transport.json`` (``lfdpipe.transport/1``,
   validated against its JSON Schema) and ``<reports>/transport_fsm.md``.
 - ``evaluate primitives``: boundaries and types against the recordings' truth (``/lfd/status``: both
   carriers' walked velocities), and the learned cues against the partner model's (``/lfd/scenario``) →
@@ -40,7 +40,7 @@ def cues_path(paths) -> Path:
 
 
 def segment_options(cfg) -> SegmentOptions:
-    p = cfg.primitives
+    p = cfg.transport_primitives
     return SegmentOptions(window_s=p.window_s, seg_rate_hz=p.seg_rate_hz, penalty_factor=p.penalty_factor,
                           min_duration_s=p.min_duration_s, noise_floor=p.noise_floor, v_stop=tuple(p.v_stop),
                           dv_tol=tuple(p.dv_tol))
@@ -77,15 +77,15 @@ def _dataset(cfg, stage: str):
     from lfdpipe.records import MultiArmDemoSet
 
     demos = load_dataset(cfg.pipeline.demos)
-    p = cfg.primitives
+    p = cfg.transport_primitives
     if not isinstance(demos, MultiArmDemoSet):
         raise InputError(cfg.pipeline.demos, f"{stage}: expected dyad runs with several arms ([ingest.arms]),"
                                              " got single-arm demonstrations")
     if p.follower not in demos.arm_names:
-        raise InputError(cfg.path, f"primitives.follower: {p.follower!r} is not an arm of the runs"
+        raise InputError(cfg.path, f"transport_primitives.follower: {p.follower!r} is not an arm of the runs"
                                    f" (arms: {', '.join(demos.arm_names)})")
     if p.table not in demos.object_names:
-        raise InputError(cfg.path, f"primitives.table: {p.table!r} is not an object of the runs"
+        raise InputError(cfg.path, f"transport_primitives.table: {p.table!r} is not an object of the runs"
                                    f" (objects: {', '.join(demos.object_names) or 'none'})")
     return demos
 
@@ -121,7 +121,7 @@ def load_primitives(path: Path) -> tuple[dict[str, list[Segment]], dict[str, Any
     """Read :func:`save_primitives`' table back: segments per demo id (in order), metadata."""
     from lfdpipe.io import read_parquet
 
-    cols, meta = read_parquet(path, " (run `lfdpipe segment primitives` first)")
+    cols, meta = read_parquet(path, " (run `lfdpipe segment-primitives` first)")
     if meta.get("schema") != PRIMITIVES_SCHEMA:
         raise InputError(path, f"schema: expected {PRIMITIVES_SCHEMA!r}, got {meta.get('schema')!r}")
     need = ["demo_id", "index", "start_s", "end_s", "type", *[f"{p}_{a}" for p in ("v0", "v1", "kind") for a in _AX]]
@@ -139,31 +139,31 @@ def load_primitives(path: Path) -> tuple[dict[str, list[Segment]], dict[str, Any
 
 
 # ---------------------------------------------------------------------------
-# stage: segment primitives
+# stage: segment-primitives
 
 
 def run_segment_primitives(cfg, progress=None) -> Path:
-    """The ``segment primitives`` stage: every run's table velocity cut into primitives."""
+    """The ``segment-primitives`` stage: every run's table velocity cut into primitives."""
     from lfdpipe.io import provenance
     from lfdpipe.progress import SILENT
     from lfdpipe.transport.primitives import planar_velocity, segment_primitives
 
     progress = progress or SILENT
-    demos = _dataset(cfg, "segment primitives")
+    demos = _dataset(cfg, "segment-primitives")
     opts = segment_options(cfg)
-    progress.start("segment primitives", len(demos))
+    progress.start("segment-primitives", len(demos))
     segments = {}
     for d in demos:
-        table = d.objects[cfg.primitives.table]
+        table = d.objects[cfg.transport_primitives.table]
         segments[d.demo_id] = segment_primitives(d.t, planar_velocity(d.t, table.pos, table.quat, opts.window_s), opts)
         progress.advance()
     out = primitives_path(cfg.pipeline)
-    return save_primitives(out, segments, {"provenance": provenance(cfg, cfg.primitives.to_dict(), cfg.pipeline.demos),
+    return save_primitives(out, segments, {"provenance": provenance(cfg, cfg.transport_primitives.to_dict(), cfg.pipeline.demos),
                                            "n_demos": len(demos)})
 
 
 # ---------------------------------------------------------------------------
-# stage: fit transport
+# stage: learn transport
 
 
 def learn_inputs(cfg) -> list:
@@ -171,14 +171,14 @@ def learn_inputs(cfg) -> list:
     from lfdpipe.transport.learn import DemoPrimitives
 
     segments, _ = load_primitives(primitives_path(cfg.pipeline))
-    demos = _dataset(cfg, "fit transport")
+    demos = _dataset(cfg, "learn transport")
     out = []
     for d in demos:
         if d.demo_id not in segments:
             raise InputError(primitives_path(cfg.pipeline), f"no primitives of demo {d.demo_id!r}"
-                                                            " (re-run `lfdpipe segment primitives`)")
+                                                            " (re-run `lfdpipe segment-primitives`)")
         out.append(DemoPrimitives(d.demo_id, d.t, tuple(segments[d.demo_id]),
-                                  follower_wrench(d, cfg.primitives.follower, cfg.primitives.tare_s)))
+                                  follower_wrench(d, cfg.transport_primitives.follower, cfg.transport_primitives.tare_s)))
     return out
 
 
@@ -221,7 +221,7 @@ def _provenance_fields(cfg) -> dict[str, Any]:
     files = [primitives_path(cfg.pipeline), *sorted(Path(cfg.pipeline.raw).glob("*.mcap"))]
     return {"lfdpipe_version": __version__, "pipeline": str(cfg.path),
             "inputs": {shown_path(f): sha256_file(f) for f in files}, "seed": 0,
-            "options": {"primitives": cfg.primitives.to_dict(), "transport_fit": cfg.transport_fit.to_dict()}}
+            "options": {"transport_primitives": cfg.transport_primitives.to_dict(), "transport_fit": cfg.transport_fit.to_dict()}}
 
 
 def fsm_markdown(learned, title: str) -> str:
@@ -250,8 +250,8 @@ def fsm_markdown(learned, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_fit_transport(cfg, progress=None) -> Path:
-    """The ``fit transport`` stage: the learned FSM as ``<processed>/transport.json`` (validated against the
+def run_learn_transport(cfg, progress=None) -> Path:
+    """The ``learn transport`` stage: the learned FSM as ``<processed>/transport.json`` (validated against the
     shipped JSON Schema) and ``<reports>/transport_fsm.md``."""
     from lfdpipe.io import atomic_write_bytes, write_json
     from lfdpipe.progress import SILENT
@@ -259,7 +259,7 @@ def run_fit_transport(cfg, progress=None) -> Path:
     from lfdpipe.transport.spec import save_spec, validate_document
 
     progress = progress or SILENT
-    progress.start("fit transport", 1)
+    progress.start("learn transport", 1)
     inputs = learn_inputs(cfg)
     learned = learn_fsm(inputs, cue_options(cfg))
     prov = _provenance_fields(cfg)
@@ -331,7 +331,7 @@ def cue_timing(demo, segs: Sequence[Segment], switches: Sequence[Mapping[str, An
     from lfdpipe.transport.learn import WRENCH_COMPONENTS, cue_fire_time, state_name
 
     f = cfg.transport_fit
-    wrench = follower_wrench(demo, cfg.primitives.follower, cfg.primitives.tare_s)
+    wrench = follower_wrench(demo, cfg.transport_primitives.follower, cfg.transport_primitives.tare_s)
     names = [state_name(s) for s in segs]
     out = []
     for k in range(1, len(segs)):
@@ -375,7 +375,7 @@ def run_evaluate_primitives(cfg, progress=None) -> Path:
 
     progress = progress or SILENT
     opts = segment_options(cfg)
-    tol = cfg.primitives.tolerance_s
+    tol = cfg.transport_primitives.tolerance_s
     segments, _ = load_primitives(primitives_path(cfg.pipeline))
     spec = load_spec(spec_path(cfg.pipeline))
     demos = _dataset(cfg, "evaluate primitives")
@@ -385,7 +385,7 @@ def run_evaluate_primitives(cfg, progress=None) -> Path:
     for d in demos:
         if d.demo_id not in segments:
             raise InputError(primitives_path(cfg.pipeline), f"no primitives of demo {d.demo_id!r}")
-        truth, model, sw = run_truth(d, opts, cfg.primitives.follower)
+        truth, model, sw = run_truth(d, opts, cfg.transport_primitives.follower)
         segs = segments[d.demo_id]
         pred = labels_at(d.t, segs)
         inputs[d.demo_id] = (d.t, truth, boundaries(segs))
