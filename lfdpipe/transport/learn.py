@@ -71,7 +71,8 @@ class CueOptions:
 @dataclass(frozen=True)
 class DemoPrimitives:
     """One demonstration for learning: its clock (s, shape (n,)), segments and the follower's tared
-    table-frame wrench (shape (n, 6), N and N·m)."""
+    wrench in its walking frame (shape (n, 6), fx fy fz N, tx ty tz N·m;
+    :func:`lfdpipe.transport.pipeline.follower_wrench`)."""
 
     demo_id: str
     t: np.ndarray
@@ -99,6 +100,15 @@ class LearnedCue:
 
 @dataclass(frozen=True)
 class LearnedState:
+    """A learned primitive state.
+
+    name : the state name (:func:`state_name`); primitive : its spec primitive (``stop``, ``constant``,
+    ``accelerate``, ``decelerate``); velocity : (forward m/s, lateral m/s, turning rad/s), walking frame, the
+    velocity held (or, for a ramp, reached at its end); duration_s : a ramp's time, s (median over its
+    segments), None for a held state; type : the segments' primitive type label; n_segments : segments of
+    this state over all runs.
+    """
+
     name: str
     primitive: str
     velocity: tuple[float, float, float]
@@ -109,6 +119,9 @@ class LearnedState:
 
 @dataclass(frozen=True)
 class LearnedTransition:
+    """A learned transition: ``source`` → ``target`` state names, its haptic cue (None: at the end of the
+    source's ramp) and ``count``, its occurrences over all runs."""
+
     source: str
     target: str
     cue: LearnedCue | None

@@ -40,6 +40,7 @@ def cues_path(paths) -> Path:
 
 
 def segment_options(cfg) -> SegmentOptions:
+    """The :class:`~lfdpipe.transport.primitives.SegmentOptions` of ``[transport_primitives]``."""
     p = cfg.transport_primitives
     return SegmentOptions(window_s=p.window_s, seg_rate_hz=p.seg_rate_hz, penalty_factor=p.penalty_factor,
                           min_duration_s=p.min_duration_s, noise_floor=p.noise_floor, v_stop=tuple(p.v_stop),
@@ -183,6 +184,7 @@ def learn_inputs(cfg) -> list:
 
 
 def cue_options(cfg):
+    """The :class:`~lfdpipe.transport.learn.CueOptions` of ``[transport_fit]``."""
     from lfdpipe.transport.learn import CueOptions
 
     f = cfg.transport_fit

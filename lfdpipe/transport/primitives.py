@@ -201,6 +201,7 @@ class Segment:
 
     @property
     def mean_velocity(self) -> np.ndarray:
+        """Mean of the fitted start and end velocities, shape (3,): forward m/s, lateral m/s, turning rad/s."""
         return (np.asarray(self.v0) + np.asarray(self.v1)) / 2
 
 
