@@ -263,21 +263,31 @@ class Intention:
     turn_accel: float = 0.6  # rad/s²
 
     def __post_init__(self) -> None:
-        if not self.phases or self.phases[0].t_start != 0.0:
-            raise ValueError("Intention.phases: expected phases with the first at t_start = 0")
-        if any(b.t_start <= a.t_start for a, b in zip(self.phases, self.phases[1:])):
-            raise ValueError("Intention.phases: expected increasing t_start")
-        for p in self.phases:
-            if p.name not in INTENTION_PHASES:
-                raise ValueError(f"IntentionPhase.name: expected one of {INTENTION_PHASES}, got {p.name!r}")
+        check_phases("Intention", "IntentionPhase", self.phases, INTENTION_PHASES)
 
     def at(self, t: float) -> IntentionPhase:
         """The phase in effect at ``t`` s."""
-        k = 0
-        for i, p in enumerate(self.phases):
-            if p.t_start <= t:
-                k = i
-        return self.phases[k]
+        return phase_at(self.phases, t)
+
+
+def check_phases(owner: str, phase_kind: str, phases, names: tuple[str, ...]) -> None:
+    """A walking plan's phases (objects with ``name`` and ``t_start``, s): the first at 0, ``t_start``
+    increasing, every name one of ``names``; else a ``ValueError`` naming ``<owner>.phases`` or
+    ``<phase_kind>.name`` and what was expected."""
+    if not phases or phases[0].t_start != 0.0:
+        raise ValueError(f"{owner}.phases: expected phases with the first at t_start = 0")
+    if any(b.t_start <= a.t_start for a, b in zip(phases, phases[1:])):
+        raise ValueError(f"{owner}.phases: expected increasing t_start")
+    for p in phases:
+        if p.name not in names:
+            raise ValueError(f"{phase_kind}.name: expected one of {names}, got {p.name!r}")
+
+
+def phase_at(phases, t: float):
+    """The phase of ``phases`` (checked by :func:`check_phases`) in effect at ``t`` s: the last one started
+    by ``t``, the first before it starts."""
+    starts = [p.t_start for p in phases]
+    return phases[max(0, int(np.searchsorted(starts, t, side="right")) - 1)]
 
     def to_dict(self) -> dict:
         return {"phases": [p.to_dict() for p in self.phases], "accel": self.accel, "turn_accel": self.turn_accel}

@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfdpipe.sim.transport.carriers import HUMAN_IMPEDANCE, CarrierObservation, _Impedance, to_walking
+from lfdpipe.sim.transport.carriers import (HUMAN_IMPEDANCE, CarrierObservation, _Impedance, check_phases, phase_at,
+                                           to_walking)
 from lfdpipe.transport.admittance import AdmittanceParams
 
 __all__ = ["DYAD_PHASES", "DyadPhase", "DyadPlan", "FollowerCarrier", "FollowerModel", "LeaderCarrier",
@@ -69,18 +70,11 @@ class DyadPlan:
     accel: tuple[float, float, float] = (0.5, 0.4, 0.6)
 
     def __post_init__(self) -> None:
-        if not self.phases or self.phases[0].t_start != 0.0:
-            raise ValueError("DyadPlan.phases: expected phases with the first at t_start = 0")
-        if any(b.t_start <= a.t_start for a, b in zip(self.phases, self.phases[1:])):
-            raise ValueError("DyadPlan.phases: expected increasing t_start")
-        for p in self.phases:
-            if p.name not in DYAD_PHASES:
-                raise ValueError(f"DyadPhase.name: expected one of {DYAD_PHASES}, got {p.name!r}")
+        check_phases("DyadPlan", "DyadPhase", self.phases, DYAD_PHASES)
 
     def at(self, t: float) -> DyadPhase:
         """The phase in effect at ``t`` s."""
-        starts = [p.t_start for p in self.phases]
-        return self.phases[max(0, int(np.searchsorted(starts, t, side="right")) - 1)]
+        return phase_at(self.phases, t)
 
     def to_dict(self) -> dict:
         return {"phases": [asdict(p) for p in self.phases], "accel": list(self.accel)}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from lfdpipe.sim.transport import (BallPush, HoldReference, HumanCarrier, Intention, IntentionPhase, RobotCarrier,
                                    TransportWorld, WorldConfig)
@@ -64,3 +65,27 @@ def test_recording_round_trip(tmp_path):
     assert len(cam) == int(tr.camera_visible[tr.camera_arrival_t <= tr.t[-1] + 1e-9].sum())
     lag = [m.log_time_ns - (m.msg.header.stamp.sec * 10**9 + m.msg.header.stamp.nanosec) for m in cam]
     assert np.allclose(lag, 0.06e9, atol=2)
+
+
+def _intention(*phases):
+    return Intention(tuple(IntentionPhase(name, t, 0.2, 0.0) for name, t in phases))
+
+
+def _dyad_plan(*phases):
+    from lfdpipe.sim.transport.dyad import DyadPhase, DyadPlan
+
+    return DyadPlan(tuple(DyadPhase(name, t, (0.2, 0.0, 0.0)) for name, t in phases))
+
+
+@pytest.mark.parametrize("make, owner, phase_kind", [(_intention, "Intention", "IntentionPhase"),
+                                                     (_dyad_plan, "DyadPlan", "DyadPhase")])
+def test_walking_plans_check_their_phases_and_look_them_up(make, owner, phase_kind):
+    plan = make(("stand", 0.0), ("forward", 1.0), ("stop", 2.5))
+    assert [plan.at(t).name for t in (0.0, 0.99, 1.0, 2.0, 2.5, 99.0)] == ["stand", "stand", "forward", "forward",
+                                                                        "stop", "stop"]
+    with pytest.raises(ValueError, match=rf"^{owner}\.phases: expected phases with the first at t_start = 0$"):
+        make(("stand", 0.5))
+    with pytest.raises(ValueError, match=rf"^{owner}\.phases: expected increasing t_start$"):
+        make(("stand", 0.0), ("forward", 1.0), ("stop", 1.0))
+    with pytest.raises(ValueError, match=rf"^{phase_kind}\.name: expected one of .*, got 'jump'$"):
+        make(("stand", 0.0), ("jump", 1.0))
