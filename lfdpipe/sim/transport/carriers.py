@@ -254,22 +254,6 @@ class IntentionPhase:
         return {"name": self.name, "t_start": self.t_start, "speed": self.speed, "turn": self.turn}
 
 
-@dataclass(frozen=True)
-class Intention:
-    """A person's walking plan: phases in time order, the first at ``t_start = 0``; accelerations limited."""
-
-    phases: tuple[IntentionPhase, ...]
-    accel: float = 0.5  # m/s²
-    turn_accel: float = 0.6  # rad/s²
-
-    def __post_init__(self) -> None:
-        check_phases("Intention", "IntentionPhase", self.phases, INTENTION_PHASES)
-
-    def at(self, t: float) -> IntentionPhase:
-        """The phase in effect at ``t`` s."""
-        return phase_at(self.phases, t)
-
-
 def check_phases(owner: str, phase_kind: str, phases, names: tuple[str, ...]) -> None:
     """A walking plan's phases (objects with ``name`` and ``t_start``, s): the first at 0, ``t_start``
     increasing, every name one of ``names``; else a ``ValueError`` naming ``<owner>.phases`` or
@@ -288,6 +272,22 @@ def phase_at(phases, t: float):
     by ``t``, the first before it starts."""
     starts = [p.t_start for p in phases]
     return phases[max(0, int(np.searchsorted(starts, t, side="right")) - 1)]
+
+
+@dataclass(frozen=True)
+class Intention:
+    """A person's walking plan: phases in time order, the first at ``t_start = 0``; accelerations limited."""
+
+    phases: tuple[IntentionPhase, ...]
+    accel: float = 0.5  # m/s²
+    turn_accel: float = 0.6  # rad/s²
+
+    def __post_init__(self) -> None:
+        check_phases("Intention", "IntentionPhase", self.phases, INTENTION_PHASES)
+
+    def at(self, t: float) -> IntentionPhase:
+        """The phase in effect at ``t`` s."""
+        return phase_at(self.phases, t)
 
     def to_dict(self) -> dict:
         return {"phases": [p.to_dict() for p in self.phases], "accel": self.accel, "turn_accel": self.turn_accel}

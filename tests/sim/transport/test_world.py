@@ -83,6 +83,7 @@ def test_walking_plans_check_their_phases_and_look_them_up(make, owner, phase_ki
     plan = make(("stand", 0.0), ("forward", 1.0), ("stop", 2.5))
     assert [plan.at(t).name for t in (0.0, 0.99, 1.0, 2.0, 2.5, 99.0)] == ["stand", "stand", "forward", "forward",
                                                                         "stop", "stop"]
+    assert [p["name"] for p in plan.to_dict()["phases"]] == ["stand", "forward", "stop"]
     with pytest.raises(ValueError, match=rf"^{owner}\.phases: expected phases with the first at t_start = 0$"):
         make(("stand", 0.5))
     with pytest.raises(ValueError, match=rf"^{owner}\.phases: expected increasing t_start$"):
