@@ -254,6 +254,17 @@ class IntentionPhase:
         return {"name": self.name, "t_start": self.t_start, "speed": self.speed, "turn": self.turn}
 
 
+def limit_lead(ref: np.ndarray, vd: np.ndarray, x: np.ndarray, limit_m: float) -> None:
+    """A person does not drag the table harder than their force limit: in place, the reference ``ref``
+    (shape (6,), world frame, m and rad) is pulled back to within ``limit_m`` m of the hands' pose ``x`` in
+    the plane, and then the planar reference velocity ``vd[:2]`` (m/s) is zeroed."""
+    lead = ref[:2] - x[:2]
+    dist = float(np.hypot(*lead))
+    if dist > limit_m:
+        ref[:2] = x[:2] + lead * (limit_m / dist)
+        vd[:2] = 0.0
+
+
 def check_phases(owner: str, phase_kind: str, phases, names: tuple[str, ...]) -> None:
     """A walking plan's phases (objects with ``name`` and ``t_start``, s): the first at 0, ``t_start``
     increasing, every name one of ``names``; else a ``ValueError`` naming ``<owner>.phases`` or
@@ -380,12 +391,7 @@ class HumanCarrier(_Impedance):
         yaw = float(self._ref[5])
         vd[0], vd[1], vd[5] = self._speed * math.cos(yaw), self._speed * math.sin(yaw), self._turn
         ref = self._ref + dt * vd
-        lead = ref[:2] - self.adm.x[:2]
-        limit = self.max_force_n / float(self.params.stiffness[0])
-        dist = float(np.hypot(*lead))
-        if dist > limit:  # a person does not drag the table harder than max_force_n
-            ref[:2] = self.adm.x[:2] + lead * (limit / dist)
-            vd[:2] = 0.0
+        limit_lead(ref, vd, self.adm.x, self.max_force_n / float(self.params.stiffness[0]))
         self._ref = ref
         xd = ref.copy()
         if self.ball_goal is not None:

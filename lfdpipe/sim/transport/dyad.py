@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfdpipe.sim.transport.carriers import (HUMAN_IMPEDANCE, CarrierObservation, _Impedance, check_phases, phase_at,
-                                           to_walking)
+from lfdpipe.sim.transport.carriers import (HUMAN_IMPEDANCE, CarrierObservation, _Impedance, check_phases, limit_lead,
+                                           phase_at, to_walking)
 from lfdpipe.transport.admittance import AdmittanceParams
 
 __all__ = ["DYAD_PHASES", "DyadPhase", "DyadPlan", "FollowerCarrier", "FollowerModel", "LeaderCarrier",
@@ -165,12 +165,7 @@ class _Walker(_Impedance):
         # a person gives way: the plan's x, y, yaw drift towards where the hands are (no lasting tug of war)
         gain = dt / self.relax_s
         ref[[0, 1, 5]] += gain * (self.adm.x[[0, 1, 5]] - ref[[0, 1, 5]])
-        lead = ref[:2] - self.adm.x[:2]
-        limit = self.max_force_n / float(self.params.stiffness[0])
-        dist = float(np.hypot(*lead))
-        if dist > limit:  # a person does not drag the table harder than max_force_n
-            ref[:2] = self.adm.x[:2] + lead * (limit / dist)
-            vd[:2] = 0.0
+        limit_lead(ref, vd, self.adm.x, self.max_force_n / float(self.params.stiffness[0]))
         self._ref = ref
         self._move(dt, obs.wrench - self.tare, ref, vd, np.zeros(6))
 

@@ -90,3 +90,17 @@ def test_walking_plans_check_their_phases_and_look_them_up(make, owner, phase_ki
         make(("stand", 0.0), ("forward", 1.0), ("stop", 1.0))
     with pytest.raises(ValueError, match=rf"^{phase_kind}\.name: expected one of .*, got 'jump'$"):
         make(("stand", 0.0), ("jump", 1.0))
+
+
+def test_a_person_does_not_lead_the_table_beyond_the_force_limit():
+    from lfdpipe.sim.transport.carriers import limit_lead
+
+    x = np.array([1.0, 2.0, 0.8, 0.0, 0.0, 0.3])
+    ref, vd = x + [0.3, 0.4, 0.1, 0.0, 0.0, 0.2], np.array([0.5, 0.5, 0.0, 0.0, 0.0, 0.1])
+    limit_lead(ref, vd, x, 0.1)  # 0.5 m ahead, 0.1 m allowed: pulled back along the lead
+    np.testing.assert_allclose(ref, [1.06, 2.08, 0.9, 0.0, 0.0, 0.5], atol=1e-12)
+    np.testing.assert_allclose(vd, [0.0, 0.0, 0.0, 0.0, 0.0, 0.1])
+    near, v_near = x + [0.03, 0.04, 0, 0, 0, 0], np.array([0.5, 0.5, 0, 0, 0, 0])
+    limit_lead(near, v_near, x, 0.1)  # within the limit: unchanged
+    np.testing.assert_allclose(near, x + [0.03, 0.04, 0, 0, 0, 0])
+    np.testing.assert_allclose(v_near[:2], 0.5)
