@@ -111,13 +111,14 @@ def test_velocity_knots_and_the_dyad_truth():
 
 def test_the_fitted_spec_validates_against_its_schema():
     from lfdpipe.config import load_config
-    from lfdpipe.transport.pipeline import to_spec, validate_spec_document
+    from lfdpipe.transport.pipeline import to_spec
+    from lfdpipe.transport.spec import validate_document
 
     cfg = load_config(ROOT / "pipelines" / "transport.toml")
     fsm = learn_fsm([_demo(s)[0] for s in range(4)], CueOptions(hold_s=HOLD))
     prov = {"lfdpipe_version": "0", "pipeline": "p.toml", "inputs": {}, "seed": 0, "options": {}}
     spec = to_spec(fsm, cfg, prov)
-    validate_spec_document(spec.to_dict(), Path("transport.json"))
+    validate_document(spec.to_dict(), Path("transport.json"))
     assert {s.name for s in spec.states} == {s.name for s in fsm.states}
     assert state_name(_demo(0)[0].segments[0]) == "stop"
 
@@ -167,13 +168,13 @@ def test_the_leader_plan_draw_is_seeded_and_alternates_moves_and_stops():
 
 @pytest.mark.slow
 def test_the_learning_half_runs_from_dyad_runs_to_a_valid_spec(tmp_path):
-    """simulate dyads → ingest → segment-primitives → fit-transport → evaluate primitives on two short runs:
+    """simulate dyads → ingest → segment-primitives → learn transport → evaluate primitives on two short runs:
     the same seed writes the same bytes, every stage writes its artifact, the spec loads (schema, eq. 10)."""
     from lfdpipe.config import load_config
     from lfdpipe.ingest import run_ingest
     from lfdpipe.io import sha256_file
     from lfdpipe.sim.transport.dyad import run_simulate_dyads_stage, simulate_dyads
-    from lfdpipe.transport.pipeline import run_evaluate_primitives, run_fit_transport, run_segment_primitives
+    from lfdpipe.transport.pipeline import run_evaluate_primitives, run_learn_transport, run_segment_primitives
     from lfdpipe.transport.spec import load_spec
 
     pipeline = tmp_path / "t.toml"
@@ -203,10 +204,15 @@ min_count = 1
     assert sha256_file(again[0]) == sha256_file(paths[0])
     run_ingest(cfg)
     run_segment_primitives(cfg)
-    spec = load_spec(run_fit_transport(cfg))
+    spec = load_spec(run_learn_transport(cfg))
     assert spec.initial == "stop" and len(spec.states) >= 3
     assert any(t.cue is not None and t.cue.component == "fx" and t.cue.direction == "positive"
                for t in spec.transitions if t.source == "stop")
+    from lfdpipe.io import read_json
+    from lfdpipe.transport.pipeline import cues_path
+
+    cues = read_json(cues_path(cfg.pipeline))
+    assert cues["provenance"]["inputs"] == spec.provenance.inputs and cues["provenance"]["options"]
     report = run_evaluate_primitives(cfg).read_text()
     assert "boundary F" in report and "Timing" in report
 
@@ -220,3 +226,24 @@ def test_transport_fit_refuses_vision_gains_that_violate_eq10(tmp_path):
                    f'raw = "r"\nwork = "w"\nprocessed = "p"\nreports = "q"\n\n[transport_fit]\nkp_y = 0.5\n')
     with pytest.raises(ConfigError, match=r"eq\. 10.*K_p,y must be < 0, got 0.5"):
         load_config(bad)
+
+
+def test_follower_wrench_is_in_the_walking_frame_and_tared():
+    """A grip yawed +90° (walking forward = world +y): a world +y pull after the tare is +fx, a world +x pull is
+    −fy; z and the yaw torque are unchanged; the mean over the first tare_s is removed."""
+    from types import SimpleNamespace
+
+    from lfdpipe.transport.pipeline import follower_wrench
+
+    t = np.arange(0.0, 2.0, 0.01)
+    yaw = np.pi / 2
+    quat = np.tile([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)], (t.size, 1))  # (w, x, y, z)
+    force = np.tile([0.0, 0.0, -9.0], (t.size, 1))  # the carried weight, tared away
+    force[t >= 1.0] += [2.0, 5.0, 0.0]
+    torque = np.zeros((t.size, 3))
+    torque[t >= 1.0] = [0.0, 1.5, 0.7]
+    demo = SimpleNamespace(t=t, meta={}, arms={"rear": SimpleNamespace(force=force, torque=torque, quat=quat)})
+    w = follower_wrench(demo, "rear", tare_s=0.5)
+    assert w.shape == (t.size, 6)
+    np.testing.assert_allclose(w[t < 1.0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(w[-1], [5.0, -2.0, 0.0, 1.5, 0.0, 0.7], atol=1e-12)

@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lfdpipe.sim.transport.carriers import HUMAN_IMPEDANCE, CarrierObservation, _Impedance, to_walking
+from lfdpipe.sim.transport.carriers import (HUMAN_IMPEDANCE, CarrierObservation, _Impedance, check_phases, limit_lead,
+                                           phase_at, to_walking)
 from lfdpipe.transport.admittance import AdmittanceParams
 
 __all__ = ["DYAD_PHASES", "DyadPhase", "DyadPlan", "FollowerCarrier", "FollowerModel", "LeaderCarrier",
@@ -69,18 +70,11 @@ class DyadPlan:
     accel: tuple[float, float, float] = (0.5, 0.4, 0.6)
 
     def __post_init__(self) -> None:
-        if not self.phases or self.phases[0].t_start != 0.0:
-            raise ValueError("DyadPlan.phases: expected phases with the first at t_start = 0")
-        if any(b.t_start <= a.t_start for a, b in zip(self.phases, self.phases[1:])):
-            raise ValueError("DyadPlan.phases: expected increasing t_start")
-        for p in self.phases:
-            if p.name not in DYAD_PHASES:
-                raise ValueError(f"DyadPhase.name: expected one of {DYAD_PHASES}, got {p.name!r}")
+        check_phases("DyadPlan", "DyadPhase", self.phases, DYAD_PHASES)
 
     def at(self, t: float) -> DyadPhase:
         """The phase in effect at ``t`` s."""
-        starts = [p.t_start for p in self.phases]
-        return self.phases[max(0, int(np.searchsorted(starts, t, side="right")) - 1)]
+        return phase_at(self.phases, t)
 
     def to_dict(self) -> dict:
         return {"phases": [asdict(p) for p in self.phases], "accel": list(self.accel)}
@@ -171,12 +165,7 @@ class _Walker(_Impedance):
         # a person gives way: the plan's x, y, yaw drift towards where the hands are (no lasting tug of war)
         gain = dt / self.relax_s
         ref[[0, 1, 5]] += gain * (self.adm.x[[0, 1, 5]] - ref[[0, 1, 5]])
-        lead = ref[:2] - self.adm.x[:2]
-        limit = self.max_force_n / float(self.params.stiffness[0])
-        dist = float(np.hypot(*lead))
-        if dist > limit:  # a person does not drag the table harder than max_force_n
-            ref[:2] = self.adm.x[:2] + lead * (limit / dist)
-            vd[:2] = 0.0
+        limit_lead(ref, vd, self.adm.x, self.max_force_n / float(self.params.stiffness[0]))
         self._ref = ref
         self._move(dt, obs.wrench - self.tare, ref, vd, np.zeros(6))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from lfdpipe.sim.transport import (BallPush, HoldReference, HumanCarrier, Intention, IntentionPhase, RobotCarrier,
                                    TransportWorld, WorldConfig)
@@ -64,3 +65,42 @@ def test_recording_round_trip(tmp_path):
     assert len(cam) == int(tr.camera_visible[tr.camera_arrival_t <= tr.t[-1] + 1e-9].sum())
     lag = [m.log_time_ns - (m.msg.header.stamp.sec * 10**9 + m.msg.header.stamp.nanosec) for m in cam]
     assert np.allclose(lag, 0.06e9, atol=2)
+
+
+def _intention(*phases):
+    return Intention(tuple(IntentionPhase(name, t, 0.2, 0.0) for name, t in phases))
+
+
+def _dyad_plan(*phases):
+    from lfdpipe.sim.transport.dyad import DyadPhase, DyadPlan
+
+    return DyadPlan(tuple(DyadPhase(name, t, (0.2, 0.0, 0.0)) for name, t in phases))
+
+
+@pytest.mark.parametrize("make, owner, phase_kind", [(_intention, "Intention", "IntentionPhase"),
+                                                     (_dyad_plan, "DyadPlan", "DyadPhase")])
+def test_walking_plans_check_their_phases_and_look_them_up(make, owner, phase_kind):
+    plan = make(("stand", 0.0), ("forward", 1.0), ("stop", 2.5))
+    assert [plan.at(t).name for t in (0.0, 0.99, 1.0, 2.0, 2.5, 99.0)] == ["stand", "stand", "forward", "forward",
+                                                                        "stop", "stop"]
+    assert [p["name"] for p in plan.to_dict()["phases"]] == ["stand", "forward", "stop"]
+    with pytest.raises(ValueError, match=rf"^{owner}\.phases: expected phases with the first at t_start = 0$"):
+        make(("stand", 0.5))
+    with pytest.raises(ValueError, match=rf"^{owner}\.phases: expected increasing t_start$"):
+        make(("stand", 0.0), ("forward", 1.0), ("stop", 1.0))
+    with pytest.raises(ValueError, match=rf"^{phase_kind}\.name: expected one of .*, got 'jump'$"):
+        make(("stand", 0.0), ("jump", 1.0))
+
+
+def test_a_person_does_not_lead_the_table_beyond_the_force_limit():
+    from lfdpipe.sim.transport.carriers import limit_lead
+
+    x = np.array([1.0, 2.0, 0.8, 0.0, 0.0, 0.3])
+    ref, vd = x + [0.3, 0.4, 0.1, 0.0, 0.0, 0.2], np.array([0.5, 0.5, 0.0, 0.0, 0.0, 0.1])
+    limit_lead(ref, vd, x, 0.1)  # 0.5 m ahead, 0.1 m allowed: pulled back along the lead
+    np.testing.assert_allclose(ref, [1.06, 2.08, 0.9, 0.0, 0.0, 0.5], atol=1e-12)
+    np.testing.assert_allclose(vd, [0.0, 0.0, 0.0, 0.0, 0.0, 0.1])
+    near, v_near = x + [0.03, 0.04, 0, 0, 0, 0], np.array([0.5, 0.5, 0, 0, 0, 0])
+    limit_lead(near, v_near, x, 0.1)  # within the limit: unchanged
+    np.testing.assert_allclose(near, x + [0.03, 0.04, 0, 0, 0, 0])
+    np.testing.assert_allclose(v_near[:2], 0.5)
