@@ -80,21 +80,6 @@ def dumps_json(obj: Any) -> str:
     return json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
 
 
-def json_finite(obj: Any) -> Any:
-    """``obj`` with every non-finite float (NaN, ±inf) replaced by ``None`` (JSON ``null``), recursively
-    through dicts, lists and tuples (tuples become lists); numpy scalars become Python numbers first.
-    For results that may hold an undefined mean, since :func:`dumps_json` refuses NaN."""
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float):
-        return obj if np.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: json_finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_finite(v) for v in obj]
-    return obj
-
-
 def write_json(path: str | Path, obj: Any) -> Path:
     """Write ``obj`` as canonical JSON (see :func:`dumps_json`), atomically."""
     return atomic_write_bytes(path, dumps_json(obj).encode("utf-8"))

@@ -47,16 +47,3 @@ def test_atomic_write_bytes_uses_it(tmp_path):
     assert atomic_write_bytes(target, b"{}") == target
     assert target.read_bytes() == b"{}"
     assert [p.name for p in target.parent.iterdir()] == ["b.json"]
-
-
-def test_json_finite_nulls_non_finite_floats_recursively():
-    import math
-
-    import numpy as np
-
-    from lfdpipe.io import dumps_json, json_finite
-
-    obj = {"a": math.nan, "b": [1.5, -math.inf, (np.float64(math.inf), np.float32(2.0))], "c": {"d": "x", "e": 3}}
-    out = json_finite(obj)
-    assert out == {"a": None, "b": [1.5, None, [None, 2.0]], "c": {"d": "x", "e": 3}}
-    dumps_json(out)  # strict JSON accepts it

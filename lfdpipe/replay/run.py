@@ -412,8 +412,7 @@ ARMS_REPLAY_SCHEMA = "lfdpipe.replay-arms/1"
 def _replay_arms_one(spec_doc: dict, spec_path: str, seed: int, index: int, scenario, out_dir: str,
                      record: str | None) -> tuple[str, dict[str, Any]]:
     """A worker: one drawn stirring setup with the spec of several arms (mode ``coupled``), its report written."""
-    from lfdpipe.evaluate.bimanual import _finite
-    from lfdpipe.io import write_json
+    from lfdpipe.io import finite_json, write_json
     from lfdpipe.replay.arms import replay_arms
 
     name = f"seed{seed:03d}_setup{index:03d}"
@@ -422,7 +421,7 @@ def _replay_arms_one(spec_doc: dict, spec_path: str, seed: int, index: int, scen
     r.pop("wall_s", None)
     report = {"schema": ARMS_REPLAY_SCHEMA, "setup": {"seed": seed, "index": index}, "ft_noise_seed": index,
               "spec": spec_path, "scene": asdict(scenario), **r}
-    path = write_json(Path(out_dir) / f"{name}_arms.json", _finite(report))
+    path = write_json(Path(out_dir) / f"{name}_arms.json", finite_json(report))
     return str(path), report
 
 

@@ -229,7 +229,7 @@ def run_evaluate_transport(cfg, n: int | None = None, seed: int | None = None, s
     """
     from dataclasses import replace
 
-    from lfdpipe.io import atomic_write_bytes, json_finite, shown_path, write_json
+    from lfdpipe.io import atomic_write_bytes, finite_json, shown_path, write_json
     from lfdpipe.transport.report import figures, rows_to_csv, to_markdown
     from lfdpipe.transport.spec import load_spec
 
@@ -261,6 +261,6 @@ def run_evaluate_transport(cfg, n: int | None = None, seed: int | None = None, s
     paths.update(figures(traces, spec, reports / "figures"))
     atomic_write_bytes(paths["md"], to_markdown(summary, rows, prov, spec, traces, reports).encode())
     atomic_write_bytes(paths["csv"], rows_to_csv(rows).encode())
-    write_json(paths["json"], json_finite(result))
+    write_json(paths["json"], finite_json(result))
     return result, paths
 

@@ -134,10 +134,12 @@ def rescaled(pos, quat, c, a, q_g, t_g):
 
 
 CLEAN = generate_series(2, 3, 2)
-BY_PMC = {}
+BY_PMC = {}        # one measured (noisy) instance per PMC
+NOISE_FREE = {}    # the same instances without the measurement noise
 for _s in CLEAN:
     for _j, _inst in enumerate(_s.instances):
         BY_PMC.setdefault(_inst.pmc, instance(_s, _j))
+        NOISE_FREE.setdefault(_inst.pmc, (_s.clean_pos[_s.instance_slice(_j)], _s.clean_quat[_s.instance_slice(_j)]))
 
 
 @settings(max_examples=20, deadline=None)
@@ -155,11 +157,14 @@ def test_the_segment_descriptor_is_invariant_to_rigid_transforms_and_scaling_in_
 @given(q_g=unit_quat, t_g=translation, c=st.floats(0.6, 1.6), a=st.floats(0.5, 2.0),
        pmc=st.sampled_from(sorted(BY_PMC)))
 def test_the_tool_displacement_is_invariant_to_moving_the_whole_scene_and_to_scaling(q_g, t_g, c, a, pmc):
-    pos, quat = BY_PMC[pmc]
+    # noise-free: the measurement noise's share of the path length changes with the resampling (on the
+    # noisy pure screw, whose path is short, by up to 0.055 over c in [0.6, 1.6]), which is no property
+    # of the descriptor; the smoothing's bias stays below 0.006
+    pos, quat = NOISE_FREE[pmc]
     d = tool_displacement(pos, quat, DT)
     d2 = tool_displacement(*rescaled(pos, quat, c, a, q_g, t_g), DT)
     assert d.shape == (3,) and np.linalg.norm(d) <= 1 + 1e-9
-    assert np.abs(d - d2).max() < 0.05  # the noise's share of the path length changes with the resampling
+    assert np.abs(d - d2).max() < 0.01
 
 
 def test_the_tool_displacement_tells_an_approach_from_its_retreat_and_is_zero_at_rest():

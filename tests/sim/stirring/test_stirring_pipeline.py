@@ -21,7 +21,7 @@ def test_the_stirring_pipelines_are_the_papers_two_phases_and_read_what_the_worl
     assert (right.source.world, right.source.active_arm, left.source.active_arm) == ("stirring", "right", "left")
     assert right.ingest.arm_names == left.ingest.arm_names == ("right", "left")
     assert [s.command for s in stages_of(right)] == ["simulate demos", "ingest", "align", "criteria", "segment",
-                                                     "dominance", "fit", "evaluate bimanual", "report"]
+                                                     "dominance", "fit", "evaluate bimanual", "replay", "report"]
     check_stirring_topics(right.ingest)   # no error: the pipeline reads the world's topics
     check_stirring_topics(left.ingest)
 
