@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import machine, table, write_report
-from bench.segmenters_bench import _pipeline, _prepare
+from bench.segmenters_bench import _cell as _ms, _pipeline, _prepare
 
 REPO = Path(__file__).resolve().parents[1]
 METHODS = ("variance", "hmm", "changepoint")
@@ -96,15 +96,6 @@ def bench(tmp: Path, seeds: list[int], progress, methods=METHODS) -> dict[str, l
             runs[m].append(row)
         progress(f"seed {seed}")
     return runs
-
-
-def _ms(values: list[float], digits: int = 3) -> str:
-    values = [v for v in values if v == v]
-    if not values:
-        return "–"
-    if len(values) == 1:
-        return f"{values[0]:.{digits}f}"
-    return f"{statistics.mean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
 
 
 def rows(runs: dict[str, list[dict]]) -> list[list[object]]:

@@ -429,13 +429,7 @@ class SkillRunner:
         tip_d = matrix_apply(ro, (rd * cos_d, rd * sin_d, zd))
         # the desired orientation: the demonstrations' orientation in the frame co-rotating at the tool's θ (at the
         # phase θ_d the turn of a long tool would drag the tool point along by its orientation)
-        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, th))), c.q_rel)
-        ahead = quat_multiply(quat_inverse(q_ee), q_d)
-        angle = quat_angle(ahead)
-        if angle > self.max_lead_rad:
-            q_d = quat_multiply(q_ee, rotvec_to_quat([v * self.max_lead_rad / angle for v in quat_to_rotvec(ahead)]))
-        back = matrix_apply(quat_to_matrix(q_d), c.tcp)
-        pos = [p_o[i] + tip_d[i] - back[i] for i in range(3)]
+        pos, q_d, back = self._cycle_flange(c, p_o, q_o, q_ee, th, tip_d)
         # the co-rotating task frame at the measured angle (rows: base components; columns: e_r, e_t, e_z)
         e_r = matrix_apply(ro, (math.cos(th), math.sin(th), 0.0))
         e_t = matrix_apply(ro, (-math.sin(th), math.cos(th), 0.0))
@@ -461,6 +455,20 @@ class SkillRunner:
             self._exit("timeout")
         return cmd
 
+    def _cycle_flange(self, c: ArmCycle, p_o, q_o, q_ee, angle_rad: float, tip_d):
+        """Where the flange goes for the tool point at ``tip_d`` (m, base frame), held with the demonstrations'
+        orientation ``c.q_rel`` in the frame co-rotating at ``angle_rad`` (rad, about the object's z axis), the
+        orientation's lead over the measured ``q_ee`` capped at ``max_lead_rad``: ``(pos, q_d, back)``, the
+        flange position (m, base), its orientation ``(w, x, y, z)`` and the tool point's offset from the flange
+        (m, base)."""
+        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, angle_rad))), c.q_rel)
+        ahead = quat_multiply(quat_inverse(q_ee), q_d)
+        angle = quat_angle(ahead)
+        if angle > self.max_lead_rad:
+            q_d = quat_multiply(q_ee, rotvec_to_quat([v * self.max_lead_rad / angle for v in quat_to_rotvec(ahead)]))
+        back = matrix_apply(quat_to_matrix(q_d), c.tcp)
+        return [p_o[i] + tip_d[i] - back[i] for i in range(3)], q_d, back
+
     ENTRY_TOLERANCE_M = 0.01  # the entry point, and the cycle's height, count as reached within this
 
     def _cycle_entry(self, c: ArmCycle, st: S.State, obs: Observation, p_o, q_o, ro, q_ee, r: float,
@@ -476,13 +484,7 @@ class SkillRunner:
         zd = lz + max(-lead, min(lead, -cs.k_axial * (lz - z_t) * 0.1))
         cos_d, sin_d = math.cos(thd), math.sin(thd)
         tip_d = matrix_apply(ro, (rd * cos_d, rd * sin_d, zd))
-        q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, thd))), c.q_rel)
-        ahead = quat_multiply(quat_inverse(q_ee), q_d)
-        angle = quat_angle(ahead)
-        if angle > self.max_lead_rad:
-            q_d = quat_multiply(q_ee, rotvec_to_quat([v * self.max_lead_rad / angle for v in quat_to_rotvec(ahead)]))
-        back = matrix_apply(quat_to_matrix(q_d), c.tcp)
-        pos = [p_o[i] + tip_d[i] - back[i] for i in range(3)]
+        pos, q_d, _ = self._cycle_flange(c, p_o, q_o, q_ee, thd, tip_d)
         e_r = matrix_apply(ro, (cos_d, sin_d, 0.0))
         e_t = matrix_apply(ro, (-sin_d, cos_d, 0.0))
         e_z = matrix_apply(ro, (0.0, 0.0, 1.0))
