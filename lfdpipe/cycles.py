@@ -71,11 +71,10 @@ class Cycle:
 
 def run_labels(labels: Sequence[int]) -> list[int]:
     """The labels of the runs of ``labels`` (adjacent equal labels are one run)."""
-    out: list[int] = []
-    for v in labels:
-        if not out or out[-1] != int(v):
-            out.append(int(v))
-    return out
+    from lfdpipe.segmenters import runs
+
+    labels = np.asarray(labels).reshape(-1)
+    return [int(labels[a]) for a, _ in runs(labels)]
 
 
 def _match(r: list[int], s: int, pat: tuple[int, ...]) -> tuple[list[int], int]:

@@ -40,10 +40,11 @@ _GRID = np.linspace(0.0, 1.0, 201)
 
 
 def _ms(values) -> dict[str, float]:
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    if not len(v):
-        return {"mean": float("nan"), "sd": float("nan"), "n": 0}
-    return {"mean": float(v.mean()), "sd": float(v.std(ddof=1)) if len(v) > 1 else 0.0, "n": int(len(v))}
+    """:func:`~lfdpipe.evaluate.stats.finite_mean_sd` as ``{"mean", "sd", "n"}``."""
+    from lfdpipe.evaluate.stats import finite_mean_sd
+
+    mean, sd, n = finite_mean_sd(values)
+    return {"mean": mean, "sd": sd, "n": n}
 
 
 def recovery(spec: Mapping[str, Any], truths: Mapping[str, Any], windows: Mapping[str, np.ndarray] | None = None

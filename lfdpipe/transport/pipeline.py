@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from lfdpipe.errors import InputError
+from lfdpipe.evaluate.stats import finite_mean_sd as _mean_sd
 from lfdpipe.transport.primitives import AXIS_NAMES, Segment, SegmentOptions
 
 PRIMITIVES_SCHEMA = "lfdpipe.transport_primitives/1"
@@ -352,13 +353,6 @@ def cue_timing(demo, segs: Sequence[Segment], switches: Sequence[Mapping[str, An
         out.append({"demo": demo.demo_id, "boundary_s": t_b, "transition": f"{names[k - 1]} -> {names[k]}",
                     "error_s": None if fired is None else fired - float(truth["t_switch"])})
     return out
-
-
-def _mean_sd(values) -> tuple[float, float, int]:
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    if not v.size:
-        return math.nan, math.nan, 0
-    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0, int(v.size)
 
 
 def _fmt(m: float, s: float) -> str:
