@@ -35,7 +35,7 @@ from lfdpipe.errors import ConfigError
 # from the config (``from lfdpipe.config import AXES``).
 from lfdpipe.records import (ALIGN_ANCHORS, ALIGN_FEATURES, AXES, BPHMM_COVARIANCE_PRIORS,  # noqa: F401
                              BPHMM_EMISSIONS, CHANGEPOINT_COSTS,
-                             CRITERIA_VARIABLES, DOMINANCE_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
+                             CRITERIA_VARIABLES, DOMINANCE_VARIABLES, FRAME_RULES, QUAT_COMPONENTS, SEGMENT_METHODS, SEGMENTER_FEATURES, SEDS_OBJECTIVES, OBJECT_SYMMETRIES, TIME_SOURCES, VARIABLE_GROUPS, WRENCH_FRAMES,
                              check_groups, contract_fields, group_fields, multiarm_contract_fields, present_groups)
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
@@ -334,6 +334,12 @@ class ObjectConfig(Section):
     topic: str | None = key(None, "`PoseStamped`, `TransformStamped` or `tf2_msgs/msg/TFMessage`; required for MCAP")
     child_frame: str | None = key(None, "picks transforms by `child_frame_id`: required for a `TFMessage` topic, "
                                         "optional for a `TransformStamped` topic that several objects share")
+    symmetry: str = key("none", "`axial`: the object is symmetric about its own z axis (a bowl, a cup, a bottle), so the "
+                                "yaw it was placed at carries no information: its frame is the tracked pose with the twist "
+                                "about z it had at the start removed, at ingest (per demonstration) and at run time (per "
+                                "run); how it turns after is kept (docs/data-contract.md \"Objects symmetric about their "
+                                "axis\"). `none`: the tracked pose as it is",
+                        choices=OBJECT_SYMMETRIES)
 
 
 @dataclass(frozen=True)
@@ -386,6 +392,11 @@ class IngestConfig(Section):
     @property
     def object_names(self) -> tuple[str, ...]:
         return tuple(o.name for o in self.objects)
+
+    @property
+    def axial_objects(self) -> tuple[str, ...]:
+        """The objects symmetric about their z axis (``symmetry = "axial"``), in file order."""
+        return tuple(o.name for o in self.objects if o.symmetry == "axial")
 
     @property
     def arm_names(self) -> tuple[str, ...]:
@@ -618,6 +629,11 @@ class DominanceConfig(Section):
                                "to the task (its position changes beyond noise in a shared object's frame; base "
                                "without objects) while the other holds still dominates: the paper's passive arm, "
                                "whose motion is insignificant (docs/bimanual.md)")
+    activity_ratio: float = key(10.0, "`activity`: an arm moves where the other holds still when its position's "
+                                      "variance within the window is at least this many times every other arm's "
+                                      "(in the same frame) besides beyond noise; a grasp's compliance moves the "
+                                      "holding hand by a millimetre, above the tracking noise",
+                                checks=(rule(lambda v: v >= 1, "a number >= 1"),))
     min_share: float = key(0.5, "share of a state's samples an arm must dominate to be active there",
                            checks=(rule(lambda v: 0 < v <= 1, "a number in (0, 1]"),))
     passive_frames: str = key("learned", "`fit`: the frames of a passive arm's states. `learned`: as the segmenter "

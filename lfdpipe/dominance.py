@@ -49,7 +49,13 @@ What the paper leaves open, and what is done here
   demos' phases differ, so the stirring arm's position varies across demos as much as within a
   window (criterion ≈ 0), and the reaction force mirrors the active force, so force decides
   nothing either (measured on the simulated stirring world: no dominance anywhere without it; the
-  stirring arm over the whole stir with it). Swapping the arms still swaps the answer.
+  stirring arm over the whole stir with it). Swapping the arms still swaps the answer. "Holds
+  still" is relative (``activity_ratio``, default 10): the mover's position variance within the
+  window is at least ten times the other arm's in the same frame. The significance test alone
+  (above the tracking noise) is not enough: a grasp's compliance moves the holding hand by about a
+  millimetre relative to the bowl (var_win ≈ 1e-6 m², at the noise threshold 0.8–1.2e-6 m², against
+  the stirring hand's 1e-4–3e-4 m² on the stirring world), so the holding hand flickered between
+  still and moving and the stir went undecided in the bowl's frame once its placed yaw was removed.
 - **Against flicker.** The per-sample decisions (``Dominance.raw``) are voted over a centred
   window of ``vote_window_s`` (default 3ω, as the segmenter's variable vote ω2,
   :data:`lfdpipe.windows.VARIABLE_FACTOR`) with the labels none / arm 0 / arm 1 …, a tie of
@@ -269,7 +275,7 @@ def arm_dominance(criteria: Mapping[str, Criteria], options: DominanceConfig = D
         s = arm_scores(criteria, v, options.frames, frame_labels)
         raw, margin = decide(s, options.min_score, options.min_margin)
         if v == "position" and options.activity:
-            raw = the_only_mover(raw, moving(criteria))
+            raw = the_only_mover(raw, moving(criteria, options.activity_ratio))
         scores.append(s)
         raws.append(raw)
         margins.append(margin)
@@ -287,16 +293,24 @@ def object_frames(criteria: Mapping[str, Criteria]) -> tuple[str, ...]:
     return shared or ("base",)
 
 
-def moving(criteria: Mapping[str, Criteria]) -> np.ndarray:
-    """Per arm and sample, whether its position changes beyond noise relative to the task (A, T) bool: the
-    3-vector ``var_win`` of its position exceeds ``κ · noise_trace`` (its criteria's significance test) in
-    some :func:`object_frames` frame."""
+def moving(criteria: Mapping[str, Criteria], ratio: float = 1.0) -> np.ndarray:
+    """Per arm and sample, whether its position changes beyond noise relative to the task and beyond the other
+    arms (A, T) bool: in some :func:`object_frames` frame, the trace of its position's ``var_win`` exceeds
+    ``κ · noise_trace`` (its criteria's significance test) and is at least ``ratio`` times every other arm's
+    there. ``ratio`` = 1 is the significance test alone."""
     frames = object_frames(criteria)
-    out = []
+    wins, sigs = [], []
     for crit in criteria.values():
         _, sig = vector_criterion(crit, "position", 1.0)
-        out.append(sig[[crit.frames.index(f) for f in frames]].any(axis=0))
-    return np.stack(out)
+        idx = [crit.frames.index(f) for f in frames]
+        v = crit.variables.index("position")
+        wins.append(crit.var_win[idx, v].sum(axis=1))          # (frames, T), m²
+        sigs.append(sig[idx])
+    win, sig = np.stack(wins), np.stack(sigs)                    # (A, frames, T)
+    if ratio <= 1.0 or len(criteria) < 2:
+        return sig.any(axis=1)
+    others = np.stack([np.delete(win, a, axis=0).max(axis=0) for a in range(win.shape[0])])
+    return (sig & (win >= ratio * others)).any(axis=1)
 
 
 def the_only_mover(raw: np.ndarray, moves: np.ndarray) -> np.ndarray:

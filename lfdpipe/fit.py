@@ -103,7 +103,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Collection, Mapping
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -340,7 +340,7 @@ def tool_centre_point(demos: DemoSet) -> S.ToolCentrePoint | None:
 
 def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Criteria,
               options: FitConfig = FitConfig(), *, task: str = "task", frame_sources: Mapping[str, str] | None = None,
-              provenance: Mapping[str, Any] | None = None,
+              axial_frames: Collection[str] = (), provenance: Mapping[str, Any] | None = None,
               progress: Callable[[str], None] | None = None) -> tuple[S.FsmSpec, FitReport]:
     """Fit every state's models and assemble the FSM spec (see the module docstring).
 
@@ -352,6 +352,11 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
         The states with every demo's boundaries (``io.load_segments`` of ``segments.json``).
     aligned, crit : DemoSet, Criteria
         The aligned demonstrations and their criteria (for the λ profile).
+    frame_sources : mapping, optional
+        Where a runtime reads each object frame's pose (the pipeline's topic), by frame name.
+    axial_frames : collection of str
+        The objects symmetric about their z axis (``[ingest.objects.<name>] symmetry = "axial"``; their tracks are
+        ingested without their initial yaw): their frames get kind ``axial``, so a runtime removes it too.
     progress : callable, optional
         Called with a label after each state.
 
@@ -488,8 +493,8 @@ def fit_skill(demos: DemoSet, segments: Segmentation, aligned: DemoSet, crit: Cr
         if progress:
             progress(f"state {k} {name}")
     sources = dict(frame_sources or {})
-    frames = [S.Frame(name=f, kind="base" if f == BASE else "tool" if f == TOOL else "object",
-                      source=sources.get(f, "")) for f in crit.frames]
+    frames = [S.Frame(name=f, kind="base" if f == BASE else "tool" if f == TOOL else "axial" if f in axial_frames
+                      else "object", source=sources.get(f, "")) for f in crit.frames]
     transitions = [S.Transition(source=k, target=k + 1 if k + 1 < len(states) else None, condition="exit")
                    for k in range(len(states))]
     prov = dict(provenance or {})
@@ -608,6 +613,7 @@ def fit_inputs(cfg) -> tuple[DemoSet, Segmentation, DemoSet, Criteria, dict[str,
     crit = load_criteria(paths.criteria_table)
     inputs = {shown_path(p): sha256_file(p) for p in [paths.segments, paths.criteria_table, *sorted(paths.demos.glob("*.parquet"))]}
     kwargs = {"task": paths.name, "frame_sources": {o.name: o.topic or o.name for o in cfg.ingest.objects},
+              "axial_frames": cfg.ingest.axial_objects,
               "provenance": {"pipeline": str(cfg.path), "inputs": inputs}}
     return demos, segments, aligned, crit, kwargs
 

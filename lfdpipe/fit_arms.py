@@ -35,7 +35,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Collection, Mapping
 
 import numpy as np
 
@@ -268,7 +268,7 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
              crits: Mapping[str, Criteria], dom: Dominance, options: FitConfig = FitConfig(), *,
              min_share: float = 0.5, task: str = "task", frame_sources: Mapping[str, str] | None = None,
              cycle: CycleConfig = CycleConfig(), alignment: Alignment | None = None, passive_frames: str = "learned",
-             provenance: Mapping[str, Any] | None = None,
+             axial_frames: Collection[str] = (), provenance: Mapping[str, Any] | None = None,
              progress: Callable[[str], None] | None = None) -> tuple[S.ArmsSpec, dict[str, FitReport]]:
     """Every arm's skill and the couplings (module docstring).
 
@@ -282,6 +282,9 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
         The arm dominance on the shared clock (``lfdpipe dominance``).
     frame_sources : mapping, optional
         Where a runtime reads each frame's pose: the objects' topics and the arms' pose topics.
+    axial_frames : collection of str
+        The objects symmetric about their z axis (``[ingest.objects.<name>] symmetry = "axial"``): their frames are
+        of kind ``axial`` in every arm's skill.
     passive_frames : {"learned", "hold"}
         ``hold``: a passive arm's coupled states in ``base`` (:func:`hold_frames`; ``[dominance] passive_frames``).
     cycle, alignment : CycleConfig, Alignment
@@ -311,7 +314,8 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
     skills, reports = [], {}
     for arm in arms:
         skill, reports[arm] = fit_skill(demos.arm(arm), own_segs[arm], aligned.arm(arm), crits[arm], options,
-                                        task=task, frame_sources=frame_sources, provenance=provenance,
+                                        task=task, frame_sources=frame_sources, axial_frames=axial_frames,
+                                        provenance=provenance,
                                         progress=progress)
         skills.append(S.ArmSkill(name=arm, skill=skill))
     couplings = fit_couplings(aligned, own_segs, crits, dom, min_share, options.seed)
@@ -359,7 +363,7 @@ def run_fit_arms(cfg, out=None, progress=None) -> tuple[S.ArmsSpec, dict[str, Fi
     progress.start("fit (arms)", sum(len(s.states) for s in segs.values()))
     spec, reports = fit_arms(demos, segs, aligned, crits, dom, cfg.fit, min_share=cfg.dominance.min_share,
                              task=paths.name, frame_sources=sources, cycle=cfg.cycle, alignment=alignment,
-                             passive_frames=cfg.dominance.passive_frames,
+                             passive_frames=cfg.dominance.passive_frames, axial_frames=cfg.ingest.axial_objects,
                              provenance={"pipeline": str(cfg.path), "inputs": inputs},
                              progress=lambda label: progress.advance())
     problems = arms_problems(spec)

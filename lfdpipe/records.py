@@ -66,6 +66,7 @@ VARIABLE_GROUPS = ("pose", "force", "torque")
 # Vocabularies of the pipeline file ([ingest], [align], [criteria], [segment], [fit]).
 TIME_SOURCES = ("header", "log")            # ingest.time_source: message header stamp or MCAP log time
 WRENCH_FRAMES = ("base", "ee")              # ingest.ee.wrench_frame: the frame the wrench is recorded in
+OBJECT_SYMMETRIES = ("none", "axial")       # ingest.objects.<name>.symmetry: "axial" drops the yaw about its z
 ALIGN_FEATURES = ("force", "tool_force", "object_position", "frame_position", "position", "torque")
 ALIGN_ANCHORS = ("contact", "none")         # align.anchors
 CRITERIA_VARIABLES = ("position", "force", "torque", "velocity")

@@ -96,6 +96,21 @@ def twist_about_z(rel: Rotation) -> np.ndarray:
     return (tau + np.pi) % (2 * np.pi) - np.pi
 
 
+def without_initial_twist(quat_wxyz: np.ndarray) -> np.ndarray:
+    """Orientations ``q(t) ⊗ Rz(−τ₀)``: the twist about their own z axis at the first sample removed from all.
+
+    ``τ₀`` is :func:`twist_about_z` of ``q(0)``. The frame keeps its origin, its z axis and how it turns after
+    the first sample; its heading at the first sample becomes that of its swing (base x for an upright frame).
+    This is the frame of an object symmetric about its z axis (a bowl) whose placed yaw carries no information
+    while its turning does (``[ingest.objects.<name>] symmetry = "axial"``).
+
+    quat_wxyz : ndarray, shape (n, 4), ``(w, x, y, z)``, n ≥ 1; returns shape (n, 4), sign-continuous.
+    """
+    rot = rotation_from_wxyz(np.asarray(quat_wxyz, dtype=np.float64))
+    tau0 = float(twist_about_z(rot[0])[0])
+    return sign_continuous(rotation_to_wxyz(rot * Rotation.from_rotvec([0.0, 0.0, -tau0])))
+
+
 # --------------------------------------------------------------------------------------------
 # Single rotations on the hot path (the runtime of Alg. 3 at 100 Hz): plain-float arithmetic.
 #
@@ -199,3 +214,4 @@ def matrix_apply_transposed(m, v) -> tuple[float, float, float]:
     (a, b, c), (d, e, f), (g, h, i) = m
     x, y, z = v
     return (a * x + d * y + g * z, b * x + e * y + h * z, c * x + f * y + i * z)
+

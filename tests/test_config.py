@@ -54,6 +54,8 @@ def test_relative_paths_resolve_against_working_dir_absolute_stay(tmp_path):
     ("[fit]\nobjective = 'l2'\n", r"fit.objective: expected one of 'likelihood', 'mse', got 'l2'"),
     ("[fit]\nstiffness_min = 2.0\n", r"fit.stiffness_min/stiffness_max: expected 0 <= min < max"),
     ("[fit]\nseeds = 1\n", r"\[fit\] unknown key 'seeds'.*did you mean 'seed'"),
+    ("[ingest.objects.cup]\nsymmetry = 'radial'\n",
+     r"ingest.objects.cup.symmetry: expected one of 'none', 'axial', got 'radial'"),
 ])
 def test_bad_keys_name_the_key_and_what_was_expected(tmp_path, extra, message):
     with pytest.raises(ConfigError, match=message):

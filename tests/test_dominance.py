@@ -296,12 +296,11 @@ def test_dominance_figure_renders_both_variables_with_bands_and_roles(tmp_path, 
     assert path.stat().st_size > 10_000
 
 
-def test_the_only_arm_that_moves_relative_to_the_bowl_dominates_where_the_criteria_decide_nothing():
-    """Stirring whose phase differs in every demo (another number of rounds, another start): the stirring arm's
-    position is no constraint by the criterion (as inconsistent across demos as within them), and the
-    reaction force is shared; but only the stirring arm moves relative to the bowl: with ``activity`` it
-    dominates in position over the stirring, without it nothing is decided."""
-    rng = np.random.default_rng(4)
+def _stirring_criteria(wobble_m: float = 0.0, seed: int = 4):
+    """Six stirring demos whose phase differs in every demo, and a holding arm whose hand moves relative to the
+    bowl by a compliant wobble of ``wobble_m`` (m, a 1.5 Hz sway of random phase; 0: still): the criteria of
+    ``passive`` and ``active`` (in that order) and the stir's interior (T,) bool."""
+    rng = np.random.default_rng(seed)
     t = np.arange(T) / RATE
     q = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
     stir = ((t > STIR[0]) & (t < STIR[1])).astype(float)[:, None]
@@ -312,13 +311,40 @@ def test_the_only_arm_that_moves_relative_to_the_bowl_dominates_where_the_criter
         circle = np.column_stack([np.cos(phase), np.sin(phase), 0 * t])
         track = {"bowl": ObjectTrack(pos=np.tile(bowl, (T, 1)), quat=q)}
         f_a = stir * 4.0 * circle + rng.normal(0, 0.05, (T, 3))
+        sway = wobble_m * stir * np.sin(2 * np.pi * 1.5 * t + rng.uniform(0, 2 * np.pi))[:, None] * np.array([1.0, 0.5, 0.0])
         active.append(Demo(demo_id=f"d{i}", t=t, ee_pos=bowl + 0.05 * stir * circle + rng.normal(0, 1e-4, (T, 3)),
                            ee_quat=q, ee_force=f_a, ee_torque=None, objects=track))
-        passive.append(Demo(demo_id=f"d{i}", t=t, ee_pos=bowl + np.array([0.25, 0.0, 0.0]) + rng.normal(0, 1e-4, (T, 3)),
+        passive.append(Demo(demo_id=f"d{i}", t=t, ee_pos=bowl + np.array([0.25, 0.0, 0.0]) + sway
+                            + rng.normal(0, 1e-4, (T, 3)),
                             ee_quat=q, ee_force=-f_a + rng.normal(0, 0.05, (T, 3)), ee_torque=None, objects=track))
     cfg = CriteriaConfig(variables=("position", "force"))
     crits = {"passive": compute_criteria(DemoSet(tuple(passive)), cfg), "active": compute_criteria(DemoSet(tuple(active)), cfg)}
-    inner = (t > STIR[0] + 0.3) & (t < STIR[1] - 0.3)
+    return crits, (t > STIR[0] + 0.3) & (t < STIR[1] - 0.3)
+
+
+def test_a_holding_hand_that_sways_a_millimetre_still_holds_still_beside_the_stirring_hand():
+    """A grasp's compliance: the holding hand sways 1.5 mm relative to the bowl, above the tracking noise. By the
+    significance test alone (``activity_ratio`` = 1) it moves too, so the stir is mostly undecided; as a tenth of
+    the stirring hand's variance or less (the default ratio 10) it holds still and the stirring arm dominates."""
+    crits, inner = _stirring_criteria(wobble_m=0.0015)
+    from lfdpipe.dominance import moving
+
+    assert moving(crits)[0][inner].mean() > 0.5                             # the sway is beyond noise
+    alone = arm_dominance(crits, DominanceConfig(activity_ratio=1.0))
+    assert (alone.series("position")[inner] == 1).mean() < 0.5
+    dom = arm_dominance(crits, DominanceConfig())
+    assert (dom.series("position")[inner] == 1).mean() > 0.9
+    assert not (dom.series("position") == 0).any()
+    big, _ = _stirring_criteria(wobble_m=0.04)                               # both hands move: nobody holds still
+    assert (arm_dominance(big, DominanceConfig()).series("position")[inner] == 1).mean() < 0.5
+
+
+def test_the_only_arm_that_moves_relative_to_the_bowl_dominates_where_the_criteria_decide_nothing():
+    """Stirring whose phase differs in every demo (another number of rounds, another start): the stirring arm's
+    position is no constraint by the criterion (as inconsistent across demos as within them), and the
+    reaction force is shared; but only the stirring arm moves relative to the bowl: with ``activity`` it
+    dominates in position over the stirring, without it nothing is decided."""
+    crits, inner = _stirring_criteria()
     plain = arm_dominance(crits, DominanceConfig(activity=False))
     assert (plain.series("position")[inner] == NO_ARM).mean() > 0.9            # the criteria alone: no decision
     dom = arm_dominance(crits, DominanceConfig())

@@ -221,6 +221,10 @@ class SkillRunner:
     def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05, max_lead_rad: float = 0.3,
                  couplings=(), cycles=()):
         self.spec = spec
+        self._axial = tuple(f.name for f in spec.frames if f.kind == "axial")
+        #: per ``axial`` frame, ``Rz(−τ₀)`` as ``(w, x, y, z)``: τ₀ its observed twist about z at the first command
+        #: (:func:`lfdpipe.rotations.without_initial_twist`, which ingest applied to the demonstrations)
+        self.axial_untwist: dict[str, tuple[float, float, float, float]] = {}
         self.cycles: dict[int, ArmCycle] = {}
         for c in cycles:
             if not 0 <= int(c.state) < len(spec.states) or int(c.state) in self.cycles:
@@ -262,7 +266,9 @@ class SkillRunner:
         return self.state < 0
 
     def _frame_pose(self, name: str, obs: Observation) -> tuple[list, tuple]:
-        """Origin ``[x, y, z]`` and orientation ``(w, x, y, z)`` (normalised) of frame ``name`` in base."""
+        """Origin ``[x, y, z]`` and orientation ``(w, x, y, z)`` (normalised) of frame ``name`` in base; of an
+        ``axial`` frame (:class:`~lfdpipe.fsm.spec.Frame`) the observed one without the twist about its z it had at
+        the first command (:attr:`axial_untwist`)."""
         if name == "base":
             return [0.0, 0.0, 0.0], QUAT_IDENTITY
         if name == "tool":
@@ -270,7 +276,17 @@ class SkillRunner:
         if name not in obs.objects:
             raise KeyError(f"observation has no pose of frame {name!r} (needed by state {self.state})")
         pos, quat = obs.objects[name]
+        untwist = self.axial_untwist.get(name)
+        if untwist is not None:  # a symmetric object's placed yaw means nothing: removed, as at ingest
+            return np.asarray(pos, dtype=float).tolist(), quat_multiply(quat_normalized(quat), untwist)
         return np.asarray(pos, dtype=float).tolist(), quat_normalized(quat)
+
+    def _latch_axial(self, obs: Observation) -> None:
+        """Record ``Rz(−τ₀)`` of every ``axial`` frame observed for the first time (see :attr:`axial_untwist`)."""
+        for name in self._axial:
+            if name not in self.axial_untwist and name in obs.objects:
+                half = -0.5 * quat_twist_about_z(quat_normalized(obs.objects[name][1]))
+                self.axial_untwist[name] = (math.cos(half), 0.0, 0.0, math.sin(half))
 
     def command(self, obs: Observation) -> Command:
         """The set-point for this step; advances legs, cycles and states (see ``docs/fsm.md``).
@@ -282,6 +298,8 @@ class SkillRunner:
         """
         if self.done:
             raise RuntimeError("the task is done")
+        if len(self.axial_untwist) < len(self._axial):
+            self._latch_axial(obs)
         st = self.spec.states[self.state]
         cyc = self.cycles.get(self.state)
         if cyc is not None:

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 FSM_SCHEMA = "lfdpipe.fsm/2"
+#: The frame kinds whose pose a runtime reads from a tracked object (:class:`Frame`).
+OBJECT_KINDS = ("object", "axial")
 
 Axis = Literal["x", "y", "z"]
 # The variables of interest the extraction can choose ([criteria] variables). A runtime controls
@@ -240,8 +242,11 @@ class Frame:
     """A reference frame of the task."""
 
     name: str = doc("'base', an object's name in the pipeline file, or 'tool'.")
-    kind: Literal["base", "object", "tool"] = doc("The robot's base frame; a tracked object's frame; or the "
-                                                  "end effector's own axes at the base origin (a force frame).")
+    kind: Literal["base", "object", "axial", "tool"] = doc(
+        "The robot's base frame; a tracked object's frame; the frame of a tracked object symmetric about its z axis "
+        "(a bowl): the tracked pose with the twist about z it had when the run began removed (its placed yaw "
+        "carries no information, its turning does; docs/fsm.md 'Frames'); or the end effector's own axes at the "
+        "base origin (a force frame).")
     source: str = doc("Where the runtime reads the object's pose (the pipeline's topic or CSV prefix); '' for base.")
 
 

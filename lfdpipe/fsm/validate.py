@@ -177,7 +177,7 @@ def arms_problems(spec: S.ArmsSpec) -> list[str]:
         skill = spec.arm(c.arm)
         if not 0 <= c.state < len(skill.states):
             out.append(f"{p}.state: {c.state} is not a state of arm {c.arm!r} ({len(skill.states)} states)")
-        if c.frame not in [f.name for f in skill.frames if f.kind == "object"]:
+        if c.frame not in [f.name for f in skill.frames if f.kind in S.OBJECT_KINDS]:
             out.append(f"{p}.frame: {c.frame!r} is not an object frame of arm {c.arm!r}")
         if c.after_arm and (c.after_arm not in names or c.after_arm == c.arm
                             or not 0 <= c.after_state < len(spec.arm(c.after_arm).states)):

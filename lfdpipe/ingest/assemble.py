@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from lfdpipe import __version__
-from lfdpipe.config import IngestConfig
+from lfdpipe.config import IngestConfig, ObjectConfig
 from lfdpipe.errors import InputError
 from lfdpipe.records import ArmTrack, Demo, MultiArmDemo, ObjectTrack
-from lfdpipe.rotations import rotate_into_base
+from lfdpipe.rotations import rotate_into_base, without_initial_twist
 from lfdpipe.ingest.streams import (EndEffector, RawRecording, RawStream, StreamRejected, clean, end_effectors,
                                     resample_stream)
 
@@ -118,6 +118,14 @@ def _wrench(arm: EndEffector, resampled: dict[str, np.ndarray]) -> tuple[np.ndar
     return force, torque
 
 
+def object_orientation(quat_wxyz: np.ndarray, obj: ObjectConfig) -> np.ndarray:
+    """The orientation of object ``obj``'s frame from its tracked one, shape (n, 4), ``(w, x, y, z)``, base frame:
+    as tracked, or with ``symmetry = "axial"`` without the twist about its own z it had at the demonstration's
+    first sample (:func:`lfdpipe.rotations.without_initial_twist`: the placed yaw of a symmetric object dropped,
+    its turning during the demonstration kept)."""
+    return without_initial_twist(quat_wxyz) if obj.symmetry == "axial" else quat_wxyz
+
+
 def build_demo(recording: RawRecording, cfg: IngestConfig, demo_id: str,
                source_meta: dict[str, Any]) -> Demo | MultiArmDemo:
     """Resample every stream of ``recording`` and assemble the demo.
@@ -180,7 +188,8 @@ def build_demo(recording: RawRecording, cfg: IngestConfig, demo_id: str,
         **recording.extra_meta,
     }
     t = np.arange(grid.size) / cfg.rate_hz
-    objects = {name: ObjectTrack(pos=resampled[name][:, :3], quat=resampled[name][:, 3:]) for name in cfg.object_names}
+    objects = {o.name: ObjectTrack(pos=resampled[o.name][:, :3], quat=object_orientation(resampled[o.name][:, 3:], o))
+               for o in cfg.objects}
     tracks = {arm.name: ArmTrack(resampled[arm.pose_role][:, :3], resampled[arm.pose_role][:, 3:], *_wrench(arm, resampled))
               for arm in arms}
     if cfg.arms:

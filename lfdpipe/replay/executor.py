@@ -193,7 +193,7 @@ class SpecExecutor:
         self._ee = world.model.site(ee_site).id
         sites = {} if frame_sites is None else dict(frame_sites)
         self._sites = {f.name: world.model.site(sites.get(f.name, f"{f.name}_frame")).id for f in spec.frames
-                       if f.kind == "object"}
+                       if f.kind in S.OBJECT_KINDS}
         self._quat = np.empty(4)
         self._contact = np.zeros(3, dtype=bool)
         self._low_since = [math.nan] * 3  # per task axis: since when the force has been low, s
