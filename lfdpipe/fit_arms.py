@@ -96,8 +96,15 @@ def _longest_run(mask: np.ndarray) -> tuple[int, int] | None:
 
 
 def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: int, options: CycleConfig,
-              significance: float = 9.0) -> StirFit | None:
+              significance: float = 9.0, tolerance_rad: float = FitConfig().tolerance_rad) -> StirFit | None:
     """The stir of ``arm`` (module docstring), or ``None`` when it has none.
+
+    The orientation is the mean of the EE's in the co-rotating frame over every stirring sample. Its twist about
+    the tool axis (EE z) is free (``free_twist``) when the samples' twists about the mean's EE z differ from it by
+    more than ``tolerance_rad`` on average (the [fit] tolerance, as a leg's free twist, :func:`lfdpipe.fit.untwist`):
+    each sample is then turned about its own EE z by minus its twist before the mean, so the mean holds the tool
+    axis. A demonstrator who keeps the wrist's roll while the spoon circles has a twist that turns by a full turn
+    per round in that frame; replayed, it would wind the wrist into its joint limit within half a round.
 
     ``window`` is the criteria's ω in samples; ``significance`` their κ. The object is ``options.object`` (empty:
     the first shared object). The tool point is the end effector moved by the recordings' tool centre point
@@ -109,7 +116,7 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
 
     from lfdpipe.contact import contact_intervals, contact_mask
     from lfdpipe.models.cycle import corotating_frame, steady_criterion, swept_rounds
-    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
     aligned = alignment.aligned
     objects = list(aligned.demos[0].objects)
@@ -159,7 +166,12 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
         return None
     p = np.vstack(pts)
     f_all = np.concatenate([radial[i, span[0]:span[1]] for i in range(radial.shape[0])])
-    q = rotation_to_wxyz(Rotation.concatenate(quats).mean())
+    all_q = Rotation.concatenate(quats)
+    tau = twist_about_z(all_q.mean().inv() * all_q)
+    free_twist = bool(np.abs(tau).mean() > tolerance_rad)
+    if free_twist:
+        all_q = all_q * Rotation.from_rotvec(np.column_stack([np.zeros_like(tau), np.zeros_like(tau), -tau]))
+    q = rotation_to_wxyz(all_q.mean())
     cycle = {"arm": arm, "frame": name, "tcp_m": [round(float(v), 6) for v in tcp_of(demos.demos[0])],
              "radius_m": round(float(np.hypot(p[:, 0], p[:, 1]).mean()), 6), "height_m": round(float(p[:, 2].mean()), 6),
              "entry_radius_m": round(float(np.mean([math.hypot(q[0], q[1]) for q in entries])), 6),
@@ -167,7 +179,7 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
              "omega_rad_s": round(float(np.mean(omegas)), 6), "k_radial": float(options.k_radial),
              "k_axial": float(options.k_axial), "quaternion": [round(float(v), 9) for v in q],
              "force_n": round(float(np.mean(forces)), 6), "force_sd_n": round(float(f_all.std()), 6),
-             "rounds": round(float(np.mean(np.abs(rounds))), 6),
+             "rounds": round(float(np.mean(np.abs(rounds))), 6), "free_twist": free_twist,
              "criterion": round(float(crit[span[0]:span[1]].mean()), 6),
              "demonstrated": {"rounds": [round(abs(r), 4) for r in rounds], "force_n": [round(f, 4) for f in forces],
                               "omega_rad_s": [round(w, 4) for w in omegas], "duration_s": [round(x, 4) for x in durations]}}
@@ -301,7 +313,8 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
         if alignment is None:
             raise ValueError("fit_arms: [cycle] enabled needs the alignment (its warping maps)")
         for arm in arms:
-            stir = find_stir(demos, alignment, arm, crits[arm].window, cycle, crits[arm].options.significance)
+            stir = find_stir(demos, alignment, arm, crits[arm].window, cycle, crits[arm].options.significance,
+                             options.tolerance_rad)
             if stir is not None:
                 own_segs[arm], k = split_at_stir(segs[arm], stir, demos.rate_hz, crits[arm].t)
                 stirs[arm] = (stir, k)

@@ -215,3 +215,16 @@ def matrix_apply_transposed(m, v) -> tuple[float, float, float]:
     x, y, z = v
     return (a * x + d * y + g * z, b * x + e * y + h * z, c * x + f * y + i * z)
 
+
+def quat_shortest_arc(a, b) -> tuple[float, float, float, float]:
+    """The rotation ``(w, x, y, z)`` of least angle that turns unit vector ``a`` onto unit vector ``b`` (both base
+    frame): axis ``a × b``, angle ``acos(a · b)``; for opposite vectors a half turn about an axis normal to ``a``."""
+    ax, ay, az = a
+    bx, by, bz = b
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    w = 1.0 + ax * bx + ay * by + az * bz
+    if w < 1e-12:  # opposite: any normal axis
+        nx, ny, nz = (0.0, -az, ay) if abs(ax) < 0.9 else (-ay, ax, 0.0)
+        n = math.sqrt(nx * nx + ny * ny + nz * nz)
+        return (0.0, nx / n, ny / n, nz / n)
+    return _normalized(w, cx, cy, cz)

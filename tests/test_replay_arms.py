@@ -53,7 +53,7 @@ def test_a_coupled_state_commands_the_gmr_of_the_measured_active_force(grating_s
     f_a = np.array([3.0, -4.0, 1.5])  # sensed on the active arm, base
     obs = Observation(ee_pos=np.array([0.52, 0.01, 0.14]), ee_quat=np.array([0.0, 1.0, 0.0, 0.0]), objects=objects,
                       forces={"other": f_a})
-    coupled, plain = (SkillRunner(spec, 0.01, couplings=cs) for cs in ([coupling], []))
+    coupled, plain = (SkillRunner(spec, 0.01, couplings=cs, passive_law="hybrid") for cs in ([coupling], []))
     for r in (coupled, plain):
         r.state = k
     cmd, own = coupled.command(obs), plain.command(obs)
@@ -75,6 +75,27 @@ def test_a_coupled_state_commands_the_gmr_of_the_measured_active_force(grating_s
     blind.state = k
     with pytest.raises(KeyError, match="sensed force of arm 'other'"):
         blind.command(Observation(ee_pos=obs.ee_pos, ee_quat=obs.ee_quat, objects=objects))
+    # the HRI paper's passive law (the default): the pose where the state began held on every axis, the same
+    # stiffness factor, the coupling's whole force as feed-forward (no force axis); ends when released
+    hold = SkillRunner(spec, 0.01, couplings=[coupling])
+    hold.state = k
+    first = hold.command(obs)
+    assert first.force_axes.tolist() == [False, False, False]
+    np.testing.assert_allclose(first.force, R_g.T @ f_p_base, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(first.stiffness_factor, cmd.stiffness_factor, rtol=1e-12)
+    np.testing.assert_allclose(first.pos, obs.ee_pos)
+    moved = Observation(ee_pos=obs.ee_pos + 0.03, ee_quat=obs.ee_quat, objects=objects, forces={"other": -f_a})
+    later = hold.command(moved)
+    np.testing.assert_allclose(later.pos, obs.ee_pos)                       # still where the state began
+    np.testing.assert_allclose(later.force, -first.force, rtol=1e-9, atol=1e-9)   # F_P follows F_A (linear, b = 0)
+    hold.exit_held = hold.released = True
+    hold.command(moved)
+    assert hold.state == k                                                   # held: the release waits
+    hold.exit_held = False
+    hold.command(moved)
+    assert hold.history[-1] == (k, "released") and hold.state != k
+    with pytest.raises(ValueError, match="passive_law"):
+        SkillRunner(spec, 0.01, passive_law="stiff")
 
 
 def _setup(index: int):

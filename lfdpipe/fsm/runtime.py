@@ -29,12 +29,14 @@ from lfdpipe.rotations import (
     quat_inverse,
     quat_multiply,
     quat_normalized,
+    quat_shortest_arc,
     quat_to_matrix,
     quat_to_rotvec,
     quat_twist_about_z,
     rotvec_to_quat,
 )
 
+PASSIVE_LAWS = ("hold", "hybrid")  # SkillRunner(passive_law=...): how a coupled state of a passive arm is run
 SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its start can be at rest)
 CYCLE_LEAD_S = 0.1  # a periodic state's phase leads the tool by at most what the cycle travels in this long
 
@@ -164,10 +166,11 @@ class ArmCycle:
     spec: S.LimitCycle
     tcp: tuple        # the tool point in the EE frame, m
     q_rel: tuple      # EE orientation in the co-rotating frame (w, x, y, z)
+    free_twist: bool  # only the EE's z axis of q_rel is prescribed (LimitCycle.free_twist)
 
     @classmethod
     def from_spec(cls, c: S.LimitCycle) -> ArmCycle:
-        return cls(c, tuple(float(v) for v in c.tcp_m), quat_normalized(c.quaternion))
+        return cls(c, tuple(float(v) for v in c.tcp_m), quat_normalized(c.quaternion), bool(c.free_twist))
 
 
 def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
@@ -204,6 +207,13 @@ class SkillRunner:
         through the squared direction cosines (``factor_i = Σ_j M_ij² factor_j``, ``M = R_fᵀ R_c``: the
         diagonal of the stiffness matrix rotated into the state's frame; ``M = I`` when the frames agree).
 
+    passive_law : {"hold", "hybrid"}
+        How a coupled state is run. ``"hold"`` (the HRI paper's passive arm, ``τ = Jᵀ·RF·(λK(x − x_d) + F)``):
+        every axis an impedance about the pose the arm had when the state began (its motion is insignificant),
+        stiffness factor ``E[λ_P | F_A]`` and feed-forward force ``E[F_P | F_A]`` on every axis, no force loop.
+        ``"hybrid"``: the state as the segmenter made it (its DS on position axes, the coupling's force on its
+        force axes under the executor's force loop).
+
     cycles : sequence of LimitCycle, optional
         This arm's periodic states (those of an :class:`~lfdpipe.fsm.spec.ArmsSpec` whose ``arm`` is this arm;
         at most one per state). In such a state the limit cycle replaces the state's motion, force and exit
@@ -219,7 +229,7 @@ class SkillRunner:
     """
 
     def __init__(self, spec: S.FsmSpec, dt: float, max_lead_m: float = 0.05, max_lead_rad: float = 0.3,
-                 couplings=(), cycles=()):
+                 couplings=(), cycles=(), passive_law: str = "hold"):
         self.spec = spec
         self._axial = tuple(f.name for f in spec.frames if f.kind == "axial")
         #: per ``axial`` frame, ``Rz(−τ₀)`` as ``(w, x, y, z)``: τ₀ its observed twist about z at the first command
@@ -241,6 +251,13 @@ class SkillRunner:
         #: the current state may not end (its legs hold at their attractor, its timeout waits): set by a runtime
         #: of several arms while another arm's periodic state needs this one (``after_arm``); False alone
         self.exit_held = False
+        #: the current state ends at this command (exit ``"released"``): set by a runtime of several arms once the
+        #: periodic state that held this one (``after_arm``) has ended; False alone
+        self.released = False
+        if passive_law not in PASSIVE_LAWS:
+            raise ValueError(f"passive_law {passive_law!r}: expected one of {PASSIVE_LAWS}")
+        self.passive_law = passive_law
+        self._hold_pose: tuple[list, tuple] | None = None  # (position m, quaternion) where a coupled state began
         self.couplings: dict[int, ArmCoupling] = {}
         for c in couplings:
             if not 0 <= int(c.state) < len(spec.states):
@@ -304,6 +321,9 @@ class SkillRunner:
         cyc = self.cycles.get(self.state)
         if cyc is not None:
             return self._cycle_command(cyc, st, obs)
+        coupling = self.couplings.get(self.state)
+        if coupling is not None and self.passive_law == "hold":
+            return self._hold_command(coupling, st, obs)
         leg = self._legs[self.state][self.leg]
         p_f, q_f = self._frame_pose(st.frame, obs)
         q_o = q_f if leg.spec.orientation_frame == st.frame else self._frame_pose(leg.spec.orientation_frame, obs)[1]
@@ -364,7 +384,6 @@ class SkillRunner:
             for axis, profile in self._force[self.state]:
                 force[axis] = float(profile(x_arr)[0])
         mp = st.stiffness.map
-        coupling = self.couplings.get(self.state)
         if coupling is None:
             lam = self._stiffness[self.state](x_arr)
             factor = np.minimum(np.maximum(mp.offset + mp.gain * lam, mp.min), mp.max)
@@ -388,7 +407,9 @@ class SkillRunner:
                    and math.sqrt(sum(v * v for v, h in zip(xdot, held) if h is None)) < leg.spec.settle_speed)
         if self.exit_held:  # another arm needs this state to go on (a runtime of several arms sets it)
             return cmd
-        if reached or settled:
+        if self.released:
+            self._exit("released")
+        elif reached or settled:
             self._next_leg(st)
         elif self.time_in_state >= st.exit.timeout_s:
             self._exit("timeout")
@@ -480,6 +501,10 @@ class SkillRunner:
         flange position (m, base), its orientation ``(w, x, y, z)`` and the tool point's offset from the flange
         (m, base)."""
         q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, angle_rad))), c.q_rel)
+        if c.free_twist:  # the tool axis where the demonstrations held it, the twist about it as it is
+            z_ee = [row[2] for row in quat_to_matrix(q_ee)]
+            z_d = [row[2] for row in quat_to_matrix(q_d)]
+            q_d = quat_multiply(quat_shortest_arc(z_ee, z_d), q_ee)
         ahead = quat_multiply(quat_inverse(q_ee), q_d)
         angle = quat_angle(ahead)
         if angle > self.max_lead_rad:
@@ -492,14 +517,22 @@ class SkillRunner:
     def _cycle_entry(self, c: ArmCycle, st: S.State, obs: Observation, p_o, q_o, ro, q_ee, r: float,
                      lz: float) -> Command:
         """The entry of a periodic state: the tool point to (``entry_radius_m``, θ_d, ``entry_height_m``), then
-        down to ``height_m``, by the cycle's first-order law on r and z from the measured point (its lead capped
-        at ``max_lead_m``), at the held phase θ_d, with the cycle's orientation; no force axis. Leg 0 and 1 of
-        the command (the executor searches the wall anew at leg 2, the press)."""
+        down to ``height_m``, by the cycle's first-order law on r and z integrated from the desired point's previous
+        value (from the measured one when a stage begins; its lead capped at ``max_lead_m``), the law's velocity the
+        command's velocity reference, at the held phase θ_d, with the cycle's orientation; no force axis. Leg 0 and 1
+        of the command (the executor searches the wall anew at leg 2, the press). (A desired point put a fixed
+        0.1 s of the law ahead of the measured one, with no velocity reference, led by the whole 5 cm cap from
+        16 cm up: the spoon came down at 0.6 m/s and struck the bowl's bottom at 37 N.)"""
         cs = c.spec
         r_t, z_t = (cs.entry_radius_m, cs.entry_height_m) if self._cycle_stage == 0 else (cs.entry_radius_m, cs.height_m)
         dt, lead, thd = self.dt, self.max_lead_m, self._cycle_phase
-        rd = r + max(-lead, min(lead, -cs.k_radial * (r - r_t) * 0.1))
-        zd = lz + max(-lead, min(lead, -cs.k_axial * (lz - z_t) * 0.1))
+        rd, zd = (r, lz) if self._xd is None else (self._xd[0], self._xd[2])
+        rd += -cs.k_radial * (rd - r_t) * dt
+        zd += -cs.k_axial * (zd - z_t) * dt
+        rd = r + max(-lead, min(lead, rd - r))
+        zd = lz + max(-lead, min(lead, zd - lz))
+        self._xd = [rd, thd, zd]
+        v_r, v_z = -cs.k_radial * (rd - r_t), -cs.k_axial * (zd - z_t)
         cos_d, sin_d = math.cos(thd), math.sin(thd)
         tip_d = matrix_apply(ro, (rd * cos_d, rd * sin_d, zd))
         pos, q_d, _ = self._cycle_flange(c, p_o, q_o, q_ee, thd, tip_d)
@@ -507,7 +540,8 @@ class SkillRunner:
         e_t = matrix_apply(ro, (-sin_d, cos_d, 0.0))
         e_z = matrix_apply(ro, (0.0, 0.0, 1.0))
         frame = np.column_stack([e_r, e_t, e_z])
-        cmd = Command(frame=frame, origin=np.array(p_o), pos=np.array(pos), vel=np.zeros(3), quat=np.array(q_d),
+        vel = [v_r * a + v_z * b for a, b in zip(e_r, e_z)]
+        cmd = Command(frame=frame, origin=np.array(p_o), pos=np.array(pos), vel=np.array(vel), quat=np.array(q_d),
                       stiffness=np.asarray(cs.stiffness, dtype=float), stiffness_factor=np.ones(3), force=np.zeros(3),
                       force_axes=np.zeros(3, dtype=bool), state=self.state, leg=self._cycle_stage, cycle=0)
         self.time_in_state += dt
@@ -519,8 +553,33 @@ class SkillRunner:
             self._exit("timeout")
         return cmd
 
-    def _coupled(self, c: ArmCoupling, obs: Observation, frame, leg: _Leg, mp) -> tuple[np.ndarray, np.ndarray]:
-        """The coupled state's force (N, state frame, on its force axes) and stiffness factor (per state axis)."""
+    def _hold_command(self, c: ArmCoupling, st: S.State, obs: Observation) -> Command:
+        """A coupled state by the HRI paper's passive law (``passive_law = "hold"``): the pose where the state began
+        held on every axis with the stiffness factor ``E[λ_P | F_A]`` (per axis of the state's frame) and the
+        feed-forward force ``E[F_P | F_A]`` on every axis; no force axis. The state ends when released (the
+        periodic state it served has ended), else by its timeout (never while ``exit_held``)."""
+        p_f, q_f = self._frame_pose(st.frame, obs)
+        frame = quat_to_matrix(q_f)
+        if self._hold_pose is None:
+            self._hold_pose = (np.asarray(obs.ee_pos, dtype=float).tolist(), quat_normalized(obs.ee_quat))
+        f_p, factor = self._coupled(c, obs, frame, None, st.stiffness.map)
+        cmd = Command(frame=np.array(frame), origin=np.array(p_f), pos=np.array(self._hold_pose[0]), vel=np.zeros(3),
+                      quat=np.array(self._hold_pose[1]), stiffness=self._base_stiffness[self.state] * factor,
+                      stiffness_factor=factor, force=f_p, force_axes=np.zeros(3, dtype=bool), state=self.state,
+                      leg=self.leg, cycle=self.cycle)
+        self.time_in_state += self.dt
+        self.time_in_leg += self.dt
+        if self.exit_held:
+            return cmd
+        if self.released:
+            self._exit("released")
+        elif self.time_in_state >= st.exit.timeout_s:
+            self._exit("timeout")
+        return cmd
+
+    def _coupled(self, c: ArmCoupling, obs: Observation, frame, leg: _Leg | None, mp) -> tuple[np.ndarray, np.ndarray]:
+        """The coupled state's force (N, state frame: on the leg's force axes; with no leg, the hold law, on every
+        axis) and stiffness factor (per state axis)."""
         if c.active not in obs.forces:
             raise KeyError(f"observation has no sensed force of arm {c.active!r} (the coupling of state {self.state})")
         rc = quat_to_matrix(self._frame_pose(c.frame, obs)[1])  # the coupling frame's rotation, by rows
@@ -528,7 +587,9 @@ class SkillRunner:
         f_a_arr = np.array(f_a)
         f_p = matrix_apply(rc, c.force(f_a_arr).tolist())  # base
         force = np.zeros(3)
-        if leg.spec.force_control:
+        if leg is None:
+            force[:] = matrix_apply_transposed(frame, f_p)
+        elif leg.spec.force_control:
             f_task = matrix_apply_transposed(frame, f_p)
             for i, on in enumerate(leg.force_axes.tolist()):
                 if on:
@@ -562,5 +623,7 @@ class SkillRunner:
         self.state = -1 if target is None else target
         self.leg, self.cycle, self.time_in_state, self.time_in_leg = 0, 0, 0.0, 0.0
         self._xd = self._rdes = None
+        self._hold_pose = None
+        self.released = False
         self.swept_rad, self._theta, self._cycle_phase, self._cycle_stage = 0.0, None, None, 0
         self._cycle_pressed = False

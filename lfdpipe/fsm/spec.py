@@ -365,6 +365,12 @@ class LimitCycle:
                            "in [−1, 1].")
     demonstrated: dict[str, list[float]] = doc("Per demonstration, in demo order: 'rounds', 'force_n' (mean "
                                                "radial force, N), 'omega_rad_s', 'duration_s'.")
+    free_twist: bool = field(default=False, metadata={
+        "description": "The demonstrations' twist about the tool axis (EE z) in the co-rotating frame varied over the "
+                       "stir by more than the [fit] tolerance (a demonstrator does not wind the wrist round with "
+                       "the tool), so it is free: a runtime turns the EE's measured z axis onto that of `quaternion` "
+                       "by the shortest arc and keeps its own twist about it. Absent (files written before it): "
+                       "false, the whole `quaternion`."})
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ force profiles and λ model. While the grasp is closed, the passive arm's force 
 **The grasp** (as the teacher makes it: the weld ``grasp`` switched on at the current relative pose,
 :func:`~lfdpipe.sim.stirring.scene.activate_grasp`): the gripper closes once its grasp point (site
 ``<passive>_grip``, the tool calibration) has stayed within ``grasp_tolerance_m`` of the rim's grasp
-circle for ``grasp_settle_s`` — the circle of the wall's mid-surface ``GRASP_DEPTH`` below the rim, in
+circle, slower than ``grasp_speed_m_s``, for ``grasp_settle_s`` — the circle of the wall's mid-surface ``GRASP_DEPTH`` below the rim, in
 the tracked bowl's frame (the bowl's geometry is the lab's CAD) — at any time before the passive arm
 leaves its last coupled state (a spec without a coupling: its last state); it opens when the passive arm
 leaves that state. A grasp never made is
@@ -89,6 +89,13 @@ class ArmsParams:
         The gripper closes when its grasp point is this close to the rim's grasp circle, m.
     grasp_settle_s : float
         ... and has stayed that close this long, s (the teacher settles 0.15 s before closing).
+    grasp_speed_m_s : float
+        ... moving slower than this all the while, m/s: the hand has arrived, not passing the rim on its way
+        (a gripper closed in passing at 0.1 m/s dragged the bowl along the rest of the reach).
+    passive_law : {"hold", "hybrid"}
+        How mode ``coupled`` runs a coupled state (:class:`~lfdpipe.fsm.runtime.SkillRunner`): ``hold``, the HRI
+        paper's passive arm (the pose where the state began, ``E[λ_P | F_A]`` and ``E[F_P | F_A]`` on every axis:
+        the baselines hold the same pose, only λ and F differ); ``hybrid``, the state as segmented.
     stiff_hold_n_per_m : float
         Translational stiffness of the ``stiff_hold`` baseline, N/m (isotropic; a position hold stiffer
         than any impedance the spec commands, ``stiffness.base`` × ``map.max`` = 1500 N/m on the
@@ -100,6 +107,8 @@ class ArmsParams:
     executor: ExecutorParams = ExecutorParams()
     grasp_tolerance_m: float = 0.02
     grasp_settle_s: float = 0.15
+    grasp_speed_m_s: float = 0.02
+    passive_law: str = "hold"
     stiff_hold_n_per_m: float = 4000.0
     extra_time_s: float = 5.0
 
@@ -137,7 +146,7 @@ class ArmExecutor(SpecExecutor):
         sites = {"bowl": "bowl_frame", self.other: f"{self.other}_ee"}
         super().__init__(spec, world, params.executor, rng, ee_site=f"{side}_ee", frame_sites=sites,
                          joints=(arm.qpos, arm.dof), couplings=couplings if mode == "coupled" else (),
-                         cycles=cycles)
+                         cycles=cycles, passive_law=params.passive_law)
         self.arms_params = params
         self.grasped = False
         self._baseline_hold: tuple[int, np.ndarray, np.ndarray] | None = None  # (state, flange pos, quat) of a baseline hold
@@ -245,6 +254,7 @@ class ArmsExecutor:
         self._cycles = [c for c in getattr(spec, "cycles", ()) if c.after_arm in self.arms]
         self._grip = world.model.site(f"{self.passive}_grip").id
         self._near_since: float | None = None
+        self._grip_last: tuple[float, np.ndarray] | None = None  # (time s, grasp point m base) at the last step
         self.grasp = GraspLog()
         self.phase = _PHASES["reach"]
         self.done = False
@@ -276,7 +286,11 @@ class ArmsExecutor:
         if past or self.grasp.closed_at is not None:  # one grasp per run
             return
         dist = self.rim_distance()
-        if dist > self.params.grasp_tolerance_m:
+        grip = self.world.data.site_xpos[self._grip].copy()
+        last, self._grip_last = self._grip_last, (t, grip)
+        speed = (math.inf if last is None or t <= last[0]
+                 else float(np.linalg.norm(grip - last[1])) / (t - last[0]))
+        if dist > self.params.grasp_tolerance_m or speed > self.params.grasp_speed_m_s:
             self._near_since = None
             return
         if self._near_since is None:
@@ -286,6 +300,21 @@ class ArmsExecutor:
             p.grasped = True
             self.grasp.closed_at, self.grasp.distance_m = t, dist
 
+    def _reach_to_grasp(self) -> None:
+        """The passive arm's state before its first coupled state is its reach to the grasp: it ends when the
+        gripper closes (released), and not before unless by its timeout (held). Its DS may settle short of the
+        rim (2.5 cm above it on demo seed 0: the demonstrations' last descent is slow), and once the bowl is held,
+        reaching on towards an attractor in the bowl's frame drags the bowl along (445 mm)."""
+        if not self._coupled:
+            return
+        p = self.arms[self.passive]
+        pre = min(self._coupled) - 1
+        run = p.runner
+        if pre < 0 or run.state != pre:
+            return
+        run.exit_held = not p.grasped and run.time_in_state < p.spec.states[pre].exit.timeout_s
+        run.released = p.grasped
+
     # ------------------------------------------------------------------ one step
     def __call__(self, world) -> tuple[dict[str, np.ndarray], int]:
         self._update_grasp(world.time)
@@ -293,6 +322,8 @@ class ArmsExecutor:
             other, own = self.arms[c.after_arm].runner, self.arms[c.arm].runner  # which lasts while it runs
             own.press_released = other.done or other.state >= c.after_state
             other.exit_held = own.state == c.state and other.state == c.after_state
+            other.released = other.state == c.after_state and (own.done or own.state > c.state)
+        self._reach_to_grasp()
         taus = {side: ex(world)[0] for side, ex in self.arms.items()}
         p = self.arms[self.passive].runner
         a = self.arms[self.world.scenario.active].runner

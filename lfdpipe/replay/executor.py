@@ -142,6 +142,8 @@ class SpecExecutor:
         The arm's joints in a model with more degrees of freedom (``HybridImpedanceController``).
     couplings : sequence of PassiveCoupling, optional
         This arm's couplings to another arm (:class:`~lfdpipe.fsm.runtime.SkillRunner`).
+    passive_law : {"hold", "hybrid"}
+        How its coupled states run (:class:`~lfdpipe.fsm.runtime.SkillRunner`).
     cycles : sequence of LimitCycle, optional
         This arm's periodic states (:class:`~lfdpipe.fsm.runtime.SkillRunner`); their contact search starts
         where the end effector is (their task frame turns with it), and their position axes follow the cycle's
@@ -161,7 +163,7 @@ class SpecExecutor:
 
     def __init__(self, spec: S.FsmSpec, world, params: ExecutorParams = ExecutorParams(),
                  rng: np.random.Generator | None = None, tcp_offset_m=None, tracker=None, *,
-                 ee_site: str = "ee", frame_sites=None, joints=None, couplings=(), cycles=()):
+                 ee_site: str = "ee", frame_sites=None, joints=None, couplings=(), cycles=(), passive_law: str = "hold"):
         self.spec = spec
         self.tracker = tracker
         #: mounted tool centre point minus the demonstrations' mean, m, end-effector frame
@@ -178,7 +180,7 @@ class SpecExecutor:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.law_dt = self.dt * self.law_every
         self.runner = SkillRunner(spec, self.law_dt * self.every, params.max_lead_m, params.max_lead_rad,
-                                  couplings=couplings, cycles=cycles)
+                                  couplings=couplings, cycles=cycles, passive_law=passive_law)
         self._tau = np.zeros(world.model.nu)
         self._phase = 0
         self._calls = 0
@@ -198,10 +200,8 @@ class SpecExecutor:
         self._contact = np.zeros(3, dtype=bool)
         self._low_since = [math.nan] * 3  # per task axis: since when the force has been low, s
         self._torque_limits = tuple(float(v) for v in TORQUE_LIMITS)
-        self._no_force = np.zeros(3)
         self._no_axes = np.zeros(3, dtype=bool)
-        for a in (self._no_force, self._no_axes):
-            a.setflags(write=False)
+        self._no_axes.setflags(write=False)
         self._leg_key: tuple[int, int, int] | None = None
         self._hold = np.zeros(3)
         self._saturated_since: float | None = None
@@ -413,7 +413,8 @@ class SpecExecutor:
         else:  # the desired pose as it is (its task-frame components are those of the command)
             cmd.pos = np.array(self._pos)
             cmd.vel = rc.vel
-            cmd.force, cmd.force_axes = self._no_force, self._no_axes
+            # the runtime's feed-forward force (a passive arm's coupled hold; zero on every other position-only leg)
+            cmd.force, cmd.force_axes = rc.force, self._no_axes
         cmd.frame = rc.frame
         if self._shifted:  # the set-point of this tool's end effector
             cmd.pos = cmd.pos - self._set_point_shift
