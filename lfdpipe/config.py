@@ -639,8 +639,10 @@ class DominanceConfig(Section):
     passive_frames: str = key("learned", "`fit`: the frames of a passive arm's states. `learned`: as the segmenter "
                                          "chose them; `hold` (a choice beyond the paper, docs/bimanual.md): its "
                                          "coupled states in base (it keeps the object in place in space), never in "
-                                         "another arm's frame",
-                              choices=("learned", "hold"))
+                                         "another arm's frame; `object`: its coupled states in the shared object's "
+                                         "frame ([cycle] object, else the first), position on every axis (the arm "
+                                         "meets the object there before it holds it; the hold itself is in place)",
+                              choices=("learned", "hold", "object"))
 
 
 @dataclass(frozen=True)

@@ -239,13 +239,18 @@ def _gmm(mixture) -> S.Gmm:
                  covariances=d["covariances"])
 
 
-def hold_frames(seg: Segmentation, coupled: set[int]) -> Segmentation:
-    """``seg`` of a passive arm with its coupled states (indices ``coupled``) in ``base`` (``[dominance]
-    passive_frames = "hold"``, a choice beyond the paper): while it holds the object it keeps it in place in
-    space. A frame named after another arm would make it follow that arm, the object's own frame would move with
-    what it holds (docs/bimanual.md)."""
-    return dataclasses.replace(seg, states=tuple(dataclasses.replace(s, frame="base") if s.index in coupled else s
-                                                 for s in seg.states))
+def hold_frames(seg: Segmentation, coupled: set[int], frame: str = "base") -> Segmentation:
+    """``seg`` of a passive arm with its coupled states (indices ``coupled``) in ``frame`` (``[dominance]
+    passive_frames``, a choice beyond the paper). ``base`` (``hold``): while it holds the object it keeps it in
+    place in space. A frame named after another arm would make it follow that arm (docs/bimanual.md). An object's
+    frame (``object``), with position on every axis: the arm's motion in the state takes it onto the object
+    wherever the object is (the demonstrations' last descent onto a bowl's rim lies in the holding arm's coupled
+    state), and the runtime's hold law (:class:`~lfdpipe.fsm.runtime.SkillRunner`, ``passive_law = "hold"``) then
+    holds the pose where the grasp closed, in place."""
+    pos = {a: "position" for a in AXES3}
+    return dataclasses.replace(seg, states=tuple(
+        (dataclasses.replace(s, frame=frame) if frame == "base" else dataclasses.replace(s, frame=frame, variables=pos))
+        if s.index in coupled else s for s in seg.states))
 
 
 def fit_couplings(aligned: MultiArmDemoSet, segs: Mapping[str, Segmentation], crits: Mapping[str, Criteria],
@@ -297,8 +302,9 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
     axial_frames : collection of str
         The objects symmetric about their z axis (``[ingest.objects.<name>] symmetry = "axial"``): their frames are
         of kind ``axial`` in every arm's skill.
-    passive_frames : {"learned", "hold"}
-        ``hold``: a passive arm's coupled states in ``base`` (:func:`hold_frames`; ``[dominance] passive_frames``).
+    passive_frames : {"learned", "hold", "object"}
+        ``hold``: a passive arm's coupled states in ``base``; ``object``: in the shared object's frame (``cycle.object``,
+        else the first), position on every axis (:func:`hold_frames`; ``[dominance] passive_frames``).
     cycle, alignment : CycleConfig, Alignment
         With ``cycle.enabled``, every arm's stir (:func:`find_stir`, which needs the alignment's maps) becomes a
         state of its own and a :class:`~lfdpipe.fsm.spec.LimitCycle` of the spec.
@@ -318,12 +324,14 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
             if stir is not None:
                 own_segs[arm], k = split_at_stir(segs[arm], stir, demos.rate_hz, crits[arm].t)
                 stirs[arm] = (stir, k)
-    if passive_frames == "hold":
+    if passive_frames in ("hold", "object"):
+        objects = list(aligned.demos[0].objects)
+        frame = "base" if passive_frames == "hold" else (cycle.object or (objects[0] if objects else "base"))
         held: dict[str, set[int]] = {}
         for arm, k in fit_couplings(aligned, own_segs, crits, dom, min_share, options.seed, frames_only=True):
             held.setdefault(arm, set()).add(k)
         for arm, states in held.items():
-            own_segs[arm] = hold_frames(own_segs[arm], states)
+            own_segs[arm] = hold_frames(own_segs[arm], states, frame)
     skills, reports = [], {}
     for arm in arms:
         skill, reports[arm] = fit_skill(demos.arm(arm), own_segs[arm], aligned.arm(arm), crits[arm], options,

@@ -5,6 +5,7 @@ import dataclasses
 import json
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 import pytest
 
 from lfdpipe.align import align_demos
@@ -22,22 +23,25 @@ from lfdpipe.segment import demo_boundaries, segment
 RATE, T, STIR = 100.0, 500, (0.5, 4.5)
 
 
-def stirring(n=6, seed=0) -> MultiArmDemoSet:
+def stirring(n=6, seed=0, turning_wrist: bool = False) -> MultiArmDemoSet:
     """The right arm stirs a 5 cm circle in the bowl (the same in every demo, the bowl placed differently) and
     presses on the wall with a circling force; the left arm holds the bowl still and senses the reaction
-    (−F_A + noise), so the force it applies is F_P = F_A."""
+    (−F_A + noise), so the force it applies is F_P = F_A. The right hand keeps its orientation (a demonstrator's
+    wrist), or with ``turning_wrist`` turns it about its z with the circle's phase over the stir."""
     rng = np.random.default_rng(seed)
     t = np.arange(T) / RATE
     q = np.tile([1.0, 0.0, 0.0, 0.0], (T, 1))
     stir = np.clip(np.minimum(t - STIR[0], STIR[1] - t) / 0.3, 0.0, 1.0)[:, None]   # ramps in and out
     phase = 2 * np.pi * (t - STIR[0]) / 1.0
+    turned = np.roll(Rotation.from_rotvec(np.column_stack([0 * t, 0 * t, np.where(
+        (t > STIR[0]) & (t < STIR[1]), phase, 0.0)])).as_quat(), 1, axis=1)
     circle = np.column_stack([np.cos(phase), np.sin(phase), 0 * t])
     demos = []
     for i in range(n):
         bowl = np.array([0.6, 0.0, 0.1]) + rng.normal(0, 0.1, 3)
         f_a = stir * (4.0 * circle + np.array([0.0, 0.0, -3.0])) + rng.normal(0, 0.05, (T, 3))
         right = ArmTrack(pos=bowl + np.array([0.0, 0.0, 0.1]) + 0.05 * stir * circle + rng.normal(0, 1e-4, (T, 3)),
-                         quat=q, force=f_a)
+                         quat=turned if turning_wrist else q, force=f_a)
         left = ArmTrack(pos=bowl + np.array([0.0, 0.25, 0.05]) + rng.normal(0, 1e-4, (T, 3)), quat=q,
                         force=-f_a + rng.normal(0, 0.05, (T, 3)))
         demos.append(MultiArmDemo(demo_id=f"d{i}", t=t, arms={"right": right, "left": left},
@@ -141,5 +145,26 @@ def test_the_stir_becomes_a_limit_cycle_state_of_the_stirring_arm_only(fitted):
     assert st.frame == "bowl" and len(on.arm("right").states) >= 2
     assert on.couplings and all(on.arm("left").states[k.state].frame == "base" for k in on.couplings)
     assert c.after_arm == "left" and c.after_state in [k.state for k in on.couplings]
+    # the hand kept its orientation while circling: in the co-rotating frame its twist turned a full turn per
+    # round, so it is free, and the cycle's orientation holds the tool axis (EE z along the bowl's axis here)
+    assert c.free_twist
+    z_rel = Rotation.from_quat(c.quaternion, scalar_first=True).apply([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(z_rel, [0.0, 0.0, 1.0], atol=0.02)
     _, problems = validate_document(json.loads(json.dumps(on.to_dict())))
     assert problems == []
+
+
+def test_a_wrist_that_turns_with_the_stir_keeps_its_twist():
+    """The same stir with the hand turned about its z with the circle's phase: constant in the co-rotating frame,
+    so the twist is not free and the cycle's orientation is that constant (the identity here)."""
+    from lfdpipe.config import CycleConfig
+    from lfdpipe.fit_arms import find_stir
+
+    demos = stirring(turning_wrist=True)
+    alignment = align_demos(demos, AlignConfig(anchors="none"))
+    crits = arm_criteria(alignment.aligned, CriteriaConfig(variables=("position", "force")))
+    stir = find_stir(demos, alignment, "right", crits["right"].window, CycleConfig(enabled=True),
+                     crits["right"].options.significance)
+    assert stir is not None and stir.cycle["free_twist"] is False
+    angle = Rotation.from_quat(stir.cycle["quaternion"], scalar_first=True).magnitude()
+    assert angle < 0.1

@@ -83,3 +83,20 @@ def test_matrix_apply_and_its_transpose_as_numpy(s):
     m, v = rng.normal(size=(3, 3)), rng.normal(size=3)
     np.testing.assert_allclose(R.matrix_apply(m.tolist(), v.tolist()), m @ v, rtol=0, atol=TOL)
     np.testing.assert_allclose(R.matrix_apply_transposed(m.tolist(), v.tolist()), m.T @ v, rtol=0, atol=TOL)
+
+
+@settings(max_examples=200, deadline=None)
+@given(seeds, st.sampled_from([None, 1e-7, 1.0]))
+def test_shortest_arc_turns_a_onto_b_by_the_least_angle(s, flip):
+    """``quat_shortest_arc(a, b)`` maps a onto b with angle acos(a·b) (the least), about an axis normal to both;
+    also for nearly and exactly opposite vectors (``flip``: b = −a, tilted by that much)."""
+    rng = np.random.default_rng(s)
+    a = rng.normal(size=3)
+    a /= np.linalg.norm(a)
+    b = rng.normal(size=3) if flip is None else -a + flip * np.cross(a, rng.normal(size=3))
+    b /= np.linalg.norm(b)
+    q = R.quat_shortest_arc(tuple(a), tuple(b))
+    rot = _rot(q)
+    np.testing.assert_allclose(rot.apply(a), b, atol=1e-6)
+    assert rot.magnitude() == pytest.approx(math.acos(np.clip(a @ b, -1, 1)), abs=1e-6)
+    assert abs(rot.as_rotvec() @ a) < 1e-6 * max(1.0, rot.magnitude()) or flip is not None

@@ -209,8 +209,9 @@ class SkillRunner:
 
     passive_law : {"hold", "hybrid"}
         How a coupled state is run. ``"hold"`` (the HRI paper's passive arm, ``τ = Jᵀ·RF·(λK(x − x_d) + F)``):
-        every axis an impedance about the pose the arm had when the state began (its motion is insignificant),
-        stiffness factor ``E[λ_P | F_A]`` and feed-forward force ``E[F_P | F_A]`` on every axis, no force loop.
+        every axis an impedance about the pose the arm had when it began to hold in the state (:attr:`holding`;
+        its motion is insignificant), stiffness factor ``E[λ_P | F_A]`` and feed-forward force ``E[F_P | F_A]`` on
+        every axis, no force loop; before it holds, the state's own motion.
         ``"hybrid"``: the state as the segmenter made it (its DS on position axes, the coupling's force on its
         force axes under the executor's force loop).
 
@@ -257,6 +258,9 @@ class SkillRunner:
         if passive_law not in PASSIVE_LAWS:
             raise ValueError(f"passive_law {passive_law!r}: expected one of {PASSIVE_LAWS}")
         self.passive_law = passive_law
+        #: the arm holds the object (its gripper closed): set by a runtime that knows (the two-arm executor), True
+        #: otherwise. Under ``passive_law = "hold"`` a coupled state runs its motion until then, and holds after
+        self.holding = True
         self._hold_pose: tuple[list, tuple] | None = None  # (position m, quaternion) where a coupled state began
         self.couplings: dict[int, ArmCoupling] = {}
         for c in couplings:
@@ -322,7 +326,7 @@ class SkillRunner:
         if cyc is not None:
             return self._cycle_command(cyc, st, obs)
         coupling = self.couplings.get(self.state)
-        if coupling is not None and self.passive_law == "hold":
+        if coupling is not None and self.passive_law == "hold" and self.holding:
             return self._hold_command(coupling, st, obs)
         leg = self._legs[self.state][self.leg]
         p_f, q_f = self._frame_pose(st.frame, obs)
@@ -554,8 +558,8 @@ class SkillRunner:
         return cmd
 
     def _hold_command(self, c: ArmCoupling, st: S.State, obs: Observation) -> Command:
-        """A coupled state by the HRI paper's passive law (``passive_law = "hold"``): the pose where the state began
-        held on every axis with the stiffness factor ``E[λ_P | F_A]`` (per axis of the state's frame) and the
+        """A coupled state by the HRI paper's passive law (``passive_law = "hold"``): the pose where the arm began to
+        hold in the state (its first command while :attr:`holding`) held on every axis with the stiffness factor ``E[λ_P | F_A]`` (per axis of the state's frame) and the
         feed-forward force ``E[F_P | F_A]`` on every axis; no force axis. The state ends when released (the
         periodic state it served has ended), else by its timeout (never while ``exit_held``)."""
         p_f, q_f = self._frame_pose(st.frame, obs)

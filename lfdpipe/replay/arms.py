@@ -46,7 +46,8 @@ demonstrations).
 **Modes** (the passive arm in its coupled states; everything else as the spec says):
 
 - ``"coupled"``: the spec, with the coupling above;
-- ``"stiff_hold"``: the passive arm holds the flange pose it had when it entered the state with a stiff
+- ``"stiff_hold"``: the passive arm holds the flange pose it had when it began to hold in the state (the gripper
+  closed: before, the state's motion, as in every mode) with a stiff
   isotropic impedance ``stiff_hold_n_per_m``, no force;
 - ``"fixed_impedance"``: it holds that pose with the constant impedance of the state's mean λ
   (``lambda_mean`` through ``stiffness.map`` times ``stiffness.base``, per axis of the state's frame),
@@ -170,10 +171,10 @@ class ArmExecutor(SpecExecutor):
 
     def next_command(self, world, obs: Observation):
         rc = self.runner.command(obs)
-        if self.mode == "coupled" or rc.state not in self.coupled_states:
+        if self.mode == "coupled" or rc.state not in self.coupled_states or not self.grasped:
             self._baseline_hold = None
             return rc
-        if self._baseline_hold is None or self._baseline_hold[0] != rc.state:  # the pose where the state began
+        if self._baseline_hold is None or self._baseline_hold[0] != rc.state:  # where it began to hold in the state
             self._baseline_hold = (rc.state, np.asarray(obs.ee_pos, dtype=float).copy(), np.asarray(obs.ee_quat, float).copy())
         st = self.spec.states[rc.state]
         if self.mode == "stiff_hold":
@@ -300,30 +301,35 @@ class ArmsExecutor:
             p.grasped = True
             self.grasp.closed_at, self.grasp.distance_m = t, dist
 
-    def _reach_to_grasp(self) -> None:
-        """The passive arm's state before its first coupled state is its reach to the grasp: it ends when the
-        gripper closes (released), and not before unless by its timeout (held). Its DS may settle short of the
-        rim (2.5 cm above it on demo seed 0: the demonstrations' last descent is slow), and once the bowl is held,
-        reaching on towards an attractor in the bowl's frame drags the bowl along (445 mm)."""
+    def _grasp_rules(self) -> None:
+        """The grasp in the passive arm's state machine. Its runtime holds (``holding``) once the gripper is closed.
+        The state before its first coupled state, its reach, ends when the gripper closes (released): reaching on
+        towards an attractor in the bowl's frame with the bowl held drags the bowl along (445 mm on one setup).
+        The first coupled state does not end before the gripper closes unless by its timeout (held): the
+        demonstrations' last descent onto the rim lies in it on some seeds (their reach ends 2.5–5 cm above)."""
+        p = self.arms[self.passive]
+        run = p.runner
+        run.holding = p.grasped
         if not self._coupled:
             return
-        p = self.arms[self.passive]
-        pre = min(self._coupled) - 1
-        run = p.runner
-        if pre < 0 or run.state != pre:
-            return
-        run.exit_held = not p.grasped and run.time_in_state < p.spec.states[pre].exit.timeout_s
-        run.released = p.grasped
+        first = min(self._coupled)
+        if run.state == first - 1:
+            run.released |= p.grasped
+        elif run.state == first and not p.grasped:
+            run.exit_held |= run.time_in_state < p.spec.states[first].exit.timeout_s
 
     # ------------------------------------------------------------------ one step
     def __call__(self, world) -> tuple[dict[str, np.ndarray], int]:
         self._update_grasp(world.time)
+        for ex in self.arms.values():  # the coordination below is decided afresh every step
+            ex.runner.exit_held = ex.runner.released = False
         for c in self._cycles:  # a periodic state's press waits for the other arm's hold (LimitCycle.after_arm),
             other, own = self.arms[c.after_arm].runner, self.arms[c.arm].runner  # which lasts while it runs
-            own.press_released = other.done or other.state >= c.after_state
-            other.exit_held = own.state == c.state and other.state == c.after_state
-            other.released = other.state == c.after_state and (own.done or own.state > c.state)
-        self._reach_to_grasp()
+            own.press_released = (other.done or other.state > c.after_state or (
+                other.state == c.after_state and (self.arms[c.after_arm].grasped or c.after_arm != self.passive)))
+            other.exit_held |= own.state == c.state and other.state == c.after_state
+            other.released |= other.state == c.after_state and (own.done or own.state > c.state)
+        self._grasp_rules()
         taus = {side: ex(world)[0] for side, ex in self.arms.items()}
         p = self.arms[self.passive].runner
         a = self.arms[self.world.scenario.active].runner
