@@ -224,3 +224,26 @@ def test_lfdpipe_replay_runs_a_spec_of_several_arms_with_a_report_a_recording_an
     assert topics == set(STIRRING_TOPICS)
     text = summary.read_text()
     assert "| seed007_setup000 |" in text and "Coverage" in text and "wall" not in text
+
+
+@pytest.mark.slow
+def test_the_learned_stir_is_replayed_with_the_bowl_held_still():
+    """The spec `make stirring` fits (demo seed 0, right arm stirring, `tests/golden/fsm_stirring_cycle.json`) on
+    unseen setup 4, where the holding hand reaches the rim fast and early: the gripper closes on the rim and ends
+    that reach, the hold law keeps the bowl in place (a few mm), the stir runs its rounds pressing about what the
+    demonstrators pressed, and the hold is released when the stir ends. Bounds from 8 setups × 2 phases (rounds
+    2.9–3.2, displacement 4–25 mm, peak active wrist force 9–11 N)."""
+    from lfdpipe.replay.arms import replay_arms
+
+    spec = S.ArmsSpec.from_dict(json.loads((GOLDEN / "fsm_stirring_cycle.json").read_text()))
+    (cycle,) = spec.cycles
+    assert cycle.free_twist and [f.kind for f in spec.arm("left").frames if f.name == "bowl"] == ["axial"]
+    r = replay_arms(spec, _setup(4), seed=4, mode="coupled")
+    assert r["error"] == "" and r["completed"], r["arms"]
+    assert r["grasped"] and r["grasp_distance_m"] < 0.02
+    left = r["arms"]["left"]["states"]
+    first = min(c.state for c in spec.couplings)
+    assert left[first - 1]["exit"] == "released" and left[first]["exit"] == "released"
+    assert r["rounds"] >= 0.9 * cycle.rounds
+    assert r["bowl_displacement_m"] < 0.03
+    assert r["peak_force_active_n"] < 20.0
