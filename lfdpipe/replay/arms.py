@@ -14,10 +14,12 @@ checks) on that arm's joints and flange. What each arm reads is what a lab's exe
 
 **The coupling** (``couplings`` of the spec): while the passive arm is in a coupled state, its runtime
 (:class:`~lfdpipe.fsm.runtime.SkillRunner`) commands ``E[F_P | F_A]`` of the active arm's force measured
-at this runtime tick (100 Hz), expressed in the coupling frame, on the state's force axes, and the
-stiffness factor ``E[λ_P | F_A]`` mapped by the state's ``stiffness.map``, in place of the state's own
-force profiles and λ model. While the grasp is closed, the passive arm's force axes count as in contact
-(the grasp is the contact; no approach along them).
+at this runtime tick (100 Hz), expressed in the coupling frame, and the stiffness factor ``E[λ_P | F_A]``
+mapped by the state's ``stiffness.map``, in place of the state's own force profiles and λ model. By the
+HRI paper's passive law (``ArmsParams.passive_law = "hold"``): once the gripper is closed, the pose where it
+closed held on every axis with that stiffness and that force as a feed-forward on every axis; before, the
+state's motion. (``"hybrid"``: the force on the state's force axes under the force loop, the grasp counting
+as their contact.)
 
 **The grasp** (as the teacher makes it: the weld ``grasp`` switched on at the current relative pose,
 :func:`~lfdpipe.sim.stirring.scene.activate_grasp`): the gripper closes once its grasp point (site
@@ -39,9 +41,10 @@ would compare different spans; what the spoon does to the bowl after the passive
 
 **Periodic states** (the spec's ``cycles``, :class:`~lfdpipe.fsm.spec.LimitCycle`): the arm's runtime runs the
 limit cycle in that state. Its press begins only once the cycle's ``after_arm`` has entered ``after_state`` (the
-holding arm's coupled state: the demonstrators held the bowl before they pressed on it), and that state of the
-other arm does not end while the cycle runs (``SkillRunner.exit_held``: the hold lasts the stir, as in the
-demonstrations).
+holding arm's coupled state: the demonstrators held the bowl before they pressed on it) and, for the holding
+arm, closed the gripper; that state of the other arm does not end while the cycle runs (``SkillRunner.exit_held``:
+the hold lasts the stir, as in the demonstrations) and ends when it has (``SkillRunner.released``). The grasp
+orders the holding arm's machine too (:meth:`ArmsExecutor._grasp_rules`).
 
 **Modes** (the passive arm in its coupled states; everything else as the spec says):
 
@@ -95,8 +98,8 @@ class ArmsParams:
         (a gripper closed in passing at 0.1 m/s dragged the bowl along the rest of the reach).
     passive_law : {"hold", "hybrid"}
         How mode ``coupled`` runs a coupled state (:class:`~lfdpipe.fsm.runtime.SkillRunner`): ``hold``, the HRI
-        paper's passive arm (the pose where the state began, ``E[λ_P | F_A]`` and ``E[F_P | F_A]`` on every axis:
-        the baselines hold the same pose, only λ and F differ); ``hybrid``, the state as segmented.
+        paper's passive arm (the pose where the gripper closed, ``E[λ_P | F_A]`` and ``E[F_P | F_A]`` on every
+        axis: the baselines hold the same pose, only λ and F differ); ``hybrid``, the state as segmented.
     stiff_hold_n_per_m : float
         Translational stiffness of the ``stiff_hold`` baseline, N/m (isotropic; a position hold stiffer
         than any impedance the spec commands, ``stiffness.base`` × ``map.max`` = 1500 N/m on the
