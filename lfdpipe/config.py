@@ -646,8 +646,17 @@ class CycleConfig(Section):
                                       "before the touch at least this far above the touch height (the cycle "
                                       "brings the tool down to its height; the state before it only above it)",
                                 unit="m", checks=(at_least(0),))
-    k_radial: float = key(5.0, "radial convergence rate of the limit cycle", unit="1/s", checks=(POSITIVE,))
-    k_axial: float = key(5.0, "axial convergence rate of the limit cycle", unit="1/s", checks=(POSITIVE,))
+    fit_gains: bool = key(True, "fit the limit cycle's radial and axial convergence rates from the demonstrations' "
+                                "approach onto the circle (least squares of velocity on error, clipped to 0.5–20 "
+                                "/s); false: k_radial and k_axial")
+    k_radial: float = key(5.0, "radial convergence rate of the limit cycle where it is not fitted (fit_gains false, "
+                               "or too few, too small or non-converging approach samples)", unit="1/s",
+                          checks=(POSITIVE,))
+    k_axial: float = key(5.0, "axial convergence rate of the limit cycle where it is not fitted (as k_radial)",
+                         unit="1/s", checks=(POSITIVE,))
+    fit_lead: bool = key(True, "size the runtime's phase lead from the demonstrations' tangential drag (its 95th "
+                               "percentile over the contact, divided by the tangential stiffness); false: the "
+                               "lead is what the cycle travels in 0.1 s")
 
 
 @dataclass(frozen=True)

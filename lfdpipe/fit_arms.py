@@ -104,11 +104,25 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     (``meta["tcp"][arm]``; none: the flange). Own-clock spans: each demo's longest contact (lfdpipe.contact)
     overlapping the aligned span mapped to its clock, begun earlier at the tool point's last descent (it enters
     the object from above; :attr:`StirFit.own_spans`). Rounds, force and speed are measured over the contact.
+
+    The convergence rates (``options.fit_gains``; a choice, docs/bimanual.md "The stir"): per demonstration on
+    its own clock, from the state's beginning (the last descent) to the touch, the tool point's radius and height
+    in the object's frame minus that demonstration's own radius and height at the touch (the point it converged
+    onto: the demos' heights differ from the pooled z* by up to 1 cm, as much as the approach's last third) and
+    their velocities (:func:`~lfdpipe.models.cycle.coordinate_velocity`); of those, each coordinate's last
+    approach from rest (:func:`~lfdpipe.models.cycle.approach_samples`: the descent from the hover above the bowl
+    to the stirring height, the radial move out to the wall). ``k_radial``, ``k_axial``: the least-squares slope of
+    velocity on error pooled over the demos (:func:`~lfdpipe.models.cycle.convergence_rate`, clipped to
+    ``GAIN_RANGE``), or the ``[cycle]`` value with too few samples, errors about the noise or no convergence
+    (``k_*_source`` says which). The drag (``options.fit_lead``): the 95th percentile over every demo's contact
+    samples of the force its tool applied along its motion, tangentially in the co-rotating frame
+    (:func:`~lfdpipe.models.cycle.drag_force`); the runtime leads the phase by ``drag / K_t``.
     """
     from scipy.spatial.transform import Rotation
 
     from lfdpipe.contact import contact_intervals, contact_mask
-    from lfdpipe.models.cycle import corotating_frame, steady_criterion, swept_rounds
+    from lfdpipe.models.cycle import (approach_samples, convergence_rate, coordinate_velocity, corotating_frame,
+                                      drag_force, steady_criterion, swept_rounds)
     from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
 
     aligned = alignment.aligned
@@ -132,6 +146,8 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
         return None
     rate = demos.rate_hz
     own, rounds, forces, omegas, durations, pts, quats, entries = {}, [], [], [], [], [], [], []
+    approach = {"r": ([], []), "z": ([], [])}  # per coordinate: the selected errors (m) and velocities (m/s)
+    drags, drag_means = [], []
     for d in demos.demos:
         track, obj = d.arms[arm], d.objects[name]
         lo, hi = (float(alignment.demo_time(d.demo_id, i)) * rate for i in (span[0], span[1] - 1))
@@ -154,23 +170,40 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
         quats.append(Rotation.from_matrix(frames).inv() * rotation_from_wxyz(track.quat[s:e]))
         own[d.demo_id] = (entry, int(e))
         entries.append(local[entry])
+        for name_c, x in (("r", np.hypot(local[:, 0], local[:, 1])), ("z", local[:, 2])):
+            err = x[entry:s + 1] - x[s]   # onto where this demo touched (its own circle's radius and height)
+            vel = coordinate_velocity(x, rate)[entry:s + 1]
+            keep = approach_samples(err, vel)
+            approach[name_c][0].append(err[keep])
+            approach[name_c][1].append(vel[keep])
+        # the force the tool applied along its motion (the tangent in the direction it turned), N
+        f_t = -math.copysign(1.0, n_rounds) * np.einsum("nj,nj->n", frames[:, :, 1], np.asarray(track.force[s:e]))
+        drags.append(f_t)
+        drag_means.append(float(f_t.mean()))
     signs = {math.copysign(1.0, r) for r in rounds}
     if len(signs) != 1 or min(abs(r) for r in rounds) < options.min_rounds:
         return None
     p = np.vstack(pts)
     f_all = np.concatenate([radial[i, span[0]:span[1]] for i in range(radial.shape[0])])
     q = rotation_to_wxyz(Rotation.concatenate(quats).mean())
+    gains = {}
+    for name_c, key_c, fallback in (("r", "k_radial", options.k_radial), ("z", "k_axial", options.k_axial)):
+        k, fitted = (convergence_rate(np.concatenate(approach[name_c][0]), np.concatenate(approach[name_c][1]),
+                                      fallback) if options.fit_gains else (float(fallback), False))
+        gains[key_c], gains[f"{key_c}_source"] = round(k, 6), "demonstrations" if fitted else "config"
+    drag = round(drag_force(np.concatenate(drags)), 6) if options.fit_lead else None
     cycle = {"arm": arm, "frame": name, "tcp_m": [round(float(v), 6) for v in tcp_of(demos.demos[0])],
              "radius_m": round(float(np.hypot(p[:, 0], p[:, 1]).mean()), 6), "height_m": round(float(p[:, 2].mean()), 6),
              "entry_radius_m": round(float(np.mean([math.hypot(q[0], q[1]) for q in entries])), 6),
              "entry_height_m": round(float(np.mean([q[2] for q in entries])), 6),
-             "omega_rad_s": round(float(np.mean(omegas)), 6), "k_radial": float(options.k_radial),
-             "k_axial": float(options.k_axial), "quaternion": [round(float(v), 9) for v in q],
+             "omega_rad_s": round(float(np.mean(omegas)), 6), **gains, "tangential_force_n": drag,
+             "quaternion": [round(float(v), 9) for v in q],
              "force_n": round(float(np.mean(forces)), 6), "force_sd_n": round(float(f_all.std()), 6),
              "rounds": round(float(np.mean(np.abs(rounds))), 6),
              "criterion": round(float(crit[span[0]:span[1]].mean()), 6),
              "demonstrated": {"rounds": [round(abs(r), 4) for r in rounds], "force_n": [round(f, 4) for f in forces],
-                              "omega_rad_s": [round(w, 4) for w in omegas], "duration_s": [round(x, 4) for x in durations]}}
+                              "omega_rad_s": [round(w, 4) for w in omegas], "duration_s": [round(x, 4) for x in durations],
+                              "tangential_force_n": [round(f, 4) for f in drag_means]}}
     return StirFit(arm=arm, frame=name, span=(int(span[0]), int(span[1])), own_spans=own, cycle=cycle)
 
 

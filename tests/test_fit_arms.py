@@ -137,6 +137,10 @@ def test_the_stir_becomes_a_limit_cycle_state_of_the_stirring_arm_only(fitted):
     assert abs(c.force_n) == pytest.approx(4.0, abs=0.4)
     assert c.omega_rad_s == pytest.approx(2 * np.pi, rel=0.05)
     assert c.rounds == pytest.approx(4.0, abs=0.4) and c.criterion >= 0.5
+    # the press is radial only (0.05 N noise): no drag to supply; the stir starts at the touch (no descent, no
+    # approach to the wall), so neither gain can be fitted: both are the [cycle] values, and the spec says so
+    assert 0.0 <= c.tangential_force_n < 0.2
+    assert (c.k_radial, c.k_radial_source, c.k_axial, c.k_axial_source) == (5.0, "config", 5.0, "config")
     st = on.arm("right").states[c.state]
     assert st.frame == "bowl" and len(on.arm("right").states) >= 2
     assert on.couplings and all(on.arm("left").states[k.state].frame == "base" for k in on.couplings)

@@ -39,6 +39,24 @@ SETTLE_AFTER_S = 0.2  # a leg may end by settling only after this long (its star
 CYCLE_LEAD_S = 0.1  # a periodic state's phase leads the tool by at most what the cycle travels in this long
 
 
+def cycle_lead_m(c: S.LimitCycle, rotational_stiffness: float = math.inf) -> float:
+    """How far a periodic state's phase may lead the tool point along the circle, m (before the ``max_lead_m``
+    cap): at least what the cycle travels in ``CYCLE_LEAD_S`` (``CYCLE_LEAD_S · |ω| · r*``), and at least the
+    lead at which the impedance supplies the demonstrations' tangential drag at the tool point,
+    ``tangential_force_n · (1 / stiffness[1] + |tcp|² / rotational_stiffness)``: the tangential spring (N/m) in
+    series with the orientation spring (N·m/rad) seen through the tool's lever (the tool point's offset, m; its
+    whole length, as for a tool tilted in the radial plane). A spec without the drag (``None``: files written
+    before it, or ``[cycle] fit_lead`` off) or without a tangential spring: the travel alone, the behaviour
+    before the drag was learned."""
+    travel = CYCLE_LEAD_S * abs(c.omega_rad_s) * c.radius_m
+    k_t = float(c.stiffness[1])
+    if c.tangential_force_n is None or not k_t > 0:
+        return travel
+    lever2 = sum(float(v) * float(v) for v in c.tcp_m)
+    compliance = 1.0 / k_t + (lever2 / rotational_stiffness if lever2 > 0 else 0.0)
+    return max(travel, float(c.tangential_force_n) * compliance)
+
+
 @dataclass(frozen=True)
 class Observation:
     """What the runtime reads at one step, base frame.
@@ -385,7 +403,8 @@ class SkillRunner:
         the tool touches along the force axis) r_d and z_d start again from the measured point and θ_d holds
         (the tool descends to the cycle's height and the executor searches the wall along the radius), and once
         the press has run the phase moves on through a lost contact; its lead over the measured point capped at ``max_lead_m`` along
-        the circle (and by what the cycle travels in ``CYCLE_LEAD_S``) and radially/axially. The task frame is the co-rotating frame at the measured θ (x radial
+        the circle (and by :func:`cycle_lead_m`: what the cycle travels in ``CYCLE_LEAD_S``, or more where the
+        demonstrated drag needs more through the impedance at the tool point) and radially/axially. The task frame is the co-rotating frame at the measured θ (x radial
         outwards: force ``force_n`` on a force axis; y tangential, z axial: impedance ``stiffness``). The desired
         orientation is ``q_obj ⊗ Rz(θ) ⊗ q_rel`` (at the tool's angle), its lead over the measured one capped at ``max_lead_rad``; the
         EE set-point is the desired point moved back by the tool: ``x_d = p_d − R(q_d) tcp``. The state ends
@@ -419,7 +438,7 @@ class SkillRunner:
         rd += -cs.k_radial * (rd - cs.radius_m) * dt
         zd += -cs.k_axial * (zd - cs.height_m) * dt
         lead = self.max_lead_m
-        ahead = min(lead, CYCLE_LEAD_S * abs(cs.omega_rad_s) * cs.radius_m) / max(r, 1e-3)  # rad
+        ahead = min(lead, cycle_lead_m(cs, float(st.stiffness.rotational) or math.inf)) / max(r, 1e-3)  # rad
         thd = th + max(-ahead, min(ahead, thd - th))
         rd = r + max(-lead, min(lead, rd - r))
         zd = lz + max(-lead, min(lead, zd - lz))

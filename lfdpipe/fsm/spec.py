@@ -37,6 +37,7 @@ Axis = Literal["x", "y", "z"]
 # position (impedance) or force; a torque or velocity axis is executed like a position axis.
 Variable = Literal["position", "force", "torque", "velocity"]
 StateName = Literal["reach", "contact", "passes"]
+GainSource = Literal["demonstrations", "config"]
 LegName = Literal["reach", "press", "stroke", "return"]
 
 
@@ -359,7 +360,23 @@ class LimitCycle:
     criterion: float = doc("Mean steady-force criterion of the radial force over the stir (docs/bimanual.md), "
                            "in [−1, 1].")
     demonstrated: dict[str, list[float]] = doc("Per demonstration, in demo order: 'rounds', 'force_n' (mean "
-                                               "radial force, N), 'omega_rad_s', 'duration_s'.")
+                                               "radial force, N), 'omega_rad_s', 'duration_s', "
+                                               "'tangential_force_n' (mean drag along the motion, N; files "
+                                               "written before it lack it).")
+    k_radial_source: GainSource = field(default="config", metadata={
+        "description": "Where `k_radial` comes from: 'demonstrations' (fitted: least squares of the tool point's "
+                       "radial velocity on its radial error over the demos' approach to the wall, docs/bimanual.md) "
+                       "or 'config' ([cycle] k_radial; files written before it: 'config')."})
+    k_axial_source: GainSource = field(default="config", metadata={
+        "description": "Where `k_axial` comes from, as `k_radial_source` (the approach: the descent to the "
+                       "cycle's height)."})
+    tangential_force_n: float | None = field(default=None, metadata={
+        "description": "The drag the tool must supply along its motion on the surface, N (the 95th percentile of "
+                       "the demos' tangential force in the co-rotating frame over the contact). The runtime's "
+                       "phase θ_d leads the tool by at most `tangential_force_n / stiffness[1]` m along the "
+                       "circle, so the tangential spring drags the tool point against it; null (files written "
+                       "before it, or [cycle] fit_lead false): at most what the cycle travels in 0.1 s.",
+        "minimum": 0})
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,9 @@ windows scores below zero. Three pieces make the stir a state:
   demonstrations and within a window relative to its own size, ``1 − sqrt(var_trial + var_win) / |μ|``.
 - :class:`LimitCycle`: ṙ = −k_r (r − r*), θ̇ = ω, ż = −k_z (z − z*) in cylindrical coordinates of the object's
   frame, whose circle r = r*, z = z* attracts every start off the axis, by construction.
+- :func:`convergence_rate` (with :func:`approach_samples`, :func:`coordinate_velocity`): k_r, k_z of that law from
+  the demonstrations' own approach onto the circle; :func:`drag_force`: the tangential force the tool applied
+  along the motion, which the runtime's phase lead must supply through the tangential stiffness.
 
 Units: m, s, rad, N; ``(n, 3)`` arrays of points in the object's frame unless named otherwise.
 """
@@ -24,7 +27,22 @@ import numpy as np
 
 from lfdpipe.criteria import noise_variance, window_sum, windowed_variance
 
-__all__ = ["LimitCycle", "corotating_frame", "cylindrical", "steady_criterion", "swept_rounds"]
+__all__ = ["GAIN_RANGE", "LimitCycle", "approach_samples", "convergence_rate", "coordinate_velocity", "corotating_frame",
+           "cylindrical", "drag_force", "steady_criterion", "swept_rounds"]
+
+#: The range a fitted convergence rate is clipped to, 1/s. Below 0.5 /s (a 2 s time constant) the cycle would not
+#: reach its circle within the demonstrations' 1–3 s approach; above 20 /s (50 ms) the runtime's explicit step at
+#: 100 Hz (k·dt ≤ 0.2) and the impedance (its ≈ 0.05–0.1 s response) could not follow the law any more.
+GAIN_RANGE = (0.5, 20.0)
+#: Least pooled samples of a convergence-rate fit, and the least largest error (m) they must span: below it the
+#: regression is on tracking noise (ill-conditioned: 5 mm is 50× the 0.1 mm noise), and the fit falls back.
+MIN_GAIN_SAMPLES = 20
+MIN_GAIN_ERROR_M = 0.005
+#: A coordinate that never moves towards its target faster than this (m/s) does not approach it
+#: (:func:`approach_samples`): 1 cm/s, well above the Savitzky–Golay velocity's noise on 0.1 mm tracking noise.
+REST_M_S = 0.01
+#: The quantile of the demonstrations' tangential drag the phase lead is sized for (:func:`drag_force`).
+DRAG_QUANTILE = 95.0
 
 
 @dataclass(frozen=True)
@@ -132,3 +150,78 @@ def steady_criterion(x: np.ndarray, window: int, significance: float = 9.0) -> t
         c = np.where(np.abs(mu) > 0, 1.0 - spread / np.abs(mu), -1.0)
     sig = mu * mu > significance * noise_variance(x)
     return np.clip(c, -1.0, 1.0), sig
+
+
+def coordinate_velocity(x: np.ndarray, rate_hz: float, window_s: float = 0.1) -> np.ndarray:
+    """The time derivative of a sampled coordinate ``x`` (n,) (m → m/s) at ``rate_hz``: a Savitzky–Golay
+    derivative (``scipy.signal.savgol_filter``, quadratic, over ``window_s``, ≥ 5 samples), so 0.1 mm of tracking
+    noise at 100 Hz does not become 1 cm/s of velocity noise. Fewer samples than the window: ``np.gradient``."""
+    from scipy.signal import savgol_filter
+
+    x = np.asarray(x, dtype=float)
+    n = max(5, int(round(window_s * rate_hz)) | 1)
+    if x.size < n:
+        return np.gradient(x) * rate_hz if x.size > 1 else np.zeros_like(x)
+    return savgol_filter(x, n, 2, deriv=1, delta=1.0 / rate_hz)
+
+
+def approach_samples(err: np.ndarray, vel: np.ndarray, far: float = 0.5, rest_m_s: float = REST_M_S) -> np.ndarray:
+    """Which samples of one demonstration show its last approach onto the target: a boolean mask (n,).
+
+    ``err`` (n,) is the coordinate minus its target (m), ``vel`` (n,) its velocity (m/s), over the span from
+    where the approach may begin to the touch (the last sample). The approach *starts* at the last local minimum
+    of the speed towards the target, ``−sign(err)·vel`` (at rest, turning from moving away, or slowing between two
+    moves), while still at least ``far`` × its largest error over the span from the target (none such: the span's
+    first sample). So an earlier move to another level (the demonstrators stop above the bowl before they come
+    down, or hold the spoon 3 cm off the wall before they move out to it) is left out: its target is not the
+    circle's. The mask holds the approach from its fastest sample towards the target to the
+    end: the decelerating part, where the error shrinks with the speed, as in a first-order law ``ė = −k e``.
+    The acceleration before it (speed growing while the error shrinks, a hand's bell-shaped speed profile) is no
+    convergence, and would weigh the largest errors with near-zero speeds. Empty where it never approaches faster
+    than ``rest_m_s``.
+    """
+    err, vel = np.asarray(err, dtype=float), np.asarray(vel, dtype=float)
+    mask = np.zeros(err.shape, dtype=bool)
+    if err.size == 0:
+        return mask
+    toward = -np.sign(err) * vel
+    prev, nxt = np.r_[np.inf, toward[:-1]], np.r_[toward[1:], np.inf]
+    waiting = np.flatnonzero((toward <= np.minimum(prev, nxt)) & (np.abs(err) >= far * np.max(np.abs(err))))
+    start = int(waiting[-1]) if waiting.size else 0
+    if not np.max(toward[start:]) > rest_m_s:
+        return mask
+    mask[start + int(np.argmax(toward[start:])):] = True
+    return mask
+
+
+def convergence_rate(err: np.ndarray, vel: np.ndarray, fallback: float, *, bounds: tuple[float, float] = GAIN_RANGE,
+                     min_samples: int = MIN_GAIN_SAMPLES, min_error_m: float = MIN_GAIN_ERROR_M) -> tuple[float, bool]:
+    """The rate ``k`` (1/s) of ``ė = −k e`` from pooled samples: ``(k, fitted)``.
+
+    ``err`` (n,) m and ``vel`` (n,) m/s: the errors and velocities of the selected samples of every
+    demonstration (:func:`approach_samples`), concatenated. ``k = −argmin_k ‖v + k e‖²`` (``np.linalg.lstsq``,
+    through the origin: the law has no offset), clipped to ``bounds``. Falls back to ``(fallback, False)`` with
+    fewer than ``min_samples`` samples, a largest error below ``min_error_m`` (the regressor spans no more than
+    the tracking noise: the slope is ill-conditioned), or a slope that is not a convergence (k ≤ 0, not finite).
+    """
+    err, vel = np.asarray(err, dtype=float).ravel(), np.asarray(vel, dtype=float).ravel()
+    ok = np.isfinite(err) & np.isfinite(vel)
+    err, vel = err[ok], vel[ok]
+    if err.size < min_samples or not np.max(np.abs(err)) >= min_error_m:
+        return float(fallback), False
+    (slope,), *_ = np.linalg.lstsq(err[:, None], vel, rcond=None)
+    k = -float(slope)
+    if not (math.isfinite(k) and k > 0):
+        return float(fallback), False
+    return float(np.clip(k, *bounds)), True
+
+
+def drag_force(f_t: np.ndarray, quantile: float = DRAG_QUANTILE) -> float:
+    """The tangential force the tool must supply to slide at the demonstrated speed, N (≥ 0): the ``quantile``
+    percentile of ``f_t`` (n,), the force the tool applied along its direction of motion on the surface (in the
+    co-rotating frame: ``sign(ω) · (−e_t · F_sensed)``) over the demonstrations' contact samples. A runtime's
+    tangential spring of stiffness K_t supplies it at a lead of ``drag / K_t`` m; at the high quantile, it
+    supplies the friction's peaks too, not only its mean. No samples: 0."""
+    f_t = np.asarray(f_t, dtype=float).ravel()
+    f_t = f_t[np.isfinite(f_t)]
+    return max(0.0, float(np.percentile(f_t, quantile))) if f_t.size else 0.0
