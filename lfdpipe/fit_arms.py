@@ -113,8 +113,9 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     approach from rest (:func:`~lfdpipe.models.cycle.approach_samples`: the descent from the hover above the bowl
     to the stirring height, the radial move out to the wall). ``k_radial``, ``k_axial``: the least-squares slope of
     velocity on error pooled over the demos (:func:`~lfdpipe.models.cycle.convergence_rate`, clipped to
-    ``GAIN_RANGE``), or the ``[cycle]`` value with too few samples, errors about the noise or no convergence
-    (``k_*_source`` says which). The drag (``options.fit_lead``): the 95th percentile over every demo's contact
+    ``GAIN_RANGE``), or the ``[cycle]`` value with too few samples, errors about the noise, no convergence or a
+    law that explains less of the velocities than their mean (R² < 0) (``k_*_source`` says which, ``k_*_r2``
+    how well). The drag (``options.fit_lead``): the 95th percentile over every demo's contact
     samples of the force its tool applied along its motion, tangentially in the co-rotating frame
     (:func:`~lfdpipe.models.cycle.drag_force`); the runtime leads the phase by ``drag / K_t``.
     """
@@ -188,9 +189,10 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     q = rotation_to_wxyz(Rotation.concatenate(quats).mean())
     gains = {}
     for name_c, key_c, fallback in (("r", "k_radial", options.k_radial), ("z", "k_axial", options.k_axial)):
-        k, fitted = (convergence_rate(np.concatenate(approach[name_c][0]), np.concatenate(approach[name_c][1]),
-                                      fallback) if options.fit_gains else (float(fallback), False))
+        k, fitted, r2 = (convergence_rate(np.concatenate(approach[name_c][0]), np.concatenate(approach[name_c][1]),
+                                          fallback) if options.fit_gains else (float(fallback), False, None))
         gains[key_c], gains[f"{key_c}_source"] = round(k, 6), "demonstrations" if fitted else "config"
+        gains[f"{key_c}_r2"] = None if r2 is None else round(r2, 4)
     drag = round(drag_force(np.concatenate(drags)), 6) if options.fit_lead else None
     cycle = {"arm": arm, "frame": name, "tcp_m": [round(float(v), 6) for v in tcp_of(demos.demos[0])],
              "radius_m": round(float(np.hypot(p[:, 0], p[:, 1]).mean()), 6), "height_m": round(float(p[:, 2].mean()), 6),

@@ -141,6 +141,7 @@ def test_the_stir_becomes_a_limit_cycle_state_of_the_stirring_arm_only(fitted):
     # approach to the wall), so neither gain can be fitted: both are the [cycle] values, and the spec says so
     assert 0.0 <= c.tangential_force_n < 0.2
     assert (c.k_radial, c.k_radial_source, c.k_axial, c.k_axial_source) == (5.0, "config", 5.0, "config")
+    assert c.k_radial_r2 is None and c.k_axial_r2 is None
     st = on.arm("right").states[c.state]
     assert st.frame == "bowl" and len(on.arm("right").states) >= 2
     assert on.couplings and all(on.arm("left").states[k.state].frame == "base" for k in on.couplings)

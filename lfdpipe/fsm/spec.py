@@ -370,12 +370,19 @@ class LimitCycle:
     k_axial_source: GainSource = field(default="config", metadata={
         "description": "Where `k_axial` comes from, as `k_radial_source` (the approach: the descent to the "
                        "cycle's height)."})
+    k_radial_r2: float | None = field(default=None, metadata={
+        "description": "How well the law describes the demos' radial approach: the share of the pooled "
+                       "velocity variance the fitted −k·(r − r_touch) explains, in [−1, 1] (below 0 it does not "
+                       "describe it, and `k_radial` is the config's); null where no slope was fitted."})
+    k_axial_r2: float | None = field(default=None, metadata={
+        "description": "The same for `k_axial` and the descent."})
     tangential_force_n: float | None = field(default=None, metadata={
         "description": "The drag the tool must supply along its motion on the surface, N (the 95th percentile of "
                        "the demos' tangential force in the co-rotating frame over the contact). The runtime's "
-                       "phase θ_d leads the tool by at most `tangential_force_n / stiffness[1]` m along the "
-                       "circle, so the tangential spring drags the tool point against it; null (files written "
-                       "before it, or [cycle] fit_lead false): at most what the cycle travels in 0.1 s.",
+                       "phase θ_d may lead the tool along the circle by what the cycle travels in 0.1 s, or more "
+                       "where the impedance needs more to supply this drag at the tool point: "
+                       "`tangential_force_n · (1/stiffness[1] + |tcp_m|²/K_rot)` m, K_rot the state's rotational "
+                       "stiffness; null (files written before it, or [cycle] fit_lead false): the travel alone.",
         "minimum": 0})
 
 

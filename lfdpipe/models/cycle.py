@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from lfdpipe.criteria import noise_variance, window_sum, windowed_variance
 
-__all__ = ["GAIN_RANGE", "LimitCycle", "approach_samples", "convergence_rate", "coordinate_velocity", "corotating_frame",
+__all__ = ["GAIN_RANGE", "LimitCycle", "RateFit", "approach_samples", "convergence_rate", "coordinate_velocity", "corotating_frame",
            "cylindrical", "drag_force", "steady_criterion", "swept_rounds"]
 
 #: The range a fitted convergence rate is clipped to, 1/s. Below 0.5 /s (a 2 s time constant) the cycle would not
@@ -38,6 +39,9 @@ GAIN_RANGE = (0.5, 20.0)
 #: regression is on tracking noise (ill-conditioned: 5 mm is 50× the 0.1 mm noise), and the fit falls back.
 MIN_GAIN_SAMPLES = 20
 MIN_GAIN_ERROR_M = 0.005
+#: Least share of the approach velocities' variance the fitted law must explain (R²): below 0 it describes them
+#: worse than their mean (a constant-speed move is no first-order convergence), and the fit falls back.
+MIN_GAIN_R2 = 0.0
 #: A coordinate that never moves towards its target faster than this (m/s) does not approach it
 #: (:func:`approach_samples`): 1 cm/s, well above the Savitzky–Golay velocity's noise on 0.1 mm tracking noise.
 REST_M_S = 0.01
@@ -194,26 +198,42 @@ def approach_samples(err: np.ndarray, vel: np.ndarray, far: float = 0.5, rest_m_
     return mask
 
 
+class RateFit(NamedTuple):
+    """A convergence rate (:func:`convergence_rate`): ``k`` 1/s; ``fitted`` (else the fallback); ``r2`` the share
+    of the samples' velocity variance the law ``−k e`` explains, 1 − Σ(v + k e)² / Σ(v − v̄)² (``None`` when no
+    slope was fitted; below 0 the law describes the velocities worse than their mean, e.g. a constant-speed approach;
+    clipped at −1)."""
+
+    k: float
+    fitted: bool
+    r2: float | None
+
+
 def convergence_rate(err: np.ndarray, vel: np.ndarray, fallback: float, *, bounds: tuple[float, float] = GAIN_RANGE,
-                     min_samples: int = MIN_GAIN_SAMPLES, min_error_m: float = MIN_GAIN_ERROR_M) -> tuple[float, bool]:
-    """The rate ``k`` (1/s) of ``ė = −k e`` from pooled samples: ``(k, fitted)``.
+                     min_samples: int = MIN_GAIN_SAMPLES, min_error_m: float = MIN_GAIN_ERROR_M,
+                     min_r2: float = MIN_GAIN_R2) -> RateFit:
+    """The rate ``k`` (1/s) of ``ė = −k e`` from pooled samples: ``RateFit(k, fitted, r2)``.
 
     ``err`` (n,) m and ``vel`` (n,) m/s: the errors and velocities of the selected samples of every
     demonstration (:func:`approach_samples`), concatenated. ``k = −argmin_k ‖v + k e‖²`` (``np.linalg.lstsq``,
-    through the origin: the law has no offset), clipped to ``bounds``. Falls back to ``(fallback, False)`` with
+    through the origin: the law has no offset), clipped to ``bounds``. Falls back to ``(fallback, False, None)`` with
     fewer than ``min_samples`` samples, a largest error below ``min_error_m`` (the regressor spans no more than
-    the tracking noise: the slope is ill-conditioned), or a slope that is not a convergence (k ≤ 0, not finite).
+    the tracking noise: the slope is ill-conditioned), or a slope that is not a convergence (k ≤ 0, not finite);
+    to ``(fallback, False, r2)`` where the law explains less than ``min_r2`` of the velocities' variance (it does
+    not describe the approach: its slope is no rate).
     """
     err, vel = np.asarray(err, dtype=float).ravel(), np.asarray(vel, dtype=float).ravel()
     ok = np.isfinite(err) & np.isfinite(vel)
     err, vel = err[ok], vel[ok]
     if err.size < min_samples or not np.max(np.abs(err)) >= min_error_m:
-        return float(fallback), False
+        return RateFit(float(fallback), False, None)
     (slope,), *_ = np.linalg.lstsq(err[:, None], vel, rcond=None)
     k = -float(slope)
     if not (math.isfinite(k) and k > 0):
-        return float(fallback), False
-    return float(np.clip(k, *bounds)), True
+        return RateFit(float(fallback), False, None)
+    spread, residual = float(np.sum((vel - vel.mean()) ** 2)), float(np.sum((vel + k * err) ** 2))
+    r2 = max(-1.0, 1.0 - residual / spread) if spread > 0 else (1.0 if residual == 0 else -1.0)  # of the slope
+    return RateFit(float(np.clip(k, *bounds)), True, r2) if r2 >= min_r2 else RateFit(float(fallback), False, r2)
 
 
 def drag_force(f_t: np.ndarray, quantile: float = DRAG_QUANTILE) -> float:

@@ -41,7 +41,7 @@ def _fit(errors) -> tuple[float, bool]:
         m = approach_samples(e, v)
         es.append(e[m])
         vs.append(v[m])
-    return convergence_rate(np.concatenate(es), np.concatenate(vs), fallback=5.0)
+    return convergence_rate(np.concatenate(es), np.concatenate(vs), fallback=5.0)[:2]
 
 
 @settings(max_examples=40, deadline=None)
@@ -67,23 +67,27 @@ def test_an_earlier_move_to_a_hover_is_not_the_approach():
     assert m[-1] and not m[: int(1.5 * RATE) + int(0.4 * RATE)].any()
     k_hat, fitted = _fit(demos)
     assert fitted and k_hat == pytest.approx(6.0, rel=0.1)
-    every = [convergence_rate(d, coordinate_velocity(d, RATE), 5.0)[0] for d in demos]
-    assert max(every) < 4.0   # the whole span would say less than 4 /s
+    assert convergence_rate(e[m], coordinate_velocity(e, RATE)[m], 5.0).r2 > 0.9
+    every = [convergence_rate(d, coordinate_velocity(d, RATE), 5.0) for d in demos]
+    assert all(not f or k < 4.0 for k, f, _ in every)   # the whole span: no first-order law, or under 4 /s
 
 
 def test_the_rate_falls_back_without_enough_samples_errors_or_convergence():
     rng = np.random.default_rng(0)
     e = _approach(4.0, 0.05, rng, 1e-4)
     v = coordinate_velocity(e, RATE)
-    assert convergence_rate(e[:10], v[:10], 5.0) == (5.0, False)                # too few samples
+    assert convergence_rate(e[:10], v[:10], 5.0) == (5.0, False, None)          # too few samples
     still = rng.normal(0.0, 1e-4, 300)
-    assert convergence_rate(still, coordinate_velocity(still, RATE), 5.0) == (5.0, False)   # errors are noise
+    assert convergence_rate(still, coordinate_velocity(still, RATE), 5.0) == (5.0, False, None)  # errors: noise
     away = e[::-1].copy()                                                         # diverging: k < 0
-    assert convergence_rate(away, coordinate_velocity(away, RATE), 2.5) == (2.5, False)
+    assert convergence_rate(away, coordinate_velocity(away, RATE), 2.5) == (2.5, False, None)
     fast = 0.05 * np.exp(-200.0 * np.arange(50) / 1000.0)                         # beyond the range: clipped
-    assert convergence_rate(fast, -200.0 * fast, 5.0) == (GAIN_RANGE[1], True)
+    assert convergence_rate(fast, -200.0 * fast, 5.0)[:2] == (GAIN_RANGE[1], True)
     slow = 0.05 * np.exp(-0.1 * np.arange(50) / RATE)
-    assert convergence_rate(slow, -0.1 * slow, 5.0) == (GAIN_RANGE[0], True)
+    assert convergence_rate(slow, -0.1 * slow, 5.0)[:2] == (GAIN_RANGE[0], True)
+    ramp = np.linspace(0.03, 0.0, 100)                                            # a constant-speed approach
+    flat = convergence_rate(ramp, np.full(100, -0.03) + rng.normal(0, 1e-3, 100), 5.0)
+    assert flat[:2] == (5.0, False) and flat.r2 < 0                                # no first-order law: falls back
     assert not approach_samples(still * 0.0, still * 0.0).any()
 
 
@@ -103,7 +107,7 @@ def _cycle(**changes) -> S.LimitCycle:
                 quaternion=[1.0, 0.0, 0.0, 0.0], force_n=5.0, force_sd_n=1.0, stiffness=[1500.0, 1500.0, 1500.0],
                 rounds=3.0, timeout_s=30.0, after_arm="", after_state=0, criterion=0.8,
                 demonstrated={"rounds": [3.0]}, k_radial_source="demonstrations", k_axial_source="config",
-                tangential_force_n=4.0)
+                k_radial_r2=0.5, k_axial_r2=None, tangential_force_n=4.0)
     base.update(changes)
     return S.LimitCycle(**base)
 
@@ -112,9 +116,10 @@ def test_the_new_fields_round_trip_and_a_cycle_without_them_keeps_the_old_behavi
     c = _cycle()
     doc = dataclasses.asdict(c)
     assert S.build(S.LimitCycle, doc, "$") == c
-    old = {k: v for k, v in doc.items() if k not in ("k_radial_source", "k_axial_source", "tangential_force_n")}
+    new = ("k_radial_source", "k_axial_source", "k_radial_r2", "k_axial_r2", "tangential_force_n")
+    old = {k: v for k, v in doc.items() if k not in new}
     o = S.build(S.LimitCycle, old, "$")
-    assert (o.k_radial_source, o.k_axial_source, o.tangential_force_n) == ("config", "config", None)
+    assert [getattr(o, k) for k in new] == ["config", "config", None, None, None]
     assert RT.cycle_lead_m(o, 60.0) == pytest.approx(RT.CYCLE_LEAD_S * 2.0 * 0.08)
     with pytest.raises(ValueError, match="k_radial_source"):
         S.build(S.LimitCycle, {**doc, "k_radial_source": "guess"}, "$")
