@@ -11,7 +11,7 @@ from lfdpipe.align import align_demos
 from lfdpipe.config import AlignConfig, CriteriaConfig, DominanceConfig, FitConfig, SegmentConfig
 from lfdpipe.criteria import arm_criteria
 from lfdpipe.dominance import arm_dominance
-from lfdpipe.fit_arms import fit_arms
+from lfdpipe.fit_arms import find_stir, fit_arms
 from lfdpipe.fsm.show import states_table
 from lfdpipe.fsm.spec import ARMS_SCHEMA, ArmsSpec, spec_from_dict
 from lfdpipe.fsm.validate import validate_document
@@ -142,6 +142,9 @@ def test_the_stir_becomes_a_limit_cycle_state_of_the_stirring_arm_only(fitted):
     assert 0.0 <= c.tangential_force_n < 0.2
     assert (c.k_radial, c.k_radial_source, c.k_axial, c.k_axial_source) == (5.0, "config", 5.0, "config")
     assert c.k_radial_r2 is None and c.k_axial_r2 is None
+    off = find_stir(demos, alignment, "right", crits["right"].window,
+                    CycleConfig(enabled=True, fit_gains=False, fit_lead=False, k_radial=3.0, k_axial=7.0))
+    assert (off.cycle["k_radial"], off.cycle["k_axial"], off.cycle["tangential_force_n"]) == (3.0, 7.0, None)
     st = on.arm("right").states[c.state]
     assert st.frame == "bowl" and len(on.arm("right").states) >= 2
     assert on.couplings and all(on.arm("left").states[k.state].frame == "base" for k in on.couplings)
