@@ -110,14 +110,15 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     in the object's frame minus that demonstration's own radius and height at the touch (the point it converged
     onto: the demos' heights differ from the pooled z* by up to 1 cm, as much as the approach's last third) and
     their velocities (:func:`~lfdpipe.models.cycle.coordinate_velocity`); of those, each coordinate's last
-    approach from rest (:func:`~lfdpipe.models.cycle.approach_samples`: the descent from the hover above the bowl
-    to the stirring height, the radial move out to the wall). ``k_radial``, ``k_axial``: the least-squares slope of
+    approach from its fastest sample on (:func:`~lfdpipe.models.cycle.approach_samples`: the descent from the
+    hover above the bowl to the stirring height, the radial move out to the wall). ``k_radial``, ``k_axial``: the least-squares slope of
     velocity on error pooled over the demos (:func:`~lfdpipe.models.cycle.convergence_rate`, clipped to
     ``GAIN_RANGE``), or the ``[cycle]`` value with too few samples, errors about the noise, no convergence or a
     law that explains less of the velocities than their mean (R² < 0) (``k_*_source`` says which, ``k_*_r2``
     how well). The drag (``options.fit_lead``): the 95th percentile over every demo's contact
     samples of the force its tool applied along its motion, tangentially in the co-rotating frame
-    (:func:`~lfdpipe.models.cycle.drag_force`); the runtime leads the phase by ``drag / K_t``.
+    (:func:`~lfdpipe.models.cycle.drag_force`), ``tangential_force_n``: the runtime's phase lead is at least what
+    supplies it through the impedance at the tool point (:func:`lfdpipe.fsm.runtime.cycle_lead_m`).
     """
     from scipy.spatial.transform import Rotation
 
