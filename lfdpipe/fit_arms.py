@@ -35,7 +35,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Collection, Mapping
 
 import numpy as np
 
@@ -96,8 +96,15 @@ def _longest_run(mask: np.ndarray) -> tuple[int, int] | None:
 
 
 def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: int, options: CycleConfig,
-              significance: float = 9.0) -> StirFit | None:
+              significance: float = 9.0, tolerance_rad: float = FitConfig().tolerance_rad) -> StirFit | None:
     """The stir of ``arm`` (module docstring), or ``None`` when it has none.
+
+    The orientation is the mean of the EE's in the co-rotating frame over every stirring sample. Its twist about
+    the tool axis (EE z) is free (``free_twist``) when the samples' twists about the mean's EE z differ from it by
+    more than ``tolerance_rad`` on average (the [fit] tolerance, as a leg's free twist, :func:`lfdpipe.fit.untwist`):
+    each sample is then turned about its own EE z by minus its twist before the mean, so the mean holds the tool
+    axis. A demonstrator who keeps the wrist's roll while the spoon circles has a twist that turns by a full turn
+    per round in that frame; replayed, it would wind the wrist into its joint limit within half a round.
 
     ``window`` is the criteria's ω in samples; ``significance`` their κ. The object is ``options.object`` (empty:
     the first shared object). The tool point is the end effector moved by the recordings' tool centre point
@@ -125,7 +132,7 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     from lfdpipe.contact import contact_intervals, contact_mask
     from lfdpipe.models.cycle import (approach_samples, convergence_rate, coordinate_velocity, corotating_frame,
                                       drag_force, steady_criterion, swept_rounds)
-    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz
+    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
 
     aligned = alignment.aligned
     objects = list(aligned.demos[0].objects)
@@ -187,7 +194,12 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
         return None
     p = np.vstack(pts)
     f_all = np.concatenate([radial[i, span[0]:span[1]] for i in range(radial.shape[0])])
-    q = rotation_to_wxyz(Rotation.concatenate(quats).mean())
+    all_q = Rotation.concatenate(quats)
+    tau = twist_about_z(all_q.mean().inv() * all_q)
+    free_twist = bool(np.abs(tau).mean() > tolerance_rad)
+    if free_twist:
+        all_q = all_q * Rotation.from_rotvec(np.column_stack([np.zeros_like(tau), np.zeros_like(tau), -tau]))
+    q = rotation_to_wxyz(all_q.mean())
     gains = {}
     for name_c, key_c, fallback in (("r", "k_radial", options.k_radial), ("z", "k_axial", options.k_axial)):
         k, fitted, r2 = (convergence_rate(np.concatenate(approach[name_c][0]), np.concatenate(approach[name_c][1]),
@@ -202,7 +214,7 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
              "omega_rad_s": round(float(np.mean(omegas)), 6), **gains, "tangential_force_n": drag,
              "quaternion": [round(float(v), 9) for v in q],
              "force_n": round(float(np.mean(forces)), 6), "force_sd_n": round(float(f_all.std()), 6),
-             "rounds": round(float(np.mean(np.abs(rounds))), 6),
+             "rounds": round(float(np.mean(np.abs(rounds))), 6), "free_twist": free_twist,
              "criterion": round(float(crit[span[0]:span[1]].mean()), 6),
              "demonstrated": {"rounds": [round(abs(r), 4) for r in rounds], "force_n": [round(f, 4) for f in forces],
                               "omega_rad_s": [round(w, 4) for w in omegas], "duration_s": [round(x, 4) for x in durations],
@@ -263,13 +275,18 @@ def _gmm(mixture) -> S.Gmm:
                  covariances=d["covariances"])
 
 
-def hold_frames(seg: Segmentation, coupled: set[int]) -> Segmentation:
-    """``seg`` of a passive arm with its coupled states (indices ``coupled``) in ``base`` (``[dominance]
-    passive_frames = "hold"``, a choice beyond the paper): while it holds the object it keeps it in place in
-    space. A frame named after another arm would make it follow that arm, the object's own frame would move with
-    what it holds (docs/bimanual.md)."""
-    return dataclasses.replace(seg, states=tuple(dataclasses.replace(s, frame="base") if s.index in coupled else s
-                                                 for s in seg.states))
+def hold_frames(seg: Segmentation, coupled: set[int], frame: str = "base") -> Segmentation:
+    """``seg`` of a passive arm with its coupled states (indices ``coupled``) in ``frame`` (``[dominance]
+    passive_frames``, a choice beyond the paper). ``base`` (``hold``): while it holds the object it keeps it in
+    place in space. A frame named after another arm would make it follow that arm (docs/bimanual.md). An object's
+    frame (``object``), with position on every axis: the arm's motion in the state takes it onto the object
+    wherever the object is (the demonstrations' last descent onto a bowl's rim lies in the holding arm's coupled
+    state), and the runtime's hold law (:class:`~lfdpipe.fsm.runtime.SkillRunner`, ``passive_law = "hold"``) then
+    holds the pose where the grasp closed, in place."""
+    pos = {a: "position" for a in AXES3}
+    return dataclasses.replace(seg, states=tuple(
+        (dataclasses.replace(s, frame=frame) if frame == "base" else dataclasses.replace(s, frame=frame, variables=pos))
+        if s.index in coupled else s for s in seg.states))
 
 
 def fit_couplings(aligned: MultiArmDemoSet, segs: Mapping[str, Segmentation], crits: Mapping[str, Criteria],
@@ -304,7 +321,7 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
              crits: Mapping[str, Criteria], dom: Dominance, options: FitConfig = FitConfig(), *,
              min_share: float = 0.5, task: str = "task", frame_sources: Mapping[str, str] | None = None,
              cycle: CycleConfig = CycleConfig(), alignment: Alignment | None = None, passive_frames: str = "learned",
-             provenance: Mapping[str, Any] | None = None,
+             axial_frames: Collection[str] = (), provenance: Mapping[str, Any] | None = None,
              progress: Callable[[str], None] | None = None) -> tuple[S.ArmsSpec, dict[str, FitReport]]:
     """Every arm's skill and the couplings (module docstring).
 
@@ -318,8 +335,12 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
         The arm dominance on the shared clock (``lfdpipe dominance``).
     frame_sources : mapping, optional
         Where a runtime reads each frame's pose: the objects' topics and the arms' pose topics.
-    passive_frames : {"learned", "hold"}
-        ``hold``: a passive arm's coupled states in ``base`` (:func:`hold_frames`; ``[dominance] passive_frames``).
+    axial_frames : collection of str
+        The objects symmetric about their z axis (``[ingest.objects.<name>] symmetry = "axial"``): their frames are
+        of kind ``axial`` in every arm's skill.
+    passive_frames : {"learned", "hold", "object"}
+        ``hold``: a passive arm's coupled states in ``base``; ``object``: in the shared object's frame (``cycle.object``,
+        else the first), position on every axis (:func:`hold_frames`; ``[dominance] passive_frames``).
     cycle, alignment : CycleConfig, Alignment
         With ``cycle.enabled``, every arm's stir (:func:`find_stir`, which needs the alignment's maps) becomes a
         state of its own and a :class:`~lfdpipe.fsm.spec.LimitCycle` of the spec.
@@ -334,20 +355,24 @@ def fit_arms(demos: MultiArmDemoSet, segs: Mapping[str, Segmentation], aligned: 
         if alignment is None:
             raise ValueError("fit_arms: [cycle] enabled needs the alignment (its warping maps)")
         for arm in arms:
-            stir = find_stir(demos, alignment, arm, crits[arm].window, cycle, crits[arm].options.significance)
+            stir = find_stir(demos, alignment, arm, crits[arm].window, cycle, crits[arm].options.significance,
+                             options.tolerance_rad)
             if stir is not None:
                 own_segs[arm], k = split_at_stir(segs[arm], stir, demos.rate_hz, crits[arm].t)
                 stirs[arm] = (stir, k)
-    if passive_frames == "hold":
+    if passive_frames in ("hold", "object"):
+        objects = list(aligned.demos[0].objects)
+        frame = "base" if passive_frames == "hold" else (cycle.object or (objects[0] if objects else "base"))
         held: dict[str, set[int]] = {}
         for arm, k in fit_couplings(aligned, own_segs, crits, dom, min_share, options.seed, frames_only=True):
             held.setdefault(arm, set()).add(k)
         for arm, states in held.items():
-            own_segs[arm] = hold_frames(own_segs[arm], states)
+            own_segs[arm] = hold_frames(own_segs[arm], states, frame)
     skills, reports = [], {}
     for arm in arms:
         skill, reports[arm] = fit_skill(demos.arm(arm), own_segs[arm], aligned.arm(arm), crits[arm], options,
-                                        task=task, frame_sources=frame_sources, provenance=provenance,
+                                        task=task, frame_sources=frame_sources, axial_frames=axial_frames,
+                                        provenance=provenance,
                                         progress=progress)
         skills.append(S.ArmSkill(name=arm, skill=skill))
     couplings = fit_couplings(aligned, own_segs, crits, dom, min_share, options.seed)
@@ -395,7 +420,7 @@ def run_fit_arms(cfg, out=None, progress=None) -> tuple[S.ArmsSpec, dict[str, Fi
     progress.start("fit (arms)", sum(len(s.states) for s in segs.values()))
     spec, reports = fit_arms(demos, segs, aligned, crits, dom, cfg.fit, min_share=cfg.dominance.min_share,
                              task=paths.name, frame_sources=sources, cycle=cfg.cycle, alignment=alignment,
-                             passive_frames=cfg.dominance.passive_frames,
+                             passive_frames=cfg.dominance.passive_frames, axial_frames=cfg.ingest.axial_objects,
                              provenance={"pipeline": str(cfg.path), "inputs": inputs},
                              progress=lambda label: progress.advance())
     problems = arms_problems(spec)

@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 FSM_SCHEMA = "lfdpipe.fsm/2"
+#: The frame kinds whose pose a runtime reads from a tracked object (:class:`Frame`).
+OBJECT_KINDS = ("object", "axial")
 
 Axis = Literal["x", "y", "z"]
 # The variables of interest the extraction can choose ([criteria] variables). A runtime controls
@@ -241,8 +243,11 @@ class Frame:
     """A reference frame of the task."""
 
     name: str = doc("'base', an object's name in the pipeline file, or 'tool'.")
-    kind: Literal["base", "object", "tool"] = doc("The robot's base frame; a tracked object's frame; or the "
-                                                  "end effector's own axes at the base origin (a force frame).")
+    kind: Literal["base", "object", "axial", "tool"] = doc(
+        "The robot's base frame; a tracked object's frame; the frame of a tracked object symmetric about its z axis "
+        "(a bowl): the tracked pose with the twist about z it had when the run began removed (its placed yaw "
+        "carries no information, its turning does; docs/fsm.md 'Frames'); or the end effector's own axes at the "
+        "base origin (a force frame).")
     source: str = doc("Where the runtime reads the object's pose (the pipeline's topic or CSV prefix); '' for base.")
 
 
@@ -384,6 +389,12 @@ class LimitCycle:
                        "`tangential_force_n · (1/stiffness[1] + |tcp_m|²/K_rot)` m, K_rot the state's rotational "
                        "stiffness; null (files written before it, or [cycle] fit_lead false): the travel alone.",
         "minimum": 0})
+    free_twist: bool = field(default=False, metadata={
+        "description": "The demonstrations' twist about the tool axis (EE z) in the co-rotating frame varied over the "
+                       "stir by more than the [fit] tolerance (a demonstrator does not wind the wrist round with "
+                       "the tool), so it is free: a runtime turns the EE's measured z axis onto that of `quaternion` "
+                       "by the shortest arc and keeps its own twist about it. Absent (files written before it): "
+                       "false, the whole `quaternion`."})
 
 
 @dataclass(frozen=True)

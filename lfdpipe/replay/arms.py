@@ -22,7 +22,7 @@ force profiles and λ model. While the grasp is closed, the passive arm's force 
 **The grasp** (as the teacher makes it: the weld ``grasp`` switched on at the current relative pose,
 :func:`~lfdpipe.sim.stirring.scene.activate_grasp`): the gripper closes once its grasp point (site
 ``<passive>_grip``, the tool calibration) has stayed within ``grasp_tolerance_m`` of the rim's grasp
-circle for ``grasp_settle_s`` — the circle of the wall's mid-surface ``GRASP_DEPTH`` below the rim, in
+circle, slower than ``grasp_speed_m_s``, for ``grasp_settle_s`` — the circle of the wall's mid-surface ``GRASP_DEPTH`` below the rim, in
 the tracked bowl's frame (the bowl's geometry is the lab's CAD) — at any time before the passive arm
 leaves its last coupled state (a spec without a coupling: its last state); it opens when the passive arm
 leaves that state. A grasp never made is
@@ -46,7 +46,8 @@ demonstrations).
 **Modes** (the passive arm in its coupled states; everything else as the spec says):
 
 - ``"coupled"``: the spec, with the coupling above;
-- ``"stiff_hold"``: the passive arm holds the flange pose it had when it entered the state with a stiff
+- ``"stiff_hold"``: the passive arm holds the flange pose it had when it began to hold in the state (the gripper
+  closed: before, the state's motion, as in every mode) with a stiff
   isotropic impedance ``stiff_hold_n_per_m``, no force;
 - ``"fixed_impedance"``: it holds that pose with the constant impedance of the state's mean λ
   (``lambda_mean`` through ``stiffness.map`` times ``stiffness.base``, per axis of the state's frame),
@@ -89,6 +90,13 @@ class ArmsParams:
         The gripper closes when its grasp point is this close to the rim's grasp circle, m.
     grasp_settle_s : float
         ... and has stayed that close this long, s (the teacher settles 0.15 s before closing).
+    grasp_speed_m_s : float
+        ... moving slower than this all the while, m/s: the hand has arrived, not passing the rim on its way
+        (a gripper closed in passing at 0.1 m/s dragged the bowl along the rest of the reach).
+    passive_law : {"hold", "hybrid"}
+        How mode ``coupled`` runs a coupled state (:class:`~lfdpipe.fsm.runtime.SkillRunner`): ``hold``, the HRI
+        paper's passive arm (the pose where the state began, ``E[λ_P | F_A]`` and ``E[F_P | F_A]`` on every axis:
+        the baselines hold the same pose, only λ and F differ); ``hybrid``, the state as segmented.
     stiff_hold_n_per_m : float
         Translational stiffness of the ``stiff_hold`` baseline, N/m (isotropic; a position hold stiffer
         than any impedance the spec commands, ``stiffness.base`` × ``map.max`` = 1500 N/m on the
@@ -100,6 +108,8 @@ class ArmsParams:
     executor: ExecutorParams = ExecutorParams()
     grasp_tolerance_m: float = 0.02
     grasp_settle_s: float = 0.15
+    grasp_speed_m_s: float = 0.02
+    passive_law: str = "hold"
     stiff_hold_n_per_m: float = 4000.0
     extra_time_s: float = 5.0
 
@@ -137,7 +147,7 @@ class ArmExecutor(SpecExecutor):
         sites = {"bowl": "bowl_frame", self.other: f"{self.other}_ee"}
         super().__init__(spec, world, params.executor, rng, ee_site=f"{side}_ee", frame_sites=sites,
                          joints=(arm.qpos, arm.dof), couplings=couplings if mode == "coupled" else (),
-                         cycles=cycles)
+                         cycles=cycles, passive_law=params.passive_law)
         self.arms_params = params
         self.grasped = False
         self._baseline_hold: tuple[int, np.ndarray, np.ndarray] | None = None  # (state, flange pos, quat) of a baseline hold
@@ -161,10 +171,10 @@ class ArmExecutor(SpecExecutor):
 
     def next_command(self, world, obs: Observation):
         rc = self.runner.command(obs)
-        if self.mode == "coupled" or rc.state not in self.coupled_states:
+        if self.mode == "coupled" or rc.state not in self.coupled_states or not self.grasped:
             self._baseline_hold = None
             return rc
-        if self._baseline_hold is None or self._baseline_hold[0] != rc.state:  # the pose where the state began
+        if self._baseline_hold is None or self._baseline_hold[0] != rc.state:  # where it began to hold in the state
             self._baseline_hold = (rc.state, np.asarray(obs.ee_pos, dtype=float).copy(), np.asarray(obs.ee_quat, float).copy())
         st = self.spec.states[rc.state]
         if self.mode == "stiff_hold":
@@ -245,6 +255,7 @@ class ArmsExecutor:
         self._cycles = [c for c in getattr(spec, "cycles", ()) if c.after_arm in self.arms]
         self._grip = world.model.site(f"{self.passive}_grip").id
         self._near_since: float | None = None
+        self._grip_last: tuple[float, np.ndarray] | None = None  # (time s, grasp point m base) at the last step
         self.grasp = GraspLog()
         self.phase = _PHASES["reach"]
         self.done = False
@@ -276,7 +287,11 @@ class ArmsExecutor:
         if past or self.grasp.closed_at is not None:  # one grasp per run
             return
         dist = self.rim_distance()
-        if dist > self.params.grasp_tolerance_m:
+        grip = self.world.data.site_xpos[self._grip].copy()
+        last, self._grip_last = self._grip_last, (t, grip)
+        speed = (math.inf if last is None or t <= last[0]
+                 else float(np.linalg.norm(grip - last[1])) / (t - last[0]))
+        if dist > self.params.grasp_tolerance_m or speed > self.params.grasp_speed_m_s:
             self._near_since = None
             return
         if self._near_since is None:
@@ -286,13 +301,35 @@ class ArmsExecutor:
             p.grasped = True
             self.grasp.closed_at, self.grasp.distance_m = t, dist
 
+    def _grasp_rules(self) -> None:
+        """The grasp in the passive arm's state machine. Its runtime holds (``holding``) once the gripper is closed.
+        The state before its first coupled state, its reach, ends when the gripper closes (released): reaching on
+        towards an attractor in the bowl's frame with the bowl held drags the bowl along (445 mm on one setup).
+        The first coupled state does not end before the gripper closes unless by its timeout (held): the
+        demonstrations' last descent onto the rim lies in it on some seeds (their reach ends 2.5–5 cm above)."""
+        p = self.arms[self.passive]
+        run = p.runner
+        run.holding = p.grasped
+        if not self._coupled:
+            return
+        first = min(self._coupled)
+        if run.state == first - 1:
+            run.released |= p.grasped
+        elif run.state == first and not p.grasped:
+            run.exit_held |= run.time_in_state < p.spec.states[first].exit.timeout_s
+
     # ------------------------------------------------------------------ one step
     def __call__(self, world) -> tuple[dict[str, np.ndarray], int]:
         self._update_grasp(world.time)
+        for ex in self.arms.values():  # the coordination below is decided afresh every step
+            ex.runner.exit_held = ex.runner.released = False
         for c in self._cycles:  # a periodic state's press waits for the other arm's hold (LimitCycle.after_arm),
             other, own = self.arms[c.after_arm].runner, self.arms[c.arm].runner  # which lasts while it runs
-            own.press_released = other.done or other.state >= c.after_state
-            other.exit_held = own.state == c.state and other.state == c.after_state
+            own.press_released = (other.done or other.state > c.after_state or (
+                other.state == c.after_state and (self.arms[c.after_arm].grasped or c.after_arm != self.passive)))
+            other.exit_held |= own.state == c.state and other.state == c.after_state
+            other.released |= other.state == c.after_state and (own.done or own.state > c.state)
+        self._grasp_rules()
         taus = {side: ex(world)[0] for side, ex in self.arms.items()}
         p = self.arms[self.passive].runner
         a = self.arms[self.world.scenario.active].runner
