@@ -39,6 +39,7 @@ Axis = Literal["x", "y", "z"]
 # position (impedance) or force; a torque or velocity axis is executed like a position axis.
 Variable = Literal["position", "force", "torque", "velocity"]
 StateName = Literal["reach", "contact", "passes"]
+GainSource = Literal["demonstrations", "config"]
 LegName = Literal["reach", "press", "stroke", "return"]
 
 
@@ -364,7 +365,30 @@ class LimitCycle:
     criterion: float = doc("Mean steady-force criterion of the radial force over the stir (docs/bimanual.md), "
                            "in [−1, 1].")
     demonstrated: dict[str, list[float]] = doc("Per demonstration, in demo order: 'rounds', 'force_n' (mean "
-                                               "radial force, N), 'omega_rad_s', 'duration_s'.")
+                                               "radial force, N), 'omega_rad_s', 'duration_s', "
+                                               "'tangential_force_n' (mean drag along the motion, N; files "
+                                               "written before it lack it).")
+    k_radial_source: GainSource = field(default="config", metadata={
+        "description": "Where `k_radial` comes from: 'demonstrations' (fitted: least squares of the tool point's "
+                       "radial velocity on its radial error over the demos' approach to the wall, docs/bimanual.md) "
+                       "or 'config' ([cycle] k_radial; files written before it: 'config')."})
+    k_axial_source: GainSource = field(default="config", metadata={
+        "description": "Where `k_axial` comes from, as `k_radial_source` (the approach: the descent to the "
+                       "cycle's height)."})
+    k_radial_r2: float | None = field(default=None, metadata={
+        "description": "How well the law describes the demos' radial approach: the share of the pooled "
+                       "velocity variance the fitted −k·(r − r_touch) explains, in [−1, 1] (below 0 it does not "
+                       "describe it, and `k_radial` is the config's); null where no slope was fitted."})
+    k_axial_r2: float | None = field(default=None, metadata={
+        "description": "The same for `k_axial` and the descent."})
+    tangential_force_n: float | None = field(default=None, metadata={
+        "description": "The drag the tool must supply along its motion on the surface, N (the 95th percentile of "
+                       "the demos' tangential force in the co-rotating frame over the contact). The runtime's "
+                       "phase θ_d may lead the tool along the circle by what the cycle travels in 0.1 s, or more "
+                       "where the impedance needs more to supply this drag at the tool point: "
+                       "`tangential_force_n · (1/stiffness[1] + |tcp_m|²/K_rot)` m, K_rot the state's rotational "
+                       "stiffness; null (files written before it, or [cycle] fit_lead false): the travel alone.",
+        "minimum": 0})
     free_twist: bool = field(default=False, metadata={
         "description": "The demonstrations' twist about the tool axis (EE z) in the co-rotating frame varied over the "
                        "stir by more than the [fit] tolerance (a demonstrator does not wind the wrist round with "
