@@ -49,7 +49,13 @@ def _fit(errors) -> tuple[float, bool]:
        noise=st.floats(0.0, 2e-4), seed=st.integers(0, 2**16))
 def test_the_rate_of_an_exponential_approach_is_recovered_from_noisy_demos(k, e0, sign, noise, seed):
     """Six demos converge onto their target by ė = −k e (after a rest, from either side, each its own start,
-    0–0.2 mm of tracking noise): the pooled least-squares rate is k within 10 %, marked fitted."""
+    0–0.2 mm of tracking noise): the pooled least-squares rate is k within 10 %, marked fitted. (An approach whose
+    top speed k·e0 stays under twice the rest speed is no approach by definition: left out.)"""
+    from hypothesis import assume
+
+    from lfdpipe.models.cycle import REST_M_S
+
+    assume(k * e0 * 0.7 >= 2 * REST_M_S)
     rng = np.random.default_rng(seed)
     demos = [sign * _approach(k, e0 * rng.uniform(0.7, 1.3), rng, noise) for _ in range(6)]
     k_hat, fitted = _fit(demos)
