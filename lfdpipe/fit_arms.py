@@ -100,39 +100,20 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     """The stir of ``arm`` (module docstring), or ``None`` when it has none.
 
     The orientation is the mean of the EE's in the co-rotating frame over every stirring sample. Its twist about
-    the tool axis (EE z) is free (``free_twist``) when the samples' twists about the mean's EE z differ from it by
-    more than ``tolerance_rad`` on average (the [fit] tolerance, as a leg's free twist, :func:`lfdpipe.fit.untwist`):
-    each sample is then turned about its own EE z by minus its twist before the mean, so the mean holds the tool
-    axis. A demonstrator who keeps the wrist's roll while the spoon circles has a twist that turns by a full turn
-    per round in that frame; replayed, it would wind the wrist into its joint limit within half a round.
-
-    ``window`` is the criteria's ω in samples; ``significance`` their κ. The object is ``options.object`` (empty:
-    the first shared object). The tool point is the end effector moved by the recordings' tool centre point
-    (``meta["tcp"][arm]``; none: the flange). Own-clock spans: each demo's longest contact (lfdpipe.contact)
-    overlapping the aligned span mapped to its clock, begun earlier at the tool point's last descent (it enters
-    the object from above; :attr:`StirFit.own_spans`). Rounds, force and speed are measured over the contact.
-
-    The convergence rates (``options.fit_gains``; a choice, docs/bimanual.md "The stir"): per demonstration on
-    its own clock, from the state's beginning (the last descent) to the touch, the tool point's radius and height
-    in the object's frame minus that demonstration's own radius and height at the touch (the point it converged
-    onto: the demos' heights differ from the pooled z* by up to 1 cm, as much as the approach's last third) and
-    their velocities (:func:`~lfdpipe.models.cycle.coordinate_velocity`); of those, each coordinate's last
-    approach from its fastest sample on (:func:`~lfdpipe.models.cycle.approach_samples`: the descent from the
-    hover above the bowl to the stirring height, the radial move out to the wall). ``k_radial``, ``k_axial``: the least-squares slope of
-    velocity on error pooled over the demos (:func:`~lfdpipe.models.cycle.convergence_rate`, clipped to
-    ``GAIN_RANGE``), or the ``[cycle]`` value with too few samples, errors about the noise, no convergence or a
-    law that explains less of the velocities than their mean (R² < 0) (``k_*_source`` says which, ``k_*_r2``
-    how well). The drag (``options.fit_lead``): the 95th percentile over every demo's contact
-    samples of the force its tool applied along its motion, tangentially in the co-rotating frame
-    (:func:`~lfdpipe.models.cycle.drag_force`), ``tangential_force_n``: the runtime's phase lead is at least what
-    supplies it through the impedance at the tool point (:func:`lfdpipe.fsm.runtime.cycle_lead_m`).
+    the tool axis (the direction from the EE to the tool point, :func:`lfdpipe.rotations.tool_axis`; EE z without a
+    tool point) is free (``free_twist``) when the samples' twists about the mean's tool axis differ from it by more
+    than ``tolerance_rad`` on average (the [fit] tolerance, as a leg's free twist, :func:`lfdpipe.fit.untwist`):
+    each sample is then turned about its own tool axis by minus its twist before the mean, so the mean holds the
+    axis's direction. A demonstrator who keeps the wrist's roll while the spoon circles has a twist that turns by a
+    full turn per round in that frame; replayed, it would wind the wrist into its joint limit within half a round.
+    The twist about that axis does not move the tool point.
     """
     from scipy.spatial.transform import Rotation
 
     from lfdpipe.contact import contact_intervals, contact_mask
     from lfdpipe.models.cycle import (approach_samples, convergence_rate, coordinate_velocity, corotating_frame,
                                       drag_force, steady_criterion, swept_rounds)
-    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, twist_about_z
+    from lfdpipe.rotations import rotation_from_wxyz, rotation_to_wxyz, tool_axis, twist_about
 
     aligned = alignment.aligned
     objects = list(aligned.demos[0].objects)
@@ -195,10 +176,11 @@ def find_stir(demos: MultiArmDemoSet, alignment: Alignment, arm: str, window: in
     p = np.vstack(pts)
     f_all = np.concatenate([radial[i, span[0]:span[1]] for i in range(radial.shape[0])])
     all_q = Rotation.concatenate(quats)
-    tau = twist_about_z(all_q.mean().inv() * all_q)
+    axis = tool_axis(tcp_of(demos.demos[0]))
+    tau = twist_about(all_q.mean().inv() * all_q, axis)
     free_twist = bool(np.abs(tau).mean() > tolerance_rad)
     if free_twist:
-        all_q = all_q * Rotation.from_rotvec(np.column_stack([np.zeros_like(tau), np.zeros_like(tau), -tau]))
+        all_q = all_q * Rotation.from_rotvec(-tau[:, None] * axis[None, :])
     q = rotation_to_wxyz(all_q.mean())
     gains = {}
     for name_c, key_c, fallback in (("r", "k_radial", options.k_radial), ("z", "k_axial", options.k_axial)):

@@ -96,6 +96,22 @@ def twist_about_z(rel: Rotation) -> np.ndarray:
     return (tau + np.pi) % (2 * np.pi) - np.pi
 
 
+def tool_axis(tcp_m) -> np.ndarray:
+    """The unit direction from the end effector to its tool point, shape (3,), EE frame; EE z for a tool point
+    at the flange (``tcp_m`` (3,) m, EE frame)."""
+    v = np.asarray(tcp_m, dtype=np.float64)
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+
+
+def twist_about(rel: Rotation, axis: np.ndarray) -> np.ndarray:
+    """Twist angle(s) of rotation(s) ``rel`` about the unit body ``axis`` (swing-twist decomposition;
+    :func:`twist_about_z` for ``axis`` = z), shape (n,), rad in (−π, π]."""
+    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
+    tau = 2.0 * np.arctan2(q[:, :3] @ np.asarray(axis, dtype=np.float64), q[:, 3])
+    return (tau + np.pi) % (2 * np.pi) - np.pi
+
+
 def without_initial_twist(quat_wxyz: np.ndarray) -> np.ndarray:
     """Orientations ``q(t) ⊗ Rz(−τ₀)``: the twist about their own z axis at the first sample removed from all.
 

@@ -34,6 +34,7 @@ from lfdpipe.rotations import (
     quat_to_rotvec,
     quat_twist_about_z,
     rotvec_to_quat,
+    tool_axis,
 )
 
 PASSIVE_LAWS = ("hold", "hybrid")  # SkillRunner(passive_law=...): how a coupled state of a passive arm is run
@@ -184,11 +185,13 @@ class ArmCycle:
     spec: S.LimitCycle
     tcp: tuple        # the tool point in the EE frame, m
     q_rel: tuple      # EE orientation in the co-rotating frame (w, x, y, z)
-    free_twist: bool  # only the EE's z axis of q_rel is prescribed (LimitCycle.free_twist)
+    free_twist: bool  # only the direction of the tool axis of q_rel is prescribed (LimitCycle.free_twist)
+    axis: tuple       # the tool axis, unit, EE frame (lfdpipe.rotations.tool_axis)
 
     @classmethod
     def from_spec(cls, c: S.LimitCycle) -> ArmCycle:
-        return cls(c, tuple(float(v) for v in c.tcp_m), quat_normalized(c.quaternion), bool(c.free_twist))
+        return cls(c, tuple(float(v) for v in c.tcp_m), quat_normalized(c.quaternion), bool(c.free_twist),
+                   tuple(float(v) for v in tool_axis(c.tcp_m)))
 
 
 def _leg_models(st: S.State, leg: S.Leg) -> _Leg:
@@ -525,9 +528,9 @@ class SkillRunner:
         (m, base)."""
         q_d = quat_multiply(quat_multiply(q_o, rotvec_to_quat((0.0, 0.0, angle_rad))), c.q_rel)
         if c.free_twist:  # the tool axis where the demonstrations held it, the twist about it as it is
-            z_ee = [row[2] for row in quat_to_matrix(q_ee)]
-            z_d = [row[2] for row in quat_to_matrix(q_d)]
-            q_d = quat_multiply(quat_shortest_arc(z_ee, z_d), q_ee)
+            a_ee = matrix_apply(quat_to_matrix(q_ee), c.axis)
+            a_d = matrix_apply(quat_to_matrix(q_d), c.axis)
+            q_d = quat_multiply(quat_shortest_arc(a_ee, a_d), q_ee)
         ahead = quat_multiply(quat_inverse(q_ee), q_d)
         angle = quat_angle(ahead)
         if angle > self.max_lead_rad:

@@ -390,11 +390,12 @@ class LimitCycle:
                        "stiffness; null (files written before it, or [cycle] fit_lead false): the travel alone.",
         "minimum": 0})
     free_twist: bool = field(default=False, metadata={
-        "description": "The demonstrations' twist about the tool axis (EE z) in the co-rotating frame varied over the "
-                       "stir by more than the [fit] tolerance (a demonstrator does not wind the wrist round with "
-                       "the tool), so it is free: a runtime turns the EE's measured z axis onto that of `quaternion` "
-                       "by the shortest arc and keeps its own twist about it. Absent (files written before it): "
-                       "false, the whole `quaternion`."})
+        "description": "The demonstrations' twist about the tool axis (the direction of `tcp_m` in the EE frame; EE "
+                       "z when it is zero) in the co-rotating frame varied over the stir by more than the [fit] "
+                       "tolerance (a demonstrator does not wind the wrist round with the tool), so it is free: a "
+                       "runtime turns the EE's measured tool axis onto that of `quaternion` by the shortest arc and "
+                       "keeps its own twist about it (which does not move the tool point). Absent (files written "
+                       "before it): false, the whole `quaternion`."})
 
 
 @dataclass(frozen=True)

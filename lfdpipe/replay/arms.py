@@ -348,7 +348,7 @@ def _arm_report(ex: ArmExecutor) -> dict[str, Any]:
             "timeouts": sum(1 for _, how in ex.runner.history if how == "timeout"),
             "states": [{"name": s.name, "index": s.index, "t_enter": s.t_enter, "t_exit": s.t_exit, "exit": s.exit}
                        for s in ex.log.states],
-            "peak_force_n": ex.log.peak_force_n}
+            "peak_force_n": ex.log.peak_force_n, "contacts": ex.log.contacts, "contact_losses": ex.log.contact_losses}
 
 
 def replay_arms(spec: S.ArmsSpec | Mapping[str, Any], scenario, seed: int, mode: str = "coupled",
