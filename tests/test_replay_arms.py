@@ -227,18 +227,22 @@ def test_lfdpipe_replay_runs_a_spec_of_several_arms_with_a_report_a_recording_an
 
 
 @pytest.mark.slow
-def test_the_learned_stir_is_replayed_with_the_bowl_held_still():
+@pytest.mark.parametrize("draw_seed, index", [(1015, 4), (7, 0)])
+def test_the_learned_stir_is_replayed_with_the_bowl_held_still(draw_seed, index):
     """The spec `make stirring` fits (demo seed 0, right arm stirring, `tests/golden/fsm_stirring_cycle.json`) on
-    unseen setup 4, where the holding hand reaches the rim fast and early: the gripper closes on the rim and ends
-    that reach, the hold law keeps the bowl in place (a few mm), the stir runs its rounds pressing about what the
-    demonstrators pressed, and the hold is released when the stir ends. Bounds from 8 setups × 2 phases (rounds
-    2.9–3.2, displacement 4–25 mm, peak active wrist force 9–11 N)."""
+    two unseen setups: setup 4 of the evaluation's draws, where the holding hand reaches the rim fast and early, and
+    setup 0 of the replay stage's (seed 7), where it starts 8 cm beyond the demonstrations' starts and its reach's
+    DS is slow (it must not end by settling). The gripper closes on the rim and ends that reach, the hold law keeps
+    the bowl in place (a few mm), the stir runs its rounds pressing about what the demonstrators pressed, and the
+    hold is released when the stir ends. Bounds from 20 setups × 2 phases (rounds 2.9–3.2, displacement 4–25 mm,
+    peak active wrist force 9–14 N)."""
+    from lfdpipe.evaluate.bimanual import draw_setups
     from lfdpipe.replay.arms import replay_arms
 
     spec = S.ArmsSpec.from_dict(json.loads((GOLDEN / "fsm_stirring_cycle.json").read_text()))
     (cycle,) = spec.cycles
     assert cycle.free_twist and [f.kind for f in spec.arm("left").frames if f.name == "bowl"] == ["axial"]
-    r = replay_arms(spec, _setup(4), seed=4, mode="coupled")
+    r = replay_arms(spec, draw_setups(index + 1, draw_seed, "right")[index], seed=index, mode="coupled")
     assert r["error"] == "" and r["completed"], r["arms"]
     assert r["grasped"] and r["grasp_distance_m"] < 0.02
     left = r["arms"]["left"]["states"]

@@ -276,6 +276,10 @@ class SkillRunner:
         #: the current state ends at this command (exit ``"released"``): set by a runtime of several arms once the
         #: periodic state that held this one (``after_arm``) has ended; False alone
         self.released = False
+        #: the current leg may end by settling (its DS slow at the measured point) besides reaching its attractor:
+        #: cleared by a runtime of several arms for a reach that must arrive (a passive arm's reach to its grasp; far
+        #: outside the demonstrations' starts, where they began at rest, the DS is slow too); True alone
+        self.may_settle = True
         if passive_law not in PASSIVE_LAWS:
             raise ValueError(f"passive_law {passive_law!r}: expected one of {PASSIVE_LAWS}")
         self.passive_law = passive_law
@@ -428,7 +432,7 @@ class SkillRunner:
         reached = within and math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) < leg.spec.tolerance_rad
         self.time_in_state += dt
         self.time_in_leg += dt
-        settled = (self.time_in_leg >= SETTLE_AFTER_S
+        settled = (self.may_settle and self.time_in_leg >= SETTLE_AFTER_S
                    and math.sqrt(sum(v * v for v, h in zip(xdot, held) if h is None)) < leg.spec.settle_speed)
         if self.exit_held:  # another arm needs this state to go on (a runtime of several arms sets it)
             return cmd

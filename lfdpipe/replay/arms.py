@@ -308,6 +308,9 @@ class ArmsExecutor:
         """The grasp in the passive arm's state machine. Its runtime holds (``holding``) once the gripper is closed.
         The state before its first coupled state, its reach, ends when the gripper closes (released): reaching on
         towards an attractor in the bowl's frame with the bowl held drags the bowl along (445 mm on one setup).
+        It does not end by settling (``may_settle``), only at its attractor, by the grasp or by its timeout: started
+        8 cm beyond the demonstrations' starts (where they began at rest), its DS moved the hand at 2 cm/s and the
+        reach "settled" after 1 s, half a metre from the rim; on demo seed 0 it settled 2.5 cm above the rim.
         The first coupled state does not end before the gripper closes unless by its timeout (held): the
         demonstrations' last descent onto the rim lies in it on some seeds (their reach ends 2.5–5 cm above)."""
         p = self.arms[self.passive]
@@ -316,6 +319,7 @@ class ArmsExecutor:
         if not self._coupled:
             return
         first = min(self._coupled)
+        run.may_settle = run.state != first - 1
         if run.state == first - 1:
             run.released |= p.grasped
         elif run.state == first and not p.grasped:
