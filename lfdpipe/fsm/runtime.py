@@ -274,7 +274,8 @@ class SkillRunner:
         #: of several arms while another arm's periodic state needs this one (``after_arm``); False alone
         self.exit_held = False
         #: the current state ends at this command (exit ``"released"``): set by a runtime of several arms once the
-        #: periodic state that held this one (``after_arm``) has ended; False alone
+        #: periodic state that held this one (``after_arm``) has ended, or the grasp a reach went for has closed;
+        #: False alone
         self.released = False
         #: the current leg may end by settling (its DS slow at the measured point) besides reaching its attractor:
         #: cleared by a runtime of several arms for a reach that must arrive (a passive arm's reach to its grasp; far
@@ -286,7 +287,7 @@ class SkillRunner:
         #: the arm holds the object (its gripper closed): set by a runtime that knows (the two-arm executor), True
         #: otherwise. Under ``passive_law = "hold"`` a coupled state runs its motion until then, and holds after
         self.holding = True
-        self._hold_pose: tuple[list, tuple] | None = None  # (position m, quaternion) where a coupled state began
+        self._hold_pose: tuple[list, tuple] | None = None  # (position m, quaternion) where it began to hold in a coupled state
         self.couplings: dict[int, ArmCoupling] = {}
         for c in couplings:
             if not 0 <= int(c.state) < len(spec.states):
