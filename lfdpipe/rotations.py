@@ -91,9 +91,10 @@ def twist_about_z(rel: Rotation) -> np.ndarray:
     ``rel = swing · Rz(τ)`` with ``swing`` leaving z's direction where ``rel`` puts it; returns
     τ, shape (n,), rad in (−π, π].
     """
-    q = np.atleast_2d(rel.as_quat())                       # scipy order x, y, z, w
-    tau = 2.0 * np.arctan2(q[:, 2], q[:, 3])
-    return (tau + np.pi) % (2 * np.pi) - np.pi
+    return twist_about(rel, _EZ)
+
+
+_EZ = np.array([0.0, 0.0, 1.0])
 
 
 def tool_axis(tcp_m) -> np.ndarray:
